@@ -1,0 +1,83 @@
+# voxfuse: multimodal volume classification and fusion rendering on OpenCL.
+cmake_minimum_required(VERSION 3.21)
+project(voxfuse VERSION 0.1.0 LANGUAGES CXX)
+
+option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+find_package(OpenCL REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+# (Its config also needs /usr/bin/iconvert, hence openimageio-tools in install-deps.sh.)
+# Debian 12's OpenImageIO target lists /usr/include/opencv4 even without OpenCV installed;
+# keep only the include folders that exist rather than pulling in OpenCV's headers.
+get_target_property(_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)
+set(_oiio_keep "")
+foreach(d IN LISTS _oiio_inc)
+  if(EXISTS "${d}")
+    list(APPEND _oiio_keep "${d}")
+  endif()
+endforeach()
+set_target_properties(OpenImageIO::OpenImageIO PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_oiio_keep}")
+find_package(CLI11 CONFIG REQUIRED)
+# Debian 12's NIFTIConfig.cmake points at /usr/lib/libznz.so.3.0.0, which the package does
+# not ship (it installs under the multiarch dir), so find nifti_clib by hand.
+find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
+find_library(NIFTI2_LIBRARY nifti2 REQUIRED)
+find_library(ZNZ_LIBRARY znz REQUIRED)
+add_library(voxfuse_nifti INTERFACE)
+target_include_directories(voxfuse_nifti INTERFACE ${NIFTI_INCLUDE_DIR})
+target_link_libraries(voxfuse_nifti INTERFACE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings for our own targets only.
+add_library(voxfuse_warnings INTERFACE)
+target_compile_options(voxfuse_warnings INTERFACE -Wall -Wextra -Wno-ignored-attributes)
+
+# --- Kernels: every .cl / .h under kernels/ is embedded in a generated source table ---
+file(GLOB_RECURSE VOXFUSE_KERNEL_FILES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.h)
+set(VOXFUSE_KERNEL_TABLE ${CMAKE_CURRENT_BINARY_DIR}/generated/kernel_table.cpp)
+add_custom_command(
+  OUTPUT ${VOXFUSE_KERNEL_TABLE}
+  COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/kernels
+          -DOUT=${VOXFUSE_KERNEL_TABLE} -DFILES="${VOXFUSE_KERNEL_FILES}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  DEPENDS ${VOXFUSE_KERNEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  COMMENT "Embedding OpenCL kernels")
+
+# --- The library ---
+file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/core/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/io/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp)
+add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE})
+target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host)
+target_compile_definitions(voxfuse PUBLIC CL_TARGET_OPENCL_VERSION=120)
+target_link_libraries(voxfuse
+  PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
+  PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads)
+
+# --- The command-line tool ---
+file(GLOB VOXFUSE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)
+add_executable(voxfuse_cli ${VOXFUSE_CLI_SOURCES})
+set_target_properties(voxfuse_cli PROPERTIES OUTPUT_NAME voxfuse
+                                             RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+target_include_directories(voxfuse_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
+target_link_libraries(voxfuse_cli PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
+
+if(VOXFUSE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VOXFUSE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,104 @@
+// `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom and a montage
+// of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2).
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.hpp"
+#include "cli/phantom_options.hpp"
+#include "voxfuse/device.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/phantom.hpp"
+#include "voxfuse/progress.hpp"
+#include "voxfuse/slices.hpp"
+
+namespace voxfuse::cli {
+namespace {
+
+// The paper's tissue colours: fat red, cortex green, medulla blue, collecting system white.
+const std::array<float, 3> kTissueColour[kPhantomTissues] = {
+    {0, 0, 0}, {0.9f, 0.15f, 0.1f}, {0.1f, 0.8f, 0.2f}, {0.15f, 0.3f, 1.0f}, {1, 1, 1}};
+
+// Channels first, then the tissue fractions, as planar floats for one upload.
+std::vector<float> planar_properties(const Phantom& ph) {
+  std::vector<float> planar;
+  for (const auto& c : ph.study.channels) {
+    auto f = c.to_float();
+    planar.insert(planar.end(), f.begin(), f.end());
+  }
+  for (const auto& fr : ph.fractions) {
+    auto f = fr.to_float();
+    planar.insert(planar.end(), f.begin(), f.end());
+  }
+  return planar;
+}
+
+// Only property k coloured, grey, with a CT window in HU.
+SliceStyle channel_style(int props, int k) {
+  SliceStyle s;
+  s.colours.assign(props, {0, 0, 0});
+  s.windows.assign(props, {0, 1});
+  s.colours[k] = {1, 1, 1};
+  s.windows[k] = {-200, 350};
+  return s;
+}
+
+SliceStyle truth_style(int props, int first_fraction) {
+  SliceStyle s;
+  s.colours.assign(props, {0, 0, 0});
+  s.windows.assign(props, {0, 1});
+  for (int t = 0; t < kPhantomTissues; ++t) s.colours[first_fraction + t] = kTissueColour[t];
+  return s;
+}
+
+}  // namespace
+
+void add_demo(CLI::App& app, Globals& g) {
+  auto* cmd = app.add_subcommand(
+      "demo", "The main job on the built-in kidney CT phantom: writes it and a picture of it");
+  auto o = std::make_shared<PhantomOptions>();
+  o->out = "voxfuse-demo";
+  add_phantom_options(cmd, *o);
+  cmd->callback([o, &g] {
+    Progress progress("demo", 4, g.quiet);
+    progress.step("opening the OpenCL device");  // first, so a bad --device fails at once
+    auto device = Device::open(g.device);
+    progress.step("generating the kidney phantom");
+    const Phantom ph = make_phantom(o->params);
+    progress.step("writing NIfTI files");
+    const std::string phantom_dir = o->out + "/phantom";
+    const auto files = write_phantom(ph, phantom_dir);
+    progress.step("rendering slices on " + device->info().name);
+    const int channels = static_cast<int>(ph.study.channels.size());
+    const int props = channels + kPhantomTissues;
+    SliceRenderer slices(device, ph.study.grid, planar_properties(ph), props);
+    // Twice the finest spacing's resolution, so the tiles are large enough to read.
+    const auto& sp = ph.study.grid.spacing;
+    const double pixel_mm = 0.5 * std::min({sp[0], sp[1], sp[2]});
+    std::vector<Image> tiles;
+    for (int c = 0; c < channels; ++c)
+      tiles.push_back(
+          slices.render(channel_style(props, c), mid_slice(ph.study.grid, Axis::Axial, pixel_mm)));
+    for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
+      tiles.push_back(
+          slices.render(truth_style(props, channels), mid_slice(ph.study.grid, a, pixel_mm)));
+    std::vector<std::string> labels;
+    std::vector<std::array<float, 3>> colours;
+    for (int t = 1; t < kPhantomTissues; ++t) {
+      labels.push_back(phantom_tissue_name(t));
+      colours.push_back(kTissueColour[t]);
+    }
+    const Image montage = add_legend(tile_images(tiles, channels), labels, colours);
+    const std::string png = o->out + "/demo.png";
+    write_image(png, montage);
+    progress.done();
+    std::printf(
+        "voxfuse demo: wrote %s (top: unenhanced, nephrographic, excretory; bottom: "
+        "ground truth axial, coronal, sagittal)\n",
+        png.c_str());
+    std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
+                phantom_dir.c_str(), device->describe().c_str());
+  });
+}
+
+}  // namespace voxfuse::cli

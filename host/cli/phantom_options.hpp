@@ -1,0 +1,30 @@
+// Command-line options that shape the phantom, shared by `phantom` and `demo`.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include "voxfuse/phantom.hpp"
+
+namespace voxfuse::cli {
+
+struct PhantomOptions {
+  PhantomParams params;
+  std::string out;
+};
+
+inline void add_phantom_options(CLI::App* cmd, PhantomOptions& o) {
+  cmd->add_option("-o,--out", o.out, "Output folder")->capture_default_str();
+  cmd->add_option("--dims", o.params.dims, "Grid size X Y Z")->expected(3)->capture_default_str();
+  cmd->add_option("--spacing", o.params.spacing, "Voxel spacing X Y Z in mm")
+      ->expected(3)
+      ->capture_default_str();
+  cmd->add_option("--seed", o.params.seed, "Noise seed")->capture_default_str();
+  cmd->add_option("--noise", o.params.noise_hu, "Gaussian noise sd in HU")->capture_default_str();
+  cmd->add_option("--bias", o.params.bias, "Smooth multiplicative bias amplitude (0.1 = 10%)")
+      ->capture_default_str();
+  cmd->add_option("--supersample", o.params.supersample,
+                  "Sub-samples per axis for partial-volume fractions")
+      ->capture_default_str();
+}
+
+}  // namespace voxfuse::cli

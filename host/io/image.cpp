@@ -1,0 +1,149 @@
+// Image output and input through OpenImageIO: PNG 8-bit RGBA, TIFF 16-bit RGBA, EXR float
+// RGBA plus Z. Values in [0, 1] are quantized as they are (no transfer curve is applied), and
+// colours are straight, not premultiplied by alpha, in memory and in every file: OpenImageIO
+// is told so ("oiio:UnassociatedAlpha") both ways, so it converts nothing.
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "io_util.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
+
+namespace voxfuse {
+
+using io_detail::ends_with;
+
+namespace {
+
+enum class Format { Png, Tiff, Exr };
+
+// The file type, from the extension (OpenImageIO would guess, but we allow only three).
+Format format_of(const std::string& path) {
+  if (ends_with(path, ".png")) return Format::Png;
+  if (ends_with(path, ".tif") || ends_with(path, ".tiff")) return Format::Tiff;
+  if (ends_with(path, ".exr")) return Format::Exr;
+  throw Error(path + ": unsupported image type (expected .png, .tif, .tiff or .exr)");
+}
+
+// Clamped, rounded quantization of [0, 1] floats to an unsigned integer type.
+template <class T>
+std::vector<T> quantize(const std::vector<float>& v) {
+  const double top = double(std::numeric_limits<T>::max());
+  std::vector<T> out(v.size());
+  for (size_t i = 0; i < v.size(); ++i) {
+    float x = std::isnan(v[i]) ? 0.0f : std::clamp(v[i], 0.0f, 1.0f);
+    out[i] = T(std::lround(x * top));
+  }
+  return out;
+}
+
+// Writes one image file at tmp (the atomic writer renames it); errors name path.
+void write_oiio(const std::string& path, const std::string& tmp, const Image& image, Format fmt) {
+  // Channels: RGBA always, plus Z for EXR when there is depth (PNG and TIFF drop it).
+  const int w = image.width, h = image.height;
+  const bool with_z = fmt == Format::Exr && !image.depth.empty();
+  const int nch = with_z ? 5 : 4;
+  const OIIO::TypeDesc type = fmt == Format::Png    ? OIIO::TypeDesc::UINT8
+                              : fmt == Format::Tiff ? OIIO::TypeDesc::UINT16
+                                                    : OIIO::TypeDesc::FLOAT;
+  OIIO::ImageSpec spec(w, h, nch, type);
+  spec.channelnames = {"R", "G", "B", "A"};
+  spec.alpha_channel = 3;
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  if (with_z) {
+    spec.channelnames.push_back("Z");
+    spec.z_channel = 4;
+  }
+
+  // Pixel buffer in the file's own type, channel-interleaved.
+  std::vector<float> pixels;
+  const std::vector<float>* src = &image.rgba;
+  if (with_z) {
+    pixels.resize(size_t(w) * h * 5);
+    for (size_t p = 0; p < size_t(w) * h; ++p) {
+      std::copy_n(&image.rgba[4 * p], 4, &pixels[5 * p]);
+      pixels[5 * p + 4] = image.depth[p];
+    }
+    src = &pixels;
+  }
+  std::vector<uint8_t> px8;
+  std::vector<uint16_t> px16;
+  const void* data = src->data();
+  if (fmt == Format::Png) data = (px8 = quantize<uint8_t>(*src)).data();
+  if (fmt == Format::Tiff) data = (px16 = quantize<uint16_t>(*src)).data();
+
+  // Open, write, close: each step reports through geterror().
+  auto out = OIIO::ImageOutput::create(tmp);
+  if (!out) throw Error(path + ": OpenImageIO cannot write this type: " + OIIO::geterror());
+  if (!out->open(tmp, spec) || !out->write_image(type, data) || !out->close()) {
+    std::string msg = out->geterror();
+    out->close();
+    throw Error(path + ": image write failed: " + (msg.empty() ? "unknown error" : msg));
+  }
+}
+
+}  // namespace
+
+// Checks the buffer sizes against width x height before anything touches the disk.
+void write_image(const std::string& path, const Image& image) {
+  const Format fmt = format_of(path);
+  const size_t n = size_t(std::max(image.width, 0)) * size_t(std::max(image.height, 0));
+  if (image.width <= 0 || image.height <= 0)
+    throw Error(path + ": image size " + std::to_string(image.width) + "x" +
+                std::to_string(image.height) + " is empty");
+  if (image.rgba.size() != 4 * n)
+    throw Error(path + ": " + std::to_string(image.rgba.size()) + " RGBA values for a " +
+                std::to_string(image.width) + "x" + std::to_string(image.height) + " image");
+  if (!image.depth.empty() && image.depth.size() != n)
+    throw Error(path + ": " + std::to_string(image.depth.size()) + " depth values for " +
+                std::to_string(n) + " pixels");
+  write_atomically(path, [&](const std::string& tmp) { write_oiio(path, tmp, image, fmt); });
+}
+
+// Reads any file OpenImageIO can open into straight RGBA floats (and depth from a Z channel).
+Image read_image(const std::string& path) {
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  auto in = OIIO::ImageInput::open(path, &config);
+  if (!in) throw Error(path + ": cannot read image: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  const int w = spec.width, h = spec.height, nch = spec.nchannels;
+  std::vector<float> px(size_t(w) * h * nch);
+  if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, px.data())) {
+    std::string msg = in->geterror();
+    throw Error(path + ": image read failed: " + msg);
+  }
+  // Map the channels: by name where named, else gray / gray+alpha / RGB / RGBA by count.
+  auto find = [&](const char* name) {
+    for (int c = 0; c < nch; ++c)
+      if (spec.channel_name(c) == name) return c;
+    return -1;
+  };
+  int r = find("R"), g = find("G"), b = find("B"), a = find("A"), z = find("Z");
+  if (r < 0) {
+    r = 0, g = nch >= 3 ? 1 : 0, b = nch >= 3 ? 2 : 0;
+    a = nch == 2 ? 1 : nch >= 4 ? 3 : -1;
+  }
+  if (g < 0) g = r;
+  if (b < 0) b = r;
+  // Gather into RGBA; a missing alpha reads as opaque.
+  Image img;
+  img.width = w, img.height = h;
+  img.rgba.resize(size_t(w) * h * 4);
+  if (z >= 0) img.depth.resize(size_t(w) * h);
+  for (size_t p = 0; p < size_t(w) * h; ++p) {
+    const float* s = &px[p * nch];
+    img.rgba[4 * p + 0] = s[r];
+    img.rgba[4 * p + 1] = s[g];
+    img.rgba[4 * p + 2] = s[b];
+    img.rgba[4 * p + 3] = a >= 0 ? s[a] : 1.0f;
+    if (z >= 0) img.depth[p] = s[z];
+  }
+  in->close();
+  return img;
+}
+
+}  // namespace voxfuse

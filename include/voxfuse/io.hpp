@@ -1,0 +1,67 @@
+// Readers and writers: NIfTI-1/2 through nifti_clib, headerless raw with a spec or a JSON
+// sidecar, and images through OpenImageIO. No algorithm reads or writes a file itself.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "voxfuse/volume.hpp"
+
+namespace voxfuse {
+
+/// Layout of a headerless raw volume (.raw, .rawb, optionally .gz).
+struct RawSpec {
+  std::array<int64_t, 3> dims = {0, 0, 0};
+  DataType type = DataType::U8;
+  std::array<double, 3> spacing = {1, 1, 1};
+  bool big_endian = false;
+  uint64_t header_bytes = 0;  ///< bytes to skip before the voxels
+};
+
+/// Parses "--raw" style text: "91x109x91:u8[:2x2x2][:be]" (optional parts in any order:
+/// spacing as one value or three, be/le, skip=BYTES for header_bytes). Throws Error.
+RawSpec parse_raw_spec(const std::string& text);
+/// Reads a sidecar JSON ({"dims":[..],"type":"u8","spacing":[..],"endian":"big",
+/// "header_bytes":0}; spacing, endian and header_bytes optional).
+RawSpec read_raw_sidecar(const std::string& json_path);
+/// The sidecar path for a raw file: FILE.json, or FILE without .gz/.raw/.rawb + .json.
+std::optional<std::string> find_raw_sidecar(const std::string& raw_path);
+
+bool is_nifti_path(const std::string& path);
+bool is_raw_path(const std::string& path);
+
+Volume read_nifti(const std::string& path);
+Volume read_raw(const std::string& path, const RawSpec& spec);
+/// Reads any supported volume; a raw file takes spec, else its sidecar. Throws Error
+/// "PATH: problem" on any failure.
+Volume read_volume(const std::string& path, const std::optional<RawSpec>& spec = std::nullopt);
+
+/// Writes a NIfTI-1 (.nii or .nii.gz) with grid's affine as sform and qform. The file
+/// appears atomically (written to a temporary name, renamed on success).
+/// Supported types: u8, i16, u16, i32, f32.
+void write_nifti(const std::string& path, const Volume& volume);
+/// Writes a 4D NIfTI holding one 3D frame per element of frames (same grid and type).
+void write_nifti_4d(const std::string& path, const std::vector<Volume>& frames);
+
+/// An RGBA float image, optionally with a depth channel; row 0 is the top.
+struct Image {
+  int width = 0, height = 0;
+  std::vector<float> rgba;   ///< width*height*4, linear [0,1]
+  std::vector<float> depth;  ///< empty or width*height
+};
+
+/// Writes PNG (8-bit), TIFF (16-bit) or EXR (float RGBA + Z) by extension, atomically.
+void write_image(const std::string& path, const Image& image);
+/// Reads an image into RGBA float (for tests and references).
+Image read_image(const std::string& path);
+
+/// Runs write(tmp) with a temporary path beside `path` keeping its extension(s), then renames
+/// it onto `path`; the temporary is removed if write throws.
+void write_atomically(const std::string& path,
+                      const std::function<void(const std::string&)>& write);
+
+}  // namespace voxfuse

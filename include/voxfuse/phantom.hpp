@@ -1,0 +1,43 @@
+// The built-in default scene: a seeded procedural CT uroscan of a kidney in three phases
+// (unenhanced, nephrographic, excretory) with four tissues in a background.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "voxfuse/study.hpp"
+#include "voxfuse/volume.hpp"
+
+namespace voxfuse {
+
+/// Tissue labels; 0 is the background (outside the perirenal fat), excluded by the mask.
+enum PhantomTissue : int { Background = 0, Fat = 1, Cortex = 2, Medulla = 3, Collecting = 4 };
+constexpr int kPhantomTissues = 5;  ///< including background
+const char* phantom_tissue_name(int tissue);
+
+struct PhantomParams {
+  std::array<int64_t, 3> dims = {132, 119, 155};
+  std::array<double, 3> spacing = {0.65, 0.65, 0.8};  ///< mm; anisotropic like the paper's
+  uint64_t seed = 1;
+  double noise_hu = 12.0;  ///< Gaussian noise standard deviation (HU)
+  double bias = 0.0;       ///< smooth multiplicative bias amplitude (0.1 = +-10%)
+  int supersample = 4;     ///< sub-samples per axis for partial-volume fractions
+};
+
+struct Phantom {
+  Study study;                    ///< three channels (i16 HU) + mask (fat and kidney)
+  Volume labels;                  ///< u8, the tissue with the largest fraction
+  std::vector<Volume> fractions;  ///< f32, one per tissue incl. background; sum to 1
+  /// Mean HU of each tissue in each phase, [tissue][phase].
+  std::array<std::array<double, 3>, kPhantomTissues> means{};
+};
+
+Phantom make_phantom(const PhantomParams& params);
+
+/// Writes unenhanced/nephrographic/excretory, labels, mask and fraction_<tissue> NIfTIs into
+/// dir (created); returns the paths written.
+std::vector<std::string> write_phantom(const Phantom& phantom, const std::string& dir);
+
+}  // namespace voxfuse

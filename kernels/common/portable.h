@@ -1,0 +1,32 @@
+/* Portability macros: lets the same C-subset code compile as OpenCL C 1.2 (kernels) and as
+   C++17 (the scalar references the tests compare against). */
+#ifndef VOXFUSE_PORTABLE_H
+#define VOXFUSE_PORTABLE_H
+
+#ifdef __OPENCL_VERSION__
+#define VF_FN inline
+#define VF_GLOBAL __global
+#define VF_CONSTANT __constant
+typedef int vf_int;
+typedef uint vf_uint;
+#define vf_floor floor
+#define vf_min fmin
+#define vf_max fmax
+#else
+#include <cmath>
+#include <cstdint>
+#define VF_FN inline
+#define VF_GLOBAL
+#define VF_CONSTANT
+typedef int32_t vf_int;
+typedef uint32_t vf_uint;
+#define vf_floor std::floor
+#define vf_min std::fmin
+#define vf_max std::fmax
+#endif
+
+VF_FN float vf_clamp01(float v) {
+  return vf_min(vf_max(v, 0.0f), 1.0f);
+}
+
+#endif

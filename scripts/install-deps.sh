@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Installs the Debian packages voxfuse needs to build, test and benchmark, skipping
+# what is already present. Idempotent: a second run installs nothing.
+set -euo pipefail
+
+packages=(
+  cmake g++ make pkg-config
+  ocl-icd-opencl-dev opencl-clhpp-headers pocl-opencl-icd clinfo
+  libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
+  libgtest-dev zlib1g-dev fonts-dejavu-core
+)
+# Optional: Python peers and the independent NIfTI reader used to record test values.
+if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then
+  packages+=(python3-numpy python3-nibabel python3-matplotlib)
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+sudo=""
+if [[ $(id -u) != 0 ]]; then sudo="sudo"; fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$sudo apt-get update -q
+$sudo apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,24 @@
+# One GoogleTest executable per stage: tests/test_<stage>.cpp, all registered with CTest.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Real data lives beside the checkout (read-only in CI); tests skip when it is absent.
+get_filename_component(VOXFUSE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(VOXFUSE_DATA_DIR "${VOXFUSE_DATA_DIR}" CACHE PATH "Folder with the shared test data")
+
+file(GLOB VOXFUSE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src IN LISTS VOXFUSE_TESTS)
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                             ${PROJECT_SOURCE_DIR}/kernels ${PROJECT_SOURCE_DIR}/host)
+  target_compile_definitions(${name} PRIVATE
+    VOXFUSE_DATA_DIR="${VOXFUSE_DATA_DIR}"
+    VOXFUSE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    VOXFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    VOXFUSE_CLI="$<TARGET_FILE:voxfuse_cli>")
+  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings GTest::gtest_main)
+  add_dependencies(${name} voxfuse_cli)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}."
+                       PROPERTIES LABELS "cpu" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+endforeach()

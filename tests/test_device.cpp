@@ -1,0 +1,232 @@
+// Device layer: listing, selection, OpenCL error naming, build failures, program cache.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "test_util.hpp"
+#include "voxfuse/device.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/program_cache.hpp"
+
+namespace fs = std::filesystem;
+using namespace voxfuse;
+
+namespace {
+
+const char* kAddSource = R"CL(
+__kernel void add_one(__global float* v) { v[get_global_id(0)] += 1.0f; }
+)CL";
+
+// Runs add_one from p on 64 floats and checks every result: proves a program really works.
+void expect_program_runs(Device& d, cl::Program p) {
+  std::vector<float> v(64);
+  for (size_t i = 0; i < v.size(); ++i) v[i] = float(i);
+  cl::Buffer b = d.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, v.size() * 4, "test", v.data());
+  cl::Kernel k(p, "add_one");
+  k.setArg(0, b);
+  d.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(v.size()));
+  d.queue().enqueueReadBuffer(b, CL_TRUE, 0, v.size() * 4, v.data());
+  for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], float(i) + 1) << "element " << i;
+}
+
+}  // namespace
+
+TEST(Device, ListsAtLeastOneDeviceWithLimits) {
+  const auto devs = list_devices();
+  ASSERT_FALSE(devs.empty()) << "PoCL should provide a CPU device";
+  for (const auto& d : devs) {
+    EXPECT_FALSE(d.name.empty());
+    EXPECT_FALSE(d.platform.empty());
+    EXPECT_GT(d.compute_units, 0u);
+    EXPECT_GT(d.max_alloc_bytes, 0u);
+    EXPECT_LE(d.max_alloc_bytes, d.global_mem_bytes);
+  }
+}
+
+TEST(Device, SelectsByIndexTypeAndCaseInsensitiveSubstring) {
+  const auto devs = list_devices();
+  ASSERT_FALSE(devs.empty());
+  EXPECT_EQ(select_device_index("0", devs), 0);
+  // A substring of the platform name in another case picks a device of that platform.
+  std::string frag = devs.back().platform.substr(0, 8);
+  for (auto& c : frag) c = std::islower(c) ? std::toupper(c) : std::tolower(c);
+  const int k = select_device_index(frag, devs);
+  EXPECT_EQ(devs[k].platform, devs.back().platform.substr(0, devs[k].platform.size()));
+  const bool has_cpu =
+      std::any_of(devs.begin(), devs.end(), [](auto& d) { return d.type == "cpu"; });
+  if (has_cpu) {
+    EXPECT_EQ(devs[select_device_index("cpu", devs)].type, "cpu");
+  }
+}
+
+TEST(Device, DefaultPrefersGpuThenCpu) {
+  std::vector<DeviceInfo> fake(3);
+  fake[0].index = 0;
+  fake[0].type = "cpu";
+  fake[0].name = "Some CPU";
+  fake[0].platform = "X";
+  fake[1].index = 1;
+  fake[1].type = "cpu";
+  fake[1].name = "pthread";
+  fake[1].platform = "Portable Computing Language";
+  fake[2].index = 2;
+  fake[2].type = "gpu";
+  fake[2].name = "Big GPU";
+  fake[2].platform = "Y";
+  unsetenv("VOXFUSE_DEVICE");
+  EXPECT_EQ(select_device_index("", fake), 2);
+  fake.pop_back();
+  EXPECT_EQ(select_device_index("", fake), 1) << "PoCL CPU comes before another CPU";
+  setenv("VOXFUSE_DEVICE", "some", 1);
+  EXPECT_EQ(select_device_index("", fake), 0) << "$VOXFUSE_DEVICE is honoured";
+  EXPECT_EQ(select_device_index("1", fake), 1) << "an explicit request beats the environment";
+  unsetenv("VOXFUSE_DEVICE");
+}
+
+TEST(Device, UnmatchedRequestListsDevices) {
+  const auto devs = list_devices();
+  try {
+    select_device_index("no-such-device-xyz", devs);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("no-such-device-xyz"), std::string::npos) << m;
+    EXPECT_NE(m.find(devs[0].name), std::string::npos) << "lists the devices: " << m;
+  }
+  EXPECT_THROW(select_device_index("99", devs), Error);
+}
+
+TEST(Errors, NamesOpenClCodesSymbolically) {
+  EXPECT_EQ(cl_error_name(CL_OUT_OF_RESOURCES), "CL_OUT_OF_RESOURCES");
+  EXPECT_EQ(cl_error_name(-54), "CL_INVALID_WORK_GROUP_SIZE");
+  EXPECT_EQ(cl_error_name(-12345), "CL_UNKNOWN_ERROR(-12345)");
+}
+
+TEST(Errors, FailingCallBecomesClErrorNamingCallAndCode) {
+  auto d = Device::open();
+  try {
+    // A zero-sized buffer is invalid in OpenCL: the driver, not voxfuse, rejects it.
+    cl_guard("making a test buffer",
+             [&] { return cl::Buffer(d->context(), CL_MEM_READ_WRITE, 0); });
+    FAIL() << "expected ClError";
+  } catch (const ClError& e) {
+    EXPECT_EQ(e.code(), CL_INVALID_BUFFER_SIZE);
+    const std::string m = e.what();
+    EXPECT_NE(m.find("clCreateBuffer"), std::string::npos) << m;
+    EXPECT_NE(m.find("CL_INVALID_BUFFER_SIZE"), std::string::npos) << m;
+    EXPECT_NE(m.find("making a test buffer"), std::string::npos) << m;
+  }
+}
+
+TEST(Errors, OversizedBufferIsRefusedWithSizes) {
+  auto d = Device::open();
+  try {
+    d->buffer(CL_MEM_READ_WRITE, d->info().max_alloc_bytes + 1, "a huge volume");
+    FAIL() << "expected Error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("a huge volume"), std::string::npos) << m;
+    EXPECT_NE(m.find("MiB"), std::string::npos) << m;
+  }
+}
+
+TEST(ProgramCache, SyntaxErrorReportsFileOptionsAndLog) {
+  auto d = Device::open();
+  ProgramCache cache(d->context(), d->device(), d->info(), "-");
+  try {
+    cache.get_source("broken.cl", "__kernel void f(__global float* v) { v[0] = undefined_x; }",
+                     "-DVOXFUSE_TEST=1");
+    FAIL() << "expected BuildError";
+  } catch (const BuildError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("broken.cl"), std::string::npos) << m;
+    EXPECT_NE(m.find("-DVOXFUSE_TEST=1"), std::string::npos) << m;
+    EXPECT_NE(e.log().find("undefined_x"), std::string::npos) << "build log: " << e.log();
+  }
+}
+
+TEST(ProgramCache, SecondBuildComesFromDiskThenMemory) {
+  auto d = Device::open();
+  const std::string dir = test::scratch_dir();
+  {
+    ProgramCache cold(d->context(), d->device(), d->info(), dir);
+    expect_program_runs(*d, cold.get_source("add.cl", kAddSource));
+    EXPECT_EQ(cold.last_source(), ProgramSource::Compiled);
+    EXPECT_TRUE(fs::exists(cold.entry_path(kAddSource, ""))) << "binary stored on disk";
+    cold.get_source("add.cl", kAddSource);
+    EXPECT_EQ(cold.last_source(), ProgramSource::Memory);
+  }
+  ProgramCache warm(d->context(), d->device(), d->info(), dir);
+  expect_program_runs(*d, warm.get_source("add.cl", kAddSource));
+  EXPECT_EQ(warm.last_source(), ProgramSource::Disk);
+  // Other options are another entry.
+  warm.get_source("add.cl", kAddSource, "-DOTHER=1");
+  EXPECT_EQ(warm.last_source(), ProgramSource::Compiled);
+}
+
+TEST(ProgramCache, CorruptEntryIsRebuiltWithWarning) {
+  auto d = Device::open();
+  const std::string dir = test::scratch_dir();
+  std::string path;
+  {
+    ProgramCache c(d->context(), d->device(), d->info(), dir);
+    c.get_source("add.cl", kAddSource);
+    path = c.entry_path(kAddSource, "");
+  }
+  // Flip bytes in the middle of the stored binary.
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(fs::file_size(path) / 2));
+    f.write("\xde\xad\xbe\xef", 4);
+  }
+  ProgramCache c(d->context(), d->device(), d->info(), dir);
+  testing::internal::CaptureStderr();
+  cl::Program p = c.get_source("add.cl", kAddSource);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(c.last_source(), ProgramSource::Compiled);
+  EXPECT_NE(err.find("corrupt"), std::string::npos) << err;
+  EXPECT_NE(err.find(path), std::string::npos) << err;
+  expect_program_runs(*d, p);
+  // The entry was rewritten and is good again.
+  ProgramCache again(d->context(), d->device(), d->info(), dir);
+  again.get_source("add.cl", kAddSource);
+  EXPECT_EQ(again.last_source(), ProgramSource::Disk);
+}
+
+TEST(ProgramCache, StaleEntryForOtherSourceIsNotUsed) {
+  auto d = Device::open();
+  const std::string dir = test::scratch_dir();
+  const std::string other = std::string(kAddSource) + "\n// changed\n";
+  ProgramCache c(d->context(), d->device(), d->info(), dir);
+  c.get_source("add.cl", kAddSource);
+  // Put A's entry where B's would be: the stored key no longer matches.
+  fs::copy_file(c.entry_path(kAddSource, ""), c.entry_path(other, ""));
+  ProgramCache fresh(d->context(), d->device(), d->info(), dir);
+  testing::internal::CaptureStderr();
+  fresh.get_source("add.cl", other);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(fresh.last_source(), ProgramSource::Compiled);
+  EXPECT_NE(err.find("stale"), std::string::npos) << err;
+}
+
+TEST(Kernels, EmbeddedSourcesExpandIncludes) {
+  const std::string s = kernel_source("slices.cl");
+  EXPECT_NE(s.find("slices_colour"), std::string::npos);
+  EXPECT_NE(s.find("vf_trilinear"), std::string::npos) << "common/trilinear.h expanded";
+  EXPECT_EQ(s.find("#include \"common/"), std::string::npos);
+  EXPECT_THROW(kernel_source("no_such_kernel.cl"), Error);
+}
+
+TEST(Kernels, KernelDirOverrideReadsFromDisk) {
+  const std::string dir = test::scratch_dir();
+  fs::create_directories(dir + "/common");
+  std::ofstream(dir + "/common/x.h") << "#define VALUE 41\n";
+  std::ofstream(dir + "/k.cl") << "#include \"common/x.h\"\n__kernel void k() {}\n";
+  setenv("VOXFUSE_KERNEL_DIR", dir.c_str(), 1);
+  const std::string s = kernel_source("k.cl");
+  unsetenv("VOXFUSE_KERNEL_DIR");
+  EXPECT_NE(s.find("#define VALUE 41"), std::string::npos) << s;
+}

@@ -1,0 +1,42 @@
+// Helpers shared by the tests: data folder lookup with a skip, scratch folders, tolerances.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+namespace voxfuse::test {
+
+/// ../shared/data, or "" when absent.
+inline std::string data_dir() {
+  std::filesystem::path p(VOXFUSE_DATA_DIR);
+  return std::filesystem::is_directory(p) ? p.string() : std::string();
+}
+
+/// A fresh, empty scratch folder in the build tree named after the running test.
+inline std::string scratch_dir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::filesystem::path p = std::filesystem::path(VOXFUSE_TEST_TMP) /
+                            (std::string(info->test_suite_name()) + "." + info->name());
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p.string();
+}
+
+/// Declared comparison tolerance: |a - b| <= abs + rel * |b| (CLBlast style).
+struct Tolerance {
+  double abs;
+  double rel;
+  bool ok(double a, double b) const { return std::fabs(a - b) <= abs + rel * std::fabs(b); }
+};
+
+}  // namespace voxfuse::test
+
+/// Skips the current test with a clear message when the shared data folder is missing.
+#define VOXFUSE_REQUIRE_DATA(sub)                                                 \
+  std::string data_root = ::voxfuse::test::data_dir();                            \
+  if (data_root.empty() || !std::filesystem::exists(data_root + "/" + (sub)))     \
+    GTEST_SKIP() << "shared data not found: " << VOXFUSE_DATA_DIR << "/" << (sub) \
+                 << " (tests that read real data skip without it)";
