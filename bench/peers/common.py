@@ -233,13 +233,14 @@ def versions():
             "sklearn": sklearn.__version__, "nibabel": nibabel.__version__}
 
 
-def run_suite(fit, quick, seed, synthetic, log=sys.stderr):
+def run_suite(fit, quick, seed, synthetic, float32=False, log=sys.stderr):
     """Run `fit` on every SRI24 configuration; returns the JSON-ready dict.
 
     fit(X, init_means) -> dict with keys: labels (N,), first_means (K,), n_iter, converged,
     fit_time_s, iter_time_s (measured seconds per iteration); init_means is the (3, C) truth
     class means of the degraded data (used only when the script asks for it).
-    synthetic() -> dict (timing-only run), or None to skip."""
+    synthetic() -> dict (timing-only run), or None to skip. float32: round the degraded
+    channels to float32 first, to see exactly the voxels `common.py degrade` writes."""
     t_start = time.perf_counter()
     grid = [(0, 0)] if quick else FULL_GRID
     chans, truth, mask = load_sri24()
@@ -247,6 +248,8 @@ def run_suite(fit, quick, seed, synthetic, log=sys.stderr):
     runs = []
     for noise, bias in grid:
         deg = degrade(chans, mask, noise, bias, seed)
+        if float32:
+            deg = [d.astype(np.float32).astype(np.float64) for d in deg]
         for set_name, names in CHANNEL_SETS.items():
             idx = [SRI24_CHANNELS.index(n) for n in names]
             sel = [deg[i] for i in idx]
@@ -268,7 +271,7 @@ def run_suite(fit, quick, seed, synthetic, log=sys.stderr):
                                   run["n_iter"], run["fit_time_s"], run["iter_time_s"]),
                   file=log, flush=True)
     out = {"study": "sri24", "study_dir": os.path.abspath(SRI24), "mask": "tissues > 0",
-           "configs": runs}
+           "float32": bool(float32), "configs": runs}
     if synthetic is not None and not quick:
         out["synthetic"] = synthetic()
         print("synthetic: %s" % out["synthetic"], file=log, flush=True)

@@ -11,7 +11,7 @@ per-fit overhead (input checks, seeding): see lloyd_iter_time(). "synthetic" doe
 on the 192^3, 3-channel study with K=4.
 KMeans uses OpenMP threads (both cores when OMP_NUM_THREADS is unset).
 
-Usage:  /usr/bin/python3 bench/peers/kmeans.py [--quick] [--seed S] [--no-synthetic]
+Usage:  /usr/bin/python3 bench/peers/kmeans.py [--quick] [--seed S] [--no-synthetic] [--float32]
 """
 import argparse
 import json
@@ -77,12 +77,15 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--seed", type=int, default=1, help="noise seed (default 1)")
     ap.add_argument("--no-synthetic", action="store_true")
+    ap.add_argument("--float32", action="store_true",
+                    help="round degraded data to float32 (= the `common.py degrade` files)")
     a = ap.parse_args()
     out = {"peer": "sklearn.cluster.KMeans",
            "settings": {"n_clusters": 3, "n_init": 1, "random_state": 0, "init": "k-means++",
                         "algorithm": "lloyd", "max_iter": 300, "tol": 1e-4},
            "versions": common.versions(), "threads": common.thread_info()}
-    out.update(common.run_suite(fit, a.quick, a.seed, None if a.no_synthetic else synthetic))
+    out.update(common.run_suite(fit, a.quick, a.seed,
+                                None if a.no_synthetic else synthetic, a.float32))
     print(json.dumps(out, indent=1))
 
 

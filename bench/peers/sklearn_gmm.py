@@ -19,7 +19,8 @@ a 192^3 = 7,077,888-voxel, 3-channel, K=4 study (init_params="random_from_data",
 as warm-up, then 3 timed steps; no Dice).
 
 Usage:  /usr/bin/python3 bench/peers/sklearn_gmm.py [--quick] [--init-true-means]
-        [--seed S] [--no-synthetic]      -> one JSON object on stdout, progress on stderr.
+        [--seed S] [--no-synthetic] [--float32]
+        -> one JSON object on stdout, progress on stderr.
 --quick: clean data only (noise 0, bias 0), T1 and T1+PD+T2, no synthetic study.
 """
 import argparse
@@ -83,6 +84,8 @@ def main():
     ap.add_argument("--init-true-means", action="store_true")
     ap.add_argument("--seed", type=int, default=1, help="noise seed (default 1)")
     ap.add_argument("--no-synthetic", action="store_true")
+    ap.add_argument("--float32", action="store_true",
+                    help="round degraded data to float32 (= the `common.py degrade` files)")
     a = ap.parse_args()
     out = {"peer": "sklearn.mixture.GaussianMixture",
            "settings": {"n_components": 3, "covariance_type": "full", "random_state": 0,
@@ -90,7 +93,7 @@ def main():
                         "max_iter": 100, "tol": 1e-3, "reg_covar": 1e-6},
            "versions": common.versions(), "threads": common.thread_info()}
     out.update(common.run_suite(make_fit(a.init_true_means), a.quick, a.seed,
-                                None if a.no_synthetic else synthetic))
+                                None if a.no_synthetic else synthetic, a.float32))
     print(json.dumps(out, indent=1))
 
 

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   voxfuse::cli::add_devices(app, g);
   voxfuse::cli::add_info(app, g);
   voxfuse::cli::add_phantom(app, g);
+  voxfuse::cli::add_classify(app, g);
   voxfuse::cli::add_demo(app, g);
   try {
     app.parse(argc, argv);

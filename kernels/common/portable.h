@@ -4,23 +4,31 @@
 #define VOXFUSE_PORTABLE_H
 
 #ifdef __OPENCL_VERSION__
-#define VF_FN inline
+/* Always inlined, and loops over channels / classes fully unrolled, so the per-voxel terms
+   stay in registers. */
+#define VF_FN inline __attribute__((always_inline))
+#define VF_UNROLL _Pragma("unroll")
 #define VF_GLOBAL __global
 #define VF_CONSTANT __constant
 typedef int vf_int;
 typedef uint vf_uint;
 #define vf_floor floor
+#define vf_log log
+#define vf_exp exp
 #define vf_min fmin
 #define vf_max fmax
 #else
 #include <cmath>
 #include <cstdint>
 #define VF_FN inline
+#define VF_UNROLL
 #define VF_GLOBAL
 #define VF_CONSTANT
 typedef int32_t vf_int;
 typedef uint32_t vf_uint;
 #define vf_floor std::floor
+#define vf_log std::log
+#define vf_exp std::exp
 #define vf_min std::fmin
 #define vf_max std::fmax
 #endif

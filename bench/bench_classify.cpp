@@ -1,0 +1,170 @@
+// bench/classify: speed and accuracy of the neighbourhood-weighted mixture.
+//   bench_classify speed     ms per EM iteration (E-step + statistics + host M-step) and
+//                            Mvoxel/s on SRI24 (n=3, K=3) and a synthetic 256^3 study (n=3, K=4),
+//                            plain and weighted, with achieved GB/s and GFLOP/s from a model
+//                            of the kernels' traffic and arithmetic.
+//   bench_classify accuracy  Dice per tissue on SRI24 for T1 alone and T1+PD+T2, plain and
+//                            weighted, under noise 0/5/10% and bias 0/30% (bench/peers/common.py
+//                            formulas).
+// Prints one JSON object. Data: $VOXFUSE_DATA or ../shared/data.
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <string>
+
+#include "bench_util.hpp"
+#include "classify/em_internal.hpp"
+#include "voxfuse/classify.hpp"
+#include "voxfuse/degrade.hpp"
+#include "voxfuse/errors.hpp"
+
+using namespace voxfuse;
+
+namespace {
+
+std::string data_dir() {
+  const char* e = std::getenv("VOXFUSE_DATA");
+  return e && *e ? e : std::string(VOXFUSE_SOURCE_DIR) + "/../shared/data";
+}
+
+Study sri24(const std::vector<std::string>& names) {
+  const std::string d = data_dir() + "/sri24/";
+  std::vector<std::string> paths;
+  for (const auto& n : names) paths.push_back(d + n + ".nii.gz");
+  return load_study(paths, d + "tissues.nii.gz");
+}
+
+// Background plus three spherical blobs, n = 3 channels, noise sd 20 (like the peers' study).
+Study synthetic(int64_t side) {
+  Grid g;
+  g.dims = {side, side, side};
+  const double means[4][3] = {{100, 300, 200}, {400, 150, 500}, {700, 600, 300}, {250, 800, 650}};
+  std::mt19937_64 rng(1);
+  std::normal_distribution<float> nd(0, 20);
+  std::vector<std::vector<float>> ch(3, std::vector<float>(g.voxels()));
+  for (int64_t z = 0, i = 0; z < side; ++z)
+    for (int64_t y = 0; y < side; ++y)
+      for (int64_t x = 0; x < side; ++x, ++i) {
+        const double u = double(x) / side, v = double(y) / side, w = double(z) / side;
+        int k = 0;
+        if ((u - .3) * (u - .3) + (v - .3) * (v - .3) + (w - .5) * (w - .5) < .04) k = 1;
+        if ((u - .7) * (u - .7) + (v - .4) * (v - .4) + (w - .5) * (w - .5) < .05) k = 2;
+        if ((u - .5) * (u - .5) + (v - .75) * (v - .75) + (w - .4) * (w - .4) < .03) k = 3;
+        for (int c = 0; c < 3; ++c) ch[c][i] = float(means[k][c]) + nd(rng);
+      }
+  std::vector<Volume> vols;
+  for (auto& c : ch) vols.push_back(Volume::from_float(g, c));
+  return make_study(std::move(vols), {"a", "b", "c"});
+}
+
+// Model of one voxel-iteration: DRAM bytes (stencil reads served by cache) and flops.
+void cost_model(int n, int K, Covariance cov, int neighbours, double* bytes, double* flops) {
+  *bytes = 8.0 * n + 8 + 12.0 * K;
+  const double maha = cov == Covariance::Diagonal ? 3.0 * n : n * (n + 1.0) + n;
+  const double second = cov == Covariance::Diagonal ? n : n * (n + 1) / 2.0;
+  *flops = K * (maha + 4 + 20)             // Gaussian terms, exp and log-sum-exp
+           + K * (2.0 * neighbours + 12)   // neighbourhood mean and its log / mix
+           + K * (1 + 2.0 * n + 2 * second);  // statistics
+}
+
+void speed_case(Device& dev, const char* name, const Study& st, int K, bool first) {
+  ClassifyOptions o;
+  o.classes = K;
+  o.init_restarts = 1;
+  std::vector<std::string> warn;
+  const em::Data d = em::prepare(st, &warn);
+  const em::Model m0 = em::initialise(d, K, o, &warn);
+  std::printf("%s    {\"study\": \"%s\", \"voxels\": %lld, \"channels\": %d, \"classes\": %d, \"runs\": [\n",
+              first ? "" : ",\n", name, (long long)d.voxels, d.n, K);
+  const Weighting ws[] = {Weighting::None, Weighting::Prior};
+  for (int wi = 0; wi < 2; ++wi) {
+    NeighbourhoodOptions nb;
+    nb.weighting = ws[wi];
+    em::DeviceEm em_dev(dev, d, K, o.covariance, nb);
+    em::Model m = m0;
+    std::vector<double> t;
+    for (int it = 0; it < 12; ++it) {
+      const double t0 = bench::now_s();
+      em_dev.estep(m, it > 0);
+      m = em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor, nullptr, nullptr);
+      if (it >= 2) t.push_back(bench::now_s() - t0);  // two warm-up iterations
+    }
+    const auto s = bench::stats(t);
+    double bytes = 0, flops = 0;
+    cost_model(d.n, K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
+    const double vps = d.voxels / s.median;
+    std::printf("      {\"weighting\": \"%s\", \"ms_per_iteration\": {\"min\": %.2f, \"median\": %.2f, "
+                "\"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, \"GFLOP_per_s\": %.2f, "
+                "\"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": %.0f}%s\n",
+                weighting_name(nb.weighting), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
+                vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi == 0 ? "," : "");
+  }
+  std::printf("    ]}");
+}
+
+double mean3(const double* d) { return (d[0] + d[1] + d[2]) / 3; }
+
+void accuracy(Device& dev) {
+  const std::vector<std::vector<std::string>> sets = {{"spgr"}, {"spgr", "erly", "late"}};
+  const double noise[] = {0, 5, 10}, bias[] = {0, 30};
+  bool first = true;
+  std::printf("  \"accuracy\": [\n");
+  for (const auto& set : sets) {
+    const Study clean = sri24(set);
+    const Volume truth = *clean.mask;
+    for (double nz : noise)
+      for (double bz : bias) {
+        const Study st = (nz > 0 || bz > 0) ? degrade(clean, {nz, bz, 1}) : clean;
+        for (Weighting w : {Weighting::None, Weighting::Paper, Weighting::Prior, Weighting::Potts}) {
+          ClassifyOptions o;
+          o.classes = 3;
+          o.neighbourhood.weighting = w;
+          o.neighbourhood.strength = w == Weighting::Prior ? 0.5 : 1.0;
+          const double t0 = bench::now_s();
+          const Classification c = classify(dev, st, o);
+          const double secs = bench::now_s() - t0;
+          double d[3];
+          for (int k = 0; k < 3; ++k) d[k] = dice(c.labels, truth, k + 1);
+          std::printf("%s    {\"channels\": %zu, \"noise_pct\": %g, \"bias_pct\": %g, \"weighting\": \"%s\", "
+                      "\"strength\": %g, \"dice\": {\"CSF\": %.3f, \"GM\": %.3f, \"WM\": %.3f, \"mean\": %.3f}, "
+                      "\"iterations\": %d, \"seconds\": %.2f}",
+                      first ? "" : ",\n", set.size(), nz, bz, weighting_name(w), o.neighbourhood.strength,
+                      d[0], d[1], d[2], mean3(d), c.iterations, secs);
+          std::fflush(stdout);
+          first = false;
+        }
+      }
+  }
+  std::printf("\n  ]");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string mode = argc > 1 ? argv[1] : "speed";
+  try {
+    auto dev = Device::open();
+    std::printf("{\n  \"bench\": \"classify\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
+                dev->info().name.c_str(), dev->info().driver_version.c_str());
+    if (mode == "speed-sri24") {
+      std::printf("  \"speed\": [\n");
+      speed_case(*dev, "sri24", sri24({"spgr", "erly", "late"}), 3, true);
+      std::printf("\n  ]");
+    } else if (mode == "speed") {
+      std::printf("  \"speed\": [\n");
+      speed_case(*dev, "sri24", sri24({"spgr", "erly", "late"}), 3, true);
+      speed_case(*dev, "synthetic_256", synthetic(256), 4, false);
+      std::printf("\n  ]");
+    } else if (mode == "accuracy") {
+      accuracy(*dev);
+    } else {
+      std::fprintf(stderr, "usage: bench_classify speed|accuracy\n");
+      return 2;
+    }
+    std::printf("\n}\n");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_classify: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

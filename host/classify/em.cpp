@@ -1,0 +1,148 @@
+// classify(): the neighbourhood-weighted Gaussian mixture fitted by EM. The top of the
+// algorithm reads like its math: initialise, then repeat { E-step with neighbourhood weights,
+// convergence test, M-step } and order the classes; kernels do the per-voxel work.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+#include "classify/em_internal.hpp"
+#include "voxfuse/classify.hpp"
+#include "voxfuse/errors.hpp"
+
+namespace voxfuse {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+int choose_classes(const em::Data& d, const ClassifyOptions& o, Classification* out) {
+  if (o.classes > 0) return o.classes;
+  if (o.auto_min < 1 || o.auto_max > VF_EM_MAX_CLASSES || o.auto_min > o.auto_max)
+    throw Error("classify: --classes auto needs 1 <= min <= max <= 16");
+  int best = o.auto_min;
+  for (int K = o.auto_min; K <= o.auto_max; ++K) {
+    const double b = em::subsample_bic(d, K, o);
+    out->bic.emplace_back(K, b);
+    if (b < out->bic[best - o.auto_min].second) best = K;
+  }
+  return best;
+}
+
+// The model back in the input's units: mean = z * scale + centre, Sigma_ab * scale_a scale_b.
+std::vector<GaussianClass> to_input_units(const em::Model& m, const em::Data& d) {
+  std::vector<GaussianClass> out(m.K);
+  const int n = d.n;
+  for (int k = 0; k < m.K; ++k) {
+    out[k].weight = m.weight[k];
+    out[k].mean.resize(n);
+    out[k].covariance.resize(n * n);
+    for (int a = 0; a < n; ++a) out[k].mean[a] = m.mean[k][a] * d.scale[a] + d.centre[a];
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        out[k].covariance[a * n + b] = m.cov[k][a * n + b] * d.scale[a] * d.scale[b];
+  }
+  return out;
+}
+
+}  // namespace
+
+Classification classify(Device& device, const Study& study, const ClassifyOptions& o) {
+  Classification out;
+  out.options = o;
+  out.grid = study.grid;
+  out.device = device.describe();
+  const auto t0 = Clock::now();
+  const em::Data d = em::prepare(study, &out.warnings);
+  out.channels = d.n;
+  out.masked_voxels = d.voxels;
+  out.excluded_nonfinite = d.excluded_nonfinite;
+  out.seconds["prepare"] = since(t0);
+
+  // Initialise: K (given or by BIC), then the starting model.
+  auto t = Clock::now();
+  const int K = choose_classes(d, o, &out);
+  if (K < 1 || K > VF_EM_MAX_CLASSES)
+    throw Error("classify: " + std::to_string(K) + " classes asked for (1 to 16 supported)");
+  if (!o.init_means.empty() &&
+      (static_cast<int>(o.init_means.size()) != K ||
+       std::any_of(o.init_means.begin(), o.init_means.end(), [&](auto& m) { return (int)m.size() != d.n; })))
+    throw Error("classify: --init-means needs " + std::to_string(K) + " means of " +
+                std::to_string(d.n) + " values");
+  em::Model model = em::initialise(d, K, o, &out.warnings);
+  out.seconds["initialise"] = since(t);
+
+  // EM: E-step (neighbourhood weights from the previous posteriors), then M-step.
+  t = Clock::now();
+  auto em_device = std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
+  std::vector<int> reseeded;
+  bool first = true;
+  for (int it = 1; it <= std::max(1, o.max_iterations); ++it) {
+    const double ll = em_device->estep(model, !first);
+    if (!std::isfinite(ll))
+      throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));
+    out.log_likelihood.push_back(ll);
+    out.iterations = it;
+    if (o.on_iteration) o.on_iteration(it, ll);
+    const size_t L = out.log_likelihood.size();
+    // Converged only once the neighbourhood term is in play (the first E-step has none).
+    if (L >= 3 && std::fabs(ll - out.log_likelihood[L - 2]) <= o.tolerance * std::fabs(ll)) {
+      out.converged = true;
+      break;
+    }
+    if (it == o.max_iterations) break;
+    model = em::mstep(em_device->statistics(), model, o.covariance, o.covariance_floor, &reseeded,
+                      &out.warnings);
+    first = false;
+    if (model.K != em_device->classes()) {
+      em_device = std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
+      first = true;
+    }
+  }
+  out.seconds["em"] = since(t);
+
+  // Results: posteriors and labels, classes ordered by the mean of the first channel.
+  t = Clock::now();
+  std::vector<float> post;
+  std::vector<uint8_t> lab;
+  em_device->results(&post, &lab);
+  const int Kf = model.K;
+  std::vector<int> order(Kf);
+  std::iota(order.begin(), order.end(), 0);
+  if (o.init_means.empty())
+    std::stable_sort(order.begin(), order.end(),
+                     [&](int a, int b) { return model.mean[a][0] < model.mean[b][0]; });
+  std::vector<int> rank(Kf);
+  for (int k = 0; k < Kf; ++k) rank[order[k]] = k;
+  em::Model sorted = model;
+  for (int k = 0; k < Kf; ++k) {
+    sorted.mean[k] = model.mean[order[k]];
+    sorted.cov[k] = model.cov[order[k]];
+    sorted.weight[k] = model.weight[order[k]];
+  }
+  out.classes = Kf;
+  out.model = to_input_units(sorted, d);
+  const int64_t G = study.grid.voxels();
+  out.probabilities.assign(static_cast<size_t>(G) * Kf, 0.0f);
+  std::vector<uint8_t> labels(G, 0);
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const int64_t i = d.grid_index[v];
+    for (int k = 0; k < Kf; ++k) out.probabilities[rank[k] * G + i] = post[v * Kf + k];
+    labels[i] = static_cast<uint8_t>(rank[lab[v] - 1] + 1);
+  }
+  if (o.storage != ProbabilityType::F32) {
+    const float scale = o.storage == ProbabilityType::U8 ? 255.0f : 65535.0f;
+    const std::vector<uint16_t> q = em_device->quantised(scale);
+    out.quantised.assign(static_cast<size_t>(G) * Kf, 0);
+    for (int64_t v = 0; v < d.voxels; ++v)
+      for (int k = 0; k < Kf; ++k) out.quantised[rank[k] * G + d.grid_index[v]] = q[v * Kf + k];
+  }
+  out.labels.grid = study.grid;
+  out.labels.type = DataType::U8;
+  out.labels.bytes = std::move(labels);
+  out.seconds["results"] = since(t);
+  out.seconds["total"] = since(t0);
+  return out;
+}
+
+}  // namespace voxfuse

@@ -1,0 +1,192 @@
+// The EM kernels on the device (kernels/em_estep.cl, em_labels.cl). The study lives there in
+// a padded box, one plane per channel plus a mask plane, and the posteriors in two sets of K
+// planes used in turn; per iteration only the K class parameters go down and one row of sums
+// per work group comes back.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "classify/em_internal.hpp"
+#include "voxfuse/errors.hpp"
+
+namespace voxfuse::em {
+namespace {
+
+static_assert(sizeof(EmClass) == 4 * (VF_EM_MAX_CHANNELS + VF_EM_TRI + 4), "EmClass layout");
+static_assert(sizeof(EmParams) == 4 * (8 + 2 * (VF_EM_MAX_NEIGHBOURS + 1)), "EmParams layout");
+
+int weighting_code(Weighting w) {
+  switch (w) {
+    case Weighting::Paper: return VF_WEIGHT_PAPER;
+    case Weighting::Prior: return VF_WEIGHT_PRIOR;
+    case Weighting::Potts: return VF_WEIGHT_POTTS;
+    default: return VF_WEIGHT_NONE;
+  }
+}
+
+int stats_per_class(int n, Covariance cov) {
+  return 1 + n + (cov == Covariance::Diagonal ? n : n * (n + 1) / 2);
+}
+
+// Vector width: 16 floats where the device prefers wide vectors (AVX-512 CPUs), else 8.
+int vector_width(Device& d) {
+  const auto w = d.device().getInfo<CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT>();
+  return w >= 16 ? 16 : 8;
+}
+
+}  // namespace
+
+DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
+                   const NeighbourhoodOptions& nb)
+    : device_(device), d_(d), K_(K), cov_(cov), nb_(nb) {
+  if (K < 1 || K > VF_EM_MAX_CLASSES)
+    throw Error("classify: " + std::to_string(K) + " classes asked for (1 to " +
+                std::to_string(VF_EM_MAX_CLASSES) + " supported)");
+  const int n = d.n, columns = K * stats_per_class(n, cov) + 1;
+  // Box layout: a guard of one row-alignment on each side of every plane covers the widest
+  // vector and the -1 x offset of the first voxel.
+  guard_ = VF_EM_ROW_ALIGN;
+  plane_ = static_cast<size_t>(d.box_voxels()) + 2 * guard_;
+  rows_ = static_cast<size_t>(d.box_dims[1] * d.box_dims[2]);
+  group_ = 32;
+  while (group_ > 1 && group_ * columns * 4 > 32768) group_ /= 2;  // local terms fit in 32 KiB
+  groups_ = (rows_ + group_ - 1) / group_;
+
+  // The normalised channels and the mask, scattered into their planes.
+  std::vector<float> planes(plane_ * (n + 1), 0.0f);
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const size_t b = guard_ + static_cast<size_t>(d.box_index[v]);
+    for (int c = 0; c < n; ++c) planes[c * plane_ + b] = d.x[v * n + c];
+    planes[n * plane_ + b] = 1.0f;
+  }
+  x_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * n * 4, "EM channel planes",
+                     planes.data());
+  mask_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * 4, "EM mask plane",
+                        planes.data() + n * plane_);
+  voxel_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, d.box_index.size() * 4,
+                         "EM voxel indices", const_cast<int32_t*>(d.box_index.data()));
+  for (auto& p : post_) p = device.buffer(CL_MEM_READ_WRITE, plane_ * K * 4, "EM posterior planes");
+  classes_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmClass) * K, "EM class parameters");
+  params_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmParams), "EM parameters");
+  partial_ = device.buffer(CL_MEM_WRITE_ONLY, groups_ * columns * 4, "EM statistics partials");
+
+  // Programs: -D specialisations per channel count, class count, covariance and weighting.
+  const int w = weighting_code(nb.weighting);
+  const Neighbourhood stencil = w != VF_WEIGHT_NONE ? neighbourhood(d, nb) : Neighbourhood{};
+  const std::string common = "-DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
+                             " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") +
+                             " -DVF_W=" + std::to_string(vector_width(device)) +
+                             " -DVF_GROUP=" + std::to_string(group_);
+  estep_plain_ = device.kernel("em_estep.cl", "em_estep", common + " -DVF_WEIGHTING=0 -DVF_NB=0");
+  if (w != VF_WEIGHT_NONE)
+    estep_weighted_ = device.kernel("em_estep.cl", "em_estep",
+                                    common + " -DVF_WEIGHTING=" + std::to_string(w) +
+                                        " -DVF_NB=" + std::to_string(stencil.offset.size()));
+  labels_ = device.kernel("em_labels.cl", "em_labels", "-DVF_K=" + std::to_string(K));
+
+  EmParams p{};
+  p.row = static_cast<vf_int>(d.box_dims[0]);
+  p.rows = static_cast<vf_int>(rows_);
+  p.guard = static_cast<vf_int>(guard_);
+  p.plane = static_cast<vf_int>(plane_);
+  p.strength = static_cast<float>(nb.strength);
+  p.neighbours = static_cast<vf_int>(stencil.offset.size());
+  std::copy(stencil.offset.begin(), stencil.offset.end(), p.offset);
+  std::copy(stencil.weight.begin(), stencil.weight.end(), p.weight);
+  cl_guard("initialising EM buffers", [&] {
+    auto& q = device.queue();
+    // Posteriors outside the mask stay 0 in both sets: the kernel writes r * mask.
+    for (auto& b : post_) q.enqueueFillBuffer(b, 0.0f, 0, plane_ * K * 4);
+    q.enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof p, &p);
+  });
+}
+
+double DeviceEm::estep(const Model& m, bool use_neighbours) {
+  if (m.K != K_) throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
+  const std::vector<EmClass> cls = device_classes(m, cov_);
+  const bool weighted = use_neighbours && nb_.weighting != Weighting::None;
+  cl::Kernel& k = weighted ? estep_weighted_ : estep_plain_;
+  const int n = d_.n, S = stats_per_class(n, cov_), columns = K_ * S + 1;
+  std::vector<float> part(groups_ * columns);
+  cl_guard("running the E-step and M-step statistics (kernel em_estep)", [&] {
+    auto& q = device_.queue();
+    q.enqueueWriteBuffer(classes_, CL_FALSE, 0, sizeof(EmClass) * K_, cls.data());
+    k.setArg(0, x_);
+    k.setArg(1, mask_);
+    k.setArg(2, post_[current_]);
+    k.setArg(3, post_[1 - current_]);
+    k.setArg(4, classes_);
+    k.setArg(5, params_);
+    k.setArg(6, partial_);
+    q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(groups_ * group_), cl::NDRange(group_));
+    q.enqueueReadBuffer(partial_, CL_TRUE, 0, part.size() * 4, part.data());
+  });
+  current_ = 1 - current_;
+  // Work-group partials are added on the host in double.
+  std::vector<double> sum(columns, 0.0);
+  for (size_t g = 0; g < groups_; ++g)
+    for (int j = 0; j < columns; ++j) sum[j] += part[g * columns + j];
+  Stats st(n, K_);
+  for (int c = 0; c < K_; ++c) {
+    const double* a = &sum[static_cast<size_t>(c) * S];
+    st.r[c] = a[0];
+    for (int j = 0; j < n; ++j) st.rx[c * n + j] = a[1 + j];
+    int t = 1 + n;
+    for (int r = 0; r < n; ++r) {
+      if (cov_ == Covariance::Diagonal) {
+        st.rxx[(c * n + r) * n + r] = a[t++];
+        continue;
+      }
+      for (int j = 0; j <= r; ++j, ++t) st.rxx[(c * n + r) * n + j] = st.rxx[(c * n + j) * n + r] = a[t];
+    }
+  }
+  stats_last_ = st;
+  return sum[columns - 1];
+}
+
+Stats DeviceEm::statistics() { return stats_last_; }
+
+void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised) {
+  const size_t N = static_cast<size_t>(d_.voxels);
+  labels_.setArg(0, voxel_);
+  labels_.setArg(1, post_[current_]);
+  labels_.setArg(2, static_cast<cl_int>(N));
+  labels_.setArg(3, static_cast<cl_int>(plane_));
+  labels_.setArg(4, static_cast<cl_int>(guard_));
+  labels_.setArg(5, scale);
+  labels_.setArg(6, labels);
+  labels_.setArg(7, quantised);
+  device_.queue().enqueueNDRangeKernel(labels_, cl::NullRange, cl::NDRange(N));
+}
+
+void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {
+  const size_t N = static_cast<size_t>(d_.voxels);
+  labels->resize(N);
+  std::vector<float> planes(plane_ * K_);
+  cl_guard("computing labels (kernel em_labels)", [&] {
+    cl::Buffer lab = device_.buffer(CL_MEM_WRITE_ONLY, N, "EM labels");
+    cl::Buffer unused = device_.buffer(CL_MEM_WRITE_ONLY, 16, "EM quantised (unused)");
+    labels_kernel(0.0f, lab, unused);
+    device_.queue().enqueueReadBuffer(lab, CL_FALSE, 0, N, labels->data());
+    device_.queue().enqueueReadBuffer(post_[current_], CL_TRUE, 0, planes.size() * 4, planes.data());
+  });
+  post->resize(N * K_);
+  for (size_t v = 0; v < N; ++v)
+    for (int k = 0; k < K_; ++k) (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+}
+
+std::vector<uint16_t> DeviceEm::quantised(float scale) {
+  const size_t N = static_cast<size_t>(d_.voxels);
+  std::vector<uint16_t> q16(N * K_);
+  cl_guard("quantising posteriors (kernel em_labels)", [&] {
+    cl::Buffer lab = device_.buffer(CL_MEM_WRITE_ONLY, N, "EM labels");
+    cl::Buffer qb = device_.buffer(CL_MEM_WRITE_ONLY, q16.size() * 2, "EM quantised posteriors");
+    labels_kernel(scale, lab, qb);
+    device_.queue().enqueueReadBuffer(qb, CL_TRUE, 0, q16.size() * 2, q16.data());
+  });
+  return q16;
+}
+
+}  // namespace voxfuse::em

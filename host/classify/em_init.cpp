@@ -1,0 +1,196 @@
+// Starting models for EM: the user's means, or seeded k-means++ with restarts on a subsample,
+// each refined by a short plain EM (double, host) so the best start is chosen by likelihood.
+// Also the BIC used by --classes auto.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "classify/em_internal.hpp"
+#include "voxfuse/errors.hpp"
+
+namespace voxfuse::em {
+namespace {
+
+double dist2(const float* x, const std::vector<double>& c, int n) {
+  double s = 0;
+  for (int j = 0; j < n; ++j) s += (x[j] - c[j]) * (x[j] - c[j]);
+  return s;
+}
+
+int nearest(const float* x, const std::vector<std::vector<double>>& centres, int n) {
+  int best = 0;
+  for (size_t k = 1; k < centres.size(); ++k)
+    if (dist2(x, centres[k], n) < dist2(x, centres[best], n)) best = static_cast<int>(k);
+  return best;
+}
+
+// Weights, means and covariances of a hard assignment to the nearest centre.
+Model model_from_centres(const Data& s, std::vector<std::vector<double>> centres, double floor) {
+  const int n = s.n, K = static_cast<int>(centres.size());
+  Stats st(n, K);
+  for (int64_t v = 0; v < s.voxels; ++v) {
+    const float* x = &s.x[v * n];
+    const int k = nearest(x, centres, n);
+    st.r[k] += 1;
+    for (int a = 0; a < n; ++a) {
+      st.rx[k * n + a] += x[a];
+      for (int c = 0; c < n; ++c) st.rxx[(k * n + a) * n + c] += x[a] * x[c];
+    }
+  }
+  Model m;
+  m.n = n;
+  m.K = K;
+  m.mean = centres;
+  m.cov.assign(K, std::vector<double>(n * n, 0.0));
+  m.weight.assign(K, 1.0 / K);
+  for (int k = 0; k < K; ++k) {
+    for (int a = 0; a < n; ++a) m.cov[k][a * n + a] = 0.1;  // used only if the cell is empty
+    if (st.r[k] < n + 1) continue;
+    m.weight[k] = st.r[k] / s.voxels;
+    for (int a = 0; a < n; ++a) m.mean[k][a] = st.rx[k * n + a] / st.r[k];
+    for (int a = 0; a < n; ++a)
+      for (int c = 0; c < n; ++c)
+        m.cov[k][a * n + c] = st.rxx[(k * n + a) * n + c] / st.r[k] - m.mean[k][a] * m.mean[k][c] +
+                              (a == c ? floor : 0.0);
+  }
+  double w = 0;
+  for (double x : m.weight) w += x;
+  for (double& x : m.weight) x /= w;
+  return m;
+}
+
+// k-means++ seeding (D^2 sampling) followed by Lloyd iterations.
+std::vector<std::vector<double>> kmeans(const Data& s, int K, std::mt19937_64& rng, int* distinct) {
+  const int n = s.n;
+  std::vector<std::vector<double>> c;
+  auto point = [&](int64_t v) { return std::vector<double>(&s.x[v * n], &s.x[v * n] + n); };
+  c.push_back(point(static_cast<int64_t>(rng() % static_cast<uint64_t>(s.voxels))));
+  std::vector<double> d2(s.voxels);
+  *distinct = 1;
+  for (int k = 1; k < K; ++k) {
+    double total = 0;
+    for (int64_t v = 0; v < s.voxels; ++v) {
+      d2[v] = std::numeric_limits<double>::infinity();
+      for (const auto& cc : c) d2[v] = std::min(d2[v], dist2(&s.x[v * n], cc, n));
+      total += d2[v];
+    }
+    if (!(total > 0)) {  // every voxel sits on a centre: fewer distinct values than classes
+      c.push_back(c.back());
+      continue;
+    }
+    double pick = std::uniform_real_distribution<double>(0, total)(rng);
+    int64_t v = 0;
+    for (; v < s.voxels - 1 && pick > d2[v]; ++v) pick -= d2[v];
+    c.push_back(point(v));
+    ++*distinct;
+  }
+  for (int it = 0; it < 50; ++it) {
+    std::vector<std::vector<double>> sum(K, std::vector<double>(n, 0.0));
+    std::vector<double> cnt(K, 0.0);
+    for (int64_t v = 0; v < s.voxels; ++v) {
+      const int k = nearest(&s.x[v * n], c, n);
+      cnt[k] += 1;
+      for (int a = 0; a < n; ++a) sum[k][a] += s.x[v * n + a];
+    }
+    double moved = 0;
+    for (int k = 0; k < K; ++k) {
+      if (cnt[k] == 0) continue;
+      for (int a = 0; a < n; ++a) {
+        const double m = sum[k][a] / cnt[k];
+        moved = std::max(moved, std::fabs(m - c[k][a]));
+        c[k][a] = m;
+      }
+    }
+    if (moved < 1e-4) break;
+  }
+  return c;
+}
+
+// A start from the first channel alone: a 1D mixture from quantile means, whose posteriors
+// then give the n-dimensional means, covariances and weights. Classes are ordered by the
+// first channel in the end, and one channel separates the classes' order well in most studies.
+Model first_channel_start(const Data& s, int K, const ClassifyOptions& o) {
+  Data one;
+  one.n = 1;
+  one.voxels = s.voxels;
+  one.x.resize(s.voxels);
+  for (int64_t v = 0; v < s.voxels; ++v) one.x[v] = s.x[v * s.n];
+  std::vector<float> sorted = one.x;
+  std::sort(sorted.begin(), sorted.end());
+  Model m1;
+  m1.n = 1;
+  m1.K = K;
+  for (int k = 0; k < K; ++k) {
+    m1.mean.push_back({sorted[static_cast<size_t>((k + 0.5) / K * (s.voxels - 1))]});
+    m1.cov.push_back({1.0 / (K * K) + o.covariance_floor});
+    m1.weight.push_back(1.0 / K);
+  }
+  m1 = reference_fit(one, m1, Covariance::Diagonal, o.covariance_floor, 50, 1e-6, nullptr);
+  std::vector<double> post(s.voxels * static_cast<int64_t>(m1.K));
+  NeighbourhoodOptions none;
+  none.weighting = Weighting::None;
+  reference_estep(one, m1, Covariance::Diagonal, none, false, {}, &post);
+  Model start;
+  start.n = s.n;
+  start.K = m1.K;
+  start.mean.assign(m1.K, std::vector<double>(s.n, 0.0));
+  start.cov.assign(m1.K, std::vector<double>(s.n * s.n, 0.0));
+  start.weight.assign(m1.K, 1.0 / m1.K);
+  return mstep(reference_stats(s, m1.K, post), start, o.covariance, o.covariance_floor, nullptr, nullptr);
+}
+
+}  // namespace
+
+Model initialise(const Data& d, int K, const ClassifyOptions& o, std::vector<std::string>* warnings) {
+  const Data s = subsample(d, o.init_subsample, o.seed);
+  if (!o.init_means.empty()) {
+    // The user's means, normalised like the data; covariances from a nearest-mean split.
+    std::vector<std::vector<double>> c;
+    for (const auto& m : o.init_means) {
+      std::vector<double> z(d.n);
+      for (int a = 0; a < d.n; ++a) z[a] = (m[a] - d.centre[a]) / d.scale[a];
+      c.push_back(z);
+    }
+    return model_from_centres(s, c, o.covariance_floor);
+  }
+  std::mt19937_64 rng(o.seed);
+  Model best;
+  double best_ll = -std::numeric_limits<double>::infinity();
+  int most_distinct = 0;
+  for (int r = 0; r < std::max(1, o.init_restarts); ++r) {
+    int distinct = 0;
+    Model m = model_from_centres(s, kmeans(s, K, rng, &distinct), o.covariance_floor);
+    most_distinct = std::max(most_distinct, distinct);
+    double ll = 0;
+    m = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll);
+    if (m.K == K && ll > best_ll) best_ll = ll, best = m;
+    if (best.K == 0) best = m;  // keep something even if every restart lost a class
+  }
+  // One more candidate: the first-channel start (see above); the likelihood decides.
+  if (K > 1) {
+    double ll = 0;
+    Model m = reference_fit(s, first_channel_start(s, K, o), o.covariance, o.covariance_floor, 30,
+                            1e-5, &ll);
+    if (m.K == K && ll > best_ll) best_ll = ll, best = m;
+  }
+  if (most_distinct < K && warnings)
+    warnings->push_back("the data hold only " + std::to_string(most_distinct) +
+                        " distinct starting points for " + std::to_string(K) + " classes");
+  return best;
+}
+
+double subsample_bic(const Data& d, int K, const ClassifyOptions& o) {
+  ClassifyOptions oo = o;
+  oo.init_restarts = std::min(o.init_restarts, 2);
+  const Data s = subsample(d, o.init_subsample, o.seed);
+  Model m = initialise(s, K, oo, nullptr);
+  double ll = 0;
+  m = reference_fit(s, m, o.covariance, o.covariance_floor, 60, 1e-6, &ll);
+  const int n = d.n;
+  const double per_class = n + (o.covariance == Covariance::Full ? n * (n + 1) / 2.0 : n) + 1;
+  const double params = m.K * per_class - 1;
+  return -2.0 * ll + params * std::log(static_cast<double>(s.voxels));
+}
+
+}  // namespace voxfuse::em

@@ -1,0 +1,127 @@
+// Internal pieces of the EM classifier, shared by the driver (em.cpp), the device side
+// (em_device.cpp), the model algebra (em_model.cpp), initialisation (em_init.cpp) and the
+// scalar double reference (em_reference.cpp) that the tests compare the kernels with.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/em_shared.h"
+#include "voxfuse/classify.hpp"
+
+namespace voxfuse::em {
+
+/// The masked voxels, normalised per channel (z = (x - centre) / scale), and where they sit
+/// in a box around the mask padded by one voxel (so every neighbour index is valid).
+struct Data {
+  int n = 0;
+  int64_t voxels = 0;
+  std::vector<float> x;             ///< voxels * n
+  std::vector<int32_t> box_index;   ///< voxels
+  std::vector<int64_t> grid_index;  ///< voxels, index into the study's grid
+  std::array<int64_t, 3> box_dims = {0, 0, 0};
+  std::array<double, 3> spacing = {1, 1, 1};
+  std::vector<double> centre, scale;  ///< per channel
+  int64_t excluded_nonfinite = 0;
+  int64_t box_voxels() const { return box_dims[0] * box_dims[1] * box_dims[2]; }
+};
+
+/// Gathers the in-mask, finite voxels; throws Error when none remain.
+Data prepare(const Study& study, std::vector<std::string>* warnings);
+
+/// The model in normalised units.
+struct Model {
+  int n = 0, K = 0;
+  std::vector<std::vector<double>> mean;  ///< K x n
+  std::vector<std::vector<double>> cov;   ///< K x (n*n)
+  std::vector<double> weight;             ///< K
+};
+
+/// Sufficient statistics per class: sum r, sum r x (n), sum r x x^T (n*n, full).
+struct Stats {
+  int n = 0, K = 0;
+  std::vector<double> r, rx, rxx;  ///< K, K*n, K*n*n
+  Stats(int n_, int K_) : n(n_), K(K_), r(K_), rx(K_ * n_), rxx(K_ * n_ * n_) {}
+};
+
+/// M-step: weights, means, covariances (floored; diagonal if asked). A class that empties is
+/// re-seeded by splitting the largest class, once; if it empties again it is removed.
+Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
+            std::vector<int>* reseeded, std::vector<std::string>* warnings);
+
+/// A covariance's Cholesky factor L (Sigma = L L^T) as L^-1 (n*n, lower) and the Gaussian's
+/// log normalising constant -n/2 log 2 pi - sum log L_rr. Diagonal: only the diagonal is used.
+struct Factor {
+  std::vector<double> inv_l;
+  double log_norm = 0;
+};
+Factor factor(const std::vector<double>& cov, int n, Covariance c);
+/// log N(x | mean, Sigma) through a factor.
+double log_gaussian(const float* x, const std::vector<double>& mean, const Factor& f, int n);
+
+/// Device layout of a model: mean, packed L^-1, log normalising constant, log beta.
+std::vector<EmClass> device_classes(const Model& m, Covariance cov);
+
+/// Offsets (in box indices) and weights of the neighbourhood.
+struct Neighbourhood {
+  std::vector<int32_t> offset;
+  std::vector<float> weight;
+};
+Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
+
+/// Starting model: given means, else seeded k-means++ with restarts on a subsample, each
+/// refined by a short plain EM on that subsample; the best log-likelihood wins.
+Model initialise(const Data& d, int K, const ClassifyOptions& o, std::vector<std::string>* warnings);
+
+/// BIC of a plain mixture with K classes fitted on a subsample (for --classes auto).
+double subsample_bic(const Data& d, int K, const ClassifyOptions& o);
+
+/// A subsample of d (no spatial structure kept): every voxel when d is small enough.
+Data subsample(const Data& d, int64_t count, uint64_t seed);
+
+// --- Scalar double references of the kernels ---
+
+/// E-step over all voxels. prev/post hold K values per box voxel; weighting applies only when
+/// use_neighbours. Returns the (penalised) log-likelihood.
+double reference_estep(const Data& d, const Model& m, Covariance cov,
+                       const NeighbourhoodOptions& nb, bool use_neighbours,
+                       const std::vector<double>& prev, std::vector<double>* post);
+Stats reference_stats(const Data& d, int K, const std::vector<double>& post);
+/// A complete plain EM in double (no neighbourhood), for initialisation and tests.
+Model reference_fit(const Data& d, Model m, Covariance cov, double floor, int iterations,
+                    double tolerance, double* loglik);
+
+/// The E-step and statistics on the device: data uploaded once, posteriors stay there.
+/// Posteriors live in K planes of a padded box (see kernels/em_estep.cl).
+class DeviceEm {
+ public:
+  DeviceEm(Device& device, const Data& d, int K, Covariance cov, const NeighbourhoodOptions& nb);
+  /// One E-step with model m (use_neighbours false for the first one) followed by the
+  /// reduction of its M-step statistics. Returns the (penalised) log-likelihood.
+  double estep(const Model& m, bool use_neighbours);
+  /// The statistics of the last E-step's posteriors.
+  Stats statistics();
+  /// Posteriors of the masked voxels (voxels * K) and labels (1 + argmax).
+  void results(std::vector<float>* post, std::vector<uint8_t>* labels);
+  /// Largest-remainder quantisation to `scale` (255 or 65535) per voxel, on the device.
+  std::vector<uint16_t> quantised(float scale);
+  int classes() const { return K_; }
+
+ private:
+  void labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised);
+  Device& device_;
+  const Data& d_;
+  int K_;
+  Covariance cov_;
+  NeighbourhoodOptions nb_;
+  size_t guard_ = 0, plane_ = 0, rows_ = 0;     ///< box layout (see EmParams)
+  size_t group_ = 32, groups_ = 0;              ///< work groups of em_estep (one row per item)
+  Stats stats_last_{0, 0};
+  cl::Buffer x_, mask_, voxel_, post_[2], classes_, params_, partial_;
+  int current_ = 0;  ///< which post_ set holds the latest posteriors
+  cl::Kernel estep_plain_, estep_weighted_, labels_;
+};
+
+}  // namespace voxfuse::em

@@ -1,0 +1,151 @@
+// What classify() produces on disk: probability maps, labels, a picture and a JSON report;
+// plus names of the options and the Dice coefficient.
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "voxfuse/classify.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/slices.hpp"
+
+namespace voxfuse {
+
+const char* weighting_name(Weighting w) {
+  switch (w) {
+    case Weighting::None: return "none";
+    case Weighting::Paper: return "paper";
+    case Weighting::Prior: return "prior";
+    default: return "potts";
+  }
+}
+
+Weighting parse_weighting(const std::string& s) {
+  for (Weighting w : {Weighting::None, Weighting::Paper, Weighting::Prior, Weighting::Potts})
+    if (s == weighting_name(w)) return w;
+  throw Error("unknown weighting \"" + s + "\" (none, paper, prior, potts)");
+}
+
+ProbabilityType parse_probability_type(const std::string& s) {
+  if (s == "f32") return ProbabilityType::F32;
+  if (s == "u16") return ProbabilityType::U16;
+  if (s == "u8") return ProbabilityType::U8;
+  throw Error("unknown probability type \"" + s + "\" (f32, u16, u8)");
+}
+
+double dice(const Volume& a, const Volume& b, int label) {
+  if (a.voxels() != b.voxels()) throw Error("dice: volumes of different sizes");
+  int64_t both = 0, na = 0, nb = 0;
+  for (int64_t i = 0; i < a.voxels(); ++i) {
+    const bool x = std::lround(a.value(i)) == label, y = std::lround(b.value(i)) == label;
+    both += x && y;
+    na += x;
+    nb += y;
+  }
+  return na + nb ? 2.0 * both / double(na + nb) : 1.0;
+}
+
+namespace {
+
+// Class colours: the first paper's four (red, green, blue, white), then more distinct hues.
+const std::array<float, 3> kPalette[16] = {
+    {0.9f, 0.15f, 0.1f}, {0.1f, 0.8f, 0.2f}, {0.15f, 0.3f, 1.0f}, {1, 1, 1},
+    {1, 0.85f, 0.1f},    {0.9f, 0.2f, 0.9f}, {0.1f, 0.9f, 0.9f},  {1, 0.55f, 0.1f},
+    {0.6f, 0.4f, 0.2f},  {0.5f, 0.5f, 0.5f}, {0.6f, 1, 0.6f},     {0.6f, 0.6f, 1},
+    {1, 0.6f, 0.6f},     {0.4f, 0, 0.6f},    {0, 0.4f, 0.4f},     {0.8f, 0.8f, 0.4f}};
+
+std::string class_name(const std::vector<std::string>& names, int k) {
+  return k < static_cast<int>(names.size()) ? names[k] : "class " + std::to_string(k + 1);
+}
+
+// Eq. 2 of the first paper on axial, coronal and sagittal mid-slices, with a legend.
+Image classes_picture(Device& device, const Classification& c,
+                      const std::vector<std::string>& names) {
+  // The renderer shares the device; the no-op deleter leaves its lifetime to the caller.
+  SliceRenderer r(std::shared_ptr<Device>(&device, [](Device*) {}), c.grid, c.probabilities, c.classes);
+  SliceStyle s;
+  std::vector<std::string> labels;
+  std::vector<std::array<float, 3>> colours;
+  for (int k = 0; k < c.classes; ++k) {
+    s.colours.push_back(kPalette[k]);
+    s.windows.push_back({0, 1});
+    labels.push_back(class_name(names, k));
+    colours.push_back(kPalette[k]);
+  }
+  std::vector<Image> tiles;
+  for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal}) tiles.push_back(r.render(s, mid_slice(c.grid, a)));
+  return add_legend(tile_images(tiles, 3), labels, colours);
+}
+
+}  // namespace
+
+std::string classification_report(const Classification& c) {
+  nlohmann::json j;
+  j["device"] = c.device;
+  j["channels"] = c.channels;
+  j["classes"] = c.classes;
+  j["masked_voxels"] = c.masked_voxels;
+  j["excluded_nonfinite_voxels"] = c.excluded_nonfinite;
+  j["iterations"] = c.iterations;
+  j["converged"] = c.converged;
+  j["log_likelihood"] = c.log_likelihood;
+  const auto& o = c.options;
+  j["options"] = {{"covariance", o.covariance == Covariance::Full ? "full" : "diagonal"},
+                  {"weighting", weighting_name(o.neighbourhood.weighting)},
+                  {"strength", o.neighbourhood.strength},
+                  {"connectivity", o.neighbourhood.connectivity},
+                  {"include_self", o.neighbourhood.include_self},
+                  {"distance_weighted", o.neighbourhood.distance_weighted},
+                  {"max_iterations", o.max_iterations},
+                  {"tolerance", o.tolerance},
+                  {"covariance_floor", o.covariance_floor},
+                  {"seed", o.seed}};
+  for (const auto& m : c.model)
+    j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
+  for (const auto& [K, b] : c.bic) j["bic"].push_back({{"classes", K}, {"bic", b}});
+  j["seconds"] = c.seconds;
+  j["warnings"] = c.warnings;
+  return j.dump(2);
+}
+
+std::vector<std::string> write_classification(Device& device, const Classification& c,
+                                              const std::string& dir,
+                                              const std::vector<std::string>& names) {
+  const ProbabilityType type = c.options.storage;
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error(dir + ": cannot create the output folder: " + ec.message());
+  std::vector<std::string> files;
+  const int64_t G = c.grid.voxels();
+  for (int k = 0; k < c.classes; ++k) {
+    std::vector<float> p(c.probabilities.begin() + k * G, c.probabilities.begin() + (k + 1) * G);
+    Volume v = Volume::from_float(c.grid, p);
+    if (type != ProbabilityType::F32) {
+      // Quantised so that every voxel's K values add up to the full scale exactly, stored
+      // with scl_slope = 1 / scale so readers see probabilities in [0, 1].
+      const double scale = type == ProbabilityType::U8 ? 255.0 : 65535.0;
+      std::vector<float> q(G, 0.0f);
+      for (int64_t i = 0; i < G; ++i) q[i] = c.quantised[k * G + i];
+      v = Volume::from_float_as(c.grid, q, type == ProbabilityType::U8 ? DataType::U8 : DataType::U16);
+      v.scl_slope = 1.0 / scale;
+    }
+    files.push_back(dir + "/prob_" + std::to_string(k + 1) + ".nii.gz");
+    write_nifti(files.back(), v);
+  }
+  files.push_back(dir + "/labels.nii.gz");
+  write_nifti(files.back(), c.labels);
+  files.push_back(dir + "/classes.png");
+  write_image(files.back(), classes_picture(device, c, names));
+  files.push_back(dir + "/report.json");
+  write_atomically(files.back(), [&](const std::string& tmp) {
+    std::ofstream f(tmp);
+    f << classification_report(c) << "\n";
+    if (!f) throw Error(files.back() + ": write failed");
+  });
+  return files;
+}
+
+}  // namespace voxfuse

@@ -1,0 +1,97 @@
+// Classification of a study into K tissue probabilities with a neighbourhood-weighted Gaussian
+// mixture fitted by EM (the first paper's section 3, Eq. 1), on an OpenCL device.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "voxfuse/device.hpp"
+#include "voxfuse/study.hpp"
+#include "voxfuse/volume.hpp"
+
+namespace voxfuse {
+
+enum class Covariance { Full, Diagonal };
+/// How the neighbourhood weight W_ik enters the E-step (see the README's model section).
+enum class Weighting { None, Paper, Prior, Potts };
+enum class ProbabilityType { F32, U16, U8 };
+
+const char* weighting_name(Weighting w);
+Weighting parse_weighting(const std::string& s);
+ProbabilityType parse_probability_type(const std::string& s);
+
+struct NeighbourhoodOptions {
+  Weighting weighting = Weighting::Prior;
+  double strength = 0.5;          ///< s: exponent (paper), prior mix (prior) or Potts beta
+  int connectivity = 26;          ///< 6, 18 or 26
+  bool include_self = false;      ///< count the voxel's own previous posterior in W
+  bool distance_weighted = true;  ///< weight neighbours by 1 / physical distance
+};
+
+struct ClassifyOptions {
+  int classes = 3;  ///< K; 0 = choose by BIC over [auto_min, auto_max]
+  int auto_min = 2, auto_max = 8;
+  Covariance covariance = Covariance::Diagonal;
+  NeighbourhoodOptions neighbourhood;
+  int max_iterations = 100;
+  double tolerance = 1e-5;       ///< on the relative change of the log-likelihood
+  double covariance_floor = 1e-3;  ///< fraction of each channel's variance added / kept
+  uint64_t seed = 1;
+  int64_t init_subsample = 60000;  ///< voxels for k-means++ and the start-up EM
+  int init_restarts = 4;
+  std::vector<std::vector<double>> init_means;  ///< K x n in input units; empty: k-means++
+  /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
+  /// K values add up to the full scale exactly.
+  ProbabilityType storage = ProbabilityType::F32;
+  /// Progress per iteration (iteration, log-likelihood); may be empty.
+  std::function<void(int, double)> on_iteration;
+};
+
+/// One fitted class in the input's units.
+struct GaussianClass {
+  std::vector<double> mean;        ///< n
+  std::vector<double> covariance;  ///< n x n, row-major
+  double weight = 0;               ///< beta_k
+};
+
+struct Classification {
+  Grid grid;
+  int channels = 0, classes = 0;
+  std::vector<GaussianClass> model;
+  std::vector<float> probabilities;  ///< K planar volumes on grid (0 outside the mask)
+  std::vector<uint16_t> quantised;   ///< K planar volumes on grid when storage is u8 / u16
+  Volume labels;                     ///< u8: 0 outside the mask, 1..K inside
+  std::vector<double> log_likelihood;  ///< trace, one per iteration
+  int iterations = 0;
+  bool converged = false;
+  int64_t masked_voxels = 0;
+  int64_t excluded_nonfinite = 0;  ///< NaN / Inf voxels left out of the mask
+  std::vector<std::string> warnings;
+  std::vector<std::pair<int, double>> bic;  ///< (K, BIC) when K was chosen automatically
+  std::map<std::string, double> seconds;    ///< time per stage
+  std::string device;
+  ClassifyOptions options;
+};
+
+/// Fits the mixture on the study's masked voxels (mask: the study's, else voxels where any
+/// channel is non-zero) and returns probabilities, labels and the model. Throws Error on an
+/// empty mask, too many channels or classes, or a study of one constant value per class.
+Classification classify(Device& device, const Study& study, const ClassifyOptions& options);
+
+/// Writes prob_<k>.nii.gz (in the options' storage type), labels.nii.gz, classes.png (drawn
+/// on device) and report.json into dir; returns the paths.
+std::vector<std::string> write_classification(Device& device, const Classification& c,
+                                              const std::string& dir,
+                                              const std::vector<std::string>& class_names = {});
+
+/// The report as JSON text (means, covariances, weights, K, trace, timings, device).
+std::string classification_report(const Classification& c);
+
+/// Dice of label k between two label volumes (restricted to voxels where either is non-zero).
+double dice(const Volume& a, const Volume& b, int label);
+
+}  // namespace voxfuse

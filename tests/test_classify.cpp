@@ -1,0 +1,303 @@
+// Classification: the EM kernels against their double reference, recovery of a synthetic
+// mixture, stability where the model degenerates, determinism and quantisation.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "classify/em_internal.hpp"
+#include "test_util.hpp"
+#include "voxfuse/classify.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
+
+using namespace voxfuse;
+
+namespace {
+
+// Declared tolerances: float kernels against the double reference.
+constexpr test::Tolerance kPosterior{2e-4, 0};   // per posterior
+constexpr test::Tolerance kStats{1e-2, 2e-5};    // sums over ~5000 voxels
+constexpr test::Tolerance kLogLik{1e-2, 2e-6};
+
+std::shared_ptr<Device> device() {
+  static std::shared_ptr<Device> d = Device::open();
+  return d;
+}
+
+// Three blobs (spheres) in a background class, n channels, Gaussian noise: a spatially
+// structured mixture with known means.
+Study blobs(int n, double noise, uint64_t seed, std::array<int64_t, 3> dims = {24, 20, 18}) {
+  Grid g;
+  g.dims = dims;
+  g.spacing = {1.0, 1.2, 2.0};
+  g.affine = affine_from_spacing(g.spacing);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise_d(0, noise);
+  const double means[4][3] = {{10, 80, 30}, {40, 20, 60}, {70, 60, 10}, {100, 40, 90}};
+  std::vector<std::vector<float>> ch(n, std::vector<float>(g.voxels()));
+  for (int64_t z = 0; z < dims[2]; ++z)
+    for (int64_t y = 0; y < dims[1]; ++y)
+      for (int64_t x = 0; x < dims[0]; ++x) {
+        int k = 0;
+        const double cx = x - dims[0] / 2.0, cy = y - dims[1] / 2.0, cz = z - dims[2] / 2.0;
+        if (cx * cx + cy * cy + cz * cz < 30) k = 3;
+        else if (cx < -3) k = 1;
+        else if (cy > 3) k = 2;
+        for (int c = 0; c < n; ++c) ch[c][g.index(x, y, z)] = float(means[k][c] + noise_d(rng));
+      }
+  std::vector<Volume> vols;
+  for (int c = 0; c < n; ++c) vols.push_back(Volume::from_float(g, ch[c]));
+  return make_study(std::move(vols), {});
+}
+
+em::Model start_model(const em::Data& d, int K, Covariance cov) {
+  ClassifyOptions o;
+  o.covariance = cov;
+  return em::initialise(d, K, o, nullptr);
+}
+
+}  // namespace
+
+// The E-step and statistics kernels equal the double reference for every weighting.
+class EmKernels : public ::testing::TestWithParam<std::tuple<int, Covariance, Weighting>> {};
+
+TEST_P(EmKernels, MatchReference) {
+  const auto [n, cov, weighting] = GetParam();
+  const Study st = blobs(n, 8.0, 3);
+  const em::Data d = em::prepare(st, nullptr);
+  const int K = 4;
+  const em::Model m = start_model(d, K, cov);
+  NeighbourhoodOptions nb;
+  nb.weighting = weighting;
+  nb.strength = weighting == Weighting::Prior ? 0.6 : 1.5;
+  em::DeviceEm dev(*device(), d, K, cov, nb);
+  // Step 1 (plain) gives the previous posteriors; step 2 uses the neighbourhood.
+  std::vector<double> ref1(d.box_voxels() * K, 0.0), ref2(d.box_voxels() * K, 0.0);
+  const double ll1 = em::reference_estep(d, m, cov, nb, false, ref1, &ref1);
+  EXPECT_TRUE(kLogLik.ok(dev.estep(m, false), ll1));
+  const double ll2 = em::reference_estep(d, m, cov, nb, true, ref1, &ref2);
+  EXPECT_TRUE(kLogLik.ok(dev.estep(m, true), ll2)) << "weighted log-likelihood";
+  std::vector<float> post;
+  std::vector<uint8_t> labels;
+  dev.results(&post, &labels);
+  for (int64_t v = 0; v < d.voxels; ++v)
+    for (int k = 0; k < K; ++k)
+      ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
+          << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
+          << " reference " << ref2[d.box_index[v] * K + k];
+  const em::Stats a = dev.statistics(), b = em::reference_stats(d, K, ref2);
+  for (int k = 0; k < K; ++k) {
+    ASSERT_TRUE(kStats.ok(a.r[k], b.r[k])) << "sum r, class " << k;
+    for (int c = 0; c < n; ++c) ASSERT_TRUE(kStats.ok(a.rx[k * n + c], b.rx[k * n + c]));
+    for (int r = 0; r < n; ++r) {
+      ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + r], b.rxx[(k * n + r) * n + r]));
+      if (cov == Covariance::Full)
+        for (int c = 0; c < n; ++c) ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + c], b.rxx[(k * n + r) * n + c]));
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    AllVariants, EmKernels,
+    ::testing::Combine(::testing::Values(1, 3), ::testing::Values(Covariance::Full, Covariance::Diagonal),
+                       ::testing::Values(Weighting::None, Weighting::Paper, Weighting::Prior,
+                                         Weighting::Potts)));
+
+TEST(Classify, RecoversSyntheticMixture) {
+  const Study st = blobs(3, 6.0, 5, {32, 28, 24});
+  ClassifyOptions o;
+  o.classes = 4;
+  o.covariance = Covariance::Full;
+  const Classification c = classify(*device(), st, o);
+  ASSERT_EQ(c.classes, 4);
+  // Ordered by the first channel's mean: 10, 40, 70, 100.
+  const double want[4][3] = {{10, 80, 30}, {40, 20, 60}, {70, 60, 10}, {100, 40, 90}};
+  for (int k = 0; k < 4; ++k) {
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(c.model[k].mean[a], want[k][a], 1.0) << k << "," << a;
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(std::sqrt(c.model[k].covariance[a * 3 + a]), 6.0, 0.8);
+    EXPECT_NEAR(c.model[k].covariance[0 * 3 + 1], 0.0, 6.0) << "channels independent";
+  }
+  EXPECT_TRUE(c.converged);
+}
+
+TEST(Classify, SameSeedSameLabels) {
+  const Study st = blobs(2, 12.0, 9);
+  ClassifyOptions o;
+  o.classes = 4;
+  const Classification a = classify(*device(), st, o), b = classify(*device(), st, o);
+  EXPECT_EQ(a.labels.bytes, b.labels.bytes);
+  EXPECT_EQ(a.probabilities, b.probabilities);
+}
+
+TEST(Classify, ProbabilitiesSumToOneAndQuantiseExactly) {
+  const Study st = blobs(2, 15.0, 2);
+  for (ProbabilityType t : {ProbabilityType::U8, ProbabilityType::U16}) {
+    ClassifyOptions o;
+    o.classes = 3;
+    o.storage = t;
+    const Classification c = classify(*device(), st, o);
+    const int64_t G = c.grid.voxels();
+    const int full = t == ProbabilityType::U8 ? 255 : 65535;
+    for (int64_t i = 0; i < G; ++i) {
+      double s = 0;
+      int q = 0;
+      for (int k = 0; k < c.classes; ++k) s += c.probabilities[k * G + i], q += c.quantised[k * G + i];
+      ASSERT_NEAR(s, 1.0, 1e-5) << "voxel " << i;
+      ASSERT_EQ(q, full) << "voxel " << i;
+    }
+  }
+}
+
+// --- Stability where the model degenerates: never a NaN, a clear message where it stops ---
+
+void expect_finite(const Classification& c) {
+  for (float p : c.probabilities) ASSERT_TRUE(std::isfinite(p));
+  for (const auto& m : c.model) {
+    for (double v : m.mean) ASSERT_TRUE(std::isfinite(v));
+    for (double v : m.covariance) ASSERT_TRUE(std::isfinite(v));
+  }
+  for (double ll : c.log_likelihood) ASSERT_TRUE(std::isfinite(ll));
+}
+
+TEST(Stability, TwoIdenticalChannels) {
+  Study st = blobs(1, 5.0, 1);
+  st.channels.push_back(st.channels[0]);
+  st.names.push_back("copy");
+  ClassifyOptions o;
+  o.classes = 4;
+  o.covariance = Covariance::Full;  // singular without the floor
+  const Classification c = classify(*device(), st, o);
+  expect_finite(c);
+  EXPECT_EQ(c.classes, 4);
+}
+
+TEST(Stability, ConstantVolume) {
+  Grid g;
+  g.dims = {10, 10, 10};
+  const Study st = make_study({Volume::from_float(g, std::vector<float>(1000, 7.0f))}, {});
+  ClassifyOptions o;
+  o.classes = 3;
+  const Classification c = classify(*device(), st, o);
+  expect_finite(c);
+  EXPECT_FALSE(c.warnings.empty()) << "a constant channel is reported";
+}
+
+TEST(Stability, MoreClassesThanDistinctValues) {
+  Grid g;
+  g.dims = {12, 12, 12};
+  std::vector<float> v(g.voxels());
+  for (int64_t i = 0; i < g.voxels(); ++i) v[i] = (i % 7 < 3) ? 1.0f : 2.0f;
+  ClassifyOptions o;
+  o.classes = 5;
+  const Classification c = classify(*device(), make_study({Volume::from_float(g, v)}, {}), o);
+  expect_finite(c);
+}
+
+TEST(Stability, NonFiniteVoxelsAreExcludedAndCounted) {
+  Study st = blobs(2, 5.0, 4);
+  auto f = st.channels[1].to_float();
+  f[5] = NAN;
+  f[77] = INFINITY;
+  f[300] = -INFINITY;
+  st.channels[1] = Volume::from_float(st.grid, f);
+  ClassifyOptions o;
+  o.classes = 4;
+  const Classification c = classify(*device(), st, o);
+  expect_finite(c);
+  EXPECT_EQ(c.excluded_nonfinite, 3);
+  EXPECT_EQ(c.labels.bytes[77], 0) << "excluded voxels get no label";
+}
+
+TEST(Stability, EmptyMaskIsAClearError) {
+  Study st = blobs(1, 5.0, 4);
+  st.mask = Volume::from_float_as(st.grid, std::vector<float>(st.grid.voxels(), 0.0f), DataType::U8);
+  try {
+    classify(*device(), st, ClassifyOptions{});
+    FAIL() << "expected Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("mask"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Stability, OneClass) {
+  const Study st = blobs(2, 5.0, 4);
+  ClassifyOptions o;
+  o.classes = 1;
+  const Classification c = classify(*device(), st, o);
+  expect_finite(c);
+  for (int64_t i = 0; i < c.grid.voxels(); ++i) ASSERT_FLOAT_EQ(c.probabilities[i], 1.0f);
+}
+
+TEST(Stability, BadOptionsAreClearErrors) {
+  const Study st = blobs(1, 5.0, 4);
+  ClassifyOptions o;
+  o.classes = 17;
+  EXPECT_THROW(classify(*device(), st, o), Error);
+  o.classes = 3;
+  o.neighbourhood.connectivity = 7;
+  EXPECT_THROW(classify(*device(), st, o), Error);
+  o.neighbourhood.connectivity = 6;
+  o.init_means = {{1.0}, {2.0}};
+  EXPECT_THROW(classify(*device(), st, o), Error) << "two means for three classes";
+}
+
+TEST(Classify, AutoChoosesTheBlobCount) {
+  const Study st = blobs(2, 5.0, 8, {28, 24, 20});
+  ClassifyOptions o;
+  o.classes = 0;
+  o.auto_min = 2;
+  o.auto_max = 6;
+  const Classification c = classify(*device(), st, o);
+  EXPECT_EQ(c.classes, 4);
+  EXPECT_EQ(c.bic.size(), 5u);
+}
+
+TEST(Classify, WritesMapsLabelsPictureAndReport) {
+  const Study st = blobs(2, 5.0, 8);
+  ClassifyOptions o;
+  o.classes = 4;
+  o.storage = ProbabilityType::U8;
+  const Classification c = classify(*device(), st, o);
+  const auto files = write_classification(*device(), c, test::scratch_dir());
+  ASSERT_EQ(files.size(), 4u + 3u);
+  const Volume p1 = read_nifti(files[0]);
+  EXPECT_EQ(p1.type, DataType::U8);
+  EXPECT_NEAR(p1.scl_slope, 1.0 / 255, 1e-9) << "stored so readers see probabilities";
+  const Volume lab = read_nifti(files[4]);
+  EXPECT_EQ(lab.bytes, c.labels.bytes);
+  const std::string report = classification_report(c);
+  EXPECT_NE(report.find("\"log_likelihood\""), std::string::npos);
+}
+
+// Real data: the ICBM152 averages against its own tissue probability maps (fuzzy truth).
+TEST(RealData, Icbm152AgreesWithItsTissueMaps) {
+  VOXFUSE_REQUIRE_DATA("icbm152_avg152");
+  const std::string base = data_root + "/icbm152_avg152/";
+  Study st = load_study({base + "canonical/avg152T1.nii", base + "canonical/avg152T2.nii",
+                         base + "canonical/avg152PD.nii"});
+  const Volume csf = read_nifti(base + "toolbox_FieldMap/csf.nii");
+  const Volume gm = read_nifti(base + "toolbox_FieldMap/grey.nii");
+  const Volume wm = read_nifti(base + "toolbox_FieldMap/white.nii");
+  // Mask: where the priors say brain tissue is likely; truth: their argmax.
+  std::vector<float> mask(st.grid.voxels()), truth(st.grid.voxels());
+  for (int64_t i = 0; i < st.grid.voxels(); ++i) {
+    const float p[3] = {csf.value(i), gm.value(i), wm.value(i)};
+    mask[i] = p[0] + p[1] + p[2] > 0.5f;
+    truth[i] = mask[i] ? 1 + int(std::max_element(p, p + 3) - p) : 0;
+  }
+  st.mask = Volume::from_float_as(st.grid, mask, DataType::U8);
+  ClassifyOptions o;
+  o.classes = 3;
+  const Classification c = classify(*device(), st, o);
+  const Volume t = Volume::from_float_as(st.grid, truth, DataType::U8);
+  // Regression floors below the figures measured when this test was written (CSF 0.26,
+  // GM 0.75, WM 0.83): the avg152 images are 2 mm averages that are not skull-stripped, and
+  // their priors are smooth maps, so CSF agrees poorly; bench_classify reports the figures.
+  const double floor[3] = {0.2, 0.7, 0.78};
+  for (int k = 1; k <= 3; ++k) {
+    const double d = dice(c.labels, t, k);
+    std::printf("icbm152 class %d dice %.3f\n", k, d);
+    EXPECT_GT(d, floor[k - 1]) << "class " << k;
+  }
+}
