@@ -173,10 +173,17 @@ cl::Buffer Device::buffer(cl_mem_flags flags, size_t bytes, const std::string& w
     throw Error(s.str());
   }
   // OpenCL forbids zero-sized buffers; an empty stage still gets a valid (tiny) handle.
+  // A small one (under 16 bytes) cannot take the caller's pointer for its larger size, so
+  // its contents are written after allocation instead of being dropped.
   const size_t n = std::max<size_t>(bytes, 16);
+  const bool copy_after =
+      host && n != bytes && bytes > 0 && (flags & (CL_MEM_COPY_HOST_PTR | CL_MEM_USE_HOST_PTR));
   if (host && n != bytes) flags &= ~(CL_MEM_COPY_HOST_PTR | CL_MEM_USE_HOST_PTR);
-  return cl_guard("allocating " + what,
-                  [&] { return cl::Buffer(context_, flags, n, n == bytes ? host : nullptr); });
+  return cl_guard("allocating " + what, [&] {
+    cl::Buffer b(context_, flags, n, n == bytes ? host : nullptr);
+    if (copy_after) queue_.enqueueWriteBuffer(b, CL_TRUE, 0, bytes, host);
+    return b;
+  });
 }
 
 std::string Device::describe() const {
