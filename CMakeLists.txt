@@ -57,7 +57,8 @@ add_custom_command(
 # --- The library ---
 file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/core/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/io/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp)
 add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE})
 target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host)

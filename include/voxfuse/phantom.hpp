@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -39,5 +40,19 @@ Phantom make_phantom(const PhantomParams& params);
 /// Writes unenhanced/nephrographic/excretory, labels, mask and fraction_<tissue> NIfTIs into
 /// dir (created); returns the paths written.
 std::vector<std::string> write_phantom(const Phantom& phantom, const std::string& dir);
+
+/// Signed distance (mm) of a world point to a shape: negative inside. It must not
+/// overestimate the true distance (a 1-Lipschitz bound is enough).
+using SignedDistance = std::function<double(const std::array<double, 3>& world)>;
+
+/// Partial-volume fractions of an implicit shape on grid: voxels the surface may cross are
+/// supersampled S x S x S (in index space, through the affine), others are 0 or 1. The
+/// analytic scenes of the surface tests and benchmarks (spheres, tori) are built with it.
+std::vector<float> implicit_fractions(const Grid& grid, const SignedDistance& sdf,
+                                      int supersample = 4);
+/// Signed distances of the analytic test shapes, centred at `centre` (mm).
+SignedDistance sphere_distance(const std::array<double, 3>& centre, double radius);
+/// A torus around the z axis: major radius R (centre to tube centre), minor radius r.
+SignedDistance torus_distance(const std::array<double, 3>& centre, double R, double r);
 
 }  // namespace voxfuse

@@ -12,6 +12,8 @@ typedef uint vf_uint;
 #define vf_floor floor
 #define vf_min fmin
 #define vf_max fmax
+#define vf_sqrt sqrt
+#define vf_fabs fabs
 #else
 #include <cmath>
 #include <cstdint>
@@ -23,6 +25,8 @@ typedef uint32_t vf_uint;
 #define vf_floor std::floor
 #define vf_min std::fmin
 #define vf_max std::fmax
+#define vf_sqrt std::sqrt
+#define vf_fabs std::fabs
 #endif
 
 VF_FN float vf_clamp01(float v) {

@@ -1,0 +1,98 @@
+// Marching cubes on the device: classification (mc_cells), block-offset scan (mc_scan_blocks),
+// then vertex and triangle output (mc_vertices, mc_triangles). The scalar reference is
+// mc_reference.cpp; both follow kernels/common/mc_shared.h.
+#include <string>
+
+#include "surfaces/mc_params.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/surfaces.hpp"
+
+namespace voxfuse {
+
+using mc_detail::kChunk;
+using mc_detail::kGroup;
+using mc_detail::kScanGroup;
+
+MarchingCubes::MarchingCubes(std::shared_ptr<Device> device) : device_(std::move(device)) {
+  const std::string opts = "-DVF_MC_GROUP=" + std::to_string(kGroup) +
+                           " -DVF_MC_CHUNK=" + std::to_string(kChunk) +
+                           " -DVF_MC_SCAN_GROUP=" + std::to_string(kScanGroup);
+  if (device_->info().max_work_group_size < static_cast<size_t>(kScanGroup))
+    throw Error("surfaces: " + device_->info().name + " allows work groups of " +
+                std::to_string(device_->info().max_work_group_size) +
+                " items, marching cubes needs " + std::to_string(kScanGroup));
+  cells_ = device_->kernel("mc_cells.cl", "mc_cells", opts);
+  scan_ = device_->kernel("mc_scan.cl", "mc_scan_blocks", opts);
+  vertices_ = device_->kernel("mc_triangles.cl", "mc_vertices", opts);
+  triangles_ = device_->kernel("mc_triangles.cl", "mc_triangles", opts);
+}
+
+Mesh MarchingCubes::extract(const Grid& grid, const std::vector<float>& values,
+                            const SurfaceOptions& options) {
+  mc_detail::make_params(grid, options);  // checks the grid before allocating
+  if (values.size() != static_cast<size_t>(grid.voxels()))
+    throw Error("surfaces: " + std::to_string(values.size()) + " values for a grid of " +
+                std::to_string(grid.voxels()) + " voxels");
+  cl::Buffer vol = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
+                                   "marching-cubes volume", const_cast<float*>(values.data()));
+  return extract(grid, vol, options);
+}
+
+Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
+                            const SurfaceOptions& options) {
+  McParams p = mc_detail::make_params(grid, options);
+  Mesh mesh;
+  return cl_guard("extracting a surface (kernels mc_*)", [&] {
+    auto& q = device_->queue();
+    cl::Buffer params = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof p,
+                                        "marching-cubes parameters", &p);
+    cl::Buffer cases = device_->buffer(CL_MEM_READ_WRITE, p.cell_count, "marching-cubes cases");
+    cl::Buffer sums = device_->buffer(CL_MEM_READ_WRITE, (p.blocks + 1) * sizeof(cl_uint2),
+                                      "marching-cubes block sums");
+    const cl::NDRange blocks(static_cast<size_t>(p.blocks) * kGroup), group(kGroup);
+
+    // Step 1: classify the cells and total each block.
+    cells_.setArg(0, values);
+    cells_.setArg(1, params);
+    cells_.setArg(2, cases);
+    cells_.setArg(3, sums);
+    q.enqueueNDRangeKernel(cells_, cl::NullRange, blocks, group);
+
+    // Step 2: block totals -> offsets; read the grand totals to size the outputs.
+    scan_.setArg(0, sums);
+    scan_.setArg(1, static_cast<cl_uint>(p.blocks));
+    q.enqueueNDRangeKernel(scan_, cl::NullRange, cl::NDRange(kScanGroup), cl::NDRange(kScanGroup));
+    cl_uint totals[2] = {0, 0};
+    q.enqueueReadBuffer(sums, CL_TRUE, p.blocks * sizeof(cl_uint2), sizeof totals, totals);
+    if (totals[1] == 0) return mesh;  // no crossing: an empty mesh, not an error
+    mesh.positions.resize(size_t(totals[0]) * 3);
+    mesh.normals.resize(size_t(totals[0]) * 3);
+    mesh.indices.resize(size_t(totals[1]) * 3);
+
+    // Step 3: the shared vertices, then the triangles that index them.
+    cl::Buffer vbase =
+        device_->buffer(CL_MEM_READ_WRITE, size_t(p.cell_count) * 4, "marching-cubes vertex bases");
+    cl::Buffer pos =
+        device_->buffer(CL_MEM_WRITE_ONLY, mesh.positions.size() * 4, "mesh positions");
+    cl::Buffer nrm = device_->buffer(CL_MEM_WRITE_ONLY, mesh.normals.size() * 4, "mesh normals");
+    cl::Buffer idx = device_->buffer(CL_MEM_WRITE_ONLY, mesh.indices.size() * 4, "mesh indices");
+    int a = 0;
+    for (const cl::Buffer* b : std::initializer_list<const cl::Buffer*>{&values, &params, &cases,
+                                                                        &sums, &vbase, &pos, &nrm})
+      vertices_.setArg(a++, *b);
+    q.enqueueNDRangeKernel(vertices_, cl::NullRange, blocks, group);
+    a = 0;
+    for (const cl::Buffer* b :
+         std::initializer_list<const cl::Buffer*>{&params, &cases, &sums, &vbase, &idx})
+      triangles_.setArg(a++, *b);
+    q.enqueueNDRangeKernel(triangles_, cl::NullRange, blocks, group);
+
+    // Read back (in-order queue: the last read waits for everything).
+    q.enqueueReadBuffer(pos, CL_FALSE, 0, mesh.positions.size() * 4, mesh.positions.data());
+    q.enqueueReadBuffer(nrm, CL_FALSE, 0, mesh.normals.size() * 4, mesh.normals.data());
+    q.enqueueReadBuffer(idx, CL_TRUE, 0, mesh.indices.size() * 4, mesh.indices.data());
+    return mesh;
+  });
+}
+
+}  // namespace voxfuse

@@ -1,0 +1,136 @@
+/* Marching cubes, shared by the kernels (mc_cells.cl, mc_triangles.cl) and the scalar
+   reference (host/surfaces/mc_reference.cpp): the parameter struct, cell classification,
+   vertex placement with gradient normals, and the edge-to-vertex lookup of indexed meshes.
+
+   The volume is padded by one sample of `outside` (below iso) on every side, so a material
+   that touches the border still gives a closed surface. Cells are indexed on the padded
+   grid: cell (X, Y, Z), 0 <= X <= nx, has corner 0 at voxel (X - 1, Y - 1, Z - 1). Each cell
+   owns the three edges leaving its corner 0 (along x, y, z); the vertices of a cell's owned
+   edges are stored consecutively in that axis order, starting at vbase[cell]. */
+#ifndef VOXFUSE_MC_SHARED_H
+#define VOXFUSE_MC_SHARED_H
+
+#include "mc_tables.h"
+#include "portable.h"
+
+typedef struct {
+  vf_int dims[4];          /* nx, ny, nz, unused: the samples */
+  vf_int cells[4];         /* nx + 1, ny + 1, nz + 1, unused: cells of the padded grid */
+  vf_uint cell_count;      /* product of cells[0..2] */
+  vf_uint blocks;          /* work-group blocks of cells (the device's compaction unit) */
+  float iso;               /* inside: value >= iso */
+  float outside;           /* value of the padding samples, below iso */
+  vf_int flip;             /* 1 when the affine mirrors (det < 0): wind triangles the other way */
+  vf_int unused[3];
+  float affine[12];        /* voxel index -> world (mm): the rows of the 3x4 part */
+  float normal_matrix[12]; /* inverse transpose of the linear part, rows (4th column unused) */
+} McParams;
+
+/* Sample (x, y, z) of the unpadded volume, `outside` beyond it. */
+VF_FN float vf_mc_sample(const VF_GLOBAL float* vol, const McParams* p, vf_int x, vf_int y,
+                         vf_int z) {
+  if (x < 0 || y < 0 || z < 0 || x >= p->dims[0] || y >= p->dims[1] || z >= p->dims[2])
+    return p->outside;
+  return vol[x + (long)p->dims[0] * (y + (long)p->dims[1] * z)];
+}
+
+VF_FN void vf_mc_cell_coords(const McParams* p, vf_uint cell, vf_int* xyz) {
+  xyz[0] = (vf_int)(cell % (vf_uint)p->cells[0]);
+  xyz[1] = (vf_int)((cell / (vf_uint)p->cells[0]) % (vf_uint)p->cells[1]);
+  xyz[2] = (vf_int)(cell / ((vf_uint)p->cells[0] * (vf_uint)p->cells[1]));
+}
+
+/* The case index of a cell: bit c set when corner c is inside. */
+VF_FN vf_int vf_mc_case(const VF_GLOBAL float* vol, const McParams* p, vf_uint cell) {
+  vf_int c[3];
+  vf_mc_cell_coords(p, cell, c);
+  vf_int cs = 0;
+  for (vf_int k = 0; k < 8; ++k) {
+    const float v = vf_mc_sample(vol, p, c[0] - 1 + (k & 1), c[1] - 1 + ((k >> 1) & 1),
+                                 c[2] - 1 + ((k >> 2) & 1));
+    if (v >= p->iso) cs |= 1 << k;
+  }
+  return cs;
+}
+
+/* 1 when the cell's owned edge along axis crosses the surface (corner 0 vs corner 1 << a). */
+VF_FN vf_int vf_mc_owned_crossing(vf_int cs, vf_int axis) {
+  return (cs ^ (cs >> (1 << axis))) & 1;
+}
+
+VF_FN vf_int vf_mc_vertex_count(vf_int cs) {
+  return vf_mc_owned_crossing(cs, 0) + vf_mc_owned_crossing(cs, 1) + vf_mc_owned_crossing(cs, 2);
+}
+
+/* Central-difference gradient (index space) at voxel (x, y, z) of the padded volume. */
+VF_FN void vf_mc_gradient(const VF_GLOBAL float* vol, const McParams* p, vf_int x, vf_int y,
+                          vf_int z, float* g) {
+  g[0] = 0.5f * (vf_mc_sample(vol, p, x + 1, y, z) - vf_mc_sample(vol, p, x - 1, y, z));
+  g[1] = 0.5f * (vf_mc_sample(vol, p, x, y + 1, z) - vf_mc_sample(vol, p, x, y - 1, z));
+  g[2] = 0.5f * (vf_mc_sample(vol, p, x, y, z + 1) - vf_mc_sample(vol, p, x, y, z - 1));
+}
+
+/* The vertex on the owned edge along axis of cell (X, Y, Z): world position by linear
+   interpolation of the crossing, normal = -gradient (out of the material) in world space. */
+VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_int* cell,
+                        vf_int axis, float* pos, float* nrm) {
+  vf_int a[3] = {cell[0] - 1, cell[1] - 1, cell[2] - 1};
+  vf_int b[3] = {a[0], a[1], a[2]};
+  b[axis] += 1;
+  const float v0 = vf_mc_sample(vol, p, a[0], a[1], a[2]);
+  const float v1 = vf_mc_sample(vol, p, b[0], b[1], b[2]);
+  const float t = (p->iso - v0) / (v1 - v0);
+  float q[3] = {(float)a[0], (float)a[1], (float)a[2]};
+  q[axis] += t;
+  float g0[3], g1[3], n[3];
+  vf_mc_gradient(vol, p, a[0], a[1], a[2], g0);
+  vf_mc_gradient(vol, p, b[0], b[1], b[2], g1);
+  for (vf_int i = 0; i < 3; ++i) n[i] = -(g0[i] + t * (g1[i] - g0[i]));
+  /* A flat gradient (rare: a plateau beside the crossing) falls back to the edge direction,
+     from the inside end to the outside end. */
+  if (vf_fabs(n[0]) + vf_fabs(n[1]) + vf_fabs(n[2]) < 1e-12f) {
+    n[0] = n[1] = n[2] = 0.0f;
+    n[axis] = v0 >= p->iso ? 1.0f : -1.0f;
+  }
+  float len2 = 0.0f;
+  for (vf_int r = 0; r < 3; ++r) {
+    pos[r] = p->affine[4 * r] * q[0] + p->affine[4 * r + 1] * q[1] + p->affine[4 * r + 2] * q[2] +
+             p->affine[4 * r + 3];
+    nrm[r] = p->normal_matrix[4 * r] * n[0] + p->normal_matrix[4 * r + 1] * n[1] +
+             p->normal_matrix[4 * r + 2] * n[2];
+    len2 += nrm[r] * nrm[r];
+  }
+  const float inv = len2 > 0.0f ? 1.0f / vf_sqrt(len2) : 0.0f;
+  for (vf_int r = 0; r < 3; ++r) nrm[r] *= inv;
+}
+
+/* Index of the vertex on edge e of a cell: it belongs to the cell at the edge's origin. */
+VF_FN vf_uint vf_mc_edge_vertex(const VF_GLOBAL unsigned char* cases,
+                                const VF_GLOBAL vf_uint* vbase, const McParams* p, vf_uint cell,
+                                vf_int e) {
+  const vf_int axis = e >> 2, j = e & 3;
+  const vf_int b = axis == 0 ? 1 : 0, c = axis == 2 ? 1 : 2;
+  vf_int o[3] = {0, 0, 0};
+  o[b] = j & 1;
+  o[c] = j >> 1;
+  const vf_uint owner =
+      cell + (vf_uint)o[0] + (vf_uint)p->cells[0] * ((vf_uint)o[1] + (vf_uint)p->cells[1] * o[2]);
+  const vf_int cs = cases[owner];
+  vf_uint rank = 0;
+  for (vf_int k = 0; k < axis; ++k) rank += (vf_uint)vf_mc_owned_crossing(cs, k);
+  return vbase[owner] + rank;
+}
+
+/* Triangle t of a cell of case cs, as three vertex indices wound outward in world space. */
+VF_FN void vf_mc_triangle(const VF_GLOBAL unsigned char* cases, const VF_GLOBAL vf_uint* vbase,
+                          const McParams* p, vf_uint cell, vf_int cs, vf_int t, vf_uint* tri) {
+  for (vf_int k = 0; k < 3; ++k)
+    tri[k] = vf_mc_edge_vertex(cases, vbase, p, cell, vf_mc_tri_edges[cs][3 * t + k]);
+  if (p->flip) {
+    const vf_uint s = tri[1];
+    tri[1] = tri[2];
+    tri[2] = s;
+  }
+}
+
+#endif

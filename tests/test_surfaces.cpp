@@ -1,0 +1,250 @@
+// Marching cubes (kernels/mc_*.cl) against its scalar reference and analytic truth: spheres,
+// tori and the phantom give closed, outward, accurate meshes; edge cases do not crash.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "test_util.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/phantom.hpp"
+#include "voxfuse/surfaces.hpp"
+
+using namespace voxfuse;
+
+namespace {
+
+// Declared tolerances. Device vs reference: the same float formulas, possibly contracted
+// into FMAs by the kernel compiler, so positions (mm) and normals agree to float rounding.
+constexpr test::Tolerance kPosTol{1e-4, 1e-5};
+constexpr test::Tolerance kNormalTol{1e-4, 0};
+// Against analytic truth: area and enclosed volume within 1%, vertices within 0.1 voxel of
+// the surface for a smooth probability (a ramp of the signed distance, as a classifier's
+// posterior is smooth). Box-filtered partial-volume fractions (the phantom's) are not linear
+// across the boundary, so linear interpolation errs by up to ~0.11 voxel there (measured
+// 0.106 on the sphere): those are held to 0.15 voxel.
+constexpr double kAreaRel = 0.01, kVolumeRel = 0.01, kVertexVoxels = 0.1;
+constexpr double kFractionVertexVoxels = 0.15;
+constexpr double kPi = 3.14159265358979323846;
+
+Grid cube_grid(int n, double spacing = 1.0) {
+  Grid g;
+  g.dims = {n, n, n};
+  g.spacing = {spacing, spacing, spacing};
+  g.affine = affine_from_spacing(g.spacing);
+  return g;
+}
+
+MarchingCubes& mc() {
+  static MarchingCubes m(Device::open());
+  return m;
+}
+
+// Device and reference give the same triangles (indices equal) and the same vertices.
+void expect_same(const Mesh& dev, const Mesh& ref) {
+  ASSERT_EQ(dev.vertex_count(), ref.vertex_count());
+  ASSERT_EQ(dev.indices, ref.indices) << "triangle sets differ";
+  for (size_t i = 0; i < ref.positions.size(); ++i) {
+    ASSERT_TRUE(kPosTol.ok(dev.positions[i], ref.positions[i]))
+        << "vertex " << i / 3 << " axis " << i % 3 << ": device " << dev.positions[i]
+        << " reference " << ref.positions[i];
+    ASSERT_TRUE(kNormalTol.ok(dev.normals[i], ref.normals[i]))
+        << "normal " << i / 3 << " axis " << i % 3 << ": device " << dev.normals[i] << " reference "
+        << ref.normals[i];
+  }
+}
+
+// The largest |signed distance| of a vertex (mm), and the smallest cosine between a vertex
+// normal and the analytic outward normal (the sdf's gradient by central differences).
+void surface_errors(const Mesh& m, const SignedDistance& sdf, double* max_dist, double* min_cos) {
+  *max_dist = 0;
+  *min_cos = 1;
+  const double h = 1e-4;
+  for (size_t v = 0; v < m.vertex_count(); ++v) {
+    std::array<double, 3> p = {m.positions[3 * v], m.positions[3 * v + 1], m.positions[3 * v + 2]};
+    *max_dist = std::max(*max_dist, std::fabs(sdf(p)));
+    double g[3], len = 0, dot = 0;
+    for (int a = 0; a < 3; ++a) {
+      auto q = p, r = p;
+      q[a] += h;
+      r[a] -= h;
+      g[a] = (sdf(q) - sdf(r)) / (2 * h);
+      len += g[a] * g[a];
+    }
+    for (int a = 0; a < 3; ++a) dot += g[a] / std::sqrt(len) * m.normals[3 * v + a];
+    *min_cos = std::min(*min_cos, dot);
+  }
+}
+
+// A smooth probability whose 0.5 level set is the shape: a linear ramp of the signed
+// distance over two voxels (voxel_mm: the smallest spacing).
+std::vector<float> ramp(const Grid& g, const SignedDistance& sdf, double voxel_mm) {
+  std::vector<float> f(g.voxels());
+  for (int64_t z = 0; z < g.dims[2]; ++z)
+    for (int64_t y = 0; y < g.dims[1]; ++y)
+      for (int64_t x = 0; x < g.dims[0]; ++x) {
+        const double d = sdf(g.world(double(x), double(y), double(z)));
+        f[g.index(x, y, z)] = static_cast<float>(std::clamp(0.5 - d / (2 * voxel_mm), 0.0, 1.0));
+      }
+  return f;
+}
+
+// The checks every analytic shape must pass, on the device mesh, with the reference equal:
+// first with the smooth probability, then with partial-volume fractions.
+void check_shape(const Grid& g, const SignedDistance& sdf, double area, double volume,
+                 double voxel_mm) {
+  for (bool fractions : {false, true}) {
+    SCOPED_TRACE(fractions ? "partial-volume fractions" : "smooth probability");
+    const auto f = fractions ? implicit_fractions(g, sdf, 6) : ramp(g, sdf, voxel_mm);
+    const Mesh dev = mc().extract(g, f);
+    expect_same(dev, marching_cubes_reference(g, f));
+    const MeshStats s = mesh_stats(dev);
+    EXPECT_TRUE(s.closed_manifold()) << s.boundary_edges << " boundary, " << s.nonmanifold_edges
+                                     << " non-manifold, " << s.misoriented_edges << " misoriented";
+    EXPECT_NEAR(s.area, area, kAreaRel * area);
+    EXPECT_GT(s.volume, 0) << "wound inward";
+    EXPECT_NEAR(s.volume, volume, kVolumeRel * volume);
+    double max_dist, min_cos;
+    surface_errors(dev, sdf, &max_dist, &min_cos);
+  ::testing::Test::RecordProperty(fractions ? "max_vertex_error_fractions_mm" : "max_vertex_error_smooth_mm",
+                 std::to_string(max_dist));
+  std::printf("  %s: %zu triangles, area %+.3f%%, volume %+.3f%%, max vertex error %.4f voxel\n",
+              fractions ? "fractions" : "smooth", s.triangles, 100 * (s.area / area - 1),
+              100 * (s.volume / volume - 1), max_dist / voxel_mm);
+    EXPECT_LT(max_dist, (fractions ? kFractionVertexVoxels : kVertexVoxels) * voxel_mm)
+        << "a vertex is off the analytic surface";
+    EXPECT_GT(min_cos, 0.9) << "a normal points away from the analytic outward normal";
+  }
+}
+
+}  // namespace
+
+TEST(Surfaces, SphereIsClosedAccurateAndOutward) {
+  const double R = 15.5;
+  check_shape(cube_grid(40), sphere_distance({19.3, 20.1, 18.7}, R), 4 * kPi * R * R,
+              4.0 / 3.0 * kPi * R * R * R, 1.0);
+}
+
+TEST(Surfaces, TorusIsClosedAccurateAndOutward) {
+  Grid g = cube_grid(48);
+  g.dims[2] = 24;
+  const double R = 14, r = 6;
+  check_shape(g, torus_distance({23.6, 23.2, 11.4}, R, r), 4 * kPi * kPi * R * r,
+              2 * kPi * kPi * R * r * r, 1.0);
+}
+
+TEST(Surfaces, MirroredAnisotropicAffineKeepsOutwardOrientation) {
+  // A mirrored x axis, anisotropic spacing like the phantom, an offset origin.
+  Grid g;
+  g.dims = {56, 52, 44};
+  g.spacing = {0.65, 0.65, 0.8};
+  g.affine = {-0.65, 0, 0, 20, 0, 0.65, 0, -15, 0, 0, 0.8, 3, 0, 0, 0, 1};
+  const auto c = g.world(27.4, 25.6, 21.2);
+  const double R = 13;
+  check_shape(g, sphere_distance(c, R), 4 * kPi * R * R, 4.0 / 3.0 * kPi * R * R * R, 0.65);
+}
+
+TEST(Surfaces, RotatedAffineKeepsOutwardOrientation) {
+  // A rotation about z by 30 degrees and a mirrored y: normals go through inverse(A)^T.
+  Grid g = cube_grid(36);
+  const double cs = std::cos(kPi / 6), sn = std::sin(kPi / 6);
+  g.affine = {cs, sn, 0, 0, sn, -cs, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  const double R = 12;
+  check_shape(g, sphere_distance(g.world(17.5, 17.2, 17.9), R), 4 * kPi * R * R,
+              4.0 / 3.0 * kPi * R * R * R, 1.0);
+}
+
+TEST(Surfaces, RandomFieldGivesClosedManifoldMatchingReference) {
+  // Noise visits every case, ambiguous faces included: the tables must still close up.
+  for (int seed : {1, 2, 3}) {
+    Grid g = cube_grid(13);
+    g.dims = {13, 11, 9};
+    std::vector<float> f(g.voxels());
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (auto& v : f) v = u(rng);
+    const Mesh dev = mc().extract(g, f);
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    expect_same(dev, marching_cubes_reference(g, f));
+    const MeshStats s = mesh_stats(dev);
+    EXPECT_GT(s.triangles, 500u);
+    EXPECT_TRUE(s.closed_manifold()) << s.boundary_edges << " boundary, " << s.nonmanifold_edges
+                                     << " non-manifold, " << s.misoriented_edges << " misoriented";
+    EXPECT_GT(s.volume, 0);
+  }
+}
+
+TEST(Surfaces, TriangleCountIsDeterministic) {
+  const Grid g = cube_grid(32);
+  const auto f = implicit_fractions(g, torus_distance({15.5, 16, 15.7}, 9, 4), 4);
+  const Mesh a = mc().extract(g, f), b = mc().extract(g, f);
+  EXPECT_EQ(a.indices, b.indices);
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.triangle_count(), marching_cubes_reference(g, f).triangle_count());
+}
+
+TEST(Surfaces, EmptyMaterialGivesEmptyMesh) {
+  const Grid g = cube_grid(9);
+  const std::vector<float> zero(g.voxels(), 0.0f);
+  EXPECT_TRUE(mc().extract(g, zero).empty());
+  EXPECT_EQ(mc().extract(g, zero).vertex_count(), 0u);
+  EXPECT_TRUE(marching_cubes_reference(g, zero).empty());
+}
+
+TEST(Surfaces, FullVolumeAndSingleVoxelAreClosedAtTheBorder) {
+  // Material up to the border is closed by the padding: the box of voxel centres grown by
+  // half a voxel (the crossing of 1 -> 0 at iso 0.5), and a single voxel's octahedron.
+  const Grid g = cube_grid(6, 2.0);
+  const Mesh box = mc().extract(g, std::vector<float>(g.voxels(), 1.0f));
+  const MeshStats s = mesh_stats(box);
+  EXPECT_TRUE(s.closed_manifold());
+  EXPECT_NEAR(s.volume, std::pow(6 * 2.0, 3), 0.1 * std::pow(12.0, 3));
+  const Mesh one = mc().extract(cube_grid(1), std::vector<float>{1.0f});
+  EXPECT_EQ(one.triangle_count(), 8u);
+  EXPECT_TRUE(mesh_stats(one).closed_manifold());
+  EXPECT_NEAR(mesh_stats(one).volume, 4.0 / 3.0 * 0.125, 1e-6);  // octahedron, radius 0.5
+}
+
+TEST(Surfaces, IsoValueMovesTheSurface) {
+  const Grid g = cube_grid(28);
+  const auto f = implicit_fractions(g, sphere_distance({13.6, 13.4, 13.5}, 9), 4);
+  SurfaceOptions lo, hi;
+  lo.iso = 0.2f;
+  hi.iso = 0.8f;
+  EXPECT_GT(mesh_stats(mc().extract(g, f, lo)).volume, mesh_stats(mc().extract(g, f)).volume);
+  EXPECT_LT(mesh_stats(mc().extract(g, f, hi)).volume, mesh_stats(mc().extract(g, f)).volume);
+  expect_same(mc().extract(g, f, lo), marching_cubes_reference(g, f, lo));
+}
+
+TEST(Surfaces, PhantomTissuesGiveClosedMeshesMatchingReference) {
+  PhantomParams pp;
+  pp.dims = {40, 36, 48};
+  const Phantom ph = make_phantom(pp);
+  for (int t = 1; t < kPhantomTissues; ++t) {
+    SCOPED_TRACE(phantom_tissue_name(t));
+    const auto f = ph.fractions[t].to_float();
+    const Mesh dev = mc().extract(ph.study.grid, f);
+    expect_same(dev, marching_cubes_reference(ph.study.grid, f));
+    const MeshStats s = mesh_stats(dev);
+    EXPECT_GT(s.triangles, 100u);
+    EXPECT_TRUE(s.closed_manifold());
+    EXPECT_GT(s.volume, 0);
+  }
+}
+
+TEST(Surfaces, BadInputIsAnErrorNotACrash) {
+  const Grid g = cube_grid(4);
+  EXPECT_THROW(mc().extract(g, std::vector<float>(10)), Error);
+  EXPECT_THROW(marching_cubes_reference(g, std::vector<float>(10)), Error);
+  SurfaceOptions nan;
+  nan.iso = std::nanf("");
+  EXPECT_THROW(mc().extract(g, std::vector<float>(64), nan), Error);
+  Grid singular = g;
+  singular.affine[0] = 0;
+  EXPECT_THROW(mc().extract(singular, std::vector<float>(64)), Error);
+  Grid empty = g;
+  empty.dims = {0, 4, 4};
+  EXPECT_THROW(marching_cubes_reference(empty, {}), Error);
+}
