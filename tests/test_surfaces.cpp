@@ -5,10 +5,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <random>
 
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/surfaces.hpp"
 
@@ -108,11 +112,12 @@ void check_shape(const Grid& g, const SignedDistance& sdf, double area, double v
     EXPECT_NEAR(s.volume, volume, kVolumeRel * volume);
     double max_dist, min_cos;
     surface_errors(dev, sdf, &max_dist, &min_cos);
-  ::testing::Test::RecordProperty(fractions ? "max_vertex_error_fractions_mm" : "max_vertex_error_smooth_mm",
-                 std::to_string(max_dist));
-  std::printf("  %s: %zu triangles, area %+.3f%%, volume %+.3f%%, max vertex error %.4f voxel\n",
-              fractions ? "fractions" : "smooth", s.triangles, 100 * (s.area / area - 1),
-              100 * (s.volume / volume - 1), max_dist / voxel_mm);
+    ::testing::Test::RecordProperty(
+        fractions ? "max_vertex_error_fractions_mm" : "max_vertex_error_smooth_mm",
+        std::to_string(max_dist));
+    std::printf("  %s: %zu triangles, area %+.3f%%, volume %+.3f%%, max vertex error %.4f voxel\n",
+                fractions ? "fractions" : "smooth", s.triangles, 100 * (s.area / area - 1),
+                100 * (s.volume / volume - 1), max_dist / voxel_mm);
     EXPECT_LT(max_dist, (fractions ? kFractionVertexVoxels : kVertexVoxels) * voxel_mm)
         << "a vertex is off the analytic surface";
     EXPECT_GT(min_cos, 0.9) << "a normal points away from the analytic outward normal";
@@ -247,4 +252,38 @@ TEST(Surfaces, BadInputIsAnErrorNotACrash) {
   Grid empty = g;
   empty.dims = {0, 4, 4};
   EXPECT_THROW(marching_cubes_reference(empty, {}), Error);
+}
+
+TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
+  // The phantom's fractions as a classification would write them (prob_<k>), then the CLI.
+  const std::string dir = test::scratch_dir();
+  PhantomParams pp;
+  pp.dims = {40, 36, 48};
+  const Phantom ph = make_phantom(pp);
+  std::filesystem::create_directories(dir + "/probs");
+  for (int t = 0; t < kPhantomTissues; ++t)
+    write_nifti(dir + "/probs/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);
+  const std::string cli = std::string(VOXFUSE_CLI) + " -q surfaces ";
+  ASSERT_EQ(std::system((cli + dir + "/probs --skip 0 --out " + dir + "/meshes > " + dir +
+                         "/report.txt 2>&1")
+                            .c_str()),
+            0);
+  for (int k = 1; k < kPhantomTissues; ++k) {
+    const Mesh m = read_ply(dir + "/meshes/" + std::to_string(k) + ".ply");
+    const Mesh ref = marching_cubes_reference(ph.study.grid, ph.fractions[k].to_float());
+    EXPECT_EQ(m.indices, ref.indices) << "class " << k;
+    EXPECT_TRUE(mesh_stats(m).closed_manifold()) << "class " << k;
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.obj"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.mtl"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.glb"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/meshes/0.ply"));  // skipped
+  // A folder without probabilities: exit status 1 and one line naming it.
+  std::filesystem::create_directories(dir + "/none");
+  EXPECT_NE(std::system((cli + dir + "/none > " + dir + "/err.txt 2>&1").c_str()), 0);
+  std::ifstream err(dir + "/err.txt");
+  std::string line, rest;
+  std::getline(err, line);
+  EXPECT_NE(line.find("no prob_<k>.nii.gz"), std::string::npos) << line;
+  EXPECT_FALSE(std::getline(err, rest)) << "more than one line: " << rest;
 }

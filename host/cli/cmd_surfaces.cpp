@@ -1,0 +1,168 @@
+// `voxfuse surfaces DIR`: marching cubes of every material's probability volume in DIR
+// (prob_<k>.nii.gz from the classification, else the phantom's fraction_<tissue>.nii.gz),
+// written as PLY per material plus one OBJ + MTL and one glTF binary holding them all.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <set>
+
+#include "cli/commands.hpp"
+#include "voxfuse/device.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/mesh.hpp"
+#include "voxfuse/phantom.hpp"
+#include "voxfuse/progress.hpp"
+#include "voxfuse/study.hpp"
+#include "voxfuse/surfaces.hpp"
+
+namespace voxfuse::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Found {
+  std::string name, path;
+};
+
+// The material name of a file "<prefix><name>.nii[.gz]", or "" when it is not one.
+std::string material_of(const std::string& file, const std::string& prefix) {
+  if (file.rfind(prefix, 0) != 0) return "";
+  for (const char* ext : {".nii.gz", ".nii"}) {
+    const std::string e = ext;
+    if (file.size() > prefix.size() + e.size() &&
+        file.compare(file.size() - e.size(), e.size(), e) == 0)
+      return file.substr(prefix.size(), file.size() - prefix.size() - e.size());
+  }
+  return "";
+}
+
+// prob_<k> files win over fraction_<tissue> files.
+std::vector<Found> find_materials(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw Error(dir + ": not a folder");
+  for (const char* prefix : {"prob_", "fraction_"}) {
+    std::vector<Found> found;
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+      const std::string name = material_of(entry.path().filename().string(), prefix);
+      if (!name.empty()) found.push_back({name, entry.path().string()});
+    }
+    // Order: class numbers, then the phantom's tissues in label order, then by name.
+    auto key = [](const Found& f) {
+      long rank = 1000000000L;
+      if (std::all_of(f.name.begin(), f.name.end(), ::isdigit) && f.name.size() < 9)
+        rank = std::stol(f.name);
+      for (int t = 0; t < kPhantomTissues; ++t)
+        if (f.name == phantom_tissue_name(t)) rank = 100000000L + t;
+      return std::make_pair(rank, f.name);
+    };
+    std::sort(found.begin(), found.end(),
+              [&](const Found& a, const Found& b) { return key(a) < key(b); });
+    if (!found.empty()) return found;
+  }
+  throw Error(dir + ": no prob_<k>.nii.gz or fraction_<tissue>.nii.gz files");
+}
+
+// The paper's colours for the phantom's tissues (fat red, cortex green, medulla blue,
+// collecting system white); class k of a classification takes the k-th of the same list.
+std::array<float, 3> colour_of(const std::string& name, size_t index) {
+  static const std::vector<std::array<float, 3>> kPalette = {
+      {0.6f, 0.6f, 0.6f}, {0.9f, 0.15f, 0.1f}, {0.1f, 0.8f, 0.2f}, {0.15f, 0.3f, 1.0f},
+      {1, 1, 1},          {0.9f, 0.7f, 0.1f},  {0.7f, 0.2f, 0.8f}, {0.1f, 0.8f, 0.8f}};
+  for (int t = 0; t < kPhantomTissues; ++t)
+    if (name == phantom_tissue_name(t)) return kPalette[t];
+  const bool num =
+      !name.empty() && std::all_of(name.begin(), name.end(), ::isdigit) && name.size() < 9;
+  return kPalette[(num ? std::stoul(name) : index) % kPalette.size()];
+}
+
+}  // namespace
+
+void add_surfaces(CLI::App& app, Globals& g) {
+  auto* cmd = app.add_subcommand(
+      "surfaces", "Iso-surfaces (marching cubes) of each material's probabilities, as meshes");
+  struct Opts {
+    std::string dir, out = "meshes", frame = "world";
+    float iso = 0.5f, opacity = 0.5f;
+    std::vector<std::string> skip = {"background"}, formats = {"ply", "obj", "glb"};
+  };
+  auto o = std::make_shared<Opts>();
+  cmd->add_option("dir", o->dir, "Folder with prob_<k>.nii.gz or fraction_<tissue>.nii.gz")
+      ->required();
+  cmd->add_option("--iso", o->iso, "Iso-value of the surfaces")->capture_default_str();
+  cmd->add_option("-o,--out", o->out, "Output folder")->capture_default_str();
+  cmd->add_option("--skip", o->skip, "Materials to leave out")
+      ->delimiter(',')
+      ->capture_default_str();
+  cmd->add_option("--formats", o->formats, "Any of ply, obj, glb")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"ply", "obj", "glb"}))
+      ->capture_default_str();
+  cmd->add_option("--opacity", o->opacity, "Opacity of every surface in the MTL and glTF")
+      ->check(CLI::Range(0.0f, 1.0f))
+      ->capture_default_str();
+  cmd->add_option("--frame", o->frame,
+                  "world: through the volume's affine (Slicer, FSLeyes); scaled: index x "
+                  "spacing from voxel 0 (how ParaView places a NIfTI volume)")
+      ->check(CLI::IsMember({"world", "scaled"}))
+      ->capture_default_str();
+  cmd->callback([o, &g] {
+    // Check the inputs first, so a wrong folder or value fails before the device opens.
+    if (!std::isfinite(o->iso)) throw Error("--iso: not a finite number");
+    std::vector<Found> found = find_materials(o->dir);
+    const std::set<std::string> skip(o->skip.begin(), o->skip.end());
+    found.erase(std::remove_if(found.begin(), found.end(),
+                               [&](const Found& f) { return skip.count(f.name) > 0; }),
+                found.end());
+    if (found.empty()) throw Error(o->dir + ": every material is skipped (--skip)");
+    std::error_code ec;
+    fs::create_directories(o->out, ec);
+    if (ec) throw Error(o->out + ": cannot create folder: " + ec.message());
+
+    Progress progress("surfaces", static_cast<int>(found.size()) + 2, g.quiet);
+    progress.step("opening the OpenCL device");
+    MarchingCubes mc(Device::open(g.device));
+    SurfaceOptions options;
+    options.iso = o->iso;
+    std::vector<Mesh> meshes;
+    std::vector<MeshMaterial> materials;
+    std::optional<Volume> first;
+    for (const auto& f : found) {
+      progress.step("extracting " + f.name);
+      Volume v = read_volume(f.path);
+      // Every material on one grid: the meshes must overlay each other and the volumes.
+      if (first) check_aligned(*first, v, 1e-3);
+      Grid grid = v.grid;
+      if (o->frame == "scaled") grid.affine = affine_from_spacing(grid.spacing);
+      meshes.push_back(mc.extract(grid, v.to_float(), options));
+      materials.push_back({f.name, colour_of(f.name, materials.size()), o->opacity});
+      if (!first) {
+        v.bytes.clear();
+        first = std::move(v);
+      }
+    }
+    progress.step("writing meshes to " + o->out);
+    auto has = [&](const char* f) {
+      return std::find(o->formats.begin(), o->formats.end(), f) != o->formats.end();
+    };
+    for (size_t k = 0; k < meshes.size() && has("ply"); ++k)
+      write_ply((fs::path(o->out) / (materials[k].name + ".ply")).string(), meshes[k]);
+    if (has("obj")) write_obj((fs::path(o->out) / "surfaces.obj").string(), meshes, materials);
+    if (has("glb")) write_glb((fs::path(o->out) / "surfaces.glb").string(), meshes, materials);
+    progress.done();
+
+    // The report: one line per material.
+    std::printf("voxfuse surfaces: iso %g, %s frame, meshes in %s/\n", o->iso, o->frame.c_str(),
+                o->out.c_str());
+    std::printf("  %-12s %10s %10s %12s %12s %s\n", "material", "vertices", "triangles",
+                "area mm^2", "volume mL", "closed");
+    for (size_t k = 0; k < meshes.size(); ++k) {
+      const MeshStats s = mesh_stats(meshes[k]);
+      std::printf("  %-12s %10zu %10zu %12.1f %12.3f %s\n", materials[k].name.c_str(), s.vertices,
+                  s.triangles, s.area, s.volume / 1000.0, s.closed_manifold() ? "yes" : "no");
+    }
+  });
+}
+
+}  // namespace voxfuse::cli
