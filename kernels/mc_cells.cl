@@ -1,7 +1,8 @@
-/* Marching cubes, step 1 of 3: cell classification. Each work item classifies a contiguous
-   chunk of VF_MC_CHUNK cells of the padded grid (case index per cell) and counts their
-   vertices (crossings on owned edges) and triangles; each work group writes its block's
-   totals, which mc_scan_blocks turns into offsets. */
+/* Marching cubes, step 1 of 3: cell classification. mc_inside marks the inside samples of the
+   padded grid, mc_cells gives each cell its case index from them (one work item per sample
+   or cell over exact 3D ranges); mc_block_sums then totals the vertices (crossings on owned
+   edges) and triangles of each block of VF_MC_GROUP x VF_MC_CHUNK cells, which
+   mc_scan_blocks turns into offsets. */
 #include "common/mc_shared.h"
 #include "common/mc_tables.h"
 
@@ -12,21 +13,33 @@
 #define VF_MC_CHUNK 16
 #endif
 
-__kernel __attribute__((reqd_work_group_size(VF_MC_GROUP, 1, 1))) void mc_cells(
-    __global const float* vol, __constant McParams* params, __global uchar* cases,
-    __global uint2* block_sums) {
+__kernel void mc_inside(__global const float* vol, __constant McParams* params,
+                        __global uchar* inside) {
+  const int X = get_global_id(0), Y = get_global_id(1), Z = get_global_id(2);
+  const int sx = params->cells[0] + 1, sy = params->cells[1] + 1;
+  inside[X + sx * ((long)Y + sy * Z)] =
+      vf_mc_inside(vol, params->dims[0], params->dims[1], params->dims[2], params->iso,
+                   params->outside, X, Y, Z);
+}
+
+__kernel void mc_cells(__constant McParams* params, __global const uchar* inside,
+                       __global uchar* cases) {
+  const int X = get_global_id(0), Y = get_global_id(1), Z = get_global_id(2);
+  const int cx = params->cells[0], cy = params->cells[1];
+  cases[X + cx * ((long)Y + cy * Z)] = (uchar)vf_mc_case_of(inside, cx, cy, X, Y, Z);
+}
+
+__kernel __attribute__((reqd_work_group_size(VF_MC_GROUP, 1, 1))) void mc_block_sums(
+    __constant McParams* params, __global const uchar* cases, __global uint2* block_sums) {
   __local uint2 part[VF_MC_GROUP];
-  const McParams p = *params;
   const uint lid = get_local_id(0), group = get_group_id(0);
   const uint first = (group * VF_MC_GROUP + lid) * VF_MC_CHUNK;
+  const uint last = min(first + VF_MC_CHUNK, params->cell_count);
 
-  /* Classify this item's chunk; no early return: every item reaches the barrier. */
+  /* This item's chunk; no early return: every item reaches the barrier. */
   uint2 sum = (uint2)(0u, 0u);
-  for (uint i = 0; i < VF_MC_CHUNK; ++i) {
-    const uint cell = first + i;
-    if (cell >= p.cell_count) break;
-    const int cs = vf_mc_case(vol, &p, cell);
-    cases[cell] = (uchar)cs;
+  for (uint cell = first; cell < last; ++cell) {
+    const int cs = cases[cell];
     sum += (uint2)((uint)vf_mc_vertex_count(cs), (uint)vf_mc_tri_count[cs]);
   }
 

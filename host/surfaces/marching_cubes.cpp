@@ -1,4 +1,5 @@
-// Marching cubes on the device: classification (mc_cells), block-offset scan (mc_scan_blocks),
+// Marching cubes on the device: classification (mc_inside, mc_cells, mc_block_sums), block scan
+// (mc_scan_blocks),
 // then vertex and triangle output (mc_vertices, mc_triangles). The scalar reference is
 // mc_reference.cpp; both follow kernels/common/mc_shared.h.
 #include <string>
@@ -13,6 +14,15 @@ using mc_detail::kChunk;
 using mc_detail::kGroup;
 using mc_detail::kScanGroup;
 
+namespace {
+// Device time of a finished command (the queue has profiling enabled).
+double ms(const cl::Event& e) {
+  return (e.getProfilingInfo<CL_PROFILING_COMMAND_END>() -
+          e.getProfilingInfo<CL_PROFILING_COMMAND_START>()) *
+         1e-6;
+}
+}  // namespace
+
 MarchingCubes::MarchingCubes(std::shared_ptr<Device> device) : device_(std::move(device)) {
   const std::string opts = "-DVF_MC_GROUP=" + std::to_string(kGroup) +
                            " -DVF_MC_CHUNK=" + std::to_string(kChunk) +
@@ -21,7 +31,9 @@ MarchingCubes::MarchingCubes(std::shared_ptr<Device> device) : device_(std::move
     throw Error("surfaces: " + device_->info().name + " allows work groups of " +
                 std::to_string(device_->info().max_work_group_size) +
                 " items, marching cubes needs " + std::to_string(kScanGroup));
+  inside_ = device_->kernel("mc_cells.cl", "mc_inside", opts);
   cells_ = device_->kernel("mc_cells.cl", "mc_cells", opts);
+  block_sums_ = device_->kernel("mc_cells.cl", "mc_block_sums", opts);
   scan_ = device_->kernel("mc_scan.cl", "mc_scan_blocks", opts);
   vertices_ = device_->kernel("mc_triangles.cl", "mc_vertices", opts);
   triangles_ = device_->kernel("mc_triangles.cl", "mc_triangles", opts);
@@ -51,19 +63,37 @@ Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
                                       "marching-cubes block sums");
     const cl::NDRange blocks(static_cast<size_t>(p.blocks) * kGroup), group(kGroup);
 
-    // Step 1: classify the cells and total each block.
-    cells_.setArg(0, values);
-    cells_.setArg(1, params);
-    cells_.setArg(2, cases);
-    cells_.setArg(3, sums);
-    q.enqueueNDRangeKernel(cells_, cl::NullRange, blocks, group);
+    // Step 1: inside bits of the padded samples, the cells' cases, then each block's totals.
+    cl::Event ev[6];
+    {
+      cl::Buffer inside = device_->buffer(
+          CL_MEM_READ_WRITE, size_t(p.cells[0] + 1) * (p.cells[1] + 1) * (p.cells[2] + 1),
+          "marching-cubes inside bits");
+      inside_.setArg(0, values);
+      inside_.setArg(1, params);
+      inside_.setArg(2, inside);
+      q.enqueueNDRangeKernel(inside_, cl::NullRange,
+                             cl::NDRange(p.cells[0] + 1, p.cells[1] + 1, p.cells[2] + 1),
+                             cl::NullRange, nullptr, &ev[5]);
+      cells_.setArg(0, params);
+      cells_.setArg(1, inside);
+      cells_.setArg(2, cases);
+      q.enqueueNDRangeKernel(cells_, cl::NullRange, cl::NDRange(p.cells[0], p.cells[1], p.cells[2]),
+                             cl::NullRange, nullptr, &ev[0]);
+    }
+    block_sums_.setArg(0, params);
+    block_sums_.setArg(1, cases);
+    block_sums_.setArg(2, sums);
+    q.enqueueNDRangeKernel(block_sums_, cl::NullRange, blocks, group, nullptr, &ev[4]);
 
     // Step 2: block totals -> offsets; read the grand totals to size the outputs.
     scan_.setArg(0, sums);
     scan_.setArg(1, static_cast<cl_uint>(p.blocks));
-    q.enqueueNDRangeKernel(scan_, cl::NullRange, cl::NDRange(kScanGroup), cl::NDRange(kScanGroup));
+    q.enqueueNDRangeKernel(scan_, cl::NullRange, cl::NDRange(kScanGroup), cl::NDRange(kScanGroup),
+                           nullptr, &ev[1]);
     cl_uint totals[2] = {0, 0};
     q.enqueueReadBuffer(sums, CL_TRUE, p.blocks * sizeof(cl_uint2), sizeof totals, totals);
+    times_ = StepTimes{ms(ev[5]) + ms(ev[0]), ms(ev[4]) + ms(ev[1]), 0, 0};
     if (totals[1] == 0) return mesh;  // no crossing: an empty mesh, not an error
     mesh.positions.resize(size_t(totals[0]) * 3);
     mesh.normals.resize(size_t(totals[0]) * 3);
@@ -80,17 +110,19 @@ Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
     for (const cl::Buffer* b : std::initializer_list<const cl::Buffer*>{&values, &params, &cases,
                                                                         &sums, &vbase, &pos, &nrm})
       vertices_.setArg(a++, *b);
-    q.enqueueNDRangeKernel(vertices_, cl::NullRange, blocks, group);
+    q.enqueueNDRangeKernel(vertices_, cl::NullRange, blocks, group, nullptr, &ev[2]);
     a = 0;
     for (const cl::Buffer* b :
          std::initializer_list<const cl::Buffer*>{&params, &cases, &sums, &vbase, &idx})
       triangles_.setArg(a++, *b);
-    q.enqueueNDRangeKernel(triangles_, cl::NullRange, blocks, group);
+    q.enqueueNDRangeKernel(triangles_, cl::NullRange, blocks, group, nullptr, &ev[3]);
 
     // Read back (in-order queue: the last read waits for everything).
     q.enqueueReadBuffer(pos, CL_FALSE, 0, mesh.positions.size() * 4, mesh.positions.data());
     q.enqueueReadBuffer(nrm, CL_FALSE, 0, mesh.normals.size() * 4, mesh.normals.data());
     q.enqueueReadBuffer(idx, CL_TRUE, 0, mesh.indices.size() * 4, mesh.indices.data());
+    times_.vertices = ms(ev[2]);
+    times_.triangles = ms(ev[3]);
     return mesh;
   });
 }

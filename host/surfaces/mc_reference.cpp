@@ -67,10 +67,18 @@ Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values
                 std::to_string(grid.voxels()) + " voxels");
   const float* vol = values.data();
 
-  // Step 1: classify every cell.
+  // Step 1: inside bits of the padded samples, then every cell's case.
+  const vf_int cx = p.cells[0], cy = p.cells[1], cz = p.cells[2];
+  std::vector<unsigned char> inside(size_t(cx + 1) * (cy + 1) * (cz + 1));
+  for (vf_int Z = 0, i = 0; Z <= cz; ++Z)
+    for (vf_int Y = 0; Y <= cy; ++Y)
+      for (vf_int X = 0; X <= cx; ++X, ++i)
+        inside[i] = vf_mc_inside(vol, p.dims[0], p.dims[1], p.dims[2], p.iso, p.outside, X, Y, Z);
   std::vector<unsigned char> cases(p.cell_count);
-  for (vf_uint c = 0; c < p.cell_count; ++c)
-    cases[c] = static_cast<unsigned char>(vf_mc_case(vol, &p, c));
+  for (vf_int Z = 0, c = 0; Z < cz; ++Z)
+    for (vf_int Y = 0; Y < cy; ++Y)
+      for (vf_int X = 0; X < cx; ++X, ++c)
+        cases[c] = static_cast<unsigned char>(vf_mc_case_of(inside.data(), cx, cy, X, Y, Z));
 
   // Step 2: vertices of owned edges in cell order, each cell's first vertex recorded.
   Mesh mesh;

@@ -31,9 +31,17 @@ class MarchingCubes {
   /// The same from a device buffer of grid.voxels() floats (e.g. a classification's output).
   Mesh extract(const Grid& grid, const cl::Buffer& values, const SurfaceOptions& options = {});
 
+  /// Device time (ms, from profiling events) of each step of the last extract().
+  struct StepTimes {
+    double cells = 0, scan = 0, vertices = 0, triangles = 0;  ///< scan: block sums + scan
+    ///< (cells: inside bits + cases)
+  };
+  const StepTimes& last_step_times() const { return times_; }
+
  private:
+  StepTimes times_;
   std::shared_ptr<Device> device_;
-  cl::Kernel cells_, scan_, vertices_, triangles_;
+  cl::Kernel inside_, cells_, block_sums_, scan_, vertices_, triangles_;
 };
 
 /// The scalar C++ reference of the device pipeline: the same shared functions, serially.

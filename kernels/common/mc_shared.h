@@ -40,17 +40,29 @@ VF_FN void vf_mc_cell_coords(const McParams* p, vf_uint cell, vf_int* xyz) {
   xyz[2] = (vf_int)(cell / ((vf_uint)p->cells[0] * (vf_uint)p->cells[1]));
 }
 
-/* The case index of a cell: bit c set when corner c is inside. */
-VF_FN vf_int vf_mc_case(const VF_GLOBAL float* vol, const McParams* p, vf_uint cell) {
-  vf_int c[3];
-  vf_mc_cell_coords(p, cell, c);
-  vf_int cs = 0;
-  for (vf_int k = 0; k < 8; ++k) {
-    const float v = vf_mc_sample(vol, p, c[0] - 1 + (k & 1), c[1] - 1 + ((k >> 1) & 1),
-                                 c[2] - 1 + ((k >> 2) & 1));
-    if (v >= p->iso) cs |= 1 << k;
-  }
-  return cs;
+/* Classification in two passes, both plain loads along x with no per-cell branches (PoCL
+   vectorises them across work items; a per-cell bounds-checked gather of 8 samples was 4x
+   slower): the inside bit of every padded sample, then each cell's 8 bits. Scalars rather
+   than McParams: copying the struct per work item cost PoCL more than the work itself. */
+
+/* 1 when padded sample (X, Y, Z), 0 <= X <= nx + 1, is inside (value >= iso). */
+VF_FN unsigned char vf_mc_inside(const VF_GLOBAL float* vol, vf_int nx, vf_int ny, vf_int nz,
+                                 float iso, float outside, vf_int X, vf_int Y, vf_int Z) {
+  const vf_int x = X - 1, y = Y - 1, z = Z - 1;
+  const int in = x >= 0 && y >= 0 && z >= 0 && x < nx && y < ny && z < nz;
+  const float v = in ? vol[x + (long)nx * (y + (long)ny * z)] : outside;
+  return v >= iso ? 1 : 0;
+}
+
+/* The case index of cell (X, Y, Z): bit c set when corner c is inside. inside holds
+   (cx + 1) x (cy + 1) x (cz + 1) padded samples; cx, cy are the cell counts along x, y. */
+VF_FN vf_int vf_mc_case_of(const VF_GLOBAL unsigned char* inside, vf_int cx, vf_int cy,
+                           vf_int X, vf_int Y, vf_int Z) {
+  const long sy = cx + 1, sz = sy * (cy + 1);
+  const long o = X + sy * Y + sz * Z;
+  return inside[o] | inside[o + 1] << 1 | inside[o + sy] << 2 | inside[o + sy + 1] << 3 |
+         inside[o + sz] << 4 | inside[o + sz + 1] << 5 | inside[o + sz + sy] << 6 |
+         inside[o + sz + sy + 1] << 7;
 }
 
 /* 1 when the cell's owned edge along axis crosses the surface (corner 0 vs corner 1 << a). */
