@@ -66,7 +66,8 @@ void write_ply(const std::string& path, const Mesh& mesh) {
   const bool normals = !mesh.normals.empty();
   std::ostringstream h;
   h << "ply\nformat binary_little_endian 1.0\n"
-    << "comment voxfuse surface: world coordinates in mm, SPACE=RAS\n"
+    << "comment voxfuse surface: world coordinates in mm (the NIfTI RAS frame)\n"
+    << "comment SPACE=RAS\n"  // 3D Slicer reads this line and skips its LPS assumption
     << "element vertex " << mesh.vertex_count() << "\n"
     << "property float x\nproperty float y\nproperty float z\n";
   if (normals) h << "property float nx\nproperty float ny\nproperty float nz\n";
@@ -181,7 +182,10 @@ void write_obj(const std::string& path, const std::vector<Mesh>& meshes,
   write_atomically(path, [&](const std::string& tmp) {
     File f = open_out(tmp, path);
     FILE* o = f.get();
-    std::fprintf(o, "# voxfuse surfaces: world coordinates in mm\nmtllib %s\n", mtl_name.c_str());
+    std::fprintf(o,
+                 "# voxfuse surfaces: world coordinates in mm (the NIfTI RAS frame)\n"
+                 "# SPACE=RAS\nmtllib %s\n",
+                 mtl_name.c_str());
     size_t base = 1;
     for (size_t k = 0; k < meshes.size(); ++k) {
       const Mesh& m = meshes[k];

@@ -28,7 +28,8 @@ struct MeshMaterial {
 };
 
 /// Binary little-endian PLY: float x y z (and nx ny nz when present), faces as uchar count +
-/// uint indices. A comment line says the coordinates are world (RAS) millimetres.
+/// uint indices. A comment line "SPACE=RAS" says the coordinates are world (RAS) millimetres,
+/// which 3D Slicer honours (it assumes LPS otherwise); OBJ carries the same line.
 void write_ply(const std::string& path, const Mesh& mesh);
 /// Reads the PLY subset write_ply produces (binary little-endian, float vertex properties,
 /// triangle faces); throws Error "PATH: problem" on anything else.
