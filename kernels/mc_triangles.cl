@@ -56,8 +56,8 @@ __kernel __attribute__((reqd_work_group_size(VF_MC_GROUP, 1, 1))) void mc_vertic
 }
 
 __kernel __attribute__((reqd_work_group_size(VF_MC_GROUP, 1, 1))) void mc_triangles(
-    __constant McParams* params, __global const uchar* cases,
-    __global const uint2* block_offsets, __global const uint* vbase, __global uint* indices) {
+    __constant McParams* params, __global const uchar* cases, __global const uint2* block_offsets,
+    __global const uint* vbase, __global uint* indices) {
   __local uint part[VF_MC_GROUP];
   const McParams p = *params;
   const uint first = (get_group_id(0) * VF_MC_GROUP + get_local_id(0)) * VF_MC_CHUNK;

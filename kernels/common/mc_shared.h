@@ -14,13 +14,13 @@
 #include "portable.h"
 
 typedef struct {
-  vf_int dims[4];          /* nx, ny, nz, unused: the samples */
-  vf_int cells[4];         /* nx + 1, ny + 1, nz + 1, unused: cells of the padded grid */
-  vf_uint cell_count;      /* product of cells[0..2] */
-  vf_uint blocks;          /* work-group blocks of cells (the device's compaction unit) */
-  float iso;               /* inside: value >= iso */
-  float outside;           /* value of the padding samples, below iso */
-  vf_int flip;             /* 1 when the affine mirrors (det < 0): wind triangles the other way */
+  vf_int dims[4];     /* nx, ny, nz, unused: the samples */
+  vf_int cells[4];    /* nx + 1, ny + 1, nz + 1, unused: cells of the padded grid */
+  vf_uint cell_count; /* product of cells[0..2] */
+  vf_uint blocks;     /* work-group blocks of cells (the device's compaction unit) */
+  float iso;          /* inside: value >= iso */
+  float outside;      /* value of the padding samples, below iso */
+  vf_int flip;        /* 1 when the affine mirrors (det < 0): wind triangles the other way */
   vf_int unused[3];
   float affine[12];        /* voxel index -> world (mm): the rows of the 3x4 part */
   float normal_matrix[12]; /* inverse transpose of the linear part, rows (4th column unused) */
@@ -56,8 +56,8 @@ VF_FN unsigned char vf_mc_inside(const VF_GLOBAL float* vol, vf_int nx, vf_int n
 
 /* The case index of cell (X, Y, Z): bit c set when corner c is inside. inside holds
    (cx + 1) x (cy + 1) x (cz + 1) padded samples; cx, cy are the cell counts along x, y. */
-VF_FN vf_int vf_mc_case_of(const VF_GLOBAL unsigned char* inside, vf_int cx, vf_int cy,
-                           vf_int X, vf_int Y, vf_int Z) {
+VF_FN vf_int vf_mc_case_of(const VF_GLOBAL unsigned char* inside, vf_int cx, vf_int cy, vf_int X,
+                           vf_int Y, vf_int Z) {
   const long sy = cx + 1, sz = sy * (cy + 1);
   const long o = X + sy * Y + sz * Z;
   return inside[o] | inside[o + 1] << 1 | inside[o + sy] << 2 | inside[o + sy + 1] << 3 |
