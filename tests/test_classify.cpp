@@ -92,8 +92,10 @@ TEST_P(EmKernels, MatchReference) {
     for (int c = 0; c < n; ++c) ASSERT_TRUE(kStats.ok(a.rx[k * n + c], b.rx[k * n + c]));
     for (int r = 0; r < n; ++r) {
       ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + r], b.rxx[(k * n + r) * n + r]));
-      if (cov == Covariance::Full)
-        for (int c = 0; c < n; ++c) ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + c], b.rxx[(k * n + r) * n + c]));
+      if (cov != Covariance::Full) continue;
+      for (int c = 0; c < n; ++c) {
+        ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + c], b.rxx[(k * n + r) * n + c]));
+      }
     }
   }
 }

@@ -17,6 +17,8 @@ typedef uint vf_uint;
 #define vf_exp exp
 #define vf_min fmin
 #define vf_max fmax
+#define vf_sqrt sqrt
+#define vf_fabs fabs
 #else
 #include <cmath>
 #include <cstdint>
@@ -31,6 +33,8 @@ typedef uint32_t vf_uint;
 #define vf_exp std::exp
 #define vf_min std::fmin
 #define vf_max std::fmax
+#define vf_sqrt std::sqrt
+#define vf_fabs std::fabs
 #endif
 
 VF_FN float vf_clamp01(float v) {
