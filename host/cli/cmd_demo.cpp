@@ -1,11 +1,13 @@
 // `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom and a montage
 // of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
 #include "cli/commands.hpp"
 #include "cli/phantom_options.hpp"
+#include "voxfuse/classify.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
@@ -51,6 +53,22 @@ SliceStyle truth_style(int props, int first_fraction) {
   return s;
 }
 
+// The class -> tissue assignment (classes are unnamed) that puts each fitted mean nearest to
+// a tissue's true HU means: the best of all K! permutations, K = 4.
+std::vector<int> match_tissues(const Classification& c, const Phantom& ph) {
+  std::vector<int> perm(c.classes), best;
+  for (int k = 0; k < c.classes; ++k) perm[k] = k + 1;  // class k -> tissue perm[k]
+  double best_cost = 1e300;
+  do {
+    double cost = 0;
+    for (int k = 0; k < c.classes; ++k)
+      for (int ch = 0; ch < c.channels; ++ch)
+        cost += std::pow(c.model[k].mean[ch] - ph.means[perm[k]][ch], 2);
+    if (cost < best_cost) best_cost = cost, best = perm;
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  return best;
+}
+
 }  // namespace
 
 void add_demo(CLI::App& app, Globals& g) {
@@ -60,7 +78,7 @@ void add_demo(CLI::App& app, Globals& g) {
   o->out = "voxfuse-demo";
   add_phantom_options(cmd, *o);
   cmd->callback([o, &g] {
-    Progress progress("demo", 4, g.quiet);
+    Progress progress("demo", 5, g.quiet);
     progress.step("opening the OpenCL device");  // first, so a bad --device fails at once
     auto device = Device::open(g.device);
     progress.step("generating the kidney phantom");
@@ -68,10 +86,36 @@ void add_demo(CLI::App& app, Globals& g) {
     progress.step("writing NIfTI files");
     const std::string phantom_dir = o->out + "/phantom";
     const auto files = write_phantom(ph, phantom_dir);
-    progress.step("rendering slices on " + device->info().name);
+
+    // Classify the three phases into the four tissues inside the mask (fat and kidney).
+    progress.step("classifying on " + device->info().name);
+    // CT numbers are calibrated, so a scan's tissues come with known HU per phase: the demo
+    // starts EM at the phantom's table (voxfuse classify --init-means does the same).
+    ClassifyOptions co;
+    co.classes = kPhantomTissues - 1;
+    for (int t = 1; t < kPhantomTissues; ++t)
+      co.init_means.push_back({ph.means[t][0], ph.means[t][1], ph.means[t][2]});
+    const Classification cls = classify(*device, ph.study, co);
+    const std::vector<int> tissue = match_tissues(cls, ph);
+    std::vector<std::string> class_names;
+    for (int k = 0; k < cls.classes; ++k) class_names.push_back(phantom_tissue_name(tissue[k]));
+    write_classification(*device, cls, o->out + "/classes", class_names);
+    std::vector<float> labels(cls.grid.voxels());
+    for (int64_t i = 0; i < cls.grid.voxels(); ++i)
+      labels[i] = cls.labels.bytes[i] ? tissue[cls.labels.bytes[i] - 1] : 0;
+    const Volume matched = Volume::from_float_as(cls.grid, labels, DataType::U8);
+
+    progress.step("rendering slices");
+    // Properties: the channels, the true fractions, then the probabilities in tissue order.
     const int channels = static_cast<int>(ph.study.channels.size());
-    const int props = channels + kPhantomTissues;
-    SliceRenderer slices(device, ph.study.grid, planar_properties(ph), props);
+    const int props = channels + 2 * kPhantomTissues;
+    std::vector<float> planar = planar_properties(ph);
+    const int64_t G = cls.grid.voxels();
+    std::vector<float> probs(static_cast<size_t>(G) * kPhantomTissues, 0.0f);
+    for (int k = 0; k < cls.classes; ++k)
+      std::copy_n(&cls.probabilities[k * G], G, &probs[tissue[k] * G]);
+    planar.insert(planar.end(), probs.begin(), probs.end());
+    SliceRenderer slices(device, ph.study.grid, planar, props);
     // Twice the finest spacing's resolution, so the tiles are large enough to read.
     const auto& sp = ph.study.grid.spacing;
     const double pixel_mm = 0.5 * std::min({sp[0], sp[1], sp[2]});
@@ -79,24 +123,28 @@ void add_demo(CLI::App& app, Globals& g) {
     for (int c = 0; c < channels; ++c)
       tiles.push_back(
           slices.render(channel_style(props, c), mid_slice(ph.study.grid, Axis::Axial, pixel_mm)));
-    for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
-      tiles.push_back(
-          slices.render(truth_style(props, channels), mid_slice(ph.study.grid, a, pixel_mm)));
-    std::vector<std::string> labels;
+    for (int first : {channels, channels + kPhantomTissues})
+      for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
+        tiles.push_back(slices.render(truth_style(props, first), mid_slice(ph.study.grid, a, pixel_mm)));
+    std::vector<std::string> legend;
     std::vector<std::array<float, 3>> colours;
     for (int t = 1; t < kPhantomTissues; ++t) {
-      labels.push_back(phantom_tissue_name(t));
+      legend.push_back(phantom_tissue_name(t));
       colours.push_back(kTissueColour[t]);
     }
-    const Image montage = add_legend(tile_images(tiles, channels), labels, colours);
+    const Image montage = add_legend(tile_images(tiles, channels), legend, colours);
     const std::string png = o->out + "/demo.png";
     write_image(png, montage);
     progress.done();
     std::printf(
-        "voxfuse demo: wrote %s (top: unenhanced, nephrographic, excretory; bottom: "
-        "ground truth axial, coronal, sagittal)\n",
+        "voxfuse demo: wrote %s (rows: the three phases; ground truth; classification, each "
+        "axial, coronal, sagittal)\n",
         png.c_str());
-    std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
+    std::printf("voxfuse demo: classification (K=%d, %d iterations, %.2f s) in %s/classes/, Dice:",
+                cls.classes, cls.iterations, cls.seconds.at("em"), o->out.c_str());
+    for (int t = 1; t < kPhantomTissues; ++t)
+      std::printf(" %s %.3f", phantom_tissue_name(t), dice(matched, ph.labels, t));
+    std::printf("\nvoxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
                 phantom_dir.c_str(), device->describe().c_str());
   });
 }
