@@ -6,9 +6,16 @@
 //   bench_classify accuracy  Dice per tissue on SRI24 for T1 alone and T1+PD+T2, plain and
 //                            weighted, under noise 0/5/10% and bias 0/30% (bench/peers/common.py
 //                            formulas).
+//   bench_classify agreement Dice of the argmax and fraction MAE against the fuzzy truth of
+//                            BrainWeb (T1) and the ICBM152 prior maps (T1+T2+PD).
+//   bench_classify sweep     the same for strengths, neighbourhoods and self-inclusion of the
+//                            neighbourhood term (how the defaults were chosen).
+//                            In the same run (unless --no-peers): scikit-learn on the SRI24 voxels.
 // Prints one JSON object. Data: $VOXFUSE_DATA or ../shared/data.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <random>
 #include <string>
 
@@ -17,6 +24,7 @@
 #include "voxfuse/classify.hpp"
 #include "voxfuse/degrade.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
 
 using namespace voxfuse;
 
@@ -104,38 +112,134 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
 
 double mean3(const double* d) { return (d[0] + d[1] + d[2]) / 3; }
 
-void accuracy(Device& dev) {
+// One classification setting of the sweeps.
+struct Variant {
+  Weighting weighting;
+  double strength;
+  int connectivity;
+  bool self;
+};
+
+void run_grid(Device& dev, const std::vector<Variant>& variants,
+              const std::vector<std::pair<double, double>>& degradations, const char* key) {
   const std::vector<std::vector<std::string>> sets = {{"spgr"}, {"spgr", "erly", "late"}};
-  const double noise[] = {0, 5, 10}, bias[] = {0, 30};
   bool first = true;
-  std::printf("  \"accuracy\": [\n");
+  std::printf("  \"%s\": [\n", key);
   for (const auto& set : sets) {
     const Study clean = sri24(set);
     const Volume truth = *clean.mask;
-    for (double nz : noise)
-      for (double bz : bias) {
-        const Study st = (nz > 0 || bz > 0) ? degrade(clean, {nz, bz, 1}) : clean;
-        for (Weighting w : {Weighting::None, Weighting::Paper, Weighting::Prior, Weighting::Potts}) {
-          ClassifyOptions o;
-          o.classes = 3;
-          o.neighbourhood.weighting = w;
-          o.neighbourhood.strength = w == Weighting::Prior ? 0.5 : 1.0;
-          const double t0 = bench::now_s();
-          const Classification c = classify(dev, st, o);
-          const double secs = bench::now_s() - t0;
-          double d[3];
-          for (int k = 0; k < 3; ++k) d[k] = dice(c.labels, truth, k + 1);
-          std::printf("%s    {\"channels\": %zu, \"noise_pct\": %g, \"bias_pct\": %g, \"weighting\": \"%s\", "
-                      "\"strength\": %g, \"dice\": {\"CSF\": %.3f, \"GM\": %.3f, \"WM\": %.3f, \"mean\": %.3f}, "
-                      "\"iterations\": %d, \"seconds\": %.2f}",
-                      first ? "" : ",\n", set.size(), nz, bz, weighting_name(w), o.neighbourhood.strength,
-                      d[0], d[1], d[2], mean3(d), c.iterations, secs);
-          std::fflush(stdout);
-          first = false;
-        }
+    for (const auto& [nz, bz] : degradations) {
+      const Study st = (nz > 0 || bz > 0) ? degrade(clean, {nz, bz, 1}) : clean;
+      for (const Variant& v : variants) {
+        ClassifyOptions o;
+        o.classes = 3;
+        o.neighbourhood.weighting = v.weighting;
+        o.neighbourhood.strength = v.strength;
+        o.neighbourhood.connectivity = v.connectivity;
+        o.neighbourhood.include_self = v.self;
+        const double t0 = bench::now_s();
+        const Classification c = classify(dev, st, o);
+        const double secs = bench::now_s() - t0;
+        double d[3];
+        for (int k = 0; k < 3; ++k) d[k] = dice(c.labels, truth, k + 1);
+        std::printf("%s    {\"channels\": %zu, \"noise_pct\": %g, \"bias_pct\": %g, \"weighting\": \"%s\", "
+                    "\"strength\": %g, \"connectivity\": %d, \"include_self\": %s, "
+                    "\"dice\": {\"CSF\": %.3f, \"GM\": %.3f, \"WM\": %.3f, \"mean\": %.3f}, "
+                    "\"iterations\": %d, \"seconds\": %.2f}",
+                    first ? "" : ",\n", set.size(), nz, bz, weighting_name(v.weighting), v.strength,
+                    v.connectivity, v.self ? "true" : "false", d[0], d[1], d[2], mean3(d), c.iterations, secs);
+        std::fflush(stdout);
+        first = false;
       }
+    }
   }
   std::printf("\n  ]");
+}
+
+// The table: every weighting at one strength, noise 0/5/10 x bias 0/30.
+void accuracy(Device& dev) {
+  std::vector<std::pair<double, double>> deg;
+  for (double nz : {0.0, 5.0, 10.0})
+    for (double bz : {0.0, 30.0}) deg.emplace_back(nz, bz);
+  run_grid(dev,
+           {{Weighting::None, 0, 26, false}, {Weighting::Paper, 1.0, 26, false},
+            {Weighting::Prior, 0.5, 26, false}, {Weighting::Potts, 1.0, 26, false}},
+           deg, "accuracy");
+}
+
+// How the defaults were chosen: strengths, neighbourhoods and the voxel itself.
+void sweep(Device& dev) {
+  run_grid(dev,
+           {{Weighting::Prior, 0.25, 26, false}, {Weighting::Prior, 0.5, 26, false},
+            {Weighting::Prior, 0.75, 26, false}, {Weighting::Prior, 0.5, 6, false},
+            {Weighting::Prior, 0.5, 26, true}, {Weighting::Paper, 0.5, 26, false},
+            {Weighting::Potts, 0.5, 26, false}},
+           {{0, 0}, {5, 30}, {10, 0}}, "sweep");
+}
+
+// Agreement with fuzzy truth: Dice of the argmax and mean absolute error of the fractions,
+// inside the mask, for BrainWeb (T1, fuzzy maps 0-255) and ICBM152 (T1+T2+PD, prior maps).
+void agreement_case(Device& dev, const char* name, Study st, const std::vector<Volume>& fuzzy,
+                    double scale, bool first) {
+  const int64_t G = st.grid.voxels();
+  std::vector<float> mask(G), truth(G);
+  for (int64_t i = 0; i < G; ++i) {
+    float sum = 0, best = -1;
+    for (size_t k = 0; k < fuzzy.size(); ++k) {
+      const float f = fuzzy[k].value(i) / scale;
+      sum += f;
+      if (f > best) best = f, truth[i] = float(k + 1);
+    }
+    mask[i] = sum > 0.5f;
+    if (!mask[i]) truth[i] = 0;
+  }
+  st.mask = Volume::from_float_as(st.grid, mask, DataType::U8);
+  ClassifyOptions o;
+  o.classes = static_cast<int>(fuzzy.size());
+  const Classification c = classify(dev, st, o);
+  const Volume t = Volume::from_float_as(st.grid, truth, DataType::U8);
+  double mae = 0;
+  int64_t n = 0;
+  for (int64_t i = 0; i < G; ++i) {
+    if (!mask[i]) continue;
+    for (int k = 0; k < c.classes; ++k) mae += std::fabs(c.probabilities[k * G + i] - fuzzy[k].value(i) / scale);
+    n += c.classes;
+  }
+  std::printf("%s    {\"study\": \"%s\", \"channels\": %zu, \"voxels\": %lld, \"dice_argmax\": [",
+              first ? "" : ",\n", name, st.channels.size(), (long long)c.masked_voxels);
+  for (int k = 1; k <= c.classes; ++k) std::printf("%s%.3f", k > 1 ? ", " : "", dice(c.labels, t, k));
+  std::printf("], \"fraction_mae\": %.4f}", mae / double(n));
+}
+
+void agreement(Device& dev) {
+  const std::string d = data_dir();
+  std::printf("  \"agreement\": [\n");
+  RawSpec spec = parse_raw_spec("91x109x91:u8");
+  const std::string bw = d + "/brainweb_mritc/";
+  std::vector<Volume> bw_f;
+  for (const char* t : {"csf", "gm", "wm"}) bw_f.push_back(read_raw(bw + t + ".rawb.gz", spec));
+  agreement_case(dev, "brainweb_mritc", make_study({read_raw(bw + "t1.rawb.gz", spec)}, {"t1"}), bw_f, 255.0, true);
+  const std::string ic = d + "/icbm152_avg152/";
+  std::vector<Volume> ic_f;
+  for (const char* t : {"csf", "grey", "white"}) ic_f.push_back(read_nifti(ic + "toolbox_FieldMap/" + t + ".nii"));
+  agreement_case(dev, "icbm152_avg152",
+                 load_study({ic + "canonical/avg152T1.nii", ic + "canonical/avg152T2.nii", ic + "canonical/avg152PD.nii"}),
+                 ic_f, 1.0, false);
+  std::printf("\n  ]");
+}
+
+// scikit-learn's GaussianMixture on the same SRI24 voxels (bench/peers/sklearn_gmm.py), in
+// this run; its JSON is embedded as is. Empty when Debian's Python or sklearn is missing.
+std::string sklearn_peer() {
+  const std::string script = std::string(VOXFUSE_SOURCE_DIR) + "/bench/peers/sklearn_gmm.py";
+  const std::string cmd = "VOXFUSE_DATA='" + data_dir() + "' /usr/bin/python3 '" + script +
+                          "' --quick 2>/dev/null";
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(cmd.c_str(), "r"), pclose);
+  if (!pipe) return "";
+  std::string out;
+  char buf[4096];
+  while (size_t n = std::fread(buf, 1, sizeof buf, pipe.get())) out.append(buf, n);
+  return out.find('{') == std::string::npos ? "" : out;
 }
 
 }  // namespace
@@ -155,10 +259,18 @@ int main(int argc, char** argv) {
       speed_case(*dev, "sri24", sri24({"spgr", "erly", "late"}), 3, true);
       speed_case(*dev, "synthetic_256", synthetic(256), 4, false);
       std::printf("\n  ]");
+      if (argc < 3 || std::string(argv[2]) != "--no-peers") {
+        const std::string peer = sklearn_peer();
+        std::printf(",\n  \"sklearn\": %s", peer.empty() ? "null" : peer.c_str());
+      }
     } else if (mode == "accuracy") {
       accuracy(*dev);
+    } else if (mode == "agreement") {
+      agreement(*dev);
+    } else if (mode == "sweep") {
+      sweep(*dev);
     } else {
-      std::fprintf(stderr, "usage: bench_classify speed|accuracy\n");
+      std::fprintf(stderr, "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement\n");
       return 2;
     }
     std::printf("\n}\n");
