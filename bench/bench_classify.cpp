@@ -8,6 +8,7 @@
 //                            formulas).
 //   bench_classify agreement Dice of the argmax and fraction MAE against the fuzzy truth of
 //                            BrainWeb (T1) and the ICBM152 prior maps (T1+T2+PD).
+//   bench_classify storage   what u16 / u8 probability maps cost in Dice, error and bytes.
 //   bench_classify sweep     the same for strengths, neighbourhoods and self-inclusion of the
 //                            neighbourhood term (how the defaults were chosen).
 //                            In the same run (unless --no-peers): scikit-learn on the SRI24 voxels.
@@ -15,6 +16,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <memory>
 #include <random>
 #include <string>
@@ -228,6 +230,47 @@ void agreement(Device& dev) {
   std::printf("\n  ]");
 }
 
+// What u16 / u8 probability storage costs: Dice of the argmax of the stored maps against the
+// truth, the largest error of a probability, bytes per voxel and the written .nii.gz sizes.
+void storage(Device& dev) {
+  const Study st = sri24({"spgr", "erly", "late"});
+  const Volume truth = *st.mask;
+  std::printf("  \"storage\": [\n");
+  const ProbabilityType types[] = {ProbabilityType::F32, ProbabilityType::U16, ProbabilityType::U8};
+  const char* names[] = {"f32", "u16", "u8"};
+  for (int ti = 0; ti < 3; ++ti) {
+    ClassifyOptions o;
+    o.storage = types[ti];
+    const Classification c = classify(dev, st, o);
+    const int64_t G = c.grid.voxels();
+    const double scale = ti == 1 ? 65535.0 : 255.0;
+    std::vector<float> lab(G, 0.0f);
+    double max_err = 0;
+    for (int64_t i = 0; i < G; ++i) {
+      if (!c.labels.bytes[i]) continue;
+      int best = 0;
+      for (int k = 0; k < c.classes; ++k) {
+        const double q = ti == 0 ? c.probabilities[k * G + i] : c.quantised[k * G + i] / scale;
+        max_err = std::max(max_err, std::fabs(q - c.probabilities[k * G + i]));
+        const double qb = ti == 0 ? c.probabilities[best * G + i] : c.quantised[best * G + i] / scale;
+        if (q > qb) best = k;
+      }
+      lab[i] = float(best + 1);
+    }
+    const Volume l = Volume::from_float_as(c.grid, lab, DataType::U8);
+    const std::string dir = "/tmp/voxfuse-bench-storage-" + std::string(names[ti]);
+    const auto files = write_classification(dev, c, dir);
+    long bytes = 0;
+    for (int k = 0; k < c.classes; ++k) bytes += static_cast<long>(std::filesystem::file_size(files[k]));
+    std::filesystem::remove_all(dir);
+    std::printf("%s    {\"type\": \"%s\", \"bytes_per_voxel_per_class\": %d, \"max_probability_error\": %.6f, "
+                "\"dice\": [%.4f, %.4f, %.4f], \"prob_files_bytes\": %ld}",
+                ti ? ",\n" : "", names[ti], ti == 0 ? 4 : ti == 1 ? 2 : 1, max_err, dice(l, truth, 1),
+                dice(l, truth, 2), dice(l, truth, 3), bytes);
+  }
+  std::printf("\n  ]");
+}
+
 // scikit-learn's GaussianMixture on the same SRI24 voxels (bench/peers/sklearn_gmm.py), in
 // this run; its JSON is embedded as is. Empty when Debian's Python or sklearn is missing.
 std::string sklearn_peer() {
@@ -265,12 +308,14 @@ int main(int argc, char** argv) {
       }
     } else if (mode == "accuracy") {
       accuracy(*dev);
+    } else if (mode == "storage") {
+      storage(*dev);
     } else if (mode == "agreement") {
       agreement(*dev);
     } else if (mode == "sweep") {
       sweep(*dev);
     } else {
-      std::fprintf(stderr, "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement\n");
+      std::fprintf(stderr, "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement|storage\n");
       return 2;
     }
     std::printf("\n}\n");
