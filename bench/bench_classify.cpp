@@ -72,8 +72,8 @@ void cost_model(int n, int K, Covariance cov, int neighbours, double* bytes, dou
   *bytes = 8.0 * n + 8 + 12.0 * K;
   const double maha = cov == Covariance::Diagonal ? 3.0 * n : n * (n + 1.0) + n;
   const double second = cov == Covariance::Diagonal ? n : n * (n + 1) / 2.0;
-  *flops = K * (maha + 4 + 20)             // Gaussian terms, exp and log-sum-exp
-           + K * (2.0 * neighbours + 12)   // neighbourhood mean and its log / mix
+  *flops = K * (maha + 4 + 20)                // Gaussian terms, exp and log-sum-exp
+           + K * (2.0 * neighbours + 12)      // neighbourhood mean and its log / mix
            + K * (1 + 2.0 * n + 2 * second);  // statistics
 }
 
@@ -84,8 +84,10 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
   std::vector<std::string> warn;
   const em::Data d = em::prepare(st, &warn);
   const em::Model m0 = em::initialise(d, K, o, &warn);
-  std::printf("%s    {\"study\": \"%s\", \"voxels\": %lld, \"channels\": %d, \"classes\": %d, \"runs\": [\n",
-              first ? "" : ",\n", name, (long long)d.voxels, d.n, K);
+  std::printf(
+      "%s    {\"study\": \"%s\", \"voxels\": %lld, \"channels\": %d, \"classes\": %d, \"runs\": "
+      "[\n",
+      first ? "" : ",\n", name, (long long)d.voxels, d.n, K);
   const Weighting ws[] = {Weighting::None, Weighting::Prior};
   for (int wi = 0; wi < 2; ++wi) {
     NeighbourhoodOptions nb;
@@ -103,16 +105,19 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
     double bytes = 0, flops = 0;
     cost_model(d.n, K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
     const double vps = d.voxels / s.median;
-    std::printf("      {\"weighting\": \"%s\", \"ms_per_iteration\": {\"min\": %.2f, \"median\": %.2f, "
-                "\"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, \"GFLOP_per_s\": %.2f, "
-                "\"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": %.0f}%s\n",
-                weighting_name(nb.weighting), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
-                vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi == 0 ? "," : "");
+    std::printf(
+        "      {\"weighting\": \"%s\", \"ms_per_iteration\": {\"min\": %.2f, \"median\": %.2f, "
+        "\"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, \"GFLOP_per_s\": %.2f, "
+        "\"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": %.0f}%s\n",
+        weighting_name(nb.weighting), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
+        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi == 0 ? "," : "");
   }
   std::printf("    ]}");
 }
 
-double mean3(const double* d) { return (d[0] + d[1] + d[2]) / 3; }
+double mean3(const double* d) {
+  return (d[0] + d[1] + d[2]) / 3;
+}
 
 // One classification setting of the sweeps.
 struct Variant {
@@ -144,12 +149,14 @@ void run_grid(Device& dev, const std::vector<Variant>& variants,
         const double secs = bench::now_s() - t0;
         double d[3];
         for (int k = 0; k < 3; ++k) d[k] = dice(c.labels, truth, k + 1);
-        std::printf("%s    {\"channels\": %zu, \"noise_pct\": %g, \"bias_pct\": %g, \"weighting\": \"%s\", "
-                    "\"strength\": %g, \"connectivity\": %d, \"include_self\": %s, "
-                    "\"dice\": {\"CSF\": %.3f, \"GM\": %.3f, \"WM\": %.3f, \"mean\": %.3f}, "
-                    "\"iterations\": %d, \"seconds\": %.2f}",
-                    first ? "" : ",\n", set.size(), nz, bz, weighting_name(v.weighting), v.strength,
-                    v.connectivity, v.self ? "true" : "false", d[0], d[1], d[2], mean3(d), c.iterations, secs);
+        std::printf(
+            "%s    {\"channels\": %zu, \"noise_pct\": %g, \"bias_pct\": %g, \"weighting\": \"%s\", "
+            "\"strength\": %g, \"connectivity\": %d, \"include_self\": %s, "
+            "\"dice\": {\"CSF\": %.3f, \"GM\": %.3f, \"WM\": %.3f, \"mean\": %.3f}, "
+            "\"iterations\": %d, \"seconds\": %.2f}",
+            first ? "" : ",\n", set.size(), nz, bz, weighting_name(v.weighting), v.strength,
+            v.connectivity, v.self ? "true" : "false", d[0], d[1], d[2], mean3(d), c.iterations,
+            secs);
         std::fflush(stdout);
         first = false;
       }
@@ -164,17 +171,22 @@ void accuracy(Device& dev) {
   for (double nz : {0.0, 5.0, 10.0})
     for (double bz : {0.0, 30.0}) deg.emplace_back(nz, bz);
   run_grid(dev,
-           {{Weighting::None, 0, 26, false}, {Weighting::Paper, 1.0, 26, false},
-            {Weighting::Prior, 0.5, 26, false}, {Weighting::Potts, 1.0, 26, false}},
+           {{Weighting::None, 0, 26, false},
+            {Weighting::Paper, 1.0, 26, false},
+            {Weighting::Prior, 0.5, 26, false},
+            {Weighting::Potts, 1.0, 26, false}},
            deg, "accuracy");
 }
 
 // How the defaults were chosen: strengths, neighbourhoods and the voxel itself.
 void sweep(Device& dev) {
   run_grid(dev,
-           {{Weighting::Prior, 0.25, 26, false}, {Weighting::Prior, 0.5, 26, false},
-            {Weighting::Prior, 0.75, 26, false}, {Weighting::Prior, 0.5, 6, false},
-            {Weighting::Prior, 0.5, 26, true}, {Weighting::Paper, 0.5, 26, false},
+           {{Weighting::Prior, 0.25, 26, false},
+            {Weighting::Prior, 0.5, 26, false},
+            {Weighting::Prior, 0.75, 26, false},
+            {Weighting::Prior, 0.5, 6, false},
+            {Weighting::Prior, 0.5, 26, true},
+            {Weighting::Paper, 0.5, 26, false},
             {Weighting::Potts, 0.5, 26, false}},
            {{0, 0}, {5, 30}, {10, 0}}, "sweep");
 }
@@ -204,12 +216,14 @@ void agreement_case(Device& dev, const char* name, Study st, const std::vector<V
   int64_t n = 0;
   for (int64_t i = 0; i < G; ++i) {
     if (!mask[i]) continue;
-    for (int k = 0; k < c.classes; ++k) mae += std::fabs(c.probabilities[k * G + i] - fuzzy[k].value(i) / scale);
+    for (int k = 0; k < c.classes; ++k)
+      mae += std::fabs(c.probabilities[k * G + i] - fuzzy[k].value(i) / scale);
     n += c.classes;
   }
   std::printf("%s    {\"study\": \"%s\", \"channels\": %zu, \"voxels\": %lld, \"dice_argmax\": [",
               first ? "" : ",\n", name, st.channels.size(), (long long)c.masked_voxels);
-  for (int k = 1; k <= c.classes; ++k) std::printf("%s%.3f", k > 1 ? ", " : "", dice(c.labels, t, k));
+  for (int k = 1; k <= c.classes; ++k)
+    std::printf("%s%.3f", k > 1 ? ", " : "", dice(c.labels, t, k));
   std::printf("], \"fraction_mae\": %.4f}", mae / double(n));
 }
 
@@ -220,12 +234,15 @@ void agreement(Device& dev) {
   const std::string bw = d + "/brainweb_mritc/";
   std::vector<Volume> bw_f;
   for (const char* t : {"csf", "gm", "wm"}) bw_f.push_back(read_raw(bw + t + ".rawb.gz", spec));
-  agreement_case(dev, "brainweb_mritc", make_study({read_raw(bw + "t1.rawb.gz", spec)}, {"t1"}), bw_f, 255.0, true);
+  agreement_case(dev, "brainweb_mritc", make_study({read_raw(bw + "t1.rawb.gz", spec)}, {"t1"}),
+                 bw_f, 255.0, true);
   const std::string ic = d + "/icbm152_avg152/";
   std::vector<Volume> ic_f;
-  for (const char* t : {"csf", "grey", "white"}) ic_f.push_back(read_nifti(ic + "toolbox_FieldMap/" + t + ".nii"));
+  for (const char* t : {"csf", "grey", "white"})
+    ic_f.push_back(read_nifti(ic + "toolbox_FieldMap/" + t + ".nii"));
   agreement_case(dev, "icbm152_avg152",
-                 load_study({ic + "canonical/avg152T1.nii", ic + "canonical/avg152T2.nii", ic + "canonical/avg152PD.nii"}),
+                 load_study({ic + "canonical/avg152T1.nii", ic + "canonical/avg152T2.nii",
+                             ic + "canonical/avg152PD.nii"}),
                  ic_f, 1.0, false);
   std::printf("\n  ]");
 }
@@ -252,7 +269,8 @@ void storage(Device& dev) {
       for (int k = 0; k < c.classes; ++k) {
         const double q = ti == 0 ? c.probabilities[k * G + i] : c.quantised[k * G + i] / scale;
         max_err = std::max(max_err, std::fabs(q - c.probabilities[k * G + i]));
-        const double qb = ti == 0 ? c.probabilities[best * G + i] : c.quantised[best * G + i] / scale;
+        const double qb =
+            ti == 0 ? c.probabilities[best * G + i] : c.quantised[best * G + i] / scale;
         if (q > qb) best = k;
       }
       lab[i] = float(best + 1);
@@ -261,12 +279,18 @@ void storage(Device& dev) {
     const std::string dir = "/tmp/voxfuse-bench-storage-" + std::string(names[ti]);
     const auto files = write_classification(dev, c, dir);
     long bytes = 0;
-    for (int k = 0; k < c.classes; ++k) bytes += static_cast<long>(std::filesystem::file_size(files[k]));
+    for (int k = 0; k < c.classes; ++k)
+      bytes += static_cast<long>(std::filesystem::file_size(files[k]));
     std::filesystem::remove_all(dir);
-    std::printf("%s    {\"type\": \"%s\", \"bytes_per_voxel_per_class\": %d, \"max_probability_error\": %.6f, "
-                "\"dice\": [%.4f, %.4f, %.4f], \"prob_files_bytes\": %ld}",
-                ti ? ",\n" : "", names[ti], ti == 0 ? 4 : ti == 1 ? 2 : 1, max_err, dice(l, truth, 1),
-                dice(l, truth, 2), dice(l, truth, 3), bytes);
+    std::printf(
+        "%s    {\"type\": \"%s\", \"bytes_per_voxel_per_class\": %d, \"max_probability_error\": "
+        "%.6f, "
+        "\"dice\": [%.4f, %.4f, %.4f], \"prob_files_bytes\": %ld}",
+        ti ? ",\n" : "", names[ti],
+        ti == 0   ? 4
+        : ti == 1 ? 2
+                  : 1,
+        max_err, dice(l, truth, 1), dice(l, truth, 2), dice(l, truth, 3), bytes);
   }
   std::printf("\n  ]");
 }
@@ -275,8 +299,8 @@ void storage(Device& dev) {
 // this run; its JSON is embedded as is. Empty when Debian's Python or sklearn is missing.
 std::string sklearn_peer() {
   const std::string script = std::string(VOXFUSE_SOURCE_DIR) + "/bench/peers/sklearn_gmm.py";
-  const std::string cmd = "VOXFUSE_DATA='" + data_dir() + "' /usr/bin/python3 '" + script +
-                          "' --quick 2>/dev/null";
+  const std::string cmd =
+      "VOXFUSE_DATA='" + data_dir() + "' /usr/bin/python3 '" + script + "' --quick 2>/dev/null";
   std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(cmd.c_str(), "r"), pclose);
   if (!pipe) return "";
   std::string out;
@@ -315,7 +339,8 @@ int main(int argc, char** argv) {
     } else if (mode == "sweep") {
       sweep(*dev);
     } else {
-      std::fprintf(stderr, "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement|storage\n");
+      std::fprintf(stderr,
+                   "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement|storage\n");
       return 2;
     }
     std::printf("\n}\n");

@@ -6,9 +6,9 @@
 
 __kernel void em_labels(__global const int* voxel, __global const float* post, const int voxels,
                         const int plane, const int guard, /* layout of the K posterior planes */
-                        const float scale,            /* 255, 65535, or 0: no quantisation */
-                        __global uchar* labels,       /* one per masked voxel */
-                        __global ushort* quantised) { /* VF_K per masked voxel, if scale > 0 */
+                        const float scale,                /* 255, 65535, or 0: no quantisation */
+                        __global uchar* labels,           /* one per masked voxel */
+                        __global ushort* quantised) {     /* VF_K per masked voxel, if scale > 0 */
   const int i = get_global_id(0);
   if (i >= voxels) return;
   const long v = guard + voxel[i];
@@ -31,8 +31,7 @@ __kernel void em_labels(__global const int* voxel, __global const float* post, c
   }
   for (int missing = (int)scale - total; missing > 0; --missing) {
     int m = 0;
-    VF_UNROLL for (int k = 1; k < VF_K; ++k)
-      if (rem[k] > rem[m]) m = k;
+    VF_UNROLL for (int k = 1; k < VF_K; ++k) if (rem[k] > rem[m]) m = k;
     q[m] += 1;
     rem[m] = -1.0f;
   }

@@ -16,8 +16,8 @@ using namespace voxfuse;
 namespace {
 
 // Declared tolerances: float kernels against the double reference.
-constexpr test::Tolerance kPosterior{2e-4, 0};   // per posterior
-constexpr test::Tolerance kStats{1e-2, 2e-5};    // sums over ~5000 voxels
+constexpr test::Tolerance kPosterior{2e-4, 0};  // per posterior
+constexpr test::Tolerance kStats{1e-2, 2e-5};   // sums over ~5000 voxels
 constexpr test::Tolerance kLogLik{1e-2, 2e-6};
 
 std::shared_ptr<Device> device() {
@@ -41,9 +41,12 @@ Study blobs(int n, double noise, uint64_t seed, std::array<int64_t, 3> dims = {2
       for (int64_t x = 0; x < dims[0]; ++x) {
         int k = 0;
         const double cx = x - dims[0] / 2.0, cy = y - dims[1] / 2.0, cz = z - dims[2] / 2.0;
-        if (cx * cx + cy * cy + cz * cz < 30) k = 3;
-        else if (cx < -3) k = 1;
-        else if (cy > 3) k = 2;
+        if (cx * cx + cy * cy + cz * cz < 30)
+          k = 3;
+        else if (cx < -3)
+          k = 1;
+        else if (cy > 3)
+          k = 2;
         for (int c = 0; c < n; ++c) ch[c][g.index(x, y, z)] = float(means[k][c] + noise_d(rng));
       }
   std::vector<Volume> vols;
@@ -100,11 +103,12 @@ TEST_P(EmKernels, MatchReference) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    AllVariants, EmKernels,
-    ::testing::Combine(::testing::Values(1, 3), ::testing::Values(Covariance::Full, Covariance::Diagonal),
-                       ::testing::Values(Weighting::None, Weighting::Paper, Weighting::Prior,
-                                         Weighting::Potts)));
+INSTANTIATE_TEST_SUITE_P(AllVariants, EmKernels,
+                         ::testing::Combine(::testing::Values(1, 3),
+                                            ::testing::Values(Covariance::Full,
+                                                              Covariance::Diagonal),
+                                            ::testing::Values(Weighting::None, Weighting::Paper,
+                                                              Weighting::Prior, Weighting::Potts)));
 
 TEST(Classify, RecoversSyntheticMixture) {
   const Study st = blobs(3, 6.0, 5, {32, 28, 24});
@@ -144,7 +148,8 @@ TEST(Classify, ProbabilitiesSumToOneAndQuantiseExactly) {
     for (int64_t i = 0; i < G; ++i) {
       double s = 0;
       int q = 0;
-      for (int k = 0; k < c.classes; ++k) s += c.probabilities[k * G + i], q += c.quantised[k * G + i];
+      for (int k = 0; k < c.classes; ++k)
+        s += c.probabilities[k * G + i], q += c.quantised[k * G + i];
       ASSERT_NEAR(s, 1.0, 1e-5) << "voxel " << i;
       ASSERT_EQ(q, full) << "voxel " << i;
     }
@@ -213,7 +218,8 @@ TEST(Stability, NonFiniteVoxelsAreExcludedAndCounted) {
 
 TEST(Stability, EmptyMaskIsAClearError) {
   Study st = blobs(1, 5.0, 4);
-  st.mask = Volume::from_float_as(st.grid, std::vector<float>(st.grid.voxels(), 0.0f), DataType::U8);
+  st.mask =
+      Volume::from_float_as(st.grid, std::vector<float>(st.grid.voxels(), 0.0f), DataType::U8);
   try {
     classify(*device(), st, ClassifyOptions{});
     FAIL() << "expected Error";

@@ -14,7 +14,9 @@ namespace voxfuse {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 int choose_classes(const em::Data& d, const ClassifyOptions& o, Classification* out) {
   if (o.classes > 0) return o.classes;
@@ -64,9 +66,9 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   const int K = choose_classes(d, o, &out);
   if (K < 1 || K > VF_EM_MAX_CLASSES)
     throw Error("classify: " + std::to_string(K) + " classes asked for (1 to 16 supported)");
-  if (!o.init_means.empty() &&
-      (static_cast<int>(o.init_means.size()) != K ||
-       std::any_of(o.init_means.begin(), o.init_means.end(), [&](auto& m) { return (int)m.size() != d.n; })))
+  if (!o.init_means.empty() && (static_cast<int>(o.init_means.size()) != K ||
+                                std::any_of(o.init_means.begin(), o.init_means.end(),
+                                            [&](auto& m) { return (int)m.size() != d.n; })))
     throw Error("classify: --init-means needs " + std::to_string(K) + " means of " +
                 std::to_string(d.n) + " values");
   em::Model model = em::initialise(d, K, o, &out.warnings);
@@ -74,7 +76,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
 
   // EM: E-step (neighbourhood weights from the previous posteriors), then M-step.
   t = Clock::now();
-  auto em_device = std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
+  auto em_device =
+      std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
   std::vector<int> reseeded;
   bool first = true;
   for (int it = 1; it <= std::max(1, o.max_iterations); ++it) {

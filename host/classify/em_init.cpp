@@ -137,12 +137,14 @@ Model first_channel_start(const Data& s, int K, const ClassifyOptions& o) {
   start.mean.assign(m1.K, std::vector<double>(s.n, 0.0));
   start.cov.assign(m1.K, std::vector<double>(s.n * s.n, 0.0));
   start.weight.assign(m1.K, 1.0 / m1.K);
-  return mstep(reference_stats(s, m1.K, post), start, o.covariance, o.covariance_floor, nullptr, nullptr);
+  return mstep(reference_stats(s, m1.K, post), start, o.covariance, o.covariance_floor, nullptr,
+               nullptr);
 }
 
 }  // namespace
 
-Model initialise(const Data& d, int K, const ClassifyOptions& o, std::vector<std::string>* warnings) {
+Model initialise(const Data& d, int K, const ClassifyOptions& o,
+                 std::vector<std::string>* warnings) {
   const Data s = subsample(d, o.init_subsample, o.seed);
   if (!o.init_means.empty()) {
     // The user's means, normalised like the data; covariances from a nearest-mean split.

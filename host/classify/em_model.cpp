@@ -49,7 +49,9 @@ double log_gaussian(const float* x, const std::vector<double>& mean, const Facto
 namespace {
 
 // A class is empty when it holds fewer voxels than it has free mean parameters plus one.
-bool empty_class(double nk, int n) { return !(nk >= n + 1.0); }
+bool empty_class(double nk, int n) {
+  return !(nk >= n + 1.0);
+}
 
 // Splits class `big` in two along its channel of largest variance; the halves take its weight.
 void split_into(Model& m, int big, int target) {
@@ -114,7 +116,8 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
     split_into(m, big, k);
     if (reseeded) reseeded->push_back(k);
     if (warnings)
-      warnings->push_back("class " + std::to_string(k + 1) + " emptied and was re-seeded by splitting class " +
+      warnings->push_back("class " + std::to_string(k + 1) +
+                          " emptied and was re-seeded by splitting class " +
                           std::to_string(big + 1));
   }
   std::sort(remove.rbegin(), remove.rend());

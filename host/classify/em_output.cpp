@@ -1,11 +1,10 @@
 // What classify() produces on disk: probability maps, labels, a picture and a JSON report;
 // plus names of the options and the Dice coefficient.
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
@@ -16,10 +15,14 @@ namespace voxfuse {
 
 const char* weighting_name(Weighting w) {
   switch (w) {
-    case Weighting::None: return "none";
-    case Weighting::Paper: return "paper";
-    case Weighting::Prior: return "prior";
-    default: return "potts";
+    case Weighting::None:
+      return "none";
+    case Weighting::Paper:
+      return "paper";
+    case Weighting::Prior:
+      return "prior";
+    default:
+      return "potts";
   }
 }
 
@@ -65,7 +68,8 @@ std::string class_name(const std::vector<std::string>& names, int k) {
 Image classes_picture(Device& device, const Classification& c,
                       const std::vector<std::string>& names) {
   // The renderer shares the device; the no-op deleter leaves its lifetime to the caller.
-  SliceRenderer r(std::shared_ptr<Device>(&device, [](Device*) {}), c.grid, c.probabilities, c.classes);
+  SliceRenderer r(std::shared_ptr<Device>(&device, [](Device*) {}), c.grid, c.probabilities,
+                  c.classes);
   SliceStyle s;
   std::vector<std::string> labels;
   std::vector<std::array<float, 3>> colours;
@@ -76,7 +80,8 @@ Image classes_picture(Device& device, const Classification& c,
     colours.push_back(kPalette[k]);
   }
   std::vector<Image> tiles;
-  for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal}) tiles.push_back(r.render(s, mid_slice(c.grid, a)));
+  for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
+    tiles.push_back(r.render(s, mid_slice(c.grid, a)));
   return add_legend(tile_images(tiles, 3), labels, colours);
 }
 
@@ -129,7 +134,8 @@ std::vector<std::string> write_classification(Device& device, const Classificati
       const double scale = type == ProbabilityType::U8 ? 255.0 : 65535.0;
       std::vector<float> q(G, 0.0f);
       for (int64_t i = 0; i < G; ++i) q[i] = c.quantised[k * G + i];
-      v = Volume::from_float_as(c.grid, q, type == ProbabilityType::U8 ? DataType::U8 : DataType::U16);
+      v = Volume::from_float_as(c.grid, q,
+                                type == ProbabilityType::U8 ? DataType::U8 : DataType::U16);
       v.scl_slope = 1.0 / scale;
     }
     files.push_back(dir + "/prob_" + std::to_string(k + 1) + ".nii.gz");

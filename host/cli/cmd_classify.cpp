@@ -39,34 +39,46 @@ std::vector<std::vector<double>> parse_means(const std::string& text) {
 
 void add_classify(CLI::App& app, Globals& g) {
   auto* cmd = app.add_subcommand(
-      "classify", "Classify aligned channels into tissue probabilities (neighbourhood-weighted GMM)");
+      "classify",
+      "Classify aligned channels into tissue probabilities (neighbourhood-weighted GMM)");
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                weighting = "prior", storage = "f32", means, raw;
+                      weighting = "prior", storage = "f32", means, raw;
     ClassifyOptions o;
   };
   auto p = std::make_shared<Opts>();
   auto& o = p->o;
   cmd->add_option("files", p->files, "Aligned channels (NIfTI or raw)")->required();
-  cmd->add_option("--mask", p->mask, "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
+  cmd->add_option("--mask", p->mask,
+                  "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
   cmd->add_option("-o,--out", p->out, "Output folder")->capture_default_str();
-  cmd->add_option("-k,--classes", p->classes, "Number of classes K (1-16), or auto (BIC)")->capture_default_str();
-  cmd->add_option("--auto-range", o.auto_min, "Smallest K tried by --classes auto")->capture_default_str();
-  cmd->add_option("--auto-max", o.auto_max, "Largest K tried by --classes auto")->capture_default_str();
+  cmd->add_option("-k,--classes", p->classes, "Number of classes K (1-16), or auto (BIC)")
+      ->capture_default_str();
+  cmd->add_option("--auto-range", o.auto_min, "Smallest K tried by --classes auto")
+      ->capture_default_str();
+  cmd->add_option("--auto-max", o.auto_max, "Largest K tried by --classes auto")
+      ->capture_default_str();
   cmd->add_option("--covariance", p->covariance, "full or diag")->capture_default_str();
-  cmd->add_option("--weighting", p->weighting, "Neighbourhood term: none, paper, prior, potts")->capture_default_str();
-  cmd->add_option("-s,--strength", o.neighbourhood.strength, "Strength s of the neighbourhood term")->capture_default_str();
-  cmd->add_option("--connectivity", o.neighbourhood.connectivity, "6, 18 or 26")->capture_default_str();
+  cmd->add_option("--weighting", p->weighting, "Neighbourhood term: none, paper, prior, potts")
+      ->capture_default_str();
+  cmd->add_option("-s,--strength", o.neighbourhood.strength, "Strength s of the neighbourhood term")
+      ->capture_default_str();
+  cmd->add_option("--connectivity", o.neighbourhood.connectivity, "6, 18 or 26")
+      ->capture_default_str();
   cmd->add_flag("--include-self", o.neighbourhood.include_self, "Count the voxel itself in W");
   cmd->add_flag("!--equal-weights", o.neighbourhood.distance_weighted,
                 "Weigh neighbours equally instead of by 1 / physical distance");
   cmd->add_option("--max-iter", o.max_iterations, "Maximum EM iterations")->capture_default_str();
-  cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")->capture_default_str();
+  cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")
+      ->capture_default_str();
   cmd->add_option("--seed", o.seed, "Seed of the k-means++ initialisation")->capture_default_str();
-  cmd->add_option("--init-means", p->means, "Starting means, classes split by ';', channels by ','");
-  cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")->capture_default_str();
-  cmd->add_option("--raw", p->raw, "Layout of raw inputs without a sidecar: DIMS:TYPE[:SPACING][:be]");
+  cmd->add_option("--init-means", p->means,
+                  "Starting means, classes split by ';', channels by ','");
+  cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
+      ->capture_default_str();
+  cmd->add_option("--raw", p->raw,
+                  "Layout of raw inputs without a sidecar: DIMS:TYPE[:SPACING][:be]");
   cmd->callback([p, &g] {
     auto& o = p->o;
     o.classes = p->classes == "auto" ? 0 : std::stoi(p->classes);
@@ -89,9 +101,11 @@ void add_classify(CLI::App& app, Globals& g) {
     const auto files = write_classification(*device, c, p->out);
     progress.done();
     for (const auto& w : c.warnings) warn(w);
-    std::printf("voxfuse classify: K=%d, %d iterations (%s), %lld voxels, %.2f s in EM; wrote %zu files to %s\n",
-                c.classes, c.iterations, c.converged ? "converged" : "not converged",
-                (long long)c.masked_voxels, c.seconds.at("em"), files.size(), p->out.c_str());
+    std::printf(
+        "voxfuse classify: K=%d, %d iterations (%s), %lld voxels, %.2f s in EM; wrote %zu files to "
+        "%s\n",
+        c.classes, c.iterations, c.converged ? "converged" : "not converged",
+        (long long)c.masked_voxels, c.seconds.at("em"), files.size(), p->out.c_str());
   });
 }
 

@@ -18,7 +18,8 @@ uint64_t splitmix(uint64_t x) {
 
 // One standard normal per (seed, channel, voxel): Box-Muller on two hashed uniforms.
 double normal(uint64_t seed, int channel, int64_t voxel) {
-  const uint64_t h = splitmix(seed ^ splitmix(uint64_t(channel) * 0x1000003ull ^ splitmix(uint64_t(voxel))));
+  const uint64_t h =
+      splitmix(seed ^ splitmix(uint64_t(channel) * 0x1000003ull ^ splitmix(uint64_t(voxel))));
   const uint64_t h2 = splitmix(h);
   const double u1 = ((h >> 11) + 0.5) * (1.0 / 9007199254740992.0);
   const double u2 = (h2 >> 11) * (1.0 / 9007199254740992.0);
@@ -33,7 +34,9 @@ double percentile99(std::vector<float> v) {
   return v[lo] + (h - double(lo)) * (double(v[hi]) - double(v[lo]));
 }
 
-double axis(int64_t m, int64_t n) { return std::cos(M_PI * (n > 1 ? double(m) / double(n - 1) : 0.0)); }
+double axis(int64_t m, int64_t n) {
+  return std::cos(M_PI * (n > 1 ? double(m) / double(n - 1) : 0.0));
+}
 
 }  // namespace
 

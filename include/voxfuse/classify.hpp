@@ -38,7 +38,7 @@ struct ClassifyOptions {
   Covariance covariance = Covariance::Diagonal;
   NeighbourhoodOptions neighbourhood;
   int max_iterations = 100;
-  double tolerance = 1e-5;       ///< on the relative change of the log-likelihood
+  double tolerance = 1e-5;         ///< on the relative change of the log-likelihood
   double covariance_floor = 1e-3;  ///< fraction of each channel's variance added / kept
   uint64_t seed = 1;
   int64_t init_subsample = 60000;  ///< voxels for k-means++ and the start-up EM
@@ -62,9 +62,9 @@ struct Classification {
   Grid grid;
   int channels = 0, classes = 0;
   std::vector<GaussianClass> model;
-  std::vector<float> probabilities;  ///< K planar volumes on grid (0 outside the mask)
-  std::vector<uint16_t> quantised;   ///< K planar volumes on grid when storage is u8 / u16
-  Volume labels;                     ///< u8: 0 outside the mask, 1..K inside
+  std::vector<float> probabilities;    ///< K planar volumes on grid (0 outside the mask)
+  std::vector<uint16_t> quantised;     ///< K planar volumes on grid when storage is u8 / u16
+  Volume labels;                       ///< u8: 0 outside the mask, 1..K inside
   std::vector<double> log_likelihood;  ///< trace, one per iteration
   int iterations = 0;
   bool converged = false;
