@@ -12,6 +12,11 @@ typedef uint vf_uint;
 #define vf_floor floor
 #define vf_min fmin
 #define vf_max fmax
+#define vf_sqrt sqrt
+#define vf_fabs fabs
+#define vf_exp2 exp2
+#define vf_log2 log2
+#define vf_pow pow
 #else
 #include <cmath>
 #include <cstdint>
@@ -23,6 +28,11 @@ typedef uint32_t vf_uint;
 #define vf_floor std::floor
 #define vf_min std::fmin
 #define vf_max std::fmax
+#define vf_sqrt std::sqrt
+#define vf_fabs std::fabs
+#define vf_exp2 std::exp2
+#define vf_log2 std::log2
+#define vf_pow std::pow
 #endif
 
 VF_FN float vf_clamp01(float v) {

@@ -1,0 +1,145 @@
+// The device ray caster: uploads the property volumes once, keeps the precomputed density
+// gradient (per set of material opacities) and channel gradients, and renders frames with
+// the kernel variant the settings select (kernels/raycast.cl, kernels/raycast_prep.cl).
+#include <cmath>
+#include <map>
+
+#include "render/raycast_setup.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/render.hpp"
+
+namespace voxfuse {
+
+using render_detail::Setup;
+
+struct VolumeRenderer::Impl {
+  std::shared_ptr<Device> device;
+  Grid grid;
+  int properties = 0;
+  size_t nvox = 0;
+  cl::Buffer props;
+  // The gradient volumes of the last configuration, keyed by what they depend on.
+  std::string grad_key;
+  cl::Buffer grads;
+  float gmin = 0, gmax = 0;
+
+  // Computes (or reuses) the gradient volumes the setup samples.
+  void prepare_gradients(Setup& s);
+};
+
+VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
+                               const std::vector<float>& planar, int properties)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.device = std::move(device);
+  m.grid = grid;
+  m.properties = properties;
+  m.nvox = static_cast<size_t>(grid.voxels());
+  if (properties < 1 || planar.size() != m.nvox * properties)
+    throw Error("render: " + std::to_string(planar.size()) + " values for " +
+                std::to_string(properties) + " volumes of " + std::to_string(m.nvox) + " voxels");
+  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, planar.size() * 4,
+                             "render property volumes", const_cast<float*>(planar.data()));
+}
+
+VolumeRenderer::~VolumeRenderer() = default;
+
+void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
+  if (s.grads == 0) return;
+  // Density gradients depend on the visible materials' opacities; channel gradients on nothing.
+  std::string key = s.density ? "density" : "channels";
+  for (int k = 0; s.density && k < s.slots; ++k)
+    key += " " + std::to_string(s.params.active[k]) + ":" + std::to_string(s.params.material[k][3]);
+  if (key != grad_key) {
+    auto& q = device->queue();
+    cl::Buffer params = device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof s.params,
+                                       "render parameters", &s.params);
+    grads = device->buffer(CL_MEM_READ_WRITE, nvox * 16 * s.grads, "render gradient volumes");
+    cl_guard("precomputing gradients (kernels/raycast_prep.cl)", [&] {
+      const cl::NDRange all(grid.dims[0], grid.dims[1], grid.dims[2]);
+      cl::Kernel sobel = device->kernel("raycast_prep.cl", "raycast_sobel");
+      if (s.density) {
+        cl::Buffer d = device->buffer(CL_MEM_READ_WRITE, nvox * 4, "render density volume");
+        cl::Kernel dk = device->kernel("raycast_prep.cl", "raycast_density");
+        dk.setArg(0, props);
+        dk.setArg(1, params);
+        dk.setArg(2, d);
+        q.enqueueNDRangeKernel(dk, cl::NullRange, cl::NDRange(nvox));
+        sobel.setArg(0, d);
+        sobel.setArg(1, 0);
+        sobel.setArg(2, params);
+        sobel.setArg(3, grads);
+        q.enqueueNDRangeKernel(sobel, cl::NullRange, all);
+      } else {
+        // One Sobel pass per channel, each into its own float4 volume of grads.
+        for (int k = 0; k < s.grads; ++k) {
+          sobel.setArg(0, props);
+          sobel.setArg(1, k);
+          sobel.setArg(2, params);
+          sobel.setArg(3, grads);
+          q.enqueueNDRangeKernel(sobel, cl::NullRange, all);
+        }
+      }
+      // Eq. 9's global |G| range, over the density's gradient (channels: unused).
+      if (s.density) {
+        std::vector<float> g(nvox * 4);
+        q.enqueueReadBuffer(grads, CL_TRUE, 0, g.size() * 4, g.data());
+        render_detail::set_gradient_range(s.params, g);
+        gmin = s.params.gmin;
+        gmax = s.params.gmax;
+      }
+      q.finish();
+    });
+    grad_key = key;
+  }
+  s.params.gmin = gmin;
+  s.params.gmax = gmax;
+}
+
+Image VolumeRenderer::render(const RenderSettings& settings) {
+  Impl& m = *impl_;
+  Setup s = render_detail::make_setup(m.grid, m.properties, settings);
+  m.prepare_gradients(s);
+  Image img;
+  img.width = settings.width;
+  img.height = settings.height;
+  const size_t npx = size_t(img.width) * img.height;
+  img.rgba.resize(npx * 4);
+  img.depth.resize(npx);
+  std::vector<int> counts(npx);
+  cl::Kernel k = m.device->kernel("raycast.cl", "raycast_render", s.options);
+  cl_guard("rendering (kernel raycast_render " + s.options + ")", [&] {
+    auto& q = m.device->queue();
+    cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof s.params,
+                                         "render parameters", &s.params);
+    cl::Buffer tf = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, s.tf.size() * 4,
+                                     "transfer-function tables", s.tf.data());
+    cl::Buffer out = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 16, "render image");
+    cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
+    cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
+    // Without gradients the kernel never reads them; any valid buffer will do.
+    const cl::Buffer& grads = s.grads ? m.grads : m.props;
+    k.setArg(0, m.props);
+    k.setArg(1, grads);
+    k.setArg(2, tf);
+    k.setArg(3, params);
+    k.setArg(4, out);
+    k.setArg(5, depth);
+    k.setArg(6, samples);
+    // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
+    const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
+    cl::Event ev;
+    q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(gw, gh), cl::NDRange(8, 8), nullptr, &ev);
+    q.enqueueReadBuffer(out, CL_FALSE, 0, npx * 16, img.rgba.data());
+    q.enqueueReadBuffer(depth, CL_FALSE, 0, npx * 4, img.depth.data());
+    q.enqueueReadBuffer(samples, CL_TRUE, 0, npx * 4, counts.data());
+    const auto t0 = ev.getProfilingInfo<CL_PROFILING_COMMAND_START>();
+    const auto t1 = ev.getProfilingInfo<CL_PROFILING_COMMAND_END>();
+    stats_.ms = (t1 - t0) * 1e-6;
+  });
+  stats_.samples = 0;
+  for (int c : counts) stats_.samples += c;
+  return img;
+}
+
+}  // namespace voxfuse

@@ -1,0 +1,136 @@
+// The scalar C++ reference of kernels/raycast.cl: the same march written out on the host,
+// calling the same shared per-sample functions; the variant is chosen by a switch here
+// (the kernel resolves it at build time). Tests compare the two.
+#include <cmath>
+
+#include "render/raycast_setup.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/render.hpp"
+
+// The variant hooks of common/fusion.h, resolved per call from the parameters.
+#include "common/shading.h"
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n);
+static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, float* w);
+#include "common/fusion_methods.h"
+
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+  return p->shade > 0 ? vf_phong(p, m, g, view) : m;
+}
+static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n) {
+  return p->decision == VF_DECISION_FIXED ? p->decision_index : vf_argmax(x, n);
+}
+static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, float* w) {
+  switch (p->decision) {
+    case VF_DECISION_FIXED:
+      for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
+      break;
+    case VF_DECISION_PROPORTIONAL:
+      vf_proportional(x, n, w);
+      break;
+    default:
+      vf_onehot(vf_argmax(x, n), n, w);
+  }
+}
+
+namespace voxfuse {
+namespace {
+
+// The per-sample pipeline of p->fusion (the kernel's vf_sample_rgba).
+VfRgba sample_rgba(const RaycastParams* p, const float* tf, const VfSample* s, int n) {
+  switch (p->fusion) {
+    case VF_FUSION_COMPOSED:
+      return vf_fuse_composed(p, s, n);
+    case VF_FUSION_GRADIENT:
+      return vf_fuse_gradient(p, s, n);
+    case VF_FUSION_CLASS:
+      return vf_fuse_class(p, s, n);
+    case VF_FUSION_PF_OPP:
+      return vf_pf_opp(p, tf, s, n, s->v);
+    case VF_FUSION_PF_MPP:
+      return vf_pf_mpp(p, tf, s, n, s->v);
+    case VF_FUSION_PGF_OPP:
+      return vf_pf_opp(p, tf, s, n, s->gmag);
+    case VF_FUSION_PGF_MPP:
+      return vf_pf_mpp(p, tf, s, n, s->gmag);
+    case VF_FUSION_MF_OPP:
+      return vf_mf_opp(p, tf, s, n);
+    case VF_FUSION_MF_MPP:
+      return vf_mf_mpp(p, tf, s, n);
+    case VF_FUSION_SF_MPP:
+      return vf_sf_mpp(p, tf, s, n);
+    case VF_FUSION_CF_OPP:
+      return vf_cf_opp(p, tf, s, n);
+    default:
+      return vf_cf_mpp(p, tf, s, n);
+  }
+}
+
+}  // namespace
+
+Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
+                       const RenderSettings& settings, RenderStats* stats) {
+  const size_t nvox = static_cast<size_t>(grid.voxels());
+  if (properties < 1 || planar.size() != nvox * properties)
+    throw Error("render: " + std::to_string(planar.size()) + " values for " +
+                std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
+  render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
+  RaycastParams& p = su.params;
+  // Gradient volumes: Sobel of the density (material modes) or of each channel.
+  std::vector<float> grads;
+  if (su.grads && su.density) {
+    grads = render_detail::sobel_reference(p, render_detail::density_reference(p, planar).data());
+    render_detail::set_gradient_range(p, grads);
+  } else if (su.grads) {
+    for (int k = 0; k < su.grads; ++k) {
+      const auto g = render_detail::sobel_reference(p, planar.data() + k * nvox);
+      grads.insert(grads.end(), g.begin(), g.end());
+    }
+  }
+  Image img;
+  img.width = p.width;
+  img.height = p.height;
+  img.rgba.resize(size_t(p.width) * p.height * 4);
+  img.depth.resize(size_t(p.width) * p.height);
+  long long total = 0;
+  const int n = su.slots;
+  for (int py = 0; py < p.height; ++py)
+    for (int px = 0; px < p.width; ++px) {
+      VfVec3 o, d;
+      vf_camera_ray(&p, px, py, &o, &d);
+      const VfVec3 ov = vf_xform(p.w2v, o, 1.0f), dv = vf_xform(p.w2v, d, 0.0f);
+      VfRgba acc = vf_rgba(0, 0, 0, 0);
+      float z = HUGE_VALF, t0, t1;
+      if (vf_clip_box(&p, ov, dv, &t0, &t1)) {
+        // Segments of step_vox voxels (the last one shorter), each sampled at its middle.
+        const float vox_per_mm = vf_length(dv), dt = p.step_vox / vox_per_mm;
+        const int steps = static_cast<int>(std::ceil((t1 - t0) / dt));
+        VfSample s{};
+        s.view = vf_scale(d, -1.0f);
+        float prev_t = t0 + 0.5f * dt;
+        for (int i = 0; i < steps; ++i) {
+          const float ta = t0 + i * dt, tb = std::fmin(ta + dt, t1), tm = 0.5f * (ta + tb);
+          const VfLerp l = vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm)));
+          vf_gather(&p, planar.data(), grads.data(), l, long(nvox), n, su.grads, &s);
+          if (i == 0)
+            for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
+          s.dt_vox = i == 0 ? p.step_vox : (tm - prev_t) * vox_per_mm;
+          const VfRgba c = sample_rgba(&p, su.tf.data(), &s, n);
+          vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p.ref_mm));
+          ++total;
+          if (z == HUGE_VALF && acc.a >= p.depth_alpha) z = tm;
+          if (acc.a >= p.term_alpha) break;  // early ray termination
+          for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
+          prev_t = tm;
+        }
+      }
+      const VfRgba f = vf_finish(&p, acc);
+      float* out = &img.rgba[(size_t(py) * p.width + px) * 4];
+      out[0] = f.r, out[1] = f.g, out[2] = f.b, out[3] = f.a;
+      img.depth[size_t(py) * p.width + px] = z;
+    }
+  if (stats) stats->samples = total;
+  return img;
+}
+
+}  // namespace voxfuse

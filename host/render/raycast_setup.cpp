@@ -1,0 +1,250 @@
+// RenderSettings -> RaycastParams: camera basis, world/voxel transforms, materials, lights,
+// transfer-function tables and build options; shared by the device path and the reference.
+#include "render/raycast_setup.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "common/gradient.h"
+#include "voxfuse/errors.hpp"
+
+namespace voxfuse::render_detail {
+
+static_assert(sizeof(RaycastParams) == 664, "RaycastParams must match the OpenCL layout");
+
+namespace {
+
+using V3 = std::array<double, 3>;
+V3 sub(V3 a, V3 b) {
+  return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
+V3 mul(V3 a, double s) {
+  return {a[0] * s, a[1] * s, a[2] * s};
+}
+V3 add(V3 a, V3 b) {
+  return {a[0] + b[0], a[1] + b[1], a[2] + b[2]};
+}
+double dot(V3 a, V3 b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+V3 cross(V3 a, V3 b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+V3 normalize(V3 a) {
+  return mul(a, 1.0 / std::sqrt(dot(a, a)));
+}
+void put(float* dst, V3 v, double w = 0) {
+  for (int i = 0; i < 3; ++i) dst[i] = static_cast<float>(v[i]);
+  dst[3] = static_cast<float>(w);
+}
+
+// The voxel box's centre and the radius of its bounding sphere, in world mm.
+void bounding_sphere(const Grid& g, V3* centre, double* radius) {
+  *centre = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  *radius = 0;
+  for (int c = 0; c < 8; ++c) {
+    const V3 w = g.world(c & 1 ? g.dims[0] - 0.5 : -0.5, c & 2 ? g.dims[1] - 0.5 : -0.5,
+                         c & 4 ? g.dims[2] - 0.5 : -0.5);
+    *radius = std::max(*radius, std::sqrt(dot(sub(w, *centre), sub(w, *centre))));
+  }
+}
+
+// Camera basis: eye, forward, and right / up scaled to half the image plane.
+void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
+  const Camera& cam = s.camera;
+  V3 c;
+  double r;
+  bounding_sphere(g, &c, &r);
+  const double aspect = double(s.width) / s.height;
+  const double half_v = std::tan(cam.fov_deg * M_PI / 360.0);
+  if (!(cam.fov_deg > 0 && cam.fov_deg < 180)) throw Error("render: fov must be in (0, 180)");
+  V3 eye, fwd, up_hint = cam.up;
+  if (cam.look_at) {
+    eye = cam.eye;
+    fwd = sub(cam.target, cam.eye);
+    if (dot(fwd, fwd) == 0) throw Error("render: camera eye and target coincide");
+    fwd = normalize(fwd);
+  } else {
+    // Orbit: azimuth 0 looks along +y with +z up; positive elevation looks down.
+    const double az = cam.azimuth_deg * M_PI / 180, el = cam.elevation_deg * M_PI / 180;
+    const V3 back = {std::sin(az) * std::cos(el), -std::cos(az) * std::cos(el), std::sin(el)};
+    const double fit = r / std::sin(std::atan(half_v * std::min(1.0, aspect)));
+    const double dist = cam.distance_mm > 0 ? cam.distance_mm : (cam.orthographic ? 2 * r : fit);
+    eye = add(c, mul(back, dist));
+    fwd = mul(back, -1);
+    up_hint = {0, 0, 1};
+  }
+  V3 right = cross(fwd, up_hint);
+  if (dot(right, right) < 1e-12) right = cross(fwd, V3{0, 1, 0});  // looking along the up hint
+  right = normalize(right);
+  const V3 up = cross(right, fwd);
+  double hv = half_v;
+  if (cam.orthographic) hv = cam.ortho_height_mm > 0 ? cam.ortho_height_mm / 2 : r;
+  put(p.eye, eye);
+  put(p.forward, fwd);
+  put(p.right, mul(right, hv * aspect));
+  put(p.up, mul(up, hv));
+  p.ortho = cam.orthographic ? 1 : 0;
+  // Lights are given in the camera frame: x right, y up, z toward the viewer.
+  if (s.lights.size() > VF_RC_MAX_LIGHTS) throw Error("render: at most 4 lights");
+  p.lights = static_cast<vf_int>(s.lights.size());
+  for (size_t l = 0; l < s.lights.size(); ++l) {
+    const auto& d = s.lights[l].direction;
+    V3 w = add(add(mul(right, d[0]), mul(up, d[1])), mul(fwd, -d[2]));
+    if (dot(w, w) == 0) throw Error("render: light " + std::to_string(l) + " has no direction");
+    put(p.light_dir[l], normalize(w));
+    for (int k = 0; k < 3; ++k) p.light_col[l][k] = s.lights[l].colour[k];
+  }
+}
+
+// w2v = inverse affine (3x4); g2w = its linear part transposed (A^-T) for gradients.
+void set_transforms(const Grid& g, RaycastParams& p) {
+  const auto& A = g.affine;
+  const double a = A[0], b = A[1], c = A[2], d = A[4], e = A[5], f = A[6], h = A[8], i = A[9],
+               k = A[10];
+  const double det = a * (e * k - f * i) - b * (d * k - f * h) + c * (d * i - e * h);
+  if (!(std::fabs(det) > 1e-12)) throw Error("render: the grid's affine is singular");
+  const double inv[9] = {(e * k - f * i) / det, (c * i - b * k) / det, (b * f - c * e) / det,
+                         (f * h - d * k) / det, (a * k - c * h) / det, (c * d - a * f) / det,
+                         (d * i - e * h) / det, (b * h - a * i) / det, (a * e - b * d) / det};
+  for (int r = 0; r < 3; ++r) {
+    double t = 0;
+    for (int col = 0; col < 3; ++col) {
+      p.w2v[4 * r + col] = static_cast<float>(inv[3 * r + col]);
+      p.g2w[4 * r + col] = static_cast<float>(inv[3 * col + r]);
+      t += inv[3 * r + col] * A[4 * col + 3];
+    }
+    p.w2v[4 * r + 3] = static_cast<float>(-t);
+    p.g2w[4 * r + 3] = 0;
+  }
+}
+
+// Table `slot` sampled from tf at VF_TF_SIZE values over its point range.
+void fill_table(const TransferFunction& tf, int slot, const std::string& what, Setup& s) {
+  if (tf.points.empty()) throw Error("render: " + what + " has no points");
+  for (size_t i = 1; i < tf.points.size(); ++i)
+    if (!(tf.points[i].value >= tf.points[i - 1].value))
+      throw Error("render: " + what + " points are not sorted by value");
+  float lo = tf.points.front().value, hi = tf.points.back().value;
+  if (!(hi > lo)) hi = lo + 1;
+  s.params.tf_range[slot][0] = lo;
+  s.params.tf_range[slot][1] = hi;
+  for (int e = 0; e < VF_TF_SIZE; ++e) {
+    const auto c = tf.eval(lo + (hi - lo) * e / float(VF_TF_SIZE - 1));
+    std::copy(c.begin(), c.end(), &s.tf[(size_t(slot) * VF_TF_SIZE + e) * 4]);
+  }
+}
+
+}  // namespace
+
+Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
+  Setup s;
+  RaycastParams& p = s.params;
+  if (st.width < 1 || st.height < 1 || st.width > 16384 || st.height > 16384)
+    throw Error("render: image size must be 1 to 16384 pixels a side");
+  if (!(st.step_vox > 0)) throw Error("render: step must be positive");
+  for (int a = 0; a < 3; ++a) p.dims[a] = static_cast<vf_int>(grid.dims[a]);
+  p.width = st.width;
+  p.height = st.height;
+  set_transforms(grid, p);
+  set_camera(grid, st, p);
+  p.step_vox = st.step_vox;
+  const auto& sp = grid.spacing;
+  p.ref_mm = static_cast<float>(st.ref_mm > 0 ? st.ref_mm : std::min({sp[0], sp[1], sp[2]}));
+  p.term_alpha = st.term_alpha;
+  p.depth_alpha = st.depth_alpha;
+  p.class_slope = st.class_slope > 0 ? st.class_slope : 1.0f;
+  p.shade = st.shading ? 1.0f : 0.0f;
+  p.ka = st.ka, p.kd = st.kd, p.ks = st.ks, p.shininess = st.shininess;
+  for (int k = 0; k < 4; ++k) p.background[k] = st.background[k];
+  p.fusion = static_cast<vf_int>(st.fusion);
+  p.decision = static_cast<vf_int>(st.decision);
+  s.tf.assign(size_t(VF_RC_MAX_PROPS + 1) * VF_TF_SIZE * 4, 0.0f);
+  const std::string K = std::to_string(properties);
+  if (is_material_mode(st.fusion)) {
+    // Materials: only the visible ones become slots (a transparent one is never sampled).
+    if (st.materials.size() != size_t(properties))
+      throw Error("render: " + std::to_string(st.materials.size()) + " materials for " + K +
+                  " probability volumes");
+    for (int k = 0; k < properties; ++k) {
+      if (!(st.materials[k].opacity > 0)) continue;
+      if (s.slots == VF_RC_MAX_PROPS) throw Error("render: at most 8 visible materials");
+      p.active[s.slots] = k;
+      for (int c = 0; c < 3; ++c) p.material[s.slots][c] = st.materials[k].colour[c];
+      p.material[s.slots][3] = std::min(1.0f, st.materials[k].opacity);
+      ++s.slots;
+    }
+    if (s.slots == 0) throw Error("render: every material is transparent (opacity 0)");
+    s.density = true;
+    s.grads = st.shading || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+  } else {
+    // Channels: every one is a slot with its own transfer function.
+    if (properties > VF_RC_MAX_PROPS) throw Error("render: at most 8 channels, got " + K);
+    if (st.tfs.size() != size_t(properties))
+      throw Error("render: " + std::to_string(st.tfs.size()) + " transfer functions for " + K +
+                  " channels");
+    s.slots = properties;
+    for (int k = 0; k < properties; ++k) {
+      p.active[k] = k;
+      fill_table(st.tfs[k], k, "transfer function " + std::to_string(k), s);
+    }
+    const bool pf_mpp = st.fusion == Fusion::PF_MPP || st.fusion == Fusion::PGF_MPP;
+    if (pf_mpp) fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s);
+    const bool pgf = st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP;
+    s.grads = st.shading || pgf ? properties : 0;
+    if (st.decision == Decision::Fixed) {
+      if (st.fixed_index < 0 || st.fixed_index >= properties)
+        throw Error("render: fixed index " + std::to_string(st.fixed_index) + " outside 0.." +
+                    std::to_string(properties - 1));
+      p.decision_index = st.fixed_index;
+      if (!st.weights.empty()) {
+        if (st.weights.size() != size_t(properties))
+          throw Error("render: " + std::to_string(st.weights.size()) + " weights for " + K +
+                      " channels");
+        double sum = 0;
+        for (float w : st.weights) sum += std::max(0.0f, w);
+        if (!(sum > 0)) throw Error("render: the fixed weights sum to zero");
+        for (int k = 0; k < properties; ++k)
+          p.weight[k] = static_cast<float>(std::max(0.0f, st.weights[k]) / sum);
+      } else {
+        for (int k = 0; k < properties; ++k) p.weight[k] = 1.0f / properties;
+      }
+    }
+  }
+  p.props = s.slots;
+  s.options = "-D VF_NPROPS=" + std::to_string(s.slots) +
+              " -D VF_NGRAD=" + std::to_string(s.grads) +
+              " -D VF_FUSION=" + std::to_string(p.fusion) +
+              " -D VF_DECISION=" + std::to_string(p.decision) +
+              " -D VF_SHADING=" + std::to_string(st.shading ? 1 : 0);
+  return s;
+}
+
+std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar) {
+  const long n = long(p.dims[0]) * p.dims[1] * p.dims[2];
+  std::vector<float> d(n);
+  for (long i = 0; i < n; ++i) d[i] = vf_density_at(&p, planar.data(), n, i);
+  return d;
+}
+
+std::vector<float> sobel_reference(const RaycastParams& p, const float* volume) {
+  std::vector<float> g(size_t(p.dims[0]) * p.dims[1] * p.dims[2] * 4);
+  size_t i = 0;
+  for (int z = 0; z < p.dims[2]; ++z)
+    for (int y = 0; y < p.dims[1]; ++y)
+      for (int x = 0; x < p.dims[0]; ++x, i += 4) vf_sobel_at(&p, volume, x, y, z, &g[i]);
+  return g;
+}
+
+void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4) {
+  float lo = HUGE_VALF, hi = -HUGE_VALF;
+  for (size_t i = 3; i < grad4.size(); i += 4) {
+    lo = std::min(lo, grad4[i]);
+    hi = std::max(hi, grad4[i]);
+  }
+  p.gmin = grad4.empty() ? 0 : lo;
+  p.gmax = grad4.empty() ? 0 : hi;
+}
+
+}  // namespace voxfuse::render_detail

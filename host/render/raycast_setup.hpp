@@ -1,0 +1,33 @@
+// Internal to host/render: turns RenderSettings into the kernel's RaycastParams, the
+// transfer-function tables and the build options, for the device path and the reference.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "common/raycast_shared.h"
+#include "voxfuse/render.hpp"
+
+namespace voxfuse::render_detail {
+
+struct Setup {
+  RaycastParams params{};
+  std::vector<float> tf;  ///< (VF_RC_MAX_PROPS + 1) tables of VF_TF_SIZE rgba entries
+  int slots = 0;          ///< property volumes sampled (the active ones)
+  int grads = 0;          ///< gradient volumes sampled: 0, 1 (density) or slots (channels)
+  bool density = false;   ///< material mode: the gradient is that of D = sum alpha_k p_k
+  std::string options;    ///< -D options of this variant
+};
+
+/// Checks settings against the property count and fills everything but gmin / gmax.
+/// Throws Error with one line naming the bad setting.
+Setup make_setup(const Grid& grid, int properties, const RenderSettings& settings);
+
+/// Host versions of kernels/raycast_prep.cl (the reference and tests use them).
+std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar);
+std::vector<float> sobel_reference(const RaycastParams& p, const float* volume);
+
+/// Sets gmin / gmax from the |G| components of a float4 gradient volume.
+void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
+
+}  // namespace voxfuse::render_detail

@@ -1,0 +1,147 @@
+// Direct volume rendering of aligned property volumes by ray casting: the first paper's
+// transfer functions over tissue probabilities (composed, gradient-weighted, class decision)
+// and the second paper's nine fusion methods over raw channels, with Phong shading, on the
+// device (kernels/raycast.cl) and as a scalar reference for the tests.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "voxfuse/device.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/volume.hpp"
+
+namespace voxfuse {
+
+/// The per-sample pipeline. The first three read probability volumes and materials; the
+/// other nine (the second paper's names) read channels and per-channel transfer functions.
+enum class Fusion {
+  Composed,         ///< first paper Eq. 7
+  GradientOpacity,  ///< Eqs. 8-9: composed, opacity times the normalised |G| of D
+  ClassDecision,    ///< Eq. 6: the material whose probability rises fastest along the ray
+  PF_OPP,
+  PF_MPP,
+  PGF_OPP,
+  PGF_MPP,
+  MF_OPP,
+  MF_MPP,
+  SF_MPP,
+  CF_OPP,
+  CF_MPP
+};
+/// "composed", "gradient", "class", "PF-OPP", ... "CF-MPP".
+const char* fusion_name(Fusion f);
+/// Parses a fusion name (case-insensitive, '-', '_' and '&' optional); throws Error.
+Fusion parse_fusion(const std::string& name);
+/// True for the modes that read probabilities and materials (the first paper's).
+bool is_material_mode(Fusion f);
+
+/// How OPP picks one input and MPP weights them (FUSION.md "Decision functions").
+enum class Decision {
+  MaxProperty,   ///< OPP argmax; MPP one-hot of the argmax
+  Proportional,  ///< MPP w_i = x_i / sum x; OPP as MaxProperty
+  Fixed          ///< OPP `fixed_index`; MPP `weights` (normalised to sum 1)
+};
+const char* decision_name(Decision d);
+Decision parse_decision(const std::string& name);
+
+/// A material of the first paper: colour C_k and opacity alpha_k of one probability volume.
+struct Material {
+  std::array<float, 3> colour = {1, 1, 1};
+  float opacity = 0;  ///< 0: the volume is neither sampled nor part of the density
+};
+
+/// A 1D piecewise-linear colour + opacity transfer function over one channel's values.
+struct TransferFunction {
+  struct Point {
+    float value;
+    std::array<float, 4> rgba;  ///< straight colour and opacity (per ref_mm)
+  };
+  std::vector<Point> points;  ///< sorted by value; constant beyond the ends
+  /// The rgba at v (exact piecewise-linear evaluation; the kernel uses a 256-entry table).
+  std::array<float, 4> eval(float v) const;
+};
+
+/// Reads a transfer function from JSON text: voxfuse's {"points": [[value, r, g, b, a], ...]}
+/// or a ParaView colour-map preset ({"RGBPoints": [x, r, g, b, ...], "Points": [x, alpha,
+/// mid, sharp, ...]}, or a list holding one), whose colour and opacity are merged on the union
+/// of their breakpoints (opacity 1 where a preset has none). `where` names the source in
+/// errors. Throws Error.
+TransferFunction parse_transfer_function(const std::string& json_text, const std::string& where);
+/// The same from a file.
+TransferFunction read_transfer_function(const std::string& path);
+
+/// Orbit camera around the volume centre (azimuth about world +z, 0 = looking along +y),
+/// or eye / look-at / up when `look_at` is set; perspective or orthographic.
+struct Camera {
+  double azimuth_deg = 0, elevation_deg = 0;
+  double distance_mm = 0;  ///< 0: fit the volume's bounding sphere into the view
+  double fov_deg = 30;     ///< vertical field of view (perspective)
+  bool orthographic = false;
+  double ortho_height_mm = 0;  ///< visible height (orthographic); 0: fit the volume
+  bool look_at = false;
+  std::array<double, 3> eye = {0, 0, 0}, target = {0, 0, 0}, up = {0, 0, 1};
+};
+
+/// A directional light; direction toward the light in the camera frame (x right, y up, z
+/// toward the viewer), so the default is a headlight.
+struct Light {
+  std::array<float, 3> direction = {0, 0, 1};
+  std::array<float, 3> colour = {1, 1, 1};
+};
+
+struct RenderSettings {
+  int width = 512, height = 512;
+  Camera camera;
+  Fusion fusion = Fusion::Composed;
+  Decision decision = Decision::MaxProperty;
+  std::vector<float> weights;         ///< Fixed MPP weights, one per property volume
+  int fixed_index = 0;                ///< Fixed OPP choice (property volume index)
+  std::vector<Material> materials;    ///< material modes: one per property volume
+  std::vector<TransferFunction> tfs;  ///< fusion modes: one per property volume
+  TransferFunction study_tf;          ///< PF-MPP / P&GF-MPP: the fused value's TF
+  bool shading = true;                ///< Phong, else emission + absorption
+  float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+  std::vector<Light> lights = {Light{}};
+  float step_vox = 0.5f;      ///< sample spacing in voxels
+  double ref_mm = 0;          ///< opacity reference length; 0: the smallest voxel spacing
+  float term_alpha = 0.99f;   ///< early termination threshold; > 1 disables it
+  float depth_alpha = 0.5f;   ///< depth = first sample where accumulated alpha passes this
+  float class_slope = 0.25f;  ///< dp/dvoxel giving a class-decision sample full opacity
+  std::array<float, 4> background = {0, 0, 0, 1};
+};
+
+/// What a render did: samples taken and time on the device.
+struct RenderStats {
+  double ms = 0;
+  long long samples = 0;
+};
+
+/// Uploads K planar property volumes (x fastest, volume after volume) once, then renders
+/// them with any settings. Density and gradients are recomputed only when what they depend
+/// on (the material opacities, the kind of mode) changes.
+class VolumeRenderer {
+ public:
+  VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid, const std::vector<float>& planar,
+                 int properties);
+  ~VolumeRenderer();
+  Image render(const RenderSettings& settings);
+  const RenderStats& last_stats() const { return stats_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  RenderStats stats_;
+};
+
+/// The scalar C++ reference of raycast_render (same shared per-sample functions).
+Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
+                       const RenderSettings& settings, RenderStats* stats = nullptr);
+
+/// Default materials for the kidney phantom's five fractions (background and fat
+/// transparent; cortex, medulla, collecting system coloured as in the demo).
+std::vector<Material> phantom_materials();
+
+}  // namespace voxfuse

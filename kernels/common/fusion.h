@@ -1,0 +1,82 @@
+/* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
+   reference (FUSION.md gives the semantics). The includer first defines the variant hooks
+     vf_decide_opp(p, x, n) -> index, vf_decide_mpp(p, x, n, w), vf_shade(p, m, g, view)
+   (the kernel with #if on its -D options, the reference with a switch), so each method below
+   reads like its row of the table and compiles to straight-line code in each kernel. */
+#ifndef VOXFUSE_FUSION_H
+#define VOXFUSE_FUSION_H
+
+#include "raycast_shared.h"
+
+/* --- Decision functions on n inputs x (properties, |g|, opacities) --- */
+VF_FN vf_int vf_argmax(const float* x, vf_int n) {
+  vf_int j = 0;
+  for (vf_int i = 1; i < n; ++i) j = x[i] > x[j] ? i : j;
+  return j;
+}
+VF_FN void vf_onehot(vf_int j, vf_int n, float* w) {
+  for (vf_int i = 0; i < n; ++i) w[i] = i == j ? 1.0f : 0.0f;
+}
+/* w_i = x_i / sum x over positive inputs; all weight on the argmax when none is positive. */
+VF_FN void vf_proportional(const float* x, vf_int n, float* w) {
+  float sum = 0.0f;
+  for (vf_int i = 0; i < n; ++i) sum += vf_max(x[i], 0.0f);
+  if (!(sum > 0.0f)) {
+    vf_onehot(vf_argmax(x, n), n, w);
+    return;
+  }
+  for (vf_int i = 0; i < n; ++i) w[i] = vf_max(x[i], 0.0f) / sum;
+}
+
+/* --- 1D transfer functions: table `slot` of VF_TF_SIZE rgba entries over tf_range --- */
+VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
+                          vf_int slot, float v) {
+  const float lo = p->tf_range[slot][0], hi = p->tf_range[slot][1];
+  const float x = vf_clamp01((v - lo) / (hi - lo)) * (float)(VF_TF_SIZE - 1);
+  const vf_int i = (vf_int)vf_min(vf_floor(x), (float)(VF_TF_SIZE - 2));
+  const float f = x - (float)i;
+  const VF_GLOBAL float* e = tf + ((long)slot * VF_TF_SIZE + i) * 4;
+  return vf_rgba(e[0] + f * (e[4] - e[0]), e[1] + f * (e[5] - e[1]), e[2] + f * (e[6] - e[2]),
+                 e[3] + f * (e[7] - e[3]));
+}
+
+/* --- The first paper's transfer functions over probability slots (section 4.3) --- */
+/* Eq. 7: C_s = sum C_k p_k, alpha_s = sum alpha_k p_k. */
+VF_FN VfRgba vf_composed(VF_CONSTANT const RaycastParams* p, const float* prob, vf_int n) {
+  VfRgba c = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
+  for (vf_int k = 0; k < n; ++k) {
+    c.r += p->material[k][0] * prob[k];
+    c.g += p->material[k][1] * prob[k];
+    c.b += p->material[k][2] * prob[k];
+    c.a += p->material[k][3] * prob[k];
+  }
+  return vf_rgba(vf_clamp01(c.r), vf_clamp01(c.g), vf_clamp01(c.b), vf_clamp01(c.a));
+}
+/* Eq. 9: |G_s|' = (|G_s| - |G|min) / (|G|max - |G|min), clamped to [0, 1]. */
+VF_FN float vf_gradient_weight(VF_CONSTANT const RaycastParams* p, float gmag) {
+  const float span = p->gmax - p->gmin;
+  return span > 0.0f ? vf_clamp01((gmag - p->gmin) / span) : 0.0f;
+}
+/* Eq. 6: j = argmax_k dp_k/dt; C_s = C_j, alpha_s = alpha_j clamp(f'(j) / slope). */
+VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+  float d[VF_RC_MAX_PROPS];
+  for (vf_int k = 0; k < n; ++k) d[k] = (s->v[k] - s->prev[k]) / s->dt_vox;
+  const vf_int j = vf_argmax(d, n);
+  const float a = p->material[j][3] * vf_clamp01(d[j] / p->class_slope);
+  return vf_rgba(p->material[j][0], p->material[j][1], p->material[j][2], a);
+}
+
+/* The three first-paper pipelines, shaded with the density gradient g[0]. */
+VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s->view);
+}
+VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+  VfRgba m = vf_composed(p, s->v, n);
+  m.a *= vf_gradient_weight(p, s->gmag[0]); /* Eq. 8 */
+  return vf_shade(p, m, s->g[0], s->view);
+}
+VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s->view);
+}
+
+#endif

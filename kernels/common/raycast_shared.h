@@ -1,0 +1,239 @@
+/* The ray-casting core shared by kernels/raycast.cl and the scalar C++ reference: the
+   parameter struct (fixed-width fields, size checked on the host), small vector helpers,
+   camera rays, clipping to the volume box, trilinear sampling of several volumes with one set
+   of weights, step-corrected opacity and front-to-back compositing. */
+#ifndef VOXFUSE_RAYCAST_SHARED_H
+#define VOXFUSE_RAYCAST_SHARED_H
+
+#include "portable.h"
+
+#define VF_RC_MAX_PROPS 8            /* property volumes a ray reads (channels or probabilities) */
+#define VF_RC_MAX_LIGHTS 4           /* directional lights */
+#define VF_TF_SIZE 256               /* entries of each 1D transfer-function table */
+#define VF_TF_GLOBAL VF_RC_MAX_PROPS /* table slot of the study's own TF (PF-MPP, P&GF-MPP) */
+
+/* Per-sample pipelines: the first paper's three transfer functions, then the second
+   paper's nine fusion methods. Host and kernel (-D VF_FUSION=...) share these numbers. */
+#define VF_FUSION_COMPOSED 0
+#define VF_FUSION_GRADIENT 1
+#define VF_FUSION_CLASS 2
+#define VF_FUSION_PF_OPP 3
+#define VF_FUSION_PF_MPP 4
+#define VF_FUSION_PGF_OPP 5
+#define VF_FUSION_PGF_MPP 6
+#define VF_FUSION_MF_OPP 7
+#define VF_FUSION_MF_MPP 8
+#define VF_FUSION_SF_MPP 9
+#define VF_FUSION_CF_OPP 10
+#define VF_FUSION_CF_MPP 11
+/* Decision functions (-D VF_DECISION=...). */
+#define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
+#define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
+#define VF_DECISION_FIXED 2        /* OPP a fixed index; MPP fixed weights */
+
+typedef struct {
+  float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
+  float g2w[12];    /* voxel-index gradient -> world gradient: inverse transpose, 3x3 in 3x4 */
+  float eye[4];     /* camera position (perspective) or image-plane centre (orthographic) */
+  float forward[4]; /* unit view direction */
+  float right[4];   /* half the image plane's width: tan(fov/2)*aspect, or mm (ortho) */
+  float up[4];      /* half the image plane's height */
+  vf_int dims[4];   /* nx, ny, nz, voxels per volume is nx*ny*nz */
+  vf_int width, height, ortho, props;              /* image, camera kind, active property volumes */
+  vf_int lights, decision_index, fusion, decision; /* fusion/decision: reference only */
+  float step_vox;                                  /* sample spacing along the ray in voxel units */
+  float ref_mm;      /* opacity reference length: alpha is the opacity of ref_mm of material */
+  float term_alpha;  /* early termination once accumulated alpha reaches this (>1: never) */
+  float depth_alpha; /* depth is written at the first sample where alpha passes this */
+  float gmin, gmax;  /* global |G| range of the density volume (Eq. 9) */
+  float class_slope; /* dp/dt (per voxel) that makes a class-decision sample fully opaque */
+  float shade;       /* 1: Phong shading, 0: emission + absorption only */
+  float ka, kd, ks, shininess;
+  float background[4];                    /* straight rgb + alpha behind the volume */
+  vf_int active[VF_RC_MAX_PROPS];         /* the property volume each slot reads */
+  float material[VF_RC_MAX_PROPS][4];     /* C_k rgb and alpha_k per slot */
+  float weight[VF_RC_MAX_PROPS];          /* fixed MPP weights per slot (sum 1) */
+  float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0 and at the last entry */
+  float light_dir[VF_RC_MAX_LIGHTS][4];   /* unit vector toward each light, world */
+  float light_col[VF_RC_MAX_LIGHTS][4];   /* its rgb intensity */
+} RaycastParams;
+
+/* --- 3-vectors and colours usable from both compilers --- */
+typedef struct {
+  float x, y, z;
+} VfVec3;
+typedef struct {
+  float r, g, b, a;
+} VfRgba;
+
+VF_FN VfVec3 vf_vec3(float x, float y, float z) {
+  VfVec3 v;
+  v.x = x;
+  v.y = y;
+  v.z = z;
+  return v;
+}
+VF_FN VfRgba vf_rgba(float r, float g, float b, float a) {
+  VfRgba c;
+  c.r = r;
+  c.g = g;
+  c.b = b;
+  c.a = a;
+  return c;
+}
+VF_FN VfVec3 vf_add(VfVec3 a, VfVec3 b) {
+  return vf_vec3(a.x + b.x, a.y + b.y, a.z + b.z);
+}
+VF_FN VfVec3 vf_scale(VfVec3 a, float s) {
+  return vf_vec3(a.x * s, a.y * s, a.z * s);
+}
+VF_FN float vf_dot(VfVec3 a, VfVec3 b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+VF_FN float vf_length(VfVec3 a) {
+  return vf_sqrt(vf_dot(a, a));
+}
+VF_FN VfVec3 vf_load3(VF_CONSTANT const float* v) {
+  return vf_vec3(v[0], v[1], v[2]);
+}
+/* Rows 0..2 of a 3x4 matrix times (v, w): w = 1 for points, 0 for directions. */
+VF_FN VfVec3 vf_xform(VF_CONSTANT const float* m, VfVec3 v, float w) {
+  return vf_vec3(m[0] * v.x + m[1] * v.y + m[2] * v.z + m[3] * w,
+                 m[4] * v.x + m[5] * v.y + m[6] * v.z + m[7] * w,
+                 m[8] * v.x + m[9] * v.y + m[10] * v.z + m[11] * w);
+}
+
+/* --- Camera: the world-space ray through the centre of pixel (px, py), row 0 on top ---
+   Perspective rays leave the eye; orthographic rays leave the image plane, all parallel.
+   The direction is a unit vector, so the ray parameter t is in mm. */
+VF_FN void vf_camera_ray(VF_CONSTANT const RaycastParams* p, vf_int px, vf_int py, VfVec3* origin,
+                         VfVec3* dir) {
+  const float u = 2.0f * ((float)px + 0.5f) / (float)p->width - 1.0f;
+  const float v = 1.0f - 2.0f * ((float)py + 0.5f) / (float)p->height;
+  const VfVec3 offset = vf_add(vf_scale(vf_load3(p->right), u), vf_scale(vf_load3(p->up), v));
+  const VfVec3 f = vf_load3(p->forward);
+  const float ortho = (float)p->ortho;
+  *origin = vf_add(vf_load3(p->eye), vf_scale(offset, ortho));
+  const VfVec3 d = vf_add(f, vf_scale(offset, 1.0f - ortho));
+  *dir = vf_scale(d, 1.0f / vf_length(d));
+}
+
+/* --- Clipping: the ray o + t*d (voxel space, t in mm) against the box of voxel centres
+   +-0.5, t >= 0. Returns 0 when the ray misses. */
+VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d, float* t0,
+                         float* t1) {
+  const float oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
+  float tn = 0.0f, tf = 3.0e38f;
+  for (vf_int a = 0; a < 3; ++a) {
+    const float lo = -0.5f, hi = (float)p->dims[a] - 0.5f;
+    if (vf_fabs(dd[a]) < 1e-12f) {
+      if (oo[a] < lo || oo[a] > hi) return 0; /* parallel to the slab and outside it */
+      continue;
+    }
+    const float inv = 1.0f / dd[a];
+    float ta = (lo - oo[a]) * inv, tb = (hi - oo[a]) * inv;
+    if (ta > tb) {
+      const float s = ta;
+      ta = tb;
+      tb = s;
+    }
+    tn = vf_max(tn, ta);
+    tf = vf_min(tf, tb);
+  }
+  *t0 = tn;
+  *t1 = tf;
+  return tn < tf;
+}
+
+/* --- Trilinear sampling: the 8 corner offsets and weights at a voxel position, computed
+   once and applied to every volume (same layout, x fastest, clamped to the edge voxels). */
+typedef struct {
+  long i000, dx, dy, dz; /* index of the lower corner and the steps to the upper ones */
+  float fx, fy, fz;
+} VfLerp;
+
+VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
+  const float mx = (float)(p->dims[0] - 1), my = (float)(p->dims[1] - 1),
+              mz = (float)(p->dims[2] - 1);
+  const float x = vf_min(vf_max(pos.x, 0.0f), mx), y = vf_min(vf_max(pos.y, 0.0f), my),
+              z = vf_min(vf_max(pos.z, 0.0f), mz);
+  const vf_int x0 = (vf_int)vf_min(vf_floor(x), vf_max(mx - 1.0f, 0.0f));
+  const vf_int y0 = (vf_int)vf_min(vf_floor(y), vf_max(my - 1.0f, 0.0f));
+  const vf_int z0 = (vf_int)vf_min(vf_floor(z), vf_max(mz - 1.0f, 0.0f));
+  VfLerp l;
+  const long sy = (long)p->dims[0], sz = (long)p->dims[0] * (long)p->dims[1];
+  l.i000 = x0 + y0 * sy + z0 * sz;
+  l.dx = p->dims[0] > 1 ? 1 : 0; /* a one-voxel axis has no upper neighbour */
+  l.dy = p->dims[1] > 1 ? sy : 0;
+  l.dz = p->dims[2] > 1 ? sz : 0;
+  l.fx = x - (float)x0;
+  l.fy = y - (float)y0;
+  l.fz = z - (float)z0;
+  return l;
+}
+
+/* Component c of a volume with `stride` floats per voxel (1: scalar, 4: float4 gradients). */
+VF_FN float vf_lerp(const VF_GLOBAL float* vol, VfLerp l, vf_int stride, vf_int c) {
+  const VF_GLOBAL float* b = vol + l.i000 * stride + c;
+  const long X = l.dx * stride, Y = l.dy * stride, Z = l.dz * stride;
+  const float c00 = b[0] + l.fx * (b[X] - b[0]);
+  const float c10 = b[Y] + l.fx * (b[Y + X] - b[Y]);
+  const float c01 = b[Z] + l.fx * (b[Z + X] - b[Z]);
+  const float c11 = b[Z + Y] + l.fx * (b[Z + Y + X] - b[Z + Y]);
+  const float c0 = c00 + l.fy * (c10 - c00), c1 = c01 + l.fy * (c11 - c01);
+  return c0 + l.fz * (c1 - c0);
+}
+
+/* --- The per-sample queries (the second paper's f_prop and f_grad) --- */
+typedef struct {
+  float v[VF_RC_MAX_PROPS];    /* property per slot */
+  float prev[VF_RC_MAX_PROPS]; /* the previous sample's properties (class decision) */
+  VfVec3 g[VF_RC_MAX_PROPS];   /* gradient per gradient volume, world units */
+  float gmag[VF_RC_MAX_PROPS]; /* |g| interpolated from the precomputed magnitudes */
+  VfVec3 view;                 /* unit vector toward the viewer */
+  float dt_vox;                /* voxel distance from the previous sample */
+} VfSample;
+
+/* Samples n property slots (planar volumes of nvox voxels) and ngrad float4 gradient
+   volumes (gx, gy, gz, |G|) at l. */
+VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
+                     const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int n, vf_int ngrad,
+                     VfSample* s) {
+  for (vf_int k = 0; k < n; ++k) s->v[k] = vf_lerp(props + p->active[k] * nvox, l, 1, 0);
+  for (vf_int k = 0; k < ngrad; ++k) {
+    const VF_GLOBAL float* g = grads + k * nvox * 4;
+    s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
+    s->gmag[k] = vf_lerp(g, l, 4, 3);
+  }
+}
+
+/* --- Compositing --- */
+/* Opacity of a segment of length_mm when alpha is the opacity of ref_mm of the material:
+   1 - (1 - alpha)^(length / ref) (the step correction of FUSION.md). */
+VF_FN float vf_correct_alpha(float alpha, float length_ratio) {
+  const float a = vf_clamp01(alpha);
+  if (a >= 1.0f) return 1.0f;
+  return 1.0f - vf_exp2(length_ratio * vf_log2(1.0f - a));
+}
+
+/* Front to back: C += (1 - A) a C_s, A += (1 - A) a, with C premultiplied. */
+VF_FN void vf_composite(VfRgba* acc, VfRgba s, float alpha) {
+  const float w = (1.0f - acc->a) * alpha;
+  acc->r += w * s.r;
+  acc->g += w * s.g;
+  acc->b += w * s.b;
+  acc->a += w;
+}
+
+/* The ray's premultiplied colour over the background, returned straight (not premultiplied)
+   as the image files store it; never NaN. */
+VF_FN VfRgba vf_finish(VF_CONSTANT const RaycastParams* p, VfRgba acc) {
+  const float ba = p->background[3], rest = 1.0f - acc.a;
+  const float a = acc.a + rest * ba;
+  const float inv = a > 0.0f ? 1.0f / a : 0.0f;
+  return vf_rgba(vf_clamp01((acc.r + rest * ba * p->background[0]) * inv),
+                 vf_clamp01((acc.g + rest * ba * p->background[1]) * inv),
+                 vf_clamp01((acc.b + rest * ba * p->background[2]) * inv), vf_clamp01(a));
+}
+
+#endif

@@ -1,0 +1,118 @@
+/* Ray casting of aligned property volumes (channels or tissue probabilities): one work item
+   per pixel, rays clipped to the volume box, trilinear samples every step_vox voxels,
+   step-corrected opacity, front-to-back compositing and early termination.
+   Build options pick the variant, so the per-sample code is straight-line:
+     -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
+     -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
+     -D VF_SHADING=0|1  emission + absorption, or Phong */
+#include "common/raycast_shared.h"
+#include "common/shading.h"
+
+/* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
+VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
+void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
+#include "common/fusion.h"
+#include "common/fusion_methods.h"
+
+inline VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+#if VF_SHADING
+  return vf_phong(p, m, g, view);
+#else
+  return m;
+#endif
+}
+inline vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
+#if VF_DECISION == VF_DECISION_FIXED
+  return p->decision_index;
+#else
+  return vf_argmax(x, n);
+#endif
+}
+inline void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w) {
+#if VF_DECISION == VF_DECISION_FIXED
+  for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
+#elif VF_DECISION == VF_DECISION_PROPORTIONAL
+  vf_proportional(x, n, w);
+#else
+  vf_onehot(vf_argmax(x, n), n, w);
+#endif
+}
+
+/* The pipeline of this variant. */
+inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* tf,
+                             const VfSample* s) {
+#if VF_FUSION == VF_FUSION_COMPOSED
+  return vf_fuse_composed(p, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_GRADIENT
+  return vf_fuse_gradient(p, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_CLASS
+  return vf_fuse_class(p, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_PF_OPP
+  return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
+#elif VF_FUSION == VF_FUSION_PF_MPP
+  return vf_pf_mpp(p, tf, s, VF_NPROPS, s->v);
+#elif VF_FUSION == VF_FUSION_PGF_OPP
+  return vf_pf_opp(p, tf, s, VF_NPROPS, s->gmag);
+#elif VF_FUSION == VF_FUSION_PGF_MPP
+  return vf_pf_mpp(p, tf, s, VF_NPROPS, s->gmag);
+#elif VF_FUSION == VF_FUSION_MF_OPP
+  return vf_mf_opp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_MF_MPP
+  return vf_mf_mpp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_SF_MPP
+  return vf_sf_mpp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_CF_OPP
+  return vf_cf_opp(p, tf, s, VF_NPROPS);
+#else
+  return vf_cf_mpp(p, tf, s, VF_NPROPS);
+#endif
+}
+
+__kernel void raycast_render(__global const float* props, /* planar property volumes */
+                             __global const float* grads, /* VF_NGRAD float4 volumes */
+                             __global const float* tf,    /* transfer-function tables */
+                             __constant RaycastParams* p, __global float4* out,
+                             __global float* depth, __global int* samples) {
+  const int px = get_global_id(0), py = get_global_id(1);
+  if (px >= p->width || py >= p->height) return;
+  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+  VfVec3 o, d;
+  vf_camera_ray(p, px, py, &o, &d);
+  const VfVec3 ov = vf_xform(p->w2v, o, 1.0f), dv = vf_xform(p->w2v, d, 0.0f);
+  VfRgba acc = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
+  float z = HUGE_VALF, t0, t1;
+  int count = 0;
+  if (vf_clip_box(p, ov, dv, &t0, &t1)) {
+    /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
+    const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
+    const int steps = (int)ceil((t1 - t0) / dt);
+    VfSample s;
+    s.view = vf_scale(d, -1.0f);
+    float prev_t = t0 + 0.5f * dt;
+    for (int i = 0; i < steps; ++i) {
+      const float ta = t0 + i * dt, tb = fmin(ta + dt, t1), tm = 0.5f * (ta + tb);
+      vf_gather(p, props, grads, vf_lerp_at(p, vf_add(ov, vf_scale(dv, tm))), nvox, VF_NPROPS,
+                VF_NGRAD, &s);
+#if VF_FUSION == VF_FUSION_CLASS
+      if (i == 0)
+        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+      s.dt_vox = i == 0 ? p->step_vox : (tm - prev_t) * vox_per_mm;
+#endif
+      const VfRgba c = vf_sample_rgba(p, tf, &s);
+      vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
+      ++count;
+      if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;
+      if (acc.a >= p->term_alpha) break; /* early ray termination */
+#if VF_FUSION == VF_FUSION_CLASS
+      for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+      prev_t = tm;
+#endif
+    }
+  }
+  const VfRgba f = vf_finish(p, acc);
+  const int at = py * p->width + px;
+  out[at] = (float4)(f.r, f.g, f.b, f.a);
+  depth[at] = z;
+  samples[at] = count;
+}

@@ -1,0 +1,270 @@
+// Ray casting (kernels/raycast.cl) against analytic truth and its scalar reference.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "common/raycast_shared.h"
+#include "render/raycast_setup.hpp"
+#include "test_util.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/render.hpp"
+
+using namespace voxfuse;
+
+namespace {
+
+// Declared device-vs-reference tolerance: 2/255 per channel on at least 99% of the pixels
+// (an OPP decision or argmax on a near tie may flip a few), and 0.5/255 on average.
+constexpr double kPixelTol = 2.0 / 255, kMeanTol = 0.5 / 255, kPixelShare = 0.99;
+
+Grid make_grid(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
+  Grid g;
+  g.dims = dims;
+  g.spacing = spacing;
+  g.affine = affine_from_spacing(spacing);
+  return g;
+}
+
+// K smooth overlapping blobs (probability-like, in [0, 1]) on an anisotropic, rotated grid.
+struct Scene {
+  Grid grid;
+  std::vector<float> planar;
+  int K;
+};
+Scene blob_scene(int K) {
+  Scene s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}, K};
+  const double c = std::cos(0.3), sn = std::sin(0.3);  // rotate 0.3 rad about z, shift
+  s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
+  s.planar.resize(s.grid.voxels() * K);
+  for (int k = 0; k < K; ++k)
+    for (int z = 0; z < 14; ++z)
+      for (int y = 0; y < 18; ++y)
+        for (int x = 0; x < 22; ++x) {
+          const double dx = x - (6 + 4.5 * k), dy = y - (7 + 2.0 * k), dz = z - 7;
+          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+          s.planar[k * s.grid.voxels() + s.grid.index(x, y, z)] =
+              float(std::clamp(5.5 - r, 0.0, 1.0) * (0.6 + 0.4 * std::sin(0.5 * x + k)));
+        }
+  return s;
+}
+
+RenderSettings small_settings() {
+  RenderSettings st;
+  st.width = 40;
+  st.height = 32;
+  st.camera.azimuth_deg = 35;
+  st.camera.elevation_deg = 20;
+  st.step_vox = 0.5f;
+  return st;
+}
+
+// Compares device and reference under the declared tolerance, naming the worst pixel.
+void expect_close(const Image& dev, const Image& ref) {
+  ASSERT_EQ(dev.width, ref.width);
+  ASSERT_EQ(dev.height, ref.height);
+  size_t bad = 0, worst = 0;
+  double sum = 0, worst_d = 0;
+  for (size_t i = 0; i < dev.rgba.size(); ++i) {
+    ASSERT_FALSE(std::isnan(dev.rgba[i])) << "NaN at pixel " << i / 4;
+    const double d = std::fabs(dev.rgba[i] - ref.rgba[i]);
+    sum += d;
+    if (d > kPixelTol) ++bad;
+    if (d > worst_d) worst_d = d, worst = i;
+  }
+  const size_t px = worst / 4;
+  EXPECT_LE(bad, (1 - kPixelShare) * dev.rgba.size())
+      << "worst pixel " << px % dev.width << "," << px / dev.width << " channel " << worst % 4
+      << ": device " << dev.rgba[worst] << " reference " << ref.rgba[worst];
+  EXPECT_LE(sum / dev.rgba.size(), kMeanTol);
+}
+
+float centre_alpha(const Image& img) {
+  return img.rgba[(size_t(img.height / 2) * img.width + img.width / 2) * 4 + 3];
+}
+
+}  // namespace
+
+TEST(Render, HomogeneousSlabMatchesBeerLambert) {
+  // One material everywhere, alpha per ref_mm; the centre ray crosses ny * sy = 20 * 1.5 mm.
+  const Grid g = make_grid({6, 20, 6}, {1.0, 1.5, 1.0});
+  const std::vector<float> ones(g.voxels(), 1.0f);
+  RenderSettings st;
+  st.width = st.height = 9;
+  st.camera.orthographic = true;
+  st.shading = false;
+  st.term_alpha = 2;  // no early termination
+  st.background = {0, 0, 0, 0};
+  st.materials = {{{0.2f, 0.6f, 1.0f}, 0.05f}};
+  auto device = Device::open();
+  VolumeRenderer r(device, g, ones, 1);
+  for (float step : {0.5f, 0.37f, 1.0f}) {
+    st.step_vox = step;
+    const Image img = r.render(st);
+    const double want = 1 - std::pow(1 - 0.05, 20 * 1.5 / 1.0);  // ref_mm = min spacing
+    EXPECT_NEAR(centre_alpha(img), want, 1e-4) << "step " << step;
+    const float* c = &img.rgba[(4 * 9 + 4) * 4];
+    EXPECT_NEAR(c[1] / c[2], 0.6, 1e-4) << "straight colour is the material's";
+    EXPECT_NEAR(centre_alpha(render_reference(g, ones, 1, st)), want, 1e-4);
+  }
+}
+
+TEST(Render, SphereSilhouetteAndDepthAreRight) {
+  // p = 1 inside radius R with a one-voxel ramp; opaque material; orthographic 0.5 mm pixels.
+  const Grid g = make_grid({40, 40, 40}, {1, 1, 1});
+  const double R = 12;
+  std::vector<float> p(g.voxels());
+  for (int z = 0; z < 40; ++z)
+    for (int y = 0; y < 40; ++y)
+      for (int x = 0; x < 40; ++x) {
+        const double r =
+            std::sqrt(std::pow(x - 19.5, 2) + std::pow(y - 19.5, 2) + std::pow(z - 19.5, 2));
+        p[g.index(x, y, z)] = float(std::clamp(R + 0.5 - r, 0.0, 1.0));
+      }
+  RenderSettings st;
+  st.width = st.height = 80;
+  st.camera.orthographic = true;
+  st.camera.ortho_height_mm = 40;
+  st.camera.distance_mm = 60;
+  st.shading = false;
+  st.background = {0, 0, 0, 0};
+  st.materials = {{{1, 1, 1}, 1.0f}};
+  const Image img = VolumeRenderer(Device::open(), g, p, 1).render(st);
+  int inside = 0;
+  for (int i = 0; i < 80 * 80; ++i) inside += img.rgba[i * 4 + 3] > 0.5f;
+  const double radius = std::sqrt(inside / M_PI) * 0.5;
+  // Grazing rays gather the ramp's outer half too, so the silhouette lies a little outside
+  // R (12.6 measured); a wrong clip, spacing or camera scale misses by whole voxels.
+  EXPECT_NEAR(radius, R, 0.75) << inside << " pixels inside the silhouette";
+  // The centre ray meets the surface at distance - R (p passes 0.5 at r = R).
+  const float z = img.depth[40 * 80 + 40];
+  EXPECT_NEAR(z, 60 - R, 1.0);
+  EXPECT_TRUE(std::isinf(img.depth[0])) << "a ray that hits nothing has infinite depth";
+}
+
+TEST(Render, TrilinearSamplingOfLinearFieldIsExact) {
+  Grid g = make_grid({7, 5, 4}, {1, 1, 1});
+  std::vector<float> f(g.voxels());
+  for (int z = 0; z < 4; ++z)
+    for (int y = 0; y < 5; ++y)
+      for (int x = 0; x < 7; ++x) f[g.index(x, y, z)] = 0.5f * x - 0.25f * y + 2.0f * z + 1;
+  render_detail::Setup s = render_detail::make_setup(g, 1, [] {
+    RenderSettings st;
+    st.materials = {{{1, 1, 1}, 1}};
+    return st;
+  }());
+  for (float x = 0; x <= 6; x += 0.37f)
+    for (float y = 0; y <= 4; y += 0.61f)
+      for (float z = 0; z <= 3; z += 0.29f) {
+        const VfLerp l = vf_lerp_at(&s.params, vf_vec3(x, y, z));
+        ASSERT_NEAR(vf_lerp(f.data(), l, 1, 0), 0.5 * x - 0.25 * y + 2 * z + 1, 1e-5)
+            << x << "," << y << "," << z;
+      }
+}
+
+TEST(Render, SobelOfLinearFieldIsItsWorldGradient) {
+  const Grid g = make_grid({9, 8, 7}, {0.5, 2.0, 1.25});
+  std::vector<float> f(g.voxels());
+  for (int z = 0; z < 7; ++z)
+    for (int y = 0; y < 8; ++y)
+      for (int x = 0; x < 9; ++x) f[g.index(x, y, z)] = 1.0f * x + 3.0f * y - 2.0f * z;
+  RenderSettings st;
+  st.materials = {{{1, 1, 1}, 1}};
+  const auto s = render_detail::make_setup(g, 1, st);
+  const auto grad = render_detail::sobel_reference(s.params, f.data());
+  const size_t i = g.index(4, 4, 3) * 4;  // interior voxel
+  EXPECT_NEAR(grad[i + 0], 1.0 / 0.5, 1e-5);
+  EXPECT_NEAR(grad[i + 1], 3.0 / 2.0, 1e-5);
+  EXPECT_NEAR(grad[i + 2], -2.0 / 1.25, 1e-5);
+}
+
+TEST(Render, MaterialModesMatchReference) {
+  const Scene sc = blob_scene(3);
+  auto device = Device::open();
+  VolumeRenderer r(device, sc.grid, sc.planar, 3);
+  RenderSettings st = small_settings();
+  st.materials = {{{1, 0.2f, 0.1f}, 0.3f}, {{0.1f, 0.9f, 0.2f}, 0.0f}, {{0.2f, 0.4f, 1}, 0.7f}};
+  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision})
+    for (bool shade : {false, true}) {
+      st.fusion = f;
+      st.shading = shade;
+      SCOPED_TRACE(std::string(fusion_name(f)) + (shade ? " shaded" : " unshaded"));
+      expect_close(r.render(st), render_reference(sc.grid, sc.planar, 3, st));
+    }
+}
+
+TEST(Render, FusionMethodsMatchReference) {
+  const Scene sc = blob_scene(3);
+  auto device = Device::open();
+  VolumeRenderer r(device, sc.grid, sc.planar, 3);
+  RenderSettings st = small_settings();
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  for (int k = 0; k < 3; ++k)
+    st.tfs.push_back({{{0.1f, {0, 0, 0, 0}},
+                       {0.6f, {hue[k][0], hue[k][1], hue[k][2], 0.4f}},
+                       {1.0f, {1, 1, 1, 0.8f}}}});
+  st.study_tf = {{{0.0f, {0, 0, 0, 0}}, {0.8f, {1, 0.8f, 0.5f, 0.6f}}}};
+  st.weights = {0.5f, 0.3f, 0.2f};
+  st.fixed_index = 1;
+  for (int f = int(Fusion::PF_OPP); f <= int(Fusion::CF_MPP); ++f)
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed}) {
+      st.fusion = Fusion(f);
+      st.decision = d;
+      st.shading = d != Decision::Proportional;  // cover both
+      SCOPED_TRACE(std::string(fusion_name(st.fusion)) + " " + decision_name(d));
+      expect_close(r.render(st), render_reference(sc.grid, sc.planar, 3, st));
+    }
+}
+
+TEST(Render, EarlyTerminationStaysWithinItsBound) {
+  const Scene sc = blob_scene(2);
+  RenderSettings st = small_settings();
+  st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
+  st.term_alpha = 2;
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 2);
+  const Image full = r.render(st);
+  const long long full_samples = r.last_stats().samples;
+  st.term_alpha = 0.95f;
+  const Image early = r.render(st);
+  EXPECT_LT(r.last_stats().samples, full_samples);
+  // What is left behind the threshold weighs at most 1 - 0.95 (opaque background).
+  for (size_t i = 0; i < full.rgba.size(); ++i)
+    ASSERT_NEAR(early.rgba[i], full.rgba[i], 0.05 + 1e-4) << "pixel " << i / 4;
+}
+
+TEST(Render, TransferTableFollowsPiecewiseLinearFunction) {
+  TransferFunction tf{{{-100, {0, 0, 0, 0}}, {40, {1, 0.5f, 0, 0.2f}}, {300, {1, 1, 1, 1}}}};
+  EXPECT_FLOAT_EQ(tf.eval(40)[1], 0.5f);
+  EXPECT_FLOAT_EQ(tf.eval(-500)[3], 0.0f);
+  EXPECT_FLOAT_EQ(tf.eval(170)[3], 0.6f);
+  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  RenderSettings st;
+  st.fusion = Fusion::PF_OPP;
+  st.tfs = {tf};
+  const auto s = render_detail::make_setup(g, 1, st);
+  // The 256-entry table is within 1/255 of the exact function everywhere (400 / 255 per step).
+  for (float v = -120; v < 320; v += 3.3f) {
+    const float x = std::clamp((v + 100) / 400.0f, 0.0f, 1.0f) * 255;
+    const int i = std::min(int(x), 254);
+    const float* e = &s.tf[i * 4];
+    const float a = e[3] + (x - i) * (e[7] - e[3]);
+    EXPECT_NEAR(a, tf.eval(v)[3], 1.0 / 255) << v;
+  }
+}
+
+TEST(Render, BadSettingsAreOneLineErrors) {
+  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const std::vector<float> p(g.voxels() * 2, 0.5f);
+  RenderSettings st;
+  st.materials = {{{1, 1, 1}, 0.5f}};
+  EXPECT_THROW(render_reference(g, p, 2, st), Error);  // one material for two volumes
+  st.materials = {{{1, 1, 1}, 0}, {{1, 1, 1}, 0}};
+  EXPECT_THROW(render_reference(g, p, 2, st), Error);  // all transparent
+  try {
+    parse_fusion("PFX");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("PFX"), std::string::npos);
+  }
+  EXPECT_EQ(parse_fusion("p&gf_mpp"), Fusion::PGF_MPP);
+  EXPECT_EQ(parse_fusion("CF-OPP"), Fusion::CF_OPP);
+}
