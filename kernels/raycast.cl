@@ -39,16 +39,31 @@ inline void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_
 #endif
 }
 
-/* The pipeline of this variant. */
-inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* tf,
-                             const VfSample* s) {
+/* The pipeline of this variant at position l. The first paper's modes classify first and
+   fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
+inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
+                             __global const float* grads, __global const float* tf, VfLerp l,
+                             long nvox, VfSample* s) {
+#if VF_FUSION <= VF_FUSION_CLASS
+  vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
 #if VF_FUSION == VF_FUSION_COMPOSED
-  return vf_fuse_composed(p, s, VF_NPROPS);
+  VfRgba m = vf_composed(p, s->v, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_GRADIENT
-  return vf_fuse_gradient(p, s, VF_NPROPS);
-#elif VF_FUSION == VF_FUSION_CLASS
-  return vf_fuse_class(p, s, VF_NPROPS);
-#elif VF_FUSION == VF_FUSION_PF_OPP
+  vf_gather_grads(grads, l, nvox, 1, s);
+  VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
+#else
+  VfRgba m = vf_class_decision(p, s, VF_NPROPS);
+#endif
+#if VF_SHADING
+  if (m.a > 0.0f) {
+    if (VF_FUSION != VF_FUSION_GRADIENT) vf_gather_grads(grads, l, nvox, 1, s);
+    m = vf_phong(p, m, s->g[0], s->view);
+  }
+#endif
+  return m;
+#else
+  vf_gather(p, props, grads, l, nvox, VF_NPROPS, VF_NGRAD, s);
+#if VF_FUSION == VF_FUSION_PF_OPP
   return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
 #elif VF_FUSION == VF_FUSION_PF_MPP
   return vf_pf_mpp(p, tf, s, VF_NPROPS, s->v);
@@ -66,6 +81,7 @@ inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const f
   return vf_cf_opp(p, tf, s, VF_NPROPS);
 #else
   return vf_cf_mpp(p, tf, s, VF_NPROPS);
+#endif
 #endif
 }
 
@@ -92,14 +108,15 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
     float prev_t = t0 + 0.5f * dt;
     for (int i = 0; i < steps; ++i) {
       const float ta = t0 + i * dt, tb = fmin(ta + dt, t1), tm = 0.5f * (ta + tb);
-      vf_gather(p, props, grads, vf_lerp_at(p, vf_add(ov, vf_scale(dv, tm))), nvox, VF_NPROPS,
-                VF_NGRAD, &s);
+      const VfLerp l = vf_lerp_at(p, vf_add(ov, vf_scale(dv, tm)));
 #if VF_FUSION == VF_FUSION_CLASS
-      if (i == 0)
+      if (i == 0) { /* the first sample has no predecessor: f'(k) = 0 */
+        vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
         for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+      }
       s.dt_vox = i == 0 ? p->step_vox : (tm - prev_t) * vox_per_mm;
 #endif
-      const VfRgba c = vf_sample_rgba(p, tf, &s);
+      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
       vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
       ++count;
       if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;

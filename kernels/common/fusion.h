@@ -66,14 +66,18 @@ VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSampl
   return vf_rgba(p->material[j][0], p->material[j][1], p->material[j][2], a);
 }
 
-/* The three first-paper pipelines, shaded with the density gradient g[0]. */
+/* The three first-paper pipelines: material (unshaded), then shaded with the density
+   gradient g[0]. The kernel fetches g[0] only for visible samples. */
+VF_FN VfRgba vf_mat_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+  VfRgba m = vf_composed(p, s->v, n);
+  m.a *= vf_gradient_weight(p, s->gmag[0]); /* Eq. 8 */
+  return m;
+}
 VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
   return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s->view);
 }
 VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  VfRgba m = vf_composed(p, s->v, n);
-  m.a *= vf_gradient_weight(p, s->gmag[0]); /* Eq. 8 */
-  return vf_shade(p, m, s->g[0], s->view);
+  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s->view);
 }
 VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
   return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s->view);

@@ -12,11 +12,10 @@ typedef uint vf_uint;
 #define vf_floor floor
 #define vf_min fmin
 #define vf_max fmax
-#define vf_sqrt sqrt
+#define vf_sqrt native_sqrt
 #define vf_fabs fabs
-#define vf_exp2 exp2
-#define vf_log2 log2
-#define vf_pow pow
+#define vf_exp2 native_exp2
+#define vf_log2 native_log2
 #else
 #include <cmath>
 #include <cstdint>
@@ -32,11 +31,15 @@ typedef uint32_t vf_uint;
 #define vf_fabs std::fabs
 #define vf_exp2 std::exp2
 #define vf_log2 std::log2
-#define vf_pow std::pow
 #endif
 
 VF_FN float vf_clamp01(float v) {
   return vf_min(vf_max(v, 0.0f), 1.0f);
+}
+
+/* x^y for x >= 0 through exp2 and log2: PoCL's pow is a slow library call on the CPU. */
+VF_FN float vf_powf(float x, float y) {
+  return x > 0.0f ? vf_exp2(y * vf_log2(x)) : 0.0f;
 }
 
 #endif

@@ -194,17 +194,26 @@ typedef struct {
   float dt_vox;                /* voxel distance from the previous sample */
 } VfSample;
 
-/* Samples n property slots (planar volumes of nvox voxels) and ngrad float4 gradient
-   volumes (gx, gy, gz, |G|) at l. */
-VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
-                     const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int n, vf_int ngrad,
-                     VfSample* s) {
+/* Samples n property slots (planar volumes of nvox voxels) at l. */
+VF_FN void vf_gather_props(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
+                           VfLerp l, long nvox, vf_int n, VfSample* s) {
   for (vf_int k = 0; k < n; ++k) s->v[k] = vf_lerp(props + p->active[k] * nvox, l, 1, 0);
+}
+/* Samples ngrad float4 gradient volumes (gx, gy, gz, |G|) at l. */
+VF_FN void vf_gather_grads(const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int ngrad,
+                           VfSample* s) {
   for (vf_int k = 0; k < ngrad; ++k) {
     const VF_GLOBAL float* g = grads + k * nvox * 4;
     s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
     s->gmag[k] = vf_lerp(g, l, 4, 3);
   }
+}
+/* Both: the second paper's f_prop and f_grad at one sample. */
+VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
+                     const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int n, vf_int ngrad,
+                     VfSample* s) {
+  vf_gather_props(p, props, l, nvox, n, s);
+  vf_gather_grads(grads, l, nvox, ngrad, s);
 }
 
 /* --- Compositing --- */
@@ -212,6 +221,7 @@ VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* 
    1 - (1 - alpha)^(length / ref) (the step correction of FUSION.md). */
 VF_FN float vf_correct_alpha(float alpha, float length_ratio) {
   const float a = vf_clamp01(alpha);
+  if (!(a > 0.0f)) return 0.0f; /* empty space: skip exp2 and log2 */
   if (a >= 1.0f) return 1.0f;
   return 1.0f - vf_exp2(length_ratio * vf_log2(1.0f - a));
 }

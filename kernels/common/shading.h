@@ -8,6 +8,7 @@
 /* k_a c + sum_lights I_l (k_d c max(N.L, 0) + k_s max(N.H, 0)^shininess); opacity kept.
    A zero gradient (homogeneous interior) gets N = V, i.e. it is lit as if facing the eye. */
 VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+  if (!(m.a > 0.0f)) return m; /* an invisible sample needs no light */
   const float len = vf_length(g);
   VfVec3 n = len > 1e-20f ? vf_scale(g, 1.0f / len) : view;
   if (vf_dot(n, view) < 0.0f) n = vf_scale(n, -1.0f);
@@ -18,7 +19,7 @@ VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, Vf
     const VfVec3 h = vf_add(L, view);
     const float hl = vf_length(h);
     const float nh = hl > 1e-20f ? vf_max(vf_dot(n, h) / hl, 0.0f) : 0.0f;
-    const float spec = p->ks * vf_pow(nh, p->shininess);
+    const float spec = p->ks * vf_powf(nh, p->shininess);
     r += p->light_col[l][0] * (diff * m.r + spec);
     gg += p->light_col[l][1] * (diff * m.g + spec);
     b += p->light_col[l][2] * (diff * m.b + spec);
