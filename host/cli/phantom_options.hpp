@@ -14,9 +14,9 @@ struct PhantomOptions {
 
 inline void add_phantom_options(CLI::App* cmd, PhantomOptions& o) {
   cmd->add_option("-o,--out", o.out, "Output folder")->capture_default_str();
-  cmd->add_option("--dims", o.params.dims, "Grid size X Y Z")->expected(3)->capture_default_str();
+  // std::array options already take three values; ->expected(3) would ask for 3 x 3.
+  cmd->add_option("--dims", o.params.dims, "Grid size X Y Z")->capture_default_str();
   cmd->add_option("--spacing", o.params.spacing, "Voxel spacing X Y Z in mm")
-      ->expected(3)
       ->capture_default_str();
   cmd->add_option("--seed", o.params.seed, "Noise seed")->capture_default_str();
   cmd->add_option("--noise", o.params.noise_hu, "Gaussian noise sd in HU")->capture_default_str();
