@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "common/raycast_shared.h"
 #include "render/raycast_setup.hpp"
@@ -267,4 +268,27 @@ TEST(Render, BadSettingsAreOneLineErrors) {
   }
   EXPECT_EQ(parse_fusion("p&gf_mpp"), Fusion::PGF_MPP);
   EXPECT_EQ(parse_fusion("CF-OPP"), Fusion::CF_OPP);
+}
+
+TEST(Render, CommandLineRendersProbabilitiesAndReportsBadModes) {
+  const std::string dir = test::scratch_dir();
+  const std::string cli = VOXFUSE_CLI;
+  ASSERT_EQ(
+      std::system((cli + " phantom -q --dims 40 36 48 -o " + dir + "/ph > /dev/null").c_str()), 0);
+  const std::string render = cli + " render -q --size 48 40 --probs " + dir + "/ph";
+  ASSERT_EQ(std::system((render + " --mode class -o " + dir + "/c.exr > /dev/null").c_str()), 0);
+  const Image img = read_image(dir + "/c.exr");
+  EXPECT_EQ(img.width, 48);
+  EXPECT_EQ(img.height, 40);
+  float top = 0;
+  for (size_t i = 0; i < img.rgba.size(); ++i) {
+    ASSERT_FALSE(std::isnan(img.rgba[i]));
+    if (i % 4 != 3) top = std::max(top, img.rgba[i]);
+  }
+  EXPECT_GT(top, 0.2f) << "the kidney is visible";
+  EXPECT_NE(std::system((render + " --mode PFX -o " + dir + "/x.png 2> /dev/null").c_str()), 0);
+  EXPECT_NE(std::system((cli + " render -q " + dir + "/ph/excretory.nii.gz --mode class -o " + dir +
+                         "/x.png 2> /dev/null")
+                            .c_str()),
+            0);
 }

@@ -1,5 +1,6 @@
-// `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom and a montage
-// of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2).
+// `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom, a montage
+// of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2),
+// and a ray-cast volume rendering of the true fractions in composed mode (Eq. 7).
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/progress.hpp"
+#include "voxfuse/render.hpp"
 #include "voxfuse/slices.hpp"
 
 namespace voxfuse::cli {
@@ -51,6 +53,27 @@ SliceStyle truth_style(int props, int first_fraction) {
   return s;
 }
 
+// The true fractions as probabilities, the first paper's composed colour and opacity with
+// Phong shading, seen from the front left and a little above.
+RenderStats render_fractions(std::shared_ptr<Device> device, const Phantom& ph,
+                             const std::string& png) {
+  std::vector<float> planar;
+  for (const auto& fr : ph.fractions) {
+    auto f = fr.to_float();
+    planar.insert(planar.end(), f.begin(), f.end());
+  }
+  VolumeRenderer renderer(std::move(device), ph.study.grid, planar, kPhantomTissues);
+  RenderSettings st;
+  st.width = st.height = 448;
+  st.camera.azimuth_deg = 35;
+  st.camera.elevation_deg = 20;
+  st.camera.zoom = 1.4;  // the kidney, not the whole field of view
+  st.materials = phantom_materials();
+  st.background = {0.08f, 0.08f, 0.08f, 1};
+  write_image(png, renderer.render(st));
+  return renderer.last_stats();
+}
+
 }  // namespace
 
 void add_demo(CLI::App& app, Globals& g) {
@@ -60,7 +83,7 @@ void add_demo(CLI::App& app, Globals& g) {
   o->out = "voxfuse-demo";
   add_phantom_options(cmd, *o);
   cmd->callback([o, &g] {
-    Progress progress("demo", 4, g.quiet);
+    Progress progress("demo", 5, g.quiet);
     progress.step("opening the OpenCL device");  // first, so a bad --device fails at once
     auto device = Device::open(g.device);
     progress.step("generating the kidney phantom");
@@ -91,11 +114,16 @@ void add_demo(CLI::App& app, Globals& g) {
     const Image montage = add_legend(tile_images(tiles, channels), labels, colours);
     const std::string png = o->out + "/demo.png";
     write_image(png, montage);
+    progress.step("ray casting the fractions (composed colour and opacity)");
+    const std::string render_png = o->out + "/demo_render.png";
+    RenderStats stats = render_fractions(device, ph, render_png);
     progress.done();
     std::printf(
         "voxfuse demo: wrote %s (top: unenhanced, nephrographic, excretory; bottom: "
         "ground truth axial, coronal, sagittal)\n",
         png.c_str());
+    std::printf("voxfuse demo: wrote %s (composed, 448x448, %.0f ms, %.1f Msamples)\n",
+                render_png.c_str(), stats.ms, stats.samples * 1e-6);
     std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
                 phantom_dir.c_str(), device->describe().c_str());
   });

@@ -16,5 +16,6 @@ void add_devices(CLI::App& app, Globals& g);
 void add_info(CLI::App& app, Globals& g);
 void add_phantom(CLI::App& app, Globals& g);
 void add_demo(CLI::App& app, Globals& g);
+void add_render(CLI::App& app, Globals& g);
 
 }  // namespace voxfuse::cli

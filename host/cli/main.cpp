@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   voxfuse::cli::add_info(app, g);
   voxfuse::cli::add_phantom(app, g);
   voxfuse::cli::add_demo(app, g);
+  voxfuse::cli::add_render(app, g);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -69,7 +69,8 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
     // Orbit: azimuth 0 looks along +y with +z up; positive elevation looks down.
     const double az = cam.azimuth_deg * M_PI / 180, el = cam.elevation_deg * M_PI / 180;
     const V3 back = {std::sin(az) * std::cos(el), -std::cos(az) * std::cos(el), std::sin(el)};
-    const double fit = r / std::sin(std::atan(half_v * std::min(1.0, aspect)));
+    if (!(cam.zoom > 0)) throw Error("render: zoom must be positive");
+    const double fit = r / std::sin(std::atan(half_v * std::min(1.0, aspect))) / cam.zoom;
     const double dist = cam.distance_mm > 0 ? cam.distance_mm : (cam.orthographic ? 2 * r : fit);
     eye = add(c, mul(back, dist));
     fwd = mul(back, -1);
@@ -80,7 +81,7 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
   right = normalize(right);
   const V3 up = cross(right, fwd);
   double hv = half_v;
-  if (cam.orthographic) hv = cam.ortho_height_mm > 0 ? cam.ortho_height_mm / 2 : r;
+  if (cam.orthographic) hv = cam.ortho_height_mm > 0 ? cam.ortho_height_mm / 2 : r / cam.zoom;
   put(p.eye, eye);
   put(p.forward, fwd);
   put(p.right, mul(right, hv * aspect));

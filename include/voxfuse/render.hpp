@@ -81,6 +81,7 @@ struct Camera {
   double fov_deg = 30;     ///< vertical field of view (perspective)
   bool orthographic = false;
   double ortho_height_mm = 0;  ///< visible height (orthographic); 0: fit the volume
+  double zoom = 1;             ///< > 1 magnifies a fitted view (distance or height / zoom)
   bool look_at = false;
   std::array<double, 3> eye = {0, 0, 0}, target = {0, 0, 0}, up = {0, 0, 1};
 };
