@@ -5,31 +5,32 @@
      -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
      -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
      -D VF_SHADING=0|1  emission + absorption, or Phong */
+#include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
-VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
-vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
-void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
 #include "common/fusion.h"
 #include "common/fusion_methods.h"
 
-inline VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
 #if VF_SHADING
   return vf_phong(p, m, g, view);
 #else
   return m;
 #endif
 }
-inline vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
 #if VF_DECISION == VF_DECISION_FIXED
   return p->decision_index;
 #else
   return vf_argmax(x, n);
 #endif
 }
-inline void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w) {
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w) {
 #if VF_DECISION == VF_DECISION_FIXED
   for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
 #elif VF_DECISION == VF_DECISION_PROPORTIONAL
@@ -41,9 +42,9 @@ inline void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_
 
 /* The pipeline of this variant at position l. The first paper's modes classify first and
    fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
-inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
-                             __global const float* grads, __global const float* tf, VfLerp l,
-                             long nvox, VfSample* s) {
+VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
+                            __global const float* grads, __global const float* tf, VfLerp l,
+                            long nvox, VfSample* s) {
 #if VF_FUSION <= VF_FUSION_CLASS
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
 #if VF_FUSION == VF_FUSION_COMPOSED
@@ -88,6 +89,7 @@ inline VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const f
 __kernel void raycast_render(__global const float* props, /* planar property volumes */
                              __global const float* grads, /* VF_NGRAD float4 volumes */
                              __global const float* tf,    /* transfer-function tables */
+                             __global const uchar* occ,   /* 1 per occupied brick */
                              __constant RaycastParams* p, __global float4* out,
                              __global float* depth, __global int* samples) {
   const int px = get_global_id(0), py = get_global_id(1);
@@ -103,18 +105,37 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
     /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
     const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
     const int steps = (int)ceil((t1 - t0) / dt);
+    int first = 0, last = steps;
+    if (p->brick > 0 && !vf_occupied_segments(p, ov, dv, t0, dt, steps, &first, &last))
+      last = 0; /* the ray misses every occupied brick */
     VfSample s;
     s.view = vf_scale(d, -1.0f);
-    float prev_t = t0 + 0.5f * dt;
-    for (int i = 0; i < steps; ++i) {
-      const float ta = t0 + i * dt, tb = fmin(ta + dt, t1), tm = 0.5f * (ta + tb);
-      const VfLerp l = vf_lerp_at(p, vf_add(ov, vf_scale(dv, tm)));
+    float prev_t = t0;
+    int started = 0;
+    for (int i = first; i < last; ++i) {
+      const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
+      const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
+      if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
+        /* Empty brick: resume at the first segment whose middle lies past its exit. The
+           skipped samples are transparent and (class decision) have p = 0. */
+        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        i = max(i, next - 1);
 #if VF_FUSION == VF_FUSION_CLASS
-      if (i == 0) { /* the first sample has no predecessor: f'(k) = 0 */
+        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = 0.0f;
+        prev_t = t0 + (i + 0.5f) * dt;
+        started = 1;
+#endif
+        continue;
+      }
+      const VfLerp l = vf_lerp_at(p, pos);
+#if VF_FUSION == VF_FUSION_CLASS
+      if (!started) { /* the first sample has no predecessor: f'(k) = 0 */
         vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
         for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+        prev_t = tm - dt;
+        started = 1;
       }
-      s.dt_vox = i == 0 ? p->step_vox : (tm - prev_t) * vox_per_mm;
+      s.dt_vox = (tm - prev_t) * vox_per_mm;
 #endif
       const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
       vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));

@@ -292,3 +292,23 @@ TEST(Render, CommandLineRendersProbabilitiesAndReportsBadModes) {
                             .c_str()),
             0);
 }
+
+TEST(Render, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
+  const Scene sc = blob_scene(3);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  RenderSettings st = small_settings();
+  st.materials = {{{1, 0.2f, 0.1f}, 0.3f}, {{0.1f, 0.9f, 0.2f}, 0.5f}, {{0.2f, 0.4f, 1}, 0.7f}};
+  st.tfs.assign(3, {{{0.3f, {0, 0, 0, 0}}, {1.0f, {1, 0.7f, 0.4f, 0.5f}}}});
+  for (Fusion f : {Fusion::Composed, Fusion::ClassDecision, Fusion::PF_OPP, Fusion::CF_MPP}) {
+    SCOPED_TRACE(fusion_name(f));
+    st.fusion = f;
+    st.skip_empty = false;
+    const Image all = r.render(st);
+    const long long all_samples = r.last_stats().samples;
+    st.skip_empty = true;
+    const Image skipped = r.render(st);
+    EXPECT_LT(r.last_stats().samples, all_samples);
+    for (size_t i = 0; i < all.rgba.size(); ++i)
+      ASSERT_NEAR(skipped.rgba[i], all.rgba[i], 1e-5) << "pixel " << i / 4;
+  }
+}

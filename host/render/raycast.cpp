@@ -1,6 +1,7 @@
 // The device ray caster: uploads the property volumes once, keeps the precomputed density
 // gradient (per set of material opacities) and channel gradients, and renders frames with
 // the kernel variant the settings select (kernels/raycast.cl, kernels/raycast_prep.cl).
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -11,6 +12,7 @@
 namespace voxfuse {
 
 using render_detail::Setup;
+constexpr int kBrick = 8;  // empty-space skipping brick edge, voxels
 
 struct VolumeRenderer::Impl {
   std::shared_ptr<Device> device;
@@ -18,6 +20,7 @@ struct VolumeRenderer::Impl {
   int properties = 0;
   size_t nvox = 0;
   cl::Buffer props;
+  render_detail::BrickRanges ranges;  // per-brick value ranges, for empty-space skipping
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
   cl::Buffer grads;
@@ -40,6 +43,7 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
                 std::to_string(properties) + " volumes of " + std::to_string(m.nvox) + " voxels");
   m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, planar.size() * 4,
                              "render property volumes", const_cast<float*>(planar.data()));
+  m.ranges = render_detail::brick_ranges(grid, planar.data(), properties, kBrick);
 }
 
 VolumeRenderer::~VolumeRenderer() = default;
@@ -107,6 +111,11 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   img.rgba.resize(npx * 4);
   img.depth.resize(npx);
   std::vector<int> counts(npx);
+  // Occupancy of the bricks under this frame's materials or transfer functions.
+  std::vector<uint8_t> occ = render_detail::occupancy(m.ranges, s);
+  if (!settings.skip_empty) s.params.brick = 0;
+  // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
+  occ.resize(std::max<size_t>(occ.size(), 16), 0);
   cl::Kernel k = m.device->kernel("raycast.cl", "raycast_render", s.options);
   cl_guard("rendering (kernel raycast_render " + s.options + ")", [&] {
     auto& q = m.device->queue();
@@ -114,6 +123,8 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
                                          "render parameters", &s.params);
     cl::Buffer tf = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, s.tf.size() * 4,
                                      "transfer-function tables", s.tf.data());
+    cl::Buffer occupancy = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, occ.size(),
+                                            "render brick occupancy", occ.data());
     cl::Buffer out = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 16, "render image");
     cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
     cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
@@ -122,10 +133,11 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     k.setArg(0, m.props);
     k.setArg(1, grads);
     k.setArg(2, tf);
-    k.setArg(3, params);
-    k.setArg(4, out);
-    k.setArg(5, depth);
-    k.setArg(6, samples);
+    k.setArg(3, occupancy);
+    k.setArg(4, params);
+    k.setArg(5, out);
+    k.setArg(6, depth);
+    k.setArg(7, samples);
     // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
     const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
     cl::Event ev;

@@ -107,14 +107,14 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         const int steps = static_cast<int>(std::ceil((t1 - t0) / dt));
         VfSample s{};
         s.view = vf_scale(d, -1.0f);
-        float prev_t = t0 + 0.5f * dt;
+        float prev_t = t0 - 0.5f * dt;
         for (int i = 0; i < steps; ++i) {
-          const float ta = t0 + i * dt, tb = std::fmin(ta + dt, t1), tm = 0.5f * (ta + tb);
+          const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
           const VfLerp l = vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm)));
           vf_gather(&p, planar.data(), grads.data(), l, long(nvox), n, su.grads, &s);
           if (i == 0)
             for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
-          s.dt_vox = i == 0 ? p.step_vox : (tm - prev_t) * vox_per_mm;
+          s.dt_vox = (tm - prev_t) * vox_per_mm;
           const VfRgba c = sample_rgba(&p, su.tf.data(), &s, n);
           vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p.ref_mm));
           ++total;

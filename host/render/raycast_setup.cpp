@@ -11,7 +11,7 @@
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 664, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 712, "RaycastParams must match the OpenCL layout");
 
 namespace {
 

@@ -2,6 +2,8 @@
 // transfer-function tables and the build options, for the device path and the reference.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,20 @@ struct Setup {
 /// Checks settings against the property count and fills everything but gmin / gmax.
 /// Throws Error with one line naming the bad setting.
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& settings);
+
+/// Per-brick value ranges of every property volume, for empty-space skipping: bricks of
+/// `brick` voxels a side, each range over the brick and a one-voxel apron (what trilinear
+/// samples inside the brick can read).
+struct BrickRanges {
+  int brick = 0, props = 0;
+  std::array<int, 3> bdims = {0, 0, 0};
+  std::vector<float> minmax;  ///< [prop][brick][2]
+};
+BrickRanges brick_ranges(const Grid& grid, const float* planar, int props, int brick);
+
+/// 1 for each brick where some sample may be visible under the setup's materials or
+/// transfer functions, else 0; sets the setup's brick fields.
+std::vector<uint8_t> occupancy(const BrickRanges& ranges, Setup& setup);
 
 /// Host versions of kernels/raycast_prep.cl (the reference and tests use them).
 std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar);

@@ -109,6 +109,7 @@ struct RenderSettings {
   float step_vox = 0.5f;      ///< sample spacing in voxels
   double ref_mm = 0;          ///< opacity reference length; 0: the smallest voxel spacing
   float term_alpha = 0.99f;   ///< early termination threshold; > 1 disables it
+  bool skip_empty = true;     ///< empty-space skipping over 8-voxel bricks (device only)
   float depth_alpha = 0.5f;   ///< depth = first sample where accumulated alpha passes this
   float class_slope = 0.25f;  ///< dp/dvoxel giving a class-decision sample full opacity
   std::array<float, 4> background = {0, 0, 0, 1};

@@ -41,7 +41,9 @@ typedef struct {
   vf_int dims[4];   /* nx, ny, nz, voxels per volume is nx*ny*nz */
   vf_int width, height, ortho, props;              /* image, camera kind, active property volumes */
   vf_int lights, decision_index, fusion, decision; /* fusion/decision: reference only */
-  float step_vox;                                  /* sample spacing along the ray in voxel units */
+  vf_int brick, bdims[3];     /* empty-space skipping: brick edge in voxels (0: off), bricks */
+  float occ_lo[4], occ_hi[4]; /* voxel-space box around the occupied bricks */
+  float step_vox;             /* sample spacing along the ray in voxel units */
   float ref_mm;      /* opacity reference length: alpha is the opacity of ref_mm of material */
   float term_alpha;  /* early termination once accumulated alpha reaches this (>1: never) */
   float depth_alpha; /* depth is written at the first sample where alpha passes this */
@@ -118,20 +120,19 @@ VF_FN void vf_camera_ray(VF_CONSTANT const RaycastParams* p, vf_int px, vf_int p
   *dir = vf_scale(d, 1.0f / vf_length(d));
 }
 
-/* --- Clipping: the ray o + t*d (voxel space, t in mm) against the box of voxel centres
-   +-0.5, t >= 0. Returns 0 when the ray misses. */
-VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d, float* t0,
-                         float* t1) {
+/* --- Clipping: the ray o + t*d (voxel space, t in mm) against the box lo..hi, t >= 0.
+   Returns 0 when the ray misses. */
+VF_FN vf_int vf_clip_range(const float* lo, const float* hi, VfVec3 o, VfVec3 d, float* t0,
+                           float* t1) {
   const float oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
   float tn = 0.0f, tf = 3.0e38f;
   for (vf_int a = 0; a < 3; ++a) {
-    const float lo = -0.5f, hi = (float)p->dims[a] - 0.5f;
     if (vf_fabs(dd[a]) < 1e-12f) {
-      if (oo[a] < lo || oo[a] > hi) return 0; /* parallel to the slab and outside it */
+      if (oo[a] < lo[a] || oo[a] > hi[a]) return 0; /* parallel to the slab and outside it */
       continue;
     }
     const float inv = 1.0f / dd[a];
-    float ta = (lo - oo[a]) * inv, tb = (hi - oo[a]) * inv;
+    float ta = (lo[a] - oo[a]) * inv, tb = (hi[a] - oo[a]) * inv;
     if (ta > tb) {
       const float s = ta;
       ta = tb;
@@ -143,6 +144,14 @@ VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d,
   *t0 = tn;
   *t1 = tf;
   return tn < tf;
+}
+/* The box of voxel centres +-0.5. */
+VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d, float* t0,
+                         float* t1) {
+  const float lo[3] = {-0.5f, -0.5f, -0.5f};
+  const float hi[3] = {(float)p->dims[0] - 0.5f, (float)p->dims[1] - 0.5f,
+                       (float)p->dims[2] - 0.5f};
+  return vf_clip_range(lo, hi, o, d, t0, t1);
 }
 
 /* --- Trilinear sampling: the 8 corner offsets and weights at a voxel position, computed
