@@ -312,3 +312,12 @@ TEST(Render, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
       ASSERT_NEAR(skipped.rgba[i], all.rgba[i], 1e-5) << "pixel " << i / 4;
   }
 }
+
+TEST(Render, FastLog2AndExp2AreAccurate) {
+  // Opacity correction and specular use them on both sides; the README quotes these bounds.
+  for (float x = 1e-30f; x <= 1.0f; x *= 1.001f)
+    ASSERT_NEAR(vf_fast_log2(x), std::log2(double(x)), 6e-6) << x;
+  for (float y = -126; y <= 0; y += 0.0037f)
+    ASSERT_NEAR(vf_fast_exp2(y) / std::exp2(double(y)), 1.0, 3e-7) << y;
+  EXPECT_NEAR(vf_correct_alpha(0.3f, 2.5f), 1 - std::pow(0.7, 2.5), 1e-6);
+}

@@ -232,7 +232,7 @@ VF_FN float vf_correct_alpha(float alpha, float length_ratio) {
   const float a = vf_clamp01(alpha);
   if (!(a > 0.0f)) return 0.0f; /* empty space: skip exp2 and log2 */
   if (a >= 1.0f) return 1.0f;
-  return 1.0f - vf_exp2(length_ratio * vf_log2(1.0f - a));
+  return 1.0f - vf_fast_exp2(length_ratio * vf_fast_log2(1.0f - a));
 }
 
 /* Front to back: C += (1 - A) a C_s, A += (1 - A) a, with C premultiplied. */
