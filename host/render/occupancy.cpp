@@ -20,7 +20,8 @@ BrickRanges brick_ranges(const Grid& g, const float* planar, int props, int bric
     const float* vol = planar + size_t(k) * g.voxels();
     float* mm = &r.minmax[size_t(k) * nb * 2];
     for (size_t b = 0; b < nb; ++b) mm[2 * b] = HUGE_VALF, mm[2 * b + 1] = -HUGE_VALF;
-    // Each voxel widens the brick it lies in and, as an apron, its neighbours that it touches.
+    // Each voxel widens the brick it lies in and, as an apron, the neighbours whose samples
+    // can read it (one voxel to the right, two to the left: see occupancy.h).
     for (int64_t z = 0; z < nz; ++z)
       for (int64_t y = 0; y < ny; ++y)
         for (int64_t x = 0; x < nx; ++x) {
@@ -28,7 +29,7 @@ BrickRanges brick_ranges(const Grid& g, const float* planar, int props, int bric
           const int64_t c[3] = {x, y, z};
           int lo[3], hi[3];
           for (int a = 0; a < 3; ++a) {
-            lo[a] = int(std::max<int64_t>(c[a] - 1, 0) / brick);
+            lo[a] = int(std::max<int64_t>(c[a] - 2, 0) / brick);
             hi[a] = int(std::min<int64_t>((c[a] + 1) / brick, r.bdims[a] - 1));
           }
           for (int bz = lo[2]; bz <= hi[2]; ++bz)

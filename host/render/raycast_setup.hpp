@@ -26,8 +26,8 @@ struct Setup {
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& settings);
 
 /// Per-brick value ranges of every property volume, for empty-space skipping: bricks of
-/// `brick` voxels a side, each range over the brick and a one-voxel apron (what trilinear
-/// samples inside the brick can read).
+/// `brick` voxels a side, each range over the brick and an apron (what trilinear samples
+/// inside the brick can read, with a voxel to spare on the lower side).
 struct BrickRanges {
   int brick = 0, props = 0;
   std::array<int, 3> bdims = {0, 0, 0};

@@ -32,7 +32,8 @@ VF_FN void vf_proportional(const float* x, vf_int n, float* w) {
 VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                           vf_int slot, float v) {
   const float lo = p->tf_range[slot][0], hi = p->tf_range[slot][1];
-  const float x = vf_clamp01((v - lo) / (hi - lo)) * (float)(VF_TF_SIZE - 1);
+  const float scale = (float)(VF_TF_SIZE - 1) / (hi - lo); /* hoisted out of the ray loop */
+  const float x = vf_min(vf_max((v - lo) * scale, 0.0f), (float)(VF_TF_SIZE - 1));
   const vf_int i = (vf_int)vf_min(vf_floor(x), (float)(VF_TF_SIZE - 2));
   const float f = x - (float)i;
   const VF_GLOBAL float* e = tf + ((long)slot * VF_TF_SIZE + i) * 4;

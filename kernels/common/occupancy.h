@@ -10,10 +10,12 @@
 
 /* Index of the brick holding voxel position pos (clamped into the grid). */
 VF_FN long vf_brick_index(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
-  const float b = (float)p->brick;
-  const vf_int bx = vf_clampi((vf_int)vf_floor(pos.x / b), 0, p->bdims[0] - 1);
-  const vf_int by = vf_clampi((vf_int)vf_floor(pos.y / b), 0, p->bdims[1] - 1);
-  const vf_int bz = vf_clampi((vf_int)vf_floor(pos.z / b), 0, p->bdims[2] - 1);
+  /* A product by the reciprocal (hoisted) may land a boundary sample in the brick before its
+     own; the ranges' two-voxel apron on that side keeps that brick occupied then. */
+  const float ib = 1.0f / (float)p->brick;
+  const vf_int bx = vf_clampi((vf_int)vf_floor(pos.x * ib), 0, p->bdims[0] - 1);
+  const vf_int by = vf_clampi((vf_int)vf_floor(pos.y * ib), 0, p->bdims[1] - 1);
+  const vf_int bz = vf_clampi((vf_int)vf_floor(pos.z * ib), 0, p->bdims[2] - 1);
   return bx + (long)p->bdims[0] * (by + (long)p->bdims[1] * bz);
 }
 
