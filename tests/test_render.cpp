@@ -321,3 +321,26 @@ TEST(Render, FastLog2AndExp2AreAccurate) {
     ASSERT_NEAR(vf_fast_exp2(y) / std::exp2(double(y)), 1.0, 3e-7) << y;
   EXPECT_NEAR(vf_correct_alpha(0.3f, 2.5f), 1 - std::pow(0.7, 2.5), 1e-6);
 }
+
+TEST(Render, TransferFunctionJsonReadsBothFormats) {
+  const TransferFunction own =
+      parse_transfer_function(R"({"points": [[100, 1, 0, 0, 0.5], [0, 0, 0, 0, 0]]})", "own");
+  ASSERT_EQ(own.points.size(), 2u);
+  EXPECT_EQ(own.points[0].value, 0);  // sorted by value
+  EXPECT_FLOAT_EQ(own.eval(50)[3], 0.25f);
+  // A ParaView preset: colour and opacity merged on the union of their breakpoints.
+  const TransferFunction pv = parse_transfer_function(
+      R"([{"Name": "x", "RGBPoints": [0, 0, 0, 0, 600, 1, 0.5, 0.2],
+           "Points": [0, 0, 0.5, 0, 300, 0.3, 0.5, 0, 600, 0.3, 0.5, 0]}])",
+      "pv");
+  ASSERT_EQ(pv.points.size(), 3u);
+  EXPECT_FLOAT_EQ(pv.eval(300)[0], 0.5f);
+  EXPECT_FLOAT_EQ(pv.eval(300)[3], 0.3f);
+  try {
+    parse_transfer_function(R"({"points": [[1, 2, 3]]})", "bad.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.json: points[0]"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_transfer_function("{not json", "broken.json"), Error);
+}
