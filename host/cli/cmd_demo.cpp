@@ -1,5 +1,6 @@
-// `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom and a montage
-// of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2).
+// `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom, a montage
+// of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2),
+// and a ray-cast volume rendering of the true fractions in composed mode (Eq. 7).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +13,7 @@
 #include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/progress.hpp"
+#include "voxfuse/render.hpp"
 #include "voxfuse/slices.hpp"
 
 namespace voxfuse::cli {
@@ -69,6 +71,22 @@ std::vector<int> match_tissues(const Classification& c, const Phantom& ph) {
   return best;
 }
 
+// Tissue probabilities (planar, one volume per tissue incl. background) rendered with the
+// first paper's composed colour and opacity and Phong shading, from the front left and above.
+RenderStats render_probabilities(std::shared_ptr<Device> device, const Phantom& ph,
+                                 const std::vector<float>& planar, const std::string& png) {
+  VolumeRenderer renderer(std::move(device), ph.study.grid, planar, kPhantomTissues);
+  RenderSettings st;
+  st.width = st.height = 448;
+  st.camera.azimuth_deg = 35;
+  st.camera.elevation_deg = 20;
+  st.camera.zoom = 1.4;  // the kidney, not the whole field of view
+  st.materials = phantom_materials();
+  st.background = {0.08f, 0.08f, 0.08f, 1};
+  write_image(png, renderer.render(st));
+  return renderer.last_stats();
+}
+
 }  // namespace
 
 void add_demo(CLI::App& app, Globals& g) {
@@ -78,7 +96,7 @@ void add_demo(CLI::App& app, Globals& g) {
   o->out = "voxfuse-demo";
   add_phantom_options(cmd, *o);
   cmd->callback([o, &g] {
-    Progress progress("demo", 5, g.quiet);
+    Progress progress("demo", 6, g.quiet);
     progress.step("opening the OpenCL device");  // first, so a bad --device fails at once
     auto device = Device::open(g.device);
     progress.step("generating the kidney phantom");
@@ -135,6 +153,9 @@ void add_demo(CLI::App& app, Globals& g) {
     const Image montage = add_legend(tile_images(tiles, channels), legend, colours);
     const std::string png = o->out + "/demo.png";
     write_image(png, montage);
+    progress.step("ray casting the classification (composed colour and opacity)");
+    const std::string render_png = o->out + "/demo_render.png";
+    const RenderStats stats = render_probabilities(device, ph, probs, render_png);
     progress.done();
     std::printf(
         "voxfuse demo: wrote %s (rows: the three phases; ground truth; classification, each "
@@ -144,7 +165,10 @@ void add_demo(CLI::App& app, Globals& g) {
                 cls.classes, cls.iterations, cls.seconds.at("em"), o->out.c_str());
     for (int t = 1; t < kPhantomTissues; ++t)
       std::printf(" %s %.3f", phantom_tissue_name(t), dice(matched, ph.labels, t));
-    std::printf("\nvoxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
+    std::printf("\n");
+    std::printf("voxfuse demo: wrote %s (the classification ray-cast, composed, 448x448, %.0f ms, %.1f Msamples)\n",
+                render_png.c_str(), stats.ms, stats.samples * 1e-6);
+    std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
                 phantom_dir.c_str(), device->describe().c_str());
   });
 }

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   voxfuse::cli::add_classify(app, g);
   voxfuse::cli::add_demo(app, g);
   voxfuse::cli::add_surfaces(app, g);
+  voxfuse::cli::add_render(app, g);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -25,6 +25,12 @@
 #ifndef vf_real
 #define vf_real float
 #endif
+/* max that also takes vectors (portable.h's vf_max is scalar). */
+#ifdef __OPENCL_VERSION__
+#define vf_em_max fmax
+#else
+#define vf_em_max std::fmax
+#endif
 
 /* One class on the device: mean, packed lower-triangular L^-1 (row r holds r + 1 entries),
    log of the Gaussian's normalising constant, log beta_k and beta_k. */
@@ -90,8 +96,8 @@ VF_FN void vf_em_neighbour_mean(vf_real* w, vf_int K) {
 VF_FN void vf_em_apply_weighting(vf_int mode, float s, const vf_real* w,
                                  const VF_CONSTANT EmClass* cls, vf_int K, vf_real* lr) {
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
-    if (mode == VF_WEIGHT_PAPER) lr[k] += s * vf_log(vf_max(w[k], 1e-6f));
-    if (mode == VF_WEIGHT_PRIOR) lr[k] += vf_log(vf_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f));
+    if (mode == VF_WEIGHT_PAPER) lr[k] += s * vf_log(vf_em_max(w[k], 1e-6f));
+    if (mode == VF_WEIGHT_PRIOR) lr[k] += vf_log(vf_em_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f));
     if (mode == VF_WEIGHT_POTTS) lr[k] += s * w[k];
   }
 }
@@ -99,7 +105,7 @@ VF_FN void vf_em_apply_weighting(vf_int mode, float s, const vf_real* w,
 /* Log-sum-exp normalisation in place: lr becomes the posteriors; returns log sum_k exp(lr). */
 VF_FN vf_real vf_em_normalise(vf_real* lr, vf_int K) {
   vf_real m = lr[0];
-  VF_UNROLL for (vf_int k = 1; k < K; ++k) m = vf_max(m, lr[k]);
+  VF_UNROLL for (vf_int k = 1; k < K; ++k) m = vf_em_max(m, lr[k]);
   vf_real sum = 0.0f;
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
     lr[k] = vf_exp(lr[k] - m);

@@ -1,0 +1,156 @@
+/* Ray casting of aligned property volumes (channels or tissue probabilities): one work item
+   per pixel, rays clipped to the volume box, trilinear samples every step_vox voxels,
+   step-corrected opacity, front-to-back compositing and early termination.
+   Build options pick the variant, so the per-sample code is straight-line:
+     -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
+     -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
+     -D VF_SHADING=0|1  emission + absorption, or Phong */
+#include "common/occupancy.h"
+#include "common/raycast_shared.h"
+#include "common/shading.h"
+
+/* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
+#include "common/fusion.h"
+#include "common/fusion_methods.h"
+
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+#if VF_SHADING
+  return vf_phong(p, m, g, view);
+#else
+  return m;
+#endif
+}
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
+#if VF_DECISION == VF_DECISION_FIXED
+  return p->decision_index;
+#else
+  return vf_argmax(x, n);
+#endif
+}
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w) {
+#if VF_DECISION == VF_DECISION_FIXED
+  for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
+#elif VF_DECISION == VF_DECISION_PROPORTIONAL
+  vf_proportional(x, n, w);
+#else
+  vf_onehot(vf_argmax(x, n), n, w);
+#endif
+}
+
+/* The pipeline of this variant at position l. The first paper's modes classify first and
+   fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
+VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
+                            __global const float* grads, __global const float* tf, VfLerp l,
+                            long nvox, VfSample* s) {
+#if VF_FUSION <= VF_FUSION_CLASS
+  vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
+#if VF_FUSION == VF_FUSION_COMPOSED
+  VfRgba m = vf_composed(p, s->v, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_GRADIENT
+  vf_gather_grads(grads, l, nvox, 1, s);
+  VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
+#else
+  VfRgba m = vf_class_decision(p, s, VF_NPROPS);
+#endif
+#if VF_SHADING
+  if (m.a > 0.0f) {
+    if (VF_FUSION != VF_FUSION_GRADIENT) vf_gather_grads(grads, l, nvox, 1, s);
+    m = vf_phong(p, m, s->g[0], s->view);
+  }
+#endif
+  return m;
+#else
+  vf_gather(p, props, grads, l, nvox, VF_NPROPS, VF_NGRAD, s);
+#if VF_FUSION == VF_FUSION_PF_OPP
+  return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
+#elif VF_FUSION == VF_FUSION_PF_MPP
+  return vf_pf_mpp(p, tf, s, VF_NPROPS, s->v);
+#elif VF_FUSION == VF_FUSION_PGF_OPP
+  return vf_pf_opp(p, tf, s, VF_NPROPS, s->gmag);
+#elif VF_FUSION == VF_FUSION_PGF_MPP
+  return vf_pf_mpp(p, tf, s, VF_NPROPS, s->gmag);
+#elif VF_FUSION == VF_FUSION_MF_OPP
+  return vf_mf_opp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_MF_MPP
+  return vf_mf_mpp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_SF_MPP
+  return vf_sf_mpp(p, tf, s, VF_NPROPS);
+#elif VF_FUSION == VF_FUSION_CF_OPP
+  return vf_cf_opp(p, tf, s, VF_NPROPS);
+#else
+  return vf_cf_mpp(p, tf, s, VF_NPROPS);
+#endif
+#endif
+}
+
+__kernel void raycast_render(__global const float* props, /* planar property volumes */
+                             __global const float* grads, /* VF_NGRAD float4 volumes */
+                             __global const float* tf,    /* transfer-function tables */
+                             __global const uchar* occ,   /* 1 per occupied brick */
+                             __constant RaycastParams* p, __global float4* out,
+                             __global float* depth, __global int* samples) {
+  const int px = get_global_id(0), py = get_global_id(1);
+  if (px >= p->width || py >= p->height) return;
+  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+  VfVec3 o, d;
+  vf_camera_ray(p, px, py, &o, &d);
+  const VfVec3 ov = vf_xform(p->w2v, o, 1.0f), dv = vf_xform(p->w2v, d, 0.0f);
+  VfRgba acc = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
+  float z = HUGE_VALF, t0, t1;
+  int count = 0;
+  if (vf_clip_box(p, ov, dv, &t0, &t1)) {
+    /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
+    const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
+    const int steps = (int)ceil((t1 - t0) / dt);
+    int first = 0, last = steps;
+    if (p->brick > 0 && !vf_occupied_segments(p, ov, dv, t0, dt, steps, &first, &last))
+      last = 0; /* the ray misses every occupied brick */
+    VfSample s;
+    s.view = vf_scale(d, -1.0f);
+    float prev_t = t0;
+    int started = 0;
+    for (int i = first; i < last; ++i) {
+      const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
+      const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
+      if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
+        /* Empty brick: resume at the first segment whose middle lies past its exit. The
+           skipped samples are transparent and (class decision) have p = 0. */
+        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        i = max(i, next - 1);
+#if VF_FUSION == VF_FUSION_CLASS
+        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = 0.0f;
+        prev_t = t0 + (i + 0.5f) * dt;
+        started = 1;
+#endif
+        continue;
+      }
+      const VfLerp l = vf_lerp_at(p, pos);
+#if VF_FUSION == VF_FUSION_CLASS
+      if (!started) { /* the first sample has no predecessor: f'(k) = 0 */
+        vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
+        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+        prev_t = tm - dt;
+        started = 1;
+      }
+      s.dt_vox = (tm - prev_t) * vox_per_mm;
+#endif
+      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
+      vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
+      ++count;
+      if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;
+      if (acc.a >= p->term_alpha) break; /* early ray termination */
+#if VF_FUSION == VF_FUSION_CLASS
+      for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+      prev_t = tm;
+#endif
+    }
+  }
+  const VfRgba f = vf_finish(p, acc);
+  const int at = py * p->width + px;
+  out[at] = (float4)(f.r, f.g, f.b, f.a);
+  depth[at] = z;
+  samples[at] = count;
+}
