@@ -17,6 +17,7 @@
 
 namespace fs = std::filesystem;
 using namespace voxfuse;
+using voxfuse::test::error_of;
 using voxfuse::test::scratch_dir;
 using voxfuse::test::Tolerance;
 
@@ -24,18 +25,6 @@ namespace {
 
 // --- helpers -------------------------------------------------------------------------------
 
-// Runs f, expects an Error, and returns its message (empty if none was thrown).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("wrong exception type: ") + e.what();
-  }
-  return "";
-}
 
 #define EXPECT_ERROR_HAS(expr, ...)                                                           \
   do {                                                                                        \

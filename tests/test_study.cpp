@@ -10,20 +10,11 @@
 #include "voxfuse/study.hpp"
 
 using namespace voxfuse;
+using voxfuse::test::error_of;
 using voxfuse::test::scratch_dir;
 
 namespace {
 
-// Runs f and returns the message of the Error it throws ("" when none).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
   Grid g;

@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
+
+#include "voxfuse/errors.hpp"
 
 namespace voxfuse::test {
 
@@ -31,6 +34,20 @@ struct Tolerance {
   double rel;
   bool ok(double a, double b) const { return std::fabs(a - b) <= abs + rel * std::fabs(b); }
 };
+
+/// Runs f and returns the message of the voxfuse::Error it throws ("" when none; another
+/// exception type is reported as such, so a test expecting a message fails).
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const ::voxfuse::Error& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("wrong exception type: ") + e.what();
+  }
+  return "";
+}
 
 }  // namespace voxfuse::test
 
