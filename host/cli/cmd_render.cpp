@@ -1,16 +1,18 @@
 // `voxfuse render`: ray-casts aligned channels (fusion methods, with per-channel transfer
 // functions) or tissue probabilities (--probs, the first paper's modes) into a PNG or EXR.
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
-#include "voxfuse/phantom.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/render.hpp"
+#include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
 namespace voxfuse::cli {
@@ -27,29 +29,98 @@ struct RenderOptions {
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
   float step = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
+  int turntable = 0;         // frames around the azimuth; 0: one image
+  std::vector<int> preview;  // --preview [F]: F (default 2) given, or empty
+  int preview_factor = 0;    // 0: no preview
+  bool out_given = false;
+  std::vector<std::string> channel_only_given;  // channel-mode options the user set
 };
 
-// Probability volumes in DIR: prob_*, probability_* or fraction_* NIfTIs, in name order.
-std::vector<std::string> probability_files(const std::string& dir) {
-  if (!fs::is_directory(dir)) throw Error(dir + ": --probs is not a folder");
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const std::string n = e.path().filename().string();
-    const bool nii = n.size() > 4 && (n.find(".nii") != std::string::npos);
-    if (nii && (n.rfind("prob", 0) == 0 || n.rfind("fraction_", 0) == 0))
-      out.push_back(e.path().string());
-  }
-  std::sort(out.begin(), out.end());
-  if (out.empty()) throw Error(dir + ": no prob_*.nii[.gz] or fraction_*.nii[.gz] files");
-  return out;
+// Renders one frame of the chosen options (turntable position, preview downscale).
+using FrameFn = std::function<Image(const SceneRenderOptions&, RenderStats&)>;
+
+double wall_ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// The tissue a probability file holds: its stem after the prefix ("fraction_cortex" -> cortex).
-std::string tissue_of(const std::string& path) {
-  std::string n = fs::path(path).filename().string();
-  n = n.substr(0, n.find(".nii"));
-  const auto us = n.find('_');
-  return us == std::string::npos ? n : n.substr(us + 1);
+// `out` with `tag` before its extension(s): "a/b.png" + "_preview" -> "a/b_preview.png".
+std::string tagged(const std::string& out, const std::string& tag) {
+  const fs::path p(out);
+  std::string name = p.filename().string();
+  const auto dot = name.find('.');
+  name = dot == std::string::npos ? name + tag : name.substr(0, dot) + tag + name.substr(dot);
+  return (p.parent_path() / name).string();
+}
+
+// One image, a preview plus the full frame, or a turntable of frame_NNN.png in a folder.
+void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
+          const std::string& what) {
+  RenderStats st;
+  if (o.turntable > 0) {
+    fs::create_directories(out);
+    double ms = 0;
+    for (int k = 0; k < o.turntable; ++k) {
+      SceneRenderOptions ro;
+      ro.frame = k;
+      ro.frames = o.turntable;
+      char name[32];
+      std::snprintf(name, sizeof name, "frame_%03d.png", k);
+      write_image((fs::path(out) / name).string(), frame(ro, st));
+      ms += st.ms;
+    }
+    std::printf("voxfuse render: wrote %d turntable frames %s/frame_000.png ... (%s, %.0f ms/frame)\n",
+                o.turntable, out.c_str(), what.c_str(), ms / o.turntable);
+    return;
+  }
+  if (o.preview_factor > 0) {
+    SceneRenderOptions ro;
+    ro.downscale = o.preview_factor;
+    const auto t0 = std::chrono::steady_clock::now();
+    const Image pv = frame(ro, st);
+    const double wall = wall_ms_since(t0);
+    const std::string pv_out = tagged(out, "_preview");
+    write_image(pv_out, pv);
+    std::printf("voxfuse render: preview %s (%dx%d, 1/%d resolution, step x2): %.0f ms on the "
+                "device, %.0f ms in all\n",
+                pv_out.c_str(), pv.width, pv.height, o.preview_factor, st.ms, wall);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const Image img = frame(SceneRenderOptions{}, st);
+  const double wall = wall_ms_since(t0);
+  write_image(out, img);
+  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples)\n", out.c_str(),
+              img.width, img.height, what.c_str(), st.ms,
+              o.preview_factor > 0 ? (", full frame; " + std::to_string(int(wall + 0.5)) +
+                                      " ms in all").c_str()
+                                   : "",
+              st.samples * 1e-6);
+}
+
+// `voxfuse render scene.json`: every cluster of the scene file into one image.
+void run_scene(const RenderOptions& o, const Globals& g) {
+  if (!o.channel_only_given.empty())
+    throw Error("render: " + o.channel_only_given[0] +
+                " does not apply to a scene file (set it in the scene instead)");
+  const Scene scene = read_scene(o.channels[0]);  // parsed and checked before the device
+  const std::string out =
+      o.turntable > 0 ? (o.out_given ? o.out : std::string("turntable"))
+                      : (o.out_given || scene.output.empty() ? o.out : scene.output);
+  Progress progress("render", 3, g.quiet);
+  progress.step("opening the OpenCL device");
+  auto device = Device::open(g.device);
+  progress.step("reading volumes");
+  SceneRenderer renderer(device, scene);
+  progress.step("rendering on " + device->info().name);
+  const std::string what = std::to_string(scene.clusters.size()) + " cluster" +
+                           (scene.clusters.size() == 1 ? "" : "s");
+  emit(
+      [&](const SceneRenderOptions& ro, RenderStats& st) {
+        Image img = renderer.render(ro);
+        st = renderer.last_stats();
+        return img;
+      },
+      o, out, what);
+  progress.done();
 }
 
 // Materials: --material NAME=r,g,b,a wins, then the phantom's tissues, then a palette.
@@ -64,39 +135,27 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
       throw Error("--material \"" + g + "\": expected NAME=r,g,b,alpha");
     named[name] = m;
   }
-  const auto ph = phantom_materials();
-  const std::array<float, 3> palette[] = {{1, 0.3f, 0.2f}, {0.2f, 0.9f, 0.3f}, {0.3f, 0.5f, 1},
-                                          {1, 0.9f, 0.3f}, {0.9f, 0.4f, 1},    {0.3f, 1, 1}};
   std::vector<Material> out;
   for (size_t k = 0; k < files.size(); ++k) {
     const std::string t = tissue_of(files[k]);
-    int phantom_index = -1;
-    for (int i = 0; i < kPhantomTissues; ++i)
-      if (t == phantom_tissue_name(i)) phantom_index = i;
-    if (named.count(t))
-      out.push_back(named[t]);
-    else if (phantom_index >= 0)
-      out.push_back(ph[phantom_index]);
-    else
-      out.push_back({palette[k % 6], t == "background" ? 0.0f : 0.2f});
+    out.push_back(named.count(t) ? named[t] : default_material(t, int(k)));
   }
   return out;
 }
 
-// A default TF for a channel: transparent below its median non-zero value, rising to
-// opacity 0.2 at its 99th percentile, in the channel's palette hue.
-TransferFunction default_tf(const Volume& v, int k) {
-  std::vector<float> f = v.to_float();
-  f.erase(std::remove(f.begin(), f.end(), 0.0f), f.end());
-  if (f.empty()) f = {0, 1};
-  std::sort(f.begin(), f.end());
-  const float lo = f[f.size() / 2], hi = std::max(f[f.size() * 99 / 100], lo + 1e-3f);
-  const std::array<float, 3> hue[] = {{1, 0.85f, 0.7f}, {0.3f, 1, 0.4f}, {0.35f, 0.5f, 1}};
-  const auto& h = hue[k % 3];
-  return {{{lo, {h[0], h[1], h[2], 0}}, {hi, {h[0], h[1], h[2], 0.2f}}}};
-}
-
 void run(const RenderOptions& o, const Globals& g) {
+  if (o.turntable < 0) throw Error("render: --turntable takes a positive frame count");
+  if (o.preview_factor != 0 && o.preview_factor != 2 && o.preview_factor != 4)
+    throw Error("render: --preview takes 2 (half resolution) or 4 (quarter)");
+  if (o.turntable > 0 && o.preview_factor > 0)
+    throw Error("render: --preview and --turntable do not combine");
+  const auto is_scene = [](const std::string& f) {
+    return f.size() > 5 && f.compare(f.size() - 5, 5, ".json") == 0;
+  };
+  if (std::any_of(o.channels.begin(), o.channels.end(), is_scene)) {
+    if (o.channels.size() != 1) throw Error("render: a scene file (.json) is rendered alone");
+    return run_scene(o, g);
+  }
   if (o.channels.empty() && o.probs.empty())
     throw Error("render: give channel volumes, --probs DIR, or both");
   if (o.size.size() != 2 || o.size[0] < 1 || o.size[1] < 1)
@@ -145,18 +204,21 @@ void run(const RenderOptions& o, const Globals& g) {
       throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +
                   std::to_string(count) + " channels");
     for (size_t k = 0; k < count; ++k)
-      st.tfs.push_back(o.tf_files.empty() ? default_tf(study.channels[k], int(k))
+      st.tfs.push_back(o.tf_files.empty() ? default_transfer_function(study.channels[k], int(k))
                                           : read_transfer_function(o.tf_files[k]));
     st.study_tf = st.tfs[0];
   }
   progress.step("rendering on " + device->info().name);
   VolumeRenderer renderer(device, study.grid, planar, int(count));
-  const Image img = renderer.render(st);
-  write_image(o.out, img);
+  const std::string out = o.turntable > 0 && !o.out_given ? std::string("turntable") : o.out;
+  emit(
+      [&](const SceneRenderOptions& ro, RenderStats& stats) {
+        Image img = renderer.render(frame_settings(st, ro));
+        stats = renderer.last_stats();
+        return img;
+      },
+      o, out, fusion_name(st.fusion));
   progress.done();
-  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms, %.1f Msamples)\n", o.out.c_str(),
-              img.width, img.height, fusion_name(st.fusion), renderer.last_stats().ms,
-              renderer.last_stats().samples * 1e-6);
 }
 
 }  // namespace
@@ -165,7 +227,8 @@ void add_render(CLI::App& app, Globals& g) {
   auto* cmd = app.add_subcommand(
       "render", "Ray-cast aligned channels or tissue probabilities into a PNG or EXR image");
   auto o = std::make_shared<RenderOptions>();
-  cmd->add_option("channels", o->channels, "Channel volumes (NIfTI or raw), one grid");
+  cmd->add_option("channels", o->channels,
+                  "Channel volumes (NIfTI or raw), one grid; or one scene file (.json)");
   cmd->add_option("--probs", o->probs,
                   "Folder of probability volumes (prob_*.nii.gz or fraction_*.nii.gz)");
   cmd->add_option("--mode", o->mode,
@@ -189,7 +252,26 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_flag("--ortho", o->ortho, "Orthographic camera");
   cmd->add_flag("--no-shading", o->no_shading, "Emission + absorption only (no Phong)");
   cmd->add_flag("--no-early", o->no_early, "Disable early ray termination");
-  cmd->callback([o, &g] { run(*o, g); });
+  cmd->add_option("--turntable", o->turntable,
+                  "Render N frames 360/N degrees apart in azimuth into -o (a folder, default "
+                  "turntable/) as frame_000.png ...");
+  auto* preview = cmd->add_option("--preview", o->preview,
+                                  "First a preview at 1/F resolution (2 or 4; default 2) with a "
+                                  "doubled step, written beside -o as NAME_preview.EXT; both "
+                                  "times are reported")
+                      ->expected(0, 1);
+  cmd->callback([o, cmd, preview, &g] {
+    // CLI11 stores 0 for an option given without its optional value.
+    const bool bare = o->preview.empty() || o->preview[0] == 0;
+    o->preview_factor = preview->count() > 0 ? (bare ? 2 : o->preview[0]) : 0;
+    o->out_given = cmd->get_option("--out")->count() > 0;
+    o->channel_only_given.clear();
+    for (const char* name : {"--probs", "--mode", "--decision", "--weights", "--index", "--tf",
+                             "--material", "--size", "--azimuth", "--elevation", "--fov",
+                             "--zoom", "--step", "--ortho", "--no-shading", "--no-early"})
+      if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
+    run(*o, g);
+  });
 }
 
 }  // namespace voxfuse::cli

@@ -1,0 +1,635 @@
+// Scene files (the second paper's scene -> clusters -> objects hierarchy): JSON parsed and
+// validated into plain structs with JSON-path errors, camera / lights / preferences / shading
+// inherited down the levels, and the renderer that composites clusters into one image.
+#include "voxfuse/scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <sstream>
+
+#include "voxfuse/errors.hpp"
+#include "voxfuse/phantom.hpp"
+#include "voxfuse/study.hpp"
+
+namespace voxfuse {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const char* type_of(const json& j) {
+  switch (j.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "a boolean";
+    case json::value_t::string: return "a string";
+    case json::value_t::array: return "an array";
+    case json::value_t::object: return "an object";
+    default: return "a number";
+  }
+}
+
+// Reads one JSON document against its paths; every error is "<where>: <path>: <message>".
+struct Reader {
+  std::string where, base;
+
+  [[noreturn]] void fail(const std::string& path, const std::string& msg) const {
+    throw Error(where + ": " + (path.empty() ? "" : path + ": ") + msg);
+  }
+  static std::string key(const std::string& path, const std::string& k) {
+    return path.empty() ? k : path + "." + k;
+  }
+  static std::string at(const std::string& path, size_t i) {
+    return path + "[" + std::to_string(i) + "]";
+  }
+  void expect(bool ok, const json& j, const std::string& path, const char* what) const {
+    if (!ok) fail(path, std::string("expected ") + what + ", got " + type_of(j));
+  }
+  // j must be an object holding only `allowed` keys.
+  void keys(const json& j, const std::string& path, std::initializer_list<const char*> allowed) const {
+    expect(j.is_object(), j, path.empty() ? "scene" : path, "an object");
+    for (const auto& [k, v] : j.items()) {
+      (void)v;
+      if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return k == a; })) {
+        std::string list;
+        for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+        fail(key(path, k), "unknown key (expected one of " + list + ")");
+      }
+    }
+  }
+  double number(const json& j, const std::string& path) const {
+    expect(j.is_number(), j, path, "a number");
+    return j.get<double>();
+  }
+  double positive(const json& j, const std::string& path) const {
+    const double v = number(j, path);
+    if (!(v > 0)) fail(path, "must be positive, got " + j.dump());
+    return v;
+  }
+  int integer(const json& j, const std::string& path) const {
+    expect(j.is_number() && std::floor(j.get<double>()) == j.get<double>(), j, path,
+           "an integer");
+    return j.get<int>();
+  }
+  bool boolean(const json& j, const std::string& path) const {
+    expect(j.is_boolean(), j, path, "a boolean");
+    return j.get<bool>();
+  }
+  std::string string(const json& j, const std::string& path) const {
+    expect(j.is_string(), j, path, "a string");
+    return j.get<std::string>();
+  }
+  // An array of n numbers (n_alt: an accepted other length, e.g. rgb or rgba).
+  std::vector<double> numbers(const json& j, const std::string& path, size_t n,
+                              size_t n_alt = 0) const {
+    const std::string what = std::to_string(n) + (n_alt ? " or " + std::to_string(n_alt) : "") +
+                             " numbers";
+    expect(j.is_array(), j, path, ("an array of " + what).c_str());
+    if (j.size() != n && (n_alt == 0 || j.size() != n_alt))
+      fail(path, "expected an array of " + what + ", got " + std::to_string(j.size()));
+    std::vector<double> out;
+    for (size_t i = 0; i < j.size(); ++i) out.push_back(number(j[i], at(path, i)));
+    return out;
+  }
+  std::array<float, 3> rgb(const json& j, const std::string& path) const {
+    const auto v = numbers(j, path, 3);
+    return {float(v[0]), float(v[1]), float(v[2])};
+  }
+  std::string file(const json& j, const std::string& path, bool folder = false) const {
+    const std::string name = string(j, path);
+    fs::path p(name);
+    if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
+    if (folder ? !fs::is_directory(p) : !fs::is_regular_file(p))
+      fail(path, std::string(folder ? "no such folder" : "no such file") + " \"" + name + "\"");
+    return p.string();
+  }
+
+  // ---- the inheritable blocks: each starts from the parent's value ----
+  void camera(const json& j, const std::string& path, Camera& c) const {
+    keys(j, path,
+         {"azimuth", "elevation", "distance", "fov", "orthographic", "ortho_height", "zoom", "eye",
+          "target", "up"});
+    const bool orbit = j.contains("azimuth") || j.contains("elevation") || j.contains("distance");
+    const bool look = j.contains("eye") || j.contains("target");
+    if (orbit && look) fail(path, "give azimuth / elevation / distance or eye / target, not both");
+    if (orbit) c.look_at = false;
+    if (j.contains("azimuth")) c.azimuth_deg = number(j["azimuth"], key(path, "azimuth"));
+    if (j.contains("elevation")) c.elevation_deg = number(j["elevation"], key(path, "elevation"));
+    if (j.contains("distance")) c.distance_mm = positive(j["distance"], key(path, "distance"));
+    if (j.contains("fov")) {
+      c.fov_deg = positive(j["fov"], key(path, "fov"));
+      if (c.fov_deg >= 180) fail(key(path, "fov"), "must be below 180 degrees");
+    }
+    if (j.contains("orthographic"))
+      c.orthographic = boolean(j["orthographic"], key(path, "orthographic"));
+    if (j.contains("ortho_height"))
+      c.ortho_height_mm = positive(j["ortho_height"], key(path, "ortho_height"));
+    if (j.contains("zoom")) c.zoom = positive(j["zoom"], key(path, "zoom"));
+    auto vec3 = [&](const char* k, std::array<double, 3>& v) {
+      if (!j.contains(k)) return;
+      const auto n = numbers(j[k], key(path, k), 3);
+      v = {n[0], n[1], n[2]};
+    };
+    if (look) {
+      if (!c.look_at && !(j.contains("eye") && j.contains("target")))
+        fail(path, "a look-at camera needs both eye and target");
+      c.look_at = true;
+    }
+    vec3("eye", c.eye);
+    vec3("target", c.target);
+    vec3("up", c.up);
+  }
+  std::vector<Light> lights(const json& j, const std::string& path) const {
+    expect(j.is_array(), j, path, "an array of lights");
+    std::vector<Light> out;
+    for (size_t i = 0; i < j.size(); ++i) {
+      const std::string p = at(path, i);
+      keys(j[i], p, {"direction", "colour"});
+      Light l;
+      if (j[i].contains("direction")) l.direction = rgb(j[i]["direction"], key(p, "direction"));
+      if (j[i].contains("colour")) l.colour = rgb(j[i]["colour"], key(p, "colour"));
+      out.push_back(l);
+    }
+    if (out.size() > 4) fail(path, "at most 4 lights, got " + std::to_string(out.size()));
+    return out;
+  }
+  void preferences(const json& j, const std::string& path, ScenePreferences& p) const {
+    keys(j, path,
+         {"step", "early_termination", "skip_empty", "ref_mm", "depth_alpha", "background"});
+    if (j.contains("step")) p.step_vox = float(positive(j["step"], key(path, "step")));
+    if (j.contains("early_termination")) {
+      const json& e = j["early_termination"];
+      const std::string ep = key(path, "early_termination");
+      if (e.is_boolean()) {
+        p.term_alpha = e.get<bool>() ? 0.99f : 2.0f;
+      } else {
+        expect(e.is_number(), e, ep, "a number in (0, 1] or a boolean");
+        const double t = e.get<double>();
+        if (!(t > 0 && t <= 1)) fail(ep, "must lie in (0, 1], got " + e.dump());
+        p.term_alpha = float(t);
+      }
+    }
+    if (j.contains("skip_empty")) p.skip_empty = boolean(j["skip_empty"], key(path, "skip_empty"));
+    if (j.contains("ref_mm")) p.ref_mm = positive(j["ref_mm"], key(path, "ref_mm"));
+    if (j.contains("depth_alpha"))
+      p.depth_alpha = float(positive(j["depth_alpha"], key(path, "depth_alpha")));
+    if (j.contains("background")) {
+      const auto b = numbers(j["background"], key(path, "background"), 3, 4);
+      p.background = {float(b[0]), float(b[1]), float(b[2]), b.size() == 4 ? float(b[3]) : 1.0f};
+    }
+  }
+  void shading(const json& j, const std::string& path, SceneShading& s) const {
+    keys(j, path, {"model", "ka", "kd", "ks", "shininess"});
+    if (j.contains("model")) {
+      const std::string m = string(j["model"], key(path, "model"));
+      if (m == "phong")
+        s.phong = true;
+      else if (m == "emission-absorption")
+        s.phong = false;
+      else
+        fail(key(path, "model"),
+             "unknown shading model \"" + m + "\" (expected phong or emission-absorption)");
+    }
+    if (j.contains("ka")) s.ka = float(number(j["ka"], key(path, "ka")));
+    if (j.contains("kd")) s.kd = float(number(j["kd"], key(path, "kd")));
+    if (j.contains("ks")) s.ks = float(number(j["ks"], key(path, "ks")));
+    if (j.contains("shininess")) s.shininess = float(positive(j["shininess"], key(path, "shininess")));
+  }
+  // The camera, lights, preferences and shading a level sets, over its parent's.
+  SceneView view(const json& j, const std::string& path, const SceneView& parent) const {
+    SceneView v = parent;
+    if (j.contains("camera")) camera(j["camera"], key(path, "camera"), v.camera);
+    if (j.contains("lights")) v.lights = lights(j["lights"], key(path, "lights"));
+    if (j.contains("preferences"))
+      preferences(j["preferences"], key(path, "preferences"), v.prefs);
+    if (j.contains("shading")) shading(j["shading"], key(path, "shading"), v.shading);
+    return v;
+  }
+
+  std::optional<TransferFunction> tf(const json& j, const std::string& path) const {
+    if (j.is_string()) return read_transfer_function(file(j, path));
+    expect(j.is_object() || j.is_array(), j, path, "a transfer function (object) or a file name");
+    return parse_transfer_function(j.dump(), where + ": " + path);
+  }
+
+  SceneCluster cluster(const json& j, const std::string& path, const SceneView& parent) const {
+    keys(j, path,
+         {"name", "objects", "probabilities", "materials", "fusion", "camera", "lights",
+          "preferences", "shading", "viewport"});
+    SceneCluster c;
+    c.path = path;
+    if (j.contains("name")) c.name = string(j["name"], key(path, "name"));
+    c.view = view(j, path, parent);
+    c.own_camera = j.contains("camera");
+    if (j.contains("objects")) {
+      const json& o = j["objects"];
+      const std::string op = key(path, "objects");
+      expect(o.is_array(), o, op, "an array of objects");
+      for (size_t i = 0; i < o.size(); ++i) {
+        const std::string p = at(op, i);
+        keys(o[i], p, {"name", "file", "tf"});
+        SceneObject ob;
+        if (!o[i].contains("file")) fail(p, "missing key \"file\"");
+        ob.file = file(o[i]["file"], key(p, "file"));
+        ob.name = o[i].contains("name") ? string(o[i]["name"], key(p, "name"))
+                                        : fs::path(ob.file).filename().string();
+        if (o[i].contains("tf")) ob.tf = tf(o[i]["tf"], key(p, "tf"));
+        ob.view = c.view;
+        c.objects.push_back(std::move(ob));
+      }
+    }
+    if (j.contains("probabilities")) {
+      const std::string pp = key(path, "probabilities");
+      c.probabilities = file(j["probabilities"], pp, true);
+      try {
+        c.prob_files = probability_files(c.probabilities);
+      } catch (const Error&) {
+        fail(pp, "no prob_*.nii[.gz] or fraction_*.nii[.gz] files in \"" +
+                     j["probabilities"].get<std::string>() + "\"");
+      }
+      for (size_t k = 0; k < c.prob_files.size(); ++k)
+        c.materials.push_back(default_material(tissue_of(c.prob_files[k]), int(k)));
+    }
+    if (j.contains("materials")) {
+      const json& m = j["materials"];
+      const std::string mp = key(path, "materials");
+      expect(m.is_object(), m, mp, "an object of tissue names");
+      if (c.prob_files.empty()) fail(mp, "materials need \"probabilities\"");
+      for (const auto& [name, v] : m.items()) {
+        const std::string p = key(mp, name);
+        size_t k = 0;
+        while (k < c.prob_files.size() && tissue_of(c.prob_files[k]) != name) ++k;
+        if (k == c.prob_files.size()) {
+          std::string have;
+          for (const auto& f : c.prob_files) have += (have.empty() ? "" : ", ") + tissue_of(f);
+          fail(p, "no probability file for tissue \"" + name + "\" (have " + have + ")");
+        }
+        keys(v, p, {"colour", "opacity"});
+        if (v.contains("colour")) c.materials[k].colour = rgb(v["colour"], key(p, "colour"));
+        if (v.contains("opacity")) {
+          const double a = number(v["opacity"], key(p, "opacity"));
+          if (a < 0 || a > 1) fail(key(p, "opacity"), "must lie in [0, 1], got " + v["opacity"].dump());
+          c.materials[k].opacity = float(a);
+        }
+      }
+    }
+    if (!j.contains("fusion")) fail(path, "missing key \"fusion\"");
+    fusion(j["fusion"], key(path, "fusion"), c);
+    if (j.contains("viewport")) {
+      const std::string vp = key(path, "viewport");
+      const json& v = j["viewport"];
+      expect(v.is_array() && v.size() == 4, v, vp, "an array [x, y, width, height]");
+      Viewport r{integer(v[0], at(vp, 0)), integer(v[1], at(vp, 1)), integer(v[2], at(vp, 2)),
+                 integer(v[3], at(vp, 3))};
+      if (r.x < 0 || r.y < 0 || r.width < 1 || r.height < 1)
+        fail(vp, "needs x, y >= 0 and a positive width and height");
+      c.viewport = r;
+    }
+    return c;
+  }
+
+  void fusion(const json& j, const std::string& path, SceneCluster& c) const {
+    keys(j, path, {"method", "decision", "weights", "index", "study_tf"});
+    if (!j.contains("method")) fail(path, "missing key \"method\"");
+    const std::string mp = key(path, "method");
+    const std::string m = string(j["method"], mp);
+    try {
+      c.fusion = parse_fusion(m);
+    } catch (const Error&) {
+      fail(mp, "unknown method \"" + m +
+                   "\" (expected composed, gradient, class, PF-OPP, PF-MPP, P&GF-OPP, P&GF-MPP, "
+                   "MF-OPP, MF-MPP, SF-MPP, CF-OPP or CF-MPP)");
+    }
+    if (j.contains("decision")) {
+      const std::string dp = key(path, "decision");
+      const std::string d = string(j["decision"], dp);
+      try {
+        c.decision = parse_decision(d);
+      } catch (const Error&) {
+        fail(dp, "unknown decision \"" + d + "\" (expected max, proportional or fixed)");
+      }
+    }
+    const bool materials = is_material_mode(c.fusion);
+    const size_t n = materials ? c.prob_files.size() : c.objects.size();
+    if (materials && c.prob_files.empty())
+      fail(mp, std::string("method ") + fusion_name(c.fusion) + " needs \"probabilities\"");
+    if (!materials && c.objects.empty())
+      fail(mp, std::string("method ") + fusion_name(c.fusion) + " needs \"objects\"");
+    if (j.contains("weights")) {
+      const std::string wp = key(path, "weights");
+      const auto w = numbers(j["weights"], wp, n);
+      c.weights.assign(w.begin(), w.end());
+    }
+    if (j.contains("index")) {
+      const std::string ip = key(path, "index");
+      c.fixed_index = integer(j["index"], ip);
+      if (c.fixed_index < 0 || size_t(c.fixed_index) >= n)
+        fail(ip, "must lie in [0, " + std::to_string(n) + ")");
+    }
+    if (c.decision == Decision::Fixed && !j.contains("weights") && !j.contains("index"))
+      fail(path, "decision fixed needs \"weights\" (MPP) or \"index\" (OPP)");
+    if (j.contains("study_tf")) c.study_tf = tf(j["study_tf"], key(path, "study_tf"));
+  }
+
+  Scene scene(const json& j) const {
+    keys(j, "", {"camera", "lights", "preferences", "shading", "output", "clusters"});
+    Scene s;
+    s.path = where;
+    s.view = view(j, "", SceneView{});
+    if (j.contains("output")) {
+      const json& o = j["output"];
+      keys(o, "output", {"size", "file"});
+      if (o.contains("size")) {
+        const json& z = o["size"];
+        expect(z.is_array() && z.size() == 2, z, "output.size", "an array [width, height]");
+        s.width = integer(z[0], "output.size[0]");
+        s.height = integer(z[1], "output.size[1]");
+        if (s.width < 1 || s.height < 1) fail("output.size", "must be positive");
+      }
+      if (o.contains("file")) {
+        fs::path p(string(o["file"], "output.file"));
+        if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
+        s.output = p.string();
+      }
+    }
+    if (!j.contains("clusters")) fail("", "missing key \"clusters\"");
+    const json& cl = j["clusters"];
+    expect(cl.is_array() && !cl.empty(), cl, "clusters", "a non-empty array of clusters");
+    for (size_t i = 0; i < cl.size(); ++i) {
+      SceneCluster c = cluster(cl[i], at("clusters", i), s.view);
+      if (c.viewport && (c.viewport->x + c.viewport->width > s.width ||
+                         c.viewport->y + c.viewport->height > s.height))
+        fail(c.path + ".viewport", "lies outside the " + std::to_string(s.width) + "x" +
+                                       std::to_string(s.height) + " output image");
+      s.clusters.push_back(std::move(c));
+    }
+    return s;
+  }
+
+  Material default_material(const std::string& tissue, int k) const {
+    const auto ph = phantom_materials();
+    for (int i = 0; i < kPhantomTissues; ++i)
+      if (tissue == phantom_tissue_name(i)) return ph[i];
+    const std::array<float, 3> palette[] = {{1, 0.3f, 0.2f}, {0.2f, 0.9f, 0.3f}, {0.3f, 0.5f, 1},
+                                            {1, 0.9f, 0.3f}, {0.9f, 0.4f, 1},    {0.3f, 1, 1}};
+    return {palette[k % 6], tissue == "background" ? 0.0f : 0.2f};
+  }
+};
+
+double wrap360(double a) {
+  a = std::fmod(a, 360.0);
+  return a < 0 ? a + 360.0 : a;
+}
+
+}  // namespace
+
+Scene parse_scene(const std::string& text, const std::string& where, const std::string& base_dir) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    const std::string m = e.what();
+    throw Error(where + ": invalid JSON: " + m.substr(m.find(']') + 2));
+  }
+  return Reader{where, base_dir}.scene(j);
+}
+
+Scene read_scene(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path + ": cannot open scene file");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return parse_scene(s.str(), path, fs::path(path).parent_path().string());
+}
+
+std::vector<std::string> probability_files(const std::string& dir) {
+  if (!fs::is_directory(dir)) throw Error(dir + ": not a folder of probability volumes");
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    const bool nii = n.size() > 4 && (n.find(".nii") != std::string::npos);
+    if (nii && (n.rfind("prob", 0) == 0 || n.rfind("fraction_", 0) == 0))
+      out.push_back(e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  if (out.empty()) throw Error(dir + ": no prob_*.nii[.gz] or fraction_*.nii[.gz] files");
+  return out;
+}
+
+std::string tissue_of(const std::string& path) {
+  std::string n = fs::path(path).filename().string();
+  n = n.substr(0, n.find(".nii"));
+  const auto us = n.find('_');
+  return us == std::string::npos ? n : n.substr(us + 1);
+}
+
+Material default_material(const std::string& tissue, int k) {
+  return Reader{}.default_material(tissue, k);
+}
+
+TransferFunction default_transfer_function(const Volume& v, int k) {
+  std::vector<float> f = v.to_float();
+  f.erase(std::remove(f.begin(), f.end(), 0.0f), f.end());
+  if (f.empty()) f = {0, 1};
+  std::sort(f.begin(), f.end());
+  const float lo = f[f.size() / 2], hi = std::max(f[f.size() * 99 / 100], lo + 1e-3f);
+  const std::array<float, 3> hue[] = {{1, 0.85f, 0.7f}, {0.3f, 1, 0.4f}, {0.35f, 0.5f, 1}};
+  const auto& h = hue[k % 3];
+  return {{{lo, {h[0], h[1], h[2], 0}}, {hi, {h[0], h[1], h[2], 0.2f}}}};
+}
+
+Camera turntable_camera(const Camera& c, int frame, int frames) {
+  Camera out = c;
+  if (frames <= 1) return out;
+  const double turn = wrap360(360.0 * frame / frames);
+  if (!c.look_at) {
+    out.azimuth_deg = wrap360(c.azimuth_deg + turn);
+    return out;
+  }
+  const double r = turn * M_PI / 180, cs = std::cos(r), sn = std::sin(r);
+  const double dx = c.eye[0] - c.target[0], dy = c.eye[1] - c.target[1];
+  out.eye[0] = c.target[0] + cs * dx - sn * dy;
+  out.eye[1] = c.target[1] + sn * dx + cs * dy;
+  const double ux = c.up[0], uy = c.up[1];
+  out.up[0] = cs * ux - sn * uy;
+  out.up[1] = sn * ux + cs * uy;
+  return out;
+}
+
+Image composite_by_depth(const std::vector<const Image*>& layers,
+                         const std::array<float, 4>& bg) {
+  if (layers.empty()) throw Error("composite: no layers");
+  Image out;
+  out.width = layers[0]->width;
+  out.height = layers[0]->height;
+  for (const Image* l : layers)
+    if (l->width != out.width || l->height != out.height)
+      throw Error("composite: layers of different sizes");
+  const size_t npx = size_t(out.width) * out.height;
+  const float inf = std::numeric_limits<float>::infinity();
+  out.rgba.resize(npx * 4);
+  out.depth.assign(npx, inf);
+  std::vector<size_t> order(layers.size());
+  for (size_t p = 0; p < npx; ++p) {
+    auto depth = [&](size_t i) { return layers[i]->depth.empty() ? inf : layers[i]->depth[p]; };
+    std::iota(order.begin(), order.end(), 0);
+    // Back to front: the farthest first; ties keep the scene's cluster order.
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t a, size_t b) { return depth(a) > depth(b); });
+    float r = bg[0] * bg[3], g = bg[1] * bg[3], b = bg[2] * bg[3], a = bg[3];
+    for (size_t i : order) {
+      const float* c = &layers[i]->rgba[p * 4];
+      const float la = c[3];
+      r = c[0] * la + r * (1 - la);
+      g = c[1] * la + g * (1 - la);
+      b = c[2] * la + b * (1 - la);
+      a = la + a * (1 - la);
+      out.depth[p] = std::min(out.depth[p], depth(i));
+    }
+    const float inv = a > 0 ? 1 / a : 0;
+    out.rgba[p * 4 + 0] = std::clamp(r * inv, 0.0f, 1.0f);
+    out.rgba[p * 4 + 1] = std::clamp(g * inv, 0.0f, 1.0f);
+    out.rgba[p * 4 + 2] = std::clamp(b * inv, 0.0f, 1.0f);
+    out.rgba[p * 4 + 3] = std::clamp(a, 0.0f, 1.0f);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------- rendering
+
+struct SceneRenderer::Impl {
+  Scene scene;
+  std::vector<std::unique_ptr<VolumeRenderer>> renderers;
+  std::vector<RenderSettings> base;  // per cluster, at the cluster's full size
+};
+
+SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.scene = scene;
+  for (const SceneCluster& c : scene.clusters) {
+    const bool materials = is_material_mode(c.fusion);
+    std::vector<std::string> files;
+    for (const auto& o : c.objects) files.push_back(o.file);
+    files.insert(files.end(), c.prob_files.begin(), c.prob_files.end());
+    Study study;
+    try {
+      study = load_study(files);
+    } catch (const Error& e) {
+      throw Error(scene.path + ": " + c.path + ": " + e.what());
+    }
+    const size_t first = materials ? c.objects.size() : 0;
+    const size_t count = materials ? c.prob_files.size() : c.objects.size();
+    std::vector<float> planar;
+    for (size_t k = first; k < first + count; ++k) {
+      const auto f = study.channels[k].to_float();
+      planar.insert(planar.end(), f.begin(), f.end());
+    }
+    RenderSettings st;
+    st.fusion = c.fusion;
+    st.decision = c.decision;
+    st.weights = c.weights;
+    st.fixed_index = c.fixed_index;
+    st.camera = c.view.camera;
+    st.lights = c.view.lights;
+    st.shading = c.view.shading.phong;
+    st.ka = c.view.shading.ka;
+    st.kd = c.view.shading.kd;
+    st.ks = c.view.shading.ks;
+    st.shininess = c.view.shading.shininess;
+    st.step_vox = c.view.prefs.step_vox;
+    st.term_alpha = c.view.prefs.term_alpha;
+    st.skip_empty = c.view.prefs.skip_empty;
+    st.ref_mm = c.view.prefs.ref_mm;
+    st.depth_alpha = c.view.prefs.depth_alpha;
+    st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
+    if (materials) {
+      st.materials = c.materials;
+    } else {
+      for (size_t k = 0; k < c.objects.size(); ++k)
+        st.tfs.push_back(c.objects[k].tf ? *c.objects[k].tf
+                                         : default_transfer_function(study.channels[k], int(k)));
+      st.study_tf = c.study_tf ? *c.study_tf : st.tfs[0];
+    }
+    st.width = c.viewport ? c.viewport->width : scene.width;
+    st.height = c.viewport ? c.viewport->height : scene.height;
+    m.base.push_back(st);
+    m.renderers.push_back(
+        std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count)));
+  }
+}
+
+SceneRenderer::~SceneRenderer() = default;
+
+RenderSettings SceneRenderer::settings(size_t i, const SceneRenderOptions& o) const {
+  return frame_settings(impl_->base.at(i), o);
+}
+
+RenderSettings frame_settings(RenderSettings st, const SceneRenderOptions& o) {
+  const int ds = std::max(1, o.downscale);
+  st.width = std::max(1, st.width / ds);
+  st.height = std::max(1, st.height / ds);
+  if (ds > 1) st.step_vox *= 2;
+  st.camera = turntable_camera(st.camera, o.frame, o.frames);
+  return st;
+}
+
+Image SceneRenderer::render(const SceneRenderOptions& o) {
+  Impl& m = *impl_;
+  const int ds = std::max(1, o.downscale);
+  stats_ = {};
+  std::vector<Image> full;
+  std::vector<std::pair<size_t, Image>> inset;
+  try {
+    for (size_t i = 0; i < m.scene.clusters.size(); ++i) {
+      Image img = m.renderers[i]->render(settings(i, o));
+      stats_.ms += m.renderers[i]->last_stats().ms;
+      stats_.samples += m.renderers[i]->last_stats().samples;
+      if (m.scene.clusters[i].viewport)
+        inset.emplace_back(i, std::move(img));
+      else
+        full.push_back(std::move(img));
+    }
+  } catch (const Error& e) {
+    throw Error(m.scene.path + ": " + e.what());
+  }
+  Image out;
+  const auto& bg = m.scene.view.prefs.background;
+  if (full.empty()) {
+    out.width = std::max(1, m.scene.width / ds);
+    out.height = std::max(1, m.scene.height / ds);
+    Image none;
+    none.width = out.width;
+    none.height = out.height;
+    none.rgba.assign(size_t(out.width) * out.height * 4, 0.0f);
+    out = composite_by_depth({&none}, bg);
+  } else {
+    std::vector<const Image*> layers;
+    for (const auto& f : full) layers.push_back(&f);
+    out = composite_by_depth(layers, bg);
+  }
+  // Viewports: each cluster's own window, over its own (inherited) background, pasted on top.
+  for (const auto& [i, img] : inset) {
+    const Viewport& v = *m.scene.clusters[i].viewport;
+    const Image win = composite_by_depth({&img}, m.scene.clusters[i].view.prefs.background);
+    const int x0 = v.x / ds, y0 = v.y / ds;
+    for (int y = 0; y < win.height && y0 + y < out.height; ++y)
+      for (int x = 0; x < win.width && x0 + x < out.width; ++x) {
+        const size_t s = size_t(y) * win.width + x, d = size_t(y0 + y) * out.width + (x0 + x);
+        float* c = &out.rgba[d * 4];
+        const float* w = &win.rgba[s * 4];
+        const float a = w[3], ao = a + c[3] * (1 - a);
+        for (int k = 0; k < 3; ++k)
+          c[k] = ao > 0 ? (w[k] * a + c[k] * c[3] * (1 - a)) / ao : 0;
+        c[3] = ao;
+        out.depth[d] = win.depth[s];
+      }
+  }
+  return out;
+}
+
+}  // namespace voxfuse

@@ -1,0 +1,139 @@
+// Scene files: the second paper's hierarchy (scene -> clusters -> objects) in JSON, parsed
+// and validated into plain structs before any device work, and rendered into one image
+// (clusters composited in depth order, or each into its own viewport), as a turntable or
+// with a quick preview (first paper 4.3.4).
+#pragma once
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "voxfuse/device.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/render.hpp"
+#include "voxfuse/volume.hpp"
+
+namespace voxfuse {
+
+/// Rendering preferences (the paper's prefvisgroup): inherited scene -> cluster -> object.
+struct ScenePreferences {
+  float step_vox = 0.5f;       ///< sample spacing in voxels
+  float term_alpha = 0.99f;    ///< early termination threshold; > 1 disables it
+  bool skip_empty = true;      ///< empty-space skipping
+  double ref_mm = 0;           ///< opacity reference length; 0: the smallest spacing
+  float depth_alpha = 0.5f;    ///< depth of a pixel = where accumulated opacity passes this
+  std::array<float, 4> background = {0, 0, 0, 1};  ///< straight rgb + alpha
+};
+
+/// Shading of a cluster: Phong with the lights in force, or emission + absorption.
+struct SceneShading {
+  bool phong = true;
+  float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+};
+
+/// What every level resolves to after inheritance.
+struct SceneView {
+  Camera camera;
+  std::vector<Light> lights = std::vector<Light>(1);  ///< default: one headlight
+  ScenePreferences prefs;
+  SceneShading shading;
+};
+
+/// One object of a cluster: a channel volume with its transfer function.
+struct SceneObject {
+  std::string name;
+  std::string file;                    ///< resolved against the scene file's folder
+  std::optional<TransferFunction> tf;  ///< absent: a ramp from the volume's median to p99
+  SceneView view;                      ///< inherited from its cluster (objects set none)
+};
+
+/// A pixel rectangle of the output image (x, y from the top left corner).
+struct Viewport {
+  int x = 0, y = 0, width = 0, height = 0;
+};
+
+/// One multimodal study: its objects (channels) or probability volumes, fused its own way.
+struct SceneCluster {
+  std::string name;
+  std::string path;  ///< "clusters[i]", for messages
+  std::vector<SceneObject> objects;
+  std::string probabilities;              ///< folder; empty: none
+  std::vector<std::string> prob_files;    ///< its prob_* / fraction_* files, in name order
+  std::vector<Material> materials;        ///< one per prob file (material modes)
+  Fusion fusion = Fusion::Composed;
+  Decision decision = Decision::MaxProperty;
+  std::vector<float> weights;
+  int fixed_index = 0;
+  std::optional<TransferFunction> study_tf;  ///< PF-MPP / P&GF-MPP; absent: object 0's
+  SceneView view;
+  bool own_camera = false;           ///< the cluster sets a camera block itself
+  std::optional<Viewport> viewport;  ///< its own rectangle of the output image
+};
+
+struct Scene {
+  std::string path;  ///< the file, as named in messages
+  int width = 512, height = 512;
+  std::string output;  ///< output.file resolved against the scene's folder; may be empty
+  SceneView view;      ///< scene-level camera, lights, preferences, shading
+  std::vector<SceneCluster> clusters;
+};
+
+/// Parses and validates a scene (files must exist; transfer functions are parsed). `where`
+/// names the source in errors ("scene.json: clusters[0].fusion.method: unknown method
+/// \"PFX\""); relative paths are resolved against `base_dir`. Throws Error.
+Scene parse_scene(const std::string& json_text, const std::string& where,
+                  const std::string& base_dir);
+/// The same from a file (relative paths against its folder).
+Scene read_scene(const std::string& path);
+
+/// Probability volumes in a folder: prob_*, probability_* or fraction_* NIfTIs, name order.
+std::vector<std::string> probability_files(const std::string& dir);
+/// The tissue a probability file holds: its stem after the prefix ("fraction_cortex").
+std::string tissue_of(const std::string& path);
+/// The default material of a tissue: the phantom's colours for its tissue names, else
+/// palette colour k at opacity 0.2 ("background" transparent).
+Material default_material(const std::string& tissue, int k);
+/// A default channel TF: transparent below the median non-zero value, rising to opacity
+/// 0.2 at the 99th percentile, in hue k.
+TransferFunction default_transfer_function(const Volume& v, int k);
+
+/// The camera of frame `frame` of an `frames`-frame turntable: the azimuth advanced by
+/// 360 * frame / frames degrees (look-at cameras: the eye turned about the target around +z).
+Camera turntable_camera(const Camera& c, int frame, int frames);
+
+/// Composites layers (straight RGBA with depth, same size) per pixel back to front by their
+/// depth (+inf: farthest) over a straight background. Layers without depth count as +inf.
+Image composite_by_depth(const std::vector<const Image*>& layers,
+                         const std::array<float, 4>& background);
+
+/// How a scene is rendered this time.
+struct SceneRenderOptions {
+  int frame = 0, frames = 1;  ///< turntable position (frames = 1: the scene's cameras)
+  int downscale = 1;          ///< preview: size / downscale, step * 2 when > 1
+};
+
+/// `st` for one frame: the turntable's camera, and under a preview the size divided by the
+/// downscale (at least 1 pixel) and the step doubled.
+RenderSettings frame_settings(RenderSettings st, const SceneRenderOptions& options);
+
+/// Uploads each cluster's volumes once and renders the scene with any options.
+class SceneRenderer {
+ public:
+  SceneRenderer(std::shared_ptr<Device> device, const Scene& scene);
+  ~SceneRenderer();
+  Image render(const SceneRenderOptions& options = {});
+  /// Device time and samples of the last render, summed over clusters.
+  const RenderStats& last_stats() const { return stats_; }
+  /// The settings cluster i renders with under `options` (its size is its viewport's or
+  /// the image's).
+  RenderSettings settings(size_t cluster, const SceneRenderOptions& options) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  RenderStats stats_;
+};
+
+}  // namespace voxfuse

@@ -1,0 +1,393 @@
+// Scene files: parsing, inheritance down scene -> cluster -> object, JSON-path errors, depth
+// compositing of clusters, viewports, turntables and the command line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "test_util.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/scene.hpp"
+
+using namespace voxfuse;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A 20^3 grid of 1 mm voxels holding a solid ball (value 1, soft 1-voxel edge) at c, radius r.
+Volume ball(std::array<double, 3> c, double r) {
+  Grid g;
+  g.dims = {20, 20, 20};
+  g.spacing = {1, 1, 1};
+  g.affine = affine_from_spacing(g.spacing);
+  std::vector<float> v(g.voxels());
+  for (int z = 0; z < 20; ++z)
+    for (int y = 0; y < 20; ++y)
+      for (int x = 0; x < 20; ++x) {
+        const double d = std::sqrt((x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) +
+                                   (z - c[2]) * (z - c[2]));
+        v[g.index(x, y, z)] = float(std::clamp(r + 0.5 - d, 0.0, 1.0));
+      }
+  return Volume::from_float(g, v);
+}
+
+// A scratch folder with a.nii.gz (ball near the viewer at azimuth 0), b.nii.gz (ball behind
+// it, shifted right), probs/prob_bone.nii.gz + probs/prob_soft.nii.gz and red.json.
+struct Files {
+  std::string dir;
+  Files() : dir(test::scratch_dir()) {
+    write_nifti(dir + "/a.nii.gz", ball({8, 6, 10}, 4));
+    write_nifti(dir + "/b.nii.gz", ball({12, 14, 10}, 4));
+    fs::create_directories(dir + "/probs");
+    write_nifti(dir + "/probs/prob_bone.nii.gz", ball({10, 10, 10}, 3));
+    write_nifti(dir + "/probs/prob_soft.nii.gz", ball({10, 10, 10}, 6));
+    std::ofstream(dir + "/red.json") << R"({"points": [[0, 1, 0, 0, 0], [0.5, 1, 0, 0, 1]]})";
+  }
+  Scene parse(const std::string& text) const { return parse_scene(text, "scene.json", dir); }
+  // The one-line message parse throws, or "" when it parses.
+  std::string error(const std::string& text) const {
+    try {
+      parse(text);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  }
+};
+
+const char* kFull = R"({
+  "camera": {"azimuth": 40, "elevation": 20, "fov": 25},
+  "lights": [{"direction": [0, 0, 1]}, {"direction": [1, 1, 1], "colour": [0.5, 0.5, 0.5]}],
+  "preferences": {"step": 0.25, "early_termination": 0.95, "background": [0.1, 0.2, 0.3]},
+  "shading": {"model": "phong", "ks": 0.5, "shininess": 40},
+  "output": {"size": [64, 48], "file": "out.png"},
+  "clusters": [
+    {"name": "mr", "objects": [
+        {"name": "t1", "file": "a.nii.gz", "tf": "red.json"},
+        {"file": "b.nii.gz", "tf": {"points": [[0, 0, 1, 0, 0], [1, 0, 1, 0, 0.5]]}}],
+     "fusion": {"method": "MF-MPP", "decision": "fixed", "weights": [0.25, 0.75]}},
+    {"name": "tissues", "probabilities": "probs",
+     "materials": {"bone": {"colour": [1, 1, 0.9], "opacity": 0.7}},
+     "fusion": {"method": "composed"},
+     "camera": {"azimuth": 10, "zoom": 2},
+     "preferences": {"step": 1, "early_termination": false},
+     "shading": {"model": "emission-absorption"},
+     "viewport": [32, 0, 32, 24]}
+  ]
+})";
+
+// Straight RGBA of pixel (x, y).
+std::array<float, 4> px(const Image& im, int x, int y) {
+  const float* p = &im.rgba[(size_t(y) * im.width + x) * 4];
+  return {p[0], p[1], p[2], p[3]};
+}
+
+}  // namespace
+
+TEST(Scene, ParsesAFullScene) {
+  const Files f;
+  const Scene s = f.parse(kFull);
+  EXPECT_EQ(s.width, 64);
+  EXPECT_EQ(s.height, 48);
+  EXPECT_EQ(s.output, (fs::path(f.dir) / "out.png").string());
+  ASSERT_EQ(s.clusters.size(), 2u);
+  const SceneCluster& mr = s.clusters[0];
+  EXPECT_EQ(mr.name, "mr");
+  EXPECT_EQ(mr.fusion, Fusion::MF_MPP);
+  EXPECT_EQ(mr.decision, Decision::Fixed);
+  EXPECT_EQ(mr.weights, (std::vector<float>{0.25f, 0.75f}));
+  ASSERT_EQ(mr.objects.size(), 2u);
+  EXPECT_EQ(mr.objects[0].name, "t1");
+  EXPECT_EQ(mr.objects[1].name, "b.nii.gz");
+  ASSERT_TRUE(mr.objects[0].tf && mr.objects[1].tf);
+  EXPECT_FLOAT_EQ(mr.objects[0].tf->eval(0.25f)[3], 0.5f);  // from red.json
+  EXPECT_FLOAT_EQ(mr.objects[1].tf->eval(1)[1], 1);         // inline
+  EXPECT_FALSE(mr.own_camera);
+  EXPECT_FALSE(mr.viewport);
+  const SceneCluster& t = s.clusters[1];
+  EXPECT_EQ(t.fusion, Fusion::Composed);
+  ASSERT_EQ(t.prob_files.size(), 2u);
+  EXPECT_EQ(tissue_of(t.prob_files[0]), "bone");
+  EXPECT_FLOAT_EQ(t.materials[0].opacity, 0.7f);
+  EXPECT_FLOAT_EQ(t.materials[0].colour[2], 0.9f);
+  EXPECT_FLOAT_EQ(t.materials[1].opacity, 0.2f);  // default for an unnamed tissue
+  EXPECT_TRUE(t.own_camera);
+  ASSERT_TRUE(t.viewport);
+  EXPECT_EQ(t.viewport->x, 32);
+  EXPECT_EQ(t.viewport->width, 32);
+  EXPECT_EQ(t.viewport->height, 24);
+  EXPECT_FALSE(t.view.shading.phong);
+  EXPECT_GT(t.view.prefs.term_alpha, 1);  // early termination off
+}
+
+TEST(Scene, CameraLightsAndPreferencesInheritUnlessOverridden) {
+  const Files f;
+  const Scene s = f.parse(kFull);
+  // Scene level reaches the objects of a cluster that sets nothing.
+  for (const SceneObject& o : s.clusters[0].objects) {
+    EXPECT_DOUBLE_EQ(o.view.camera.azimuth_deg, 40);
+    EXPECT_DOUBLE_EQ(o.view.camera.elevation_deg, 20);
+    EXPECT_DOUBLE_EQ(o.view.camera.fov_deg, 25);
+    EXPECT_FLOAT_EQ(o.view.prefs.step_vox, 0.25f);
+    EXPECT_FLOAT_EQ(o.view.prefs.term_alpha, 0.95f);
+    ASSERT_EQ(o.view.lights.size(), 2u);
+    EXPECT_FLOAT_EQ(o.view.lights[1].colour[0], 0.5f);
+    EXPECT_FLOAT_EQ(o.view.shading.ks, 0.5f);
+    EXPECT_TRUE(o.view.shading.phong);
+  }
+  // Overridden at cluster level field by field: azimuth and zoom replaced, the rest kept.
+  const SceneView& v = s.clusters[1].view;
+  EXPECT_DOUBLE_EQ(v.camera.azimuth_deg, 10);
+  EXPECT_DOUBLE_EQ(v.camera.zoom, 2);
+  EXPECT_DOUBLE_EQ(v.camera.elevation_deg, 20);
+  EXPECT_DOUBLE_EQ(v.camera.fov_deg, 25);
+  EXPECT_FLOAT_EQ(v.prefs.step_vox, 1);
+  EXPECT_FLOAT_EQ(v.prefs.background[2], 0.3f);  // inherited
+  EXPECT_EQ(v.lights.size(), 2u);
+  EXPECT_FLOAT_EQ(v.shading.ks, 0.5f);  // model changed, coefficients inherited
+  // The scene level itself keeps its own values.
+  EXPECT_DOUBLE_EQ(s.view.camera.azimuth_deg, 40);
+  EXPECT_FLOAT_EQ(s.view.prefs.background[3], 1);
+}
+
+TEST(Scene, ErrorsNameTheJsonPathOnOneLine) {
+  const Files f;
+  auto with = [](const std::string& cluster, const std::string& top = "") {
+    return "{" + top + R"("clusters": [)" + cluster + "]}";
+  };
+  const std::string obj = R"("objects": [{"file": "a.nii.gz"}])";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {with("{" + obj + R"(, "fusion": {"method": "PFX"}})"),
+       "scene.json: clusters[0].fusion.method: unknown method \"PFX\" (expected composed,"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})", R"("preferences": {"step": "fast"}, )"),
+       "scene.json: preferences.step: expected a number, got a string"},
+      {with("{" + obj + R"(, "fusion": {"method": 3}})"),
+       "scene.json: clusters[0].fusion.method: expected a string, got a number"},
+      {with(R"({"objects": {"file": "a.nii.gz"}, "fusion": {"method": "PF-OPP"}})"),
+       "scene.json: clusters[0].objects: expected an array of objects, got an object"},
+      {with(R"({"objects": [{"file": "nope.nii.gz"}], "fusion": {"method": "PF-OPP"}})"),
+       "scene.json: clusters[0].objects[0].file: no such file \"nope.nii.gz\""},
+      {with(R"({"probabilities": "nowhere", "fusion": {"method": "composed"}})"),
+       "scene.json: clusters[0].probabilities: no such folder \"nowhere\""},
+      {with(R"({"objects": [{"file": "a.nii.gz", "tf": "none.json"}], "fusion": {"method": "PF-OPP"}})"),
+       "scene.json: clusters[0].objects[0].tf: no such file \"none.json\""},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP", "mehtod": 1}})"),
+       "scene.json: clusters[0].fusion.mehtod: unknown key (expected one of method, decision,"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})", R"("camrea": {}, )"),
+       "scene.json: camrea: unknown key (expected one of camera, lights,"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "camera": {"azimuth": 1, "roll": 2}})"),
+       "scene.json: clusters[0].camera.roll: unknown key"},
+      {with("{" + obj + R"(, "fusion": {"method": "composed"}})"),
+       "scene.json: clusters[0].fusion.method: method composed needs \"probabilities\""},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP", "decision": "vote"}})"),
+       "scene.json: clusters[0].fusion.decision: unknown decision \"vote\""},
+      {with(R"({"probabilities": "probs", "materials": {"skin": {"opacity": 1}}, "fusion": {"method": "composed"}})"),
+       "scene.json: clusters[0].materials.skin: no probability file for tissue \"skin\" (have bone, soft)"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "viewport": [0, 0, 600, 10]})"),
+       "scene.json: clusters[0].viewport: lies outside the 512x512 output image"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-MPP", "decision": "fixed", "weights": [1, 2]}})"),
+       "scene.json: clusters[0].fusion.weights: expected an array of 1 numbers, got 2"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "preferences": {"early_termination": 3}})"),
+       "scene.json: clusters[0].preferences.early_termination: must lie in (0, 1], got 3"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "lights": [{"direction": [0, 1]}]})"),
+       "scene.json: clusters[0].lights[0].direction: expected an array of 3 numbers, got 2"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})").substr(1),
+       "scene.json: invalid JSON: "},
+      {R"({"clusters": []})", "scene.json: clusters: expected a non-empty array of clusters"},
+      {with("{" + obj + "}"), "scene.json: clusters[0]: missing key \"fusion\""},
+  };
+  for (const auto& [text, want] : cases) {
+    const std::string got = f.error(text);
+    EXPECT_EQ(got.substr(0, want.size()), want) << "scene: " << text;
+    EXPECT_EQ(got.find('\n'), std::string::npos) << got;
+  }
+  // The TF parser's own errors are prefixed with the path too.
+  const std::string bad_tf = f.error(
+      with(R"({"objects": [{"file": "a.nii.gz", "tf": {"points": [[0, 1]]}}], "fusion": {"method": "PF-OPP"}})"));
+  EXPECT_EQ(bad_tf, "scene.json: clusters[0].objects[0].tf: points[0] must be [value, r, g, b, a]");
+}
+
+TEST(Scene, CompositeByDepthOrdersLayersBackToFront) {
+  const float inf = std::numeric_limits<float>::infinity();
+  auto layer = [](std::array<float, 4> c, float depth) {
+    Image im;
+    im.width = im.height = 1;
+    im.rgba = {c[0], c[1], c[2], c[3]};
+    im.depth = {depth};
+    return im;
+  };
+  const Image near_red = layer({1, 0, 0, 0.5f}, 10), far_green = layer({0, 1, 0, 1}, 20),
+              none = layer({0, 0, 0, 0}, inf);
+  const std::array<float, 4> bg = {0, 0, 1, 1};
+  for (const auto& order : {std::vector<const Image*>{&near_red, &far_green, &none},
+                            std::vector<const Image*>{&none, &far_green, &near_red}}) {
+    const Image c = composite_by_depth(order, bg);
+    EXPECT_FLOAT_EQ(c.rgba[0], 0.5f);  // half red over opaque green, whatever the list order
+    EXPECT_FLOAT_EQ(c.rgba[1], 0.5f);
+    EXPECT_FLOAT_EQ(c.rgba[2], 0);
+    EXPECT_FLOAT_EQ(c.rgba[3], 1);
+    EXPECT_FLOAT_EQ(c.depth[0], 10);
+  }
+  const Image alone = composite_by_depth({&none}, bg);
+  EXPECT_FLOAT_EQ(alone.rgba[2], 1);
+  EXPECT_TRUE(std::isinf(alone.depth[0]));
+}
+
+// Ball a (near, left) and ball b (far, right) as two clusters, each opaque in its own colour.
+std::string two_clusters(bool swap, const std::string& extra_b = "") {
+  const std::string a = R"({"name": "a", "objects": [{"file": "a.nii.gz",
+      "tf": {"points": [[0, 1, 0, 0, 0], [0.5, 1, 0, 0, 1]]}}], "fusion": {"method": "PF-OPP"}})";
+  const std::string b = R"({"name": "b", "objects": [{"file": "b.nii.gz",
+      "tf": {"points": [[0, 0, 1, 0, 0], [0.5, 0, 1, 0, 1]]}}], "fusion": {"method": "PF-OPP"})" +
+                        extra_b + "}";
+  return R"({"camera": {"azimuth": 0, "elevation": 0}, "shading": {"model": "emission-absorption"},
+    "output": {"size": [40, 40]}, "preferences": {"background": [0, 0, 0, 1]},
+    "clusters": [)" + (swap ? b + ", " + a : a + ", " + b) + "]}";
+}
+
+TEST(Scene, TwoClustersCompositeInDepthOrder) {
+  const Files f;
+  auto device = Device::open();
+  const Image ab = SceneRenderer(device, f.parse(two_clusters(false))).render();
+  const Image ba = SceneRenderer(device, f.parse(two_clusters(true))).render();
+  ASSERT_EQ(ab.width, 40);
+  ASSERT_EQ(ab.height, 40);
+  // The order of the clusters in the file does not matter, but where neither layer passes the
+  // depth threshold (+inf, faint edges) the tie keeps the file order: "over" differs slightly.
+  size_t differ = 0;
+  double worst = 0;
+  for (size_t i = 0; i < ab.rgba.size(); ++i) {
+    const double d = std::fabs(ab.rgba[i] - ba.rgba[i]);
+    if (d > 0) ++differ;
+    const size_t p = i / 4;
+    if (std::isfinite(ab.depth[p])) EXPECT_EQ(d, 0) << "pixel " << p << " has a depth";
+    worst = std::max(worst, d);
+  }
+  EXPECT_LT(worst, 0.25) << differ << " values differ";
+  // Looking along +y: ball a (y = 6) is in front of ball b (y = 14); x grows to the right.
+  // The view fits the volume's bounding sphere, so voxel x maps to column 20 + (x - 9.5) * k.
+  bool red = false, green = false, red_over_overlap = false;
+  for (int x = 0; x < 40; ++x) {
+    const auto p = px(ab, x, 20);
+    if (p[0] > 0.9f && p[1] < 0.1f) red = true;
+    if (p[1] > 0.9f && p[0] < 0.1f) green = true;
+  }
+  // Where both balls cover a pixel (between their centres) the near one, red, wins.
+  const auto mid = px(ab, 20, 20);
+  red_over_overlap = mid[0] > 0.9f && mid[1] < 0.1f;
+  EXPECT_TRUE(red);
+  EXPECT_TRUE(green);
+  EXPECT_TRUE(red_over_overlap) << "centre pixel " << mid[0] << "," << mid[1] << "," << mid[2];
+  // Depth: the nearest first hit.
+  EXPECT_LT(ab.depth[20 * 40 + 20], std::numeric_limits<float>::infinity());
+}
+
+TEST(Scene, ClusterWithItsOwnCameraRendersIntoItsViewport) {
+  const Files f;
+  auto device = Device::open();
+  const Scene s = f.parse(two_clusters(
+      false, R"(, "camera": {"azimuth": 90, "zoom": 1.5}, "viewport": [0, 0, 16, 12],
+               "preferences": {"background": [0, 0, 1, 1]})"));
+  ASSERT_TRUE(s.clusters[1].own_camera);
+  SceneRenderer r(device, s);
+  const RenderSettings vs = r.settings(1, {});
+  EXPECT_EQ(vs.width, 16);
+  EXPECT_EQ(vs.height, 12);
+  EXPECT_DOUBLE_EQ(vs.camera.azimuth_deg, 90);
+  EXPECT_DOUBLE_EQ(r.settings(0, {}).camera.azimuth_deg, 0);
+  const Image im = r.render();
+  // The viewport's corner shows its cluster's blue background, the image outside the scene's
+  // black; the ball b shows in the viewport's middle, green.
+  const auto corner = px(im, 0, 0), outside = px(im, 39, 39), inside = px(im, 8, 6);
+  EXPECT_FLOAT_EQ(corner[2], 1);
+  EXPECT_FLOAT_EQ(outside[2], 0);
+  EXPECT_GT(inside[1], 0.5f) << inside[0] << "," << inside[1] << "," << inside[2];
+  // Ball a (red), outside the viewport, stays in the full-frame layer: some red remains.
+  bool red = false;
+  for (int y = 12; y < 40; ++y)
+    for (int x = 0; x < 40; ++x) red = red || (px(im, x, y)[0] > 0.9f);
+  EXPECT_TRUE(red);
+  // A preview halves the viewport too.
+  SceneRenderOptions pv;
+  pv.downscale = 2;
+  EXPECT_EQ(r.settings(1, pv).width, 8);
+  EXPECT_FLOAT_EQ(r.settings(1, pv).step_vox, 2 * vs.step_vox);
+  EXPECT_EQ(r.render(pv).width, 20);
+}
+
+TEST(Scene, TurntableFramesAreEvenlySpacedAndCloseTheCircle) {
+  for (const int n : {1, 3, 8, 36}) {
+    Camera c;
+    c.azimuth_deg = -30;
+    for (int k = 0; k <= n; ++k) {
+      const double want = std::fmod(-30 + 360.0 * k / n + 720, 360);
+      EXPECT_NEAR(turntable_camera(c, k, n).azimuth_deg, n == 1 ? -30 : want, 1e-9) << k << "/" << n;
+    }
+    // Frame n is frame 0, exactly (so a 360-degree turntable ends on its first frame).
+    EXPECT_EQ(turntable_camera(c, n, n).azimuth_deg, turntable_camera(c, 0, n).azimuth_deg);
+    Camera l;
+    l.look_at = true;
+    l.eye = {100, 20, 30};
+    l.target = {5, 5, 5};
+    const Camera l0 = turntable_camera(l, 0, n), ln = turntable_camera(l, n, n);
+    EXPECT_EQ(l0.eye, ln.eye);
+    EXPECT_EQ(l0.up, ln.up);
+    if (n == 8) {  // a quarter turn is 2 frames of 8: eye (95, 15) about the target -> (-15, 95)
+      const Camera q = turntable_camera(l, 2, 8);
+      EXPECT_NEAR(q.eye[0], 5 - 15, 1e-9);
+      EXPECT_NEAR(q.eye[1], 5 + 95, 1e-9);
+      EXPECT_NEAR(q.eye[2], 30, 1e-12);
+    }
+  }
+  // Rendered: frame N of an N-frame turntable is the first frame, pixel for pixel.
+  const Files f;
+  SceneRenderer r(Device::open(), f.parse(two_clusters(false)));
+  SceneRenderOptions o0, on;
+  o0.frames = on.frames = 6;
+  on.frame = 6;
+  EXPECT_EQ(r.render(o0).rgba, r.render(on).rgba);
+  SceneRenderOptions o1 = o0;
+  o1.frame = 1;
+  EXPECT_NE(r.render(o0).rgba, r.render(o1).rgba);
+}
+
+TEST(Scene, CommandLineRendersSceneTurntableAndPreview) {
+  const Files f;
+  const std::string cli = std::string(VOXFUSE_CLI) + " render -q ";
+  const std::string scene = f.dir + "/scene.json";
+  std::ofstream(scene) << two_clusters(false);
+  const std::string log = f.dir + "/log.txt";
+  ASSERT_EQ(std::system((cli + scene + " -o " + f.dir + "/s.png > " + log).c_str()), 0);
+  EXPECT_EQ(read_image(f.dir + "/s.png").width, 40);
+  ASSERT_EQ(std::system((cli + scene + " --turntable 4 -o " + f.dir + "/tt > " + log).c_str()), 0);
+  for (int k = 0; k < 4; ++k)
+    EXPECT_TRUE(fs::exists(f.dir + "/tt/frame_00" + std::to_string(k) + ".png")) << k;
+  EXPECT_FALSE(fs::exists(f.dir + "/tt/frame_004.png"));
+  ASSERT_EQ(std::system((cli + scene + " --preview 4 -o " + f.dir + "/p.png > " + log).c_str()), 0);
+  EXPECT_EQ(read_image(f.dir + "/p_preview.png").width, 10);
+  EXPECT_EQ(read_image(f.dir + "/p.png").width, 40);
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("preview"), std::string::npos) << text;
+  EXPECT_NE(text.find("full frame"), std::string::npos) << text;
+  // The channel path takes --preview without a value (half resolution) too.
+  ASSERT_EQ(std::system((cli + f.dir + "/a.nii.gz --size 24 24 --mode PF-OPP --preview -o " +
+                         f.dir + "/c.png > " + log)
+                            .c_str()),
+            0);
+  EXPECT_EQ(read_image(f.dir + "/c_preview.png").width, 12);
+  // A bad scene fails with its path; channel options do not mix with a scene.
+  std::ofstream(f.dir + "/bad.json") << R"({"clusters": [{"objects": [{"file": "a.nii.gz"}],
+      "fusion": {"method": "PFX"}}]})";
+  const std::string err = f.dir + "/err.txt";
+  EXPECT_NE(std::system((cli + f.dir + "/bad.json 2> " + err).c_str()), 0);
+  std::ifstream ein(err);
+  const std::string etext((std::istreambuf_iterator<char>(ein)), std::istreambuf_iterator<char>());
+  EXPECT_NE(etext.find("bad.json: clusters[0].fusion.method: unknown method \"PFX\""),
+            std::string::npos)
+      << etext;
+  EXPECT_NE(std::system((cli + scene + " --mode PF-OPP -o x.png 2> /dev/null").c_str()), 0);
+}
