@@ -27,8 +27,8 @@ Volume ball(std::array<double, 3> c, double r) {
   for (int z = 0; z < 20; ++z)
     for (int y = 0; y < 20; ++y)
       for (int x = 0; x < 20; ++x) {
-        const double d = std::sqrt((x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) +
-                                   (z - c[2]) * (z - c[2]));
+        const double d =
+            std::sqrt((x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) + (z - c[2]) * (z - c[2]));
         v[g.index(x, y, z)] = float(std::clamp(r + 0.5 - d, 0.0, 1.0));
       }
   return Volume::from_float(g, v);
@@ -162,7 +162,8 @@ TEST(Scene, ErrorsNameTheJsonPathOnOneLine) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {with("{" + obj + R"(, "fusion": {"method": "PFX"}})"),
        "scene.json: clusters[0].fusion.method: unknown method \"PFX\" (expected composed,"},
-      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})", R"("preferences": {"step": "fast"}, )"),
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})",
+            R"("preferences": {"step": "fast"}, )"),
        "scene.json: preferences.step: expected a number, got a string"},
       {with("{" + obj + R"(, "fusion": {"method": 3}})"),
        "scene.json: clusters[0].fusion.method: expected a string, got a number"},
@@ -172,31 +173,40 @@ TEST(Scene, ErrorsNameTheJsonPathOnOneLine) {
        "scene.json: clusters[0].objects[0].file: no such file \"nope.nii.gz\""},
       {with(R"({"probabilities": "nowhere", "fusion": {"method": "composed"}})"),
        "scene.json: clusters[0].probabilities: no such folder \"nowhere\""},
-      {with(R"({"objects": [{"file": "a.nii.gz", "tf": "none.json"}], "fusion": {"method": "PF-OPP"}})"),
+      {with(
+           R"({"objects": [{"file": "a.nii.gz", "tf": "none.json"}], "fusion": {"method": "PF-OPP"}})"),
        "scene.json: clusters[0].objects[0].tf: no such file \"none.json\""},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP", "mehtod": 1}})"),
        "scene.json: clusters[0].fusion.mehtod: unknown key (expected one of method, decision,"},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})", R"("camrea": {}, )"),
        "scene.json: camrea: unknown key (expected one of camera, lights,"},
-      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "camera": {"azimuth": 1, "roll": 2}})"),
+      {with("{" + obj +
+            R"(, "fusion": {"method": "PF-OPP"}, "camera": {"azimuth": 1, "roll": 2}})"),
        "scene.json: clusters[0].camera.roll: unknown key"},
       {with("{" + obj + R"(, "fusion": {"method": "composed"}})"),
        "scene.json: clusters[0].fusion.method: method composed needs \"probabilities\""},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP", "decision": "vote"}})"),
        "scene.json: clusters[0].fusion.decision: unknown decision \"vote\""},
-      {with(R"({"probabilities": "probs", "materials": {"skin": {"opacity": 1}}, "fusion": {"method": "composed"}})"),
-       "scene.json: clusters[0].materials.skin: no probability file for tissue \"skin\" (have bone, soft)"},
+      {with(
+           R"({"probabilities": "probs", "materials": {"skin": {"opacity": 1}}, "fusion": {"method": "composed"}})"),
+       "scene.json: clusters[0].materials.skin: no probability file for tissue \"skin\" (have "
+       "bone, soft)"},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "viewport": [0, 0, 600, 10]})"),
        "scene.json: clusters[0].viewport: lies outside the 512x512 output image"},
-      {with("{" + obj + R"(, "fusion": {"method": "PF-MPP", "decision": "fixed", "weights": [1, 2]}})"),
+      {with("{" + obj +
+            R"(, "fusion": {"method": "PF-MPP", "decision": "fixed", "weights": [1, 2]}})"),
        "scene.json: clusters[0].fusion.weights: expected an array of 1 numbers, got 2"},
-      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "preferences": {"early_termination": 3}})"),
+      {with("{" + obj +
+            R"(, "fusion": {"method": "PF-OPP"}, "preferences": {"early_termination": 3}})"),
        "scene.json: clusters[0].preferences.early_termination: must lie in (0, 1], got 3"},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}, "lights": [{"direction": [0, 1]}]})"),
        "scene.json: clusters[0].lights[0].direction: expected an array of 3 numbers, got 2"},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})").substr(1),
        "scene.json: invalid JSON: "},
       {R"({"clusters": []})", "scene.json: clusters: expected a non-empty array of clusters"},
+      {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})",
+            R"("preferences": {"depth_alpha": 2}, )"),
+       "scene.json: preferences.depth_alpha: must lie in (0, 1], got 2"},
       {with("{" + obj + "}"), "scene.json: clusters[0]: missing key \"fusion\""},
   };
   for (const auto& [text, want] : cases) {
@@ -205,8 +215,8 @@ TEST(Scene, ErrorsNameTheJsonPathOnOneLine) {
     EXPECT_EQ(got.find('\n'), std::string::npos) << got;
   }
   // The TF parser's own errors are prefixed with the path too.
-  const std::string bad_tf = f.error(
-      with(R"({"objects": [{"file": "a.nii.gz", "tf": {"points": [[0, 1]]}}], "fusion": {"method": "PF-OPP"}})"));
+  const std::string bad_tf = f.error(with(
+      R"({"objects": [{"file": "a.nii.gz", "tf": {"points": [[0, 1]]}}], "fusion": {"method": "PF-OPP"}})"));
   EXPECT_EQ(bad_tf, "scene.json: clusters[0].objects[0].tf: points[0] must be [value, r, g, b, a]");
 }
 
@@ -245,7 +255,8 @@ std::string two_clusters(bool swap, const std::string& extra_b = "") {
                         extra_b + "}";
   return R"({"camera": {"azimuth": 0, "elevation": 0}, "shading": {"model": "emission-absorption"},
     "output": {"size": [40, 40]}, "preferences": {"background": [0, 0, 0, 1]},
-    "clusters": [)" + (swap ? b + ", " + a : a + ", " + b) + "]}";
+    "clusters": [)" +
+         (swap ? b + ", " + a : a + ", " + b) + "]}";
 }
 
 TEST(Scene, TwoClustersCompositeInDepthOrder) {
@@ -263,7 +274,9 @@ TEST(Scene, TwoClustersCompositeInDepthOrder) {
     const double d = std::fabs(ab.rgba[i] - ba.rgba[i]);
     if (d > 0) ++differ;
     const size_t p = i / 4;
-    if (std::isfinite(ab.depth[p])) EXPECT_EQ(d, 0) << "pixel " << p << " has a depth";
+    if (std::isfinite(ab.depth[p])) {
+      EXPECT_EQ(d, 0) << "pixel " << p << " has a depth";
+    }
     worst = std::max(worst, d);
   }
   EXPECT_LT(worst, 0.25) << differ << " values differ";
@@ -288,8 +301,8 @@ TEST(Scene, TwoClustersCompositeInDepthOrder) {
 TEST(Scene, ClusterWithItsOwnCameraRendersIntoItsViewport) {
   const Files f;
   auto device = Device::open();
-  const Scene s = f.parse(two_clusters(
-      false, R"(, "camera": {"azimuth": 90, "zoom": 1.5}, "viewport": [0, 0, 16, 12],
+  const Scene s = f.parse(
+      two_clusters(false, R"(, "camera": {"azimuth": 90, "zoom": 1.5}, "viewport": [0, 0, 16, 12],
                "preferences": {"background": [0, 0, 1, 1]})"));
   ASSERT_TRUE(s.clusters[1].own_camera);
   SceneRenderer r(device, s);
@@ -324,7 +337,8 @@ TEST(Scene, TurntableFramesAreEvenlySpacedAndCloseTheCircle) {
     c.azimuth_deg = -30;
     for (int k = 0; k <= n; ++k) {
       const double want = std::fmod(-30 + 360.0 * k / n + 720, 360);
-      EXPECT_NEAR(turntable_camera(c, k, n).azimuth_deg, n == 1 ? -30 : want, 1e-9) << k << "/" << n;
+      EXPECT_NEAR(turntable_camera(c, k, n).azimuth_deg, n == 1 ? -30 : want, 1e-9)
+          << k << "/" << n;
     }
     // Frame n is frame 0, exactly (so a 360-degree turntable ends on its first frame).
     EXPECT_EQ(turntable_camera(c, n, n).azimuth_deg, turntable_camera(c, 0, n).azimuth_deg);
@@ -390,4 +404,8 @@ TEST(Scene, CommandLineRendersSceneTurntableAndPreview) {
             std::string::npos)
       << etext;
   EXPECT_NE(std::system((cli + scene + " --mode PF-OPP -o x.png 2> /dev/null").c_str()), 0);
+  EXPECT_NE(
+      std::system((cli + scene + " --turntable 4 -o " + f.dir + "/t.png 2> /dev/null").c_str()), 0)
+      << "with --turntable, -o is a folder";
+  EXPECT_FALSE(fs::exists(f.dir + "/t.png"));
 }

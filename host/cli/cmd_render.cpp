@@ -68,8 +68,9 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
       write_image((fs::path(out) / name).string(), frame(ro, st));
       ms += st.ms;
     }
-    std::printf("voxfuse render: wrote %d turntable frames %s/frame_000.png ... (%s, %.0f ms/frame)\n",
-                o.turntable, out.c_str(), what.c_str(), ms / o.turntable);
+    std::printf(
+        "voxfuse render: wrote %d turntable frames %s/frame_000.png ... (%s, %.0f ms/frame)\n",
+        o.turntable, out.c_str(), what.c_str(), ms / o.turntable);
     return;
   }
   if (o.preview_factor > 0) {
@@ -80,9 +81,10 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
     const double wall = wall_ms_since(t0);
     const std::string pv_out = tagged(out, "_preview");
     write_image(pv_out, pv);
-    std::printf("voxfuse render: preview %s (%dx%d, 1/%d resolution, step x2): %.0f ms on the "
-                "device, %.0f ms in all\n",
-                pv_out.c_str(), pv.width, pv.height, o.preview_factor, st.ms, wall);
+    std::printf(
+        "voxfuse render: preview %s (%dx%d, 1/%d resolution, step x2): %.0f ms on the "
+        "device, %.0f ms in all\n",
+        pv_out.c_str(), pv.width, pv.height, o.preview_factor, st.ms, wall);
   }
   const auto t0 = std::chrono::steady_clock::now();
   const Image img = frame(SceneRenderOptions{}, st);
@@ -90,9 +92,9 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
   write_image(out, img);
   std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples)\n", out.c_str(),
               img.width, img.height, what.c_str(), st.ms,
-              o.preview_factor > 0 ? (", full frame; " + std::to_string(int(wall + 0.5)) +
-                                      " ms in all").c_str()
-                                   : "",
+              o.preview_factor > 0
+                  ? (", full frame; " + std::to_string(int(wall + 0.5)) + " ms in all").c_str()
+                  : "",
               st.samples * 1e-6);
 }
 
@@ -102,17 +104,17 @@ void run_scene(const RenderOptions& o, const Globals& g) {
     throw Error("render: " + o.channel_only_given[0] +
                 " does not apply to a scene file (set it in the scene instead)");
   const Scene scene = read_scene(o.channels[0]);  // parsed and checked before the device
-  const std::string out =
-      o.turntable > 0 ? (o.out_given ? o.out : std::string("turntable"))
-                      : (o.out_given || scene.output.empty() ? o.out : scene.output);
+  const std::string out = o.turntable > 0
+                              ? (o.out_given ? o.out : std::string("turntable"))
+                              : (o.out_given || scene.output.empty() ? o.out : scene.output);
   Progress progress("render", 3, g.quiet);
   progress.step("opening the OpenCL device");
   auto device = Device::open(g.device);
   progress.step("reading volumes");
   SceneRenderer renderer(device, scene);
   progress.step("rendering on " + device->info().name);
-  const std::string what = std::to_string(scene.clusters.size()) + " cluster" +
-                           (scene.clusters.size() == 1 ? "" : "s");
+  const std::string what =
+      std::to_string(scene.clusters.size()) + " cluster" + (scene.clusters.size() == 1 ? "" : "s");
   emit(
       [&](const SceneRenderOptions& ro, RenderStats& st) {
         Image img = renderer.render(ro);
@@ -149,6 +151,9 @@ void run(const RenderOptions& o, const Globals& g) {
     throw Error("render: --preview takes 2 (half resolution) or 4 (quarter)");
   if (o.turntable > 0 && o.preview_factor > 0)
     throw Error("render: --preview and --turntable do not combine");
+  if (o.turntable > 0 && o.out_given && fs::path(o.out).has_extension())
+    throw Error("render: with --turntable, -o names a folder for frame_000.png ... (got \"" +
+                o.out + "\")");
   const auto is_scene = [](const std::string& f) {
     return f.size() > 5 && f.compare(f.size() - 5, 5, ".json") == 0;
   };
@@ -267,8 +272,8 @@ void add_render(CLI::App& app, Globals& g) {
     o->out_given = cmd->get_option("--out")->count() > 0;
     o->channel_only_given.clear();
     for (const char* name : {"--probs", "--mode", "--decision", "--weights", "--index", "--tf",
-                             "--material", "--size", "--azimuth", "--elevation", "--fov",
-                             "--zoom", "--step", "--ortho", "--no-shading", "--no-early"})
+                             "--material", "--size", "--azimuth", "--elevation", "--fov", "--zoom",
+                             "--step", "--ortho", "--no-shading", "--no-early"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

@@ -24,12 +24,18 @@ using nlohmann::json;
 
 const char* type_of(const json& j) {
   switch (j.type()) {
-    case json::value_t::null: return "null";
-    case json::value_t::boolean: return "a boolean";
-    case json::value_t::string: return "a string";
-    case json::value_t::array: return "an array";
-    case json::value_t::object: return "an object";
-    default: return "a number";
+    case json::value_t::null:
+      return "null";
+    case json::value_t::boolean:
+      return "a boolean";
+    case json::value_t::string:
+      return "a string";
+    case json::value_t::array:
+      return "an array";
+    case json::value_t::object:
+      return "an object";
+    default:
+      return "a number";
   }
 }
 
@@ -50,7 +56,8 @@ struct Reader {
     if (!ok) fail(path, std::string("expected ") + what + ", got " + type_of(j));
   }
   // j must be an object holding only `allowed` keys.
-  void keys(const json& j, const std::string& path, std::initializer_list<const char*> allowed) const {
+  void keys(const json& j, const std::string& path,
+            std::initializer_list<const char*> allowed) const {
     expect(j.is_object(), j, path.empty() ? "scene" : path, "an object");
     for (const auto& [k, v] : j.items()) {
       (void)v;
@@ -71,8 +78,7 @@ struct Reader {
     return v;
   }
   int integer(const json& j, const std::string& path) const {
-    expect(j.is_number() && std::floor(j.get<double>()) == j.get<double>(), j, path,
-           "an integer");
+    expect(j.is_number() && std::floor(j.get<double>()) == j.get<double>(), j, path, "an integer");
     return j.get<int>();
   }
   bool boolean(const json& j, const std::string& path) const {
@@ -86,8 +92,8 @@ struct Reader {
   // An array of n numbers (n_alt: an accepted other length, e.g. rgb or rgba).
   std::vector<double> numbers(const json& j, const std::string& path, size_t n,
                               size_t n_alt = 0) const {
-    const std::string what = std::to_string(n) + (n_alt ? " or " + std::to_string(n_alt) : "") +
-                             " numbers";
+    const std::string what =
+        std::to_string(n) + (n_alt ? " or " + std::to_string(n_alt) : "") + " numbers";
     expect(j.is_array(), j, path, ("an array of " + what).c_str());
     if (j.size() != n && (n_alt == 0 || j.size() != n_alt))
       fail(path, "expected an array of " + what + ", got " + std::to_string(j.size()));
@@ -175,8 +181,11 @@ struct Reader {
     }
     if (j.contains("skip_empty")) p.skip_empty = boolean(j["skip_empty"], key(path, "skip_empty"));
     if (j.contains("ref_mm")) p.ref_mm = positive(j["ref_mm"], key(path, "ref_mm"));
-    if (j.contains("depth_alpha"))
+    if (j.contains("depth_alpha")) {
       p.depth_alpha = float(positive(j["depth_alpha"], key(path, "depth_alpha")));
+      if (p.depth_alpha > 1)
+        fail(key(path, "depth_alpha"), "must lie in (0, 1], got " + j["depth_alpha"].dump());
+    }
     if (j.contains("background")) {
       const auto b = numbers(j["background"], key(path, "background"), 3, 4);
       p.background = {float(b[0]), float(b[1]), float(b[2]), b.size() == 4 ? float(b[3]) : 1.0f};
@@ -197,15 +206,15 @@ struct Reader {
     if (j.contains("ka")) s.ka = float(number(j["ka"], key(path, "ka")));
     if (j.contains("kd")) s.kd = float(number(j["kd"], key(path, "kd")));
     if (j.contains("ks")) s.ks = float(number(j["ks"], key(path, "ks")));
-    if (j.contains("shininess")) s.shininess = float(positive(j["shininess"], key(path, "shininess")));
+    if (j.contains("shininess"))
+      s.shininess = float(positive(j["shininess"], key(path, "shininess")));
   }
   // The camera, lights, preferences and shading a level sets, over its parent's.
   SceneView view(const json& j, const std::string& path, const SceneView& parent) const {
     SceneView v = parent;
     if (j.contains("camera")) camera(j["camera"], key(path, "camera"), v.camera);
     if (j.contains("lights")) v.lights = lights(j["lights"], key(path, "lights"));
-    if (j.contains("preferences"))
-      preferences(j["preferences"], key(path, "preferences"), v.prefs);
+    if (j.contains("preferences")) preferences(j["preferences"], key(path, "preferences"), v.prefs);
     if (j.contains("shading")) shading(j["shading"], key(path, "shading"), v.shading);
     return v;
   }
@@ -272,7 +281,8 @@ struct Reader {
         if (v.contains("colour")) c.materials[k].colour = rgb(v["colour"], key(p, "colour"));
         if (v.contains("opacity")) {
           const double a = number(v["opacity"], key(p, "opacity"));
-          if (a < 0 || a > 1) fail(key(p, "opacity"), "must lie in [0, 1], got " + v["opacity"].dump());
+          if (a < 0 || a > 1)
+            fail(key(p, "opacity"), "must lie in [0, 1], got " + v["opacity"].dump());
           c.materials[k].opacity = float(a);
         }
       }
@@ -460,8 +470,7 @@ Camera turntable_camera(const Camera& c, int frame, int frames) {
   return out;
 }
 
-Image composite_by_depth(const std::vector<const Image*>& layers,
-                         const std::array<float, 4>& bg) {
+Image composite_by_depth(const std::vector<const Image*>& layers, const std::array<float, 4>& bg) {
   if (layers.empty()) throw Error("composite: no layers");
   Image out;
   out.width = layers[0]->width;
@@ -558,8 +567,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.width = c.viewport ? c.viewport->width : scene.width;
     st.height = c.viewport ? c.viewport->height : scene.height;
     m.base.push_back(st);
-    m.renderers.push_back(
-        std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count)));
+    m.renderers.push_back(std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count)));
   }
 }
 
@@ -623,8 +631,7 @@ Image SceneRenderer::render(const SceneRenderOptions& o) {
         float* c = &out.rgba[d * 4];
         const float* w = &win.rgba[s * 4];
         const float a = w[3], ao = a + c[3] * (1 - a);
-        for (int k = 0; k < 3; ++k)
-          c[k] = ao > 0 ? (w[k] * a + c[k] * c[3] * (1 - a)) / ao : 0;
+        for (int k = 0; k < 3; ++k) c[k] = ao > 0 ? (w[k] * a + c[k] * c[3] * (1 - a)) / ao : 0;
         c[3] = ao;
         out.depth[d] = win.depth[s];
       }

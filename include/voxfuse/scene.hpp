@@ -19,11 +19,11 @@ namespace voxfuse {
 
 /// Rendering preferences (the paper's prefvisgroup): inherited scene -> cluster -> object.
 struct ScenePreferences {
-  float step_vox = 0.5f;       ///< sample spacing in voxels
-  float term_alpha = 0.99f;    ///< early termination threshold; > 1 disables it
-  bool skip_empty = true;      ///< empty-space skipping
-  double ref_mm = 0;           ///< opacity reference length; 0: the smallest spacing
-  float depth_alpha = 0.5f;    ///< depth of a pixel = where accumulated opacity passes this
+  float step_vox = 0.5f;     ///< sample spacing in voxels
+  float term_alpha = 0.99f;  ///< early termination threshold; > 1 disables it
+  bool skip_empty = true;    ///< empty-space skipping
+  double ref_mm = 0;         ///< opacity reference length; 0: the smallest spacing
+  float depth_alpha = 0.5f;  ///< depth of a pixel = where accumulated opacity passes this
   std::array<float, 4> background = {0, 0, 0, 1};  ///< straight rgb + alpha
 };
 
@@ -59,9 +59,9 @@ struct SceneCluster {
   std::string name;
   std::string path;  ///< "clusters[i]", for messages
   std::vector<SceneObject> objects;
-  std::string probabilities;              ///< folder; empty: none
-  std::vector<std::string> prob_files;    ///< its prob_* / fraction_* files, in name order
-  std::vector<Material> materials;        ///< one per prob file (material modes)
+  std::string probabilities;            ///< folder; empty: none
+  std::vector<std::string> prob_files;  ///< its prob_* / fraction_* files, in name order
+  std::vector<Material> materials;      ///< one per prob file (material modes)
   Fusion fusion = Fusion::Composed;
   Decision decision = Decision::MaxProperty;
   std::vector<float> weights;
