@@ -4,7 +4,10 @@
    Build options pick the variant, so the per-sample code is straight-line:
      -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
      -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
-     -D VF_SHADING=0|1  emission + absorption, or Phong */
+     -D VF_SHADING=0|1  emission + absorption, or Phong
+   VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
+   (common/iso.h) instead of the volume. */
+#include "common/iso.h"
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
@@ -112,6 +115,38 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
     s.view = vf_scale(d, -1.0f);
     float prev_t = t0;
     int started = 0;
+#if VF_FUSION == VF_FUSION_ISO
+    /* Surfaces between consecutive samples. After a skip (or entering the occupied box) the
+       sample before is read again, so every pair the reference sees is seen here. */
+    for (int i = first; i < last; ++i) {
+      const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
+      const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
+      if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
+        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        i = max(i, next - 1);
+        started = 0;
+        continue;
+      }
+      vf_iso_gather(p, props, vf_lerp_at(p, pos), nvox, VF_NPROPS, s.v);
+      if (!started) {
+        if (i == 0) { /* the ray's first sample has no predecessor */
+          for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+          prev_t = tm;
+        } else {
+          prev_t = t0 + (i - 0.5f) * dt;
+          vf_iso_gather(p, props, vf_lerp_at(p, vf_add(ov, vf_scale(dv, prev_t))), nvox,
+                        VF_NPROPS, s.prev);
+        }
+        started = 1;
+      }
+      vf_iso_segment(p, props, nvox, VF_NPROPS, ov, dv, s.view, prev_t, s.prev, tm, s.v, &acc,
+                     &z);
+      ++count;
+      if (acc.a >= p->term_alpha) break; /* early ray termination */
+      for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
+      prev_t = tm;
+    }
+#else
     for (int i = first; i < last; ++i) {
       const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
       const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
@@ -147,6 +182,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       prev_t = tm;
 #endif
     }
+#endif
   }
   const VfRgba f = vf_finish(p, acc);
   const int at = py * p->width + px;

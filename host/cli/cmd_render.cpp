@@ -25,7 +25,7 @@ struct RenderOptions {
   std::vector<float> weights;
   int index = 0;
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
-  float step = 0.5f;
+  float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
 };
 
@@ -112,6 +112,7 @@ void run(const RenderOptions& o, const Globals& g) {
   st.camera.zoom = o.zoom;
   st.camera.orthographic = o.ortho;
   st.step_vox = o.step;
+  st.iso = o.iso;
   st.shading = !o.no_shading;
   if (o.no_early) st.term_alpha = 2;
   st.weights = o.weights;
@@ -169,7 +170,7 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--probs", o->probs,
                   "Folder of probability volumes (prob_*.nii.gz or fraction_*.nii.gz)");
   cmd->add_option("--mode", o->mode,
-                  "composed, gradient, class (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
+                  "composed, gradient, class, iso (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
                   "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels)")
       ->capture_default_str();
   cmd->add_option("--decision", o->decision, "max, proportional or fixed")->capture_default_str();
@@ -186,6 +187,8 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--fov", o->fov, "Vertical field of view in degrees")->capture_default_str();
   cmd->add_option("--zoom", o->zoom, "Magnification of the fitted view")->capture_default_str();
   cmd->add_option("--step", o->step, "Sample spacing in voxels")->capture_default_str();
+  cmd->add_option("--iso", o->iso, "Surface value of each probability (--mode iso)")
+      ->capture_default_str();
   cmd->add_flag("--ortho", o->ortho, "Orthographic camera");
   cmd->add_flag("--no-shading", o->no_shading, "Emission + absorption only (no Phong)");
   cmd->add_flag("--no-early", o->no_early, "Disable early ray termination");

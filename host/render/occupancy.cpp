@@ -67,7 +67,29 @@ std::vector<uint8_t> occupancy(const BrickRanges& r, Setup& s) {
   const bool material = s.density;
   const int f = s.params.fusion;
   const bool study_tf = f == VF_FUSION_PF_MPP || f == VF_FUSION_PGF_MPP;
-  for (size_t b = 0; b < nb; ++b) {
+  if (f == VF_FUSION_ISO) {
+    // A surface passes through a brick whose range of some p_k holds iso. Two consecutive
+    // samples with a crossing between them lie in that brick or its 26 neighbours, and a
+    // ray resuming after a skip re-reads the sample before it, so the neighbours of such
+    // bricks are occupied too: the image is the same as without skipping.
+    std::vector<uint8_t> spans(nb, 0);
+    for (size_t b = 0; b < nb; ++b)
+      for (int k = 0; k < s.slots && !spans[b]; ++k) {
+        const float* m = &r.minmax[(size_t(s.params.active[k]) * nb + b) * 2];
+        spans[b] = m[0] <= s.params.iso && m[1] >= s.params.iso;
+      }
+    const int bx = r.bdims[0], by = r.bdims[1], bz = r.bdims[2];
+    for (int z = 0; z < bz; ++z)
+      for (int y = 0; y < by; ++y)
+        for (int x = 0; x < bx; ++x) {
+          if (!spans[x + size_t(bx) * (y + size_t(by) * z)]) continue;
+          for (int c = std::max(z - 1, 0); c <= std::min(z + 1, bz - 1); ++c)
+            for (int b = std::max(y - 1, 0); b <= std::min(y + 1, by - 1); ++b)
+              for (int a = std::max(x - 1, 0); a <= std::min(x + 1, bx - 1); ++a)
+                occ[a + size_t(bx) * (b + size_t(by) * c)] = 1;
+        }
+  }
+  for (size_t b = 0; b < nb && f != VF_FUSION_ISO; ++b) {
     float lo = HUGE_VALF, hi = -HUGE_VALF;
     for (int k = 0; k < s.slots && !occ[b]; ++k) {
       const float* m = &r.minmax[(size_t(s.params.active[k]) * nb + b) * 2];

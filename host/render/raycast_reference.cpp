@@ -8,6 +8,7 @@
 #include "voxfuse/render.hpp"
 
 // The variant hooks of common/fusion.h, resolved per call from the parameters.
+#include "common/iso.h"
 #include "common/shading.h"
 static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
 static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n);
@@ -108,7 +109,23 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         VfSample s{};
         s.view = vf_scale(d, -1.0f);
         float prev_t = t0 - 0.5f * dt;
-        for (int i = 0; i < steps; ++i) {
+        for (int i = 0; i < steps && p.fusion == VF_FUSION_ISO; ++i) {
+          // Iso-surfaces between consecutive samples (the kernel's VF_FUSION_ISO march).
+          const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
+          vf_iso_gather(&p, planar.data(), vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm))), long(nvox),
+                        n, s.v);
+          if (i == 0) {
+            for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
+            prev_t = tm;
+          }
+          vf_iso_segment(&p, planar.data(), long(nvox), n, ov, dv, s.view, prev_t, s.prev, tm, s.v,
+                         &acc, &z);
+          ++total;
+          if (acc.a >= p.term_alpha) break;
+          for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
+          prev_t = tm;
+        }
+        for (int i = 0; i < steps && p.fusion != VF_FUSION_ISO; ++i) {
           const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
           const VfLerp l = vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm)));
           vf_gather(&p, planar.data(), grads.data(), l, long(nvox), n, su.grads, &s);

@@ -11,7 +11,7 @@
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 712, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 728, "RaycastParams must match the OpenCL layout");
 
 namespace {
 
@@ -177,8 +177,17 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       ++s.slots;
     }
     if (s.slots == 0) throw Error("render: every material is transparent (opacity 0)");
-    s.density = true;
-    s.grads = st.shading || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+    if (st.fusion == Fusion::Iso) {
+      // Surfaces read only the probabilities: normals come from p_k's own gradient.
+      if (!(st.iso > 0 && st.iso < 1)) throw Error("render: iso must be in (0, 1)");
+      if (st.iso_steps < 0 || st.iso_steps > 16)
+        throw Error("render: iso bisection steps must be 0 to 16");
+      p.iso = st.iso;
+      p.iso_steps = st.iso_steps;
+    } else {
+      s.density = true;
+      s.grads = st.shading || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+    }
   } else {
     // Channels: every one is a slot with its own transfer function.
     if (properties > VF_RC_MAX_PROPS) throw Error("render: at most 8 channels, got " + K);

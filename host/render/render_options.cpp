@@ -10,9 +10,9 @@
 namespace voxfuse {
 namespace {
 
-constexpr const char* kFusionNames[] = {"composed", "gradient", "class",    "PF-OPP",
-                                        "PF-MPP",   "P&GF-OPP", "P&GF-MPP", "MF-OPP",
-                                        "MF-MPP",   "SF-MPP",   "CF-OPP",   "CF-MPP"};
+constexpr const char* kFusionNames[] = {"composed", "gradient", "class",  "PF-OPP", "PF-MPP",
+                                        "P&GF-OPP", "P&GF-MPP", "MF-OPP", "MF-MPP", "SF-MPP",
+                                        "CF-OPP",   "CF-MPP",   "iso"};
 constexpr const char* kDecisionNames[] = {"max", "proportional", "fixed"};
 
 // Lower case without '-', '_', '&' and spaces, so "P&GF-OPP", "pgf_opp" and "PGFOPP" agree.
@@ -31,17 +31,18 @@ const char* fusion_name(Fusion f) {
 
 Fusion parse_fusion(const std::string& name) {
   const std::string want = squash(name);
-  for (int k = 0; k < 12; ++k)
+  for (int k = 0; k < 13; ++k)
     if (squash(kFusionNames[k]) == want) return static_cast<Fusion>(k);
   if (want == "composedgradient" || want == "gradientopacity") return Fusion::GradientOpacity;
   if (want == "classdecision") return Fusion::ClassDecision;
+  if (want == "isosurface" || want == "surface" || want == "surfaces") return Fusion::Iso;
   throw Error("unknown fusion mode \"" + name +
               "\" (expected composed, gradient, class, PF-OPP, PF-MPP, P&GF-OPP, P&GF-MPP, "
-              "MF-OPP, MF-MPP, SF-MPP, CF-OPP or CF-MPP)");
+              "MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP or iso)");
 }
 
 bool is_material_mode(Fusion f) {
-  return static_cast<int>(f) <= 2;
+  return static_cast<int>(f) <= 2 || f == Fusion::Iso;
 }
 
 const char* decision_name(Decision d) {

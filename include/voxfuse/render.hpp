@@ -29,13 +29,14 @@ enum class Fusion {
   MF_MPP,
   SF_MPP,
   CF_OPP,
-  CF_MPP
+  CF_MPP,
+  Iso  ///< first paper Fig. 5: each material's surface p_k = iso, shaded, alpha_k, in depth order
 };
 /// "composed", "gradient", "class", "PF-OPP", ... "CF-MPP".
 const char* fusion_name(Fusion f);
 /// Parses a fusion name (case-insensitive, '-', '_' and '&' optional); throws Error.
 Fusion parse_fusion(const std::string& name);
-/// True for the modes that read probabilities and materials (the first paper's).
+/// True for the modes that read probabilities and materials (the first paper's and Iso).
 bool is_material_mode(Fusion f);
 
 /// How OPP picks one input and MPP weights them (FUSION.md "Decision functions").
@@ -113,6 +114,8 @@ struct RenderSettings {
   float depth_alpha = 0.5f;   ///< depth = first sample where accumulated alpha passes this
   float class_slope = 0.25f;  ///< dp/dvoxel giving a class-decision sample full opacity
   std::array<float, 4> background = {0, 0, 0, 1};
+  float iso = 0.5f;   ///< Iso: the surface value of each visible material's probability
+  int iso_steps = 5;  ///< Iso: bisection steps refining each crossing (then a linear zero)
 };
 
 /// What a render did: samples taken and time on the device.

@@ -26,6 +26,7 @@
 #define VF_FUSION_SF_MPP 9
 #define VF_FUSION_CF_OPP 10
 #define VF_FUSION_CF_MPP 11
+#define VF_FUSION_ISO 12 /* iso-surfaces of the materials' probabilities (common/iso.h) */
 /* Decision functions (-D VF_DECISION=...). */
 #define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
 #define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
@@ -58,6 +59,9 @@ typedef struct {
   float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0 and at the last entry */
   float light_dir[VF_RC_MAX_LIGHTS][4];   /* unit vector toward each light, world */
   float light_col[VF_RC_MAX_LIGHTS][4];   /* its rgb intensity */
+  float iso;                              /* iso mode: the surface value of every p_k */
+  vf_int iso_steps;                       /* iso mode: bisection steps per crossing */
+  float iso_pad[2];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */
