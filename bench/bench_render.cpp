@@ -2,7 +2,10 @@
 // with and without early termination, on the kidney phantom's tissue fractions (the first
 // paper's modes) and, when ../shared/data/sri24 exists, on SRI24: one scalar volume (the
 // scene bench/peers/vtk_raycast.py renders with VTK) and the three channels with every
-// fusion method. Prints one JSON object.
+// fusion method; and the iso-surface mode on the phantom's kidney surfaces ("phantom-iso")
+// at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU). Each
+// case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
+// Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
 #include <cstdio>
 #include <cstdlib>
@@ -46,12 +49,12 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       "%s    {\"name\": \"%s\", \"fusion\": \"%s\", \"grid\": [%lld, %lld, %lld], "
       "\"size\": [%d, %d], \"step_vox\": %.2f, \"shading\": %s, \"early_termination\": %s, "
       "\"empty_space_skipping\": %s, "
-      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"Msamples\": %.2f, "
-      "\"Msamples_per_s\": %.1f}",
+      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"fps\": %.1f, "
+      "\"Msamples\": %.2f, \"Msamples_per_s\": %.1f}",
       first ? "" : ",\n", name.c_str(), fusion_name(st.fusion), (long long)g.dims[0],
       (long long)g.dims[1], (long long)g.dims[2], st.width, st.height, st.step_vox,
       st.shading ? "true" : "false", st.term_alpha <= 1 ? "true" : "false",
-      st.skip_empty ? "true" : "false", s.min, s.median, s.n, msamples,
+      st.skip_empty ? "true" : "false", s.min, s.median, s.n, 1e3 / s.median, msamples,
       msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
@@ -118,6 +121,29 @@ int main(int argc, char** argv) {
       run_case(r, st, "phantom", ph.study.grid, o, first);
       if (f != Fusion::Composed || o.quick) continue;
       ablations(r, st, "phantom", ph.study.grid, o, first);
+    }
+  }
+
+  // The phantom's kidney surfaces in the iso-surface mode, semi-transparent (Fig. 5), at
+  // 512² and 1024², shaded, with and without empty-space skipping, and at one-voxel steps.
+  if (o.only.empty() || o.only == "phantom-iso") {
+    const Phantom ph = make_phantom(PhantomParams{});
+    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    RenderSettings st = base;
+    st.fusion = Fusion::Iso;
+    st.materials = phantom_surface_materials();
+    for (int size : {512, 1024}) {
+      st.width = st.height = size;
+      st.step_vox = 0.5f;
+      st.skip_empty = true;
+      run_case(r, st, "phantom-iso", ph.study.grid, o, first);
+      if (o.quick) continue;
+      st.skip_empty = false;
+      run_case(r, st, "phantom-iso", ph.study.grid, o, first);
+      // One-voxel steps: the silhouettes still match the meshes (tests/test_render_iso.cpp).
+      st.skip_empty = true;
+      st.step_vox = 1.0f;
+      run_case(r, st, "phantom-iso", ph.study.grid, o, first);
     }
   }
 

@@ -300,25 +300,37 @@ TEST(RenderIso, PhantomSilhouettesMatchMarchingCubesAt512) {
   st.background = {0, 0, 0, 0};
   st.materials.assign(kPhantomTissues, Material{{1, 1, 1}, 0});
   MarchingCubes mc(device);
-  // Each kidney tissue alone, then all three (the union of their meshes).
-  for (int t : {int(Cortex), int(Medulla), int(Collecting), -1}) {
-    SCOPED_TRACE(t < 0 ? "all kidney tissues" : phantom_tissue_name(t));
-    std::vector<Mesh> meshes;
-    for (int k = 0; k < kPhantomTissues; ++k) {
-      const bool on = t < 0 ? (k == Cortex || k == Medulla || k == Collecting) : k == t;
-      st.materials[k].opacity = on ? 0.6f : 0;
-      if (on) meshes.push_back(mc.extract(ph.study.grid, ph.fractions[k].to_float()));
+  // Each kidney tissue alone, then all three (the union of their meshes): the fitted view at
+  // the default step and at one voxel (bisection keeps the surfaces; at 2 voxels thin parts
+  // are missed), then zoomed 2x (the kidney fills half the image, ~3 pixels per voxel).
+  // What differs by more than a pixel there is where marching cubes' piecewise-linear
+  // surface and the trilinear one the rays see part at thin spots of the box-filtered
+  // fractions (more samples do not remove it).
+  const float views[3][2] = {{1, 0.5f}, {1, 1.0f}, {2, 0.5f}};
+  for (const auto& view : views)
+    for (int t : {int(Cortex), int(Medulla), int(Collecting), -1}) {
+      st.camera.zoom = view[0];
+      st.step_vox = view[1];
+      SCOPED_TRACE((t < 0 ? "all kidney tissues" : phantom_tissue_name(t)) + std::string(" zoom ") +
+                   std::to_string(view[0]) + " step " + std::to_string(view[1]));
+      std::vector<Mesh> meshes;
+      for (int k = 0; k < kPhantomTissues; ++k) {
+        const bool on = t < 0 ? (k == Cortex || k == Medulla || k == Collecting) : k == t;
+        st.materials[k].opacity = on ? 0.6f : 0;
+        if (on) meshes.push_back(mc.extract(ph.study.grid, ph.fractions[k].to_float()));
+      }
+      const Image img = r.render(st);
+      const auto setup = render_detail::make_setup(ph.study.grid, kPhantomTissues, st);
+      const Agreement a = compare(alpha_mask(img), rasterise(meshes, setup.params), 512, 512);
+      std::printf(
+          "[ iso vs mesh ] phantom %s zoom %.0f step %.1f 512^2: %zu / %zu pixels inside, %zu "
+          "differ, %zu "
+          "more than a pixel from the other silhouette\n",
+          t < 0 ? "kidney" : phantom_tissue_name(t), view[0], view[1], a.inside_a, a.inside_b,
+          a.differ, a.beyond_one);
+      EXPECT_GT(a.inside_a, 2000u);
+      EXPECT_LE(a.beyond_one, a.inside_a / 5000) << "at most 0.02% beyond a pixel";
     }
-    const Image img = r.render(st);
-    const auto setup = render_detail::make_setup(ph.study.grid, kPhantomTissues, st);
-    const Agreement a = compare(alpha_mask(img), rasterise(meshes, setup.params), 512, 512);
-    std::printf(
-        "[ iso vs mesh ] phantom %s 512^2: %zu / %zu pixels inside, %zu differ, %zu "
-        "more than a pixel from the other silhouette\n",
-        t < 0 ? "kidney" : phantom_tissue_name(t), a.inside_a, a.inside_b, a.differ, a.beyond_one);
-    EXPECT_GT(a.inside_a, 2000u);
-    EXPECT_LE(a.beyond_one, a.inside_a / 10000) << "at most 0.01% beyond a pixel";
-  }
 }
 
 TEST(RenderIso, NamesAndBadSettings) {

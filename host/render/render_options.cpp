@@ -82,4 +82,12 @@ std::vector<Material> phantom_materials() {
   return m;
 }
 
+std::vector<Material> phantom_surface_materials() {
+  std::vector<Material> m = phantom_materials();
+  m[Cortex].opacity = 0.3f;
+  m[Medulla].opacity = 0.5f;
+  m[Collecting].opacity = 0.9f;
+  return m;
+}
+
 }  // namespace voxfuse

@@ -148,5 +148,8 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
 /// Default materials for the kidney phantom's five fractions (background and fat
 /// transparent; cortex, medulla, collecting system coloured as in the demo).
 std::vector<Material> phantom_materials();
+/// The same colours with surface opacities for Fusion::Iso (per surface, not per mm):
+/// cortex 0.3, medulla 0.5, collecting system 0.9, so inner surfaces show through (Fig. 5).
+std::vector<Material> phantom_surface_materials();
 
 }  // namespace voxfuse
