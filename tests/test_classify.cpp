@@ -106,6 +106,45 @@ INSTANTIATE_TEST_SUITE_P(
                        ::testing::Values(Weighting::None, Weighting::Paper, Weighting::Prior,
                                          Weighting::Potts)));
 
+// The weighted E-step equals the reference for every stencil (the kernel reads it by neighbour
+// row: 6 / 18 / 26 neighbours, with or without the voxel itself, equal or distance weights),
+// on a box whose rows hold several vectors, and for the prior at full strength (s = 1, where
+// the mixing prior of a class can fall to its floor).
+class EmStencil : public ::testing::TestWithParam<std::tuple<int, bool, bool, Weighting>> {};
+
+TEST_P(EmStencil, MatchesReference) {
+  const auto [connectivity, self, distance, weighting] = GetParam();
+  const Study st = blobs(1, 8.0, 4, {40, 12, 10});
+  const em::Data d = em::prepare(st, nullptr);
+  const int K = 3;
+  const em::Model m = start_model(d, K, Covariance::Diagonal);
+  NeighbourhoodOptions nb;
+  nb.weighting = weighting;
+  nb.strength = 1.0;
+  nb.connectivity = connectivity;
+  nb.include_self = self;
+  nb.distance_weighted = distance;
+  em::DeviceEm dev(*device(), d, K, Covariance::Diagonal, nb);
+  std::vector<double> ref1(d.box_voxels() * K, 0.0), ref2(d.box_voxels() * K, 0.0);
+  em::reference_estep(d, m, Covariance::Diagonal, nb, false, ref1, &ref1);
+  dev.estep(m, false);
+  const double ll2 = em::reference_estep(d, m, Covariance::Diagonal, nb, true, ref1, &ref2);
+  EXPECT_TRUE(kLogLik.ok(dev.estep(m, true), ll2)) << "weighted log-likelihood";
+  std::vector<float> post;
+  std::vector<uint8_t> labels;
+  dev.results(&post, &labels);
+  for (int64_t v = 0; v < d.voxels; ++v)
+    for (int k = 0; k < K; ++k)
+      ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
+          << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
+          << " reference " << ref2[d.box_index[v] * K + k];
+}
+
+INSTANTIATE_TEST_SUITE_P(AllStencils, EmStencil,
+                         ::testing::Combine(::testing::Values(6, 18, 26), ::testing::Bool(),
+                                            ::testing::Bool(),
+                                            ::testing::Values(Weighting::Prior, Weighting::Paper)));
+
 TEST(Classify, RecoversSyntheticMixture) {
   const Study st = blobs(3, 6.0, 5, {32, 28, 24});
   ClassifyOptions o;

@@ -133,6 +133,7 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o) {
         // The voxel itself weighs as much as its nearest face neighbour.
         const double nearest = std::min({d.spacing[0], d.spacing[1], d.spacing[2]});
         nb.offset.push_back(static_cast<int32_t>(dx + dy * sy + dz * sz));
+        nb.step.push_back({dx, dy, dz});
         nb.weight.push_back(o.distance_weighted ? static_cast<float>(nearest / (order ? dist : nearest))
                                                 : 1.0f);
       }

@@ -15,7 +15,7 @@ namespace voxfuse::em {
 namespace {
 
 static_assert(sizeof(EmClass) == 4 * (VF_EM_MAX_CHANNELS + VF_EM_TRI + 4), "EmClass layout");
-static_assert(sizeof(EmParams) == 4 * (8 + 2 * (VF_EM_MAX_NEIGHBOURS + 1)), "EmParams layout");
+static_assert(sizeof(EmParams) == 4 * (8 + 3 * VF_EM_STENCIL_ROWS + 1), "EmParams layout");
 
 int weighting_code(Weighting w) {
   switch (w) {
@@ -61,6 +61,21 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
     for (int c = 0; c < n; ++c) planes[c * plane_ + b] = d.x[v * n + c];
     planes[n * plane_ + b] = 1.0f;
   }
+  // Each row's span [first, end) of vectors holding mask voxels, so rows skip their empty
+  // ends (most of the box around a brain) without reading the mask there.
+  const int W = vector_width(device);
+  std::vector<cl_int2> span(rows_, cl_int2{{0, 0}});
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const int64_t i = d.box_index[v], r = i / d.box_dims[0];
+    const cl_int x = static_cast<cl_int>(i % d.box_dims[0]);
+    cl_int2& s = span[r];
+    const cl_int lo = x / W * W, hi = (x / W + 1) * W;
+    if (s.s[0] == s.s[1]) s = cl_int2{{lo, hi}};
+    s.s[0] = std::min(s.s[0], lo);
+    s.s[1] = std::max(s.s[1], hi);
+  }
+  span_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, rows_ * sizeof(cl_int2),
+                        "EM row spans", span.data());
   x_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * n * 4, "EM channel planes",
                      planes.data());
   mask_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * 4, "EM mask plane",
@@ -75,26 +90,51 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   // Programs: -D specialisations per channel count, class count, covariance and weighting.
   const int w = weighting_code(nb.weighting);
   const Neighbourhood stencil = w != VF_WEIGHT_NONE ? neighbourhood(d, nb) : Neighbourhood{};
-  const std::string common = "-DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
+  // The stencil by neighbour row (dy, dz): centre (dx = 0) and side (dx = +-1) weights, and
+  // which rows have any, so the kernel loads only those.
+  EmParams p{};
+  int rows_c = 0, rows_s = 0;
+  for (int r = 0; r < VF_EM_STENCIL_ROWS; ++r)
+    p.row_offset[r] = static_cast<vf_int>((r % 3 - 1) * d.box_dims[0] +
+                                          (r / 3 - 1) * d.box_dims[0] * d.box_dims[1]);
+  for (size_t j = 0; j < stencil.offset.size(); ++j) {
+    const auto [dx, dy, dz] = stencil.step[j];
+    const int r = (dy + 1) + 3 * (dz + 1);
+    if (dx == 0) {
+      p.centre[r] = stencil.weight[j];
+      rows_c |= 1 << r;
+    } else if (dx == -1) {
+      p.side[r] = stencil.weight[j];
+      rows_s |= 1 << r;
+    }
+  }
+  for (size_t j = 0; j < stencil.offset.size(); ++j)  // the kernel needs x-symmetric stencils
+    if (stencil.step[j][0] == 1) {
+      const int r = (stencil.step[j][1] + 1) + 3 * (stencil.step[j][2] + 1);
+      if (!(rows_s & (1 << r)) || p.side[r] != stencil.weight[j])
+        throw Error("classify: internal: neighbourhood not symmetric in x");
+    }
+  // Denormals may be flushed: the posteriors avoid them (vf_em_normalise), and this lets the
+  // device flush the rare product that still underflows instead of taking a slow path.
+  const std::string common = "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) +
+                             " -DVF_K=" + std::to_string(K) +
                              " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") +
-                             " -DVF_W=" + std::to_string(vector_width(device)) +
+                             " -DVF_W=" + std::to_string(W) +
                              " -DVF_GROUP=" + std::to_string(group_);
-  estep_plain_ = device.kernel("em_estep.cl", "em_estep", common + " -DVF_WEIGHTING=0 -DVF_NB=0");
+  estep_plain_ = device.kernel("em_estep.cl", "em_estep", common + " -DVF_WEIGHTING=0");
   if (w != VF_WEIGHT_NONE)
     estep_weighted_ = device.kernel("em_estep.cl", "em_estep",
                                     common + " -DVF_WEIGHTING=" + std::to_string(w) +
-                                        " -DVF_NB=" + std::to_string(stencil.offset.size()));
+                                        " -DVF_ROWS_C=" + std::to_string(rows_c) +
+                                        " -DVF_ROWS_S=" + std::to_string(rows_s));
   labels_ = device.kernel("em_labels.cl", "em_labels", "-DVF_K=" + std::to_string(K));
 
-  EmParams p{};
   p.row = static_cast<vf_int>(d.box_dims[0]);
   p.rows = static_cast<vf_int>(rows_);
   p.guard = static_cast<vf_int>(guard_);
   p.plane = static_cast<vf_int>(plane_);
   p.strength = static_cast<float>(nb.strength);
   p.neighbours = static_cast<vf_int>(stencil.offset.size());
-  std::copy(stencil.offset.begin(), stencil.offset.end(), p.offset);
-  std::copy(stencil.weight.begin(), stencil.weight.end(), p.weight);
   cl_guard("initialising EM buffers", [&] {
     auto& q = device.queue();
     // Posteriors outside the mask stay 0 in both sets: the kernel writes r * mask.
@@ -115,11 +155,12 @@ double DeviceEm::estep(const Model& m, bool use_neighbours) {
     q.enqueueWriteBuffer(classes_, CL_FALSE, 0, sizeof(EmClass) * K_, cls.data());
     k.setArg(0, x_);
     k.setArg(1, mask_);
-    k.setArg(2, post_[current_]);
-    k.setArg(3, post_[1 - current_]);
-    k.setArg(4, classes_);
-    k.setArg(5, params_);
-    k.setArg(6, partial_);
+    k.setArg(2, span_);
+    k.setArg(3, post_[current_]);
+    k.setArg(4, post_[1 - current_]);
+    k.setArg(5, classes_);
+    k.setArg(6, params_);
+    k.setArg(7, partial_);
     q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(groups_ * group_), cl::NDRange(group_));
     q.enqueueReadBuffer(partial_, CL_TRUE, 0, part.size() * 4, part.data());
   });

@@ -64,9 +64,10 @@ double log_gaussian(const float* x, const std::vector<double>& mean, const Facto
 /// Device layout of a model: mean, packed L^-1, log normalising constant, log beta.
 std::vector<EmClass> device_classes(const Model& m, Covariance cov);
 
-/// Offsets (in box indices) and weights of the neighbourhood.
+/// Offsets (in box indices), steps (dx, dy, dz) and weights of the neighbourhood.
 struct Neighbourhood {
   std::vector<int32_t> offset;
+  std::vector<std::array<int, 3>> step;
   std::vector<float> weight;
 };
 Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
@@ -119,7 +120,7 @@ class DeviceEm {
   size_t guard_ = 0, plane_ = 0, rows_ = 0;     ///< box layout (see EmParams)
   size_t group_ = 32, groups_ = 0;              ///< work groups of em_estep (one row per item)
   Stats stats_last_{0, 0};
-  cl::Buffer x_, mask_, voxel_, post_[2], classes_, params_, partial_;
+  cl::Buffer x_, mask_, span_, voxel_, post_[2], classes_, params_, partial_;
   int current_ = 0;  ///< which post_ set holds the latest posteriors
   cl::Kernel estep_plain_, estep_weighted_, labels_;
 };

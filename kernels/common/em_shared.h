@@ -11,7 +11,6 @@
 
 #define VF_EM_MAX_CHANNELS 8
 #define VF_EM_MAX_CLASSES 16
-#define VF_EM_MAX_NEIGHBOURS 27
 #define VF_EM_TRI (VF_EM_MAX_CHANNELS * (VF_EM_MAX_CHANNELS + 1) / 2)
 /* Rows of the device box are padded to a multiple of this (the widest vector used). */
 #define VF_EM_ROW_ALIGN 16
@@ -38,19 +37,23 @@ typedef struct {
 } EmClass;
 
 /* The device box: planes of `plane` floats (one per channel, class or the mask); voxel
-   (x, y, z) of the box sits at guard + x + row * (y + rows_y * z) in its plane. */
+   (x, y, z) of the box sits at guard + x + row * (y + rows_y * z) in its plane.
+   The neighbourhood is given per neighbour row: the 3 x 3 rows (dy, dz) around a voxel's row,
+   index r = (dy + 1) + 3 (dz + 1), each with the weight of its voxel at dx = 0 and the weight
+   shared by dx = -1 and dx = +1 (the stencil is symmetric in x); 0 where not a neighbour. */
+#define VF_EM_STENCIL_ROWS 9
 typedef struct {
   vf_int row;        /* box row length (padded to VF_EM_ROW_ALIGN) */
   vf_int rows;       /* rows_y * rows_z */
   vf_int guard;      /* floats before the first voxel of a plane */
   vf_int plane;      /* floats per plane */
-  vf_int neighbours; /* entries used in offset / weight */
+  vf_int neighbours; /* neighbours in the stencil (for reports; the kernels use the rows) */
   float strength;    /* s */
   float pad[2];
-  vf_int offset[VF_EM_MAX_NEIGHBOURS]; /* box-index offsets of the neighbours */
-  vf_int pad2;
-  float weight[VF_EM_MAX_NEIGHBOURS]; /* their weights (1, or inverse distance) */
-  float pad3;
+  vf_int row_offset[VF_EM_STENCIL_ROWS]; /* box-index offset of each neighbour row */
+  float centre[VF_EM_STENCIL_ROWS];      /* weight of (0, dy, dz) */
+  float side[VF_EM_STENCIL_ROWS];        /* weight of (-1, dy, dz) and of (+1, dy, dz) */
+  float pad2;
 } EmParams;
 
 /* log beta_k + log N(x | mu_k, Sigma_k) for every class (diag != 0: L^-1 is diagonal). */
@@ -86,7 +89,8 @@ VF_FN void vf_em_neighbour_mean(vf_real* w, vf_int K) {
   VF_UNROLL for (vf_int k = 0; k < K; ++k) w[k] = (w[k] + eps / (float)K) * inv;
 }
 
-/* Adds the neighbourhood term to log r (which holds log N, plus log beta except for PRIOR). */
+/* Adds the neighbourhood term to log r (which holds log N plus log beta); PRIOR goes through
+   vf_em_mixing_prior and vf_em_normalise's factor instead (or here, at the cost of a log). */
 VF_FN void vf_em_apply_weighting(vf_int mode, float s, const vf_real* w,
                                  const VF_CONSTANT EmClass* cls, vf_int K, vf_real* lr) {
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
@@ -96,13 +100,29 @@ VF_FN void vf_em_apply_weighting(vf_int mode, float s, const vf_real* w,
   }
 }
 
-/* Log-sum-exp normalisation in place: lr becomes the posteriors; returns log sum_k exp(lr). */
-VF_FN vf_real vf_em_normalise(vf_real* lr, vf_int K) {
+/* The mixing prior of PRIOR, (1 - s) beta_k + s W_ik, floored at 1e-30 like its log was. */
+VF_FN void vf_em_mixing_prior(float s, const VF_CONSTANT EmClass* cls, vf_int K, vf_real* w) {
+  VF_UNROLL for (vf_int k = 0; k < K; ++k)
+    w[k] = vf_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f);
+}
+
+/* Log-sum-exp normalisation in place: lr becomes the posteriors; returns log sum_k exp(lr).
+   With a factor (PRIOR's mixing prior; lr then holds log N only), exp(lr_k) is multiplied
+   by factor_k: r = N pi / sum N pi without a log per class (a log per class and voxel cost
+   a third of the weighted E-step), and the sum stays at least the factor of the largest lr,
+   so it cannot underflow.
+   exp is clamped at exp(-80) relative to the largest class, so the posteriors never become
+   denormal floats: every operation on one costs a microcode assist on x86 CPUs, and the
+   posteriors of far classes made the kernels 2-3x slower (the next E-step reads them
+   again). A posterior changes by at most exp(-80) / factor, below 1e-12 (W_ik >= 1e-20 /
+   (K * total weight) in vf_em_neighbour_mean). */
+VF_FN vf_real vf_em_normalise(vf_real* lr, const vf_real* factor, vf_int K) {
   vf_real m = lr[0];
   VF_UNROLL for (vf_int k = 1; k < K; ++k) m = vf_max(m, lr[k]);
   vf_real sum = 0.0f;
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
-    lr[k] = vf_exp(lr[k] - m);
+    lr[k] = vf_exp(vf_max(lr[k] - m, -80.0f));
+    if (factor) lr[k] *= factor[k];
     sum += lr[k];
   }
   const vf_real inv = 1.0f / sum;

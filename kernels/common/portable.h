@@ -6,7 +6,7 @@
 #ifdef __OPENCL_VERSION__
 /* Always inlined, and loops over channels / classes fully unrolled, so the per-voxel terms
    stay in registers. */
-#define VF_FN inline __attribute__((always_inline))
+#define VF_FN static inline __attribute__((always_inline))
 #define VF_UNROLL _Pragma("unroll")
 #define VF_GLOBAL __global
 #define VF_CONSTANT __constant
