@@ -79,14 +79,14 @@ VF_FN void vf_stencil_sums(__global const float* restrict prev, long plane, long
 }
 #endif
 
-__kernel __attribute__((reqd_work_group_size(VF_GROUP, 1, 1)))
-void em_estep(__global const float* restrict x,    /* VF_N planes: normalised channels */
-              __global const float* restrict mask, /* 1 plane: 1 inside, 0 outside */
-              __global const int2* restrict span,  /* per row: [first, end) x of its mask vectors */
-              __global const float* restrict prev, /* VF_K planes: last posteriors */
-              __global float* restrict post,       /* VF_K planes: new posteriors */
-              __constant EmClass* cls, __constant EmParams* p,
-              __global float* restrict partial) {  /* VF_COLUMNS per work group */
+__kernel __attribute__((reqd_work_group_size(VF_GROUP, 1, 1))) void em_estep(
+    __global const float* restrict x,    /* VF_N planes: normalised channels */
+    __global const float* restrict mask, /* 1 plane: 1 inside, 0 outside */
+    __global const int2* restrict span,  /* per row: [first, end) x of its mask vectors */
+    __global const float* restrict prev, /* VF_K planes: last posteriors */
+    __global float* restrict post,       /* VF_K planes: new posteriors */
+    __constant EmClass* cls, __constant EmParams* p,
+    __global float* restrict partial) { /* VF_COLUMNS per work group */
   __local float terms[VF_GROUP * VF_COLUMNS];
   const int row = get_global_id(0), l = get_local_id(0);
   const long plane = p->plane;

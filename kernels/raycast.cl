@@ -134,13 +134,12 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
           prev_t = tm;
         } else {
           prev_t = t0 + (i - 0.5f) * dt;
-          vf_iso_gather(p, props, vf_lerp_at(p, vf_add(ov, vf_scale(dv, prev_t))), nvox,
-                        VF_NPROPS, s.prev);
+          vf_iso_gather(p, props, vf_lerp_at(p, vf_add(ov, vf_scale(dv, prev_t))), nvox, VF_NPROPS,
+                        s.prev);
         }
         started = 1;
       }
-      vf_iso_segment(p, props, nvox, VF_NPROPS, ov, dv, s.view, prev_t, s.prev, tm, s.v, &acc,
-                     &z);
+      vf_iso_segment(p, props, nvox, VF_NPROPS, ov, dv, s.view, prev_t, s.prev, tm, s.v, &acc, &z);
       ++count;
       if (acc.a >= p->term_alpha) break; /* early ray termination */
       for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];

@@ -25,7 +25,6 @@ namespace {
 
 // --- helpers -------------------------------------------------------------------------------
 
-
 #define EXPECT_ERROR_HAS(expr, ...)                                                           \
   do {                                                                                        \
     const std::string msg_ = error_of([&] { (void)(expr); });                                 \

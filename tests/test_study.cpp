@@ -15,7 +15,6 @@ using voxfuse::test::scratch_dir;
 
 namespace {
 
-
 Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
   Grid g;
   g.dims = dims;

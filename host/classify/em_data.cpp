@@ -60,9 +60,10 @@ Data prepare(const Study& study, std::vector<std::string>* warnings) {
   d.x.resize(d.voxels * n);
   for (int64_t v = 0; v < d.voxels; ++v) {
     const int64_t i = d.grid_index[v];
-    const int64_t x = i % g.dims[0], y = (i / g.dims[0]) % g.dims[1], z = i / (g.dims[0] * g.dims[1]);
-    d.box_index[v] = static_cast<int32_t>((x - lo[0] + 1) +
-                                          d.box_dims[0] * ((y - lo[1] + 1) + d.box_dims[1] * (z - lo[2] + 1)));
+    const int64_t x = i % g.dims[0], y = (i / g.dims[0]) % g.dims[1],
+                  z = i / (g.dims[0] * g.dims[1]);
+    d.box_index[v] = static_cast<int32_t>(
+        (x - lo[0] + 1) + d.box_dims[0] * ((y - lo[1] + 1) + d.box_dims[1] * (z - lo[2] + 1)));
   }
   // Normalise each channel by its in-mask mean and standard deviation (double sums).
   d.centre.assign(n, 0.0);
@@ -111,8 +112,7 @@ Data subsample(const Data& d, int64_t count, uint64_t seed) {
   s.scale = d.scale;
   s.spacing = d.spacing;
   s.x.resize(count * d.n);
-  for (int64_t k = 0; k < count; ++k)
-    std::copy_n(&d.x[pick[k] * d.n], d.n, &s.x[k * d.n]);
+  for (int64_t k = 0; k < count; ++k) std::copy_n(&d.x[pick[k] * d.n], d.n, &s.x[k * d.n]);
   return s;
 }
 
@@ -128,14 +128,15 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o) {
         const int order = std::abs(dx) + std::abs(dy) + std::abs(dz);
         if (order == 0 && !o.include_self) continue;
         if ((o.connectivity == 6 && order > 1) || (o.connectivity == 18 && order > 2)) continue;
-        const double dist = std::sqrt(std::pow(dx * d.spacing[0], 2) + std::pow(dy * d.spacing[1], 2) +
-                                      std::pow(dz * d.spacing[2], 2));
+        const double dist =
+            std::sqrt(std::pow(dx * d.spacing[0], 2) + std::pow(dy * d.spacing[1], 2) +
+                      std::pow(dz * d.spacing[2], 2));
         // The voxel itself weighs as much as its nearest face neighbour.
         const double nearest = std::min({d.spacing[0], d.spacing[1], d.spacing[2]});
         nb.offset.push_back(static_cast<int32_t>(dx + dy * sy + dz * sz));
         nb.step.push_back({dx, dy, dz});
-        nb.weight.push_back(o.distance_weighted ? static_cast<float>(nearest / (order ? dist : nearest))
-                                                : 1.0f);
+        nb.weight.push_back(
+            o.distance_weighted ? static_cast<float>(nearest / (order ? dist : nearest)) : 1.0f);
       }
   return nb;
 }

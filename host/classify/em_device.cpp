@@ -19,10 +19,14 @@ static_assert(sizeof(EmParams) == 4 * (8 + 3 * VF_EM_STENCIL_ROWS + 1), "EmParam
 
 int weighting_code(Weighting w) {
   switch (w) {
-    case Weighting::Paper: return VF_WEIGHT_PAPER;
-    case Weighting::Prior: return VF_WEIGHT_PRIOR;
-    case Weighting::Potts: return VF_WEIGHT_POTTS;
-    default: return VF_WEIGHT_NONE;
+    case Weighting::Paper:
+      return VF_WEIGHT_PAPER;
+    case Weighting::Prior:
+      return VF_WEIGHT_PRIOR;
+    case Weighting::Potts:
+      return VF_WEIGHT_POTTS;
+    default:
+      return VF_WEIGHT_NONE;
   }
 }
 
@@ -116,11 +120,10 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
     }
   // Denormals may be flushed: the posteriors avoid them (vf_em_normalise), and this lets the
   // device flush the rare product that still underflows instead of taking a slow path.
-  const std::string common = "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) +
-                             " -DVF_K=" + std::to_string(K) +
-                             " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") +
-                             " -DVF_W=" + std::to_string(W) +
-                             " -DVF_GROUP=" + std::to_string(group_);
+  const std::string common =
+      "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
+      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W) +
+      " -DVF_GROUP=" + std::to_string(group_);
   estep_plain_ = device.kernel("em_estep.cl", "em_estep", common + " -DVF_WEIGHTING=0");
   if (w != VF_WEIGHT_NONE)
     estep_weighted_ = device.kernel("em_estep.cl", "em_estep",
@@ -180,14 +183,17 @@ double DeviceEm::estep(const Model& m, bool use_neighbours) {
         st.rxx[(c * n + r) * n + r] = a[t++];
         continue;
       }
-      for (int j = 0; j <= r; ++j, ++t) st.rxx[(c * n + r) * n + j] = st.rxx[(c * n + j) * n + r] = a[t];
+      for (int j = 0; j <= r; ++j, ++t)
+        st.rxx[(c * n + r) * n + j] = st.rxx[(c * n + j) * n + r] = a[t];
     }
   }
   stats_last_ = st;
   return sum[columns - 1];
 }
 
-Stats DeviceEm::statistics() { return stats_last_; }
+Stats DeviceEm::statistics() {
+  return stats_last_;
+}
 
 void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised) {
   const size_t N = static_cast<size_t>(d_.voxels);
@@ -211,11 +217,13 @@ void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {
     cl::Buffer unused = device_.buffer(CL_MEM_WRITE_ONLY, 16, "EM quantised (unused)");
     labels_kernel(0.0f, lab, unused);
     device_.queue().enqueueReadBuffer(lab, CL_FALSE, 0, N, labels->data());
-    device_.queue().enqueueReadBuffer(post_[current_], CL_TRUE, 0, planes.size() * 4, planes.data());
+    device_.queue().enqueueReadBuffer(post_[current_], CL_TRUE, 0, planes.size() * 4,
+                                      planes.data());
   });
   post->resize(N * K_);
   for (size_t v = 0; v < N; ++v)
-    for (int k = 0; k < K_; ++k) (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+    for (int k = 0; k < K_; ++k)
+      (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
 }
 
 std::vector<uint16_t> DeviceEm::quantised(float scale) {

@@ -74,7 +74,8 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
 
 /// Starting model: given means, else seeded k-means++ with restarts on a subsample, each
 /// refined by a short plain EM on that subsample; the best log-likelihood wins.
-Model initialise(const Data& d, int K, const ClassifyOptions& o, std::vector<std::string>* warnings);
+Model initialise(const Data& d, int K, const ClassifyOptions& o,
+                 std::vector<std::string>* warnings);
 
 /// BIC of a plain mixture with K classes fitted on a subsample (for --classes auto).
 double subsample_bic(const Data& d, int K, const ClassifyOptions& o);
@@ -117,8 +118,8 @@ class DeviceEm {
   int K_;
   Covariance cov_;
   NeighbourhoodOptions nb_;
-  size_t guard_ = 0, plane_ = 0, rows_ = 0;     ///< box layout (see EmParams)
-  size_t group_ = 32, groups_ = 0;              ///< work groups of em_estep (one row per item)
+  size_t guard_ = 0, plane_ = 0, rows_ = 0;  ///< box layout (see EmParams)
+  size_t group_ = 32, groups_ = 0;           ///< work groups of em_estep (one row per item)
   Stats stats_last_{0, 0};
   cl::Buffer x_, mask_, span_, voxel_, post_[2], classes_, params_, partial_;
   int current_ = 0;  ///< which post_ set holds the latest posteriors

@@ -143,7 +143,8 @@ void add_demo(CLI::App& app, Globals& g) {
           slices.render(channel_style(props, c), mid_slice(ph.study.grid, Axis::Axial, pixel_mm)));
     for (int first : {channels, channels + kPhantomTissues})
       for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
-        tiles.push_back(slices.render(truth_style(props, first), mid_slice(ph.study.grid, a, pixel_mm)));
+        tiles.push_back(
+            slices.render(truth_style(props, first), mid_slice(ph.study.grid, a, pixel_mm)));
     std::vector<std::string> legend;
     std::vector<std::array<float, 3>> colours;
     for (int t = 1; t < kPhantomTissues; ++t) {
@@ -166,8 +167,10 @@ void add_demo(CLI::App& app, Globals& g) {
     for (int t = 1; t < kPhantomTissues; ++t)
       std::printf(" %s %.3f", phantom_tissue_name(t), dice(matched, ph.labels, t));
     std::printf("\n");
-    std::printf("voxfuse demo: wrote %s (the classification ray-cast, composed, 448x448, %.0f ms, %.1f Msamples)\n",
-                render_png.c_str(), stats.ms, stats.samples * 1e-6);
+    std::printf(
+        "voxfuse demo: wrote %s (the classification ray-cast, composed, 448x448, %.0f ms, %.1f "
+        "Msamples)\n",
+        render_png.c_str(), stats.ms, stats.samples * 1e-6);
     std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
                 phantom_dir.c_str(), device->describe().c_str());
   });

@@ -75,7 +75,8 @@ VF_FN void vf_em_log_joint(const vf_real* x, const VF_CONSTANT EmClass* cls, vf_
         y = cls[k].chol_inv[t] * (x[r] - cls[k].mean[r]);
         t += 1;
       } else {
-        VF_UNROLL for (vf_int c = 0; c <= r; ++c, ++t) y += cls[k].chol_inv[t] * (x[c] - cls[k].mean[c]);
+        VF_UNROLL for (vf_int c = 0; c <= r; ++c, ++t) y +=
+            cls[k].chol_inv[t] * (x[c] - cls[k].mean[c]);
       }
       q += y * y;
     }
@@ -101,15 +102,16 @@ VF_FN void vf_em_apply_weighting(vf_int mode, float s, const vf_real* w,
                                  const VF_CONSTANT EmClass* cls, vf_int K, vf_real* lr) {
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
     if (mode == VF_WEIGHT_PAPER) lr[k] += s * vf_log(vf_em_max(w[k], 1e-6f));
-    if (mode == VF_WEIGHT_PRIOR) lr[k] += vf_log(vf_em_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f));
+    if (mode == VF_WEIGHT_PRIOR)
+      lr[k] += vf_log(vf_em_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f));
     if (mode == VF_WEIGHT_POTTS) lr[k] += s * w[k];
   }
 }
 
 /* The mixing prior of PRIOR, (1 - s) beta_k + s W_ik, floored at 1e-30 like its log was. */
 VF_FN void vf_em_mixing_prior(float s, const VF_CONSTANT EmClass* cls, vf_int K, vf_real* w) {
-  VF_UNROLL for (vf_int k = 0; k < K; ++k)
-    w[k] = vf_em_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f);
+  VF_UNROLL for (vf_int k = 0; k < K; ++k) w[k] =
+      vf_em_max((1.0f - s) * cls[k].beta + s * w[k], 1e-30f);
 }
 
 /* Log-sum-exp normalisation in place: lr becomes the posteriors; returns log sum_k exp(lr).
