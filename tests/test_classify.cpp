@@ -89,6 +89,23 @@ TEST_P(EmKernels, MatchReference) {
       ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
           << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
           << " reference " << ref2[d.box_index[v] * K + k];
+  // em_labels: 1 + argmax of the reference posteriors, wherever the top two are not a tie
+  // within the posterior tolerance.
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const double* r = &ref2[d.box_index[v] * K];
+    int best = 0, second = -1;
+    for (int k = 1; k < K; ++k) {
+      if (r[k] > r[best]) {
+        second = best;
+        best = k;
+      } else if (second < 0 || r[k] > r[second]) {
+        second = k;
+      }
+    }
+    if (second >= 0 && r[best] - r[second] > 2 * kPosterior.abs) {
+      ASSERT_EQ(labels[v], best + 1) << "voxel " << d.grid_index[v];
+    }
+  }
   const em::Stats a = dev.statistics(), b = em::reference_stats(d, K, ref2);
   for (int k = 0; k < K; ++k) {
     ASSERT_TRUE(kStats.ok(a.r[k], b.r[k])) << "sum r, class " << k;
