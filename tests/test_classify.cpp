@@ -60,6 +60,16 @@ em::Model start_model(const em::Data& d, int K, Covariance cov) {
   return em::initialise(d, K, o, nullptr);
 }
 
+// Device posteriors (voxels x K) against the reference's (K per box voxel).
+void expect_posteriors(const em::Data& d, int K, const std::vector<float>& post,
+                       const std::vector<double>& ref) {
+  for (int64_t v = 0; v < d.voxels; ++v)
+    for (int k = 0; k < K; ++k)
+      ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref[d.box_index[v] * K + k]))
+          << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
+          << " reference " << ref[d.box_index[v] * K + k];
+}
+
 }  // namespace
 
 // The E-step and statistics kernels equal the double reference for every weighting.
@@ -84,11 +94,7 @@ TEST_P(EmKernels, MatchReference) {
   std::vector<float> post;
   std::vector<uint8_t> labels;
   dev.results(&post, &labels);
-  for (int64_t v = 0; v < d.voxels; ++v)
-    for (int k = 0; k < K; ++k)
-      ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
-          << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
-          << " reference " << ref2[d.box_index[v] * K + k];
+  expect_posteriors(d, K, post, ref2);
   // em_labels: 1 + argmax of the reference posteriors, wherever the top two are not a tie
   // within the posterior tolerance.
   for (int64_t v = 0; v < d.voxels; ++v) {
@@ -154,11 +160,7 @@ TEST_P(EmStencil, MatchesReference) {
   std::vector<float> post;
   std::vector<uint8_t> labels;
   dev.results(&post, &labels);
-  for (int64_t v = 0; v < d.voxels; ++v)
-    for (int k = 0; k < K; ++k)
-      ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
-          << "voxel " << d.grid_index[v] << " class " << k << ": device " << post[v * K + k]
-          << " reference " << ref2[d.box_index[v] * K + k];
+  expect_posteriors(d, K, post, ref2);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllStencils, EmStencil,
