@@ -10,6 +10,7 @@
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/phantom.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/scene.hpp"
@@ -125,9 +126,10 @@ void run_scene(const RenderOptions& o, const Globals& g) {
   progress.done();
 }
 
-// Materials: --material NAME=r,g,b,a wins, then the phantom's tissues, then a palette.
+// Materials: --material NAME=r,g,b,a wins, then the phantom's tissues (surface opacities for
+// the iso-surface mode, so its surfaces are not as faint as volume opacities), then a palette.
 std::vector<Material> pick_materials(const std::vector<std::string>& files,
-                                     const std::vector<std::string>& given) {
+                                     const std::vector<std::string>& given, bool surfaces) {
   std::map<std::string, Material> named;
   for (const auto& g : given) {
     Material m;
@@ -140,7 +142,11 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   std::vector<Material> out;
   for (size_t k = 0; k < files.size(); ++k) {
     const std::string t = tissue_of(files[k]);
-    out.push_back(named.count(t) ? named[t] : default_material(t, int(k)));
+    Material m = default_material(t, int(k));
+    if (surfaces)
+      for (int i = 0; i < kPhantomTissues; ++i)
+        if (t == phantom_tissue_name(i)) m = phantom_surface_materials()[i];
+    out.push_back(named.count(t) ? named[t] : m);
   }
   return out;
 }
@@ -204,7 +210,7 @@ void run(const RenderOptions& o, const Globals& g) {
     planar.insert(planar.end(), f.begin(), f.end());
   }
   if (materials) {
-    st.materials = pick_materials(probs, o.materials);
+    st.materials = pick_materials(probs, o.materials, st.fusion == Fusion::Iso);
   } else {
     if (!o.tf_files.empty() && o.tf_files.size() != count)
       throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +
