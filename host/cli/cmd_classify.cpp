@@ -81,7 +81,18 @@ void add_classify(CLI::App& app, Globals& g) {
                   "Layout of raw inputs without a sidecar: DIMS:TYPE[:SPACING][:be]");
   cmd->callback([p, &g] {
     auto& o = p->o;
-    o.classes = p->classes == "auto" ? 0 : std::stoi(p->classes);
+    if (p->classes == "auto") {
+      o.classes = 0;
+    } else {
+      size_t used = 0;
+      try {
+        o.classes = std::stoi(p->classes, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != p->classes.size())
+        throw Error("--classes: \"" + p->classes + "\" is neither a number nor auto");
+    }
     if (p->covariance != "full" && p->covariance != "diag")
       throw Error("--covariance: \"" + p->covariance + "\" (full or diag)");
     o.covariance = p->covariance == "full" ? Covariance::Full : Covariance::Diagonal;
