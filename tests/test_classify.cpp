@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <random>
 
 #include "classify/em_internal.hpp"
@@ -366,4 +368,32 @@ TEST(RealData, Icbm152AgreesWithItsTissueMaps) {
     std::printf("icbm152 class %d dice %.3f\n", k, d);
     EXPECT_GT(d, floor[k - 1]) << "class " << k;
   }
+}
+
+// The command line end to end on a small phantom: outputs written, bad options refused with a
+// non-zero exit and nothing written.
+TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
+  const std::string dir = test::scratch_dir(), cli = VOXFUSE_CLI;
+  ASSERT_EQ(
+      std::system((cli + " phantom -q --dims 40 36 48 -o " + dir + "/ph > /dev/null").c_str()), 0);
+  const std::string ph = dir + "/ph/";
+  const std::string inputs = ph + "unenhanced.nii.gz " + ph + "nephrographic.nii.gz " + ph +
+                             "excretory.nii.gz --mask " + ph + "mask.nii.gz";
+  ASSERT_EQ(std::system((cli + " classify -q " + inputs + " --classes 4 --prob-type u16 -o " + dir +
+                         "/out > /dev/null")
+                            .c_str()),
+            0);
+  for (const char* f :
+       {"prob_1.nii.gz", "prob_4.nii.gz", "labels.nii.gz", "classes.png", "report.json"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/out/" + f)) << f;
+  EXPECT_EQ(read_nifti(dir + "/out/prob_2.nii.gz").type, DataType::U16);
+  EXPECT_NE(std::system(
+                (cli + " classify -q " + inputs + " --classes abc -o " + dir + "/bad 2> /dev/null")
+                    .c_str()),
+            0);
+  EXPECT_NE(std::system((cli + " classify -q " + inputs + " --weighting none2 -o " + dir +
+                         "/bad 2> /dev/null")
+                            .c_str()),
+            0);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad")) << "nothing written after an error";
 }
