@@ -306,6 +306,9 @@ TEST(Stability, BadOptionsAreClearErrors) {
   o.neighbourhood.connectivity = 7;
   EXPECT_THROW(classify(*device(), st, o), Error);
   o.neighbourhood.connectivity = 6;
+  o.neighbourhood.strength = 1.5;  // the mixing prior mixes with a weight in [0, 1]
+  EXPECT_THROW(classify(*device(), st, o), Error);
+  o.neighbourhood.strength = 0.5;
   o.init_means = {{1.0}, {2.0}};
   EXPECT_THROW(classify(*device(), st, o), Error) << "two means for three classes";
 }

@@ -61,6 +61,13 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   out.excluded_nonfinite = d.excluded_nonfinite;
   out.seconds["prepare"] = since(t0);
 
+  const double s = o.neighbourhood.strength;
+  const bool prior = o.neighbourhood.weighting == Weighting::Prior;
+  if (!(s >= 0) || (prior && s > 1))
+    throw Error(std::string("classify: --strength ") + std::to_string(s) + " is out of range for " +
+                weighting_name(o.neighbourhood.weighting) + " (" + (prior ? "0 to 1" : ">= 0") +
+                ")");
+
   // Initialise: K (given or by BIC), then the starting model.
   auto t = Clock::now();
   const int K = choose_classes(d, o, &out);
