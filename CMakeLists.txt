@@ -37,6 +37,9 @@ target_include_directories(voxfuse_nifti INTERFACE ${NIFTI_INCLUDE_DIR})
 target_link_libraries(voxfuse_nifti INTERFACE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+# Mesh simplification (voxfuse surfaces --simplify): meshoptimizer, as issue 5 names it;
+# Debian's libmeshoptimizer-dev ships the CMake package (target meshoptimizer::meshoptimizer).
+find_package(meshoptimizer CONFIG REQUIRED)
 
 # Warnings for our own targets only.
 add_library(voxfuse_warnings INTERFACE)
@@ -65,7 +68,8 @@ target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
 target_compile_definitions(voxfuse PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(voxfuse
   PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
-  PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads)
+  PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads
+          meshoptimizer::meshoptimizer)
 
 # --- The command-line tool ---
 file(GLOB VOXFUSE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)

@@ -7,7 +7,7 @@ packages=(
   cmake g++ make pkg-config
   ocl-icd-opencl-dev opencl-clhpp-headers pocl-opencl-icd clinfo
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
-  libgtest-dev zlib1g-dev fonts-dejavu-core
+  libgtest-dev zlib1g-dev fonts-dejavu-core libmeshoptimizer-dev
 )
 # Optional: Python peers and the independent NIfTI reader used to record test values.
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then

@@ -287,3 +287,114 @@ TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
   EXPECT_NE(line.find("no prob_<k>.nii.gz"), std::string::npos) << line;
   EXPECT_FALSE(std::getline(err, rest)) << "more than one line: " << rest;
 }
+
+// --- Simplification (host/surfaces/simplify.cpp) ---
+
+// The brute force the grid-accelerated max_vertex_distance must equal: every vertex of
+// `from` against every triangle of `to`.
+static double brute_max_distance(const Mesh& from, const Mesh& to) {
+  auto v = [](const Mesh& m, size_t i) {
+    return std::array<double, 3>{m.positions[3 * i], m.positions[3 * i + 1],
+                                 m.positions[3 * i + 2]};
+  };
+  double worst = 0;
+  for (size_t p = 0; p < from.vertex_count(); ++p) {
+    double best = 1e300;
+    for (size_t t = 0; t < to.triangle_count(); ++t)
+      best = std::min(best, point_triangle_distance(v(from, p), v(to, to.indices[3 * t]),
+                                                    v(to, to.indices[3 * t + 1]),
+                                                    v(to, to.indices[3 * t + 2])));
+    worst = std::max(worst, best);
+  }
+  return worst;
+}
+
+TEST(SurfacesSimplify, PointTriangleDistanceRegions) {
+  const std::array<double, 3> a = {0, 0, 0}, b = {2, 0, 0}, c = {0, 2, 0};
+  EXPECT_NEAR(point_triangle_distance({0.5, 0.5, 3}, a, b, c), 3, 1e-12);     // face
+  EXPECT_NEAR(point_triangle_distance({-3, -4, 0}, a, b, c), 5, 1e-12);       // vertex a
+  EXPECT_NEAR(point_triangle_distance({1, -1, 1}, a, b, c), std::sqrt(2.0), 1e-12);  // edge ab
+  EXPECT_NEAR(point_triangle_distance({2, 2, 0}, a, b, c), std::sqrt(2.0), 1e-12);   // edge bc
+  EXPECT_NEAR(point_triangle_distance({1, 1, 0}, a, b, c), 0, 1e-12);         // on edge bc
+}
+
+TEST(SurfacesSimplify, SphereStaysClosedWithFewerTrianglesWithinTheError) {
+  const Grid g = cube_grid(40);  // 1 mm voxels
+  const double R = 15, target = 0.2;
+  const Mesh m = marching_cubes_reference(g, ramp(g, sphere_distance({19.3, 20.1, 18.7}, R), 1));
+  SimplifyReport r;
+  const Mesh s = simplify(m, target, &r);
+  const MeshStats st = mesh_stats(s);
+  EXPECT_TRUE(st.closed_manifold()) << st.boundary_edges << " boundary, "
+                                    << st.nonmanifold_edges << " non-manifold, "
+                                    << st.misoriented_edges << " misoriented";
+  EXPECT_EQ(r.triangles_before, m.triangle_count());
+  EXPECT_EQ(r.triangles_after, s.triangle_count());
+  std::printf("sphere R %g: %zu -> %zu triangles, distances %.4f / %.4f mm (target %g)\n", R,
+              r.triangles_before, r.triangles_after, r.original_to_simplified,
+              r.simplified_to_original, target);
+  EXPECT_LT(s.triangle_count() * 4, m.triangle_count());  // far fewer
+  EXPECT_LE(r.max_distance(), 2.5 * target);  // measured 0.347 mm (1.7x)
+  EXPECT_GT(r.max_distance(), 0);
+  // Compacted: every vertex used, normals kept unit.
+  EXPECT_EQ(s.normals.size(), s.positions.size());
+  std::vector<bool> used(s.vertex_count(), false);
+  for (uint32_t i : s.indices) used.at(i) = true;
+  EXPECT_TRUE(std::all_of(used.begin(), used.end(), [](bool u) { return u; }));
+  // Chords cut inside the convex sphere: measured 2.1% less volume.
+  EXPECT_NEAR(st.volume, mesh_stats(m).volume, 0.03 * mesh_stats(m).volume);
+}
+
+TEST(SurfacesSimplify, ReportedDistanceMatchesBruteForce) {
+  const Grid g = cube_grid(16);
+  const Mesh m = marching_cubes_reference(g, ramp(g, sphere_distance({7.6, 7.3, 8.1}, 5), 1));
+  for (double target : {0.1, 0.3}) {
+    SimplifyReport r;
+    const Mesh s = simplify(m, target, &r);
+    ASSERT_LT(s.triangle_count(), m.triangle_count());
+    EXPECT_NEAR(r.original_to_simplified, brute_max_distance(m, s), 1e-12) << target;
+    EXPECT_NEAR(r.simplified_to_original, brute_max_distance(s, m), 1e-12) << target;
+  }
+}
+
+TEST(SurfacesSimplify, ZeroErrorKeepsTheMeshAndEmptyStaysEmpty) {
+  const Grid g = cube_grid(16);
+  const Mesh m = marching_cubes_reference(g, ramp(g, sphere_distance({7.6, 7.3, 8.1}, 5), 1));
+  SimplifyReport r;
+  const Mesh s = simplify(m, 0, &r);
+  EXPECT_EQ(s.triangle_count(), m.triangle_count());
+  EXPECT_EQ(s.indices, m.indices);
+  EXPECT_EQ(r.triangles_after, r.triangles_before);
+  EXPECT_EQ(r.max_distance(), 0);
+  const Mesh e = simplify(Mesh{}, 0.5, &r);
+  EXPECT_TRUE(e.empty());
+  EXPECT_EQ(e.vertex_count(), 0u);
+  EXPECT_EQ(r.triangles_before, 0u);
+  EXPECT_EQ(r.triangles_after, 0u);
+}
+
+TEST(SurfacesSimplify, CommandWritesSimplifiedMeshesAndReportsThem) {
+  const std::string dir = test::scratch_dir();
+  PhantomParams pp;
+  pp.dims = {40, 36, 48};
+  const Phantom ph = make_phantom(pp);
+  std::filesystem::create_directories(dir + "/probs");
+  for (int t = 0; t < kPhantomTissues; ++t)
+    write_nifti(dir + "/probs/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);
+  const std::string cli = std::string(VOXFUSE_CLI) + " -q surfaces ";
+  ASSERT_EQ(std::system((cli + dir + "/probs --skip 0 --formats ply --simplify 0.5 --out " + dir +
+                         "/meshes > " + dir + "/report.txt 2>&1")
+                            .c_str()),
+            0);
+  std::ifstream in(dir + "/report.txt");
+  const std::string report((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(report.find("simplified to a target error of 0.5 mm"), std::string::npos) << report;
+  for (int k = 1; k < kPhantomTissues; ++k) {
+    const Mesh m = read_ply(dir + "/meshes/" + std::to_string(k) + ".ply");
+    const Mesh ref = marching_cubes_reference(ph.study.grid, ph.fractions[k].to_float());
+    EXPECT_LT(m.triangle_count(), ref.triangle_count()) << "class " << k;
+    EXPECT_NE(report.find(std::to_string(ref.triangle_count())), std::string::npos) << k;
+    EXPECT_NE(report.find(std::to_string(m.triangle_count())), std::string::npos) << k;
+  }
+  EXPECT_NE(std::system((cli + dir + "/probs --simplify -1 > /dev/null 2>&1").c_str()), 0);
+}

@@ -85,6 +85,7 @@ void add_surfaces(CLI::App& app, Globals& g) {
   struct Opts {
     std::string dir, out = "meshes", frame = "world";
     float iso = 0.5f, opacity = 0.5f;
+    double simplify = 0;  ///< target error, mm; 0: no simplification
     std::vector<std::string> skip = {"background"}, formats = {"ply", "obj", "glb"};
   };
   auto o = std::make_shared<Opts>();
@@ -107,9 +108,15 @@ void add_surfaces(CLI::App& app, Globals& g) {
                   "spacing from voxel 0 (how ParaView places a NIfTI volume)")
       ->check(CLI::IsMember({"world", "scaled"}))
       ->capture_default_str();
+  cmd->add_option("--simplify", o->simplify,
+                  "Simplify each mesh to this target error (mm, meshoptimizer edge collapse); "
+                  "0: keep the marching-cubes mesh")
+      ->capture_default_str();
   cmd->callback([o, &g] {
     // Check the inputs first, so a wrong folder or value fails before the device opens.
     if (!std::isfinite(o->iso)) throw Error("--iso: not a finite number");
+    if (!std::isfinite(o->simplify) || o->simplify < 0)
+      throw Error("--simplify: not a finite number >= 0");
     std::vector<Found> found = find_materials(o->dir);
     const std::set<std::string> skip(o->skip.begin(), o->skip.end());
     found.erase(std::remove_if(found.begin(), found.end(),
@@ -126,6 +133,7 @@ void add_surfaces(CLI::App& app, Globals& g) {
     SurfaceOptions options;
     options.iso = o->iso;
     std::vector<Mesh> meshes;
+    std::vector<SimplifyReport> reports;
     std::vector<MeshMaterial> materials;
     std::optional<Volume> first;
     for (const auto& f : found) {
@@ -136,6 +144,10 @@ void add_surfaces(CLI::App& app, Globals& g) {
       Grid grid = v.grid;
       if (o->frame == "scaled") grid.affine = affine_from_spacing(grid.spacing);
       meshes.push_back(mc.extract(grid, v.to_float(), options));
+      if (o->simplify > 0) {
+        reports.emplace_back();
+        meshes.back() = simplify(meshes.back(), o->simplify, &reports.back());
+      }
       materials.push_back({f.name, colour_of(f.name, materials.size()), o->opacity});
       if (!first) {
         v.bytes.clear();
@@ -161,6 +173,16 @@ void add_surfaces(CLI::App& app, Globals& g) {
       const MeshStats s = mesh_stats(meshes[k]);
       std::printf("  %-12s %10zu %10zu %12.1f %12.3f %s\n", materials[k].name.c_str(), s.vertices,
                   s.triangles, s.area, s.volume / 1000.0, s.closed_manifold() ? "yes" : "no");
+    }
+    if (o->simplify > 0) {
+      // Distances sampled at vertices, to the nearest triangle of the other mesh.
+      std::printf("simplified to a target error of %g mm:\n", o->simplify);
+      std::printf("  %-12s %10s %10s %14s %14s\n", "material", "tri before", "tri after",
+                  "orig->simp mm", "simp->orig mm");
+      for (size_t k = 0; k < reports.size(); ++k)
+        std::printf("  %-12s %10zu %10zu %14.4f %14.4f\n", materials[k].name.c_str(),
+                    reports[k].triangles_before, reports[k].triangles_after,
+                    reports[k].original_to_simplified, reports[k].simplified_to_original);
     }
   });
 }

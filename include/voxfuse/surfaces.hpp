@@ -3,6 +3,8 @@
 // measures (area, enclosed volume, manifold checks) for tests and reports.
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -62,5 +64,30 @@ struct MeshStats {
   }
 };
 MeshStats mesh_stats(const Mesh& mesh);
+
+/// What simplify() did: triangle counts and how far the surfaces moved (mm). The distances
+/// are sampled at vertices: the largest distance from a vertex of one mesh to the nearest
+/// triangle of the other (exact point-triangle distance), in each direction.
+struct SimplifyReport {
+  size_t triangles_before = 0, triangles_after = 0;
+  double original_to_simplified = 0;  ///< max over original vertices, mm
+  double simplified_to_original = 0;  ///< max over simplified vertices, mm
+  double max_distance() const { return std::max(original_to_simplified, simplified_to_original); }
+};
+
+/// Edge-collapse simplification (meshoptimizer's meshopt_simplify) to a target geometric
+/// error in mm, relative to the mesh's extent as meshoptimizer measures it; border vertices
+/// stay locked (the marching-cubes meshes are closed and have none). Unused vertices are
+/// dropped, normals kept. target_error_mm <= 0 returns the mesh unchanged. report, when
+/// given, gets the counts and the distances both ways (max_vertex_distance).
+Mesh simplify(const Mesh& mesh, double target_error_mm, SimplifyReport* report = nullptr);
+
+/// The largest distance (mm) from a vertex of `from` to the nearest triangle of `to`, by a
+/// uniform grid of `to`'s triangle bounding boxes; 0 when `from` has no vertices, infinity
+/// when `to` has no triangles but `from` has vertices.
+double max_vertex_distance(const Mesh& from, const Mesh& to);
+/// Exact distance from point p to triangle (a, b, c).
+double point_triangle_distance(const std::array<double, 3>& p, const std::array<double, 3>& a,
+                               const std::array<double, 3>& b, const std::array<double, 3>& c);
 
 }  // namespace voxfuse
