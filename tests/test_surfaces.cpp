@@ -309,13 +309,40 @@ static double brute_max_distance(const Mesh& from, const Mesh& to) {
   return worst;
 }
 
+// The same over points spread across every triangle of `from` (barycentric step 1/4), the
+// brute force of the simplified-to-original direction.
+static double brute_max_surface_distance(const Mesh& from, const Mesh& to) {
+  auto v = [](const Mesh& m, size_t i) {
+    return std::array<double, 3>{m.positions[3 * i], m.positions[3 * i + 1],
+                                 m.positions[3 * i + 2]};
+  };
+  double worst = 0;
+  for (size_t f = 0; f < from.triangle_count(); ++f)
+    for (int i = 0; i <= 4; ++i)
+      for (int j = 0; i + j <= 4; ++j) {
+        const double u = i / 4.0, w = j / 4.0, r = 1 - u - w;
+        const auto a = v(from, from.indices[3 * f]), b = v(from, from.indices[3 * f + 1]),
+                   c = v(from, from.indices[3 * f + 2]);
+        const std::array<double, 3> p = {r * a[0] + u * b[0] + w * c[0],
+                                         r * a[1] + u * b[1] + w * c[1],
+                                         r * a[2] + u * b[2] + w * c[2]};
+        double best = 1e300;
+        for (size_t t = 0; t < to.triangle_count(); ++t)
+          best = std::min(best, point_triangle_distance(p, v(to, to.indices[3 * t]),
+                                                        v(to, to.indices[3 * t + 1]),
+                                                        v(to, to.indices[3 * t + 2])));
+        worst = std::max(worst, best);
+      }
+  return worst;
+}
+
 TEST(SurfacesSimplify, PointTriangleDistanceRegions) {
   const std::array<double, 3> a = {0, 0, 0}, b = {2, 0, 0}, c = {0, 2, 0};
-  EXPECT_NEAR(point_triangle_distance({0.5, 0.5, 3}, a, b, c), 3, 1e-12);     // face
-  EXPECT_NEAR(point_triangle_distance({-3, -4, 0}, a, b, c), 5, 1e-12);       // vertex a
+  EXPECT_NEAR(point_triangle_distance({0.5, 0.5, 3}, a, b, c), 3, 1e-12);            // face
+  EXPECT_NEAR(point_triangle_distance({-3, -4, 0}, a, b, c), 5, 1e-12);              // vertex a
   EXPECT_NEAR(point_triangle_distance({1, -1, 1}, a, b, c), std::sqrt(2.0), 1e-12);  // edge ab
   EXPECT_NEAR(point_triangle_distance({2, 2, 0}, a, b, c), std::sqrt(2.0), 1e-12);   // edge bc
-  EXPECT_NEAR(point_triangle_distance({1, 1, 0}, a, b, c), 0, 1e-12);         // on edge bc
+  EXPECT_NEAR(point_triangle_distance({1, 1, 0}, a, b, c), 0, 1e-12);                // on edge bc
 }
 
 TEST(SurfacesSimplify, SphereStaysClosedWithFewerTrianglesWithinTheError) {
@@ -325,16 +352,15 @@ TEST(SurfacesSimplify, SphereStaysClosedWithFewerTrianglesWithinTheError) {
   SimplifyReport r;
   const Mesh s = simplify(m, target, &r);
   const MeshStats st = mesh_stats(s);
-  EXPECT_TRUE(st.closed_manifold()) << st.boundary_edges << " boundary, "
-                                    << st.nonmanifold_edges << " non-manifold, "
-                                    << st.misoriented_edges << " misoriented";
+  EXPECT_TRUE(st.closed_manifold()) << st.boundary_edges << " boundary, " << st.nonmanifold_edges
+                                    << " non-manifold, " << st.misoriented_edges << " misoriented";
   EXPECT_EQ(r.triangles_before, m.triangle_count());
   EXPECT_EQ(r.triangles_after, s.triangle_count());
   std::printf("sphere R %g: %zu -> %zu triangles, distances %.4f / %.4f mm (target %g)\n", R,
               r.triangles_before, r.triangles_after, r.original_to_simplified,
               r.simplified_to_original, target);
   EXPECT_LT(s.triangle_count() * 4, m.triangle_count());  // far fewer
-  EXPECT_LE(r.max_distance(), 2.5 * target);  // measured 0.347 mm (1.7x)
+  EXPECT_LE(r.max_distance(), 2.5 * target);              // measured 0.347 mm (1.7x)
   EXPECT_GT(r.max_distance(), 0);
   // Compacted: every vertex used, normals kept unit.
   EXPECT_EQ(s.normals.size(), s.positions.size());
@@ -353,7 +379,8 @@ TEST(SurfacesSimplify, ReportedDistanceMatchesBruteForce) {
     const Mesh s = simplify(m, target, &r);
     ASSERT_LT(s.triangle_count(), m.triangle_count());
     EXPECT_NEAR(r.original_to_simplified, brute_max_distance(m, s), 1e-12) << target;
-    EXPECT_NEAR(r.simplified_to_original, brute_max_distance(s, m), 1e-12) << target;
+    EXPECT_NEAR(r.simplified_to_original, brute_max_surface_distance(s, m), 1e-12) << target;
+    EXPECT_GT(r.simplified_to_original, 0) << "new triangles cut inside the sphere";
   }
 }
 

@@ -15,8 +15,12 @@ namespace {
 
 using V3 = std::array<double, 3>;
 
-V3 sub(const V3& a, const V3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double dot(const V3& a, const V3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+V3 sub(const V3& a, const V3& b) {
+  return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
+double dot(const V3& a, const V3& b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 V3 madd(const V3& a, const V3& d, double t) {
   return {a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2]};
 }
@@ -102,9 +106,9 @@ class TriangleGrid {
               if (stamp_[t] == tick_) continue;
               stamp_[t] = tick_;
               const uint32_t* tri = &mesh_.indices[3 * t];
-              best = std::min(best, point_triangle_distance(p, vertex(mesh_, tri[0]),
-                                                            vertex(mesh_, tri[1]),
-                                                            vertex(mesh_, tri[2])));
+              best = std::min(
+                  best, point_triangle_distance(p, vertex(mesh_, tri[0]), vertex(mesh_, tri[1]),
+                                                vertex(mesh_, tri[2])));
             }
           }
         }
@@ -197,8 +201,8 @@ double point_triangle_distance(const V3& p, const V3& a, const V3& b, const V3& 
     return std::min({seg(a, b), seg(b, c), seg(c, a)});
   }
   const double v = vb / denom, w = vc / denom;
-  return dist({a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w,
-               a[2] + ab[2] * v + ac[2] * w});
+  return dist(
+      {a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w});
 }
 
 double max_vertex_distance(const Mesh& from, const Mesh& to) {
@@ -207,6 +211,29 @@ double max_vertex_distance(const Mesh& from, const Mesh& to) {
   double worst = 0;
   for (size_t v = 0; v < from.vertex_count(); ++v)
     worst = std::max(worst, grid.nearest(vertex(from, v)));
+  return worst;
+}
+
+// Like max_vertex_distance, but over points spread across every triangle of `from`
+// (barycentric grid of step 1/4: vertices, edge points and interior points), so a simplified
+// mesh whose new triangles cut corners is measured inside the triangles, not only at its
+// vertices (which edge collapse takes from the original).
+double max_surface_distance(const Mesh& from, const Mesh& to) {
+  if (from.triangle_count() == 0) return 0;
+  TriangleGrid grid(to);
+  constexpr int kSteps = 4;
+  double worst = 0;
+  for (size_t t = 0; t < from.triangle_count(); ++t) {
+    const V3 a = vertex(from, from.indices[3 * t]), b = vertex(from, from.indices[3 * t + 1]),
+             c = vertex(from, from.indices[3 * t + 2]);
+    for (int i = 0; i <= kSteps; ++i)
+      for (int j = 0; i + j <= kSteps; ++j) {
+        const double u = double(i) / kSteps, v = double(j) / kSteps, w = 1 - u - v;
+        const V3 p = {w * a[0] + u * b[0] + v * c[0], w * a[1] + u * b[1] + v * c[1],
+                      w * a[2] + u * b[2] + v * c[2]};
+        worst = std::max(worst, grid.nearest(p));
+      }
+  }
   return worst;
 }
 
@@ -248,7 +275,7 @@ Mesh simplify(const Mesh& mesh, double target_error_mm, SimplifyReport* report) 
     report->triangles_before = mesh.triangle_count();
     report->triangles_after = out.triangle_count();
     report->original_to_simplified = copy ? 0 : max_vertex_distance(mesh, out);
-    report->simplified_to_original = copy ? 0 : max_vertex_distance(out, mesh);
+    report->simplified_to_original = copy ? 0 : max_surface_distance(out, mesh);
   }
   return out;
 }

@@ -71,7 +71,7 @@ MeshStats mesh_stats(const Mesh& mesh);
 struct SimplifyReport {
   size_t triangles_before = 0, triangles_after = 0;
   double original_to_simplified = 0;  ///< max over original vertices, mm
-  double simplified_to_original = 0;  ///< max over simplified vertices, mm
+  double simplified_to_original = 0;  ///< max over points across the simplified triangles, mm
   double max_distance() const { return std::max(original_to_simplified, simplified_to_original); }
 };
 
@@ -79,7 +79,8 @@ struct SimplifyReport {
 /// error in mm, relative to the mesh's extent as meshoptimizer measures it; border vertices
 /// stay locked (the marching-cubes meshes are closed and have none). Unused vertices are
 /// dropped, normals kept. target_error_mm <= 0 returns the mesh unchanged. report, when
-/// given, gets the counts and the distances both ways (max_vertex_distance).
+/// given, gets the counts and the distances both ways (original vertices to the simplified
+/// surface; points spread over the simplified triangles to the original surface).
 Mesh simplify(const Mesh& mesh, double target_error_mm, SimplifyReport* report = nullptr);
 
 /// The largest distance (mm) from a vertex of `from` to the nearest triangle of `to`, by a
