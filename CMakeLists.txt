@@ -4,6 +4,7 @@ project(voxfuse VERSION 0.1.0 LANGUAGES CXX)
 
 option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ON)
+option(VOXFUSE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -40,6 +41,11 @@ find_package(Threads REQUIRED)
 # Mesh simplification (voxfuse surfaces --simplify): meshoptimizer, as issue 5 names it;
 # Debian's libmeshoptimizer-dev ships the CMake package (target meshoptimizer::meshoptimizer).
 find_package(meshoptimizer CONFIG REQUIRED)
+
+if(VOXFUSE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Warnings for our own targets only.
 add_library(voxfuse_warnings INTERFACE)
