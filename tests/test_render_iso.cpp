@@ -10,43 +10,17 @@
 
 #include "common/raycast_shared.h"
 #include "render/raycast_setup.hpp"
+#include "render_test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/surfaces.hpp"
 
 using namespace voxfuse;
+using voxfuse::test::expect_close;
+using voxfuse::test::make_grid;
 
 namespace {
-
-// The device-vs-reference tolerance of test_render.cpp: 2/255 per channel on at least 99%
-// of the pixels, 0.5/255 on average.
-constexpr double kPixelTol = 2.0 / 255, kMeanTol = 0.5 / 255, kPixelShare = 0.99;
-
-Grid make_grid(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = spacing;
-  g.affine = affine_from_spacing(spacing);
-  return g;
-}
-
-void expect_close(const Image& dev, const Image& ref) {
-  ASSERT_EQ(dev.rgba.size(), ref.rgba.size());
-  size_t bad = 0, worst = 0;
-  double sum = 0, worst_d = 0;
-  for (size_t i = 0; i < dev.rgba.size(); ++i) {
-    ASSERT_FALSE(std::isnan(dev.rgba[i])) << "NaN at pixel " << i / 4;
-    const double d = std::fabs(dev.rgba[i] - ref.rgba[i]);
-    sum += d;
-    if (d > kPixelTol) ++bad;
-    if (d > worst_d) worst_d = d, worst = i;
-  }
-  EXPECT_LE(bad, (1 - kPixelShare) * dev.rgba.size())
-      << "worst value " << worst << ": device " << dev.rgba[worst] << " reference "
-      << ref.rgba[worst];
-  EXPECT_LE(sum / dev.rgba.size(), kMeanTol);
-}
 
 // Smooth ball: p = 0.5 + 0.5 tanh((R - r) / w), r in voxels from c.
 float ball(double x, double y, double z, std::array<double, 3> c, double R, double w = 1.5) {

@@ -254,15 +254,21 @@ TEST(Surfaces, BadInputIsAnErrorNotACrash) {
   EXPECT_THROW(marching_cubes_reference(empty, {}), Error);
 }
 
-TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
-  // The phantom's fractions as a classification would write them (prob_<k>), then the CLI.
-  const std::string dir = test::scratch_dir();
+// A small phantom whose fractions are written as a classification would write them (prob_<k>).
+static Phantom write_phantom_probabilities(const std::string& probs) {
   PhantomParams pp;
   pp.dims = {40, 36, 48};
   const Phantom ph = make_phantom(pp);
-  std::filesystem::create_directories(dir + "/probs");
+  std::filesystem::create_directories(probs);
   for (int t = 0; t < kPhantomTissues; ++t)
-    write_nifti(dir + "/probs/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);
+    write_nifti(probs + "/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);
+  return ph;
+}
+
+TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
+  // The phantom's fractions as a classification would write them (prob_<k>), then the CLI.
+  const std::string dir = test::scratch_dir();
+  const Phantom ph = write_phantom_probabilities(dir + "/probs");
   const std::string cli = std::string(VOXFUSE_CLI) + " -q surfaces ";
   ASSERT_EQ(std::system((cli + dir + "/probs --skip 0 --out " + dir + "/meshes > " + dir +
                          "/report.txt 2>&1")
@@ -402,12 +408,7 @@ TEST(SurfacesSimplify, ZeroErrorKeepsTheMeshAndEmptyStaysEmpty) {
 
 TEST(SurfacesSimplify, CommandWritesSimplifiedMeshesAndReportsThem) {
   const std::string dir = test::scratch_dir();
-  PhantomParams pp;
-  pp.dims = {40, 36, 48};
-  const Phantom ph = make_phantom(pp);
-  std::filesystem::create_directories(dir + "/probs");
-  for (int t = 0; t < kPhantomTissues; ++t)
-    write_nifti(dir + "/probs/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);
+  const Phantom ph = write_phantom_probabilities(dir + "/probs");
   const std::string cli = std::string(VOXFUSE_CLI) + " -q surfaces ";
   ASSERT_EQ(std::system((cli + dir + "/probs --skip 0 --formats ply --simplify 0.5 --out " + dir +
                          "/meshes > " + dir + "/report.txt 2>&1")
