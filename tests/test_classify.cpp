@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include "classify/em_internal.hpp"
@@ -399,4 +401,63 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
                             .c_str()),
             0);
   EXPECT_FALSE(std::filesystem::exists(dir + "/bad")) << "nothing written after an error";
+}
+
+// Device faults (injected; PoCL never refuses a work group): em_estep is rebuilt with a
+// smaller group and gives the same classification, up to the float sums' order.
+TEST(DeviceFaults, RefusedWorkGroupsGiveTheSameClassification) {
+  const Study st = blobs(2, 12.0, 9);
+  ClassifyOptions o;
+  o.classes = 4;
+  const Classification a = classify(*device(), st, o);
+  inject_launch_faults(2, 8, CL_OUT_OF_RESOURCES);  // em_estep at 32 and 16: refused
+  const Classification b = classify(*device(), st, o);
+  const int faults = injected_launch_faults();
+  inject_launch_faults(0, 0, 0);
+  EXPECT_EQ(faults, 2);
+  EXPECT_EQ(a.labels.bytes, b.labels.bytes);
+  ASSERT_EQ(a.probabilities.size(), b.probabilities.size());
+  for (size_t i = 0; i < a.probabilities.size(); ++i)
+    ASSERT_NEAR(a.probabilities[i], b.probabilities[i], 2e-3) << "value " << i;
+}
+
+TEST(DeviceFaults, StudyLargerThanTheDeviceIsRefusedWithSizes) {
+  auto d = Device::open();
+  const Study st = blobs(2, 12.0, 9);
+  d->limit_memory(16 << 10, 0);  // pretend 16 KiB per allocation
+  ClassifyOptions o;
+  o.classes = 3;
+  const std::string m = test::error_of([&] { classify(*d, st, o); });
+  EXPECT_NE(m.find("classify: EM channel planes needs"), std::string::npos) << m;
+  EXPECT_NE(m.find("allows at most 16384 bytes per allocation"), std::string::npos) << m;
+}
+
+// No half-written output after an error: with the third file write failing (injected after
+// its temporary was written, as a full disk would) classify exits non-zero, names the file,
+// and leaves no temporary; the files written before it are complete.
+TEST(ClassifyCli, FailedWriteLeavesNoPartialFile) {
+  const std::string dir = test::scratch_dir(), cli = VOXFUSE_CLI;
+  ASSERT_EQ(test::run(cli + " phantom -q --dims 32 28 36 -o " + dir + "/ph > /dev/null"), 0);
+  const std::string ph = dir + "/ph/";
+  const std::string cmd = cli + " classify -q " + ph + "unenhanced.nii.gz " + ph +
+                          "excretory.nii.gz --mask " + ph + "mask.nii.gz --classes 3 -o " + dir +
+                          "/out";
+  EXPECT_NE(test::run("VOXFUSE_FAULT_WRITE=3 " + cmd + " 2> " + dir + "/err.txt"), 0);
+  std::ifstream in(dir + "/err.txt");
+  const std::string err((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(err.find("injected by VOXFUSE_FAULT_WRITE"), std::string::npos) << err;
+  EXPECT_EQ(test::leftover_temporaries(dir + "/out"), std::vector<std::string>{});
+  int complete = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/out")) {
+    const std::string f = e.path().string();
+    if (f.size() > 7 && f.substr(f.size() - 7) == ".nii.gz") {
+      EXPECT_EQ(read_nifti(f).grid.voxels(), 32 * 28 * 36) << f;
+      ++complete;
+    }
+  }
+  EXPECT_EQ(complete, 2) << "the two files before the failing one";
+  // An output that is a folder fails before anything is written to it.
+  std::filesystem::create_directories(dir + "/out2/labels.nii.gz");
+  EXPECT_NE(test::run(cmd + "2 2> /dev/null"), 0);
+  EXPECT_EQ(test::leftover_temporaries(dir + "/out2"), std::vector<std::string>{});
 }

@@ -230,3 +230,134 @@ TEST(Kernels, KernelDirOverrideReadsFromDisk) {
   unsetenv("VOXFUSE_KERNEL_DIR");
   EXPECT_NE(s.find("#define VALUE 41"), std::string::npos) << s;
 }
+
+// ---- Device faults: refused work groups (injected: PoCL never refuses one) and memory ----
+namespace {
+
+// Switches injection off whatever a test leaves behind.
+struct FaultGuard {
+  ~FaultGuard() { inject_launch_faults(0, 0, 0); }
+};
+
+cl::Program add_program(Device& d) {
+  cl::Program p(d.context(), kAddSource);
+  p.build();
+  return p;
+}
+
+}  // namespace
+
+TEST(LaunchFaults, RefusedGroupIsHalvedUntilItRuns) {
+  auto d = Device::open();
+  FaultGuard guard;
+  for (int code : {CL_OUT_OF_RESOURCES, CL_INVALID_WORK_GROUP_SIZE}) {
+    std::vector<float> v(64, 1.0f);
+    cl::Buffer b =
+        d->buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, v.size() * 4, "test", v.data());
+    cl::Program p = add_program(*d);
+    cl::Kernel k(p, "add_one");
+    k.setArg(0, b);
+    // Groups above 16 items fail twice: 64 and 32 are refused, 16 runs.
+    inject_launch_faults(2, 16, code);
+    const cl::NDRange used = d->launch(k, cl::NDRange(64), cl::NDRange(64), "kernel add_one");
+    EXPECT_EQ(injected_launch_faults(), 2) << cl_error_name(code);
+    ASSERT_EQ(used.dimensions(), 1u);
+    EXPECT_EQ(used[0], 16u);
+    d->queue().enqueueReadBuffer(b, CL_TRUE, 0, v.size() * 4, v.data());
+    for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], 2.0f) << "element " << i;
+  }
+}
+
+TEST(LaunchFaults, TwoDimensionalGroupsHalveEachSideAndDriverChoiceFallsBack) {
+  auto d = Device::open();
+  FaultGuard guard;
+  cl::Program p = add_program(*d);
+  cl::Kernel k(p, "add_one");
+  cl::Buffer b = d->buffer(CL_MEM_READ_WRITE, 64 * 4, "test");
+  d->queue().enqueueFillBuffer(b, 0.0f, 0, 64 * 4);
+  k.setArg(0, b);
+  inject_launch_faults(1, 1, CL_OUT_OF_RESOURCES);
+  // The driver's choice refused: an explicit power-of-two group of at most 64 follows.
+  const cl::NDRange used = d->launch(k, cl::NDRange(48), cl::NullRange, "kernel add_one");
+  ASSERT_EQ(used.dimensions(), 1u);
+  EXPECT_EQ(used[0], 16u);  // 64, 32 do not divide 48
+  EXPECT_EQ(injected_launch_faults(), 1);
+  std::vector<float> v(64);
+  d->queue().enqueueReadBuffer(b, CL_TRUE, 0, v.size() * 4, v.data());
+  for (size_t i = 0; i < 64; ++i) ASSERT_EQ(v[i], i < 48 ? 1.0f : 0.0f) << "element " << i;
+}
+
+TEST(LaunchFaults, EveryGroupRefusedIsAClearErrorWithTheSizesTried) {
+  auto d = Device::open();
+  FaultGuard guard;
+  cl::Program p = add_program(*d);
+  cl::Kernel k(p, "add_one");
+  cl::Buffer b = d->buffer(CL_MEM_READ_WRITE, 64 * 4, "test");
+  k.setArg(0, b);
+  inject_launch_faults(1000, 0, CL_INVALID_WORK_GROUP_SIZE);
+  const std::string m =
+      test::error_of([&] { d->launch(k, cl::NDRange(8, 8), cl::NDRange(8, 8), "kernel add_one"); });
+  EXPECT_NE(m.find("kernel add_one"), std::string::npos) << m;
+  EXPECT_NE(m.find("refused every work-group size (8x8, 4x4, 2x2, 1x1"), std::string::npos) << m;
+  EXPECT_NE(m.find("CL_INVALID_WORK_GROUP_SIZE"), std::string::npos) << m;
+  EXPECT_EQ(injected_launch_faults(), 4);
+}
+
+TEST(LaunchFaults, OtherCodesAreNotRetried) {
+  auto d = Device::open();
+  FaultGuard guard;
+  cl::Program p = add_program(*d);
+  cl::Kernel k(p, "add_one");
+  cl::Buffer b = d->buffer(CL_MEM_READ_WRITE, 64 * 4, "test");
+  k.setArg(0, b);
+  inject_launch_faults(5, 0, CL_INVALID_KERNEL_ARGS);
+  try {
+    d->launch(k, cl::NDRange(64), cl::NDRange(64), "kernel add_one");
+    FAIL() << "expected ClError";
+  } catch (const ClError& e) {
+    EXPECT_EQ(e.code(), CL_INVALID_KERNEL_ARGS);
+  }
+  EXPECT_EQ(injected_launch_faults(), 1);
+}
+
+TEST(LaunchFaults, AdaptiveLaunchRebuildsWithHalfTheGroupOrStopsAtItsMinimum) {
+  auto d = Device::open();
+  FaultGuard guard;
+  std::vector<size_t> calls;
+  inject_launch_faults(2, 8, CL_OUT_OF_RESOURCES);
+  EXPECT_EQ(d->launch_adaptive(32, "kernel k", [&](size_t g) { calls.push_back(g); }), 8u);
+  EXPECT_EQ(calls, std::vector<size_t>({8}));  // 32 and 16 never reached the driver
+  // A kernel that needs its group (min_group = group) fails at once with a clear message.
+  inject_launch_faults(1, 0, CL_OUT_OF_RESOURCES);
+  calls.clear();
+  const std::string m = test::error_of([&] {
+    d->launch_adaptive(
+        64, "kernel mc_block_sums", [&](size_t g) { calls.push_back(g); }, 64);
+  });
+  EXPECT_TRUE(calls.empty());
+  EXPECT_NE(m.find("kernel mc_block_sums"), std::string::npos) << m;
+  EXPECT_NE(m.find("work group of 64 items that the kernel needs"), std::string::npos) << m;
+  EXPECT_NE(m.find("CL_OUT_OF_RESOURCES"), std::string::npos) << m;
+}
+
+TEST(DeviceMemory, StageLargerThanTheDeviceIsRefusedWithSizesBeforeAllocating) {
+  auto d = Device::open();
+  d->limit_memory(64ull << 20, 100ull << 20);  // 64 MiB per buffer, 100 MiB in all
+  EXPECT_EQ(d->info().max_alloc_bytes, 64ull << 20);
+  std::string m = test::error_of([&] {
+    d->require_memory("classify", {{"EM channel planes", 80ull << 20}});
+  });
+  EXPECT_NE(m.find("classify: EM channel planes needs 80.0 MiB in one buffer"), std::string::npos)
+      << m;
+  EXPECT_NE(m.find("at most 64.0 MiB per allocation"), std::string::npos) << m;
+  m = test::error_of([&] {
+    d->require_memory("render", {{"a", 60ull << 20}, {"b", 50ull << 20}});
+  });
+  EXPECT_NE(m.find("render: needs 110.0 MiB of device memory in 2 buffers"), std::string::npos)
+      << m;
+  EXPECT_NE(m.find("has 100.0 MiB"), std::string::npos) << m;
+  EXPECT_EQ(test::error_of([&] { d->require_memory("ok", {{"a", 60ull << 20}}); }), "");
+  // Device::buffer honours the same limit.
+  m = test::error_of([&] { d->buffer(CL_MEM_READ_WRITE, 65ull << 20, "a big buffer"); });
+  EXPECT_NE(m.find("a big buffer needs 65.0 MiB"), std::string::npos) << m;
+}

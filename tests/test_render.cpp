@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 
 #include "common/raycast_shared.h"
 #include "render/raycast_setup.hpp"
@@ -315,4 +316,69 @@ TEST(Render, TransferFunctionJsonReadsBothFormats) {
     EXPECT_NE(std::string(e.what()).find("bad.json: points[0]"), std::string::npos) << e.what();
   }
   EXPECT_THROW(parse_transfer_function("{not json", "broken.json"), Error);
+}
+
+// Device faults (injected; PoCL never refuses a work group): the 8x8 tiles of
+// raycast_render shrink to 4x4 and the image stays the same, pixel for pixel.
+TEST(DeviceFaults, RefusedTilesShrinkAndKeepTheImage) {
+  const Scene sc = blob_scene(2);
+  RenderSettings st = small_settings();
+  st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 2);
+  const Image want = r.render(st);
+  inject_launch_faults(1, 16, CL_OUT_OF_RESOURCES);  // 8x8 refused once, 4x4 runs
+  const Image got = r.render(st);
+  const int faults = injected_launch_faults();
+  inject_launch_faults(0, 0, 0);
+  EXPECT_EQ(faults, 1);
+  EXPECT_EQ(got.rgba, want.rgba);
+  EXPECT_EQ(got.depth, want.depth);
+}
+
+TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
+  const Scene sc = blob_scene(2);
+  auto d = Device::open();
+  d->limit_memory(40000, 0);  // pretend 40000 bytes per allocation
+  const std::string m = test::error_of([&] { VolumeRenderer(d, sc.grid, sc.planar, 2); });
+  EXPECT_NE(m.find("render: render property volumes needs 44352 bytes in one buffer"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("allows at most 40000 bytes per allocation"), std::string::npos) << m;
+}
+
+// Non-finite voxels render as 0 (a warning counts them): the image equals the one with
+// zeros there and holds no NaN, with gradients (Phong) on.
+TEST(BadInput, NonFiniteVoxelsRenderAsZeroWithoutNanPixels) {
+  Scene sc = blob_scene(2);
+  Scene zero = sc;
+  size_t k = 0;
+  for (size_t i = 0; i < sc.planar.size(); i += 37, ++k) {
+    sc.planar[i] = k % 3 == 0 ? NAN : k % 3 == 1 ? INFINITY : -INFINITY;
+    zero.planar[i] = 0;
+  }
+  RenderSettings st = small_settings();
+  st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
+  auto d = Device::open();
+  const Image got = VolumeRenderer(d, sc.grid, sc.planar, 2).render(st);
+  const Image want = VolumeRenderer(d, zero.grid, zero.planar, 2).render(st);
+  for (float v : got.rgba) ASSERT_TRUE(std::isfinite(v));
+  for (float v : got.depth) ASSERT_FALSE(std::isnan(v));
+  EXPECT_EQ(got.rgba, want.rgba);
+  EXPECT_GT(centre_alpha(got), 0.1f) << "the blobs still show";
+}
+
+// No half-written output after an error: a turntable whose third frame write fails (injected
+// after the temporary was written) exits non-zero and leaves frames 0 and 1, complete, and
+// no temporary file.
+TEST(RenderCli, FailedWriteLeavesNoPartialFile) {
+  const std::string dir = test::scratch_dir(), cli = VOXFUSE_CLI;
+  ASSERT_EQ(test::run(cli + " phantom -q --dims 32 28 36 -o " + dir + "/ph > /dev/null"), 0);
+  const std::string cmd = cli + " render -q --size 32 24 --probs " + dir +
+                          "/ph --mode class --turntable 4 -o " + dir + "/frames";
+  EXPECT_NE(test::run("VOXFUSE_FAULT_WRITE=3 " + cmd + " 2> /dev/null"), 0);
+  EXPECT_EQ(test::leftover_temporaries(dir + "/frames"), std::vector<std::string>{});
+  for (const char* f : {"frame_000.png", "frame_001.png"})
+    EXPECT_EQ(read_image(dir + "/frames/" + f).width, 32) << f;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/frames/frame_002.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/frames/frame_003.png"));
 }

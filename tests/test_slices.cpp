@@ -98,3 +98,28 @@ TEST(Slices, TilesAndLegendKeepTilePixels) {
   EXPECT_GT(l.height, t.height);
   EXPECT_EQ(l.rgba[((1 + 1) * l.width + 1) * 4], 1.0f);
 }
+
+// Non-finite voxels show as 0 (a warning counts them): the same slices as with zeros there.
+TEST(BadInput, NonFiniteVoxelsShowAsZeroWithoutNanPixels) {
+  const Grid g = small_grid();
+  std::vector<float> planar(g.voxels() * 2);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (auto& v : planar) v = u(rng);
+  std::vector<float> zero = planar;
+  for (size_t i = 0; i < planar.size(); i += 11) {
+    planar[i] = i % 2 ? NAN : -INFINITY;
+    zero[i] = 0;
+  }
+  SliceStyle s;
+  s.colours = {{1, 0, 0}, {0, 1, 0}};
+  s.windows = {{0, 1}, {0, 1}};
+  auto d = Device::open();
+  SliceRenderer bad(d, g, planar, 2), good(d, g, zero, 2);
+  for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal}) {
+    const SliceView v{a, 3.4f, 0};
+    const Image got = bad.render(s, v);
+    for (float x : got.rgba) ASSERT_TRUE(std::isfinite(x));
+    EXPECT_EQ(got.rgba, good.render(s, v).rgba) << axis_name(a);
+  }
+}

@@ -426,3 +426,76 @@ TEST(SurfacesSimplify, CommandWritesSimplifiedMeshesAndReportsThem) {
   }
   EXPECT_NE(std::system((cli + dir + "/probs --simplify -1 > /dev/null 2>&1").c_str()), 0);
 }
+
+// Device faults (injected): the cell kernels (the driver's group) retry smaller and give the
+// same mesh; the block kernels need their compiled group and fail with a clear error.
+TEST(DeviceFaults, RefusedGroupsRetryOrFailClearly) {
+  const Grid g = cube_grid(20);
+  const auto f = ramp(g, sphere_distance({9.3, 10.1, 9.7}, 6), 1);
+  const Mesh want = marching_cubes_reference(g, f);
+  // Only launches above 64 items fail: mc_inside and mc_cells (the driver's choice counts as
+  // the device maximum) once each; the 64-item block kernels are not touched.
+  inject_launch_faults(2, 64, CL_OUT_OF_RESOURCES);
+  const Mesh dev = mc().extract(g, f);
+  EXPECT_EQ(injected_launch_faults(), 2);
+  expect_same(dev, want);
+  // Everything above 32 items fails: the cell kernels shrink to groups of at most 8 and run,
+  // then mc_block_sums (compiled for 64) stops with a clear error.
+  inject_launch_faults(1000, 32, CL_INVALID_WORK_GROUP_SIZE);
+  const std::string m = test::error_of([&] { mc().extract(g, f); });
+  const int faults = injected_launch_faults();
+  inject_launch_faults(0, 0, 0);
+  EXPECT_GE(faults, 3);
+  EXPECT_NE(m.find("kernel mc_block_sums"), std::string::npos) << m;
+  EXPECT_NE(m.find("refused the work group of 64 items that the kernel needs"), std::string::npos)
+      << m;
+  EXPECT_NE(m.find("CL_INVALID_WORK_GROUP_SIZE"), std::string::npos) << m;
+}
+
+TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
+  const Grid g = cube_grid(20);
+  const auto f = ramp(g, sphere_distance({9.3, 10.1, 9.7}, 6), 1);
+  // A Device of its own: the one mc() shares keeps its real limits.
+  auto d = Device::open();
+  d->limit_memory(0, 20000);  // pretend 20000 bytes of global memory
+  MarchingCubes small(d);
+  const std::string msg = test::error_of([&] { small.extract(g, f); });
+  EXPECT_NE(msg.find("surfaces: needs"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("bytes of device memory in 4 buffers"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("has 20000 bytes"), std::string::npos) << msg;
+}
+
+// Non-finite values count as outside (a warning counts them): no NaN vertex or normal, and
+// the mesh is the one with those voxels set below iso.
+TEST(BadInput, NonFiniteValuesAreOutsideWithoutNanVertices) {
+  const Grid g = cube_grid(20);
+  auto f = ramp(g, sphere_distance({9.3, 10.1, 9.7}, 6), 1);
+  auto low = f;
+  size_t k = 0;
+  for (size_t i = 0; i < f.size(); i += 29, ++k) {
+    f[i] = k % 3 == 0 ? NAN : k % 3 == 1 ? INFINITY : -INFINITY;
+    low[i] = std::nextafter(0.0f, -1.0f);  // below the ramp's minimum (0) and iso
+  }
+  const Mesh m = mc().extract(g, f);
+  ASSERT_GT(m.triangle_count(), 0u);
+  for (float v : m.positions) ASSERT_TRUE(std::isfinite(v));
+  for (float v : m.normals) ASSERT_TRUE(std::isfinite(v));
+  expect_same(m, mc().extract(g, low));
+}
+
+// No half-written output after an error: the second mesh write fails (injected after its
+// temporary was written); surfaces exits non-zero and leaves only the first mesh, complete.
+TEST(SurfacesCli, FailedWriteLeavesNoPartialFile) {
+  const std::string dir = test::scratch_dir();
+  write_phantom_probabilities(dir + "/probs");
+  const std::string cmd = "VOXFUSE_FAULT_WRITE=2 " + std::string(VOXFUSE_CLI) + " -q surfaces " +
+                          dir + "/probs --skip 0 --formats ply --out " + dir + "/meshes";
+  EXPECT_NE(test::run(cmd + " > /dev/null 2>&1"), 0);
+  EXPECT_EQ(test::leftover_temporaries(dir + "/meshes"), std::vector<std::string>{});
+  int meshes = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/meshes")) {
+    EXPECT_GT(read_ply(e.path().string()).triangle_count(), 0u) << e.path();
+    ++meshes;
+  }
+  EXPECT_EQ(meshes, 1);
+}

@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "voxfuse/errors.hpp"
 
@@ -47,6 +49,24 @@ std::string error_of(F&& f) {
     return std::string("wrong exception type: ") + e.what();
   }
   return "";
+}
+
+/// Files under dir (recursively) that look like an unfinished write: write_atomically's
+/// hidden ".NAME.tmpPID_N.ext" temporaries, or any name holding ".tmp".
+inline std::vector<std::string> leftover_temporaries(const std::string& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return out;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.find(".tmp") != std::string::npos) out.push_back(e.path().string());
+  }
+  return out;
+}
+
+/// Runs a shell command line and returns its exit status (as std::system's wait status, 0 ok).
+inline int run(const std::string& command) {
+  return std::system(command.c_str());
 }
 
 }  // namespace voxfuse::test

@@ -56,7 +56,13 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   rows_ = static_cast<size_t>(d.box_dims[1] * d.box_dims[2]);
   group_ = 32;
   while (group_ > 1 && group_ * columns * 4 > 32768) group_ /= 2;  // local terms fit in 32 KiB
-  groups_ = (rows_ + group_ - 1) / group_;
+  // Every buffer of the stage, checked against the device's limits before the first one.
+  device.require_memory("classify", {{"EM channel planes", uint64_t(plane_) * n * 4},
+                                     {"EM mask plane", uint64_t(plane_) * 4},
+                                     {"EM posterior planes", uint64_t(plane_) * K * 4},
+                                     {"EM posterior planes (second set)", uint64_t(plane_) * K * 4},
+                                     {"EM voxel indices", uint64_t(d.box_index.size()) * 4},
+                                     {"EM row spans", uint64_t(rows_) * sizeof(cl_int2)}});
 
   // The normalised channels and the mask, scattered into their planes.
   std::vector<float> planes(plane_ * (n + 1), 0.0f);
@@ -89,7 +95,6 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   for (auto& p : post_) p = device.buffer(CL_MEM_READ_WRITE, plane_ * K * 4, "EM posterior planes");
   classes_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmClass) * K, "EM class parameters");
   params_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmParams), "EM parameters");
-  partial_ = device.buffer(CL_MEM_WRITE_ONLY, groups_ * columns * 4, "EM statistics partials");
 
   // Programs: -D specialisations per channel count, class count, covariance and weighting.
   const int w = weighting_code(nb.weighting);
@@ -120,16 +125,14 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
     }
   // Denormals may be flushed: the posteriors avoid them (vf_em_normalise), and this lets the
   // device flush the rare product that still underflows instead of taking a slow path.
-  const std::string common =
+  estep_options_ =
       "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
-      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W) +
-      " -DVF_GROUP=" + std::to_string(group_);
-  estep_plain_ = device.kernel("em_estep.cl", "em_estep", common + " -DVF_WEIGHTING=0");
-  if (w != VF_WEIGHT_NONE)
-    estep_weighted_ = device.kernel("em_estep.cl", "em_estep",
-                                    common + " -DVF_WEIGHTING=" + std::to_string(w) +
-                                        " -DVF_ROWS_C=" + std::to_string(rows_c) +
-                                        " -DVF_ROWS_S=" + std::to_string(rows_s));
+      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W);
+  weighted_options_ = w == VF_WEIGHT_NONE ? ""
+                                          : " -DVF_WEIGHTING=" + std::to_string(w) +
+                                                " -DVF_ROWS_C=" + std::to_string(rows_c) +
+                                                " -DVF_ROWS_S=" + std::to_string(rows_s);
+  set_group(group_);
   labels_ = device.kernel("em_labels.cl", "em_labels", "-DVF_K=" + std::to_string(K));
 
   p.row = static_cast<vf_int>(d.box_dims[0]);
@@ -146,25 +149,41 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   });
 }
 
+void DeviceEm::set_group(size_t group) {
+  const int columns = K_ * stats_per_class(d_.n, cov_) + 1;
+  group_ = group;
+  groups_ = (rows_ + group_ - 1) / group_;
+  partial_ = device_.buffer(CL_MEM_WRITE_ONLY, groups_ * columns * 4, "EM statistics partials");
+  const std::string opt = estep_options_ + " -DVF_GROUP=" + std::to_string(group_);
+  estep_plain_ = device_.kernel("em_estep.cl", "em_estep", opt + " -DVF_WEIGHTING=0");
+  if (!weighted_options_.empty())
+    estep_weighted_ = device_.kernel("em_estep.cl", "em_estep", opt + weighted_options_);
+}
+
 double DeviceEm::estep(const Model& m, bool use_neighbours) {
   if (m.K != K_) throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
   const std::vector<EmClass> cls = device_classes(m, cov_);
   const bool weighted = use_neighbours && nb_.weighting != Weighting::None;
-  cl::Kernel& k = weighted ? estep_weighted_ : estep_plain_;
   const int n = d_.n, S = stats_per_class(n, cov_), columns = K_ * S + 1;
-  std::vector<float> part(groups_ * columns);
+  std::vector<float> part;
   cl_guard("running the E-step and M-step statistics (kernel em_estep)", [&] {
     auto& q = device_.queue();
     q.enqueueWriteBuffer(classes_, CL_FALSE, 0, sizeof(EmClass) * K_, cls.data());
-    k.setArg(0, x_);
-    k.setArg(1, mask_);
-    k.setArg(2, span_);
-    k.setArg(3, post_[current_]);
-    k.setArg(4, post_[1 - current_]);
-    k.setArg(5, classes_);
-    k.setArg(6, params_);
-    k.setArg(7, partial_);
-    q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(groups_ * group_), cl::NDRange(group_));
+    // The group size is compiled into the kernel: a refused one rebuilds it smaller.
+    device_.launch_adaptive(group_, "kernel em_estep", [&](size_t g) {
+      if (g != group_) set_group(g);
+      cl::Kernel& k = weighted ? estep_weighted_ : estep_plain_;
+      k.setArg(0, x_);
+      k.setArg(1, mask_);
+      k.setArg(2, span_);
+      k.setArg(3, post_[current_]);
+      k.setArg(4, post_[1 - current_]);
+      k.setArg(5, classes_);
+      k.setArg(6, params_);
+      k.setArg(7, partial_);
+      q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(groups_ * group_), cl::NDRange(group_));
+    });
+    part.resize(groups_ * columns);
     q.enqueueReadBuffer(partial_, CL_TRUE, 0, part.size() * 4, part.data());
   });
   current_ = 1 - current_;
@@ -205,7 +224,7 @@ void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quanti
   labels_.setArg(5, scale);
   labels_.setArg(6, labels);
   labels_.setArg(7, quantised);
-  device_.queue().enqueueNDRangeKernel(labels_, cl::NullRange, cl::NDRange(N));
+  device_.launch(labels_, cl::NDRange(N), cl::NullRange, "kernel em_labels");
 }
 
 void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {

@@ -113,6 +113,8 @@ class DeviceEm {
 
  private:
   void labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised);
+  /// (Re)builds em_estep for work groups of `group` items and sizes the partials to match.
+  void set_group(size_t group);
   Device& device_;
   const Data& d_;
   int K_;
@@ -124,6 +126,7 @@ class DeviceEm {
   cl::Buffer x_, mask_, span_, voxel_, post_[2], classes_, params_, partial_;
   int current_ = 0;  ///< which post_ set holds the latest posteriors
   cl::Kernel estep_plain_, estep_weighted_, labels_;
+  std::string estep_options_, weighted_options_;  ///< em_estep's -D options but VF_GROUP
 };
 
 }  // namespace voxfuse::em

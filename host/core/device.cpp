@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
+#include <mutex>
 #include <sstream>
 
 #include "voxfuse/errors.hpp"
@@ -82,12 +83,98 @@ std::string device_list(const std::vector<DeviceInfo>& devices) {
   return s.str();
 }
 
+// ---- launch fault injection (tests) ----
+struct LaunchFaults {
+  std::mutex m;
+  bool env_read = false;
+  int count = 0, failed = 0;
+  size_t above = 0;
+  int code = 0;
+};
+
+LaunchFaults& faults() {
+  static LaunchFaults f;
+  return f;
+}
+
+// True (and the code) when an injected fault takes this launch of a group of `items`.
+bool take_fault(size_t items, cl_int* code) {
+  LaunchFaults& f = faults();
+  std::lock_guard<std::mutex> lock(f.m);
+  if (!f.env_read) {
+    f.env_read = true;
+    const char* env = std::getenv("VOXFUSE_FAULT_LAUNCH");
+    long long c = 0, n = 0, a = 0;
+    if (env && std::sscanf(env, "%lld:%lld:%lld", &c, &n, &a) == 3) {
+      f.code = int(c), f.count = int(n), f.above = size_t(a);
+    }
+  }
+  if (f.count <= 0 || items <= f.above) return false;
+  --f.count;
+  ++f.failed;
+  *code = f.code;
+  return true;
+}
+
+bool refused_group(cl_int code) {
+  return code == CL_OUT_OF_RESOURCES || code == CL_INVALID_WORK_GROUP_SIZE;
+}
+
+size_t items_of(const cl::NDRange& r) {
+  size_t n = 1;
+  for (cl_uint d = 0; d < r.dimensions(); ++d) n *= r.get()[d];
+  return n;
+}
+
+std::string range_text(const cl::NDRange& r) {
+  if (r.dimensions() == 0) return "driver's choice";
+  std::string s;
+  for (cl_uint d = 0; d < r.dimensions(); ++d) s += (d ? "x" : "") + std::to_string(r.get()[d]);
+  return s;
+}
+
+// The next group after a refusal: each side halved (kept a divisor of global), from the
+// driver's choice a power-of-two group of at most 64 items.
+cl::NDRange smaller_group(const cl::NDRange& global, const cl::NDRange& local) {
+  size_t g[3] = {1, 1, 1};
+  const cl_uint dims = global.dimensions();
+  for (cl_uint d = 0; d < dims; ++d) {
+    size_t want = local.dimensions() ? local.get()[d] / 2 : (dims == 1 ? 64 : dims == 2 ? 8 : 4);
+    while (want > 1 && global.get()[d] % want) want /= 2;
+    g[d] = std::max<size_t>(want, 1);
+  }
+  return dims == 1   ? cl::NDRange(g[0])
+         : dims == 2 ? cl::NDRange(g[0], g[1])
+                     : cl::NDRange(g[0], g[1], g[2]);
+}
+
+std::string mib(uint64_t bytes) {
+  if (bytes < (1u << 20) / 10) return std::to_string(bytes) + " bytes";
+  std::ostringstream s;
+  s.precision(1);
+  s << std::fixed << bytes / (1024.0 * 1024.0) << " MiB";
+  return s.str();
+}
+
 bool is_pocl(const DeviceInfo& d) {
   return lower(d.platform).find("portable") != std::string::npos ||
          lower(d.platform).find("pocl") != std::string::npos;
 }
 
 }  // namespace
+
+void inject_launch_faults(int count, size_t above, int code) {
+  LaunchFaults& f = faults();
+  std::lock_guard<std::mutex> lock(f.m);
+  f.env_read = true;  // the setter wins over the environment
+  f.count = count, f.above = above, f.code = code, f.failed = 0;
+}
+
+int injected_launch_faults() {
+  LaunchFaults& f = faults();
+  std::lock_guard<std::mutex> lock(f.m);
+  return f.failed;
+}
 
 std::vector<DeviceInfo> list_devices() {
   return cl_guard("describing devices", [] {
@@ -150,6 +237,9 @@ std::shared_ptr<Device> Device::open(const std::string& request) {
     d->context_ = cl::Context(d->device_);
     d->queue_ = cl::CommandQueue(d->context_, d->device_, CL_QUEUE_PROFILING_ENABLE);
     d->programs_ = std::make_unique<ProgramCache>(d->context_, d->device_, d->info_);
+    unsigned long long alloc = 0, global = 0;
+    if (const char* env = std::getenv("VOXFUSE_FAULT_MEMORY"))
+      if (std::sscanf(env, "%llu:%llu", &alloc, &global) == 2) d->limit_memory(alloc, global);
     return d;
   });
 }
@@ -184,6 +274,88 @@ cl::Buffer Device::buffer(cl_mem_flags flags, size_t bytes, const std::string& w
     if (copy_after) queue_.enqueueWriteBuffer(b, CL_TRUE, 0, bytes, host);
     return b;
   });
+}
+
+cl::NDRange Device::launch(cl::Kernel& k, const cl::NDRange& global, const cl::NDRange& local,
+                           const std::string& what, cl::Event* event) {
+  cl::NDRange l = local;
+  std::string tried;
+  for (;;) {
+    const size_t items = l.dimensions() ? items_of(l) : info_.max_work_group_size;
+    cl_int code = CL_SUCCESS;
+    if (take_fault(items, &code)) {
+      if (!refused_group(code)) throw ClError("clEnqueueNDRangeKernel (injected)", code, what);
+    } else {
+      try {
+        queue_.enqueueNDRangeKernel(k, cl::NullRange, global, l, nullptr, event);
+        return l;
+      } catch (const cl::Error& e) {
+        code = e.err();
+        if (!refused_group(code)) throw ClError(e.what(), code, what);
+      }
+    }
+    tried += (tried.empty() ? "" : ", ") + range_text(l);
+    if (l.dimensions() && items <= 1)
+      throw Error(what + ": " + info_.name + " refused every work-group size (" + tried +
+                  "; last " + cl_error_name(code) + ") for global size " + range_text(global));
+    const cl::NDRange next = smaller_group(global, l);
+    if (tried.find(',') == std::string::npos)
+      warn(what + ": work group " + range_text(l) + " refused (" + cl_error_name(code) +
+           "); retrying with smaller groups");
+    l = next;
+  }
+}
+
+size_t Device::launch_adaptive(size_t group, const std::string& what,
+                               const std::function<void(size_t)>& enqueue, size_t min_group) {
+  std::string tried;
+  for (;;) {
+    cl_int code = CL_SUCCESS;
+    if (take_fault(group, &code)) {
+      if (!refused_group(code)) throw ClError("clEnqueueNDRangeKernel (injected)", code, what);
+    } else {
+      try {
+        enqueue(group);
+        return group;
+      } catch (const cl::Error& e) {
+        code = e.err();
+        if (!refused_group(code)) throw ClError(e.what(), code, what);
+      } catch (const ClError& e) {
+        code = e.code();
+        if (!refused_group(code)) throw;
+      }
+    }
+    tried += (tried.empty() ? "" : ", ") + std::to_string(group);
+    if (group <= std::max<size_t>(min_group, 1))
+      throw Error(what + ": " + info_.name + " refused " +
+                  (min_group > 1 ? "the work group of " + tried + " items that the kernel needs"
+                                 : "every work-group size (" + tried + ")") +
+                  " (" + cl_error_name(code) + ")");
+    if (tried.find(',') == std::string::npos)
+      warn(what + ": work group " + std::to_string(group) + " refused (" + cl_error_name(code) +
+           "); retrying with smaller groups");
+    group /= 2;
+  }
+}
+
+void Device::require_memory(const std::string& what,
+                            const std::vector<std::pair<std::string, uint64_t>>& buffers) const {
+  uint64_t total = 0;
+  for (const auto& [name, bytes] : buffers) {
+    total += bytes;
+    if (bytes > info_.max_alloc_bytes)
+      throw Error(what + ": " + name + " needs " + mib(bytes) + " in one buffer but " + info_.name +
+                  " allows at most " + mib(info_.max_alloc_bytes) + " per allocation");
+  }
+  if (total > info_.global_mem_bytes)
+    throw Error(what + ": needs " + mib(total) + " of device memory in " +
+                std::to_string(buffers.size()) + " buffers but " + info_.name + " has " +
+                mib(info_.global_mem_bytes));
+}
+
+void Device::limit_memory(uint64_t max_alloc_bytes, uint64_t global_mem_bytes) {
+  if (max_alloc_bytes) info_.max_alloc_bytes = max_alloc_bytes;
+  if (global_mem_bytes) info_.global_mem_bytes = global_mem_bytes;
 }
 
 std::string Device::describe() const {

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -26,6 +27,17 @@ std::string kept_extension(const std::string& name) {
     if (prev != std::string::npos && prev > 0) return name.substr(prev);
   }
   return name.substr(dot);
+}
+
+// Test hook: $VOXFUSE_FAULT_WRITE=N makes the N-th atomic write of the process (from 1) fail
+// after its writer has produced the temporary file, as a full disk or a dying process would.
+bool injected_write_failure() {
+  static const long nth = [] {
+    const char* env = std::getenv("VOXFUSE_FAULT_WRITE");
+    return env ? std::strtol(env, nullptr, 10) : 0L;
+  }();
+  static std::atomic<long> calls{0};
+  return nth > 0 && ++calls == nth;
 }
 
 }  // namespace
@@ -53,6 +65,8 @@ void write_atomically(const std::string& path,
   // Run the writer; any exception removes the partial temporary and propagates unchanged.
   try {
     write(tmp.string());
+    if (injected_write_failure())
+      throw Error(path + ": write failed (injected by VOXFUSE_FAULT_WRITE)");
   } catch (...) {
     fs::remove(tmp, ec);
     throw;

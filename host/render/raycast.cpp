@@ -41,9 +41,27 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
   if (properties < 1 || planar.size() != m.nvox * properties)
     throw Error("render: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(m.nvox) + " voxels");
-  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, planar.size() * 4,
-                             "render property volumes", const_cast<float*>(planar.data()));
-  m.ranges = render_detail::brick_ranges(grid, planar.data(), properties, kBrick);
+  // The volumes plus the largest gradient set (4 floats per voxel and volume), checked
+  // against the device before the first allocation.
+  m.device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
+                                      {"render gradient volumes", uint64_t(planar.size()) * 16}});
+  // Non-finite voxels (NaN, +-inf) count as empty: 0, with a warning counting them, so no
+  // sample, gradient or pixel becomes NaN.
+  std::vector<float> finite;
+  const std::vector<float>* values = &planar;
+  const size_t bad = static_cast<size_t>(
+      std::count_if(planar.begin(), planar.end(), [](float v) { return !std::isfinite(v); }));
+  if (bad) {
+    finite = planar;
+    for (float& v : finite)
+      if (!std::isfinite(v)) v = 0.0f;
+    values = &finite;
+    warn("render: " + std::to_string(bad) +
+         " non-finite voxel value(s) (NaN or inf) rendered as 0");
+  }
+  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values->size() * 4,
+                             "render property volumes", const_cast<float*>(values->data()));
+  m.ranges = render_detail::brick_ranges(grid, values->data(), properties, kBrick);
 }
 
 VolumeRenderer::~VolumeRenderer() = default;
@@ -68,12 +86,12 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
         dk.setArg(0, props);
         dk.setArg(1, params);
         dk.setArg(2, d);
-        q.enqueueNDRangeKernel(dk, cl::NullRange, cl::NDRange(nvox));
+        device->launch(dk, cl::NDRange(nvox), cl::NullRange, "kernel raycast_density");
         sobel.setArg(0, d);
         sobel.setArg(1, 0);
         sobel.setArg(2, params);
         sobel.setArg(3, grads);
-        q.enqueueNDRangeKernel(sobel, cl::NullRange, all);
+        device->launch(sobel, all, cl::NullRange, "kernel raycast_sobel");
       } else {
         // One Sobel pass per channel, each into its own float4 volume of grads.
         for (int k = 0; k < s.grads; ++k) {
@@ -81,7 +99,7 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
           sobel.setArg(1, k);
           sobel.setArg(2, params);
           sobel.setArg(3, grads);
-          q.enqueueNDRangeKernel(sobel, cl::NullRange, all);
+          device->launch(sobel, all, cl::NullRange, "kernel raycast_sobel");
         }
       }
       // Eq. 9's global |G| range, over the density's gradient (channels: unused).
@@ -141,7 +159,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
     const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
     cl::Event ev;
-    q.enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(gw, gh), cl::NDRange(8, 8), nullptr, &ev);
+    m.device->launch(k, cl::NDRange(gw, gh), cl::NDRange(8, 8), "kernel raycast_render", &ev);
     q.enqueueReadBuffer(out, CL_FALSE, 0, npx * 16, img.rgba.data());
     q.enqueueReadBuffer(depth, CL_FALSE, 0, npx * 4, img.depth.data());
     q.enqueueReadBuffer(samples, CL_TRUE, 0, npx * 4, counts.data());

@@ -72,8 +72,20 @@ SliceRenderer::SliceRenderer(std::shared_ptr<Device> device, const Grid& grid,
   if (planar.size() != static_cast<size_t>(grid.voxels()) * properties)
     throw Error("slices: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(grid.voxels()));
-  props_ = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, planar.size() * 4,
-                           "slice property volumes", const_cast<float*>(planar.data()));
+  // Non-finite voxels (NaN, +-inf) show as 0, with a warning counting them: no NaN pixels.
+  std::vector<float> finite;
+  const std::vector<float>* values = &planar;
+  const size_t bad = static_cast<size_t>(
+      std::count_if(planar.begin(), planar.end(), [](float v) { return !std::isfinite(v); }));
+  if (bad) {
+    finite = planar;
+    for (float& v : finite)
+      if (!std::isfinite(v)) v = 0.0f;
+    values = &finite;
+    warn("slices: " + std::to_string(bad) + " non-finite voxel value(s) (NaN or inf) shown as 0");
+  }
+  props_ = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values->size() * 4,
+                           "slice property volumes", const_cast<float*>(values->data()));
   kernel_ = device_->kernel("slices.cl", "slices_colour");
 }
 
@@ -91,7 +103,7 @@ Image SliceRenderer::render(const SliceStyle& style, const SliceView& view) {
     kernel_.setArg(0, props_);
     kernel_.setArg(1, params);
     kernel_.setArg(2, out);
-    q.enqueueNDRangeKernel(kernel_, cl::NullRange, cl::NDRange(p.width, p.height));
+    device_->launch(kernel_, cl::NDRange(p.width, p.height), cl::NullRange, "kernel slices_colour");
     q.enqueueReadBuffer(out, CL_TRUE, 0, img.rgba.size() * 4, img.rgba.data());
   });
   return img;

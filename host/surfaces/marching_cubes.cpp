@@ -2,6 +2,9 @@
 // (mc_scan_blocks),
 // then vertex and triangle output (mc_vertices, mc_triangles). The scalar reference is
 // mc_reference.cpp; both follow kernels/common/mc_shared.h.
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <string>
 
 #include "surfaces/mc_params.hpp"
@@ -45,8 +48,32 @@ Mesh MarchingCubes::extract(const Grid& grid, const std::vector<float>& values,
   if (values.size() != static_cast<size_t>(grid.voxels()))
     throw Error("surfaces: " + std::to_string(values.size()) + " values for a grid of " +
                 std::to_string(grid.voxels()) + " voxels");
-  cl::Buffer vol = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
-                                   "marching-cubes volume", const_cast<float*>(values.data()));
+  // Non-finite values count as outside: just below the smaller of iso and the finite minimum,
+  // so no vertex or normal becomes NaN. A warning counts them.
+  std::vector<float> finite;
+  const std::vector<float>* vals = &values;
+  const size_t bad = static_cast<size_t>(
+      std::count_if(values.begin(), values.end(), [](float v) { return !std::isfinite(v); }));
+  if (bad) {
+    float lo = options.iso;
+    for (float v : values)
+      if (std::isfinite(v)) lo = std::min(lo, v);
+    const float outside = std::nextafter(lo, -std::numeric_limits<float>::max());
+    finite = values;
+    for (float& v : finite)
+      if (!std::isfinite(v)) v = outside;
+    vals = &finite;
+    warn("surfaces: " + std::to_string(bad) +
+         " non-finite voxel value(s) (NaN or inf) treated as outside");
+  }
+  // The volume, the per-cell cases and vertex bases and the inside bits, before allocating.
+  const uint64_t n = values.size();
+  device_->require_memory("surfaces", {{"marching-cubes volume", n * 4},
+                                       {"marching-cubes cases", n},
+                                       {"marching-cubes vertex bases", n * 4},
+                                       {"marching-cubes inside bits", n}});
+  cl::Buffer vol = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, vals->size() * 4,
+                                   "marching-cubes volume", const_cast<float*>(vals->data()));
   return extract(grid, vol, options);
 }
 
@@ -62,6 +89,15 @@ Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
     cl::Buffer sums = device_->buffer(CL_MEM_READ_WRITE, (p.blocks + 1) * sizeof(cl_uint2),
                                       "marching-cubes block sums");
     const cl::NDRange blocks(static_cast<size_t>(p.blocks) * kGroup), group(kGroup);
+    // The block kernels' group sizes are compiled in (their blocks and scans depend on them):
+    // a device that refuses one gets a clear error, not a smaller group.
+    auto fixed = [&](cl::Kernel& k, const cl::NDRange& global, const cl::NDRange& local,
+                     const std::string& what, cl::Event* e) {
+      device_->launch_adaptive(
+          local[0], what,
+          [&](size_t) { q.enqueueNDRangeKernel(k, cl::NullRange, global, local, nullptr, e); },
+          local[0]);
+    };
 
     // Step 1: inside bits of the padded samples, the cells' cases, then each block's totals.
     cl::Event ev[6];
@@ -72,25 +108,23 @@ Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
       inside_.setArg(0, values);
       inside_.setArg(1, params);
       inside_.setArg(2, inside);
-      q.enqueueNDRangeKernel(inside_, cl::NullRange,
-                             cl::NDRange(p.cells[0] + 1, p.cells[1] + 1, p.cells[2] + 1),
-                             cl::NullRange, nullptr, &ev[5]);
+      device_->launch(inside_, cl::NDRange(p.cells[0] + 1, p.cells[1] + 1, p.cells[2] + 1),
+                      cl::NullRange, "kernel mc_inside", &ev[5]);
       cells_.setArg(0, params);
       cells_.setArg(1, inside);
       cells_.setArg(2, cases);
-      q.enqueueNDRangeKernel(cells_, cl::NullRange, cl::NDRange(p.cells[0], p.cells[1], p.cells[2]),
-                             cl::NullRange, nullptr, &ev[0]);
+      device_->launch(cells_, cl::NDRange(p.cells[0], p.cells[1], p.cells[2]), cl::NullRange,
+                      "kernel mc_cells", &ev[0]);
     }
     block_sums_.setArg(0, params);
     block_sums_.setArg(1, cases);
     block_sums_.setArg(2, sums);
-    q.enqueueNDRangeKernel(block_sums_, cl::NullRange, blocks, group, nullptr, &ev[4]);
+    fixed(block_sums_, blocks, group, "kernel mc_block_sums", &ev[4]);
 
     // Step 2: block totals -> offsets; read the grand totals to size the outputs.
     scan_.setArg(0, sums);
     scan_.setArg(1, static_cast<cl_uint>(p.blocks));
-    q.enqueueNDRangeKernel(scan_, cl::NullRange, cl::NDRange(kScanGroup), cl::NDRange(kScanGroup),
-                           nullptr, &ev[1]);
+    fixed(scan_, cl::NDRange(kScanGroup), cl::NDRange(kScanGroup), "kernel mc_scan_blocks", &ev[1]);
     cl_uint totals[2] = {0, 0};
     q.enqueueReadBuffer(sums, CL_TRUE, p.blocks * sizeof(cl_uint2), sizeof totals, totals);
     times_ = StepTimes{ms(ev[5]) + ms(ev[0]), ms(ev[4]) + ms(ev[1]), 0, 0};
@@ -110,12 +144,12 @@ Mesh MarchingCubes::extract(const Grid& grid, const cl::Buffer& values,
     for (const cl::Buffer* b : std::initializer_list<const cl::Buffer*>{&values, &params, &cases,
                                                                         &sums, &vbase, &pos, &nrm})
       vertices_.setArg(a++, *b);
-    q.enqueueNDRangeKernel(vertices_, cl::NullRange, blocks, group, nullptr, &ev[2]);
+    fixed(vertices_, blocks, group, "kernel mc_vertices", &ev[2]);
     a = 0;
     for (const cl::Buffer* b :
          std::initializer_list<const cl::Buffer*>{&params, &cases, &sums, &vbase, &idx})
       triangles_.setArg(a++, *b);
-    q.enqueueNDRangeKernel(triangles_, cl::NullRange, blocks, group, nullptr, &ev[3]);
+    fixed(triangles_, blocks, group, "kernel mc_triangles", &ev[3]);
 
     // Read back (in-order queue: the last read waits for everything).
     q.enqueueReadBuffer(pos, CL_FALSE, 0, mesh.positions.size() * 4, mesh.positions.data());

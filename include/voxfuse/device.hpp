@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -39,6 +40,16 @@ int select_device_index(const std::string& request, const std::vector<DeviceInfo
 
 class ProgramCache;
 
+/// Fault injection for tests (PoCL never refuses a work group): the next `count` launches
+/// through Device::launch / launch_adaptive whose work group holds more than `above` items
+/// fail with `code` (CL_OUT_OF_RESOURCES or CL_INVALID_WORK_GROUP_SIZE) before reaching the
+/// driver. A launch with the driver's choice of group counts as the device's maximum size.
+/// count 0 switches it off. $VOXFUSE_FAULT_LAUNCH="CODE:COUNT:ABOVE" (CODE as a number,
+/// e.g. -5:1000:1) sets the same at the first launch of a process, for CLI tests.
+void inject_launch_faults(int count, size_t above, int code);
+/// Launches the injected faults failed so far (for tests).
+int injected_launch_faults();
+
 /// A chosen device with its context, in-order queue and program cache.
 class Device {
  public:
@@ -59,6 +70,30 @@ class Device {
   /// Allocates a device buffer, refusing sizes beyond the device's limits with a clear error.
   cl::Buffer buffer(cl_mem_flags flags, size_t bytes, const std::string& what,
                     void* host = nullptr);
+
+  /// Enqueues k over `global` with work group `local` (NullRange: the driver's choice). When
+  /// the device refuses the group (CL_OUT_OF_RESOURCES or CL_INVALID_WORK_GROUP_SIZE), retries
+  /// with the group halved in every dimension (global stays a multiple of it) down to one
+  /// item, warning once, then throws Error naming `what` and the sizes tried. Other codes
+  /// throw ClError at once. Returns the group that ran. Kernels whose group size is compiled
+  /// in (reqd_work_group_size) use launch_adaptive instead.
+  cl::NDRange launch(cl::Kernel& k, const cl::NDRange& global, const cl::NDRange& local,
+                     const std::string& what, cl::Event* event = nullptr);
+  /// For kernels built for one group size: enqueue(group) (re)builds whatever depends on the
+  /// group and enqueues; on a refused group it is called again with group / 2, down to
+  /// min_group (1; a kernel that cannot change its size passes group), then Error as
+  /// launch(). Returns the group that ran.
+  size_t launch_adaptive(size_t group, const std::string& what,
+                         const std::function<void(size_t group)>& enqueue, size_t min_group = 1);
+
+  /// Refuses a stage before any of its allocations when one of its buffers exceeds the
+  /// device's largest allocation or all of them its global memory: Error naming `what`,
+  /// the sizes in MiB and the device. buffers: (name, bytes).
+  void require_memory(const std::string& what,
+                      const std::vector<std::pair<std::string, uint64_t>>& buffers) const;
+  /// Test hook: pretends the device has these limits (0 keeps the real one). Also from
+  /// $VOXFUSE_FAULT_MEMORY="MAX_ALLOC_BYTES:GLOBAL_BYTES" at Device::open.
+  void limit_memory(uint64_t max_alloc_bytes, uint64_t global_mem_bytes);
 
   /// One line: "name (platform, driver X)".
   std::string describe() const;
