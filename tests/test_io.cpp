@@ -2,12 +2,14 @@
 // damaged headers and files, raw specs and sidecars, images, atomic writes, and real data
 // checked against figures recorded with nibabel.
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numeric>
 
 #include "test_util.hpp"
@@ -295,6 +297,37 @@ TEST(NiftiErrors, DimsOverflowAndAbsurd) {
   EXPECT_ERROR_HAS(read_nifti(path), path, "dim[0] is 9");
 }
 
+// Found by fuzz_nifti_header's design review: a float vox_offset beyond int64 (or NaN) was
+// converted unchecked (undefined behaviour) before the header was refused.
+TEST(NiftiErrors, VoxOffsetBeyondAnyFileOrNotANumber) {
+  const std::string path = scratch_dir() + "/off.nii";
+  write_nifti(path, make_volume(DataType::U8, false));
+  patch<float>(path, kVoxOffset, 1e30f);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "vox_offset 1000000015047466219876688855040",
+                   "not a usable byte offset");
+  patch<float>(path, kVoxOffset, NAN);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "vox_offset nan", "not a usable byte offset");
+  patch<float>(path, kVoxOffset, -1e20f);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "not a usable byte offset");
+}
+
+// A small .nii.gz whose header states 2048^3 u8 (8 GiB, under the 2^34-voxel limit) is refused
+// before nifti_clib allocates the voxels: deflate cannot expand a few hundred bytes that far.
+TEST(NiftiErrors, HugeDimsInASmallGzipAreRefusedBeforeAllocating) {
+  const std::string dir = scratch_dir();
+  write_nifti(dir + "/plain.nii", make_volume(DataType::U8, false));
+  for (int i = 1; i <= 3; ++i) patch<int16_t>(dir + "/plain.nii", kDim + 2 * i, 2048);
+  std::ifstream in(dir + "/plain.nii", std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  const std::string path = dir + "/huge.nii.gz";
+  gzFile f = gzopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr);
+  ASSERT_EQ(gzwrite(f, bytes.data(), unsigned(bytes.size())), int(bytes.size()));
+  gzclose(f);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "compressed file of", "cannot hold the data",
+                   "2048x2048x2048 of u8 need 8589934592 + 352");
+}
+
 TEST(NiftiErrors, MissingGarbageAndUnsupportedType) {
   const std::string dir = scratch_dir();
   EXPECT_ERROR_HAS(read_nifti(dir + "/none.nii"), dir + "/none.nii: no such file");
@@ -372,6 +405,18 @@ TEST(Nifti, Nifti2BothEndiansAndConversions) {
   fs::resize_file(cut, 560);
   EXPECT_ERROR_HAS(read_nifti(cut),
                    cut + ": file is 560 bytes, header says dims 3x2x2 of u16 need 24 + 544");
+}
+
+// NIfTI-2's int64 vox_offset near 2^63 would overflow offset + data size: refused first.
+TEST(NiftiErrors, Nifti2VoxOffsetBeyondAnyFile) {
+  const std::string dir = scratch_dir();
+  std::vector<double> vals(12, 1.0);
+  const std::string path = write_nifti2(dir + "/off.nii", false, 512, 2, vals);
+  patch<int64_t>(path, 168, int64_t(1) << 62);  // vox_offset: after dim, intent_p*, pixdim
+  EXPECT_ERROR_HAS(read_nifti(path), path, "vox_offset 4611686018427387904",
+                   "not a usable byte offset");
+  patch<int64_t>(path, 168, INT64_MAX);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "not a usable byte offset");
 }
 
 // --- real data vs nibabel ------------------------------------------------------------------

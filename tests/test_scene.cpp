@@ -409,3 +409,71 @@ TEST(Scene, CommandLineRendersSceneTurntableAndPreview) {
       << "with --turntable, -o is a folder";
   EXPECT_FALSE(fs::exists(f.dir + "/t.png"));
 }
+
+// A type error in every kind of field names its JSON path (and what was expected), on one
+// line: numbers, positive numbers, integers (also out of int's range), booleans, strings,
+// colours, arrays, objects, transfer functions, sizes; huge output sizes name the sizes.
+TEST(Scene, TypeErrorsNameThePathForEveryFieldKind) {
+  const Files f;
+  const std::string obj = R"("objects": [{"file": "a.nii.gz"}])";
+  const std::string fus = R"("fusion": {"method": "PF-OPP"})";
+  auto top = [&](const std::string& t) {
+    return "{" + t + R"(, "clusters": [{)" + obj + ", " + fus + "}]}";
+  };
+  auto cluster = [&](const std::string& c) {
+    return R"({"clusters": [{)" + obj + ", " + fus + ", " + c + "}]}";
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {top(R"("camera": {"azimuth": "east"})"),
+       "scene.json: camera.azimuth: expected a number, got a string"},
+      {top(R"("camera": {"distance": -5})"),
+       "scene.json: camera.distance: must be positive, got -5"},
+      {top(R"("camera": {"fov": null})"), "scene.json: camera.fov: expected a number, got null"},
+      {top(R"("camera": {"orthographic": 1})"),
+       "scene.json: camera.orthographic: expected a boolean, got a number"},
+      {top(R"("camera": 3)"), "scene.json: camera: expected an object, got a number"},
+      {top(R"("camera": {"eye": [0, 0], "target": [0, 0, 0]})"),
+       "scene.json: camera.eye: expected an array of 3 numbers, got 2"},
+      {top(R"("preferences": {"skip_empty": "yes"})"),
+       "scene.json: preferences.skip_empty: expected a boolean, got a string"},
+      {top(R"("preferences": {"background": [0, 0, "black"]})"),
+       "scene.json: preferences.background[2]: expected a number, got a string"},
+      {top(R"("shading": {"model": true})"),
+       "scene.json: shading.model: expected a string, got a boolean"},
+      {top(R"("lights": {"direction": [0, 0, 1]})"),
+       "scene.json: lights: expected an array of lights, got an object"},
+      {top(R"("lights": [{"colour": "white"}])"),
+       "scene.json: lights[0].colour: expected an array of 3 numbers, got a string"},
+      {top(R"("output": {"size": [64.5, 48]})"),
+       "scene.json: output.size[0]: expected an integer, got a number"},
+      {top(R"("output": {"size": [1e30, 48]})"),
+       "scene.json: output.size[0]: integer out of range, got 1e+30"},
+      {top(R"("output": {"size": [100000, 48]})"),
+       "scene.json: output.size: 100000x48 is larger than the 16384 pixels a side"},
+      {top(R"("output": {"file": ["a.png"]})"),
+       "scene.json: output.file: expected a string, got an array"},
+      {cluster(R"("name": 7)"), "scene.json: clusters[0].name: expected a string, got a number"},
+      {cluster(R"("viewport": [0, 0, "wide", 10])"),
+       "scene.json: clusters[0].viewport[2]: expected an integer, got a string"},
+      {cluster(R"("viewport": [2147483647, 0, 2147483647, 10])"),
+       "scene.json: clusters[0].viewport: lies outside the 512x512 output image"},
+      {R"({"clusters": [{"objects": [{"file": "a.nii.gz", "tf": 5}], )" + fus + "}]}",
+       "scene.json: clusters[0].objects[0].tf: expected a transfer function (object) or a file "
+       "name, got a number"},
+      {R"({"clusters": [{"objects": [{"file": 5}], )" + fus + "}]}",
+       "scene.json: clusters[0].objects[0].file: expected a string, got a number"},
+      {R"({"clusters": [{"objects": [{"file": "a.nii.gz"}], "fusion": {"method": "PF-OPP", "decision": "fixed", "index": 0.5}}]})",
+       "scene.json: clusters[0].fusion.index: expected an integer, got a number"},
+      {R"({"clusters": [{"probabilities": "probs", "materials": [1], "fusion": {"method": "composed"}}]})",
+       "scene.json: clusters[0].materials: expected an object of tissue names, got an array"},
+      {R"({"clusters": [{"probabilities": "probs", "materials": {"bone": {"colour": [1, 1]}}, "fusion": {"method": "composed"}}]})",
+       "scene.json: clusters[0].materials.bone.colour: expected an array of 3 numbers, got 2"},
+      {R"({"clusters": "all"})", "scene.json: clusters: expected a non-empty array of clusters"},
+      {"[1, 2]", "scene.json: scene: expected an object, got an array"},
+  };
+  for (const auto& [text, want] : cases) {
+    const std::string got = f.error(text);
+    EXPECT_EQ(got.substr(0, want.size()), want) << "scene: " << text;
+    EXPECT_EQ(got.find('\n'), std::string::npos) << got;
+  }
+}

@@ -50,6 +50,7 @@ struct RawHeader {
   std::vector<int64_t> dims;  // dim[1..dim[0]]
   int datatype = 0;
   int64_t vox_offset = 0;
+  double vox_offset_value = 0;  // as stored (a float in NIfTI-1), before the range check
   bool single_file = true;  // magic "n+1" / "n+2"
 };
 
@@ -92,7 +93,7 @@ RawHeader read_raw_header(const std::string& path) {
     dim0 = int(n2->dim[0]);
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n2->dim + 1, n2->dim + 1 + dim0);
     h.datatype = n2->datatype;
-    h.vox_offset = n2->vox_offset;
+    h.vox_offset_value = double(n2->vox_offset);
     h.single_file = std::strncmp(n2->magic, "n+2", 3) == 0;
   } else {
     auto* n1 = static_cast<nifti_1_header*>(raw.get());
@@ -101,7 +102,7 @@ RawHeader read_raw_header(const std::string& path) {
     dim0 = n1->dim[0];
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n1->dim + 1, n1->dim + 1 + dim0);
     h.datatype = n1->datatype;
-    h.vox_offset = std::isfinite(n1->vox_offset) ? int64_t(n1->vox_offset) : -1;
+    h.vox_offset_value = n1->vox_offset;
     h.single_file = std::strncmp(n1->magic, "n+1", 3) == 0;
   }
   // nifti_read_header also accepts junk as ANALYZE; a real header states its own size.
@@ -113,6 +114,14 @@ RawHeader read_raw_header(const std::string& path) {
   if (dim0 < 1 || dim0 > 7)
     throw Error(path + ": header dim[0] is " + std::to_string(dim0) +
                 ", expected 1 to 7 (corrupt?)");
+  // An offset beyond 2^48 bytes (or NaN) cannot hold voxels in any file; converting a float
+  // beyond int64 is undefined behaviour, and nifti_clib would do it unchecked, as it would
+  // add offset + data size: refuse it here.
+  const double off = h.vox_offset_value;
+  if (!(off >= -1e9 && off <= 0x1p48))
+    throw Error(path + ": vox_offset " + std::to_string(off) +
+                " is not a usable byte offset (corrupt header?)");
+  h.vox_offset = int64_t(off);
   return h;
 }
 
@@ -262,6 +271,17 @@ Volume read_nifti(const std::string& path) {
     if (ec) throw Error(iname + ": cannot read the image file: " + ec.message());
     if (int64_t(size) < nim->iname_offset + data_bytes)
       throw Error(iname + ": file is " + std::to_string(size) + " bytes, " + need);
+  } else {
+    // nifti_image_load allocates all the voxels before it decompresses them. Deflate expands
+    // at most 1032-fold, so a compressed file too small to hold the stated data is refused
+    // here, before a huge allocation (a corrupt header on a small .gz).
+    const auto size = fs::file_size(iname, ec);
+    if (ec) throw Error(iname + ": cannot read the image file: " + ec.message());
+    const double most = 1032.0 * double(size) + 65536.0;
+    if (double(nim->iname_offset) + double(data_bytes) > most)
+      throw Error(iname + ": compressed file of " + std::to_string(size) +
+                  " bytes cannot hold the data: " + need + " (at most " +
+                  std::to_string(int64_t(most)) + " once decompressed)");
   }
 
   // 4. The voxels; a short read (truncated or corrupt .gz) fails here.

@@ -79,7 +79,11 @@ struct Reader {
   }
   int integer(const json& j, const std::string& path) const {
     expect(j.is_number() && std::floor(j.get<double>()) == j.get<double>(), j, path, "an integer");
-    return j.get<int>();
+    // Converting a double beyond int's range is undefined behaviour: refuse it first.
+    const double v = j.get<double>();
+    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+      fail(path, "integer out of range, got " + j.dump());
+    return static_cast<int>(v);
   }
   bool boolean(const json& j, const std::string& path) const {
     expect(j.is_boolean(), j, path, "a boolean");
@@ -359,6 +363,9 @@ struct Reader {
         s.width = integer(z[0], "output.size[0]");
         s.height = integer(z[1], "output.size[1]");
         if (s.width < 1 || s.height < 1) fail("output.size", "must be positive");
+        if (s.width > 16384 || s.height > 16384)
+          fail("output.size", std::to_string(s.width) + "x" + std::to_string(s.height) +
+                                  " is larger than the 16384 pixels a side the renderer allows");
       }
       if (o.contains("file")) {
         fs::path p(string(o["file"], "output.file"));
@@ -371,8 +378,9 @@ struct Reader {
     expect(cl.is_array() && !cl.empty(), cl, "clusters", "a non-empty array of clusters");
     for (size_t i = 0; i < cl.size(); ++i) {
       SceneCluster c = cluster(cl[i], at("clusters", i), s.view);
-      if (c.viewport && (c.viewport->x + c.viewport->width > s.width ||
-                         c.viewport->y + c.viewport->height > s.height))
+      // In 64 bits: x + width of two large ints would overflow int.
+      if (c.viewport && (int64_t(c.viewport->x) + c.viewport->width > s.width ||
+                         int64_t(c.viewport->y) + c.viewport->height > s.height))
         fail(c.path + ".viewport", "lies outside the " + std::to_string(s.width) + "x" +
                                        std::to_string(s.height) + " output image");
       s.clusters.push_back(std::move(c));
@@ -443,7 +451,10 @@ Material default_material(const std::string& tissue, int k) {
 
 TransferFunction default_transfer_function(const Volume& v, int k) {
   std::vector<float> f = v.to_float();
-  f.erase(std::remove(f.begin(), f.end(), 0.0f), f.end());
+  // Zeros (background) and non-finite voxels (NaN breaks the sort's ordering) are left out.
+  f.erase(
+      std::remove_if(f.begin(), f.end(), [](float x) { return x == 0.0f || !std::isfinite(x); }),
+      f.end());
   if (f.empty()) f = {0, 1};
   std::sort(f.begin(), f.end());
   const float lo = f[f.size() / 2], hi = std::max(f[f.size() * 99 / 100], lo + 1e-3f);
