@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "test_util.hpp"
 #include "voxfuse/device.hpp"
@@ -360,4 +361,28 @@ TEST(DeviceMemory, StageLargerThanTheDeviceIsRefusedWithSizesBeforeAllocating) {
   // Device::buffer honours the same limit.
   m = test::error_of([&] { d->buffer(CL_MEM_READ_WRITE, 65ull << 20, "a big buffer"); });
   EXPECT_NE(m.find("a big buffer needs 65.0 MiB"), std::string::npos) << m;
+}
+
+// End to end: a kernel that fails to build ($VOXFUSE_KERNEL_DIR with a broken em_estep.cl)
+// makes the CLI exit non-zero with the file on the error line and the build log after it.
+TEST(ProgramCache, CommandLineShowsTheBuildLog) {
+  const std::string dir = test::scratch_dir(), cli = VOXFUSE_CLI;
+  fs::copy(std::string(VOXFUSE_SOURCE_DIR) + "/kernels", dir + "/kernels",
+           fs::copy_options::recursive);
+  std::ofstream(dir + "/kernels/em_estep.cl", std::ios::app) << "\nint broken_here = ;\n";
+  ASSERT_EQ(std::system((cli + " phantom -q --dims 24 20 28 -o " + dir + "/ph > /dev/null").c_str()),
+            0);
+  const std::string cmd = "VOXFUSE_KERNEL_DIR=" + dir + "/kernels " + cli + " classify -q " + dir +
+                          "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out 2> " + dir +
+                          "/err.txt";
+  EXPECT_NE(std::system(cmd.c_str()), 0);
+  std::ifstream in(dir + "/err.txt");
+  const std::string err((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(err.find("voxfuse: error: "), std::string::npos) << err;
+  EXPECT_NE(err.find("em_estep.cl"), std::string::npos) << err;
+  // The compiler's own diagnostic for "= ;", after the log marker.
+  const size_t log = err.find("--- build log ---");
+  EXPECT_NE(log, std::string::npos) << err;
+  EXPECT_NE(err.find("expected expression", log), std::string::npos) << "no build log in: " << err;
+  EXPECT_EQ(test::leftover_temporaries(dir + "/out"), std::vector<std::string>{});
 }
