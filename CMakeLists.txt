@@ -5,6 +5,7 @@ project(voxfuse VERSION 0.1.0 LANGUAGES CXX)
 option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ON)
 option(VOXFUSE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VOXFUSE_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; scripts/fuzz.sh)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -44,6 +45,12 @@ find_package(meshoptimizer CONFIG REQUIRED)
 
 if(VOXFUSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(VOXFUSE_FUZZ)
+  # Coverage for libFuzzer in every object; UB aborts so that the fuzzer records it.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -91,4 +98,7 @@ if(VOXFUSE_BUILD_TESTS)
 endif()
 if(VOXFUSE_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(VOXFUSE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -13,6 +13,11 @@ packages=(
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then
   packages+=(python3-numpy python3-nibabel python3-matplotlib)
 fi
+# Optional: the libFuzzer targets (scripts/fuzz.sh, run by CI): clang 14 with its sanitizer
+# and libFuzzer runtimes, and python3 for the seed script.
+if [[ "${VOXFUSE_WITH_FUZZ:-0}" == 1 ]]; then
+  packages+=(clang-14 libclang-rt-14-dev python3)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

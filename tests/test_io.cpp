@@ -407,6 +407,17 @@ TEST(Nifti, Nifti2BothEndiansAndConversions) {
                    cut + ": file is 560 bytes, header says dims 3x2x2 of u16 need 24 + 544");
 }
 
+// Found by fuzz_nifti_header (seed crash_n2_huge_dim0): NIfTI-2's int64 dim[0] of
+// 0x0021000000000003 was narrowed to 3 and passed, then overran nifti_clib's stack.
+TEST(NiftiErrors, Nifti2HugeDim0) {
+  const std::string dir = scratch_dir();
+  const std::string path = write_nifti2(dir + "/dim0.nii", false, 512, 2, std::vector<double>(12));
+  patch<int64_t>(path, 16, int64_t(0x0021000000000003));
+  EXPECT_ERROR_HAS(read_nifti(path), path, "dim[0] is 9288674231451651", "expected 1 to 7");
+  patch<int64_t>(path, 16, -1);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "dim[0] is -1");
+}
+
 // NIfTI-2's int64 vox_offset near 2^63 would overflow offset + data size: refused first.
 TEST(NiftiErrors, Nifti2VoxOffsetBeyondAnyFile) {
   const std::string dir = scratch_dir();

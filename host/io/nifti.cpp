@@ -51,7 +51,7 @@ struct RawHeader {
   int datatype = 0;
   int64_t vox_offset = 0;
   double vox_offset_value = 0;  // as stored (a float in NIfTI-1), before the range check
-  bool single_file = true;  // magic "n+1" / "n+2"
+  bool single_file = true;      // magic "n+1" / "n+2"
 };
 
 // A datatype as messages show it: voxfuse's names where they exist, else nifti_clib's.
@@ -85,12 +85,16 @@ RawHeader read_raw_header(const std::string& path) {
   }
   RawHeader h;
   int dim0 = 0;
+  int64_t dim0_value = 0;  // as stored, for the message
   if (nver == 2) {
     auto* n2 = static_cast<nifti_2_header*>(raw.get());
     if (n2->sizeof_hdr != 540) swap_nifti_header(n2, 2);
     h.version = 2;
     h.sizeof_hdr = n2->sizeof_hdr;
-    dim0 = int(n2->dim[0]);
+    // dim[0] is int64 here: checked before narrowing (a huge dim[0] truncated to 3 passed our
+    // check while nifti_clib read that many dims and overran its stack; found by fuzzing).
+    dim0 = n2->dim[0] >= 1 && n2->dim[0] <= 7 ? int(n2->dim[0]) : 0;
+    dim0_value = n2->dim[0];
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n2->dim + 1, n2->dim + 1 + dim0);
     h.datatype = n2->datatype;
     h.vox_offset_value = double(n2->vox_offset);
@@ -100,6 +104,7 @@ RawHeader read_raw_header(const std::string& path) {
     if (n1->sizeof_hdr != 348) swap_nifti_header(n1, 1);
     h.sizeof_hdr = n1->sizeof_hdr;
     dim0 = n1->dim[0];
+    dim0_value = dim0;
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n1->dim + 1, n1->dim + 1 + dim0);
     h.datatype = n1->datatype;
     h.vox_offset_value = n1->vox_offset;
@@ -112,7 +117,7 @@ RawHeader read_raw_header(const std::string& path) {
                 ", expected " + std::to_string(expect_size) + ")");
   }
   if (dim0 < 1 || dim0 > 7)
-    throw Error(path + ": header dim[0] is " + std::to_string(dim0) +
+    throw Error(path + ": header dim[0] is " + std::to_string(dim0_value) +
                 ", expected 1 to 7 (corrupt?)");
   // An offset beyond 2^48 bytes (or NaN) cannot hold voxels in any file; converting a float
   // beyond int64 is undefined behaviour, and nifti_clib would do it unchecked, as it would

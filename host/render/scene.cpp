@@ -59,8 +59,9 @@ struct Reader {
   void keys(const json& j, const std::string& path,
             std::initializer_list<const char*> allowed) const {
     expect(j.is_object(), j, path.empty() ? "scene" : path, "an object");
-    for (const auto& [k, v] : j.items()) {
-      (void)v;
+    for (const auto& item : j.items()) {
+      // (A named copy: C++17 lambdas cannot capture structured bindings, clang refuses it.)
+      const std::string k = item.key();
       if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return k == a; })) {
         std::string list;
         for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
