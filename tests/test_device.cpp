@@ -370,8 +370,8 @@ TEST(ProgramCache, CommandLineShowsTheBuildLog) {
   fs::copy(std::string(VOXFUSE_SOURCE_DIR) + "/kernels", dir + "/kernels",
            fs::copy_options::recursive);
   std::ofstream(dir + "/kernels/em_estep.cl", std::ios::app) << "\nint broken_here = ;\n";
-  ASSERT_EQ(std::system((cli + " phantom -q --dims 24 20 28 -o " + dir + "/ph > /dev/null").c_str()),
-            0);
+  ASSERT_EQ(
+      std::system((cli + " phantom -q --dims 24 20 28 -o " + dir + "/ph > /dev/null").c_str()), 0);
   const std::string cmd = "VOXFUSE_KERNEL_DIR=" + dir + "/kernels " + cli + " classify -q " + dir +
                           "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out 2> " + dir +
                           "/err.txt";
