@@ -32,7 +32,8 @@ data=${VOXFUSE_DATA_DIR:-../shared/data}
 if [[ -d "$data" ]]; then
   python3 scripts/fuzz_seeds.py "$data" "$build/seeds/fuzz_nifti_header"
 fi
-mkdir -p "$build/crashes"
+mkdir -p "$build/crashes" "$build/tmp"
+export TMPDIR="$PWD/$build/tmp"  # the targets' scratch files stay in the build folder
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
 status=0

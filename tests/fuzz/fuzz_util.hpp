@@ -11,8 +11,8 @@
 
 namespace voxfuse::fuzz {
 
-// A folder of this process's own (removed at exit is not needed: it lives under $TMPDIR and
-// holds a handful of small files that each input overwrites).
+// A scratch folder of this process under $TMPDIR (or /tmp); it holds a few small files that
+// each input overwrites, so it is left in place at exit.
 inline const std::string& scratch_dir() {
   static const std::string dir = [] {
     const char* t = std::getenv("TMPDIR");
