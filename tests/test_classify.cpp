@@ -461,3 +461,26 @@ TEST(ClassifyCli, FailedWriteLeavesNoPartialFile) {
   EXPECT_NE(test::run(cmd + "2 2> /dev/null"), 0);
   EXPECT_EQ(test::leftover_temporaries(dir + "/out2"), std::vector<std::string>{});
 }
+
+// The environment hooks drive the same paths from the command line: an injected 16 KiB
+// allocation limit refuses the study with its sizes, nothing written; refused work groups
+// (every launch above 8 items fails once) still classify.
+TEST(ClassifyCli, DeviceLimitAndRefusedGroupsFromTheEnvironment) {
+  const std::string dir = test::scratch_dir(), cli = VOXFUSE_CLI;
+  ASSERT_EQ(test::run(cli + " phantom -q --dims 24 20 28 -o " + dir + "/ph > /dev/null"), 0);
+  const std::string cmd =
+      cli + " classify -q " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out";
+  EXPECT_NE(test::run("VOXFUSE_FAULT_MEMORY=16384:0 " + cmd + " 2> " + dir + "/err.txt"), 0);
+  std::ifstream in(dir + "/err.txt");
+  const std::string err((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(err.find("classify: EM channel planes needs"), std::string::npos) << err;
+  EXPECT_NE(err.find("allows at most 16384 bytes per allocation"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out/labels.nii.gz"));
+  EXPECT_EQ(test::run("VOXFUSE_FAULT_LAUNCH=-5:3:8 " + cmd + " 2> " + dir + "/warn.txt"), 0);
+  std::ifstream w(dir + "/warn.txt");
+  const std::string warn((std::istreambuf_iterator<char>(w)), {});
+  EXPECT_NE(warn.find("refused (CL_OUT_OF_RESOURCES); retrying with smaller groups"),
+            std::string::npos)
+      << warn;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/out/labels.nii.gz"));
+}
