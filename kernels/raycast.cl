@@ -4,26 +4,79 @@
    Build options pick the variant, so the per-sample code is straight-line:
      -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
      -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
-     -D VF_SHADING=0|1  emission + absorption, or Phong
+     -D VF_SHADING=id   shading model (VF_SHADE_*: emission + absorption, Phong, emission
+                        only, hybrid)
+     -D VF_POINT_LIGHTS=0|1, -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1   Phong's extras
+     -D VF_GRAD_METHOD=id (VF_GRAD_*), -D VF_GRAD_FIELD=id (VF_GFIELD_*),
+     -D VF_GRAD_OTF=0|1 gradients from the precomputed float4 volumes, or on the fly
    VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
    (common/iso.h) instead of the volume. */
+#ifndef VF_POINT_LIGHTS
+#define VF_POINT_LIGHTS 0
+#endif
+#ifndef VF_ATTEN
+#define VF_ATTEN 0
+#endif
+#ifndef VF_DEPTH_CUE
+#define VF_DEPTH_CUE 0
+#endif
+#ifndef VF_GRAD_METHOD
+#define VF_GRAD_METHOD 0
+#endif
+#ifndef VF_GRAD_FIELD
+#define VF_GRAD_FIELD 0
+#endif
+#ifndef VF_GRAD_OTF
+#define VF_GRAD_OTF 0
+#endif
+/* Lit models read gradients; the sample's position is needed by point lights, attenuation,
+   depth cueing and gradients on the fly. */
+#define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
+#define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
+#include "common/gradient.h"
 #include "common/iso.h"
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
 VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
 #include "common/fusion.h"
 #include "common/fusion_methods.h"
 
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
-#if VF_SHADING
-  return vf_phong(p, m, g, view);
+/* The lit colour of this variant (the default, directional lights without attenuation, is
+   vf_phong itself). */
+VF_FN VfRgba vf_light(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+#if VF_POINT_LIGHTS || VF_ATTEN
+  return vf_phong_lit(p, m, g, s->view, s->wpos, s->depth, VF_POINT_LIGHTS, VF_ATTEN);
 #else
+  return vf_phong(p, m, g, s->view);
+#endif
+}
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+#if VF_SHADING == VF_SHADE_PHONG
+  m = vf_light(p, m, g, s);
+#elif VF_SHADING == VF_SHADE_HYBRID
+  if (m.a > 0.0f) m = vf_hybrid(p, m, g, vf_light(p, m, g, s));
+#endif
+#if VF_DEPTH_CUE
+  m = vf_depth_cue(p, m, s->depth);
+#endif
   return m;
+}
+/* f_grad of this variant: ngrad gradients, interpolated from the precomputed volumes or
+   computed on the fly; the norm's one gradient serves every slot. */
+VF_FN void vf_grads(__constant const RaycastParams* p, __global const float* props,
+                    __global const float* grads, VfLerp l, long nvox, int ngrad, VfSample* s) {
+#if VF_GRAD_OTF
+  vf_otf_grads(p, props, nvox, VF_GRAD_METHOD, VF_GRAD_FIELD, ngrad, s);
+#else
+  vf_gather_grads(grads, l, nvox, ngrad, s);
+#endif
+#if VF_GRAD_FIELD == VF_GFIELD_NORM
+  vf_spread_grads(s, VF_NPROPS);
 #endif
 }
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
@@ -53,20 +106,23 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
 #if VF_FUSION == VF_FUSION_COMPOSED
   VfRgba m = vf_composed(p, s->v, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_GRADIENT
-  vf_gather_grads(grads, l, nvox, 1, s);
+  vf_grads(p, props, grads, l, nvox, 1, s);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
 #else
   VfRgba m = vf_class_decision(p, s, VF_NPROPS);
 #endif
-#if VF_SHADING
+#if VF_LIT
   if (m.a > 0.0f) {
-    if (VF_FUSION != VF_FUSION_GRADIENT) vf_gather_grads(grads, l, nvox, 1, s);
-    m = vf_phong(p, m, s->g[0], s->view);
+    if (VF_FUSION != VF_FUSION_GRADIENT) vf_grads(p, props, grads, l, nvox, 1, s);
+    m = vf_shade(p, m, s->g[0], s);
   }
+#elif VF_DEPTH_CUE
+  m = vf_shade(p, m, s->g[0], s);
 #endif
   return m;
 #else
-  vf_gather(p, props, grads, l, nvox, VF_NPROPS, VF_NGRAD, s);
+  vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
+  vf_grads(p, props, grads, l, nvox, VF_NGRAD, s);
 #if VF_FUSION == VF_FUSION_PF_OPP
   return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
 #elif VF_FUSION == VF_FUSION_PF_MPP
@@ -113,6 +169,9 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       last = 0; /* the ray misses every occupied brick */
     VfSample s;
     s.view = vf_scale(d, -1.0f);
+#if VF_NEED_POS
+    const float depth_per_mm = vf_dot(d, vf_load3(p->forward));
+#endif
     float prev_t = t0;
     int started = 0;
 #if VF_FUSION == VF_FUSION_ISO
@@ -162,6 +221,11 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
         continue;
       }
       const VfLerp l = vf_lerp_at(p, pos);
+      s.vpos = pos;
+#if VF_NEED_POS
+      s.wpos = vf_add(o, vf_scale(d, tm));
+      s.depth = tm * depth_per_mm;
+#endif
 #if VF_FUSION == VF_FUSION_CLASS
       if (!started) { /* the first sample has no predecessor: f'(k) = 0 */
         vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
@@ -172,7 +236,11 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       s.dt_vox = (tm - prev_t) * vox_per_mm;
 #endif
       const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
+#if VF_SHADING == VF_SHADE_EMISSION
+      vf_emit(&acc, c, (tb - ta) / p->ref_mm);
+#else
       vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
+#endif
       ++count;
       if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;
       if (acc.a >= p->term_alpha) break; /* early ray termination */

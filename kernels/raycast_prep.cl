@@ -1,5 +1,7 @@
-/* Per-voxel precomputation for the ray caster, redone when the materials change: the first
-   paper's density volume (Eq. 4) and the 3D Sobel gradient of a scalar volume (Eq. 5). */
+/* Per-voxel precomputation for the ray caster, redone when the materials or the gradient
+   method change: the first paper's density volume (Eq. 4), the norm of several channels, and
+   the gradient (3D Sobel, Eq. 5, or a forward / backward / central difference) of a scalar
+   volume. */
 #include "common/gradient.h"
 
 /* D = sum_k alpha_k p_k over the active material slots, one work item per voxel. */
@@ -10,15 +12,23 @@ __kernel void raycast_density(__global const float* props, __constant RaycastPar
   if (i < nvox) density[i] = vf_density_at(p, props, nvox, i);
 }
 
-/* (gx, gy, gz, |G|) in world units at every voxel of volume `channel` of vols, into float4
-   volume `channel` of grad; one work item per voxel. */
+/* |v| = sqrt(sum_k v_k^2) over the active slots, one work item per voxel. */
+__kernel void raycast_norm(__global const float* props, __constant RaycastParams* p,
+                           __global float* norm) {
+  const long i = get_global_id(0);
+  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+  if (i < nvox) norm[i] = vf_norm_at(p, props, nvox, i);
+}
+
+/* (gx, gy, gz, |G|) in world units by method p->grad_method (VF_GRAD_*) at every voxel of
+   volume `channel` of vols, into float4 volume `channel` of grad; one work item per voxel. */
 __kernel void raycast_sobel(__global const float* vols, int channel, __constant RaycastParams* p,
                             __global float4* grad) {
   const int x = get_global_id(0), y = get_global_id(1), z = get_global_id(2);
   if (x >= p->dims[0] || y >= p->dims[1] || z >= p->dims[2]) return;
   const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
   float g[4];
-  vf_sobel_at(p, vols + channel * nvox, x, y, z, g);
+  vf_gradient_at(p, vols + channel * nvox, p->grad_method, x, y, z, g);
   grad[channel * nvox + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] =
       (float4)(g[0], g[1], g[2], g[3]);
 }

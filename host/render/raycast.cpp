@@ -50,8 +50,15 @@ VolumeRenderer::~VolumeRenderer() = default;
 
 void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   if (s.grads == 0) return;
-  // Density gradients depend on the visible materials' opacities; channel gradients on nothing.
-  std::string key = s.density ? "density" : "channels";
+  // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
+  if (s.otf && !(s.density && s.params.fusion == VF_FUSION_GRADIENT)) return;
+  // Density gradients depend on the visible materials' opacities; channel gradients on
+  // nothing; both on the method and the field (per component or of the norm).
+  const int field = s.params.grad_field;
+  std::string key = field == VF_GFIELD_DENSITY ? "density"
+                    : field == VF_GFIELD_NORM  ? "norm"
+                                               : "channels";
+  key += " method " + std::to_string(s.params.grad_method);
   for (int k = 0; s.density && k < s.slots; ++k)
     key += " " + std::to_string(s.params.active[k]) + ":" + std::to_string(s.params.material[k][3]);
   if (key != grad_key) {
@@ -62,9 +69,11 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
     cl_guard("precomputing gradients (kernels/raycast_prep.cl)", [&] {
       const cl::NDRange all(grid.dims[0], grid.dims[1], grid.dims[2]);
       cl::Kernel sobel = device->kernel("raycast_prep.cl", "raycast_sobel");
-      if (s.density) {
+      if (field != VF_GFIELD_CHANNELS) {
+        // One scalar field first (the density or the norm), then its gradient.
         cl::Buffer d = device->buffer(CL_MEM_READ_WRITE, nvox * 4, "render density volume");
-        cl::Kernel dk = device->kernel("raycast_prep.cl", "raycast_density");
+        cl::Kernel dk =
+            device->kernel("raycast_prep.cl", s.density ? "raycast_density" : "raycast_norm");
         dk.setArg(0, props);
         dk.setArg(1, params);
         dk.setArg(2, d);
@@ -129,7 +138,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
     cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
     // Without gradients the kernel never reads them; any valid buffer will do.
-    const cl::Buffer& grads = s.grads ? m.grads : m.props;
+    const cl::Buffer& grads = s.grads && !s.otf ? m.grads : m.props;
     k.setArg(0, m.props);
     k.setArg(1, grads);
     k.setArg(2, tf);

@@ -8,15 +8,24 @@
 #include "voxfuse/render.hpp"
 
 // The variant hooks of common/fusion.h, resolved per call from the parameters.
+#include "common/gradient.h"
 #include "common/iso.h"
 #include "common/shading.h"
-static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
 static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n);
 static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, float* w);
 #include "common/fusion_methods.h"
 
-static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
-  return p->shade > 0 ? vf_phong(p, m, g, view) : m;
+static VfRgba vf_light(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+  if (p->point_lights || p->attenuate)
+    return vf_phong_lit(p, m, g, s->view, s->wpos, s->depth, p->point_lights, p->attenuate);
+  return vf_phong(p, m, g, s->view);
+}
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+  if (p->shade_model == VF_SHADE_PHONG) m = vf_light(p, m, g, s);
+  if (p->shade_model == VF_SHADE_HYBRID && m.a > 0) m = vf_hybrid(p, m, g, vf_light(p, m, g, s));
+  if (p->depth_cueing) m = vf_depth_cue(p, m, s->depth);
+  return m;
 }
 static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n) {
   return p->decision == VF_DECISION_FIXED ? p->decision_index : vf_argmax(x, n);
@@ -77,14 +86,20 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
                 std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
   render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
   RaycastParams& p = su.params;
-  // Gradient volumes: Sobel of the density (material modes) or of each channel.
+  // Gradient volumes by the method: of the density (material modes), of the channels' norm,
+  // or of each channel. On the fly they serve only Eq. 9's |G| range.
   std::vector<float> grads;
+  const int method = p.grad_method;
   if (su.grads && su.density) {
-    grads = render_detail::sobel_reference(p, render_detail::density_reference(p, planar).data());
+    grads = render_detail::gradient_reference(p, render_detail::density_reference(p, planar).data(),
+                                              method);
     render_detail::set_gradient_range(p, grads);
+  } else if (su.grads && p.grad_field == VF_GFIELD_NORM) {
+    grads = render_detail::gradient_reference(p, render_detail::norm_reference(p, planar).data(),
+                                              method);
   } else if (su.grads) {
     for (int k = 0; k < su.grads; ++k) {
-      const auto g = render_detail::sobel_reference(p, planar.data() + k * nvox);
+      const auto g = render_detail::gradient_reference(p, planar.data() + k * nvox, method);
       grads.insert(grads.end(), g.begin(), g.end());
     }
   }
@@ -108,6 +123,7 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         const int steps = static_cast<int>(std::ceil((t1 - t0) / dt));
         VfSample s{};
         s.view = vf_scale(d, -1.0f);
+        const float depth_per_mm = vf_dot(d, vf_load3(p.forward));
         float prev_t = t0 - 0.5f * dt;
         for (int i = 0; i < steps && p.fusion == VF_FUSION_ISO; ++i) {
           // Iso-surfaces between consecutive samples (the kernel's VF_FUSION_ISO march).
@@ -127,13 +143,24 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         }
         for (int i = 0; i < steps && p.fusion != VF_FUSION_ISO; ++i) {
           const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
-          const VfLerp l = vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm)));
-          vf_gather(&p, planar.data(), grads.data(), l, long(nvox), n, su.grads, &s);
+          s.vpos = vf_add(ov, vf_scale(dv, tm));
+          s.wpos = vf_add(o, vf_scale(d, tm));
+          s.depth = tm * depth_per_mm;
+          const VfLerp l = vf_lerp_at(&p, s.vpos);
+          vf_gather_props(&p, planar.data(), l, long(nvox), n, &s);
+          if (p.grad_otf)
+            vf_otf_grads(&p, planar.data(), long(nvox), p.grad_method, p.grad_field, su.grads, &s);
+          else
+            vf_gather_grads(grads.data(), l, long(nvox), su.grads, &s);
+          if (su.grads && p.grad_field == VF_GFIELD_NORM) vf_spread_grads(&s, n);
           if (i == 0)
             for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
           s.dt_vox = (tm - prev_t) * vox_per_mm;
           const VfRgba c = sample_rgba(&p, su.tf.data(), &s, n);
-          vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p.ref_mm));
+          if (p.shade_model == VF_SHADE_EMISSION)
+            vf_emit(&acc, c, (tb - ta) / p.ref_mm);
+          else
+            vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p.ref_mm));
           ++total;
           if (z == HUGE_VALF && acc.a >= p.depth_alpha) z = tm;
           if (acc.a >= p.term_alpha) break;  // early ray termination

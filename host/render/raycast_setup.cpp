@@ -11,7 +11,7 @@
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 728, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 800, "RaycastParams must match the OpenCL layout");
 
 namespace {
 
@@ -93,9 +93,29 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
   for (size_t l = 0; l < s.lights.size(); ++l) {
     const auto& d = s.lights[l].direction;
     V3 w = add(add(mul(right, d[0]), mul(up, d[1])), mul(fwd, -d[2]));
-    if (dot(w, w) == 0) throw Error("render: light " + std::to_string(l) + " has no direction");
-    put(p.light_dir[l], normalize(w));
+    if (!s.lights[l].point && dot(w, w) == 0)
+      throw Error("render: light " + std::to_string(l) + " has no direction");
+    if (s.lights[l].point) {
+      // A position: the eye (or image-plane centre) plus the camera-frame offset, in mm.
+      const auto& q = s.lights[l].position;
+      put(p.light_dir[l], add(eye, add(add(mul(right, q[0]), mul(up, q[1])), mul(fwd, -q[2]))), 1);
+      p.point_lights = 1;
+    } else {
+      put(p.light_dir[l], normalize(w));
+    }
     for (int k = 0; k < 3; ++k) p.light_col[l][k] = s.lights[l].colour[k];
+  }
+  // Depth cueing over [near, far] along the view direction; by default the bounding sphere.
+  if (s.depth_cue > 0) {
+    const double cd = dot(sub(c, eye), fwd);
+    const bool fit = !(s.cue_far_mm > s.cue_near_mm);
+    if (!fit && s.cue_near_mm < 0) throw Error("render: depth cueing near must be >= 0");
+    const double near = fit ? std::max(0.0, cd - r) : s.cue_near_mm;
+    const double far = fit ? cd + r : s.cue_far_mm;
+    p.cue[0] = static_cast<float>(near);
+    p.cue[1] = static_cast<float>(1.0 / std::max(far - near, 1e-6));
+    p.cue[2] = std::min(1.0f, s.depth_cue);
+    p.depth_cueing = 1;
   }
 }
 
@@ -122,7 +142,10 @@ void set_transforms(const Grid& g, RaycastParams& p) {
 }
 
 // Table `slot` sampled from tf at VF_TF_SIZE values over its point range.
-void fill_table(const TransferFunction& tf, int slot, const std::string& what, Setup& s) {
+// Value shading replaces the colour by the grey of the value's place in the range; constant
+// opacity (>= 0) replaces every opacity above 0.
+void fill_table(const TransferFunction& tf, int slot, const std::string& what, Setup& s,
+                bool grey = false, float constant = -1) {
   if (tf.points.empty()) throw Error("render: " + what + " has no points");
   for (size_t i = 1; i < tf.points.size(); ++i)
     if (!(tf.points[i].value >= tf.points[i - 1].value))
@@ -132,7 +155,9 @@ void fill_table(const TransferFunction& tf, int slot, const std::string& what, S
   s.params.tf_range[slot][0] = lo;
   s.params.tf_range[slot][1] = hi;
   for (int e = 0; e < VF_TF_SIZE; ++e) {
-    const auto c = tf.eval(lo + (hi - lo) * e / float(VF_TF_SIZE - 1));
+    auto c = tf.eval(lo + (hi - lo) * e / float(VF_TF_SIZE - 1));
+    if (grey) c[0] = c[1] = c[2] = e / float(VF_TF_SIZE - 1);
+    if (constant >= 0) c[3] = c[3] > 0 ? constant : 0;
     std::copy(c.begin(), c.end(), &s.tf[(size_t(slot) * VF_TF_SIZE + e) * 4]);
   }
 }
@@ -156,7 +181,33 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   p.term_alpha = st.term_alpha;
   p.depth_alpha = st.depth_alpha;
   p.class_slope = st.class_slope > 0 ? st.class_slope : 1.0f;
-  p.shade = st.shading ? 1.0f : 0.0f;
+  const ShadingModel model = st.shading ? st.model : ShadingModel::EmissionAbsorption;
+  const bool lit = model == ShadingModel::Phong || model == ShadingModel::Hybrid;
+  p.shade = lit ? 1.0f : 0.0f;
+  p.shade_model = static_cast<vf_int>(model);
+  if (model == ShadingModel::EmissionOnly) p.term_alpha = 2;  // nothing hides what lies behind
+  if (model == ShadingModel::Hybrid) {
+    if (!(st.hybrid_gradient > 0)) throw Error("render: hybrid gradient must be positive");
+    p.hybrid_inv_g = 1.0f / st.hybrid_gradient;
+  }
+  if (st.attenuation != std::array<float, 3>{1, 0, 0}) {
+    const auto& a = st.attenuation;
+    if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
+      throw Error("render: attenuation a, b, c must be >= 0 and not all 0");
+    for (int k = 0; k < 3; ++k) p.atten[k] = a[k];
+    p.attenuate = 1;
+  }
+  if (!(st.depth_cue >= 0)) throw Error("render: depth cueing strength must be >= 0");
+  if (!st.constant_opacity.empty() && st.constant_opacity.size() != size_t(properties))
+    throw Error("render: " + std::to_string(st.constant_opacity.size()) +
+                " constant opacities for " + std::to_string(properties) + " volumes");
+  for (float a : st.constant_opacity)
+    if (!(a <= 1)) throw Error("render: constant opacity must be at most 1");
+  auto constant = [&](int k) {
+    return st.constant_opacity.empty() ? -1.0f : st.constant_opacity[k];
+  };
+  p.grad_method = static_cast<vf_int>(st.gradient);
+  p.grad_otf = st.gradient_on_the_fly ? 1 : 0;
   p.ka = st.ka, p.kd = st.kd, p.ks = st.ks, p.shininess = st.shininess;
   for (int k = 0; k < 4; ++k) p.background[k] = st.background[k];
   p.fusion = static_cast<vf_int>(st.fusion);
@@ -169,15 +220,22 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       throw Error("render: " + std::to_string(st.materials.size()) + " materials for " + K +
                   " probability volumes");
     for (int k = 0; k < properties; ++k) {
-      if (!(st.materials[k].opacity > 0)) continue;
+      const float opacity = constant(k) >= 0 ? constant(k) : st.materials[k].opacity;
+      if (!(opacity > 0)) continue;
       if (s.slots == VF_RC_MAX_PROPS) throw Error("render: at most 8 visible materials");
       p.active[s.slots] = k;
-      for (int c = 0; c < 3; ++c) p.material[s.slots][c] = st.materials[k].colour[c];
-      p.material[s.slots][3] = std::min(1.0f, st.materials[k].opacity);
+      for (int c = 0; c < 3; ++c)
+        p.material[s.slots][c] = st.grey_value ? 1.0f : st.materials[k].colour[c];
+      p.material[s.slots][3] = std::min(1.0f, opacity);
       ++s.slots;
     }
     if (s.slots == 0) throw Error("render: every material is transparent (opacity 0)");
     if (st.fusion == Fusion::Iso) {
+      if (p.point_lights || p.attenuate || p.depth_cueing ||
+          (model != ShadingModel::Phong && model != ShadingModel::EmissionAbsorption))
+        throw Error(
+            "render: iso surfaces take Phong or emission-absorption with directional lights, "
+            "without attenuation or depth cueing");
       // Surfaces read only the probabilities: normals come from p_k's own gradient.
       if (!(st.iso > 0 && st.iso < 1)) throw Error("render: iso must be in (0, 1)");
       if (st.iso_steps < 0 || st.iso_steps > 16)
@@ -186,7 +244,8 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       p.iso_steps = st.iso_steps;
     } else {
       s.density = true;
-      s.grads = st.shading || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+      s.grads = lit || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+      p.grad_field = VF_GFIELD_DENSITY;
     }
   } else {
     // Channels: every one is a slot with its own transfer function.
@@ -197,12 +256,16 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     s.slots = properties;
     for (int k = 0; k < properties; ++k) {
       p.active[k] = k;
-      fill_table(st.tfs[k], k, "transfer function " + std::to_string(k), s);
+      fill_table(st.tfs[k], k, "transfer function " + std::to_string(k), s, st.grey_value,
+                 constant(k));
     }
     const bool pf_mpp = st.fusion == Fusion::PF_MPP || st.fusion == Fusion::PGF_MPP;
-    if (pf_mpp) fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s);
+    if (pf_mpp)
+      fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s, st.grey_value);
     const bool pgf = st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP;
-    s.grads = st.shading || pgf ? properties : 0;
+    // Per component: one gradient per channel; of the norm: one, shared by every slot.
+    p.grad_field = st.gradient_of_norm ? VF_GFIELD_NORM : VF_GFIELD_CHANNELS;
+    s.grads = lit || pgf ? (st.gradient_of_norm ? 1 : properties) : 0;
     if (st.decision == Decision::Fixed) {
       if (st.fixed_index < 0 || st.fixed_index >= properties)
         throw Error("render: fixed index " + std::to_string(st.fixed_index) + " outside 0.." +
@@ -227,7 +290,19 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
               " -D VF_NGRAD=" + std::to_string(s.grads) +
               " -D VF_FUSION=" + std::to_string(p.fusion) +
               " -D VF_DECISION=" + std::to_string(p.decision) +
-              " -D VF_SHADING=" + std::to_string(st.shading ? 1 : 0);
+              " -D VF_SHADING=" + std::to_string(p.shade_model);
+  // Only what differs from the default pipeline is named, so its program keeps its key.
+  if (p.point_lights) s.options += " -D VF_POINT_LIGHTS=1";
+  if (p.attenuate) s.options += " -D VF_ATTEN=1";
+  if (p.depth_cueing) s.options += " -D VF_DEPTH_CUE=1";
+  if (s.grads > 0) {
+    if (p.grad_method != VF_GRAD_SOBEL)
+      s.options += " -D VF_GRAD_METHOD=" + std::to_string(p.grad_method);
+    if (p.grad_field != VF_GFIELD_CHANNELS)
+      s.options += " -D VF_GRAD_FIELD=" + std::to_string(p.grad_field);
+    if (p.grad_otf) s.options += " -D VF_GRAD_OTF=1";
+  }
+  s.otf = s.grads > 0 && p.grad_otf;
   return s;
 }
 
@@ -238,13 +313,25 @@ std::vector<float> density_reference(const RaycastParams& p, const std::vector<f
   return d;
 }
 
-std::vector<float> sobel_reference(const RaycastParams& p, const float* volume) {
+std::vector<float> norm_reference(const RaycastParams& p, const std::vector<float>& planar) {
+  const long n = long(p.dims[0]) * p.dims[1] * p.dims[2];
+  std::vector<float> d(n);
+  for (long i = 0; i < n; ++i) d[i] = vf_norm_at(&p, planar.data(), n, i);
+  return d;
+}
+
+std::vector<float> gradient_reference(const RaycastParams& p, const float* volume, int method) {
   std::vector<float> g(size_t(p.dims[0]) * p.dims[1] * p.dims[2] * 4);
   size_t i = 0;
   for (int z = 0; z < p.dims[2]; ++z)
     for (int y = 0; y < p.dims[1]; ++y)
-      for (int x = 0; x < p.dims[0]; ++x, i += 4) vf_sobel_at(&p, volume, x, y, z, &g[i]);
+      for (int x = 0; x < p.dims[0]; ++x, i += 4)
+        vf_gradient_at(&p, volume, method, x, y, z, &g[i]);
   return g;
+}
+
+std::vector<float> sobel_reference(const RaycastParams& p, const float* volume) {
+  return gradient_reference(p, volume, VF_GRAD_SOBEL);
 }
 
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4) {

@@ -18,6 +18,7 @@ struct Setup {
   int slots = 0;          ///< property volumes sampled (the active ones)
   int grads = 0;          ///< gradient volumes sampled: 0, 1 (density) or slots (channels)
   bool density = false;   ///< material mode: the gradient is that of D = sum alpha_k p_k
+  bool otf = false;       ///< gradients on the fly: no gradient volumes are read
   std::string options;    ///< -D options of this variant
 };
 
@@ -41,6 +42,8 @@ std::vector<uint8_t> occupancy(const BrickRanges& ranges, Setup& setup);
 
 /// Host versions of kernels/raycast_prep.cl (the reference and tests use them).
 std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar);
+std::vector<float> norm_reference(const RaycastParams& p, const std::vector<float>& planar);
+std::vector<float> gradient_reference(const RaycastParams& p, const float* volume, int method);
 std::vector<float> sobel_reference(const RaycastParams& p, const float* volume);
 
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.

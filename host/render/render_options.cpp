@@ -45,6 +45,35 @@ bool is_material_mode(Fusion f) {
   return static_cast<int>(f) <= 2 || f == Fusion::Iso;
 }
 
+const char* shading_model_name(ShadingModel m) {
+  constexpr const char* kNames[] = {"emission-absorption", "phong", "emission", "hybrid"};
+  return kNames[static_cast<int>(m)];
+}
+
+ShadingModel parse_shading_model(const std::string& name) {
+  const std::string want = squash(name);
+  if (want == "emissionabsorption" || want == "volume" || want == "ea")
+    return ShadingModel::EmissionAbsorption;
+  if (want == "phong" || want == "surface") return ShadingModel::Phong;
+  if (want == "emission" || want == "emissiononly") return ShadingModel::EmissionOnly;
+  if (want == "hybrid") return ShadingModel::Hybrid;
+  throw Error("unknown shading model \"" + name +
+              "\" (expected phong, emission-absorption, emission or hybrid)");
+}
+
+const char* gradient_method_name(GradientMethod m) {
+  constexpr const char* kNames[] = {"sobel", "central", "forward", "backward"};
+  return kNames[static_cast<int>(m)];
+}
+
+GradientMethod parse_gradient_method(const std::string& name) {
+  const std::string want = squash(name);
+  for (int k = 0; k < 4; ++k)
+    if (want == gradient_method_name(GradientMethod(k))) return GradientMethod(k);
+  throw Error("unknown gradient method \"" + name +
+              "\" (expected sobel, central, forward or backward)");
+}
+
 const char* decision_name(Decision d) {
   return kDecisionNames[static_cast<int>(d)];
 }

@@ -87,12 +87,28 @@ struct Camera {
   std::array<double, 3> eye = {0, 0, 0}, target = {0, 0, 0}, up = {0, 0, 1};
 };
 
-/// A directional light; direction toward the light in the camera frame (x right, y up, z
-/// toward the viewer), so the default is a headlight.
+/// A directional light, direction toward the light in the camera frame (x right, y up, z
+/// toward the viewer), so the default is a headlight; or a point light at `position` (mm in
+/// the camera frame, origin at the eye or, orthographic, the image-plane centre).
 struct Light {
   std::array<float, 3> direction = {0, 0, 1};
   std::array<float, 3> colour = {1, 1, 1};
+  bool point = false;
+  std::array<float, 3> position = {0, 0, 0};
 };
+
+/// The shading function's model (FUSION.md "Shading functions"; the second paper's
+/// materials): emission + absorption (volume), Phong (surface), emission only (additive,
+/// nothing absorbed), hybrid (surface + volume: lit where |g| is large, emission inside).
+enum class ShadingModel { EmissionAbsorption, Phong, EmissionOnly, Hybrid };
+const char* shading_model_name(ShadingModel m);
+/// "emission-absorption" (or "volume"), "phong" (or "surface"), "emission", "hybrid".
+ShadingModel parse_shading_model(const std::string& name);
+
+/// How gradients are computed, per voxel (precomputed) or per sample (on the fly).
+enum class GradientMethod { Sobel, Central, Forward, Backward };
+const char* gradient_method_name(GradientMethod m);
+GradientMethod parse_gradient_method(const std::string& name);
 
 struct RenderSettings {
   int width = 512, height = 512;
@@ -104,15 +120,32 @@ struct RenderSettings {
   std::vector<Material> materials;    ///< material modes: one per property volume
   std::vector<TransferFunction> tfs;  ///< fusion modes: one per property volume
   TransferFunction study_tf;          ///< PF-MPP / P&GF-MPP: the fused value's TF
-  bool shading = true;                ///< Phong, else emission + absorption
+  bool shading = true;                ///< `model`, else emission + absorption whatever `model` says
+  ShadingModel model = ShadingModel::Phong;
   float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+  float hybrid_gradient = 0.1f;  ///< Hybrid: |g| (per mm) at which a sample is all surface
   std::vector<Light> lights = {Light{}};
-  float step_vox = 0.5f;      ///< sample spacing in voxels
-  double ref_mm = 0;          ///< opacity reference length; 0: the smallest voxel spacing
-  float term_alpha = 0.99f;   ///< early termination threshold; > 1 disables it
-  bool skip_empty = true;     ///< empty-space skipping over 8-voxel bricks (device only)
-  float depth_alpha = 0.5f;   ///< depth = first sample where accumulated alpha passes this
-  float class_slope = 0.25f;  ///< dp/dvoxel giving a class-decision sample full opacity
+  /// Light attenuation att(d) = 1 / (a + b d + c d^2), d in mm: to a point light, or the
+  /// sample's depth for a directional one. {1, 0, 0}: off.
+  std::array<float, 3> attenuation = {1, 0, 0};
+  /// Depth cueing: the colour blends toward the background by depth_cue * clamp((depth -
+  /// near) / (far - near), 0, 1), depth along the view direction. 0: off; near = far = 0:
+  /// the volume's bounding sphere.
+  float depth_cue = 0;
+  double cue_near_mm = 0, cue_far_mm = 0;
+  bool grey_value = false;  ///< value shading: grey (v, v, v) for the colour table's colour
+  /// Constant opacity per property volume (< 0: off): a transfer function's opacity becomes
+  /// this wherever it is above 0; a material's opacity becomes it.
+  std::vector<float> constant_opacity;
+  GradientMethod gradient = GradientMethod::Sobel;
+  bool gradient_on_the_fly = false;  ///< per sample from neighbours, no gradient volumes
+  bool gradient_of_norm = false;     ///< channels: one gradient of |v|, not one per channel
+  float step_vox = 0.5f;             ///< sample spacing in voxels
+  double ref_mm = 0;                 ///< opacity reference length; 0: the smallest voxel spacing
+  float term_alpha = 0.99f;          ///< early termination threshold; > 1 disables it
+  bool skip_empty = true;            ///< empty-space skipping over 8-voxel bricks (device only)
+  float depth_alpha = 0.5f;          ///< depth = first sample where accumulated alpha passes this
+  float class_slope = 0.25f;         ///< dp/dvoxel giving a class-decision sample full opacity
   std::array<float, 4> background = {0, 0, 0, 1};
   float iso = 0.5f;   ///< Iso: the surface value of each visible material's probability
   int iso_steps = 5;  ///< Iso: bisection steps refining each crossing (then a linear zero)

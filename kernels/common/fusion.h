@@ -1,6 +1,6 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
    reference (FUSION.md gives the semantics). The includer first defines the variant hooks
-     vf_decide_opp(p, x, n) -> index, vf_decide_mpp(p, x, n, w), vf_shade(p, m, g, view)
+     vf_decide_opp(p, x, n) -> index, vf_decide_mpp(p, x, n, w), vf_shade(p, m, g, s)
    (the kernel with #if on its -D options, the reference with a switch), so each method below
    reads like its row of the table and compiles to straight-line code in each kernel. */
 #ifndef VOXFUSE_FUSION_H
@@ -75,13 +75,13 @@ VF_FN VfRgba vf_mat_gradient(VF_CONSTANT const RaycastParams* p, const VfSample*
   return m;
 }
 VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s->view);
+  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s->view);
+  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s->view);
+  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s);
 }
 
 #endif

@@ -25,7 +25,7 @@ VF_FN VfVec3 vf_mix_gradient(const VfSample* s, const float* w, vf_int n) {
 VF_FN VfRgba vf_pf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                        const VfSample* s, vf_int n, const float* x) {
   const vf_int j = vf_decide_opp(p, x, n);
-  return vf_shade(p, vf_tf_lookup(p, tf, j, s->v[j]), s->g[j], s->view);
+  return vf_shade(p, vf_tf_lookup(p, tf, j, s->v[j]), s->g[j], s);
 }
 /* 2 PF-MPP / 4 P&GF-MPP: v = sum w v_i, g = sum w g_i, then the study's TF. */
 VF_FN VfRgba vf_pf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
@@ -34,7 +34,7 @@ VF_FN VfRgba vf_pf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   vf_decide_mpp(p, x, n, w);
   float v = 0.0f;
   for (vf_int i = 0; i < n; ++i) v += w[i] * s->v[i];
-  return vf_shade(p, vf_tf_lookup(p, tf, VF_TF_GLOBAL, v), vf_mix_gradient(s, w, n), s->view);
+  return vf_shade(p, vf_tf_lookup(p, tf, VF_TF_GLOBAL, v), vf_mix_gradient(s, w, n), s);
 }
 /* 5 MF-OPP: j = f_opp(alpha of the n materials); shade(m_j, g_j). */
 VF_FN VfRgba vf_mf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
@@ -43,7 +43,7 @@ VF_FN VfRgba vf_mf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   float a[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
   const vf_int j = vf_decide_opp(p, a, n);
-  return vf_shade(p, m[j], s->g[j], s->view);
+  return vf_shade(p, m[j], s->g[j], s);
 }
 /* 6 MF-MPP: m = sum w m_i (colour and opacity), g = sum w g_i, shade(m, g). */
 VF_FN VfRgba vf_mf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
@@ -58,7 +58,7 @@ VF_FN VfRgba vf_mf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
     mix.b += w[i] * m[i].b;
     mix.a += w[i] * m[i].a;
   }
-  return vf_shade(p, mix, vf_mix_gradient(s, w, n), s->view);
+  return vf_shade(p, mix, vf_mix_gradient(s, w, n), s);
 }
 /* 7 SF-MPP: RGBA = sum w_i shade(m_i, g_i), straight colour and opacity mixed separately. */
 VF_FN VfRgba vf_sf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
@@ -68,7 +68,7 @@ VF_FN VfRgba vf_sf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   vf_materials(p, tf, s, n, m, a);
   vf_decide_mpp(p, a, n, w);
   for (vf_int i = 0; i < n; ++i) {
-    const VfRgba c = vf_shade(p, m[i], s->g[i], s->view);
+    const VfRgba c = vf_shade(p, m[i], s->g[i], s);
     mix.r += w[i] * c.r;
     mix.g += w[i] * c.g;
     mix.b += w[i] * c.b;
@@ -82,7 +82,7 @@ VF_FN VfRgba vf_cf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   VfRgba m[VF_RC_MAX_PROPS];
   float a[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
-  for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s->view);
+  for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s);
   for (vf_int i = 0; i < n; ++i) a[i] = m[i].a;
   return m[vf_decide_opp(p, a, n)];
 }
@@ -93,7 +93,7 @@ VF_FN VfRgba vf_cf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   VfRgba m[VF_RC_MAX_PROPS], mix = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
   float a[VF_RC_MAX_PROPS], w[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
-  for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s->view);
+  for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s);
   for (vf_int i = 0; i < n; ++i) a[i] = m[i].a;
   vf_decide_mpp(p, a, n, w);
   for (vf_int i = 0; i < n; ++i) {

@@ -31,6 +31,20 @@
 #define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
 #define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
 #define VF_DECISION_FIXED 2        /* OPP a fixed index; MPP fixed weights */
+/* Shading models (-D VF_SHADING=...): 0 and 1 keep their old meaning. */
+#define VF_SHADE_EA 0       /* emission + absorption: the material's colour, unlit */
+#define VF_SHADE_PHONG 1    /* surface: Phong with the lights */
+#define VF_SHADE_EMISSION 2 /* emission only: additive, nothing absorbed */
+#define VF_SHADE_HYBRID 3   /* surface + volume: Phong where |g| is large, emission inside */
+/* Gradient methods (-D VF_GRAD_METHOD=...) and the fields they differentiate
+   (-D VF_GRAD_FIELD=...). */
+#define VF_GRAD_SOBEL 0
+#define VF_GRAD_CENTRAL 1
+#define VF_GRAD_FORWARD 2
+#define VF_GRAD_BACKWARD 3
+#define VF_GFIELD_CHANNELS 0 /* one gradient per slot (per component) */
+#define VF_GFIELD_DENSITY 1  /* D = sum alpha_k p_k (material modes) */
+#define VF_GFIELD_NORM 2     /* |v| = sqrt(sum v_k^2) over the slots, shared by every slot */
 
 typedef struct {
   float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
@@ -61,7 +75,17 @@ typedef struct {
   float light_col[VF_RC_MAX_LIGHTS][4];   /* its rgb intensity */
   float iso;                              /* iso mode: the surface value of every p_k */
   vf_int iso_steps;                       /* iso mode: bisection steps per crossing */
-  float iso_pad[2];
+  vf_int grad_method;                     /* VF_GRAD_* */
+  vf_int grad_field;                      /* VF_GFIELD_* */
+  vf_int grad_otf;                        /* 1: gradients on the fly (reference only) */
+  vf_int shade_model;                     /* VF_SHADE_* (reference only) */
+  vf_int point_lights;                    /* some light_dir[l][3] is 1 (a position) */
+  vf_int attenuate, depth_cueing;         /* light attenuation, depth cueing on */
+  vf_int shade_pad;
+  float atten[4];     /* a, b, c of att(d) = 1 / (a + b d + c d^2) */
+  float cue[4];       /* depth cueing: near depth, 1 / (far - near), strength */
+  float hybrid_inv_g; /* hybrid: 1 / the |g| at which a sample is all surface */
+  float shade_pad2[3];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */
@@ -205,6 +229,9 @@ typedef struct {
   float gmag[VF_RC_MAX_PROPS]; /* |g| interpolated from the precomputed magnitudes */
   VfVec3 view;                 /* unit vector toward the viewer */
   float dt_vox;                /* voxel distance from the previous sample */
+  VfVec3 vpos;                 /* voxel position (gradients on the fly) */
+  VfVec3 wpos;                 /* world position, mm (point lights) */
+  float depth;                 /* mm along the view direction (depth cueing, attenuation) */
 } VfSample;
 
 /* Samples n property slots (planar volumes of nvox voxels) at l. */

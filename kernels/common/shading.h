@@ -1,5 +1,9 @@
-/* Shading functions of a sample, shared by kernels/raycast.cl and the reference: Phong with
-   directional lights, the normal taken from the gradient and turned to face the viewer. */
+/* Shading functions of a sample, shared by kernels/raycast.cl and the reference (FUSION.md
+   "Shading functions"): Phong with directional lights (the default, vf_phong), Phong with
+   point lights and / or light attenuation (vf_phong_lit), the hybrid surface + volume
+   material (vf_hybrid), depth cueing (vf_depth_cue) and the additive compositing of
+   emission-only shading (vf_emit). The normal is taken from the gradient and turned to face
+   the viewer. Arguments named `point` / `atten` are build-time constants in the kernel. */
 #ifndef VOXFUSE_SHADING_H
 #define VOXFUSE_SHADING_H
 
@@ -25,6 +29,72 @@ VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, Vf
     b += p->light_col[l][2] * (diff * m.b + spec);
   }
   return vf_rgba(vf_clamp01(r), vf_clamp01(gg), vf_clamp01(b), m.a);
+}
+
+/* att(d) = 1 / (a + b d + c d^2), never above 1 / a's floor of 1e-6. */
+VF_FN float vf_attenuation(VF_CONSTANT const RaycastParams* p, float d) {
+  return 1.0f / vf_max(p->atten[0] + d * (p->atten[1] + d * p->atten[2]), 1e-6f);
+}
+
+/* Phong as above with, when `point`, lights whose light_dir[l][3] is 1 placed at light_dir[l]
+   (world mm; L = normalize(light - x), d = |light - x|) next to directional ones (w = 0,
+   d = the sample's depth along the view direction), and when `atten`, each light's
+   contribution scaled by att(d). x is the sample's world position. */
+VF_FN VfRgba vf_phong_lit(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view,
+                          VfVec3 x, float depth, vf_int point, vf_int atten) {
+  if (!(m.a > 0.0f)) return m;
+  const float len = vf_length(g);
+  VfVec3 n = len > 1e-20f ? vf_scale(g, 1.0f / len) : view;
+  if (vf_dot(n, view) < 0.0f) n = vf_scale(n, -1.0f);
+  float r = p->ka * m.r, gg = p->ka * m.g, b = p->ka * m.b;
+  for (vf_int l = 0; l < p->lights; ++l) {
+    VfVec3 L = vf_load3(p->light_dir[l]);
+    float d = depth;
+    if (point) {
+      const float w = p->light_dir[l][3]; /* 1: a position, 0: a direction */
+      const VfVec3 t = vf_add(L, vf_scale(x, -w));
+      const float tl = vf_length(t);
+      L = tl > 1e-20f ? vf_scale(t, 1.0f / tl) : view;
+      d = w * tl + (1.0f - w) * depth;
+    }
+    const float a = atten ? vf_attenuation(p, d) : 1.0f;
+    const float diff = p->kd * vf_max(vf_dot(n, L), 0.0f);
+    const VfVec3 h = vf_add(L, view);
+    const float hl = vf_length(h);
+    const float nh = hl > 1e-20f ? vf_max(vf_dot(n, h) / hl, 0.0f) : 0.0f;
+    const float spec = p->ks * vf_powf(nh, p->shininess);
+    r += a * p->light_col[l][0] * (diff * m.r + spec);
+    gg += a * p->light_col[l][1] * (diff * m.g + spec);
+    b += a * p->light_col[l][2] * (diff * m.b + spec);
+  }
+  return vf_rgba(vf_clamp01(r), vf_clamp01(gg), vf_clamp01(b), m.a);
+}
+
+/* The second paper's hybrid (surface + volume) material: the lit surface colour where the
+   gradient is strong, the material's own emission in homogeneous interiors,
+   C = (1 - s) c + s lit, s = clamp(|g| / hybrid_gradient, 0, 1). */
+VF_FN VfRgba vf_hybrid(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, VfRgba lit) {
+  const float s = vf_clamp01(vf_length(g) * p->hybrid_inv_g);
+  return vf_rgba(m.r + s * (lit.r - m.r), m.g + s * (lit.g - m.g), m.b + s * (lit.b - m.b), m.a);
+}
+
+/* Depth cueing: the colour blends toward the background's with the sample's depth along the
+   view direction, by cue_strength * clamp((depth - near) / (far - near), 0, 1). */
+VF_FN VfRgba vf_depth_cue(VF_CONSTANT const RaycastParams* p, VfRgba m, float depth) {
+  const float f = p->cue[2] * vf_clamp01((depth - p->cue[0]) * p->cue[1]);
+  return vf_rgba(m.r + f * (p->background[0] - m.r), m.g + f * (p->background[1] - m.g),
+                 m.b + f * (p->background[2] - m.b), m.a);
+}
+
+/* Emission only: a segment of length_ratio reference lengths adds c alpha length_ratio, with
+   no absorption of what lies behind it; the accumulated alpha still records coverage (for the
+   alpha channel and depth) but dims nothing. */
+VF_FN void vf_emit(VfRgba* acc, VfRgba s, float length_ratio) {
+  const float e = vf_max(s.a, 0.0f) * length_ratio;
+  acc->r += e * s.r;
+  acc->g += e * s.g;
+  acc->b += e * s.b;
+  acc->a += (1.0f - acc->a) * vf_correct_alpha(s.a, length_ratio);
 }
 
 #endif
