@@ -23,8 +23,8 @@
 #ifndef VF_GRAD_METHOD
 #define VF_GRAD_METHOD 0
 #endif
-#ifndef VF_GRAD_FIELD
-#define VF_GRAD_FIELD 0
+#ifndef VF_GRAD_FIELD /* the density in the first paper's modes, else per channel */
+#define VF_GRAD_FIELD (VF_FUSION <= VF_FUSION_CLASS ? VF_GFIELD_DENSITY : VF_GFIELD_CHANNELS)
 #endif
 #ifndef VF_GRAD_OTF
 #define VF_GRAD_OTF 0

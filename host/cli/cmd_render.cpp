@@ -30,6 +30,10 @@ struct RenderOptions {
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
+  std::string shading = "phong", gradient = "sobel";
+  bool gradient_otf = false, gradient_norm = false, grey = false;
+  float depth_cue = 0;
+  std::vector<float> attenuation, point_light;
   int turntable = 0;         // frames around the azimuth; 0: one image
   std::vector<int> preview;  // --preview [F]: F (default 2) given, or empty
   int preview_factor = 0;    // 0: no preview
@@ -184,6 +188,18 @@ void run(const RenderOptions& o, const Globals& g) {
   st.step_vox = o.step;
   st.iso = o.iso;
   st.shading = !o.no_shading;
+  st.model = parse_shading_model(o.shading);
+  st.gradient = parse_gradient_method(o.gradient);
+  st.gradient_on_the_fly = o.gradient_otf;
+  st.gradient_of_norm = o.gradient_norm;
+  st.grey_value = o.grey;
+  st.depth_cue = o.depth_cue;
+  if (!o.attenuation.empty())
+    st.attenuation = {o.attenuation[0], o.attenuation[1], o.attenuation[2]};
+  if (!o.point_light.empty()) {
+    st.lights[0].point = true;
+    st.lights[0].position = {o.point_light[0], o.point_light[1], o.point_light[2]};
+  }
   if (o.no_early) st.term_alpha = 2;
   st.weights = o.weights;
   st.fixed_index = o.index;
@@ -266,6 +282,22 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_flag("--ortho", o->ortho, "Orthographic camera");
   cmd->add_flag("--no-shading", o->no_shading, "Emission + absorption only (no Phong)");
   cmd->add_flag("--no-early", o->no_early, "Disable early ray termination");
+  cmd->add_option("--shading", o->shading, "phong, emission-absorption, emission or hybrid")
+      ->capture_default_str();
+  cmd->add_flag("--grey", o->grey, "Value shading: grey levels instead of the colour table");
+  cmd->add_option("--depth-cue", o->depth_cue, "Depth cueing strength in [0, 1] (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--attenuation", o->attenuation, "a b c of 1 / (a + b d + c d^2), d in mm")
+      ->expected(3);
+  cmd->add_option("--point-light", o->point_light,
+                  "The light as a point at x y z mm in the camera frame (z toward the viewer)")
+      ->expected(3);
+  cmd->add_option("--gradient", o->gradient, "sobel, central, forward or backward")
+      ->capture_default_str();
+  cmd->add_flag("--gradient-on-the-fly", o->gradient_otf,
+                "Gradients per sample from neighbours (no gradient volumes)");
+  cmd->add_flag("--gradient-norm", o->gradient_norm,
+                "Channels: one gradient of the norm, not one per channel");
   cmd->add_option("--turntable", o->turntable,
                   "Render N frames 360/N degrees apart in azimuth into -o (a folder, default "
                   "turntable/) as frame_000.png ...");
@@ -280,9 +312,30 @@ void add_render(CLI::App& app, Globals& g) {
     o->preview_factor = preview->count() > 0 ? (bare ? 2 : o->preview[0]) : 0;
     o->out_given = cmd->get_option("--out")->count() > 0;
     o->channel_only_given.clear();
-    for (const char* name : {"--probs", "--mode", "--decision", "--weights", "--index", "--tf",
-                             "--material", "--size", "--azimuth", "--elevation", "--fov", "--zoom",
-                             "--step", "--ortho", "--no-shading", "--no-early"})
+    for (const char* name : {"--probs",
+                             "--mode",
+                             "--decision",
+                             "--weights",
+                             "--index",
+                             "--tf",
+                             "--material",
+                             "--size",
+                             "--azimuth",
+                             "--elevation",
+                             "--fov",
+                             "--zoom",
+                             "--step",
+                             "--ortho",
+                             "--no-shading",
+                             "--no-early",
+                             "--shading",
+                             "--grey",
+                             "--depth-cue",
+                             "--attenuation",
+                             "--point-light",
+                             "--gradient",
+                             "--gradient-on-the-fly",
+                             "--gradient-norm"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

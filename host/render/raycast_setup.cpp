@@ -298,7 +298,8 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   if (s.grads > 0) {
     if (p.grad_method != VF_GRAD_SOBEL)
       s.options += " -D VF_GRAD_METHOD=" + std::to_string(p.grad_method);
-    if (p.grad_field != VF_GFIELD_CHANNELS)
+    // The kernel infers the density from the fusion; only the norm is named.
+    if (p.grad_field == VF_GFIELD_NORM)
       s.options += " -D VF_GRAD_FIELD=" + std::to_string(p.grad_field);
     if (p.grad_otf) s.options += " -D VF_GRAD_OTF=1";
   }

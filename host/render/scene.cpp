@@ -154,9 +154,15 @@ struct Reader {
     std::vector<Light> out;
     for (size_t i = 0; i < j.size(); ++i) {
       const std::string p = at(path, i);
-      keys(j[i], p, {"direction", "colour"});
+      keys(j[i], p, {"direction", "position", "colour"});
       Light l;
+      if (j[i].contains("direction") && j[i].contains("position"))
+        fail(p, "a light has a direction (directional) or a position (point), not both");
       if (j[i].contains("direction")) l.direction = rgb(j[i]["direction"], key(p, "direction"));
+      if (j[i].contains("position")) {
+        l.point = true;
+        l.position = rgb(j[i]["position"], key(p, "position"));
+      }
       if (j[i].contains("colour")) l.colour = rgb(j[i]["colour"], key(p, "colour"));
       out.push_back(l);
     }
@@ -165,7 +171,28 @@ struct Reader {
   }
   void preferences(const json& j, const std::string& path, ScenePreferences& p) const {
     keys(j, path,
-         {"step", "early_termination", "skip_empty", "ref_mm", "depth_alpha", "background"});
+         {"step", "early_termination", "skip_empty", "ref_mm", "depth_alpha", "background",
+          "gradient"});
+    if (j.contains("gradient")) {
+      const json& g = j["gradient"];
+      const std::string gp = key(path, "gradient");
+      keys(g, gp, {"method", "on_the_fly", "of"});
+      if (g.contains("method")) {
+        try {
+          p.gradient = parse_gradient_method(string(g["method"], key(gp, "method")));
+        } catch (const Error& e) {
+          fail(key(gp, "method"), e.what());
+        }
+      }
+      if (g.contains("on_the_fly"))
+        p.gradient_on_the_fly = boolean(g["on_the_fly"], key(gp, "on_the_fly"));
+      if (g.contains("of")) {
+        const std::string of = string(g["of"], key(gp, "of"));
+        if (of != "components" && of != "norm")
+          fail(key(gp, "of"), "expected \"components\" or \"norm\", got \"" + of + "\"");
+        p.gradient_of_norm = of == "norm";
+      }
+    }
     if (j.contains("step")) p.step_vox = float(positive(j["step"], key(path, "step")));
     if (j.contains("early_termination")) {
       const json& e = j["early_termination"];
@@ -192,16 +219,52 @@ struct Reader {
     }
   }
   void shading(const json& j, const std::string& path, SceneShading& s) const {
-    keys(j, path, {"model", "ka", "kd", "ks", "shininess"});
+    keys(j, path,
+         {"model", "ka", "kd", "ks", "shininess", "hybrid_gradient", "colour", "depth_cue",
+          "attenuation"});
     if (j.contains("model")) {
       const std::string m = string(j["model"], key(path, "model"));
-      if (m == "phong")
-        s.phong = true;
-      else if (m == "emission-absorption")
-        s.phong = false;
-      else
-        fail(key(path, "model"),
-             "unknown shading model \"" + m + "\" (expected phong or emission-absorption)");
+      try {
+        s.model = parse_shading_model(m);
+      } catch (const Error& e) {
+        fail(key(path, "model"), e.what());
+      }
+      s.phong = s.model == ShadingModel::Phong || s.model == ShadingModel::Hybrid;
+    }
+    if (j.contains("hybrid_gradient"))
+      s.hybrid_gradient = float(positive(j["hybrid_gradient"], key(path, "hybrid_gradient")));
+    if (j.contains("colour")) {
+      const std::string c = string(j["colour"], key(path, "colour"));
+      if (c != "table" && c != "value")
+        fail(key(path, "colour"), "expected \"table\" or \"value\", got \"" + c + "\"");
+      s.grey_value = c == "value";
+    }
+    if (j.contains("depth_cue")) {
+      // A strength in [0, 1], or {"strength", "near", "far"} (mm along the view direction).
+      const json& d = j["depth_cue"];
+      const std::string dp = key(path, "depth_cue");
+      const json& sj = d.is_object() ? d.value("strength", json(1.0)) : d;
+      if (d.is_object()) {
+        keys(d, dp, {"strength", "near", "far"});
+        if (d.contains("near") != d.contains("far")) fail(dp, "give both near and far, or neither");
+        if (d.contains("near")) {
+          s.cue_near_mm = number(d["near"], key(dp, "near"));
+          s.cue_far_mm = number(d["far"], key(dp, "far"));
+          if (!(s.cue_near_mm >= 0 && s.cue_far_mm > s.cue_near_mm))
+            fail(dp, "needs 0 <= near < far");
+        }
+      }
+      const std::string sp = d.is_object() ? key(dp, "strength") : dp;
+      const double v = number(sj, sp);
+      if (!(v >= 0 && v <= 1)) fail(sp, "must lie in [0, 1], got " + sj.dump());
+      s.depth_cue = float(v);
+    }
+    if (j.contains("attenuation")) {
+      const std::string ap = key(path, "attenuation");
+      const auto a = numbers(j["attenuation"], ap, 3);
+      if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
+        fail(ap, "a, b, c of 1 / (a + b d + c d^2) must be >= 0 and not all 0");
+      s.attenuation = {float(a[0]), float(a[1]), float(a[2])};
     }
     if (j.contains("ka")) s.ka = float(number(j["ka"], key(path, "ka")));
     if (j.contains("kd")) s.kd = float(number(j["kd"], key(path, "kd")));
@@ -240,13 +303,20 @@ struct Reader {
       expect(o.is_array(), o, op, "an array of objects");
       for (size_t i = 0; i < o.size(); ++i) {
         const std::string p = at(op, i);
-        keys(o[i], p, {"name", "file", "tf"});
+        keys(o[i], p, {"name", "file", "tf", "constant_opacity"});
         SceneObject ob;
         if (!o[i].contains("file")) fail(p, "missing key \"file\"");
         ob.file = file(o[i]["file"], key(p, "file"));
         ob.name = o[i].contains("name") ? string(o[i]["name"], key(p, "name"))
                                         : fs::path(ob.file).filename().string();
         if (o[i].contains("tf")) ob.tf = tf(o[i]["tf"], key(p, "tf"));
+        if (o[i].contains("constant_opacity")) {
+          const std::string cp = key(p, "constant_opacity");
+          const double a = number(o[i]["constant_opacity"], cp);
+          if (!(a >= 0 && a <= 1))
+            fail(cp, "must lie in [0, 1], got " + o[i]["constant_opacity"].dump());
+          ob.constant_opacity = float(a);
+        }
         ob.view = c.view;
         c.objects.push_back(std::move(ob));
       }
@@ -545,7 +615,17 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.fixed_index = c.fixed_index;
     st.camera = c.view.camera;
     st.lights = c.view.lights;
-    st.shading = c.view.shading.phong;
+    st.shading = true;
+    st.model = c.view.shading.model;
+    st.hybrid_gradient = c.view.shading.hybrid_gradient;
+    st.grey_value = c.view.shading.grey_value;
+    st.depth_cue = c.view.shading.depth_cue;
+    st.cue_near_mm = c.view.shading.cue_near_mm;
+    st.cue_far_mm = c.view.shading.cue_far_mm;
+    st.attenuation = c.view.shading.attenuation;
+    st.gradient = c.view.prefs.gradient;
+    st.gradient_on_the_fly = c.view.prefs.gradient_on_the_fly;
+    st.gradient_of_norm = c.view.prefs.gradient_of_norm;
     st.ka = c.view.shading.ka;
     st.kd = c.view.shading.kd;
     st.ks = c.view.shading.ks;
@@ -559,6 +639,10 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     if (materials) {
       st.materials = c.materials;
     } else {
+      bool constant = false;
+      for (const auto& o : c.objects) constant = constant || o.constant_opacity >= 0;
+      for (size_t k = 0; constant && k < c.objects.size(); ++k)
+        st.constant_opacity.push_back(c.objects[k].constant_opacity);
       for (size_t k = 0; k < c.objects.size(); ++k)
         st.tfs.push_back(c.objects[k].tf ? *c.objects[k].tf
                                          : default_transfer_function(study.channels[k], int(k)));

@@ -25,12 +25,23 @@ struct ScenePreferences {
   double ref_mm = 0;         ///< opacity reference length; 0: the smallest spacing
   float depth_alpha = 0.5f;  ///< depth of a pixel = where accumulated opacity passes this
   std::array<float, 4> background = {0, 0, 0, 1};  ///< straight rgb + alpha
+  /// The object preference "type of gradient vector calculation" (second paper), per cluster.
+  GradientMethod gradient = GradientMethod::Sobel;
+  bool gradient_on_the_fly = false;
+  bool gradient_of_norm = false;  ///< several channels: one gradient of |v|
 };
 
-/// Shading of a cluster: Phong with the lights in force, or emission + absorption.
+/// Shading of a cluster: the material model (Phong / surface, emission-absorption, emission
+/// only, hybrid) with the lights in force and the shading function's options.
 struct SceneShading {
-  bool phong = true;
+  bool phong = true;  ///< the model is lit (Phong or hybrid)
+  ShadingModel model = ShadingModel::Phong;
   float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+  float hybrid_gradient = 0.1f;
+  bool grey_value = false;  ///< "colour": "value" (grey) instead of "table"
+  float depth_cue = 0;      ///< strength; 0: off
+  double cue_near_mm = 0, cue_far_mm = 0;
+  std::array<float, 3> attenuation = {1, 0, 0};
 };
 
 /// What every level resolves to after inheritance.
@@ -46,6 +57,7 @@ struct SceneObject {
   std::string name;
   std::string file;                    ///< resolved against the scene file's folder
   std::optional<TransferFunction> tf;  ///< absent: a ramp from the volume's median to p99
+  float constant_opacity = -1;         ///< >= 0: the TF's opacity fixed at this where > 0
   SceneView view;                      ///< inherited from its cluster (objects set none)
 };
 
