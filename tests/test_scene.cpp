@@ -409,3 +409,106 @@ TEST(Scene, CommandLineRendersSceneTurntableAndPreview) {
       << "with --turntable, -o is a folder";
   EXPECT_FALSE(fs::exists(f.dir + "/t.png"));
 }
+
+TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
+  const Files f;
+  const Scene s = f.parse(R"({
+  "shading": {"model": "hybrid", "hybrid_gradient": 0.3, "colour": "value",
+              "depth_cue": {"strength": 0.7, "near": 10, "far": 90},
+              "attenuation": [1, 0.02, 0.001]},
+  "lights": [{"position": [10, 0, 5], "colour": [1, 0.9, 0.8]}, {"direction": [0, 1, 1]}],
+  "preferences": {"gradient": {"method": "central", "on_the_fly": true, "of": "norm"}},
+  "clusters": [
+    {"objects": [{"file": "a.nii.gz", "constant_opacity": 0.25}, {"file": "b.nii.gz"}],
+     "fusion": {"method": "SF-MPP"}},
+    {"objects": [{"file": "a.nii.gz"}], "fusion": {"method": "PF-OPP"},
+     "shading": {"model": "emission", "depth_cue": 0.5},
+     "preferences": {"gradient": {"method": "forward"}}}]})");
+  const SceneCluster& a = s.clusters[0];
+  EXPECT_EQ(a.view.shading.model, ShadingModel::Hybrid);
+  EXPECT_TRUE(a.view.shading.phong);
+  EXPECT_FLOAT_EQ(a.view.shading.hybrid_gradient, 0.3f);
+  EXPECT_TRUE(a.view.shading.grey_value);
+  EXPECT_FLOAT_EQ(a.view.shading.depth_cue, 0.7f);
+  EXPECT_DOUBLE_EQ(a.view.shading.cue_near_mm, 10);
+  EXPECT_DOUBLE_EQ(a.view.shading.cue_far_mm, 90);
+  EXPECT_FLOAT_EQ(a.view.shading.attenuation[1], 0.02f);
+  ASSERT_EQ(a.view.lights.size(), 2u);
+  EXPECT_TRUE(a.view.lights[0].point);
+  EXPECT_FLOAT_EQ(a.view.lights[0].position[0], 10);
+  EXPECT_FALSE(a.view.lights[1].point);
+  EXPECT_EQ(a.view.prefs.gradient, GradientMethod::Central);
+  EXPECT_TRUE(a.view.prefs.gradient_on_the_fly);
+  EXPECT_TRUE(a.view.prefs.gradient_of_norm);
+  EXPECT_FLOAT_EQ(a.objects[0].constant_opacity, 0.25f);
+  EXPECT_LT(a.objects[1].constant_opacity, 0);
+  // The second cluster overrides the model, the strength and the method, inherits the rest.
+  const SceneCluster& b = s.clusters[1];
+  EXPECT_EQ(b.view.shading.model, ShadingModel::EmissionOnly);
+  EXPECT_FALSE(b.view.shading.phong);
+  EXPECT_FLOAT_EQ(b.view.shading.depth_cue, 0.5f);
+  EXPECT_DOUBLE_EQ(b.view.shading.cue_far_mm, 90);
+  EXPECT_TRUE(b.view.shading.grey_value);
+  EXPECT_EQ(b.view.prefs.gradient, GradientMethod::Forward);
+  EXPECT_TRUE(b.view.prefs.gradient_on_the_fly);
+  // Errors name the JSON path.
+  auto with = [](const std::string& extra) {
+    return R"({"clusters": [{"objects": [{"file": "a.nii.gz"}], "fusion": {"method": "PF-OPP"}, )" +
+           extra + "}]}";
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {with(R"("shading": {"model": "toon"})"),
+       "scene.json: clusters[0].shading.model: unknown shading model \"toon\""},
+      {with(R"("shading": {"colour": "rainbow"})"),
+       "scene.json: clusters[0].shading.colour: expected \"table\" or \"value\""},
+      {with(R"("shading": {"depth_cue": 2})"),
+       "scene.json: clusters[0].shading.depth_cue: must lie in [0, 1], got 2"},
+      {with(R"("shading": {"depth_cue": {"near": 5}})"),
+       "scene.json: clusters[0].shading.depth_cue: give both near and far, or neither"},
+      {with(R"("shading": {"attenuation": [0, 0, 0]})"),
+       "scene.json: clusters[0].shading.attenuation: a, b, c of 1 / (a + b d + c d^2) must be"},
+      {with(R"("lights": [{"direction": [0, 0, 1], "position": [0, 0, 0]}])"),
+       "scene.json: clusters[0].lights[0]: a light has a direction (directional) or a position"},
+      {with(R"("preferences": {"gradient": {"method": "sobol"}})"),
+       "scene.json: clusters[0].preferences.gradient.method: unknown gradient method \"sobol\""},
+      {with(R"("preferences": {"gradient": {"of": "sum"}})"),
+       "scene.json: clusters[0].preferences.gradient.of: expected \"components\" or \"norm\""},
+      {R"({"clusters": [{"objects": [{"file": "a.nii.gz", "constant_opacity": 3}], "fusion": {"method": "PF-OPP"}}]})",
+       "scene.json: clusters[0].objects[0].constant_opacity: must lie in [0, 1], got 3"},
+  };
+  for (const auto& [text, want] : cases) {
+    const std::string got = f.error(text);
+    EXPECT_EQ(got.substr(0, want.size()), want) << "scene: " << text;
+    EXPECT_EQ(got.find('\n'), std::string::npos) << got;
+  }
+}
+
+TEST(Scene, ShadingOptionsReachTheRenderer) {
+  // The same cluster with and without depth cueing toward a blue background, and with a
+  // constant opacity: each changes the image, so the scene's keys reach the settings.
+  const Files f;
+  auto scene = [](const std::string& shading, const std::string& object) {
+    return R"({"output": {"size": [32, 32]}, "preferences": {"background": [0, 0, 1]},
+      "clusters": [{"objects": [{"file": "a.nii.gz", "tf": {"points": [[0, 1, 0, 0, 0],
+      [0.5, 1, 0.5, 0, 0.3]]})" +
+           object + R"(}], "fusion": {"method": "PF-OPP"}, "shading": {)" + shading + "}}]}";
+  };
+  auto device = Device::open();
+  auto differ = [](const Image& a, const Image& b) {
+    double m = 0;
+    for (size_t i = 0; i < a.rgba.size(); ++i)
+      m = std::max(m, double(std::fabs(a.rgba[i] - b.rgba[i])));
+    return m;
+  };
+  const Image plain = SceneRenderer(device, f.parse(scene(R"("model": "phong")", ""))).render();
+  const Image cued =
+      SceneRenderer(device, f.parse(scene(R"("model": "phong", "depth_cue": 1)", ""))).render();
+  const Image constant =
+      SceneRenderer(device, f.parse(scene(R"("model": "phong")", R"(, "constant_opacity": 1)")))
+          .render();
+  const Image emission =
+      SceneRenderer(device, f.parse(scene(R"("model": "emission")", ""))).render();
+  EXPECT_GT(differ(plain, cued), 0.05);
+  EXPECT_GT(differ(plain, constant), 0.05);
+  EXPECT_GT(differ(plain, emission), 0.05);
+}
