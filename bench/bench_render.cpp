@@ -3,7 +3,8 @@
 // paper's modes) and, when ../shared/data/sri24 exists, on SRI24: one scalar volume (the
 // scene bench/peers/vtk_raycast.py renders with VTK) and the three channels with every
 // fusion method; and the iso-surface mode on the phantom's kidney surfaces ("phantom-iso")
-// at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU). Each
+// at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU); and
+// gradients precomputed against on the fly ("gradients", phantom and SRI24 T1). Each
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
@@ -48,13 +49,14 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
   std::printf(
       "%s    {\"name\": \"%s\", \"fusion\": \"%s\", \"grid\": [%lld, %lld, %lld], "
       "\"size\": [%d, %d], \"step_vox\": %.2f, \"shading\": %s, \"early_termination\": %s, "
-      "\"empty_space_skipping\": %s, "
+      "\"empty_space_skipping\": %s, \"gradient\": \"%s\", \"on_the_fly\": %s, "
       "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"fps\": %.1f, "
       "\"Msamples\": %.2f, \"Msamples_per_s\": %.1f}",
       first ? "" : ",\n", name.c_str(), fusion_name(st.fusion), (long long)g.dims[0],
       (long long)g.dims[1], (long long)g.dims[2], st.width, st.height, st.step_vox,
       st.shading ? "true" : "false", st.term_alpha <= 1 ? "true" : "false",
-      st.skip_empty ? "true" : "false", s.min, s.median, s.n, 1e3 / s.median, msamples,
+      st.skip_empty ? "true" : "false", gradient_method_name(st.gradient),
+      st.gradient_on_the_fly ? "true" : "false", s.min, s.median, s.n, 1e3 / s.median, msamples,
       msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
@@ -121,6 +123,36 @@ int main(int argc, char** argv) {
       run_case(r, st, "phantom", ph.study.grid, o, first);
       if (f != Fusion::Composed || o.quick) continue;
       ablations(r, st, "phantom", ph.study.grid, o, first);
+    }
+  }
+
+  // Gradients precomputed (float4 volumes, interpolated) against on the fly (differences of
+  // trilinear samples in the ray loop), Sobel and central, on the phantom (the density's
+  // gradient, shaded composed) and SRI24's T1 (the channel's, PF-OPP).
+  if (o.only.empty() || o.only == "gradients") {
+    const Phantom ph = make_phantom(PhantomParams{});
+    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    RenderSettings st = base;
+    st.materials = phantom_materials();
+    for (GradientMethod m : {GradientMethod::Sobel, GradientMethod::Central})
+      for (bool otf : {false, true}) {
+        st.gradient = m;
+        st.gradient_on_the_fly = otf;
+        run_case(r, st, "gradients", ph.study.grid, o, first);
+      }
+    const std::string sdir = o.data + "/sri24";
+    if (!o.quick && std::filesystem::exists(sdir + "/spgr.nii.gz")) {
+      const Study sri = load_study({sdir + "/spgr.nii.gz"});
+      VolumeRenderer rs(device, sri.grid, sri.channels[0].to_float(), 1);
+      RenderSettings ss = base;
+      ss.fusion = Fusion::PF_OPP;
+      ss.tfs = {t1_tf()};
+      for (GradientMethod m : {GradientMethod::Sobel, GradientMethod::Central})
+        for (bool otf : {false, true}) {
+          ss.gradient = m;
+          ss.gradient_on_the_fly = otf;
+          run_case(rs, ss, "gradients", sri.grid, o, first);
+        }
     }
   }
 
