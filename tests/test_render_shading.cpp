@@ -7,11 +7,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include "common/gradient.h"
 #include "common/shading.h"
 #include "render/raycast_setup.hpp"
 #include "render_test_util.hpp"
+#include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/render.hpp"
 
@@ -473,4 +475,26 @@ TEST(RenderShading, BadShadingSettingsAreOneLineErrors) {
   EXPECT_EQ(parse_shading_model("surface"), ShadingModel::Phong);
   EXPECT_EQ(parse_shading_model("Emission-Absorption"), ShadingModel::EmissionAbsorption);
   EXPECT_EQ(parse_gradient_method("Central"), GradientMethod::Central);
+}
+
+TEST(RenderShading, CommandLineTakesTheShadingAndGradientFlags) {
+  const std::string dir = test::scratch_dir();
+  const std::string cli = VOXFUSE_CLI;
+  ASSERT_EQ(
+      std::system((cli + " phantom -q --dims 40 36 48 -o " + dir + "/ph > /dev/null").c_str()), 0);
+  const std::string render = cli + " render -q --size 48 40 --probs " + dir + "/ph";
+  ASSERT_EQ(std::system((render + " -o " + dir + "/plain.exr > /dev/null").c_str()), 0);
+  ASSERT_EQ(std::system((render +
+                         " --shading hybrid --point-light 30 10 0 --attenuation 1 0.01 0"
+                         " --depth-cue 0.5 --gradient central --gradient-on-the-fly -o " +
+                         dir + "/lit.exr > /dev/null")
+                            .c_str()),
+            0);
+  const Image plain = read_image(dir + "/plain.exr"), lit = read_image(dir + "/lit.exr");
+  ASSERT_EQ(lit.width, 48);
+  for (float v : lit.rgba) ASSERT_FALSE(std::isnan(v));
+  EXPECT_GT(max_diff(plain, lit), 0.05) << "the flags reach the renderer";
+  EXPECT_NE(std::system((render + " --shading toon -o " + dir + "/x.png 2> /dev/null").c_str()), 0);
+  EXPECT_NE(std::system((render + " --gradient sobol -o " + dir + "/x.png 2> /dev/null").c_str()),
+            0);
 }
