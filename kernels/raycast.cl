@@ -29,8 +29,9 @@
 #ifndef VF_GRAD_OTF
 #define VF_GRAD_OTF 0
 #endif
-/* Lit models read gradients; the sample's position is needed by point lights, attenuation,
-   depth cueing and gradients on the fly. */
+/* Lit models read gradients. The sample's world position and depth serve point lights,
+   attenuation and depth cueing; its voxel position (always set, dropped where unread)
+   gradients on the fly. */
 #define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
 #define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
 #include "common/gradient.h"
