@@ -30,8 +30,7 @@
 #define VF_GRAD_OTF 0
 #endif
 /* Lit models read gradients. The sample's world position and depth serve point lights,
-   attenuation and depth cueing; its voxel position (always set, dropped where unread)
-   gradients on the fly. */
+   attenuation and depth cueing; its voxel position gradients on the fly. */
 #define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
 #define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
 #include "common/gradient.h"
@@ -222,7 +221,9 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
         continue;
       }
       const VfLerp l = vf_lerp_at(p, pos);
+#if VF_GRAD_OTF
       s.vpos = pos;
+#endif
 #if VF_NEED_POS
       s.wpos = vf_add(o, vf_scale(d, tm));
       s.depth = tm * depth_per_mm;
