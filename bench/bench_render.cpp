@@ -5,7 +5,8 @@
 // fusion method; and the iso-surface mode on the phantom's kidney surfaces ("phantom-iso")
 // at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU); and
 // gradients precomputed against on the fly ("gradients", phantom and SRI24 T1). Each
-// case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
+// case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median;
+// first_ms the warm-up frame's, which includes any gradient precomputation the case needs.
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
 #include <cstdio>
@@ -34,7 +35,9 @@ struct Options {
 void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, const Grid& g,
               const Options& o, bool& first) {
   if (!o.only.empty() && o.only != name) return;
-  r.render(st);
+  const double w0 = bench::now_s();
+  r.render(st);  // warm-up: the program (usually from the disk cache) and any precomputation
+  const double first_ms = (bench::now_s() - w0) * 1e3;
   std::vector<double> ms;
   long long samples = 0;
   for (int i = 0; i < o.reps; ++i) {
@@ -50,14 +53,15 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       "%s    {\"name\": \"%s\", \"fusion\": \"%s\", \"grid\": [%lld, %lld, %lld], "
       "\"size\": [%d, %d], \"step_vox\": %.2f, \"shading\": %s, \"early_termination\": %s, "
       "\"empty_space_skipping\": %s, \"gradient\": \"%s\", \"on_the_fly\": %s, "
-      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"fps\": %.1f, "
+      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"first_ms\": %.1f, "
+      "\"fps\": %.1f, "
       "\"Msamples\": %.2f, \"Msamples_per_s\": %.1f}",
       first ? "" : ",\n", name.c_str(), fusion_name(st.fusion), (long long)g.dims[0],
       (long long)g.dims[1], (long long)g.dims[2], st.width, st.height, st.step_vox,
       st.shading ? "true" : "false", st.term_alpha <= 1 ? "true" : "false",
       st.skip_empty ? "true" : "false", gradient_method_name(st.gradient),
-      st.gradient_on_the_fly ? "true" : "false", s.min, s.median, s.n, 1e3 / s.median, msamples,
-      msamples / (s.median * 1e-3));
+      st.gradient_on_the_fly ? "true" : "false", s.min, s.median, s.n, first_ms, 1e3 / s.median,
+      msamples, msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
 }
