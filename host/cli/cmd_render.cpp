@@ -4,8 +4,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
+#include <sstream>
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
@@ -151,6 +153,43 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   return out;
 }
 
+// --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE (inline JSON or a
+// file), checked against the mode and the n channels before any volume is read.
+void set_decision(const std::string& spec, RenderSettings& st, int n) {
+  const auto prefixed = [&](const char* p) { return spec.rfind(p, 0) == 0; };
+  if (!prefixed("expr:") && !prefixed("ranges:")) {
+    st.decision = parse_decision(spec);
+    if (st.decision == Decision::Expression || st.decision == Decision::Ranges)
+      throw Error("render: --decision " + spec +
+                  " needs its text: expr:EXPRESSION or ranges:TABLE");
+    return;
+  }
+  const unsigned reads = decision_inputs(st.fusion);
+  if (reads == 0)
+    throw Error(std::string("render: mode ") + fusion_name(st.fusion) +
+                " takes no decision function");
+  if (prefixed("expr:")) {
+    try {
+      st.expression = parse_decision_expression(spec.substr(5), n, is_mpp(st.fusion), reads);
+    } catch (const DecisionError& e) {
+      throw Error("render: --decision expr: " + e.detail());
+    }
+    st.decision = Decision::Expression;
+    return;
+  }
+  std::string text = spec.substr(7), where = "--decision ranges";
+  if (text.find('{') == std::string::npos) {  // a file
+    std::ifstream in(text);
+    if (!in) throw Error("render: --decision ranges: cannot open \"" + text + "\"");
+    where = text;
+    std::ostringstream all;
+    all << in.rdbuf();
+    text = all.str();
+  }
+  st.ranges = parse_range_table(text, n, is_mpp(st.fusion), reads, "render: " + where);
+  st.decision = Decision::Ranges;
+}
+
 void run(const RenderOptions& o, const Globals& g) {
   if (o.turntable < 0) throw Error("render: --turntable takes a positive frame count");
   if (o.preview_factor != 0 && o.preview_factor != 2 && o.preview_factor != 4)
@@ -173,7 +212,7 @@ void run(const RenderOptions& o, const Globals& g) {
     throw Error("render: --size takes two positive numbers");
   RenderSettings st;
   st.fusion = parse_fusion(o.mode);
-  st.decision = parse_decision(o.decision);
+  set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
   st.width = o.size[0];
   st.height = o.size[1];
   st.camera.azimuth_deg = o.azimuth;
@@ -247,7 +286,10 @@ void add_render(CLI::App& app, Globals& g) {
                   "composed, gradient, class, iso (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
                   "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels)")
       ->capture_default_str();
-  cmd->add_option("--decision", o->decision, "max, proportional or fixed")->capture_default_str();
+  cmd->add_option("--decision", o->decision,
+                  "max, proportional, fixed, expr:EXPRESSION (e.g. 'expr:p2 > 0.3 && g1 < 40 ? 2 "
+                  ": 1'; MPP: n comma-separated weights) or ranges:TABLE (JSON text or file)")
+      ->capture_default_str();
   cmd->add_option("--weights", o->weights, "Fixed MPP weights, one per channel");
   cmd->add_option("--index", o->index, "Fixed OPP channel index")->capture_default_str();
   cmd->add_option("--tf", o->tf_files, "Transfer-function JSON per channel (voxfuse or ParaView)");

@@ -7,6 +7,7 @@
 
 #include "render/raycast_setup.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
 
 namespace voxfuse {
@@ -100,6 +101,23 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   s.params.gmax = gmax;
 }
 
+namespace render_detail {
+
+std::string raycast_source(const Setup& s) {
+  return s.source + kernel_source("raycast.cl");
+}
+
+cl::Kernel raycast_kernel(Device& device, const Setup& s) {
+  // Without generated source the kernel comes through the device's usual path; with it the
+  // source differs per expression, and so does the program cache's key.
+  if (s.source.empty()) return device.kernel("raycast.cl", "raycast_render", s.options);
+  cl::Program program = device.programs().get_source("raycast.cl", raycast_source(s), s.options);
+  return cl_guard("creating kernel raycast_render from kernels/raycast.cl",
+                  [&] { return cl::Kernel(program, "raycast_render"); });
+}
+
+}  // namespace render_detail
+
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
@@ -116,7 +134,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  cl::Kernel k = m.device->kernel("raycast.cl", "raycast_render", s.options);
+  cl::Kernel k = render_detail::raycast_kernel(*m.device, s);
   cl_guard("rendering (kernel raycast_render " + s.options + ")", [&] {
     auto& q = m.device->queue();
     cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof s.params,

@@ -11,17 +11,37 @@
 #include "common/iso.h"
 #include "common/shading.h"
 static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
-static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n);
-static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, float* w);
+static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
+                            const float* a, vf_int n);
+static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float* x, const float* a,
+                          vf_int n, float* w);
 #include "common/fusion_methods.h"
+
+// The expression of the render in progress on this thread (the kernel has it compiled in).
+static thread_local const voxfuse::DecisionExpr* t_expr = nullptr;
 
 static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
   return p->shade > 0 ? vf_phong(p, m, g, view) : m;
 }
-static vf_int vf_decide_opp(const RaycastParams* p, const float* x, vf_int n) {
-  return p->decision == VF_DECISION_FIXED ? p->decision_index : vf_argmax(x, n);
+static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
+                            const float* a, vf_int n) {
+  switch (p->decision) {
+    case VF_DECISION_FIXED:
+      return p->decision_index;
+    case VF_DECISION_EXPR: {
+      float v;
+      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, &v);
+      return vf_x_index(v, n);
+    }
+    case VF_DECISION_RANGES:
+      return vf_int(
+          p->range_out[vf_range_row(p, s->v, s->gmag, a, p->range_rules, p->range_terms)][0]);
+    default:
+      return vf_argmax(x, n);
+  }
 }
-static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, float* w) {
+static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float* x, const float* a,
+                          vf_int n, float* w) {
   switch (p->decision) {
     case VF_DECISION_FIXED:
       for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
@@ -29,6 +49,15 @@ static void vf_decide_mpp(const RaycastParams* p, const float* x, vf_int n, floa
     case VF_DECISION_PROPORTIONAL:
       vf_proportional(x, n, w);
       break;
+    case VF_DECISION_EXPR:
+      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, w);
+      vf_x_weights(x, n, w);
+      break;
+    case VF_DECISION_RANGES: {
+      const vf_int r = vf_range_row(p, s->v, s->gmag, a, p->range_rules, p->range_terms);
+      for (vf_int i = 0; i < n; ++i) w[i] = p->range_out[r][i];
+      break;
+    }
     default:
       vf_onehot(vf_argmax(x, n), n, w);
   }
@@ -77,6 +106,11 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
                 std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
   render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
   RaycastParams& p = su.params;
+  struct ExprScope {  // the hooks read the expression through t_expr for this call
+    const DecisionExpr* saved = t_expr;
+    explicit ExprScope(const DecisionExpr* e) { t_expr = e; }
+    ~ExprScope() { t_expr = saved; }
+  } scope(su.expr);
   // Gradient volumes: Sobel of the density (material modes) or of each channel.
   std::vector<float> grads;
   if (su.grads && su.density) {

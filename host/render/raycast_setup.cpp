@@ -6,12 +6,13 @@
 #include <cmath>
 #include <cstring>
 
+#include "common/decision.h"
 #include "common/gradient.h"
 #include "voxfuse/errors.hpp"
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 728, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 2824, "RaycastParams must match the OpenCL layout");
 
 namespace {
 
@@ -137,6 +138,77 @@ void fill_table(const TransferFunction& tf, int slot, const std::string& what, S
   }
 }
 
+// The decision's own checks and data: expression source, or range table parameters and
+// their -D counts.
+void set_decision(const RenderSettings& st, int properties, Setup& s) {
+  RaycastParams& p = s.params;
+  const bool user = st.decision == Decision::Expression || st.decision == Decision::Ranges;
+  if (!user) return;
+  const char* what = st.decision == Decision::Expression ? "expression" : "range table";
+  const std::string method = fusion_name(st.fusion);
+  const unsigned reads = decision_inputs(st.fusion);
+  if (reads == 0)
+    throw Error("render: a decision " + std::string(what) +
+                " needs one of the nine fusion "
+                "methods (" +
+                method + " takes no decision)");
+  const int n = st.decision == Decision::Expression ? st.expression.inputs : st.ranges.inputs;
+  const bool mpp = st.decision == Decision::Expression ? st.expression.mpp : st.ranges.mpp;
+  const unsigned uses = st.decision == Decision::Expression ? st.expression.uses : st.ranges.uses;
+  if (n == 0) throw Error(std::string("render: decision ") + what + " is missing");
+  if (n != properties)
+    throw Error(std::string("render: the decision ") + what + " is for " + std::to_string(n) +
+                " inputs, the study has " + std::to_string(properties));
+  if (mpp != is_mpp(st.fusion))
+    throw Error(std::string("render: the decision ") + what + " is " + (mpp ? "MPP" : "OPP") +
+                " but " + method + " is " + (mpp ? "OPP" : "MPP"));
+  if (uses & ~reads)
+    throw Error(std::string("render: the decision ") + what + " reads " +
+                decision_input_names(uses & ~reads) + " but " + method + "'s decision reads " +
+                decision_input_names(reads));
+  if (st.decision == Decision::Expression) {
+    s.source = emit_decision_opencl(st.expression);
+    s.expr = &st.expression;
+    return;
+  }
+  const RangeTable& t = st.ranges;
+  if (t.rules.size() > VF_RANGE_MAX_RULES)
+    throw Error("render: at most " + std::to_string(VF_RANGE_MAX_RULES) + " range rules");
+  int terms = 1;
+  for (const auto& r : t.rules) {
+    if (r.when.empty() || r.when.size() > VF_RANGE_MAX_TERMS)
+      throw Error("render: a range rule needs 1 to " + std::to_string(VF_RANGE_MAX_TERMS) +
+                  " intervals");
+    terms = std::max(terms, int(r.when.size()));
+  }
+  p.range_rules = static_cast<vf_int>(t.rules.size());
+  p.range_terms = terms;
+  auto put_result = [&](const RangeRule& r, int row) {
+    if (mpp) {
+      if (r.weights.size() != size_t(n)) throw Error("render: a range rule needs n weights");
+      for (int i = 0; i < n; ++i) p.range_out[row][i] = r.weights[i];
+    } else {
+      if (r.select < 0 || r.select >= n) throw Error("render: a range rule selects no input");
+      p.range_out[row][0] = float(r.select);
+    }
+  };
+  for (size_t r = 0; r < t.rules.size(); ++r) {
+    for (int k = 0; k < terms; ++k) {
+      // Unused terms repeat the first one, so every rule tests `terms` intervals.
+      const auto& term = t.rules[r].when[size_t(k) < t.rules[r].when.size() ? k : 0];
+      if (term.slot < 0 || term.slot >= n || term.kind < 0 || term.kind > VF_IN_A)
+        throw Error("render: a range interval names no input");
+      p.range_in[r][k] = term.kind * VF_RC_MAX_PROPS + term.slot;
+      p.range_lo[r][k] = term.lo;
+      p.range_hi[r][k] = term.hi;
+    }
+    put_result(t.rules[r], int(r));
+  }
+  put_result(t.fallback, int(t.rules.size()));
+  s.options += " -D VF_RANGE_RULES=" + std::to_string(t.rules.size()) +
+               " -D VF_RANGE_TERMS=" + std::to_string(terms);
+}
+
 }  // namespace
 
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
@@ -228,6 +300,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
               " -D VF_FUSION=" + std::to_string(p.fusion) +
               " -D VF_DECISION=" + std::to_string(p.decision) +
               " -D VF_SHADING=" + std::to_string(st.shading ? 1 : 0);
+  set_decision(st, properties, s);
   return s;
 }
 

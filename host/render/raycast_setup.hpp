@@ -19,6 +19,8 @@ struct Setup {
   int grads = 0;          ///< gradient volumes sampled: 0, 1 (density) or slots (channels)
   bool density = false;   ///< material mode: the gradient is that of D = sum alpha_k p_k
   std::string options;    ///< -D options of this variant
+  std::string source;     ///< generated source put before kernels/raycast.cl (expressions)
+  const DecisionExpr* expr = nullptr;  ///< Decision::Expression: the settings' tree
 };
 
 /// Checks settings against the property count and fills everything but gmin / gmax.
@@ -42,6 +44,11 @@ std::vector<uint8_t> occupancy(const BrickRanges& ranges, Setup& setup);
 /// Host versions of kernels/raycast_prep.cl (the reference and tests use them).
 std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar);
 std::vector<float> sobel_reference(const RaycastParams& p, const float* volume);
+
+/// The kernel source of a setup (its generated decision source, then kernels/raycast.cl)
+/// and its built kernel raycast_render, through the device's program cache.
+std::string raycast_source(const Setup& s);
+cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);

@@ -13,7 +13,7 @@ namespace {
 constexpr const char* kFusionNames[] = {"composed", "gradient", "class",  "PF-OPP", "PF-MPP",
                                         "P&GF-OPP", "P&GF-MPP", "MF-OPP", "MF-MPP", "SF-MPP",
                                         "CF-OPP",   "CF-MPP",   "iso"};
-constexpr const char* kDecisionNames[] = {"max", "proportional", "fixed"};
+constexpr const char* kDecisionNames[] = {"max", "proportional", "fixed", "expression", "ranges"};
 
 // Lower case without '-', '_', '&' and spaces, so "P&GF-OPP", "pgf_opp" and "PGFOPP" agree.
 std::string squash(const std::string& s) {
@@ -51,10 +51,36 @@ const char* decision_name(Decision d) {
 
 Decision parse_decision(const std::string& name) {
   const std::string want = squash(name);
-  for (int k = 0; k < 3; ++k)
+  for (int k = 0; k < 5; ++k)
     if (kDecisionNames[k] == want) return static_cast<Decision>(k);
   if (want == "maxproperty") return Decision::MaxProperty;
-  throw Error("unknown decision function \"" + name + "\" (expected max, proportional or fixed)");
+  if (want == "expr") return Decision::Expression;
+  throw Error("unknown decision function \"" + name +
+              "\" (expected max, proportional, fixed, expr:EXPRESSION or ranges:TABLE)");
+}
+
+bool is_mpp(Fusion f) {
+  return f == Fusion::PF_MPP || f == Fusion::PGF_MPP || f == Fusion::MF_MPP ||
+         f == Fusion::SF_MPP || f == Fusion::CF_MPP;
+}
+
+unsigned decision_inputs(Fusion f) {
+  switch (f) {
+    case Fusion::PF_OPP:
+    case Fusion::PF_MPP:
+      return kDecisionP | kDecisionM;
+    case Fusion::PGF_OPP:
+    case Fusion::PGF_MPP:
+      return kDecisionP | kDecisionG | kDecisionM;
+    case Fusion::MF_OPP:
+    case Fusion::MF_MPP:
+    case Fusion::SF_MPP:
+    case Fusion::CF_OPP:
+    case Fusion::CF_MPP:
+      return kDecisionP | kDecisionM | kDecisionA;
+    default:
+      return 0;
+  }
 }
 
 // Piecewise-linear between the points, constant beyond the ends.

@@ -314,21 +314,13 @@ struct Reader {
                    "\" (expected composed, gradient, class, PF-OPP, PF-MPP, P&GF-OPP, P&GF-MPP, "
                    "MF-OPP, MF-MPP, SF-MPP, CF-OPP or CF-MPP)");
     }
-    if (j.contains("decision")) {
-      const std::string dp = key(path, "decision");
-      const std::string d = string(j["decision"], dp);
-      try {
-        c.decision = parse_decision(d);
-      } catch (const Error&) {
-        fail(dp, "unknown decision \"" + d + "\" (expected max, proportional or fixed)");
-      }
-    }
     const bool materials = is_material_mode(c.fusion);
     const size_t n = materials ? c.prob_files.size() : c.objects.size();
     if (materials && c.prob_files.empty())
       fail(mp, std::string("method ") + fusion_name(c.fusion) + " needs \"probabilities\"");
     if (!materials && c.objects.empty())
       fail(mp, std::string("method ") + fusion_name(c.fusion) + " needs \"objects\"");
+    if (j.contains("decision")) decision(j["decision"], key(path, "decision"), int(n), c);
     if (j.contains("weights")) {
       const std::string wp = key(path, "weights");
       const auto w = numbers(j["weights"], wp, n);
@@ -343,6 +335,47 @@ struct Reader {
     if (c.decision == Decision::Fixed && !j.contains("weights") && !j.contains("index"))
       fail(path, "decision fixed needs \"weights\" (MPP) or \"index\" (OPP)");
     if (j.contains("study_tf")) c.study_tf = tf(j["study_tf"], key(path, "study_tf"));
+  }
+
+  // "max" / "proportional" / "fixed", {"expression": "..."} or {"ranges": [...], "default": ...}.
+  void decision(const json& j, const std::string& dp, int n, SceneCluster& c) const {
+    const char* expected =
+        "expected max, proportional, fixed, {\"expression\": ...} or {\"ranges\": [...], "
+        "\"default\": ...}";
+    if (j.is_object()) {
+      const unsigned reads = decision_inputs(c.fusion);
+      if (reads == 0)
+        fail(dp, std::string("method ") + fusion_name(c.fusion) + " takes no decision function");
+      if (j.contains("expression")) {
+        keys(j, dp, {"expression"});
+        const std::string ep = key(dp, "expression");
+        const std::string text = string(j["expression"], ep);
+        try {
+          c.expression = parse_decision_expression(text, n, is_mpp(c.fusion), reads);
+        } catch (const DecisionError& e) {
+          fail(ep, e.detail());
+        }
+        c.decision = Decision::Expression;
+        return;
+      }
+      if (j.contains("ranges")) {
+        c.ranges = parse_range_table(j.dump(), n, is_mpp(c.fusion), reads, where + ": " + dp);
+        c.decision = Decision::Ranges;
+        return;
+      }
+      fail(dp, expected);
+    }
+    const std::string d = string(j, dp);
+    Decision parsed;
+    try {
+      parsed = parse_decision(d);
+    } catch (const Error&) {
+      fail(dp, "unknown decision \"" + d + "\" (" + expected + ")");
+    }
+    if (parsed == Decision::Expression || parsed == Decision::Ranges)
+      fail(dp,
+           std::string("give the ") + decision_name(parsed) + " as an object (" + expected + ")");
+    c.decision = parsed;
   }
 
   Scene scene(const json& j) const {
@@ -543,6 +576,8 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.decision = c.decision;
     st.weights = c.weights;
     st.fixed_index = c.fixed_index;
+    st.expression = c.expression;
+    st.ranges = c.ranges;
     st.camera = c.view.camera;
     st.lights = c.view.lights;
     st.shading = c.view.shading.phong;

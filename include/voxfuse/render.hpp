@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "voxfuse/decision.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/volume.hpp"
@@ -43,10 +44,18 @@ bool is_material_mode(Fusion f);
 enum class Decision {
   MaxProperty,   ///< OPP argmax; MPP one-hot of the argmax
   Proportional,  ///< MPP w_i = x_i / sum x; OPP as MaxProperty
-  Fixed          ///< OPP `fixed_index`; MPP `weights` (normalised to sum 1)
+  Fixed,         ///< OPP `fixed_index`; MPP `weights` (normalised to sum 1)
+  Expression,    ///< `expression`, compiled into the kernel (voxfuse/decision.hpp)
+  Ranges         ///< the range table `ranges` (the second paper's Eqs. 6-7)
 };
 const char* decision_name(Decision d);
 Decision parse_decision(const std::string& name);
+/// True for the five MPP methods (their decision returns weights).
+bool is_mpp(Fusion f);
+/// The DecisionInputKind bits a method's decision can read: PF p, m; P&GF p, g, m; MF, SF
+/// and CF p, m, a (a: the materials' opacities, in CF those of the shaded colours). The
+/// first paper's modes and iso take no decision (0).
+unsigned decision_inputs(Fusion f);
 
 /// A material of the first paper: colour C_k and opacity alpha_k of one probability volume.
 struct Material {
@@ -101,6 +110,8 @@ struct RenderSettings {
   Decision decision = Decision::MaxProperty;
   std::vector<float> weights;         ///< Fixed MPP weights, one per property volume
   int fixed_index = 0;                ///< Fixed OPP choice (property volume index)
+  DecisionExpr expression;            ///< Decision::Expression (parsed for this method)
+  RangeTable ranges;                  ///< Decision::Ranges
   std::vector<Material> materials;    ///< material modes: one per property volume
   std::vector<TransferFunction> tfs;  ///< fusion modes: one per property volume
   TransferFunction study_tf;          ///< PF-MPP / P&GF-MPP: the fused value's TF

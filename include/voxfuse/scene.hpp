@@ -66,6 +66,8 @@ struct SceneCluster {
   Decision decision = Decision::MaxProperty;
   std::vector<float> weights;
   int fixed_index = 0;
+  DecisionExpr expression;                   ///< Decision::Expression
+  RangeTable ranges;                         ///< Decision::Ranges
   std::optional<TransferFunction> study_tf;  ///< PF-MPP / P&GF-MPP; absent: object 0's
   SceneView view;
   bool own_camera = false;           ///< the cluster sets a camera block itself

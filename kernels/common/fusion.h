@@ -1,11 +1,13 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
    reference (FUSION.md gives the semantics). The includer first defines the variant hooks
-     vf_decide_opp(p, x, n) -> index, vf_decide_mpp(p, x, n, w), vf_shade(p, m, g, view)
+     vf_decide_opp(p, s, x, a, n) -> index, vf_decide_mpp(p, s, x, a, n, w),
+     vf_shade(p, m, g, view)
    (the kernel with #if on its -D options, the reference with a switch), so each method below
    reads like its row of the table and compiles to straight-line code in each kernel. */
 #ifndef VOXFUSE_FUSION_H
 #define VOXFUSE_FUSION_H
 
+#include "decision.h"
 #include "raycast_shared.h"
 
 /* --- Decision functions on n inputs x (properties, |g|, opacities) --- */

@@ -31,6 +31,10 @@
 #define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
 #define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
 #define VF_DECISION_FIXED 2        /* OPP a fixed index; MPP fixed weights */
+#define VF_DECISION_EXPR 3         /* a user expression compiled in (VF_EXPR_OPP / VF_EXPR_MPP) */
+#define VF_DECISION_RANGES 4       /* range table in range_* (-D VF_RANGE_RULES, VF_RANGE_TERMS) */
+#define VF_RANGE_MAX_RULES 16      /* rules of a range table */
+#define VF_RANGE_MAX_TERMS 8       /* intervals per rule */
 
 typedef struct {
   float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
@@ -62,6 +66,15 @@ typedef struct {
   float iso;                              /* iso mode: the surface value of every p_k */
   vf_int iso_steps;                       /* iso mode: bisection steps per crossing */
   float iso_pad[2];
+  /* Range-table decision (common/decision.h): rule r holds range_terms closed intervals
+     [range_lo, range_hi] on inputs range_in (kind * VF_RC_MAX_PROPS + slot); row r of
+     range_out is its result (OPP: [0] the 0-based index; MPP: the weights), row
+     range_rules the default. */
+  vf_int range_rules, range_terms, range_pad[2];
+  vf_int range_in[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_lo[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_hi[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_out[VF_RANGE_MAX_RULES + 1][VF_RC_MAX_PROPS];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */
