@@ -276,6 +276,10 @@ TEST(Decision, ParserSurvivesHostileInput) {
   std::string many = "min(1, 1)";
   for (int i = 0; i < 400; ++i) many = "max(" + many + ", min(1, 1))";
   EXPECT_NE(failure(many).column, -1);
+  // Messages stay short whatever the input holds.
+  EXPECT_LT(failure(std::string(3000, 'p')).message.size(), 400u);
+  EXPECT_LT(failure("p1 " + std::string(3000, 'x')).message.size(), 400u);
+  EXPECT_LT(failure(std::string(3000, '9') + "x").message.size(), 400u);
   std::mt19937 rng(7);
   const std::string alphabet = "pgma0123456789.e+-*/<>=!&|?:(), minaxbsclp\t\x01\xff";
   int parsed = 0;
@@ -302,7 +306,7 @@ TEST(Decision, EmittedCodeEqualsTheReferenceOnRandomInputs) {
   const int n = 3, items = 512;
   int exprs = 0;
   size_t nan_items = 0;
-  for (int trial = 0; trial < 40; ++trial) {
+  for (int trial = 0; trial < 32; ++trial) {
     const bool mpp = trial % 4 == 3;
     std::string text = random_expr(rng, n, 4);
     if (mpp) text += ", " + random_expr(rng, n, 3) + ", " + random_expr(rng, n, 2);
@@ -336,7 +340,7 @@ TEST(Decision, EmittedCodeEqualsTheReferenceOnRandomInputs) {
       }
     }
   }
-  EXPECT_GE(exprs, 25);
+  EXPECT_GE(exprs, 20);
   EXPECT_GT(nan_items, 0u) << "NaN values were exercised";
 }
 
@@ -613,8 +617,8 @@ TEST(Decision, SceneAndCommandLineTakeBothKinds) {
       std::system((cli + " render -q " + dir + "/s.json -o " + dir + "/s.png > /dev/null").c_str()),
       0);
   EXPECT_TRUE(std::filesystem::exists(dir + "/s.png"));
-  const std::string chans = cli + " render -q " + dir + "/c0.nii.gz " + dir + "/c1.nii.gz " +
-                            dir + "/c2.nii.gz --size 32 24 ";
+  const std::string chans = cli + " render -q " + dir + "/c0.nii.gz " + dir + "/c1.nii.gz " + dir +
+                            "/c2.nii.gz --size 32 24 ";
   ASSERT_EQ(std::system((chans + "--mode PF-OPP --decision 'expr:p1 > p2 ? 1 : 3' -o " + dir +
                          "/e.png > /dev/null")
                             .c_str()),

@@ -71,7 +71,7 @@ class Parser {
       }
       break;
     }
-    if (tok_.kind != Token::End) fail(col(), "unexpected \"" + tok_.text + "\"");
+    if (tok_.kind != Token::End) fail(col(), "unexpected \"" + shown() + "\"");
     if (e_.mpp && e_.roots.size() != size_t(n_))
       fail(int(text_.size()) + 1, "expected " + std::to_string(n_) +
                                       " comma-separated weight expressions, got " +
@@ -84,6 +84,9 @@ class Parser {
     throw DecisionError(column, message, text_);
   }
   int col() const { return int(tok_.pos) + 1; }
+  std::string shown() const {  // the token for a message, shortened
+    return tok_.text.size() > 32 ? tok_.text.substr(0, 32) + "..." : tok_.text;
+  }
 
   void next() {
     size_t i = pos_;
@@ -120,7 +123,8 @@ class Parser {
         j = k;
       }
       if (j < text_.size() && (is_alpha(text_[j]) || text_[j] == '.'))
-        fail(int(j) + 1, "malformed number \"" + text_.substr(i, j + 1 - i) + "\"");
+        fail(int(j) + 1,
+             "malformed number \"" + text_.substr(i, std::min<size_t>(j + 1 - i, 32)) + "\"");
       tok_.kind = Token::Number;
     } else {
       static const char* const two[] = {"<=", ">=", "==", "!=", "&&", "||"};
@@ -150,7 +154,7 @@ class Parser {
   void expect(const char* op, const std::string& what) {
     if (!is_op(op))
       fail(col(), "expected \"" + std::string(op) + "\" " + what +
-                      (tok_.kind == Token::End ? ", got the end" : ", got \"" + tok_.text + "\""));
+                      (tok_.kind == Token::End ? ", got the end" : ", got \"" + shown() + "\""));
     next();
   }
 
@@ -259,7 +263,7 @@ class Parser {
     if (tok_.kind == Token::End) fail(column, "unexpected end of the expression");
     if (tok_.kind == Token::Number) {
       const double v = std::strtod(tok_.text.c_str(), nullptr);
-      if (!(std::fabs(v) <= 3.4e38)) fail(column, "number " + tok_.text + " is out of range");
+      if (!(std::fabs(v) <= 3.4e38)) fail(column, "number " + shown() + " is out of range");
       const int i = add(DecisionExpr::Num, column);
       e_.nodes[i].value = float(v);
       next();
@@ -271,7 +275,7 @@ class Parser {
       expect(")", "to close the \"(\" at column " + std::to_string(column));
       return i;
     }
-    if (tok_.kind != Token::Name) fail(column, "unexpected \"" + tok_.text + "\"");
+    if (tok_.kind != Token::Name) fail(column, "unexpected \"" + shown() + "\"");
     const std::string name = tok_.text;
     next();
     static const std::pair<const char*, int> funcs[] = {
@@ -301,16 +305,18 @@ class Parser {
       }
     return variable(name, column);
   }
-  int variable(const std::string& name, int column) {
+  int variable(const std::string& full, int column) {
+    // Names go into messages; a hostile one is shown shortened.
+    const std::string name = full.size() > 32 ? full.substr(0, 32) + "..." : full;
     const std::string range = std::to_string(n_);
-    const char* k = name.size() >= 2 ? std::strchr(kKindLetter, name[0]) : nullptr;
+    const char* k = full.size() >= 2 ? std::strchr(kKindLetter, full[0]) : nullptr;
     bool digits = k != nullptr;
-    for (size_t i = 1; digits && i < name.size(); ++i) digits = name[i] >= '0' && name[i] <= '9';
+    for (size_t i = 1; digits && i < full.size(); ++i) digits = full[i] >= '0' && full[i] <= '9';
     if (!digits)
       fail(column, "unknown name \"" + name + "\" (inputs are p1..p" + range + ", g1..g" + range +
                        ", m1..m" + range + ", a1..a" + range + "; functions min, max, abs, clamp)");
     const int kind = int(k - kKindLetter);
-    const long idx = name.size() > 6 ? 1000000 : std::strtol(name.c_str() + 1, nullptr, 10);
+    const long idx = full.size() > 6 ? 1000000 : std::strtol(full.c_str() + 1, nullptr, 10);
     if (idx < 1 || idx > n_)
       fail(column, "\"" + name + "\" names input " +
                        (idx > 999999 ? name.substr(1) : std::to_string(idx)) + " but there " +
