@@ -5,6 +5,8 @@
 // fusion method; and the iso-surface mode on the phantom's kidney surfaces ("phantom-iso")
 // at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU). Each
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
+// `--only sri24-decision` times the user decisions (expression, range table) against
+// max-property on SRI24's three channels (not part of the default run).
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
 #include <cstdio>
@@ -171,6 +173,53 @@ int main(int argc, char** argv) {
         st.fusion = Fusion(f);
         run_case(r, st, "sri24-3ch", sri.grid, o, first);
       }
+    }
+  }
+  // SRI24's three channels under the user decisions: max-property, an expression that
+  // computes the same choice, another expression and a range table, per method, so the
+  // cost of a compiled-in expression and of the table's rule search shows against max.
+  if (std::filesystem::exists(dir + "/spgr.nii.gz") && o.only == "sri24-decision") {
+    const Study sri =
+        load_study({dir + "/spgr.nii.gz", dir + "/erly.nii.gz", dir + "/late.nii.gz"});
+    VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);
+    RenderSettings st = base;
+    st.tfs = {t1_tf(),
+              {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},
+              {{{400, {0, 0, 0, 0}}, {900, {0.3f, 0.5f, 1.0f, 0.15f}}}}};
+    Options all = o;
+    all.only.clear();
+    const struct {
+      Fusion fusion;
+      const char *same_as_max, *other, *ranges;
+    } cases[] = {{Fusion::PF_OPP, "p1 >= p2 && p1 >= p3 ? 1 : (p2 >= p3 ? 2 : 3)",
+                  "p3 > 600 && p1 < 400 ? 3 : (p2 > 700 ? 2 : 1)",
+                  R"({"ranges": [{"when": {"p3": [600, null], "p1": [null, 400]}, "select": 3},
+                        {"when": {"p2": [700, null]}, "select": 2}], "default": 1})"},
+                 {Fusion::PGF_OPP, "g1 >= g2 && g1 >= g3 ? 1 : (g2 >= g3 ? 2 : 3)",
+                  "g1 > 40 && p1 > 500 ? 1 : (g3 > g2 ? 3 : 2)",
+                  R"({"ranges": [{"when": {"g1": [40, null], "p1": [500, null]}, "select": 1},
+                        {"when": {"g3": [null, 20]}, "select": 2}], "default": 3})"},
+                 {Fusion::MF_OPP, "a1 >= a2 && a1 >= a3 ? 1 : (a2 >= a3 ? 2 : 3)",
+                  "a3 > 0.1 ? 3 : (a1 >= a2 ? 1 : 2)",
+                  R"({"ranges": [{"when": {"a3": [0.1, null]}, "select": 3},
+                        {"when": {"a2": [0.05, null]}, "select": 2}], "default": 1})"},
+                 {Fusion::MF_MPP, "a1 >= a2 && a1 >= a3, a2 > a1 && a2 >= a3, a3 > a1 && a3 > a2",
+                  "a1, 0.5 * a2, p3 > 600 ? a3 : 0",
+                  R"({"ranges": [{"when": {"a3": [0.1, null]}, "weights": [1, 0, 2]}],
+             "default": [1, 1, 1]})"}};
+    for (const auto& c : cases) {
+      st.fusion = c.fusion;
+      const unsigned reads = decision_inputs(c.fusion);
+      st.decision = Decision::MaxProperty;
+      run_case(r, st, "sri24-decision-max", sri.grid, all, first);
+      st.decision = Decision::Expression;
+      st.expression = parse_decision_expression(c.same_as_max, 3, is_mpp(c.fusion), reads);
+      run_case(r, st, "sri24-decision-expr-max", sri.grid, all, first);
+      st.expression = parse_decision_expression(c.other, 3, is_mpp(c.fusion), reads);
+      run_case(r, st, "sri24-decision-expr", sri.grid, all, first);
+      st.decision = Decision::Ranges;
+      st.ranges = parse_range_table(c.ranges, 3, is_mpp(c.fusion), reads, "bench");
+      run_case(r, st, "sri24-decision-ranges", sri.grid, all, first);
     }
   }
   std::printf("\n  ]\n}\n");

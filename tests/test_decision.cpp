@@ -258,6 +258,8 @@ TEST(Decision, ParserErrorsNameTheColumn) {
   const Failure a = failure("a1 > 0 ? 1 : 2", 3, false, decision_inputs(Fusion::PGF_OPP));
   EXPECT_EQ(a.column, 1);
   EXPECT_TRUE(has(a.message, "does not read opacities (it reads p, g, m)")) << a.message;
+  EXPECT_TRUE(has(failure("q1", 3, false, decision_inputs(Fusion::PF_OPP)).message,
+                  "(inputs are p1..p3, m1..m3; functions min, max, abs, clamp)"));
   EXPECT_EQ(
       failure("a1 > 0.5 && m3 == 2 ? 1 : 2", 3, false, decision_inputs(Fusion::MF_OPP)).column, -1);
 }

@@ -312,9 +312,15 @@ class Parser {
     const char* k = full.size() >= 2 ? std::strchr(kKindLetter, full[0]) : nullptr;
     bool digits = k != nullptr;
     for (size_t i = 1; digits && i < full.size(); ++i) digits = full[i] >= '0' && full[i] <= '9';
-    if (!digits)
-      fail(column, "unknown name \"" + name + "\" (inputs are p1..p" + range + ", g1..g" + range +
-                       ", m1..m" + range + ", a1..a" + range + "; functions min, max, abs, clamp)");
+    if (!digits) {
+      std::string inputs;
+      for (int kd = 0; kd < 4; ++kd)
+        if (allowed_ & (1u << kd))
+          inputs += std::string(inputs.empty() ? "" : ", ") + kKindLetter[kd] + "1.." +
+                    kKindLetter[kd] + range;
+      fail(column, "unknown name \"" + name + "\" (inputs are " + inputs +
+                       "; functions min, max, abs, clamp)");
+    }
     const int kind = int(k - kKindLetter);
     const long idx = full.size() > 6 ? 1000000 : std::strtol(full.c_str() + 1, nullptr, 10);
     if (idx < 1 || idx > n_)
