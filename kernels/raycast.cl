@@ -15,9 +15,9 @@
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
 VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
-                           const float* a, vf_int n);
+                           const float* a, const float* c, vf_int n);
 VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
-                         const float* a, vf_int n, float* w);
+                         const float* a, const float* c, vf_int n, float* w);
 #include "common/fusion.h"
 #include "common/fusion_methods.h"
 
@@ -33,30 +33,31 @@ VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfV
    it does the float operations the reference does; a range table's rule and term counts
    arrive as -D VF_RANGE_RULES / VF_RANGE_TERMS, its intervals in the parameters. */
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
-                           const float* a, vf_int n) {
+                           const float* a, const float* c, vf_int n) {
 #pragma OPENCL FP_CONTRACT OFF
 #if VF_DECISION == VF_DECISION_FIXED
   return p->decision_index;
 #elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_OPP) /* OPP methods only */
-  return vf_x_index(VF_EXPR_OPP(s->v, s->gmag, a), n);
+  return vf_x_index(VF_EXPR_OPP(s->v, s->gmag, a, c), n);
 #elif VF_DECISION == VF_DECISION_RANGES
-  return (vf_int)p->range_out[vf_range_row(p, s->v, s->gmag, a, VF_RANGE_RULES, VF_RANGE_TERMS)][0];
+  return (vf_int)
+      p->range_out[vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS)][0];
 #else
   return vf_argmax(x, n);
 #endif
 }
 VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
-                         const float* a, vf_int n, float* w) {
+                         const float* a, const float* c, vf_int n, float* w) {
 #pragma OPENCL FP_CONTRACT OFF
 #if VF_DECISION == VF_DECISION_FIXED
   for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
 #elif VF_DECISION == VF_DECISION_PROPORTIONAL
   vf_proportional(x, n, w);
 #elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP) /* MPP methods only */
-  VF_EXPR_MPP(s->v, s->gmag, a, w);
+  VF_EXPR_MPP(s->v, s->gmag, a, c, w);
   vf_x_weights(x, n, w);
 #elif VF_DECISION == VF_DECISION_RANGES
-  const vf_int r = vf_range_row(p, s->v, s->gmag, a, VF_RANGE_RULES, VF_RANGE_TERMS);
+  const vf_int r = vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS);
   for (vf_int i = 0; i < n; ++i) w[i] = p->range_out[r][i];
 #else
   vf_onehot(vf_argmax(x, n), n, w);

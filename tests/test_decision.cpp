@@ -45,6 +45,8 @@ bool has(const std::string& s, const std::string& part) {
   return s.find(part) != std::string::npos;
 }
 
+const char* const kNames[] = {"p", "g", "m", "a", "red", "green", "blue"};
+
 // A random well-formed expression over n inputs (all kinds), depth-limited.
 std::string random_expr(std::mt19937& rng, int n, int depth) {
   auto pick = [&](int k) { return int(rng() % unsigned(k)); };
@@ -55,7 +57,7 @@ std::string random_expr(std::mt19937& rng, int n, int depth) {
         return nums[pick(9)];
       }
       default:
-        return std::string(1, "pgma"[pick(4)]) + std::to_string(1 + pick(n));
+        return std::string(kNames[pick(7)]) + std::to_string(1 + pick(n));
     }
   }
   const std::string a = random_expr(rng, n, depth - 1), b = random_expr(rng, n, depth - 1);
@@ -106,10 +108,10 @@ bool same(float a, float b) {
   return (std::isnan(a) && std::isnan(b)) || a == b;
 }
 
-// Runs kernels/decision_eval.cl with e's emitted code on `in` (3n floats per item).
+// Runs kernels/decision_eval.cl with e's emitted code on `in` (7n floats per item).
 std::vector<float> device_eval(Device& device, const DecisionExpr& e,
                                const std::vector<float>& in) {
-  const int n = e.inputs, count = int(in.size() / (3 * n));
+  const int n = e.inputs, count = int(in.size() / (7 * n));
   const std::string src = emit_decision_opencl(e) + kernel_source("decision_eval.cl");
   cl::Program prog =
       device.programs().get_source("decision_eval.cl", src, "-D VF_N=" + std::to_string(n));
@@ -177,19 +179,20 @@ TEST(Decision, ParserAcceptsTheGrammar) {
   const DecisionExpr e = parse_decision_expression("p2 > 0.3 && g1 < 40 ? 2 : 1", 3, false);
   ASSERT_EQ(e.roots.size(), 1u);
   EXPECT_EQ(e.uses, unsigned(kDecisionP | kDecisionG));
-  const float p[3] = {0, 0.5f, 0}, g[3] = {10, 0, 0}, a[3] = {0, 0, 0};
+  const float p[3] = {0, 0.5f, 0}, g[3] = {10, 0, 0}, a[3] = {0, 0, 0}, c[12] = {0};
   float v;
-  eval_decision_expression(e, p, g, a, &v);
+  eval_decision_expression(e, p, g, a, c, &v);
   EXPECT_EQ(v, 2.0f);
   const float g2[3] = {50, 0, 0};
-  eval_decision_expression(e, p, g2, a, &v);
+  eval_decision_expression(e, p, g2, a, c, &v);
   EXPECT_EQ(v, 1.0f);
   // Precedence: * over +, comparisons over &&, && over ||, ?: right-associative.
   auto value = [](const std::string& t) {
     const DecisionExpr x = parse_decision_expression(t, 2, false);
     const float p[2] = {1, 2}, g[2] = {3, 4}, a[2] = {0.25f, 0.5f};
+    const float c[8] = {0.1f, 0.2f, 0.3f, 0.25f, 0.7f, 0.8f, 0.9f, 0.5f};
     float v;
-    eval_decision_expression(x, p, g, a, &v);
+    eval_decision_expression(x, p, g, a, c, &v);
     return v;
   };
   EXPECT_EQ(value("1 + p2 * 0.5 > 1.5 ? 2 : 1"), 2.0f);  // 1 + 1 > 1.5
@@ -201,6 +204,7 @@ TEST(Decision, ParserAcceptsTheGrammar) {
   EXPECT_EQ(value("abs(p1 - g2) - 1 == 2 ? 2 : 1"), 2.0f);
   EXPECT_EQ(value("m2 == 2 && m1 != 2 ? 2 : 1"), 2.0f);  // labels: values rounded
   EXPECT_EQ(value("p2 / 4 + .5e1 - 5"), 0.5f);
+  EXPECT_EQ(value("red2 == 0.7 && green1 == 0.2 && blue2 == 0.9 ? 2 : 1"), 2.0f);
   // MPP: one weight expression per input, comma separated.
   const DecisionExpr w = parse_decision_expression("p1, 1 - p1, max(p1, p2)", 3, true);
   EXPECT_EQ(w.roots.size(), 3u);
@@ -258,6 +262,12 @@ TEST(Decision, ParserErrorsNameTheColumn) {
   const Failure a = failure("a1 > 0 ? 1 : 2", 3, false, decision_inputs(Fusion::PGF_OPP));
   EXPECT_EQ(a.column, 1);
   EXPECT_TRUE(has(a.message, "does not read opacities (it reads p, g, m)")) << a.message;
+  const Failure c =
+      failure("p1 > 0 || red3 > 0.5 ? 1 : 2", 3, false, decision_inputs(Fusion::PGF_OPP));
+  EXPECT_EQ(c.column, 11);
+  EXPECT_TRUE(has(c.message, "\"red3\": this method's decision does not read colours"))
+      << c.message;
+  EXPECT_TRUE(has(failure("redd1", 3).message, "unknown name \"redd1\""));
   EXPECT_TRUE(has(failure("q1", 3, false, decision_inputs(Fusion::PF_OPP)).message,
                   "(inputs are p1..p3, m1..m3; functions min, max, abs, clamp)"));
   EXPECT_EQ(
@@ -319,13 +329,13 @@ TEST(Decision, EmittedCodeEqualsTheReferenceOnRandomInputs) {
       continue;  // e.g. a constant OPP result outside 1..n
     }
     ++exprs;
-    std::vector<float> in(size_t(items) * 3 * n);
+    std::vector<float> in(size_t(items) * 7 * n);
     for (float& x : in) x = random_input(rng);
     const std::vector<float> dev = device_eval(*device, e, in);
     for (int i = 0; i < items; ++i) {
-      const float *p = &in[size_t(i) * 3 * n], *g = p + n, *a = p + 2 * n;
+      const float *p = &in[size_t(i) * 7 * n], *g = p + n, *a = p + 2 * n, *c = p + 3 * n;
       float raw[8] = {0}, fin[8] = {0};
-      eval_decision_expression(e, p, g, a, raw);
+      eval_decision_expression(e, p, g, a, c, raw);
       if (mpp) {
         std::memcpy(fin, raw, sizeof fin);
         vf_x_weights(p, n, fin);
@@ -434,8 +444,8 @@ TEST(Decision, RangeRowTakesTheFirstMatchingRule) {
   EXPECT_NE(s.options.find("-D VF_RANGE_RULES=2 -D VF_RANGE_TERMS=2"), std::string::npos)
       << s.options;
   auto row = [&](std::array<float, 3> p, std::array<float, 3> gm) {
-    const float a[3] = {0, 0, 0};
-    return vf_range_row(&s.params, p.data(), gm.data(), a, 2, 2);
+    const float a[3] = {0, 0, 0}, c[12] = {0};
+    return vf_range_row(&s.params, p.data(), gm.data(), a, c, 2, 2);
   };
   EXPECT_EQ(row({0, 0.5f, 0}, {10, 0, 0}), 0);
   EXPECT_EQ(row({0, 0.5f, 2.2f}, {50, 0, 0}), 1);     // rule 1 fails on g1, rule 2 holds
@@ -493,8 +503,12 @@ TEST(Decision, DeviceMatchesReferenceForExpressionsAndRangeTables) {
       {Fusion::PF_MPP, "p1 * p1, p2, 0.25 * m3",
        R"({"ranges": [{"when": {"p1": [0.4, null]}, "weights": [1, 0, 0]}],
            "default": [0, 1, 1]})"},
-      {Fusion::CF_OPP, "a1 > a2 + 0.1 ? 1 : 2",
-       R"({"ranges": [{"when": {"a3": [0.2, null]}, "select": 3}], "default": 2})"},
+      {Fusion::CF_OPP, "a1 > a2 + 0.1 ? 1 : (blue3 > red2 ? 3 : 2)",
+       R"({"ranges": [{"when": {"a3": [0.2, null], "blue3": [0.3, null]}, "select": 3}],
+           "default": 2})"},
+      {Fusion::SF_MPP, "a1, green2, blue3 * a3",
+       R"({"ranges": [{"when": {"red1": [0.5, null]}, "weights": [1, 0, 1]}],
+           "default": [0, 1, 1]})"},
   };
   for (const Case& c : cases)
     for (int kind = 0; kind < 2; ++kind) {

@@ -13,9 +13,16 @@ namespace voxfuse {
 
 namespace {
 
-const char* const kKindLetter = "pgma";
-const char* const kKindName[] = {"properties", "gradient magnitudes", "material indices",
-                                 "opacities"};
+// Input kinds (VF_IN_*): name prefix and what they are. The colour channels share one
+// DecisionInputKind bit (kDecisionC).
+const char* const kKindPrefix[] = {"p", "g", "m", "a", "red", "green", "blue"};
+const char* const kKindName[] = {
+    "properties", "gradient magnitudes", "material indices", "opacities", "colours", "colours",
+    "colours"};
+constexpr int kKinds = 7;
+unsigned kind_bit(int kind) {
+  return kind >= VF_IN_RED ? unsigned(kDecisionC) : 1u << kind;
+}
 
 std::string one_line(const std::string& text) {
   std::string s;
@@ -309,29 +316,37 @@ class Parser {
     // Names go into messages; a hostile one is shown shortened.
     const std::string name = full.size() > 32 ? full.substr(0, 32) + "..." : full;
     const std::string range = std::to_string(n_);
-    const char* k = full.size() >= 2 ? std::strchr(kKindLetter, full[0]) : nullptr;
-    bool digits = k != nullptr;
-    for (size_t i = 1; digits && i < full.size(); ++i) digits = full[i] >= '0' && full[i] <= '9';
-    if (!digits) {
+    // The longest prefix followed by digits only: p1, g2, m3, a1, red1, green2, blue3.
+    int kind = -1;
+    size_t digits_at = 0;
+    for (int kd = 0; kd < kKinds; ++kd) {
+      const size_t len = std::strlen(kKindPrefix[kd]);
+      if (full.size() <= len || full.compare(0, len, kKindPrefix[kd]) != 0) continue;
+      bool digits = true;
+      for (size_t i = len; digits && i < full.size(); ++i)
+        digits = full[i] >= '0' && full[i] <= '9';
+      if (digits) kind = kd, digits_at = len;
+    }
+    if (kind < 0) {
       std::string inputs;
-      for (int kd = 0; kd < 4; ++kd)
-        if (allowed_ & (1u << kd))
-          inputs += std::string(inputs.empty() ? "" : ", ") + kKindLetter[kd] + "1.." +
-                    kKindLetter[kd] + range;
+      for (int kd = 0; kd < kKinds; ++kd)
+        if (allowed_ & kind_bit(kd))
+          inputs += std::string(inputs.empty() ? "" : ", ") + kKindPrefix[kd] + "1.." +
+                    kKindPrefix[kd] + range;
       fail(column, "unknown name \"" + name + "\" (inputs are " + inputs +
                        "; functions min, max, abs, clamp)");
     }
-    const int kind = int(k - kKindLetter);
-    const long idx = full.size() > 6 ? 1000000 : std::strtol(full.c_str() + 1, nullptr, 10);
+    const std::string number = full.substr(digits_at);
+    const long idx = number.size() > 6 ? 1000000 : std::strtol(number.c_str(), nullptr, 10);
     if (idx < 1 || idx > n_)
       fail(column, "\"" + name + "\" names input " +
-                       (idx > 999999 ? name.substr(1) : std::to_string(idx)) + " but there " +
-                       (n_ == 1 ? "is 1 input" : "are " + range + " inputs") +
+                       (idx > 999999 ? std::string("beyond 999999") : std::to_string(idx)) +
+                       " but there " + (n_ == 1 ? "is 1 input" : "are " + range + " inputs") +
                        " (they count from 1)");
-    if (!(allowed_ & (1u << kind)))
+    if (!(allowed_ & kind_bit(kind)))
       fail(column, "\"" + name + "\": this method's decision does not read " + kKindName[kind] +
                        " (it reads " + decision_input_names(allowed_) + ")");
-    e_.uses |= 1u << kind;
+    e_.uses |= kind_bit(kind);
     const int i = add(DecisionExpr::Var, column);
     e_.nodes[i].kind = kind;
     e_.nodes[i].slot = int(idx - 1);
@@ -385,7 +400,8 @@ std::string emit(const DecisionExpr& e, int i) {
       if (n.kind == VF_IN_P) return "(P)" + slot;
       if (n.kind == VF_IN_G) return "(G)" + slot;
       if (n.kind == VF_IN_M) return "vf_x_label((P)" + slot + ")";
-      return "(A)" + slot;
+      if (n.kind == VF_IN_A) return "(A)" + slot;
+      return "(C)[" + std::to_string(n.slot * 4 + n.kind - VF_IN_RED) + "]";
     }
     case DecisionExpr::Neg:
       return "(-" + A() + ")";
@@ -429,16 +445,17 @@ std::string emit(const DecisionExpr& e, int i) {
   return "0.0f";
 }
 
-float eval(const DecisionExpr& e, int i, const float* p, const float* g, const float* a) {
+float eval(const DecisionExpr& e, int i, const float* p, const float* g, const float* a,
+           const float* c) {
   const auto& n = e.nodes[i];
-  auto A = [&] { return eval(e, n.a, p, g, a); };
-  auto B = [&] { return eval(e, n.b, p, g, a); };
-  auto C = [&] { return eval(e, n.c, p, g, a); };
+  auto A = [&] { return eval(e, n.a, p, g, a, c); };
+  auto B = [&] { return eval(e, n.b, p, g, a, c); };
+  auto C = [&] { return eval(e, n.c, p, g, a, c); };
   switch (n.op) {
     case DecisionExpr::Num:
       return n.value;
     case DecisionExpr::Var:
-      return vf_decision_input(p, g, a, n.kind * VF_RC_MAX_PROPS + n.slot);
+      return vf_decision_input(p, g, a, c, n.kind * VF_RC_MAX_PROPS + n.slot);
     case DecisionExpr::Neg:
       return -A();
     case DecisionExpr::Not:
@@ -507,7 +524,8 @@ DecisionError::DecisionError(int column, const std::string& message, const std::
 std::string decision_input_names(unsigned kinds) {
   std::string s;
   for (int k = 0; k < 4; ++k)
-    if (kinds & (1u << k)) s += std::string(s.empty() ? "" : ", ") + kKindLetter[k];
+    if (kinds & (1u << k)) s += std::string(s.empty() ? "" : ", ") + kKindPrefix[k];
+  if (kinds & kDecisionC) s += std::string(s.empty() ? "" : ", ") + "red, green, blue";
   return s.empty() ? "nothing" : s;
 }
 
@@ -524,16 +542,16 @@ std::string emit_decision_opencl(const DecisionExpr& e) {
   for (char& c : shown)
     if (c == '\\' || static_cast<unsigned char>(c) >= 127) c = ' ';
   std::string s = "/* voxfuse decision expression: " + shown + " */\n";
-  if (!e.mpp) return s + "#define VF_EXPR_OPP(P, G, A) " + emit(e, e.roots[0]) + "\n";
-  s += "#define VF_EXPR_MPP(P, G, A, W) {";
+  if (!e.mpp) return s + "#define VF_EXPR_OPP(P, G, A, C) " + emit(e, e.roots[0]) + "\n";
+  s += "#define VF_EXPR_MPP(P, G, A, C, W) {";
   for (size_t i = 0; i < e.roots.size(); ++i)
     s += " (W)[" + std::to_string(i) + "] = " + emit(e, e.roots[i]) + ";";
   return s + " }\n";
 }
 
 void eval_decision_expression(const DecisionExpr& e, const float* p, const float* g, const float* a,
-                              float* out) {
-  for (size_t i = 0; i < e.roots.size(); ++i) out[i] = eval(e, e.roots[i], p, g, a);
+                              const float* c, float* out) {
+  for (size_t i = 0; i < e.roots.size(); ++i) out[i] = eval(e, e.roots[i], p, g, a, c);
 }
 
 }  // namespace voxfuse

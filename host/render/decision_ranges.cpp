@@ -60,7 +60,9 @@ struct RangeReader {
       fail(path, "expected a number or null (open end), got " + j.dump());
     return j.get<float>();
   }
-  RangeRule::Term term(const std::string& name, const json& j, const std::string& path) const {
+  // One interval; `uses` gets the DecisionInputKind bit of its input.
+  RangeRule::Term term(const std::string& name, const json& j, const std::string& path,
+                       unsigned& uses) const {
     RangeRule::Term t;
     DecisionExpr e;
     try {
@@ -71,6 +73,7 @@ struct RangeReader {
     if (e.nodes.size() != 1 || e.nodes[0].op != DecisionExpr::Var)
       fail(path, "expected an input name such as p1, g1, m1 or a1");
     t.kind = e.nodes[0].kind;
+    uses |= e.uses;
     t.slot = e.nodes[0].slot;
     if (j.is_number()) {
       t.lo = t.hi = bound(j, path, 0);
@@ -118,8 +121,7 @@ struct RangeReader {
       if (w.size() > size_t(kRangeMaxTerms))
         fail(p + ".when", "at most " + std::to_string(kRangeMaxTerms) + " intervals per rule");
       for (const auto& [k, v] : w.items()) {
-        rule.when.push_back(term(k, v, p + ".when." + k));
-        t.uses |= 1u << rule.when.back().kind;
+        rule.when.push_back(term(k, v, p + ".when." + k, t.uses));
       }
       result(r[i], p, rule);
       t.rules.push_back(std::move(rule));

@@ -12,9 +12,9 @@
 #include "common/shading.h"
 static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
 static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
-                            const float* a, vf_int n);
+                            const float* a, const float* c, vf_int n);
 static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float* x, const float* a,
-                          vf_int n, float* w);
+                          const float* c, vf_int n, float* w);
 #include "common/fusion_methods.h"
 
 // The expression of the render in progress on this thread (the kernel has it compiled in).
@@ -24,24 +24,24 @@ static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) 
   return p->shade > 0 ? vf_phong(p, m, g, view) : m;
 }
 static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
-                            const float* a, vf_int n) {
+                            const float* a, const float* c, vf_int n) {
   switch (p->decision) {
     case VF_DECISION_FIXED:
       return p->decision_index;
     case VF_DECISION_EXPR: {
       float v;
-      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, &v);
+      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, c, &v);
       return vf_x_index(v, n);
     }
     case VF_DECISION_RANGES:
       return vf_int(
-          p->range_out[vf_range_row(p, s->v, s->gmag, a, p->range_rules, p->range_terms)][0]);
+          p->range_out[vf_range_row(p, s->v, s->gmag, a, c, p->range_rules, p->range_terms)][0]);
     default:
       return vf_argmax(x, n);
   }
 }
 static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float* x, const float* a,
-                          vf_int n, float* w) {
+                          const float* c, vf_int n, float* w) {
   switch (p->decision) {
     case VF_DECISION_FIXED:
       for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
@@ -50,11 +50,11 @@ static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float
       vf_proportional(x, n, w);
       break;
     case VF_DECISION_EXPR:
-      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, w);
+      voxfuse::eval_decision_expression(*t_expr, s->v, s->gmag, a, c, w);
       vf_x_weights(x, n, w);
       break;
     case VF_DECISION_RANGES: {
-      const vf_int r = vf_range_row(p, s->v, s->gmag, a, p->range_rules, p->range_terms);
+      const vf_int r = vf_range_row(p, s->v, s->gmag, a, c, p->range_rules, p->range_terms);
       for (vf_int i = 0; i < n; ++i) w[i] = p->range_out[r][i];
       break;
     }

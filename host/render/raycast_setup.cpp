@@ -196,7 +196,7 @@ void set_decision(const RenderSettings& st, int properties, Setup& s) {
     for (int k = 0; k < terms; ++k) {
       // Unused terms repeat the first one, so every rule tests `terms` intervals.
       const auto& term = t.rules[r].when[size_t(k) < t.rules[r].when.size() ? k : 0];
-      if (term.slot < 0 || term.slot >= n || term.kind < 0 || term.kind > VF_IN_A)
+      if (term.slot < 0 || term.slot >= n || term.kind < 0 || term.kind > VF_IN_BLUE)
         throw Error("render: a range interval names no input");
       p.range_in[r][k] = term.kind * VF_RC_MAX_PROPS + term.slot;
       p.range_lo[r][k] = term.lo;

@@ -77,7 +77,7 @@ unsigned decision_inputs(Fusion f) {
     case Fusion::SF_MPP:
     case Fusion::CF_OPP:
     case Fusion::CF_MPP:
-      return kDecisionP | kDecisionM | kDecisionA;
+      return kDecisionP | kDecisionM | kDecisionA | kDecisionC;
     default:
       return 0;
   }

@@ -15,13 +15,15 @@ namespace voxfuse {
 
 /// The kinds of input a decision can name, as bits: p_i (property), g_i (gradient
 /// magnitude), m_i (material index: the value rounded, the label of a label object), a_i
-/// (opacity of the material, or of the shaded colour in CF).
+/// (opacity of the material, or of the shaded colour in CF) and red_i, green_i, blue_i
+/// (that material's or colour's channels).
 enum DecisionInputKind : unsigned {
   kDecisionP = 1,
   kDecisionG = 2,
   kDecisionM = 4,
   kDecisionA = 8,
-  kDecisionAll = 15
+  kDecisionC = 16,
+  kDecisionAll = 31
 };
 /// "p, g, m" for a mask.
 std::string decision_input_names(unsigned kinds);
@@ -94,20 +96,21 @@ constexpr size_t kDecisionMaxNodes = 1024;
 ///   sum := prod {("+"|"-") prod} ; prod := unary {("*"|"/") unary}
 ///   unary := ("-"|"!"|"+") unary | primary
 ///   primary := number | NAME | FUNC "(" expr {"," expr} ")" | "(" expr ")"
-/// with NAME p1..pn, g1..gn, m1..mn, a1..an (only the kinds in `allowed`) and FUNC min, max
+/// with NAME p1..pn, g1..gn, m1..mn, a1..an, red1..redn, green1..greenn, blue1..bluen (only
+/// the kinds in `allowed`) and FUNC min, max
 /// (2 args), abs (1), clamp (3). Throws DecisionError naming the column. Never recurses
 /// deeper than kDecisionMaxDepth.
 DecisionExpr parse_decision_expression(const std::string& text, int n_inputs, bool mpp,
                                        unsigned allowed = kDecisionAll);
 
-/// The OpenCL C the kernel is built with: `#define VF_EXPR_OPP(P, G, A) ...` or
-/// `#define VF_EXPR_MPP(P, G, A, W) ...`, fully parenthesised, over common/decision.h.
+/// The OpenCL C the kernel is built with: `#define VF_EXPR_OPP(P, G, A, C) ...` or
+/// `#define VF_EXPR_MPP(P, G, A, C, W) ...`, fully parenthesised, over common/decision.h.
 std::string emit_decision_opencl(const DecisionExpr& e);
 
 /// Interprets the tree with the kernel's helpers (the reference's side): out[0] the OPP
-/// value, or out[0..n-1] the raw MPP weights. p, g, a hold n inputs each.
+/// value, or out[0..n-1] the raw MPP weights. p, g, a hold n inputs each, c 4n (rgba rows).
 void eval_decision_expression(const DecisionExpr& e, const float* p, const float* g, const float* a,
-                              float* out);
+                              const float* c, float* out);
 
 /// A range table: the first rule whose intervals all hold their inputs gives its result,
 /// else the default.

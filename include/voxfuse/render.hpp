@@ -53,8 +53,8 @@ Decision parse_decision(const std::string& name);
 /// True for the five MPP methods (their decision returns weights).
 bool is_mpp(Fusion f);
 /// The DecisionInputKind bits a method's decision can read: PF p, m; P&GF p, g, m; MF, SF
-/// and CF p, m, a (a: the materials' opacities, in CF those of the shaded colours). The
-/// first paper's modes and iso take no decision (0).
+/// and CF p, m, a and the colour channels (the materials' opacity and colour, in CF those
+/// of the shaded colours). The first paper's modes and iso take no decision (0).
 unsigned decision_inputs(Fusion f);
 
 /// A material of the first paper: colour C_k and opacity alpha_k of one probability volume.

@@ -90,26 +90,31 @@ VF_FN void vf_x_weights(const float* x, vf_int n, float* w) {
 
 /* --- range table --- */
 /* Input `code` (kind * VF_RC_MAX_PROPS + slot; kinds VF_IN_*) of one sample. */
-#define VF_IN_P 0 /* property v_i */
-#define VF_IN_G 1 /* gradient magnitude |g_i| */
-#define VF_IN_M 2 /* material index (label) */
-#define VF_IN_A 3 /* opacity of the material (MF, SF) or of the shaded colour (CF) */
-VF_FN float vf_decision_input(const float* P, const float* G, const float* A, vf_int code) {
+#define VF_IN_P 0   /* property v_i */
+#define VF_IN_G 1   /* gradient magnitude |g_i| */
+#define VF_IN_M 2   /* material index (label) */
+#define VF_IN_A 3   /* opacity of the material (MF, SF) or of the shaded colour (CF) */
+#define VF_IN_RED 4 /* its red, green and blue: C holds 4 floats (rgba) per input */
+#define VF_IN_GREEN 5
+#define VF_IN_BLUE 6
+VF_FN float vf_decision_input(const float* P, const float* G, const float* A, const float* C,
+                              vf_int code) {
   const vf_int kind = code / VF_RC_MAX_PROPS, slot = code % VF_RC_MAX_PROPS;
   if (kind == VF_IN_P) return P[slot];
   if (kind == VF_IN_G) return G[slot];
   if (kind == VF_IN_M) return vf_x_label(P[slot]);
-  return A[slot];
+  if (kind == VF_IN_A) return A[slot];
+  return C[slot * 4 + (kind - VF_IN_RED)];
 }
 /* The row of range_out that applies: the first of `rules` rules whose `terms` closed
    intervals [lo, hi] all hold their inputs (a NaN input is in no interval), else row
    `rules`, the default. Unused terms of a rule repeat its first one. */
 VF_FN vf_int vf_range_row(VF_CONSTANT const RaycastParams* p, const float* P, const float* G,
-                          const float* A, vf_int rules, vf_int terms) {
+                          const float* A, const float* C, vf_int rules, vf_int terms) {
   for (vf_int r = 0; r < rules; ++r) {
     vf_int ok = 1;
     for (vf_int t = 0; t < terms; ++t) {
-      const float x = vf_decision_input(P, G, A, p->range_in[r][t]);
+      const float x = vf_decision_input(P, G, A, C, p->range_in[r][t]);
       ok = ok && x >= p->range_lo[r][t] && x <= p->range_hi[r][t];
     }
     if (ok) return r;

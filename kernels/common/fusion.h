@@ -1,6 +1,6 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
    reference (FUSION.md gives the semantics). The includer first defines the variant hooks
-     vf_decide_opp(p, s, x, a, n) -> index, vf_decide_mpp(p, s, x, a, n, w),
+     vf_decide_opp(p, s, x, a, c, n) -> index, vf_decide_mpp(p, s, x, a, c, n, w),
      vf_shade(p, m, g, view)
    (the kernel with #if on its -D options, the reference with a switch), so each method below
    reads like its row of the table and compiles to straight-line code in each kernel. */

@@ -2,7 +2,8 @@
    each, over n channel slots with 1D transfer functions (tables 0..n-1, the study's own table
    VF_TF_GLOBAL) and one gradient volume per channel. Needs the hooks of fusion.h; each
    decision gets the sample (its properties s->v and magnitudes s->gmag), the method's own
-   input x (what max / proportional read) and the opacities a (PF, P&GF: x, never read). */
+   input x (what max / proportional read), the opacities a and the colours c as 4 floats
+   (rgba) per input (PF, P&GF: x for both, never read). */
 #ifndef VOXFUSE_FUSION_METHODS_H
 #define VOXFUSE_FUSION_METHODS_H
 
@@ -26,14 +27,14 @@ VF_FN VfVec3 vf_mix_gradient(const VfSample* s, const float* w, vf_int n) {
 /* 1 PF-OPP / 3 P&GF-OPP: j = f_opp(v) (P&GF: of |g|), then channel j's own pipeline. */
 VF_FN VfRgba vf_pf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                        const VfSample* s, vf_int n, const float* x) {
-  const vf_int j = vf_decide_opp(p, s, x, x, n);
+  const vf_int j = vf_decide_opp(p, s, x, x, x, n);
   return vf_shade(p, vf_tf_lookup(p, tf, j, s->v[j]), s->g[j], s->view);
 }
 /* 2 PF-MPP / 4 P&GF-MPP: v = sum w v_i, g = sum w g_i, then the study's TF. */
 VF_FN VfRgba vf_pf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                        const VfSample* s, vf_int n, const float* x) {
   float w[VF_RC_MAX_PROPS];
-  vf_decide_mpp(p, s, x, x, n, w);
+  vf_decide_mpp(p, s, x, x, x, n, w);
   float v = 0.0f;
   for (vf_int i = 0; i < n; ++i) v += w[i] * s->v[i];
   return vf_shade(p, vf_tf_lookup(p, tf, VF_TF_GLOBAL, v), vf_mix_gradient(s, w, n), s->view);
@@ -44,7 +45,7 @@ VF_FN VfRgba vf_mf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   VfRgba m[VF_RC_MAX_PROPS];
   float a[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
-  const vf_int j = vf_decide_opp(p, s, a, a, n);
+  const vf_int j = vf_decide_opp(p, s, a, a, (const float*)m, n);
   return vf_shade(p, m[j], s->g[j], s->view);
 }
 /* 6 MF-MPP: m = sum w m_i (colour and opacity), g = sum w g_i, shade(m, g). */
@@ -53,7 +54,7 @@ VF_FN VfRgba vf_mf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   VfRgba m[VF_RC_MAX_PROPS], mix = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
   float a[VF_RC_MAX_PROPS], w[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
-  vf_decide_mpp(p, s, a, a, n, w);
+  vf_decide_mpp(p, s, a, a, (const float*)m, n, w);
   for (vf_int i = 0; i < n; ++i) {
     mix.r += w[i] * m[i].r;
     mix.g += w[i] * m[i].g;
@@ -68,7 +69,7 @@ VF_FN VfRgba vf_sf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   VfRgba m[VF_RC_MAX_PROPS], mix = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
   float a[VF_RC_MAX_PROPS], w[VF_RC_MAX_PROPS];
   vf_materials(p, tf, s, n, m, a);
-  vf_decide_mpp(p, s, a, a, n, w);
+  vf_decide_mpp(p, s, a, a, (const float*)m, n, w);
   for (vf_int i = 0; i < n; ++i) {
     const VfRgba c = vf_shade(p, m[i], s->g[i], s->view);
     mix.r += w[i] * c.r;
@@ -86,7 +87,7 @@ VF_FN VfRgba vf_cf_opp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   vf_materials(p, tf, s, n, m, a);
   for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s->view);
   for (vf_int i = 0; i < n; ++i) a[i] = m[i].a;
-  return m[vf_decide_opp(p, s, a, a, n)];
+  return m[vf_decide_opp(p, s, a, a, (const float*)m, n)];
 }
 /* 9 CF-MPP: the pipelines' colours mixed as images are, premultiplied by their alpha:
    alpha = sum w_i alpha_i, C = sum w_i alpha_i c_i / alpha. */
@@ -97,7 +98,7 @@ VF_FN VfRgba vf_cf_mpp(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
   vf_materials(p, tf, s, n, m, a);
   for (vf_int i = 0; i < n; ++i) m[i] = vf_shade(p, m[i], s->g[i], s->view);
   for (vf_int i = 0; i < n; ++i) a[i] = m[i].a;
-  vf_decide_mpp(p, s, a, a, n, w);
+  vf_decide_mpp(p, s, a, a, (const float*)m, n, w);
   for (vf_int i = 0; i < n; ++i) {
     const float wa = w[i] * m[i].a;
     mix.r += wa * m[i].r;
