@@ -256,6 +256,9 @@ TEST(Decision, ParserErrorsNameTheColumn) {
   const Failure mpp = failure("p1, p2", 3, true);
   EXPECT_EQ(mpp.column, 7);
   EXPECT_TRUE(has(mpp.message, "expected 3 comma-separated weight expressions, got 2"));
+  const Failure more = failure("p1, p2, p3, p1", 3, true);
+  EXPECT_EQ(more.column, 11);
+  EXPECT_TRUE(has(more.message, "expected 3 comma-separated weight expressions, got more"));
   const Failure g = failure("p1 > 0 && g2 > 1 ? 1 : 2", 3, false, decision_inputs(Fusion::PF_OPP));
   EXPECT_EQ(g.column, 11);
   EXPECT_TRUE(has(g.message, "does not read gradient magnitudes (it reads p, m)")) << g.message;

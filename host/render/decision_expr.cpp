@@ -65,14 +65,15 @@ class Parser {
     next();
     if (tok_.kind == Token::End) fail(col(), "empty expression");
     for (;;) {
-      const size_t start = tok_.pos;
       const int root = expr(0);
       if (!e_.mpp) check_index(root);
       e_.roots.push_back(root);
-      (void)start;
       if (tok_.kind == Token::Op && tok_.text == ",") {
         if (!e_.mpp)
           fail(col(), "an OPP decision is one expression (a list of weights is for MPP)");
+        if (e_.roots.size() == size_t(n_))
+          fail(col(),
+               "expected " + std::to_string(n_) + " comma-separated weight expressions, got more");
         next();
         continue;
       }
