@@ -557,6 +557,19 @@ TEST(Decision, TwoExpressionsBuildTwoCachedPrograms) {
   r.render(a);
   EXPECT_EQ(cache.last_source(), ProgramSource::Memory) << "a's program is reused";
   EXPECT_GT(max_diff(ia, ib), 0.01) << "the two thresholds render differently";
+  // A range table edited without changing its rule or interval counts keeps its program.
+  RenderSettings t = a;
+  t.decision = Decision::Ranges;
+  t.ranges = parse_range_table(R"({"ranges": [{"when": {"p1": [0.5, null]}, "select": 1}],
+                                   "default": 2})",
+                               3, false, kDecisionAll, "t");
+  const Image ta = r.render(t);
+  t.ranges.rules[0].when[0].lo = 0.25f;
+  const Image tb = r.render(t);
+  EXPECT_EQ(cache.last_source(), ProgramSource::Memory) << "only the parameters changed";
+  EXPECT_GT(max_diff(ta, tb), 0.01);
+  EXPECT_EQ(max_diff(ta, ia), 0.0) << "the table and the expression agree";
+  EXPECT_EQ(max_diff(tb, ib), 0.0);
 }
 
 TEST(Decision, MaxPropertyAsAnExpressionRendersTheSameImage) {
