@@ -45,6 +45,10 @@
 #define VF_GFIELD_CHANNELS 0 /* one gradient per slot (per component) */
 #define VF_GFIELD_DENSITY 1  /* D = sum alpha_k p_k (material modes) */
 #define VF_GFIELD_NORM 2     /* |v| = sqrt(sum v_k^2) over the slots, shared by every slot */
+#define VF_DECISION_EXPR 3         /* a user expression compiled in (VF_EXPR_OPP / VF_EXPR_MPP) */
+#define VF_DECISION_RANGES 4       /* range table in range_* (-D VF_RANGE_RULES, VF_RANGE_TERMS) */
+#define VF_RANGE_MAX_RULES 16      /* rules of a range table */
+#define VF_RANGE_MAX_TERMS 8       /* intervals per rule */
 
 typedef struct {
   float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
@@ -86,6 +90,15 @@ typedef struct {
   float cue[4];       /* depth cueing: near depth, 1 / (far - near), strength */
   float hybrid_inv_g; /* hybrid: 1 / the |g| at which a sample is all surface */
   float shade_pad2[3];
+  /* Range-table decision (common/decision.h): rule r holds range_terms closed intervals
+     [range_lo, range_hi] on inputs range_in (kind * VF_RC_MAX_PROPS + slot); row r of
+     range_out is its result (OPP: [0] the 0-based index; MPP: the weights), row
+     range_rules the default. */
+  vf_int range_rules, range_terms, range_pad[2];
+  vf_int range_in[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_lo[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_hi[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_out[VF_RANGE_MAX_RULES + 1][VF_RC_MAX_PROPS];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */
