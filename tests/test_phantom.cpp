@@ -242,6 +242,42 @@ TEST(Phantom, NoiseFreeVoxelsArePartialVolumeMixtures) {
   EXPECT_GT(mixed, 1000) << "partial-volume boundary voxels";
 }
 
+TEST(Phantom, ContrastScalesTissueDifferences) {
+  // Noise-free: a pure voxel holds its (scaled) table value, so the difference between two
+  // pure voxels of different tissues scales by the contrast (up to the int16 rounding).
+  PhantomParams p = small_params();
+  p.noise_hu = 0;
+  const Phantom full = make_phantom(p);
+  p.contrast = 0.4;
+  const Phantom low = make_phantom(p);
+  expect_consistent(low);
+  const auto f = all_fractions(full);
+  for (int c = 0; c < 3; ++c) {
+    for (int t = 1; t < kPhantomTissues; ++t)
+      EXPECT_NEAR(low.means[t][c] - low.means[0][c], 0.4 * (full.means[t][c] - full.means[0][c]),
+                  1e-9)
+          << kPhases[c] << " tissue " << t;
+    const auto a = hu(full.study.channels[c]), b = hu(low.study.channels[c]);
+    int64_t pure_pairs = 0;
+    int64_t first_pure[kPhantomTissues];
+    std::fill(first_pure, first_pure + kPhantomTissues, -1);
+    for (size_t i = 0; i < a.size(); ++i) {
+      const int t = full.labels.bytes[i];
+      if (f[t][i] != 1.0f) continue;
+      if (first_pure[t] < 0) first_pure[t] = int64_t(i);
+      for (int u = 0; u < t; ++u) {
+        if (first_pure[u] < 0) continue;
+        const double d_full = a[i] - a[first_pure[u]], d_low = b[i] - b[first_pure[u]];
+        ASSERT_LE(std::fabs(d_low - 0.4 * d_full), 1.0 + 1e-9) << "voxels " << i;
+        ++pure_pairs;
+      }
+    }
+    EXPECT_GT(pure_pairs, 1000) << kPhases[c];
+  }
+  // The labels and fractions do not depend on the contrast.
+  EXPECT_EQ(full.labels.bytes, low.labels.bytes);
+}
+
 TEST(Phantom, BiasFieldIsSmoothAndSharedByPhases) {
   PhantomParams p;
   p.dims = {66, 60, 78};
@@ -316,6 +352,8 @@ TEST(Phantom, RejectsBadParameters) {
       bad([](PhantomParams& p) { p.bias = 1.0; }),
       bad([](PhantomParams& p) { p.bias = -1.5; }),
       bad([](PhantomParams& p) { p.noise_hu = std::nan(""); }),
+      bad([](PhantomParams& p) { p.contrast = 0; }),
+      bad([](PhantomParams& p) { p.contrast = -0.5; }),
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     try {

@@ -22,6 +22,9 @@ inline void add_phantom_options(CLI::App* cmd, PhantomOptions& o) {
   cmd->add_option("--noise", o.params.noise_hu, "Gaussian noise sd in HU")->capture_default_str();
   cmd->add_option("--bias", o.params.bias, "Smooth multiplicative bias amplitude (0.1 = 10%)")
       ->capture_default_str();
+  cmd->add_option("--contrast", o.params.contrast,
+                  "Scale of the differences between tissue HU (1 = the built-in table)")
+      ->capture_default_str();
   cmd->add_option("--supersample", o.params.supersample,
                   "Sub-samples per axis for partial-volume fractions")
       ->capture_default_str();

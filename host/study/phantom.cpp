@@ -18,6 +18,9 @@
 //   g = 2 cx cy cz - 1 in [-1, 1], each c a low-frequency cosine of the normalised position
 //   in the field of view, the same field in every phase (bias = 0 skips it exactly); then
 //   Gaussian noise of sd noise_hu; stored as int16, rounded, clamped to [-1024, 3071].
+// - Contrast: mu_k(p) = m(p) + contrast * (mu_k(p) - m(p)), m(p) the mean of the five table
+//   values of phase p, so every difference between tissues scales by `contrast` (stability
+//   sweeps: where a classifier fails as tissues become alike); 1 uses the table as it is.
 // - Noise is counter-based: splitmix64(seed, phase, voxel) -> two uniforms -> Box-Muller, so
 //   the output does not depend on loop order or threads (std::normal_distribution is
 //   implementation-defined and sequential). Threads split z-slabs; results are identical.
@@ -74,6 +77,8 @@ void check_params(const PhantomParams& p) {
     fail("supersample = " + std::to_string(p.supersample) + " is outside [1, 8]");
   if (!(p.noise_hu >= 0) || !std::isfinite(p.noise_hu))
     fail("noise = " + std::to_string(p.noise_hu) + " HU must be >= 0");
+  if (!(p.contrast > 0) || !std::isfinite(p.contrast))
+    fail("contrast = " + std::to_string(p.contrast) + " must be > 0");
   if (!(std::fabs(p.bias) < 1)) fail("bias = " + std::to_string(p.bias) + " must lie in (-1, 1)");
 }
 
@@ -111,8 +116,22 @@ double bias_shape(double ux, double uy, double uz) {
          1.0;
 }
 
+/// The HU table with the contrast scaling applied (see the header comment).
+std::array<std::array<double, 3>, kPhantomTissues> scaled_means(double contrast) {
+  auto m = kMeansHu;
+  if (contrast == 1.0) return m;
+  for (int p = 0; p < 3; ++p) {
+    double centre = 0;
+    for (int t = 0; t < kPhantomTissues; ++t) centre += kMeansHu[t][p] / kPhantomTissues;
+    for (int t = 0; t < kPhantomTissues; ++t)
+      m[t][p] = centre + contrast * (kMeansHu[t][p] - centre);
+  }
+  return m;
+}
+
 std::vector<int16_t> render_phase(const Grid& grid, const Sampled& sampled,
                                   const PhantomParams& params, int phase) {
+  const auto means = scaled_means(params.contrast);
   const int64_t nx = grid.dims[0], ny = grid.dims[1], nz = grid.dims[2];
   const uint64_t stream =
       splitmix64(splitmix64(params.seed) ^ (0xD1B54A32D192ED03ull * uint64_t(phase + 1)));
@@ -124,7 +143,7 @@ std::vector<int16_t> render_phase(const Grid& grid, const Sampled& sampled,
           const int64_t v = grid.index(x, y, z);
           double hu = 0;
           for (int t = 0; t < kPhantomTissues; ++t)
-            hu += double(sampled.fractions[t][v]) * kMeansHu[t][phase];
+            hu += double(sampled.fractions[t][v]) * means[t][phase];
           if (params.bias != 0) {
             // Normalised position of the voxel centre in the field of view.
             double g =
@@ -165,7 +184,7 @@ Phantom make_phantom(const PhantomParams& params) {
   Sampled sampled = phantom::sample_fractions(grid, params.supersample);
 
   Phantom ph;
-  ph.means = kMeansHu;
+  ph.means = scaled_means(params.contrast);
   ph.study.grid = grid;
   for (int p = 0; p < 3; ++p) {
     ph.study.channels.push_back(

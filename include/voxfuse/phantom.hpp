@@ -24,14 +24,17 @@ struct PhantomParams {
   uint64_t seed = 1;
   double noise_hu = 12.0;  ///< Gaussian noise standard deviation (HU)
   double bias = 0.0;       ///< smooth multiplicative bias amplitude (0.1 = +-10%)
-  int supersample = 4;     ///< sub-samples per axis for partial-volume fractions
+  /// Scales every tissue's HU about the phase's mean over the tissues (0 < contrast; 1 = the
+  /// table, 0.5 halves every difference between tissues; noise is not scaled).
+  double contrast = 1.0;
+  int supersample = 4;  ///< sub-samples per axis for partial-volume fractions
 };
 
 struct Phantom {
   Study study;                    ///< three channels (i16 HU) + mask (fat and kidney)
   Volume labels;                  ///< u8, the tissue with the largest fraction
   std::vector<Volume> fractions;  ///< f32, one per tissue incl. background; sum to 1
-  /// Mean HU of each tissue in each phase, [tissue][phase].
+  /// Mean HU of each tissue in each phase, [tissue][phase] (after the contrast scaling).
   std::array<std::array<double, 3>, kPhantomTissues> means{};
 };
 
