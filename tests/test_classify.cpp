@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "classify/em_internal.hpp"
@@ -390,6 +392,24 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
        {"prob_1.nii.gz", "prob_4.nii.gz", "labels.nii.gz", "classes.png", "report.json"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/out/" + f)) << f;
   EXPECT_EQ(read_nifti(dir + "/out/prob_2.nii.gz").type, DataType::U16);
+  // A smaller, single-start initialisation: taken, and recorded in the report.
+  ASSERT_EQ(std::system((cli + " classify -q " + inputs +
+                         " --classes 4 --init-subsample 3000 --init-restarts 1 -o " + dir +
+                         "/small > /dev/null")
+                            .c_str()),
+            0);
+  {
+    std::ifstream in(dir + "/small/report.json");
+    const auto j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["options"]["init_subsample"].get<int64_t>(), 3000);
+    EXPECT_EQ(j["options"]["init_restarts"].get<int>(), 1);
+  }
+  for (const char* bad : {"--init-subsample 10", "--init-restarts 0"})
+    EXPECT_NE(std::system(
+                  (cli + " classify -q " + inputs + " " + bad + " -o " + dir + "/bad 2> /dev/null")
+                      .c_str()),
+              0)
+        << bad;
   EXPECT_NE(std::system(
                 (cli + " classify -q " + inputs + " --classes abc -o " + dir + "/bad 2> /dev/null")
                     .c_str()),

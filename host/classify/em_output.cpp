@@ -107,7 +107,9 @@ std::string classification_report(const Classification& c) {
                   {"max_iterations", o.max_iterations},
                   {"tolerance", o.tolerance},
                   {"covariance_floor", o.covariance_floor},
-                  {"seed", o.seed}};
+                  {"seed", o.seed},
+                  {"init_subsample", o.init_subsample},
+                  {"init_restarts", o.init_restarts}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   for (const auto& [K, b] : c.bic) j["bic"].push_back({{"classes", K}, {"bic", b}});

@@ -73,6 +73,12 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")
       ->capture_default_str();
   cmd->add_option("--seed", o.seed, "Seed of the k-means++ initialisation")->capture_default_str();
+  cmd->add_option("--init-subsample", o.init_subsample,
+                  "Voxels the k-means++ starts and start-up EM run on (fewer: faster start)")
+      ->capture_default_str();
+  cmd->add_option("--init-restarts", o.init_restarts,
+                  "k-means++ starts tried (plus one first-channel start)")
+      ->capture_default_str();
   cmd->add_option("--init-means", p->means,
                   "Starting means, classes split by ';', channels by ','");
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
@@ -93,6 +99,11 @@ void add_classify(CLI::App& app, Globals& g) {
       if (used == 0 || used != p->classes.size())
         throw Error("--classes: \"" + p->classes + "\" is neither a number nor auto");
     }
+    if (o.init_subsample < 100)
+      throw Error("--init-subsample: " + std::to_string(o.init_subsample) +
+                  " voxels (at least 100)");
+    if (o.init_restarts < 1)
+      throw Error("--init-restarts: " + std::to_string(o.init_restarts) + " (at least 1)");
     if (p->covariance != "full" && p->covariance != "diag")
       throw Error("--covariance: \"" + p->covariance + "\" (full or diag)");
     o.covariance = p->covariance == "full" ? Covariance::Full : Covariance::Diagonal;
