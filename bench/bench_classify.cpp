@@ -12,7 +12,16 @@
 //   bench_classify sweep     the same for strengths, neighbourhoods and self-inclusion of the
 //                            neighbourhood term (how the defaults were chosen).
 //                            In the same run (unless --no-peers): scikit-learn on the SRI24 voxels.
+//   bench_classify front     mean Dice against seconds per fit on SRI24 (T1+PD+T2) for the
+//                            plain mixture, the weighted one at several strengths and
+//                            neighbourhoods, iteration caps, u8/u16 maps and initialisation
+//                            subsamples (the speed/accuracy front; --reps N, --quick).
+//   bench_classify stability Dice under noise 0-15 % and bias 0-40 % on SRI24 (T1, T1+PD+T2)
+//                            and against the kidney phantom's tissue contrast, for the
+//                            product's k-means (em::kmeans_labels), the plain and the weighted
+//                            mixture (--quick: fewer points).
 // Prints one JSON object. Data: $VOXFUSE_DATA or ../shared/data.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +36,7 @@
 #include "voxfuse/degrade.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/phantom.hpp"
 
 using namespace voxfuse;
 
@@ -297,10 +307,10 @@ void storage(Device& dev) {
 
 // scikit-learn's GaussianMixture on the same SRI24 voxels (bench/peers/sklearn_gmm.py), in
 // this run; its JSON is embedded as is. Empty when Debian's Python or sklearn is missing.
-std::string sklearn_peer() {
+std::string sklearn_peer(const std::string& args = "--quick") {
   const std::string script = std::string(VOXFUSE_SOURCE_DIR) + "/bench/peers/sklearn_gmm.py";
-  const std::string cmd =
-      "VOXFUSE_DATA='" + data_dir() + "' /usr/bin/python3 '" + script + "' --quick 2>/dev/null";
+  const std::string cmd = "VOXFUSE_DATA='" + data_dir() + "' /usr/bin/python3 '" + script + "' " +
+                          args + " 2>/dev/null";
   std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen(cmd.c_str(), "r"), pclose);
   if (!pipe) return "";
   std::string out;
@@ -309,10 +319,276 @@ std::string sklearn_peer() {
   return out.find('{') == std::string::npos ? "" : out;
 }
 
+// Labels 1..K from the stored maps: the argmax of the quantised values for u8/u16 (what a
+// reader of the files gets), the classifier's own labels for f32.
+Volume stored_labels(const Classification& c) {
+  if (c.options.storage == ProbabilityType::F32) return c.labels;
+  const int64_t G = c.grid.voxels();
+  std::vector<float> lab(G, 0.0f);
+  for (int64_t i = 0; i < G; ++i) {
+    if (!c.labels.bytes[i]) continue;
+    int best = 0;
+    for (int k = 1; k < c.classes; ++k)
+      if (c.quantised[k * G + i] > c.quantised[best * G + i]) best = k;
+    lab[i] = float(best + 1);
+  }
+  return Volume::from_float_as(c.grid, lab, DataType::U8);
+}
+
+std::string sklearn_peer(const std::string& args);
+
+struct FrontCase {
+  std::string group, label;
+  ClassifyOptions o;
+};
+
+// The speed/accuracy front: every case is a whole fit (initialisation, EM, results) timed
+// `reps` times; Dice of the (stored) labels against the SRI24 tissues.
+void front(Device& dev, int reps, bool quick) {
+  const Study st = sri24({"spgr", "erly", "late"});
+  const Volume truth = *st.mask;
+  std::vector<FrontCase> cases;
+  auto add = [&](const std::string& group, const std::string& label, auto edit) {
+    FrontCase f{group, label, {}};
+    f.o.classes = 3;
+    edit(f.o);
+    cases.push_back(f);
+  };
+  add("plain", "plain", [](ClassifyOptions& o) { o.neighbourhood.weighting = Weighting::None; });
+  for (int conn : {26, 6})
+    for (double s : quick ? std::vector<double>{0.5} : std::vector<double>{0.25, 0.5, 0.75})
+      add("prior-" + std::to_string(conn),
+          "prior s=" + std::to_string(s).substr(0, 4) + " " + std::to_string(conn) + "-nb",
+          [&](ClassifyOptions& o) {
+            o.neighbourhood.strength = s;
+            o.neighbourhood.connectivity = conn;
+          });
+  if (!quick) {
+    add("paper", "paper s=0.5", [](ClassifyOptions& o) {
+      o.neighbourhood.weighting = Weighting::Paper;
+      o.neighbourhood.strength = 0.5;
+    });
+    add("potts", "potts s=0.5", [](ClassifyOptions& o) {
+      o.neighbourhood.weighting = Weighting::Potts;
+      o.neighbourhood.strength = 0.5;
+    });
+  }
+  for (int it : quick ? std::vector<int>{5, 20} : std::vector<int>{3, 5, 10, 20, 40}) {
+    add("iterations-prior", "prior, max " + std::to_string(it) + " it",
+        [&](ClassifyOptions& o) { o.max_iterations = it; });
+    add("iterations-plain", "plain, max " + std::to_string(it) + " it", [&](ClassifyOptions& o) {
+      o.max_iterations = it;
+      o.neighbourhood.weighting = Weighting::None;
+    });
+  }
+  add("storage", "prior, u8 maps", [](ClassifyOptions& o) { o.storage = ProbabilityType::U8; });
+  if (!quick)
+    add("storage", "prior, u16 maps", [](ClassifyOptions& o) { o.storage = ProbabilityType::U16; });
+  for (int64_t sub : quick ? std::vector<int64_t>{5000} : std::vector<int64_t>{5000, 20000, 200000})
+    add("init", "prior, init " + std::to_string(sub / 1000) + "k x4",
+        [&](ClassifyOptions& o) { o.init_subsample = sub; });
+  for (int64_t sub : quick ? std::vector<int64_t>{5000} : std::vector<int64_t>{5000, 60000})
+    add("init", "prior, init " + std::to_string(sub / 1000) + "k x1", [&](ClassifyOptions& o) {
+      o.init_subsample = sub;
+      o.init_restarts = 1;
+    });
+
+  std::printf("  \"study\": \"sri24\",\n  \"channels\": [\"spgr\", \"erly\", \"late\"],\n");
+  std::printf("  \"front\": [\n");
+  std::vector<std::string> built;
+  for (size_t ci = 0; ci < cases.size(); ++ci) {
+    const FrontCase& f = cases[ci];
+    // A short untimed fit per kernel variant first, so no case pays for a program build.
+    const auto& nb0 = f.o.neighbourhood;
+    const std::string variant = std::to_string(int(nb0.weighting)) + "/" +
+                                std::to_string(nb0.connectivity) + "/" +
+                                std::to_string(int(f.o.storage));
+    if (std::find(built.begin(), built.end(), variant) == built.end()) {
+      ClassifyOptions w = f.o;
+      w.max_iterations = 2;
+      w.init_subsample = 1000;
+      w.init_restarts = 1;
+      classify(dev, st, w);
+      built.push_back(variant);
+    }
+    std::vector<double> t, em_t, init_t;
+    double d[3] = {0, 0, 0};
+    int iterations = 0;
+    int64_t voxels = 0;
+    for (int r = 0; r < reps; ++r) {
+      const double t0 = bench::now_s();
+      const Classification c = classify(dev, st, f.o);
+      t.push_back(bench::now_s() - t0);
+      em_t.push_back(c.seconds.at("em"));
+      init_t.push_back(c.seconds.at("initialise"));
+      if (r == 0) {
+        const Volume l = stored_labels(c);
+        for (int k = 0; k < 3; ++k) d[k] = dice(l, truth, k + 1);
+        iterations = c.iterations;
+        voxels = c.masked_voxels;
+      }
+    }
+    const auto s = bench::stats(t), se = bench::stats(em_t), si = bench::stats(init_t);
+    const auto& nb = f.o.neighbourhood;
+    std::printf(
+        "%s    {\"group\": \"%s\", \"label\": \"%s\", \"weighting\": \"%s\", \"strength\": %g, "
+        "\"connectivity\": %d, \"max_iterations\": %d, \"storage\": \"%s\", "
+        "\"init_subsample\": %lld, \"init_restarts\": %d, \"voxels\": %lld, \"iterations\": %d, "
+        "\"seconds\": {\"min\": %.3f, \"median\": %.3f, \"n\": %d}, "
+        "\"em_seconds_median\": %.3f, \"init_seconds_median\": %.3f, "
+        "\"dice\": {\"CSF\": %.4f, \"GM\": %.4f, \"WM\": %.4f, \"mean\": %.4f}}",
+        ci ? ",\n" : "", f.group.c_str(), f.label.c_str(), weighting_name(nb.weighting),
+        nb.weighting == Weighting::None ? 0.0 : nb.strength, nb.connectivity, f.o.max_iterations,
+        f.o.storage == ProbabilityType::F32   ? "f32"
+        : f.o.storage == ProbabilityType::U16 ? "u16"
+                                              : "u8",
+        (long long)f.o.init_subsample, f.o.init_restarts, (long long)voxels, iterations, s.min,
+        s.median, s.n, se.median, si.median, d[0], d[1], d[2], mean3(d));
+    std::fflush(stdout);
+  }
+  std::printf("\n  ]");
+}
+
+// Mean over the K tissues of the Dice under the class-to-tissue permutation that maximises
+// it (the phantom's classes are not ordered by the first channel like its tissue labels).
+void best_permutation_dice(const Volume& labels, const Volume& truth, int K,
+                           std::vector<double>* per_tissue) {
+  std::vector<std::vector<double>> d(K, std::vector<double>(K));
+  const int64_t G = labels.voxels();
+  std::vector<std::vector<int64_t>> both(K + 1, std::vector<int64_t>(K + 1, 0));
+  std::vector<int64_t> nl(K + 1, 0), nt(K + 1, 0);
+  for (int64_t i = 0; i < G; ++i) {
+    const int a = labels.bytes[i], b = truth.bytes[i];
+    if (a > K || b > K) continue;
+    ++both[a][b], ++nl[a], ++nt[b];
+  }
+  std::vector<int> perm(K);
+  for (int k = 0; k < K; ++k) perm[k] = k + 1;
+  double best = -1;
+  do {
+    double sum = 0;
+    std::vector<double> per(K);
+    for (int t = 1; t <= K; ++t) {
+      const int c = perm[t - 1];
+      const int64_t s = nl[c] + nt[t];
+      per[t - 1] = s ? 2.0 * both[c][t] / double(s) : 1.0;
+      sum += per[t - 1];
+    }
+    if (sum > best) best = sum, *per_tissue = per;
+  } while (std::next_permutation(perm.begin(), perm.end()));
+}
+
+// One method on one study: Dice per tissue (CSF/GM/WM order, or best permutation for the
+// phantom) and seconds.
+struct MethodResult {
+  std::vector<double> dice;
+  double seconds = 0;
+};
+
+MethodResult run_method(Device& dev, const Study& st, int K, const std::string& method,
+                        bool permute) {
+  const Volume& truth = *st.mask;
+  const double t0 = bench::now_s();
+  Volume labels;
+  if (method == "kmeans") {
+    std::vector<std::string> warn;
+    const em::Data d = em::prepare(st, &warn);
+    const auto l = em::kmeans_labels(d, K, 1);
+    std::vector<float> lab(st.grid.voxels(), 0.0f);
+    for (int64_t v = 0; v < d.voxels; ++v) lab[d.grid_index[v]] = l[v];
+    labels = Volume::from_float_as(st.grid, lab, DataType::U8);
+  } else {
+    ClassifyOptions o;
+    o.classes = K;
+    if (method == "plain") o.neighbourhood.weighting = Weighting::None;
+    labels = classify(dev, st, o).labels;
+  }
+  MethodResult r;
+  r.seconds = bench::now_s() - t0;
+  if (permute) {
+    best_permutation_dice(labels, truth, K, &r.dice);
+  } else {
+    for (int k = 1; k <= K; ++k) r.dice.push_back(dice(labels, truth, k));
+  }
+  return r;
+}
+
+void print_result(bool first, const char* what, double value, const char* set,
+                  const std::string& method, const MethodResult& r, const char* names) {
+  double mean = 0;
+  for (double x : r.dice) mean += x / r.dice.size();
+  std::printf("%s    {\"%s\": %g, \"channels\": \"%s\", \"method\": \"%s\", \"dice\": [",
+              first ? "" : ",\n", what, value, set, method.c_str());
+  for (size_t k = 0; k < r.dice.size(); ++k) std::printf("%s%.4f", k ? ", " : "", r.dice[k]);
+  std::printf("], \"tissues\": %s, \"mean_dice\": %.4f, \"seconds\": %.2f}", names, mean,
+              r.seconds);
+  std::fflush(stdout);
+}
+
+void stability(Device& dev, bool quick) {
+  const char* methods[] = {"kmeans", "plain", "prior"};
+  const std::vector<double> noises =
+      quick ? std::vector<double>{0, 5, 10, 15} : std::vector<double>{0, 2.5, 5, 7.5, 10, 12.5, 15};
+  // Bias 0 is noise 0: the chart takes that point from the noise axis.
+  const std::vector<double> biases =
+      quick ? std::vector<double>{20, 40} : std::vector<double>{10, 20, 30, 40};
+  const char* sri_names = "[\"CSF\", \"GM\", \"WM\"]";
+  const std::vector<std::pair<const char*, std::vector<std::string>>> sets = {
+      {"T1", {"spgr"}}, {"T1+PD+T2", {"spgr", "erly", "late"}}};
+  for (int axis = 0; axis < 2; ++axis) {
+    const char* key = axis == 0 ? "noise" : "bias";
+    std::printf("%s  \"%s\": [\n", axis ? ",\n" : "", key);
+    bool first = true;
+    for (const auto& [set, names] : sets) {
+      if (quick && names.size() == 1) continue;  // --quick: three channels only
+      const Study clean = sri24(names);
+      for (double v : axis == 0 ? noises : biases) {
+        const Degradation dg{axis == 0 ? v : 0.0, axis == 1 ? v : 0.0, 1};
+        const Study st = v > 0 ? degrade(clean, dg) : clean;
+        for (const char* m : methods) {
+          print_result(first, axis == 0 ? "noise_pct" : "bias_pct", v, set, m,
+                       run_method(dev, st, 3, m, false), sri_names);
+          first = false;
+        }
+      }
+    }
+    std::printf("\n  ]");
+  }
+  // The kidney phantom (three phases, K = 4 in the fat + kidney mask), its contrast scaled.
+  std::printf(",\n  \"contrast\": [\n");
+  bool first = true;
+  for (double c : quick ? std::vector<double>{1, 0.5, 0.25, 0.12}
+                        : std::vector<double>{1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12, 0.08}) {
+    PhantomParams p;
+    p.contrast = c;
+    Phantom ph = make_phantom(p);
+    // Truth labels 1..4 inside the mask (the mask is fat and kidney).
+    Study st = ph.study;
+    st.mask = ph.labels;
+    for (const char* m : methods) {
+      print_result(first, "contrast", c, "unenhanced+nephrographic+excretory", m,
+                   run_method(dev, st, 4, m, true),
+                   "[\"fat\", \"cortex\", \"medulla\", \"collecting\"]");
+      first = false;
+    }
+  }
+  std::printf(
+      "\n  ],\n  \"phantom\": {\"dims\": [132, 119, 155], \"noise_hu\": %.1f, "
+      "\"mapping\": \"best permutation\"}",
+      PhantomParams{}.noise_hu);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const std::string mode = argc > 1 ? argv[1] : "speed";
+  bool quick = false;
+  int reps = 3;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--quick") quick = true;
+    if (a == "--reps" && i + 1 < argc) reps = std::max(1, std::atoi(argv[++i]));
+  }
   try {
     auto dev = Device::open();
     std::printf("{\n  \"bench\": \"classify\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
@@ -338,9 +614,23 @@ int main(int argc, char** argv) {
       agreement(*dev);
     } else if (mode == "sweep") {
       sweep(*dev);
+    } else if (mode == "front") {
+      front(*dev, quick ? 1 : reps, quick);
+      // scikit-learn's GaussianMixture on the same voxels, in this run: diagonal covariance
+      // (voxfuse's default model) and, unless --quick, full (scikit-learn's default).
+      for (const char* cov : {"diag", "full"}) {
+        if (quick && std::string(cov) == "full") continue;
+        const std::string peer = sklearn_peer(
+            std::string("--quick --no-synthetic --channel-set T1+PD+T2 --covariance ") + cov);
+        std::printf(",\n  \"sklearn_%s\": %s", cov, peer.empty() ? "null" : peer.c_str());
+      }
+    } else if (mode == "stability") {
+      stability(*dev, quick);
     } else {
       std::fprintf(stderr,
-                   "usage: bench_classify speed|speed-sri24|accuracy|sweep|agreement|storage\n");
+                   "usage: bench_classify "
+                   "speed|speed-sri24|accuracy|sweep|agreement|storage|front|stability "
+                   "[--quick] [--reps N]\n");
       return 2;
     }
     std::printf("\n}\n");

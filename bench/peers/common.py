@@ -233,14 +233,15 @@ def versions():
             "sklearn": sklearn.__version__, "nibabel": nibabel.__version__}
 
 
-def run_suite(fit, quick, seed, synthetic, float32=False, log=sys.stderr):
+def run_suite(fit, quick, seed, synthetic, float32=False, log=sys.stderr, sets=None):
     """Run `fit` on every SRI24 configuration; returns the JSON-ready dict.
 
     fit(X, init_means) -> dict with keys: labels (N,), first_means (K,), n_iter, converged,
     fit_time_s, iter_time_s (measured seconds per iteration); init_means is the (3, C) truth
     class means of the degraded data (used only when the script asks for it).
     synthetic() -> dict (timing-only run), or None to skip. float32: round the degraded
-    channels to float32 first, to see exactly the voxels `common.py degrade` writes."""
+    channels to float32 first, to see exactly the voxels `common.py degrade` writes.
+    sets: names of CHANNEL_SETS to fit (None: every set)."""
     t_start = time.perf_counter()
     grid = [(0, 0)] if quick else FULL_GRID
     chans, truth, mask = load_sri24()
@@ -251,6 +252,8 @@ def run_suite(fit, quick, seed, synthetic, float32=False, log=sys.stderr):
         if float32:
             deg = [d.astype(np.float32).astype(np.float64) for d in deg]
         for set_name, names in CHANNEL_SETS.items():
+            if sets is not None and set_name not in sets:
+                continue
             idx = [SRI24_CHANNELS.index(n) for n in names]
             sel = [deg[i] for i in idx]
             X = features(sel, mask)

@@ -19,7 +19,8 @@ a 192^3 = 7,077,888-voxel, 3-channel, K=4 study (init_params="random_from_data",
 as warm-up, then 3 timed steps; no Dice).
 
 Usage:  /usr/bin/python3 bench/peers/sklearn_gmm.py [--quick] [--init-true-means]
-        [--seed S] [--no-synthetic] [--float32]
+        [--seed S] [--no-synthetic] [--float32] [--covariance full|diag]
+        [--channel-set T1|T1+PD+T2]
         -> one JSON object on stdout, progress on stderr.
 --quick: clean data only (noise 0, bias 0), T1 and T1+PD+T2, no synthetic study.
 """
@@ -46,12 +47,12 @@ def em_iter_time(g, X, reps=3):
     return statistics.median(ts)
 
 
-def make_fit(init_true_means):
+def make_fit(init_true_means, covariance="full"):
     from sklearn.mixture import GaussianMixture
 
     def fit(X, true_means):
         kw = {"means_init": true_means} if init_true_means else {}
-        g = GaussianMixture(n_components=3, covariance_type="full", random_state=0, **kw)
+        g = GaussianMixture(n_components=3, covariance_type=covariance, random_state=0, **kw)
         t = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")       # ConvergenceWarning is reported as a field
@@ -86,14 +87,19 @@ def main():
     ap.add_argument("--no-synthetic", action="store_true")
     ap.add_argument("--float32", action="store_true",
                     help="round degraded data to float32 (= the `common.py degrade` files)")
+    ap.add_argument("--covariance", choices=["full", "diag"], default="full",
+                    help="covariance_type (default full, scikit-learn's default)")
+    ap.add_argument("--channel-set", choices=sorted(common.CHANNEL_SETS),
+                    help="fit only this channel set (default: every set)")
     a = ap.parse_args()
     out = {"peer": "sklearn.mixture.GaussianMixture",
-           "settings": {"n_components": 3, "covariance_type": "full", "random_state": 0,
+           "settings": {"n_components": 3, "covariance_type": a.covariance, "random_state": 0,
                         "init": "true_means" if a.init_true_means else "kmeans",
                         "max_iter": 100, "tol": 1e-3, "reg_covar": 1e-6},
            "versions": common.versions(), "threads": common.thread_info()}
-    out.update(common.run_suite(make_fit(a.init_true_means), a.quick, a.seed,
-                                None if a.no_synthetic else synthetic, a.float32))
+    out.update(common.run_suite(make_fit(a.init_true_means, a.covariance), a.quick, a.seed,
+                                None if a.no_synthetic else synthetic, a.float32,
+                                sets=[a.channel_set] if a.channel_set else None))
     print(json.dumps(out, indent=1))
 
 

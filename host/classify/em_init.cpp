@@ -143,6 +143,20 @@ Model first_channel_start(const Data& s, int K, const ClassifyOptions& o) {
 
 }  // namespace
 
+std::vector<uint8_t> kmeans_labels(const Data& d, int K, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  int distinct = 0;
+  auto c = kmeans(d, K, rng, &distinct);
+  std::vector<int> order(K);
+  for (int k = 0; k < K; ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return c[a][0] < c[b][0]; });
+  std::vector<uint8_t> rank(K);
+  for (int r = 0; r < K; ++r) rank[order[r]] = static_cast<uint8_t>(r + 1);
+  std::vector<uint8_t> labels(d.voxels);
+  for (int64_t v = 0; v < d.voxels; ++v) labels[v] = rank[nearest(&d.x[v * d.n], c, d.n)];
+  return labels;
+}
+
 Model initialise(const Data& d, int K, const ClassifyOptions& o,
                  std::vector<std::string>* warnings) {
   const Data s = subsample(d, o.init_subsample, o.seed);

@@ -77,6 +77,11 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
 Model initialise(const Data& d, int K, const ClassifyOptions& o,
                  std::vector<std::string>* warnings);
 
+/// The initialisation's k-means (k-means++ seeding, then up to 50 Lloyd iterations) run on
+/// every voxel of d, as a baseline classifier (bench_classify stability): a label 1..K per
+/// voxel, the clusters ordered by their first-channel centre like the mixture's classes.
+std::vector<uint8_t> kmeans_labels(const Data& d, int K, uint64_t seed);
+
 /// BIC of a plain mixture with K classes fitted on a subsample (for --classes auto).
 double subsample_bic(const Data& d, int K, const ClassifyOptions& o);
 
