@@ -7,6 +7,14 @@
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
+//        bench_render --front [--reps N] [--quick] [--save-dir DIR] [--method-size W]
+// --front: the speed/accuracy front instead. Per fusion method, a reference image at step
+// 0.05 voxel (no early termination) and, for step sizes, early-termination thresholds,
+// image scales (rendered smaller, upsampled bilinearly) and empty-space skipping off, the
+// RMSE and SSIM against it (bench_util.hpp) at the starting view and the ms per frame over
+// `reps` turned views. SRI24 T1 (the VTK scene) at --size, the other methods at
+// --method-size (256), everything at --method-size with --quick. --save-dir writes the SRI24 T1
+// reference and step-2 images as PNG (for bench/peers/image_metrics.py's cross-check).
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -14,6 +22,7 @@
 
 #include "bench_util.hpp"
 #include "voxfuse/device.hpp"
+#include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/study.hpp"
@@ -24,7 +33,9 @@ namespace {
 
 struct Options {
   int reps = 3, size = 512;
-  bool quick = false;
+  bool quick = false, front = false;
+  std::string save_dir;
+  int method_size = 256;  ///< --front: image size of the per-method scenes
   std::string data = VOXFUSE_BENCH_DATA;
   std::string only;  ///< run only the cases of this name
 };
@@ -87,6 +98,155 @@ TransferFunction t1_tf() {
            {800, {1.0f, 1.0f, 0.9f, 0.3f}}}};
 }
 
+// --- The speed/accuracy front (--front) ---
+
+// Coarse model of one ray sample, for the roofline chart: bytes of the trilinear corners
+// read (8 floats per property volume, mostly served by the caches, so an upper bound on
+// memory traffic) and flops (7 lerps per volume, transfer function and compositing, and
+// with shading a Sobel-free gradient from 6 extra fetches and Phong).
+void sample_model(int properties, bool shading, double* bytes, double* flops) {
+  *bytes = 32.0 * properties;
+  *flops = 21.0 * properties + 30 + (shading ? 6 * 21.0 + 40 : 0);
+}
+
+struct FrontVariant {
+  std::string kind, label;
+  float step = 0.5f, term = 0.99f, scale = 1;
+  bool skip = true;
+};
+
+std::vector<FrontVariant> front_variants(bool full) {
+  std::vector<FrontVariant> v;
+  auto add = [&](std::string kind, std::string label, auto edit) {
+    FrontVariant f{std::move(kind), std::move(label)};
+    edit(f);
+    v.push_back(f);
+  };
+  add("default", "step 0.5", [](FrontVariant&) {});
+  for (float st : full ? std::vector<float>{0.25f, 1, 2} : std::vector<float>{1, 2})
+    add("step", "step " + std::to_string(st).substr(0, 4), [&](FrontVariant& f) { f.step = st; });
+  for (float t : full ? std::vector<float>{0.8f, 0.95f, 2} : std::vector<float>{2})
+    add("termination",
+        t > 1 ? std::string("no early term.") : "term. " + std::to_string(t).substr(0, 4),
+        [&](FrontVariant& f) { f.term = t; });
+  for (float sc : full ? std::vector<float>{0.5f, 0.75f} : std::vector<float>{0.5f})
+    add("scale", "scale " + std::to_string(sc).substr(0, 4),
+        [&](FrontVariant& f) { f.scale = sc; });
+  add("skip", "no skipping", [](FrontVariant& f) { f.skip = false; });
+  return v;
+}
+
+void front_scene(VolumeRenderer& r, RenderSettings base, const std::string& scene,
+                 const std::vector<FrontVariant>& variants, int properties, const Options& o,
+                 bool& first, const std::string& save_as) {
+  const int W = base.width, H = base.height;
+  RenderSettings ref = base;
+  ref.step_vox = 0.05f;
+  ref.term_alpha = 2;
+  ref.skip_empty = true;  // skipping leaves images unchanged (tests/test_render.cpp)
+  r.render(ref);          // warm-up
+  const double tr0 = bench::now_s();
+  const Image reference = r.render(ref);
+  const double ref_ms = (bench::now_s() - tr0) * 1e3;
+  if (!save_as.empty()) write_image(o.save_dir + "/" + save_as + "-reference.png", reference);
+  double mb = 0, mf = 0;
+  sample_model(properties, base.shading, &mb, &mf);
+  for (const FrontVariant& v : variants) {
+    RenderSettings st = base;
+    st.step_vox = v.step;
+    st.term_alpha = v.term;
+    st.skip_empty = v.skip;
+    st.width = std::max(8, int(std::lround(W * v.scale)));
+    st.height = std::max(8, int(std::lround(H * v.scale)));
+    auto frame = [&](const RenderSettings& s) {
+      Image im = r.render(s);
+      return s.width == W ? im : bench::upsample(im, W, H);
+    };
+    const Image img = frame(st);  // also the warm-up
+    const double rmse = bench::image_rmse(img, reference), ssim = bench::image_ssim(img, reference);
+    if (!save_as.empty() && v.kind == "step" && v.step == 2.0f)
+      write_image(o.save_dir + "/" + save_as + "-step2.png", img);
+    std::vector<double> ms;
+    long long samples = 0;
+    for (int i = 0; i < o.reps; ++i) {
+      st.camera.azimuth_deg += 7;
+      const double t0 = bench::now_s();
+      frame(st);
+      ms.push_back((bench::now_s() - t0) * 1e3);
+      samples += r.last_stats().samples;
+    }
+    const auto s = bench::stats(ms);
+    const double sps = samples / double(o.reps) / (s.median * 1e-3);
+    std::printf(
+        "%s    {\"scene\": \"%s\", \"fusion\": \"%s\", \"kind\": \"%s\", \"label\": \"%s\", "
+        "\"size\": [%d, %d], \"render_size\": [%d, %d], \"step_vox\": %.3g, "
+        "\"early_termination\": %s, \"term_alpha\": %.3g, \"empty_space_skipping\": %s, "
+        "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"rmse\": %.6f, \"ssim\": %.6f, "
+        "\"Msamples_per_frame\": %.2f, \"Msamples_per_s\": %.1f, \"reference_ms\": %.0f, "
+        "\"model_bytes_per_sample\": %.0f, \"model_flops_per_sample\": %.0f, "
+        "\"GB_per_s\": %.3f, \"GFLOP_per_s\": %.3f}",
+        first ? "" : ",\n", scene.c_str(), fusion_name(base.fusion), v.kind.c_str(),
+        v.label.c_str(), W, H, st.width, st.height, v.step, v.term <= 1 ? "true" : "false", v.term,
+        v.skip ? "true" : "false", s.min, s.median, s.n, rmse, ssim,
+        samples / double(o.reps) * 1e-6, sps * 1e-6, ref_ms, mb, mf, sps * mb * 1e-9,
+        sps * mf * 1e-9);
+    std::fflush(stdout);
+    first = false;
+  }
+}
+
+int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings base) {
+  // The per-method scenes (and, with --quick, every scene) at --method-size, so that their
+  // step-0.05 references stay affordable on a CPU.
+  RenderSettings small = base;
+  small.width = small.height = o.method_size;
+  if (o.quick) base = small;
+  bool first = true;
+  std::printf("  \"reference\": {\"step_vox\": 0.05, \"early_termination\": false},\n");
+  std::printf("  \"reps\": %d,\n", o.reps);
+  std::printf("  \"front\": [\n");
+  const std::string dir = o.data + "/sri24";
+  const bool have_sri = std::filesystem::exists(dir + "/spgr.nii.gz");
+  if (have_sri) {
+    const Study sri =
+        load_study({dir + "/spgr.nii.gz", dir + "/erly.nii.gz", dir + "/late.nii.gz"});
+    {
+      VolumeRenderer r(device, sri.grid, sri.channels[0].to_float(), 1);
+      RenderSettings st = base;
+      st.fusion = Fusion::PF_OPP;
+      st.tfs = {t1_tf()};
+      front_scene(r, st, "sri24-t1", front_variants(!o.quick), 1, o, first,
+                  o.save_dir.empty() ? "" : "sri24-t1");
+    }
+    if (!o.quick) {
+      VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);
+      RenderSettings st = base;
+      st.tfs = {t1_tf(),
+                {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},
+                {{{400, {0, 0, 0, 0}}, {900, {0.3f, 0.5f, 1.0f, 0.15f}}}}};
+      st.study_tf = t1_tf();
+      for (int f = int(Fusion::PF_OPP); f <= int(Fusion::CF_MPP); ++f) {
+        st.fusion = Fusion(f);
+        st.width = st.height = small.width;
+        front_scene(r, st, "sri24-3ch", front_variants(false), 3, o, first, "");
+      }
+    }
+  }
+  {
+    const Phantom ph = make_phantom(PhantomParams{});
+    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    RenderSettings st = small;
+    st.materials = phantom_materials();
+    for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
+      if (o.quick && f != Fusion::Composed) continue;
+      st.fusion = f;
+      front_scene(r, st, "phantom", front_variants(false), kPhantomTissues, o, first, "");
+    }
+  }
+  std::printf("\n  ]\n}\n");
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -98,16 +258,20 @@ int main(int argc, char** argv) {
     if (a == "--data" && i + 1 < argc) o.data = argv[++i];
     if (a == "--only" && i + 1 < argc) o.only = argv[++i];
     if (a == "--quick") o.quick = true;
+    if (a == "--front") o.front = true;
+    if (a == "--save-dir" && i + 1 < argc) o.save_dir = argv[++i];
+    if (a == "--method-size" && i + 1 < argc) o.method_size = std::atoi(argv[++i]);
   }
   auto device = Device::open();
   std::printf("{\n  \"bench\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
               device->info().name.c_str(), device->info().driver_version.c_str());
-  std::printf("  \"cases\": [\n");
-  bool first = true;
   RenderSettings base;
   base.width = base.height = o.size;
   base.camera.azimuth_deg = 30;
   base.camera.elevation_deg = 15;
+  if (o.front) return run_front(device, o, base);
+  std::printf("  \"cases\": [\n");
+  bool first = true;
 
   // The kidney phantom's true fractions: the first paper's three transfer functions.
   if (o.only.empty() || o.only == "phantom") {

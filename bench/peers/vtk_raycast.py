@@ -6,6 +6,12 @@ voxel), opacity unit distance 1 mm, Phong shading ka 0.25, kd 0.75, ks 0.25, pow
 headlight. Prints one JSON object. Run offscreen:
 
     xvfb-run -a /usr/bin/python3 bench/peers/vtk_raycast.py [--reps N] [--size W]
+        [--front [--front-steps 0.25,0.5,1,2]]
+
+--front (the benchmark suite's rendering front): first a reference at sample distance
+0.05 mm, then each --front-steps distance; for each, ms per frame over --reps turned views
+and, at the starting view, RMSE and SSIM against VTK's own reference (image_metrics.py, the
+definitions bench_render --front uses). SRI24's voxels are 1 mm, so mm = voxels here.
 """
 import argparse
 import json
@@ -13,7 +19,10 @@ import os
 import statistics
 import time
 
+import numpy as np
 import vtk
+
+import image_metrics
 
 
 def main():
@@ -21,6 +30,8 @@ def main():
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--no-shading", action="store_true")
+    ap.add_argument("--front", action="store_true")
+    ap.add_argument("--front-steps", default="0.25,0.5,1,2")
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--data", default=os.environ.get(
         "VOXFUSE_DATA", os.path.join(here, "..", "..", "..", "shared", "data")))
@@ -74,6 +85,9 @@ def main():
     cam.Elevation(15)
     cam.OrthogonalizeViewUp()
 
+    if a.front:
+        print(json.dumps(front(a, win, cam, mapper, img, path), indent=2))
+        return
     win.Render()  # warm-up: gradients and their normal encoding are computed here
     times = []
     for _ in range(a.reps):
@@ -91,6 +105,49 @@ def main():
         "ms": {"min": round(min(times), 1), "median": round(statistics.median(times), 1),
                "n": len(times)},
     }, indent=2))
+
+
+def grab(win):
+    """The window's RGB as floats in [0, 1] (8-bit values / 255), rows bottom-up."""
+    from vtk.util.numpy_support import vtk_to_numpy
+    f = vtk.vtkWindowToImageFilter()
+    f.SetInput(win)
+    f.SetInputBufferTypeToRGB()
+    f.ReadFrontBufferOff()
+    f.Update()
+    out = f.GetOutput()
+    w, h, _ = out.GetDimensions()
+    rgb = vtk_to_numpy(out.GetPointData().GetScalars()).reshape(h, w, -1)
+    return rgb[..., :3].astype(np.float64) / 255.0
+
+
+def front(a, win, cam, mapper, img, path):
+    mapper.SetSampleDistance(0.05)
+    win.Render()  # warm-up
+    t0 = time.perf_counter()
+    win.Render()
+    ref_ms = (time.perf_counter() - t0) * 1e3
+    reference = grab(win)
+    runs = []
+    for d in [float(x) for x in a.front_steps.split(",")]:
+        mapper.SetSampleDistance(d)
+        win.Render()
+        im = grab(win)
+        err = {"rmse": round(image_metrics.rmse(im, reference), 6),
+               "ssim": round(image_metrics.ssim(im, reference), 6)}
+        times = []
+        for _ in range(a.reps):
+            cam.Azimuth(7)
+            t = time.perf_counter()
+            win.Render()
+            times.append((time.perf_counter() - t) * 1e3)
+        cam.Azimuth(-7 * a.reps)
+        runs.append(dict(sample_distance_mm=d, ms={"min": round(min(times), 1),
+                         "median": round(statistics.median(times), 1), "n": len(times)}, **err))
+    return {"peer": "vtkFixedPointVolumeRayCastMapper", "vtk": vtk.vtkVersion.GetVTKVersion(),
+            "volume": path, "dims": list(img.GetDimensions()), "size": [a.size, a.size],
+            "shading": not a.no_shading, "threads": mapper.GetNumberOfThreads(),
+            "reference": {"sample_distance_mm": 0.05, "ms": round(ref_ms, 1)}, "front": runs}
 
 
 if __name__ == "__main__":
