@@ -449,26 +449,26 @@ void front(Device& dev, int reps, bool quick) {
   std::printf("\n  ]");
 }
 
-// Mean over the K tissues of the Dice under the class-to-tissue permutation that maximises
-// it (the phantom's classes are not ordered by the first channel like its tissue labels).
-void best_permutation_dice(const Volume& labels, const Volume& truth, int K,
-                           std::vector<double>* per_tissue) {
-  std::vector<std::vector<double>> d(K, std::vector<double>(K));
+// Dice per tissue 1..T under the one-to-one assignment of classes 1..C (C >= T) to tissues
+// that maximises their sum (the phantom's classes are not ordered by the first channel like
+// its tissue labels, and a class left over, such as a partial-volume class, counts as wrong).
+void best_assignment_dice(const Volume& labels, const Volume& truth, int C, int T,
+                          std::vector<double>* per_tissue) {
   const int64_t G = labels.voxels();
-  std::vector<std::vector<int64_t>> both(K + 1, std::vector<int64_t>(K + 1, 0));
-  std::vector<int64_t> nl(K + 1, 0), nt(K + 1, 0);
+  std::vector<std::vector<int64_t>> both(C + 1, std::vector<int64_t>(T + 1, 0));
+  std::vector<int64_t> nl(C + 1, 0), nt(T + 1, 0);
   for (int64_t i = 0; i < G; ++i) {
     const int a = labels.bytes[i], b = truth.bytes[i];
-    if (a > K || b > K) continue;
+    if (a > C || b > T) continue;
     ++both[a][b], ++nl[a], ++nt[b];
   }
-  std::vector<int> perm(K);
-  for (int k = 0; k < K; ++k) perm[k] = k + 1;
+  std::vector<int> perm(C);
+  for (int k = 0; k < C; ++k) perm[k] = k + 1;
   double best = -1;
-  do {
+  do {  // tissue t gets class perm[t - 1]
     double sum = 0;
-    std::vector<double> per(K);
-    for (int t = 1; t <= K; ++t) {
+    std::vector<double> per(T);
+    for (int t = 1; t <= T; ++t) {
       const int c = perm[t - 1];
       const int64_t s = nl[c] + nt[t];
       per[t - 1] = s ? 2.0 * both[c][t] / double(s) : 1.0;
@@ -486,7 +486,7 @@ struct MethodResult {
 };
 
 MethodResult run_method(Device& dev, const Study& st, int K, const std::string& method,
-                        bool permute) {
+                        int permute_tissues) {
   const Volume& truth = *st.mask;
   const double t0 = bench::now_s();
   Volume labels;
@@ -505,8 +505,8 @@ MethodResult run_method(Device& dev, const Study& st, int K, const std::string& 
   }
   MethodResult r;
   r.seconds = bench::now_s() - t0;
-  if (permute) {
-    best_permutation_dice(labels, truth, K, &r.dice);
+  if (permute_tissues) {
+    best_assignment_dice(labels, truth, K, permute_tissues, &r.dice);
   } else {
     for (int k = 1; k <= K; ++k) r.dice.push_back(dice(labels, truth, k));
   }
@@ -528,10 +528,10 @@ void print_result(bool first, const char* what, double value, const char* set,
 void stability(Device& dev, bool quick) {
   const char* methods[] = {"kmeans", "plain", "prior"};
   const std::vector<double> noises =
-      quick ? std::vector<double>{0, 5, 10, 15} : std::vector<double>{0, 2.5, 5, 7.5, 10, 12.5, 15};
+      quick ? std::vector<double>{0, 7.5, 15} : std::vector<double>{0, 2.5, 5, 7.5, 10, 12.5, 15};
   // Bias 0 is noise 0: the chart takes that point from the noise axis.
   const std::vector<double> biases =
-      quick ? std::vector<double>{20, 40} : std::vector<double>{10, 20, 30, 40};
+      quick ? std::vector<double>{40} : std::vector<double>{10, 20, 30, 40};
   const char* sri_names = "[\"CSF\", \"GM\", \"WM\"]";
   const std::vector<std::pair<const char*, std::vector<std::string>>> sets = {
       {"T1", {"spgr"}}, {"T1+PD+T2", {"spgr", "erly", "late"}}};
@@ -547,17 +547,19 @@ void stability(Device& dev, bool quick) {
         const Study st = v > 0 ? degrade(clean, dg) : clean;
         for (const char* m : methods) {
           print_result(first, axis == 0 ? "noise_pct" : "bias_pct", v, set, m,
-                       run_method(dev, st, 3, m, false), sri_names);
+                       run_method(dev, st, 3, m, 0), sri_names);
           first = false;
         }
       }
     }
     std::printf("\n  ]");
   }
-  // The kidney phantom (three phases, K = 4 in the fat + kidney mask), its contrast scaled.
+  // The kidney phantom (three phases, fat + kidney mask), its contrast scaled. K = 5: with
+  // K = 4 every method spends a class on the fat / soft-tissue partial-volume voxels at the
+  // mask's edge and merges cortex and medulla, at full contrast already.
   std::printf(",\n  \"contrast\": [\n");
   bool first = true;
-  for (double c : quick ? std::vector<double>{1, 0.5, 0.25, 0.12}
+  for (double c : quick ? std::vector<double>{1, 0.35, 0.12}
                         : std::vector<double>{1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12, 0.08}) {
     PhantomParams p;
     p.contrast = c;
@@ -567,14 +569,14 @@ void stability(Device& dev, bool quick) {
     st.mask = ph.labels;
     for (const char* m : methods) {
       print_result(first, "contrast", c, "unenhanced+nephrographic+excretory", m,
-                   run_method(dev, st, 4, m, true),
+                   run_method(dev, st, 5, m, 4),
                    "[\"fat\", \"cortex\", \"medulla\", \"collecting\"]");
       first = false;
     }
   }
   std::printf(
       "\n  ],\n  \"phantom\": {\"dims\": [132, 119, 155], \"noise_hu\": %.1f, "
-      "\"mapping\": \"best permutation\"}",
+      "\"classes\": 5, \"mapping\": \"best one-to-one assignment of 4 of the 5 classes\"}",
       PhantomParams{}.noise_hu);
 }
 
