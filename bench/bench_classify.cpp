@@ -560,7 +560,7 @@ void stability(Device& dev, bool quick) {
   std::printf(",\n  \"contrast\": [\n");
   bool first = true;
   for (double c : quick ? std::vector<double>{1, 0.35, 0.12}
-                        : std::vector<double>{1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12, 0.08}) {
+                        : std::vector<double>{1, 0.5, 0.35, 0.25, 0.18, 0.12}) {
     PhantomParams p;
     p.contrast = c;
     Phantom ph = make_phantom(p);

@@ -115,7 +115,10 @@ struct FrontVariant {
   bool skip = true;
 };
 
-std::vector<FrontVariant> front_variants(bool full) {
+// full: every variant (the VTK scene); else steps 1 and 2, no early termination, scale 0.5
+// and, when `skip_off`, empty-space skipping off (its image is the default's, only the time
+// differs, and it is the slowest frame: kept for one method per scene).
+std::vector<FrontVariant> front_variants(bool full, bool skip_off = true) {
   std::vector<FrontVariant> v;
   auto add = [&](std::string kind, std::string label, auto edit) {
     FrontVariant f{std::move(kind), std::move(label)};
@@ -132,7 +135,7 @@ std::vector<FrontVariant> front_variants(bool full) {
   for (float sc : full ? std::vector<float>{0.5f, 0.75f} : std::vector<float>{0.5f})
     add("scale", "scale " + std::to_string(sc).substr(0, 4),
         [&](FrontVariant& f) { f.scale = sc; });
-  add("skip", "no skipping", [](FrontVariant& f) { f.skip = false; });
+  if (full || skip_off) add("skip", "no skipping", [](FrontVariant& f) { f.skip = false; });
   return v;
 }
 
@@ -228,7 +231,8 @@ int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings b
       for (int f = int(Fusion::PF_OPP); f <= int(Fusion::CF_MPP); ++f) {
         st.fusion = Fusion(f);
         st.width = st.height = small.width;
-        front_scene(r, st, "sri24-3ch", front_variants(false), 3, o, first, "");
+        front_scene(r, st, "sri24-3ch", front_variants(false, st.fusion == Fusion::PF_OPP), 3, o,
+                    first, "");
       }
     }
   }
@@ -240,7 +244,8 @@ int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings b
     for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
       if (o.quick && f != Fusion::Composed) continue;
       st.fusion = f;
-      front_scene(r, st, "phantom", front_variants(false), kPhantomTissues, o, first, "");
+      front_scene(r, st, "phantom", front_variants(false, f == Fusion::Composed), kPhantomTissues,
+                  o, first, "");
     }
   }
   std::printf("\n  ]\n}\n");

@@ -22,8 +22,8 @@ for c, (t, d) in zip(cases, pts):
 front = common.pareto(pts)
 ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "k--", lw=1, zorder=2,
         label="Pareto front")
-for i in front:
-    ax.annotate(cases[i]["label"], pts[i], fontsize=7, xytext=(4, -10),
+for n, i in enumerate(front):
+    ax.annotate(cases[i]["label"], pts[i], fontsize=7, xytext=(4, -10 - 9 * (n % 2)),
                 textcoords="offset points")
 for key, mk in (("sklearn_diag", "*"), ("sklearn_full", "*")):
     sk = b.get(key)
