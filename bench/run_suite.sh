@@ -20,8 +20,10 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --only) ONLY=${2:?--only needs a part}; shift 2 ;;
     --quick) QUICK=--quick; shift ;;
-    --build) BUILD=$(cd "${2:?--build needs a folder}" && pwd); shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --build)
+      [ -d "${2:?--build needs a folder}" ] || { echo "run_suite.sh: --build $2 is not a folder" >&2; exit 2; }
+      BUILD=$(cd "$2" && pwd); shift 2 ;;
+    -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "run_suite.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

@@ -9,9 +9,11 @@ packages=(
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
   libgtest-dev zlib1g-dev fonts-dejavu-core libmeshoptimizer-dev
 )
-# Optional: Python peers and the independent NIfTI reader used to record test values.
+# Optional: Python peers, the benchmark suite's charts (bench/run_suite.sh: scikit-learn,
+# VTK under xvfb-run, matplotlib) and the independent NIfTI reader used to record test values.
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then
-  packages+=(python3-numpy python3-nibabel python3-matplotlib)
+  packages+=(python3-numpy python3-nibabel python3-matplotlib python3-scipy python3-sklearn
+             python3-vtk9 xvfb)
 fi
 
 missing=()
