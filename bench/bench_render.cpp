@@ -6,7 +6,7 @@
 // at 512² and 1024² (the first paper's Fig. 5 scene; it reports > 24 fps on a GPU). Each
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median.
 // Prints one JSON object.
-// Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
+// Usage: bench_render [--reps N] [--size W] [--quick] [--main-only] [--data DIR] [--only CASE]
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -25,6 +25,7 @@ namespace {
 struct Options {
   int reps = 3, size = 512;
   bool quick = false;
+  bool ablations = true;  ///< --main-only: skip the no-termination / no-skipping reruns
   std::string data = VOXFUSE_BENCH_DATA;
   std::string only;  ///< run only the cases of this name
 };
@@ -63,6 +64,7 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
 // The same case without early termination, then without empty-space skipping.
 void ablations(VolumeRenderer& r, RenderSettings st, const std::string& name, const Grid& g,
                const Options& o, bool& first) {
+  if (!o.ablations) return;
   st.term_alpha = 2;
   run_case(r, st, name, g, o, first);
   st.term_alpha = 0.99f;
@@ -98,6 +100,7 @@ int main(int argc, char** argv) {
     if (a == "--data" && i + 1 < argc) o.data = argv[++i];
     if (a == "--only" && i + 1 < argc) o.only = argv[++i];
     if (a == "--quick") o.quick = true;
+    if (a == "--main-only") o.ablations = false;
   }
   auto device = Device::open();
   std::printf("{\n  \"bench\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",

@@ -48,9 +48,9 @@ namespace {
 
 // Whether table `slot` has a non-zero opacity anywhere over values [lo, hi].
 bool visible(const Setup& s, int slot, float lo, float hi) {
-  const float r0 = s.params.tf_range[slot][0], r1 = s.params.tf_range[slot][1];
+  const float r0 = s.params.tf_range[slot][0], scale = s.params.tf_range[slot][1];
   auto entry = [&](float v) {
-    return std::clamp((v - r0) / (r1 - r0), 0.0f, 1.0f) * float(VF_TF_SIZE - 1);
+    return std::clamp((v - r0) * scale, 0.0f, float(VF_TF_SIZE - 1));  // as vf_tf_lookup
   };
   // A lookup at x blends entries floor(x) and floor(x) + 1, the latter only when x > floor(x).
   const int a = int(std::floor(entry(lo))), b = int(std::ceil(entry(hi)));

@@ -130,7 +130,7 @@ void fill_table(const TransferFunction& tf, int slot, const std::string& what, S
   float lo = tf.points.front().value, hi = tf.points.back().value;
   if (!(hi > lo)) hi = lo + 1;
   s.params.tf_range[slot][0] = lo;
-  s.params.tf_range[slot][1] = hi;
+  s.params.tf_range[slot][1] = float(VF_TF_SIZE - 1) / (hi - lo);
   for (int e = 0; e < VF_TF_SIZE; ++e) {
     const auto c = tf.eval(lo + (hi - lo) * e / float(VF_TF_SIZE - 1));
     std::copy(c.begin(), c.end(), &s.tf[(size_t(slot) * VF_TF_SIZE + e) * 4]);

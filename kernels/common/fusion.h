@@ -31,8 +31,7 @@ VF_FN void vf_proportional(const float* x, vf_int n, float* w) {
 /* --- 1D transfer functions: table `slot` of VF_TF_SIZE rgba entries over tf_range --- */
 VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                           vf_int slot, float v) {
-  const float lo = p->tf_range[slot][0], hi = p->tf_range[slot][1];
-  const float scale = (float)(VF_TF_SIZE - 1) / (hi - lo); /* hoisted out of the ray loop */
+  const float lo = p->tf_range[slot][0], scale = p->tf_range[slot][1]; /* no divide per sample */
   const float x = vf_min(vf_max((v - lo) * scale, 0.0f), (float)(VF_TF_SIZE - 1));
   const vf_int i = (vf_int)vf_min(vf_floor(x), (float)(VF_TF_SIZE - 2));
   const float f = x - (float)i;

@@ -56,7 +56,7 @@ typedef struct {
   vf_int active[VF_RC_MAX_PROPS];         /* the property volume each slot reads */
   float material[VF_RC_MAX_PROPS][4];     /* C_k rgb and alpha_k per slot */
   float weight[VF_RC_MAX_PROPS];          /* fixed MPP weights per slot (sum 1) */
-  float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0 and at the last entry */
+  float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0, entries per unit value */
   float light_dir[VF_RC_MAX_LIGHTS][4];   /* unit vector toward each light, world */
   float light_col[VF_RC_MAX_LIGHTS][4];   /* its rgb intensity */
   float iso;                              /* iso mode: the surface value of every p_k */
@@ -197,6 +197,18 @@ VF_FN float vf_lerp(const VF_GLOBAL float* vol, VfLerp l, vf_int stride, vf_int 
   return c0 + l.fz * (c1 - c0);
 }
 
+/* All four components of a volume of float4 (x fastest): in the kernel eight vector loads and
+   seven vector blends, the same arithmetic as four vf_lerp calls of stride 4. */
+#ifdef __OPENCL_VERSION__
+VF_FN float4 vf_lerp4(const __global float4* vol, VfLerp l) {
+  const __global float4* b = vol + l.i000;
+  const float4 c00 = mix(b[0], b[l.dx], l.fx), c10 = mix(b[l.dy], b[l.dy + l.dx], l.fx);
+  const float4 c01 = mix(b[l.dz], b[l.dz + l.dx], l.fx);
+  const float4 c11 = mix(b[l.dz + l.dy], b[l.dz + l.dy + l.dx], l.fx);
+  return mix(mix(c00, c10, l.fy), mix(c01, c11, l.fy), l.fz);
+}
+#endif
+
 /* --- The per-sample queries (the second paper's f_prop and f_grad) --- */
 typedef struct {
   float v[VF_RC_MAX_PROPS];    /* property per slot */
@@ -217,8 +229,14 @@ VF_FN void vf_gather_grads(const VF_GLOBAL float* grads, VfLerp l, long nvox, vf
                            VfSample* s) {
   for (vf_int k = 0; k < ngrad; ++k) {
     const VF_GLOBAL float* g = grads + k * nvox * 4;
+#ifdef __OPENCL_VERSION__
+    const float4 v = vf_lerp4((const __global float4*)g, l);
+    s->g[k] = vf_vec3(v.x, v.y, v.z);
+    s->gmag[k] = v.w;
+#else
     s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
     s->gmag[k] = vf_lerp(g, l, 4, 3);
+#endif
   }
 }
 /* Both: the second paper's f_prop and f_grad at one sample. */
