@@ -13,7 +13,6 @@
 #define VF_CONSTANT __constant
 typedef int vf_int;
 typedef uint vf_uint;
-#define vf_floor floor
 #define vf_log log
 #define vf_exp exp
 #define vf_sqrt native_sqrt
@@ -31,7 +30,6 @@ typedef uint vf_uint;
 #define VF_CONSTANT
 typedef int32_t vf_int;
 typedef uint32_t vf_uint;
-#define vf_floor std::floor
 #define vf_log std::log
 #define vf_exp std::exp
 #define vf_sqrt std::sqrt
@@ -58,6 +56,14 @@ VF_FN float vf_min(float a, float b) {
 }
 VF_FN float vf_max(float a, float b) {
   return a > b ? a : b;
+}
+
+/* floor for |x| < 2^31 (voxel, brick and table coordinates): truncate, then step down for
+   negative non-integers. Branch-free on both compilers; PoCL's floor was a library sequence
+   with three range branches, called several times per ray-casting sample. */
+VF_FN float vf_floor(float x) {
+  const float t = (float)(vf_int)x;
+  return t > x ? t - 1.0f : t;
 }
 
 VF_FN float vf_clamp01(float v) {
