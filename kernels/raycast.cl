@@ -108,6 +108,8 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
     /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
     const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
     const int steps = (int)ceil((t1 - t0) / dt);
+    const float inv_dt = 1.0f / dt; /* skips: no division per brick */
+    const VfVec3 inv_dv = vf_inverse_dir(dv);
     int first = 0, last = steps;
     if (p->brick > 0 && !vf_occupied_segments(p, ov, dv, t0, dt, steps, &first, &last))
       last = 0; /* the ray misses every occupied brick */
@@ -122,7 +124,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
       const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
       if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
-        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
         i = max(i, next - 1);
         started = 0;
         continue;
@@ -152,7 +154,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
         /* Empty brick: resume at the first segment whose middle lies past its exit. The
            skipped samples are transparent and (class decision) have p = 0. */
-        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
         i = max(i, next - 1);
 #if VF_FUSION == VF_FUSION_CLASS
         for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = 0.0f;

@@ -19,16 +19,25 @@ VF_FN long vf_brick_index(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
   return bx + (long)p->bdims[0] * (by + (long)p->bdims[1] * bz);
 }
 
-/* Ray parameter where o + t d leaves the brick holding pos (voxel space). */
-VF_FN float vf_brick_exit(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d, VfVec3 pos) {
-  const float b = (float)p->brick;
-  const float pp[3] = {pos.x, pos.y, pos.z}, oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
+/* Per-ray reciprocals of the direction (voxel space), 0 on an axis the ray runs parallel to. */
+VF_FN VfVec3 vf_inverse_dir(VfVec3 d) {
+  return vf_vec3(vf_fabs(d.x) < 1e-12f ? 0.0f : 1.0f / d.x,
+                 vf_fabs(d.y) < 1e-12f ? 0.0f : 1.0f / d.y,
+                 vf_fabs(d.z) < 1e-12f ? 0.0f : 1.0f / d.z);
+}
+
+/* Ray parameter where o + t d leaves the brick holding pos (voxel space); inv is
+   vf_inverse_dir(d), so a skip costs no division. A pos on a brick face may be taken for
+   the brick before it: the exit is then pos itself and the caller steps on by one sample. */
+VF_FN float vf_brick_exit(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 inv, VfVec3 pos) {
+  const float b = (float)p->brick, ib = 1.0f / b;
+  const float pp[3] = {pos.x, pos.y, pos.z}, oo[3] = {o.x, o.y, o.z}, ii[3] = {inv.x, inv.y, inv.z};
   float t = 3.0e38f;
   for (vf_int a = 0; a < 3; ++a) {
-    if (vf_fabs(dd[a]) < 1e-12f) continue;
-    const float lo = vf_floor(pp[a] / b) * b;
-    const float edge = dd[a] > 0.0f ? lo + b : lo;
-    t = vf_min(t, (edge - oo[a]) / dd[a]);
+    if (ii[a] == 0.0f) continue;
+    const float lo = vf_floor(pp[a] * ib) * b;
+    const float edge = ii[a] > 0.0f ? lo + b : lo;
+    t = vf_min(t, (edge - oo[a]) * ii[a]);
   }
   return t;
 }
