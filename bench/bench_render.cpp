@@ -10,7 +10,7 @@
 // `--only sri24-decision` times the user decisions (expression, range table) against
 // max-property on SRI24's three channels (not part of the default run).
 // Prints one JSON object.
-// Usage: bench_render [--reps N] [--size W] [--quick] [--data DIR] [--only CASE]
+// Usage: bench_render [--reps N] [--size W] [--quick] [--main-only] [--data DIR] [--only CASE]
 //        bench_render --front [--reps N] [--quick] [--save-dir DIR] [--method-size W]
 // --front: the speed/accuracy front instead. Per fusion method, a reference image at step
 // 0.05 voxel (no early termination) and, for step sizes, early-termination thresholds,
@@ -40,6 +40,7 @@ struct Options {
   bool quick = false, front = false;
   std::string save_dir;
   int method_size = 256;  ///< --front: image size of the per-method scenes
+  bool ablations = true;  ///< --main-only: skip the no-termination / no-skipping reruns
   std::string data = VOXFUSE_BENCH_DATA;
   std::string only;  ///< run only the cases of this name
 };
@@ -82,6 +83,7 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
 // The same case without early termination, then without empty-space skipping.
 void ablations(VolumeRenderer& r, RenderSettings st, const std::string& name, const Grid& g,
                const Options& o, bool& first) {
+  if (!o.ablations) return;
   st.term_alpha = 2;
   run_case(r, st, name, g, o, first);
   st.term_alpha = 0.99f;
@@ -274,6 +276,7 @@ int main(int argc, char** argv) {
     if (a == "--front") o.front = true;
     if (a == "--save-dir" && i + 1 < argc) o.save_dir = argv[++i];
     if (a == "--method-size" && i + 1 < argc) o.method_size = std::atoi(argv[++i]);
+    if (a == "--main-only") o.ablations = false;
   }
   auto device = Device::open();
   std::printf("{\n  \"bench\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
