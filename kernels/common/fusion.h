@@ -35,7 +35,7 @@ VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
                           vf_int slot, float v) {
   const float lo = p->tf_range[slot][0], scale = p->tf_range[slot][1]; /* no divide per sample */
   const float x = vf_min(vf_max((v - lo) * scale, 0.0f), (float)(VF_TF_SIZE - 1));
-  const vf_int i = (vf_int)vf_min(vf_floor(x), (float)(VF_TF_SIZE - 2));
+  const vf_int i = (vf_int)vf_min(x, (float)(VF_TF_SIZE - 2)); /* x >= 0: truncation floors */
   const float f = x - (float)i;
   const VF_GLOBAL float* e = tf + ((long)slot * VF_TF_SIZE + i) * 4;
   return vf_rgba(e[0] + f * (e[4] - e[0]), e[1] + f * (e[5] - e[1]), e[2] + f * (e[6] - e[2]),

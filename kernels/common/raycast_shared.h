@@ -207,9 +207,10 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
               mz = (float)(p->dims[2] - 1);
   const float x = vf_min(vf_max(pos.x, 0.0f), mx), y = vf_min(vf_max(pos.y, 0.0f), my),
               z = vf_min(vf_max(pos.z, 0.0f), mz);
-  const vf_int x0 = (vf_int)vf_min(vf_floor(x), vf_max(mx - 1.0f, 0.0f));
-  const vf_int y0 = (vf_int)vf_min(vf_floor(y), vf_max(my - 1.0f, 0.0f));
-  const vf_int z0 = (vf_int)vf_min(vf_floor(z), vf_max(mz - 1.0f, 0.0f));
+  /* x, y, z >= 0 here, so truncation is their floor. */
+  const vf_int x0 = (vf_int)vf_min(x, vf_max(mx - 1.0f, 0.0f));
+  const vf_int y0 = (vf_int)vf_min(y, vf_max(my - 1.0f, 0.0f));
+  const vf_int z0 = (vf_int)vf_min(z, vf_max(mz - 1.0f, 0.0f));
   VfLerp l;
   const long sy = (long)p->dims[0], sz = (long)p->dims[0] * (long)p->dims[1];
   l.i000 = x0 + y0 * sy + z0 * sz;
