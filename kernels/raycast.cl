@@ -9,6 +9,9 @@
      -D VF_POINT_LIGHTS=0|1, -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1   Phong's extras
      -D VF_GRAD_METHOD=id (VF_GRAD_*), -D VF_GRAD_FIELD=id (VF_GFIELD_*),
      -D VF_GRAD_OTF=0|1 gradients from the precomputed float4 volumes, or on the fly
+     -D VF_IMAGES=0|1   trilinear samples from buffers, or from 3D images (the property and
+                        gradient volumes as extra arguments, common/raycast_shared.h); not
+                        with VF_FUSION_ISO or VF_GRAD_OTF, which read the buffers directly
    VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
    (common/iso.h) instead of the volume. */
 #ifndef VF_POINT_LIGHTS
@@ -29,6 +32,9 @@
 #ifndef VF_GRAD_OTF
 #define VF_GRAD_OTF 0
 #endif
+#ifndef VF_IMAGES
+#define VF_IMAGES 0
+#endif
 /* Lit models read gradients. The sample's world position and depth serve point lights,
    attenuation and depth cueing; its voxel position gradients on the fly. */
 #define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
@@ -38,6 +44,9 @@
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
+#if VF_IMAGES && (VF_FUSION == VF_FUSION_ISO || VF_GRAD_OTF)
+#error "VF_IMAGES: the iso mode and gradients on the fly sample the buffers"
+#endif
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
 VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
@@ -71,7 +80,8 @@ VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, con
 /* f_grad of this variant: ngrad gradients, interpolated from the precomputed volumes or
    computed on the fly; the norm's one gradient serves every slot. */
 VF_FN void vf_grads(__constant const RaycastParams* p, __global const float* props,
-                    __global const float* grads, VfLerp l, long nvox, int ngrad, VfSample* s) {
+                    __global const float* grads, VfLerp l, long nvox, int ngrad,
+                    VfSample* s VF_IMG_PARAMS) {
 #if VF_GRAD_OTF
   vf_otf_grads(p, props, nvox, VF_GRAD_METHOD, VF_GRAD_FIELD, ngrad, s);
 #else
@@ -121,20 +131,20 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
    fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
 VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
                             __global const float* grads, __global const float* tf, VfLerp l,
-                            long nvox, VfSample* s) {
+                            long nvox, VfSample* s VF_IMG_PARAMS) {
 #if VF_FUSION <= VF_FUSION_CLASS
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
 #if VF_FUSION == VF_FUSION_COMPOSED
   VfRgba m = vf_composed(p, s->v, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_GRADIENT
-  vf_grads(p, props, grads, l, nvox, 1, s);
+  vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
 #else
   VfRgba m = vf_class_decision(p, s, VF_NPROPS);
 #endif
 #if VF_LIT
   if (m.a > 0.0f) {
-    if (VF_FUSION != VF_FUSION_GRADIENT) vf_grads(p, props, grads, l, nvox, 1, s);
+    if (VF_FUSION != VF_FUSION_GRADIENT) vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
     m = vf_shade(p, m, s->g[0], s);
   }
 #elif VF_DEPTH_CUE
@@ -143,7 +153,7 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
   return m;
 #else
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
-  vf_grads(p, props, grads, l, nvox, VF_NGRAD, s);
+  vf_grads(p, props, grads, l, nvox, VF_NGRAD, s VF_IMG_ARGS);
 #if VF_FUSION == VF_FUSION_PF_OPP
   return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
 #elif VF_FUSION == VF_FUSION_PF_MPP
@@ -171,7 +181,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
                              __global const float* tf,    /* transfer-function tables */
                              __global const uchar* occ,   /* 1 per occupied brick */
                              __constant RaycastParams* p, __global float4* out,
-                             __global float* depth, __global int* samples) {
+                             __global float* depth, __global int* samples VF_IMG_PARAMS) {
   const int px = get_global_id(0), py = get_global_id(1);
   if (px >= p->width || py >= p->height) return;
   const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
@@ -260,7 +270,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       }
       s.dt_vox = (tm - prev_t) * vox_per_mm;
 #endif
-      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
+      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s VF_IMG_ARGS);
 #if VF_SHADING == VF_SHADE_EMISSION
       vf_emit(&acc, c, (tb - ta) / p->ref_mm);
 #else

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "render/raycast_setup.hpp"
+#include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
@@ -26,9 +27,19 @@ struct VolumeRenderer::Impl {
   std::string grad_key;
   cl::Buffer grads;
   float gmin = 0, gmax = 0;
+  // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
+  // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
+  std::vector<cl::Image3D> prop_images, grad_images;
+  std::string grad_images_key;
+  cl::Image3D dummy;
+  int formats_ok = -1;  // CL_R and CL_RGBA float 3D images supported (-1: not asked yet)
 
   // Computes (or reuses) the gradient volumes the setup samples.
   void prepare_gradients(Setup& s);
+  // Whether this frame samples images (throws for Sampling::Images when it cannot).
+  bool use_images(const Setup& s, Sampling mode);
+  // Creates (or reuses) the images of the property and gradient volumes.
+  void prepare_images(const Setup& s);
 };
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
@@ -48,6 +59,72 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
 }
 
 VolumeRenderer::~VolumeRenderer() = default;
+
+bool VolumeRenderer::Impl::use_images(const Setup& s, Sampling mode) {
+  if (mode == Sampling::Buffers) return false;
+  const DeviceInfo& d = device->info();
+  if (mode == Sampling::Auto && d.type != "gpu" && d.type != "accelerator") return false;
+  std::string why;
+  if (s.params.fusion == VF_FUSION_ISO) {
+    why = "the iso mode samples buffers";
+  } else if (s.otf) {
+    why = "gradients on the fly sample buffers";
+  } else if (!d.image_support) {
+    why = "device " + d.name + " has no image support";
+  } else if (size_t(grid.dims[0]) > d.image3d_max[0] || size_t(grid.dims[1]) > d.image3d_max[1] ||
+             size_t(grid.dims[2]) > d.image3d_max[2]) {
+    why = "volume " + std::to_string(grid.dims[0]) + "x" + std::to_string(grid.dims[1]) + "x" +
+          std::to_string(grid.dims[2]) + " exceeds the device's 3D image limit " +
+          std::to_string(d.image3d_max[0]) + "x" + std::to_string(d.image3d_max[1]) + "x" +
+          std::to_string(d.image3d_max[2]);
+  } else {
+    if (formats_ok < 0) {
+      std::vector<cl::ImageFormat> formats;
+      cl_guard("listing 3D image formats", [&] {
+        device->context().getSupportedImageFormats(CL_MEM_READ_ONLY, CL_MEM_OBJECT_IMAGE3D,
+                                                   &formats);
+      });
+      bool r = false, rgba = false;
+      for (const auto& f : formats) {
+        if (f.image_channel_data_type != CL_FLOAT) continue;
+        r = r || f.image_channel_order == CL_R;
+        rgba = rgba || f.image_channel_order == CL_RGBA;
+      }
+      formats_ok = r && rgba;
+    }
+    if (!formats_ok) why = "device " + d.name + " lacks CL_R or CL_RGBA float 3D images";
+  }
+  if (why.empty()) return true;
+  if (mode == Sampling::Images) throw Error("render: sampling images: " + why);
+  return false;
+}
+
+void VolumeRenderer::Impl::prepare_images(const Setup& s) {
+  auto& q = device->queue();
+  const size_t w = grid.dims[0], h = grid.dims[1], dd = grid.dims[2];
+  const std::array<size_t, 3> origin = {0, 0, 0}, region = {w, h, dd};
+  cl_guard("creating 3D images of the render volumes", [&] {
+    if (dummy() == nullptr)
+      dummy = cl::Image3D(device->context(), CL_MEM_READ_ONLY, cl::ImageFormat(CL_RGBA, CL_FLOAT),
+                          1, 1, 1);
+    if (prop_images.empty()) {
+      for (int k = 0; k < properties; ++k) {
+        prop_images.emplace_back(device->context(), CL_MEM_READ_ONLY,
+                                 cl::ImageFormat(CL_R, CL_FLOAT), w, h, dd);
+        q.enqueueCopyBufferToImage(props, prop_images.back(), k * nvox * 4, origin, region);
+      }
+    }
+    if (s.grads > 0 && grad_images_key != grad_key) {
+      grad_images.clear();
+      for (int k = 0; k < s.grads; ++k) {
+        grad_images.emplace_back(device->context(), CL_MEM_READ_ONLY,
+                                 cl::ImageFormat(CL_RGBA, CL_FLOAT), w, h, dd);
+        q.enqueueCopyBufferToImage(grads, grad_images.back(), k * nvox * 16, origin, region);
+      }
+      grad_images_key = grad_key;
+    }
+  });
+}
 
 void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   if (s.grads == 0) return;
@@ -131,6 +208,11 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
   m.prepare_gradients(s);
+  const bool images = m.use_images(s, settings.sampling);
+  if (images) {
+    m.prepare_images(s);
+    s.options += " -D VF_IMAGES=1";
+  }
   Image img;
   img.width = settings.width;
   img.height = settings.height;
@@ -165,6 +247,13 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     k.setArg(5, out);
     k.setArg(6, depth);
     k.setArg(7, samples);
+    if (images) {
+      // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
+      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+        k.setArg(8 + j, j < s.slots ? m.prop_images[s.params.active[j]] : m.dummy);
+      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+        k.setArg(8 + VF_RC_MAX_PROPS + j, j < s.grads ? m.grad_images[j] : m.dummy);
+    }
     // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
     const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
     cl::Event ev;
@@ -177,6 +266,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     stats_.ms = (t1 - t0) * 1e-6;
   });
   stats_.samples = 0;
+  stats_.images = images;
   for (int c : counts) stats_.samples += c;
   return img;
 }

@@ -74,6 +74,18 @@ GradientMethod parse_gradient_method(const std::string& name) {
               "\" (expected sobel, central, forward or backward)");
 }
 
+const char* sampling_name(Sampling s) {
+  constexpr const char* kNames[] = {"auto", "buffers", "images"};
+  return kNames[static_cast<int>(s)];
+}
+
+Sampling parse_sampling(const std::string& name) {
+  const std::string want = squash(name);
+  for (int k = 0; k < 3; ++k)
+    if (want == sampling_name(Sampling(k))) return Sampling(k);
+  throw Error("unknown sampling \"" + name + "\" (expected auto, buffers or images)");
+}
+
 const char* decision_name(Decision d) {
   return kDecisionNames[static_cast<int>(d)];
 }

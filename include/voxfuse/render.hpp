@@ -114,6 +114,16 @@ const char* shading_model_name(ShadingModel m);
 /// "emission-absorption" (or "volume"), "phong" (or "surface"), "emission", "hybrid".
 ShadingModel parse_shading_model(const std::string& name);
 
+/// Where trilinear samples come from: buffers (interpolated in the kernel) or read-only 3D
+/// images (the device's filtering). Auto: images on a GPU or accelerator with image support
+/// where the variant allows them, buffers on CPU devices (PoCL emulates images in software,
+/// so there buffers are the fast path). Images do not serve the iso mode or gradients on the
+/// fly: Images refuses them, Auto takes buffers.
+enum class Sampling { Auto, Buffers, Images };
+const char* sampling_name(Sampling s);
+/// "auto", "buffers" or "images".
+Sampling parse_sampling(const std::string& name);
+
 /// How gradients are computed, per voxel (precomputed) or per sample (on the fly).
 enum class GradientMethod { Sobel, Central, Forward, Backward };
 const char* gradient_method_name(GradientMethod m);
@@ -160,12 +170,14 @@ struct RenderSettings {
   std::array<float, 4> background = {0, 0, 0, 1};
   float iso = 0.5f;   ///< Iso: the surface value of each visible material's probability
   int iso_steps = 5;  ///< Iso: bisection steps refining each crossing (then a linear zero)
+  Sampling sampling = Sampling::Auto;  ///< device only: buffers or 3D images
 };
 
 /// What a render did: samples taken and time on the device.
 struct RenderStats {
   double ms = 0;
   long long samples = 0;
+  bool images = false;  ///< the frame sampled 3D images (else buffers)
 };
 
 /// Uploads K planar property volumes (x fastest, volume after volume) once, then renders

@@ -200,6 +200,9 @@ VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d,
 typedef struct {
   long i000, dx, dy, dz; /* index of the lower corner and the steps to the upper ones */
   float fx, fy, fz;
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+  float4 at; /* the clamped position + 0.5: the voxel-centre image coordinate */
+#endif
 } VfLerp;
 
 VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
@@ -220,6 +223,9 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
   l.fx = x - (float)x0;
   l.fy = y - (float)y0;
   l.fz = z - (float)z0;
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+  l.at = (float4)(x + 0.5f, y + 0.5f, z + 0.5f, 0.0f);
+#endif
   return l;
 }
 
@@ -287,6 +293,62 @@ VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* 
   vf_gather_props(p, props, l, nvox, n, s);
   vf_gather_grads(grads, l, nvox, ngrad, s);
 }
+
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+/* The image variant (-D VF_IMAGES=1): slot k's property volume is the image pk, gradient
+   volume k the CL_RGBA image gk, read with the filtering hardware at the clamped position +
+   0.5 (texel centres), which selects the same corners and weights as vf_lerp_at (up to the
+   device's filter precision). The images travel as separate arguments (OpenCL C has no
+   arrays of images): VF_IMG_PARAMS declares them, VF_IMG_ARGS passes them on. */
+#define VF_IMG_PARAMS                                                         \
+  , read_only image3d_t p0, read_only image3d_t p1, read_only image3d_t p2,   \
+      read_only image3d_t p3, read_only image3d_t p4, read_only image3d_t p5, \
+      read_only image3d_t p6, read_only image3d_t p7, read_only image3d_t g0, \
+      read_only image3d_t g1, read_only image3d_t g2, read_only image3d_t g3, \
+      read_only image3d_t g4, read_only image3d_t g5, read_only image3d_t g6, \
+      read_only image3d_t g7
+#define VF_IMG_ARGS , p0, p1, p2, p3, p4, p5, p6, p7, g0, g1, g2, g3, g4, g5, g6, g7
+__constant sampler_t vf_img_smp =
+    CLK_NORMALIZED_COORDS_FALSE | CLK_ADDRESS_CLAMP_TO_EDGE | CLK_FILTER_LINEAR;
+VF_FN void vf_img_gather_props(VfLerp l, vf_int n, VfSample* s VF_IMG_PARAMS) {
+#define VF_IMG_PROP(k, img) \
+  if (k < n) s->v[k] = read_imagef(img, vf_img_smp, l.at).x
+  VF_IMG_PROP(0, p0);
+  VF_IMG_PROP(1, p1);
+  VF_IMG_PROP(2, p2);
+  VF_IMG_PROP(3, p3);
+  VF_IMG_PROP(4, p4);
+  VF_IMG_PROP(5, p5);
+  VF_IMG_PROP(6, p6);
+  VF_IMG_PROP(7, p7);
+#undef VF_IMG_PROP
+}
+VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS) {
+#define VF_IMG_GRAD(k, img)                              \
+  if (k < ngrad) {                                       \
+    const float4 v = read_imagef(img, vf_img_smp, l.at); \
+    s->g[k] = vf_vec3(v.x, v.y, v.z);                    \
+    s->gmag[k] = v.w;                                    \
+  }                                                      \
+  (void)0
+  VF_IMG_GRAD(0, g0);
+  VF_IMG_GRAD(1, g1);
+  VF_IMG_GRAD(2, g2);
+  VF_IMG_GRAD(3, g3);
+  VF_IMG_GRAD(4, g4);
+  VF_IMG_GRAD(5, g5);
+  VF_IMG_GRAD(6, g6);
+  VF_IMG_GRAD(7, g7);
+#undef VF_IMG_GRAD
+}
+/* From here on the kernel's calls read the images; the buffer arguments stay in the calls
+   (unused), so raycast.cl's pipeline is the same text in both variants. */
+#define vf_gather_props(p, props, l, nvox, n, s) vf_img_gather_props(l, n, s VF_IMG_ARGS)
+#define vf_gather_grads(grads, l, nvox, ngrad, s) vf_img_gather_grads(l, ngrad, s VF_IMG_ARGS)
+#else
+#define VF_IMG_PARAMS
+#define VF_IMG_ARGS
+#endif
 
 /* --- Compositing --- */
 /* Opacity of a segment of length_mm when alpha is the opacity of ref_mm of the material:
