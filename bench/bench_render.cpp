@@ -8,7 +8,9 @@
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median;
 // first_ms the warm-up frame's, which includes any gradient precomputation the case needs.
 // `--only sri24-decision` times the user decisions (expression, range table) against
-// max-property on SRI24's three channels (not part of the default run).
+// max-property on SRI24's three channels (not part of the default run). `--only sampling`
+// times trilinear samples from buffers against 3D images (Sampling::Images) on the phantom
+// (composed, shaded) and SRI24 T1 (PF-OPP, shaded); not part of the default run either.
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--main-only] [--data DIR] [--only CASE]
 //        bench_render --front [--reps N] [--quick] [--save-dir DIR] [--method-size W]
@@ -67,6 +69,7 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       "%s    {\"name\": \"%s\", \"fusion\": \"%s\", \"grid\": [%lld, %lld, %lld], "
       "\"size\": [%d, %d], \"step_vox\": %.2f, \"shading\": %s, \"early_termination\": %s, "
       "\"empty_space_skipping\": %s, \"gradient\": \"%s\", \"on_the_fly\": %s, "
+      "\"sampling\": \"%s\", "
       "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"first_ms\": %.1f, "
       "\"fps\": %.1f, "
       "\"Msamples\": %.2f, \"Msamples_per_s\": %.1f}",
@@ -74,8 +77,8 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       (long long)g.dims[1], (long long)g.dims[2], st.width, st.height, st.step_vox,
       st.shading ? "true" : "false", st.term_alpha <= 1 ? "true" : "false",
       st.skip_empty ? "true" : "false", gradient_method_name(st.gradient),
-      st.gradient_on_the_fly ? "true" : "false", s.min, s.median, s.n, first_ms, 1e3 / s.median,
-      msamples, msamples / (s.median * 1e-3));
+      st.gradient_on_the_fly ? "true" : "false", r.last_stats().images ? "images" : "buffers",
+      s.min, s.median, s.n, first_ms, 1e3 / s.median, msamples, msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
 }
@@ -331,6 +334,30 @@ int main(int argc, char** argv) {
           ss.gradient_on_the_fly = otf;
           run_case(rs, ss, "gradients", sri.grid, o, first);
         }
+    }
+  }
+
+  // Buffers against 3D images (opt-in: --only sampling).
+  if (o.only == "sampling") {
+    const Phantom ph = make_phantom(PhantomParams{});
+    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    RenderSettings st = base;
+    st.materials = phantom_materials();
+    for (Sampling sm : {Sampling::Buffers, Sampling::Images}) {
+      st.sampling = sm;
+      run_case(r, st, "sampling", ph.study.grid, o, first);
+    }
+    const std::string sdir = o.data + "/sri24";
+    if (std::filesystem::exists(sdir + "/spgr.nii.gz")) {
+      const Study sri = load_study({sdir + "/spgr.nii.gz"});
+      VolumeRenderer rs(device, sri.grid, sri.channels[0].to_float(), 1);
+      RenderSettings ss = base;
+      ss.fusion = Fusion::PF_OPP;
+      ss.tfs = {t1_tf()};
+      for (Sampling sm : {Sampling::Buffers, Sampling::Images}) {
+        ss.sampling = sm;
+        run_case(rs, ss, "sampling", sri.grid, o, first);
+      }
     }
   }
 

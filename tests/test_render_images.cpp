@@ -7,11 +7,15 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <string>
 
 #include "render_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
 #include "voxfuse/render.hpp"
 
 using namespace voxfuse;
@@ -203,4 +207,29 @@ TEST(RenderImages, ParseSampling) {
   EXPECT_EQ(parse_sampling("images"), Sampling::Images);
   EXPECT_NE(error_of([] { parse_sampling("textures"); }).find("expected auto, buffers or images"),
             std::string::npos);
+}
+
+TEST(RenderImages, CommandLineTakesTheSamplingFlag) {
+  const std::string dir = test::scratch_dir();
+  const std::string cli = VOXFUSE_CLI;
+  ASSERT_EQ(
+      std::system((cli + " phantom -q --dims 40 36 48 -o " + dir + "/ph > /dev/null").c_str()), 0);
+  const std::string render = cli + " render -q --size 48 40 --probs " + dir + "/ph";
+  ASSERT_EQ(std::system(
+                (render + " --sampling buffers -o " + dir + "/b.exr > " + dir + "/b.txt").c_str()),
+            0);
+  EXPECT_NE(
+      std::system((render + " --sampling textures -o " + dir + "/x.png 2> /dev/null").c_str()), 0);
+  auto dev = Device::open();
+  if (!has_images(*dev)) GTEST_SKIP() << dev->describe() << " has no image support";
+  ASSERT_EQ(
+      std::system((render + " --sampling images -o " + dir + "/i.exr > " + dir + "/i.txt").c_str()),
+      0);
+  const auto text = [](const std::string& f) {
+    std::ifstream in(f);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_NE(text(dir + "/i.txt").find(", 3D images)"), std::string::npos) << text(dir + "/i.txt");
+  EXPECT_EQ(text(dir + "/b.txt").find("3D images"), std::string::npos) << text(dir + "/b.txt");
+  expect_images_match(*dev, read_image(dir + "/i.exr"), read_image(dir + "/b.exr"), "CLI composed");
 }

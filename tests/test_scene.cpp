@@ -423,7 +423,7 @@ TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
      "fusion": {"method": "SF-MPP"}},
     {"objects": [{"file": "a.nii.gz"}], "fusion": {"method": "PF-OPP"},
      "shading": {"model": "emission", "depth_cue": 0.5},
-     "preferences": {"gradient": {"method": "forward"}}}]})");
+     "preferences": {"gradient": {"method": "forward"}, "sampling": "buffers"}}]})");
   const SceneCluster& a = s.clusters[0];
   EXPECT_EQ(a.view.shading.model, ShadingModel::Hybrid);
   EXPECT_TRUE(a.view.shading.phong);
@@ -451,6 +451,8 @@ TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
   EXPECT_TRUE(b.view.shading.grey_value);
   EXPECT_EQ(b.view.prefs.gradient, GradientMethod::Forward);
   EXPECT_TRUE(b.view.prefs.gradient_on_the_fly);
+  EXPECT_EQ(a.view.prefs.sampling, Sampling::Auto);
+  EXPECT_EQ(b.view.prefs.sampling, Sampling::Buffers);
   // Errors name the JSON path.
   auto with = [](const std::string& extra) {
     return R"({"clusters": [{"objects": [{"file": "a.nii.gz"}], "fusion": {"method": "PF-OPP"}, )" +
@@ -471,6 +473,8 @@ TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
        "scene.json: clusters[0].lights[0]: a light has a direction (directional) or a position"},
       {with(R"("preferences": {"gradient": {"method": "sobol"}})"),
        "scene.json: clusters[0].preferences.gradient.method: unknown gradient method \"sobol\""},
+      {with(R"("preferences": {"sampling": "textures"})"),
+       "scene.json: clusters[0].preferences.sampling: unknown sampling \"textures\""},
       {with(R"("preferences": {"gradient": {"of": "sum"}})"),
        "scene.json: clusters[0].preferences.gradient.of: expected \"components\" or \"norm\""},
       {R"({"clusters": [{"objects": [{"file": "a.nii.gz", "constant_opacity": 3}], "fusion": {"method": "PF-OPP"}}]})",

@@ -32,7 +32,7 @@ struct RenderOptions {
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
-  std::string shading = "phong", gradient = "sobel";
+  std::string shading = "phong", gradient = "sobel", sampling = "auto";
   bool gradient_otf = false, gradient_norm = false, grey = false;
   float depth_cue = 0;
   std::vector<float> attenuation, point_light;
@@ -97,12 +97,12 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
   const Image img = frame(SceneRenderOptions{}, st);
   const double wall = wall_ms_since(t0);
   write_image(out, img);
-  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples)\n", out.c_str(),
+  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples%s)\n", out.c_str(),
               img.width, img.height, what.c_str(), st.ms,
               o.preview_factor > 0
                   ? (", full frame; " + std::to_string(int(wall + 0.5)) + " ms in all").c_str()
                   : "",
-              st.samples * 1e-6);
+              st.samples * 1e-6, st.images ? ", 3D images" : "");
 }
 
 // `voxfuse render scene.json`: every cluster of the scene file into one image.
@@ -230,6 +230,7 @@ void run(const RenderOptions& o, const Globals& g) {
   st.model = parse_shading_model(o.shading);
   st.gradient = parse_gradient_method(o.gradient);
   st.gradient_on_the_fly = o.gradient_otf;
+  st.sampling = parse_sampling(o.sampling);
   st.gradient_of_norm = o.gradient_norm;
   st.grey_value = o.grey;
   st.depth_cue = o.depth_cue;
@@ -340,6 +341,10 @@ void add_render(CLI::App& app, Globals& g) {
                 "Gradients per sample from neighbours (no gradient volumes)");
   cmd->add_flag("--gradient-norm", o->gradient_norm,
                 "Channels: one gradient of the norm, not one per channel");
+  cmd->add_option("--sampling", o->sampling,
+                  "Trilinear samples from buffers or 3D images: auto (images on GPUs, buffers "
+                  "on CPUs), buffers or images")
+      ->capture_default_str();
   cmd->add_option("--turntable", o->turntable,
                   "Render N frames 360/N degrees apart in azimuth into -o (a folder, default "
                   "turntable/) as frame_000.png ...");
@@ -377,7 +382,8 @@ void add_render(CLI::App& app, Globals& g) {
                              "--point-light",
                              "--gradient",
                              "--gradient-on-the-fly",
-                             "--gradient-norm"})
+                             "--gradient-norm",
+                             "--sampling"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

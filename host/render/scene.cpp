@@ -172,7 +172,7 @@ struct Reader {
   void preferences(const json& j, const std::string& path, ScenePreferences& p) const {
     keys(j, path,
          {"step", "early_termination", "skip_empty", "ref_mm", "depth_alpha", "background",
-          "gradient"});
+          "gradient", "sampling"});
     if (j.contains("gradient")) {
       const json& g = j["gradient"];
       const std::string gp = key(path, "gradient");
@@ -207,6 +207,13 @@ struct Reader {
       }
     }
     if (j.contains("skip_empty")) p.skip_empty = boolean(j["skip_empty"], key(path, "skip_empty"));
+    if (j.contains("sampling")) {
+      try {
+        p.sampling = parse_sampling(string(j["sampling"], key(path, "sampling")));
+      } catch (const Error& e) {
+        fail(key(path, "sampling"), e.what());
+      }
+    }
     if (j.contains("ref_mm")) p.ref_mm = positive(j["ref_mm"], key(path, "ref_mm"));
     if (j.contains("depth_alpha")) {
       p.depth_alpha = float(positive(j["depth_alpha"], key(path, "depth_alpha")));
@@ -668,6 +675,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.step_vox = c.view.prefs.step_vox;
     st.term_alpha = c.view.prefs.term_alpha;
     st.skip_empty = c.view.prefs.skip_empty;
+    st.sampling = c.view.prefs.sampling;
     st.ref_mm = c.view.prefs.ref_mm;
     st.depth_alpha = c.view.prefs.depth_alpha;
     st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
@@ -716,6 +724,7 @@ Image SceneRenderer::render(const SceneRenderOptions& o) {
       Image img = m.renderers[i]->render(settings(i, o));
       stats_.ms += m.renderers[i]->last_stats().ms;
       stats_.samples += m.renderers[i]->last_stats().samples;
+      stats_.images = stats_.images || m.renderers[i]->last_stats().images;
       if (m.scene.clusters[i].viewport)
         inset.emplace_back(i, std::move(img));
       else

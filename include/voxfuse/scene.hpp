@@ -28,7 +28,8 @@ struct ScenePreferences {
   /// The object preference "type of gradient vector calculation" (second paper), per cluster.
   GradientMethod gradient = GradientMethod::Sobel;
   bool gradient_on_the_fly = false;
-  bool gradient_of_norm = false;  ///< several channels: one gradient of |v|
+  bool gradient_of_norm = false;       ///< several channels: one gradient of |v|
+  Sampling sampling = Sampling::Auto;  ///< trilinear samples from buffers or 3D images
 };
 
 /// Shading of a cluster: the material model (Phong / surface, emission-absorption, emission
