@@ -13,6 +13,7 @@
 
 #include "render_test_util.hpp"
 #include "test_util.hpp"
+#include "voxfuse/decision.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
@@ -81,7 +82,7 @@ void expect_images_match(const Device& d, const Image& img, const Image& buf,
     return;
   }
   ASSERT_EQ(img.rgba.size(), buf.rgba.size());
-  double worst = 0, alpha = 0;
+  double worst = 0, red = 0;
   for (size_t i = 0; i < img.rgba.size(); ++i) {
     ASSERT_FALSE(std::isnan(img.rgba[i])) << what << ": NaN at pixel " << i / 4;
     worst = std::max(worst, double(std::fabs(img.rgba[i] - buf.rgba[i])));
@@ -96,9 +97,10 @@ void expect_images_match(const Device& d, const Image& img, const Image& buf,
   }
   EXPECT_LE(worst, 1e-5) << what;
   if (std::getenv("VOXFUSE_TEST_VERBOSE")) std::printf("%s: worst %.3g\n", what.c_str(), worst);
-  // Something must be drawn for the comparison to mean anything (black background).
-  for (size_t i = 0; i < buf.rgba.size(); i += 4) alpha = std::max(alpha, double(buf.rgba[i]));
-  EXPECT_GT(alpha, 0.2) << what << ": the frame is empty";
+  // Something must be drawn for the comparison to mean anything (opaque black background:
+  // the red channel shows it).
+  for (size_t i = 0; i < buf.rgba.size(); i += 4) red = std::max(red, double(buf.rgba[i]));
+  EXPECT_GT(red, 0.2) << what << ": the frame is empty";
 }
 
 }  // namespace
@@ -112,6 +114,7 @@ TEST(RenderImages, ImagesMatchBuffers) {
     Fusion f;
     Decision d;
     ShadingModel m;
+    const char* expr = nullptr;  // Decision::Expression (generated source before the kernel)
   };
   const Case cases[] = {
       {Fusion::Composed, Decision::MaxProperty, ShadingModel::Phong},
@@ -122,6 +125,8 @@ TEST(RenderImages, ImagesMatchBuffers) {
       {Fusion::MF_MPP, Decision::Proportional, ShadingModel::Phong},
       {Fusion::SF_MPP, Decision::Proportional, ShadingModel::EmissionAbsorption},
       {Fusion::CF_OPP, Decision::MaxProperty, ShadingModel::Phong},
+      {Fusion::PGF_OPP, Decision::Expression, ShadingModel::Phong,
+       "g1 > 0.05 ? 1 : (p2 > 0.3 ? 2 : 3)"},
   };
   for (const Case& c : cases)
     for (bool skip : {true, false}) {
@@ -130,7 +135,9 @@ TEST(RenderImages, ImagesMatchBuffers) {
       st.decision = c.d;
       st.model = c.m;
       st.skip_empty = skip;
+      if (c.expr) st.expression = parse_decision_expression(c.expr, 3, false);
       const std::string what = std::string(fusion_name(c.f)) + " " + shading_model_name(c.m) +
+                               (c.expr ? " expression" : "") +
                                (skip ? " skipping" : " no skipping");
       st.sampling = Sampling::Buffers;
       const Image buf = r.render(st);
