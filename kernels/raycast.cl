@@ -4,40 +4,124 @@
    Build options pick the variant, so the per-sample code is straight-line:
      -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
      -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
-     -D VF_SHADING=0|1  emission + absorption, or Phong
+     -D VF_SHADING=id   shading model (VF_SHADE_*: emission + absorption, Phong, emission
+                        only, hybrid)
+     -D VF_POINT_LIGHTS=0|1, -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1   Phong's extras
+     -D VF_GRAD_METHOD=id (VF_GRAD_*), -D VF_GRAD_FIELD=id (VF_GFIELD_*),
+     -D VF_GRAD_OTF=0|1 gradients from the precomputed float4 volumes, or on the fly
+     -D VF_IMAGES=0|1   trilinear samples from buffers, or from 3D images (the property and
+                        gradient volumes as extra arguments, common/raycast_shared.h); not
+                        with VF_FUSION_ISO or VF_GRAD_OTF, which read the buffers directly
    VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
    (common/iso.h) instead of the volume. */
+#ifndef VF_POINT_LIGHTS
+#define VF_POINT_LIGHTS 0
+#endif
+#ifndef VF_ATTEN
+#define VF_ATTEN 0
+#endif
+#ifndef VF_DEPTH_CUE
+#define VF_DEPTH_CUE 0
+#endif
+#ifndef VF_GRAD_METHOD
+#define VF_GRAD_METHOD 0
+#endif
+#ifndef VF_GRAD_FIELD /* the density in the first paper's modes, else per channel */
+#define VF_GRAD_FIELD (VF_FUSION <= VF_FUSION_CLASS ? VF_GFIELD_DENSITY : VF_GFIELD_CHANNELS)
+#endif
+#ifndef VF_GRAD_OTF
+#define VF_GRAD_OTF 0
+#endif
+#ifndef VF_IMAGES
+#define VF_IMAGES 0
+#endif
+/* Lit models read gradients. The sample's world position and depth serve point lights,
+   attenuation and depth cueing; its voxel position gradients on the fly. */
+#define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
+#define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
+#include "common/gradient.h"
 #include "common/iso.h"
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
+#if VF_IMAGES && (VF_FUSION == VF_FUSION_ISO || VF_GRAD_OTF)
+#error "VF_IMAGES: the iso mode and gradients on the fly sample the buffers"
+#endif
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view);
-VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n);
-VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w);
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
+                           const float* a, const float* c, vf_int n);
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
+                         const float* a, const float* c, vf_int n, float* w);
 #include "common/fusion.h"
 #include "common/fusion_methods.h"
 
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
-#if VF_SHADING
-  return vf_phong(p, m, g, view);
+/* The lit colour of this variant (the default, directional lights without attenuation, is
+   vf_phong itself). */
+VF_FN VfRgba vf_light(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+#if VF_POINT_LIGHTS || VF_ATTEN
+  return vf_phong_lit(p, m, g, s->view, s->wpos, s->depth, VF_POINT_LIGHTS, VF_ATTEN);
 #else
-  return m;
+  return vf_phong(p, m, g, s->view);
 #endif
 }
-VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const float* x, vf_int n) {
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+#if VF_SHADING == VF_SHADE_PHONG
+  m = vf_light(p, m, g, s);
+#elif VF_SHADING == VF_SHADE_HYBRID
+  if (m.a > 0.0f) m = vf_hybrid(p, m, g, vf_light(p, m, g, s));
+#endif
+#if VF_DEPTH_CUE
+  m = vf_depth_cue(p, m, s->depth);
+#endif
+  return m;
+}
+/* f_grad of this variant: ngrad gradients, interpolated from the precomputed volumes or
+   computed on the fly; the norm's one gradient serves every slot. */
+VF_FN void vf_grads(__constant const RaycastParams* p, __global const float* props,
+                    __global const float* grads, VfLerp l, long nvox, int ngrad,
+                    VfSample* s VF_IMG_PARAMS) {
+#if VF_GRAD_OTF
+  vf_otf_grads(p, props, nvox, VF_GRAD_METHOD, VF_GRAD_FIELD, ngrad, s);
+#else
+  vf_gather_grads(grads, l, nvox, ngrad, s);
+#endif
+#if VF_GRAD_FIELD == VF_GFIELD_NORM
+  vf_spread_grads(s, VF_NPROPS);
+#endif
+}
+/* Decisions. An expression arrives as the macros VF_EXPR_OPP / VF_EXPR_MPP in source the
+   host prepends (host/render/decision_expr.cpp), compiled without contraction into fma so
+   it does the float operations the reference does; a range table's rule and term counts
+   arrive as -D VF_RANGE_RULES / VF_RANGE_TERMS, its intervals in the parameters. */
+VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
+                           const float* a, const float* c, vf_int n) {
+#pragma OPENCL FP_CONTRACT OFF
 #if VF_DECISION == VF_DECISION_FIXED
   return p->decision_index;
+#elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_OPP) /* OPP methods only */
+  return vf_x_index(VF_EXPR_OPP(s->v, s->gmag, a, c), n);
+#elif VF_DECISION == VF_DECISION_RANGES
+  return (vf_int)
+      p->range_out[vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS)][0];
 #else
   return vf_argmax(x, n);
 #endif
 }
-VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_int n, float* w) {
+VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
+                         const float* a, const float* c, vf_int n, float* w) {
+#pragma OPENCL FP_CONTRACT OFF
 #if VF_DECISION == VF_DECISION_FIXED
   for (vf_int i = 0; i < n; ++i) w[i] = p->weight[i];
 #elif VF_DECISION == VF_DECISION_PROPORTIONAL
   vf_proportional(x, n, w);
+#elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP) /* MPP methods only */
+  VF_EXPR_MPP(s->v, s->gmag, a, c, w);
+  vf_x_weights(x, n, w);
+#elif VF_DECISION == VF_DECISION_RANGES
+  const vf_int r = vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS);
+  for (vf_int i = 0; i < n; ++i) w[i] = p->range_out[r][i];
 #else
   vf_onehot(vf_argmax(x, n), n, w);
 #endif
@@ -47,26 +131,29 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const float* x, vf_i
    fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
 VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
                             __global const float* grads, __global const float* tf, VfLerp l,
-                            long nvox, VfSample* s) {
+                            long nvox, VfSample* s VF_IMG_PARAMS) {
 #if VF_FUSION <= VF_FUSION_CLASS
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
 #if VF_FUSION == VF_FUSION_COMPOSED
   VfRgba m = vf_composed(p, s->v, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_GRADIENT
-  vf_gather_grads(grads, l, nvox, 1, s);
+  vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
 #else
   VfRgba m = vf_class_decision(p, s, VF_NPROPS);
 #endif
-#if VF_SHADING
+#if VF_LIT
   if (m.a > 0.0f) {
-    if (VF_FUSION != VF_FUSION_GRADIENT) vf_gather_grads(grads, l, nvox, 1, s);
-    m = vf_phong(p, m, s->g[0], s->view);
+    if (VF_FUSION != VF_FUSION_GRADIENT) vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
+    m = vf_shade(p, m, s->g[0], s);
   }
+#elif VF_DEPTH_CUE
+  m = vf_shade(p, m, s->g[0], s);
 #endif
   return m;
 #else
-  vf_gather(p, props, grads, l, nvox, VF_NPROPS, VF_NGRAD, s);
+  vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
+  vf_grads(p, props, grads, l, nvox, VF_NGRAD, s VF_IMG_ARGS);
 #if VF_FUSION == VF_FUSION_PF_OPP
   return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);
 #elif VF_FUSION == VF_FUSION_PF_MPP
@@ -94,7 +181,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
                              __global const float* tf,    /* transfer-function tables */
                              __global const uchar* occ,   /* 1 per occupied brick */
                              __constant RaycastParams* p, __global float4* out,
-                             __global float* depth, __global int* samples) {
+                             __global float* depth, __global int* samples VF_IMG_PARAMS) {
   const int px = get_global_id(0), py = get_global_id(1);
   if (px >= p->width || py >= p->height) return;
   const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
@@ -108,11 +195,16 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
     /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
     const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
     const int steps = (int)ceil((t1 - t0) / dt);
+    const float inv_dt = 1.0f / dt; /* skips: no division per brick */
+    const VfVec3 inv_dv = vf_inverse_dir(dv);
     int first = 0, last = steps;
     if (p->brick > 0 && !vf_occupied_segments(p, ov, dv, t0, dt, steps, &first, &last))
       last = 0; /* the ray misses every occupied brick */
     VfSample s;
     s.view = vf_scale(d, -1.0f);
+#if VF_NEED_POS
+    const float depth_per_mm = vf_dot(d, vf_load3(p->forward));
+#endif
     float prev_t = t0;
     int started = 0;
 #if VF_FUSION == VF_FUSION_ISO
@@ -122,7 +214,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
       const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
       if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
-        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
         i = max(i, next - 1);
         started = 0;
         continue;
@@ -152,7 +244,7 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
         /* Empty brick: resume at the first segment whose middle lies past its exit. The
            skipped samples are transparent and (class decision) have p = 0. */
-        const int next = (int)ceil((vf_brick_exit(p, ov, dv, pos) - t0) / dt - 0.5f);
+        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
         i = max(i, next - 1);
 #if VF_FUSION == VF_FUSION_CLASS
         for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = 0.0f;
@@ -162,6 +254,13 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
         continue;
       }
       const VfLerp l = vf_lerp_at(p, pos);
+#if VF_GRAD_OTF
+      s.vpos = pos;
+#endif
+#if VF_NEED_POS
+      s.wpos = vf_add(o, vf_scale(d, tm));
+      s.depth = tm * depth_per_mm;
+#endif
 #if VF_FUSION == VF_FUSION_CLASS
       if (!started) { /* the first sample has no predecessor: f'(k) = 0 */
         vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
@@ -171,8 +270,12 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
       }
       s.dt_vox = (tm - prev_t) * vox_per_mm;
 #endif
-      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s);
+      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s VF_IMG_ARGS);
+#if VF_SHADING == VF_SHADE_EMISSION
+      vf_emit(&acc, c, (tb - ta) / p->ref_mm);
+#else
       vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
+#endif
       ++count;
       if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;
       if (acc.a >= p->term_alpha) break; /* early ray termination */

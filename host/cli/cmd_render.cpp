@@ -4,8 +4,10 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
+#include <sstream>
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
@@ -30,6 +32,10 @@ struct RenderOptions {
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
+  std::string shading = "phong", gradient = "sobel", sampling = "auto";
+  bool gradient_otf = false, gradient_norm = false, grey = false;
+  float depth_cue = 0;
+  std::vector<float> attenuation, point_light;
   int turntable = 0;         // frames around the azimuth; 0: one image
   std::vector<int> preview;  // --preview [F]: F (default 2) given, or empty
   int preview_factor = 0;    // 0: no preview
@@ -91,12 +97,12 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
   const Image img = frame(SceneRenderOptions{}, st);
   const double wall = wall_ms_since(t0);
   write_image(out, img);
-  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples)\n", out.c_str(),
+  std::printf("voxfuse render: wrote %s (%dx%d, %s, %.0f ms%s, %.1f Msamples%s)\n", out.c_str(),
               img.width, img.height, what.c_str(), st.ms,
               o.preview_factor > 0
                   ? (", full frame; " + std::to_string(int(wall + 0.5)) + " ms in all").c_str()
                   : "",
-              st.samples * 1e-6);
+              st.samples * 1e-6, st.images ? ", 3D images" : "");
 }
 
 // `voxfuse render scene.json`: every cluster of the scene file into one image.
@@ -151,6 +157,43 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   return out;
 }
 
+// --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE (inline JSON or a
+// file), checked against the mode and the n channels before any volume is read.
+void set_decision(const std::string& spec, RenderSettings& st, int n) {
+  const auto prefixed = [&](const char* p) { return spec.rfind(p, 0) == 0; };
+  if (!prefixed("expr:") && !prefixed("ranges:")) {
+    st.decision = parse_decision(spec);
+    if (st.decision == Decision::Expression || st.decision == Decision::Ranges)
+      throw Error("render: --decision " + spec +
+                  " needs its text: expr:EXPRESSION or ranges:TABLE");
+    return;
+  }
+  const unsigned reads = decision_inputs(st.fusion);
+  if (reads == 0)
+    throw Error(std::string("render: mode ") + fusion_name(st.fusion) +
+                " takes no decision function");
+  if (prefixed("expr:")) {
+    try {
+      st.expression = parse_decision_expression(spec.substr(5), n, is_mpp(st.fusion), reads);
+    } catch (const DecisionError& e) {
+      throw Error("render: --decision expr: " + e.detail());
+    }
+    st.decision = Decision::Expression;
+    return;
+  }
+  std::string text = spec.substr(7), where = "--decision ranges";
+  if (text.find('{') == std::string::npos) {  // a file
+    std::ifstream in(text);
+    if (!in) throw Error("render: --decision ranges: cannot open \"" + text + "\"");
+    where = text;
+    std::ostringstream all;
+    all << in.rdbuf();
+    text = all.str();
+  }
+  st.ranges = parse_range_table(text, n, is_mpp(st.fusion), reads, "render: " + where);
+  st.decision = Decision::Ranges;
+}
+
 void run(const RenderOptions& o, const Globals& g) {
   if (o.turntable < 0) throw Error("render: --turntable takes a positive frame count");
   if (o.preview_factor != 0 && o.preview_factor != 2 && o.preview_factor != 4)
@@ -173,7 +216,7 @@ void run(const RenderOptions& o, const Globals& g) {
     throw Error("render: --size takes two positive numbers");
   RenderSettings st;
   st.fusion = parse_fusion(o.mode);
-  st.decision = parse_decision(o.decision);
+  set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
   st.width = o.size[0];
   st.height = o.size[1];
   st.camera.azimuth_deg = o.azimuth;
@@ -184,6 +227,19 @@ void run(const RenderOptions& o, const Globals& g) {
   st.step_vox = o.step;
   st.iso = o.iso;
   st.shading = !o.no_shading;
+  st.model = parse_shading_model(o.shading);
+  st.gradient = parse_gradient_method(o.gradient);
+  st.gradient_on_the_fly = o.gradient_otf;
+  st.sampling = parse_sampling(o.sampling);
+  st.gradient_of_norm = o.gradient_norm;
+  st.grey_value = o.grey;
+  st.depth_cue = o.depth_cue;
+  if (!o.attenuation.empty())
+    st.attenuation = {o.attenuation[0], o.attenuation[1], o.attenuation[2]};
+  if (!o.point_light.empty()) {
+    st.lights[0].point = true;
+    st.lights[0].position = {o.point_light[0], o.point_light[1], o.point_light[2]};
+  }
   if (o.no_early) st.term_alpha = 2;
   st.weights = o.weights;
   st.fixed_index = o.index;
@@ -247,7 +303,10 @@ void add_render(CLI::App& app, Globals& g) {
                   "composed, gradient, class, iso (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
                   "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels)")
       ->capture_default_str();
-  cmd->add_option("--decision", o->decision, "max, proportional or fixed")->capture_default_str();
+  cmd->add_option("--decision", o->decision,
+                  "max, proportional, fixed, expr:EXPRESSION (e.g. 'expr:p2 > 0.3 && g1 < 40 ? 2 "
+                  ": 1'; MPP: n comma-separated weights) or ranges:TABLE (JSON text or file)")
+      ->capture_default_str();
   cmd->add_option("--weights", o->weights, "Fixed MPP weights, one per channel");
   cmd->add_option("--index", o->index, "Fixed OPP channel index")->capture_default_str();
   cmd->add_option("--tf", o->tf_files, "Transfer-function JSON per channel (voxfuse or ParaView)");
@@ -266,6 +325,26 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_flag("--ortho", o->ortho, "Orthographic camera");
   cmd->add_flag("--no-shading", o->no_shading, "Emission + absorption only (no Phong)");
   cmd->add_flag("--no-early", o->no_early, "Disable early ray termination");
+  cmd->add_option("--shading", o->shading, "phong, emission-absorption, emission or hybrid")
+      ->capture_default_str();
+  cmd->add_flag("--grey", o->grey, "Value shading: grey levels instead of the colour table");
+  cmd->add_option("--depth-cue", o->depth_cue, "Depth cueing strength in [0, 1] (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--attenuation", o->attenuation, "a b c of 1 / (a + b d + c d^2), d in mm")
+      ->expected(3);
+  cmd->add_option("--point-light", o->point_light,
+                  "The light as a point at x y z mm in the camera frame (z toward the viewer)")
+      ->expected(3);
+  cmd->add_option("--gradient", o->gradient, "sobel, central, forward or backward")
+      ->capture_default_str();
+  cmd->add_flag("--gradient-on-the-fly", o->gradient_otf,
+                "Gradients per sample from neighbours (no gradient volumes)");
+  cmd->add_flag("--gradient-norm", o->gradient_norm,
+                "Channels: one gradient of the norm, not one per channel");
+  cmd->add_option("--sampling", o->sampling,
+                  "Trilinear samples from buffers or 3D images: auto (images on GPUs, buffers "
+                  "on CPUs), buffers or images")
+      ->capture_default_str();
   cmd->add_option("--turntable", o->turntable,
                   "Render N frames 360/N degrees apart in azimuth into -o (a folder, default "
                   "turntable/) as frame_000.png ...");
@@ -280,9 +359,31 @@ void add_render(CLI::App& app, Globals& g) {
     o->preview_factor = preview->count() > 0 ? (bare ? 2 : o->preview[0]) : 0;
     o->out_given = cmd->get_option("--out")->count() > 0;
     o->channel_only_given.clear();
-    for (const char* name : {"--probs", "--mode", "--decision", "--weights", "--index", "--tf",
-                             "--material", "--size", "--azimuth", "--elevation", "--fov", "--zoom",
-                             "--step", "--ortho", "--no-shading", "--no-early"})
+    for (const char* name : {"--probs",
+                             "--mode",
+                             "--decision",
+                             "--weights",
+                             "--index",
+                             "--tf",
+                             "--material",
+                             "--size",
+                             "--azimuth",
+                             "--elevation",
+                             "--fov",
+                             "--zoom",
+                             "--step",
+                             "--ortho",
+                             "--no-shading",
+                             "--no-early",
+                             "--shading",
+                             "--grey",
+                             "--depth-cue",
+                             "--attenuation",
+                             "--point-light",
+                             "--gradient",
+                             "--gradient-on-the-fly",
+                             "--gradient-norm",
+                             "--sampling"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

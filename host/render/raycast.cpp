@@ -6,7 +6,9 @@
 #include <map>
 
 #include "render/raycast_setup.hpp"
+#include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
 
 namespace voxfuse {
@@ -25,9 +27,19 @@ struct VolumeRenderer::Impl {
   std::string grad_key;
   cl::Buffer grads;
   float gmin = 0, gmax = 0;
+  // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
+  // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
+  std::vector<cl::Image3D> prop_images, grad_images;
+  std::string grad_images_key;
+  cl::Image3D dummy;
+  int formats_ok = -1;  // CL_R and CL_RGBA float 3D images supported (-1: not asked yet)
 
   // Computes (or reuses) the gradient volumes the setup samples.
   void prepare_gradients(Setup& s);
+  // Whether this frame samples images (throws for Sampling::Images when it cannot).
+  bool use_images(const Setup& s, Sampling mode);
+  // Creates (or reuses) the images of the property and gradient volumes.
+  void prepare_images(const Setup& s);
 };
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
@@ -66,10 +78,83 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
 
 VolumeRenderer::~VolumeRenderer() = default;
 
+bool VolumeRenderer::Impl::use_images(const Setup& s, Sampling mode) {
+  if (mode == Sampling::Buffers) return false;
+  const DeviceInfo& d = device->info();
+  if (mode == Sampling::Auto && d.type != "gpu" && d.type != "accelerator") return false;
+  std::string why;
+  if (s.params.fusion == VF_FUSION_ISO) {
+    why = "the iso mode samples buffers";
+  } else if (s.otf) {
+    why = "gradients on the fly sample buffers";
+  } else if (!d.image_support) {
+    why = "device " + d.name + " has no image support";
+  } else if (size_t(grid.dims[0]) > d.image3d_max[0] || size_t(grid.dims[1]) > d.image3d_max[1] ||
+             size_t(grid.dims[2]) > d.image3d_max[2]) {
+    why = "volume " + std::to_string(grid.dims[0]) + "x" + std::to_string(grid.dims[1]) + "x" +
+          std::to_string(grid.dims[2]) + " exceeds the device's 3D image limit " +
+          std::to_string(d.image3d_max[0]) + "x" + std::to_string(d.image3d_max[1]) + "x" +
+          std::to_string(d.image3d_max[2]);
+  } else {
+    if (formats_ok < 0) {
+      std::vector<cl::ImageFormat> formats;
+      cl_guard("listing 3D image formats", [&] {
+        device->context().getSupportedImageFormats(CL_MEM_READ_ONLY, CL_MEM_OBJECT_IMAGE3D,
+                                                   &formats);
+      });
+      bool r = false, rgba = false;
+      for (const auto& f : formats) {
+        if (f.image_channel_data_type != CL_FLOAT) continue;
+        r = r || f.image_channel_order == CL_R;
+        rgba = rgba || f.image_channel_order == CL_RGBA;
+      }
+      formats_ok = r && rgba;
+    }
+    if (!formats_ok) why = "device " + d.name + " lacks CL_R or CL_RGBA float 3D images";
+  }
+  if (why.empty()) return true;
+  if (mode == Sampling::Images) throw Error("render: sampling images: " + why);
+  return false;
+}
+
+void VolumeRenderer::Impl::prepare_images(const Setup& s) {
+  auto& q = device->queue();
+  const size_t w = grid.dims[0], h = grid.dims[1], dd = grid.dims[2];
+  const std::array<size_t, 3> origin = {0, 0, 0}, region = {w, h, dd};
+  cl_guard("creating 3D images of the render volumes", [&] {
+    if (dummy() == nullptr)
+      dummy = cl::Image3D(device->context(), CL_MEM_READ_ONLY, cl::ImageFormat(CL_RGBA, CL_FLOAT),
+                          1, 1, 1);
+    if (prop_images.empty()) {
+      for (int k = 0; k < properties; ++k) {
+        prop_images.emplace_back(device->context(), CL_MEM_READ_ONLY,
+                                 cl::ImageFormat(CL_R, CL_FLOAT), w, h, dd);
+        q.enqueueCopyBufferToImage(props, prop_images.back(), k * nvox * 4, origin, region);
+      }
+    }
+    if (s.grads > 0 && grad_images_key != grad_key) {
+      grad_images.clear();
+      for (int k = 0; k < s.grads; ++k) {
+        grad_images.emplace_back(device->context(), CL_MEM_READ_ONLY,
+                                 cl::ImageFormat(CL_RGBA, CL_FLOAT), w, h, dd);
+        q.enqueueCopyBufferToImage(grads, grad_images.back(), k * nvox * 16, origin, region);
+      }
+      grad_images_key = grad_key;
+    }
+  });
+}
+
 void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   if (s.grads == 0) return;
-  // Density gradients depend on the visible materials' opacities; channel gradients on nothing.
-  std::string key = s.density ? "density" : "channels";
+  // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
+  if (s.otf && !(s.density && s.params.fusion == VF_FUSION_GRADIENT)) return;
+  // Density gradients depend on the visible materials' opacities; channel gradients on
+  // nothing; both on the method and the field (per component or of the norm).
+  const int field = s.params.grad_field;
+  std::string key = field == VF_GFIELD_DENSITY ? "density"
+                    : field == VF_GFIELD_NORM  ? "norm"
+                                               : "channels";
+  key += " method " + std::to_string(s.params.grad_method);
   for (int k = 0; s.density && k < s.slots; ++k)
     key += " " + std::to_string(s.params.active[k]) + ":" + std::to_string(s.params.material[k][3]);
   if (key != grad_key) {
@@ -80,9 +165,11 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
     cl_guard("precomputing gradients (kernels/raycast_prep.cl)", [&] {
       const cl::NDRange all(grid.dims[0], grid.dims[1], grid.dims[2]);
       cl::Kernel sobel = device->kernel("raycast_prep.cl", "raycast_sobel");
-      if (s.density) {
+      if (field != VF_GFIELD_CHANNELS) {
+        // One scalar field first (the density or the norm), then its gradient.
         cl::Buffer d = device->buffer(CL_MEM_READ_WRITE, nvox * 4, "render density volume");
-        cl::Kernel dk = device->kernel("raycast_prep.cl", "raycast_density");
+        cl::Kernel dk =
+            device->kernel("raycast_prep.cl", s.density ? "raycast_density" : "raycast_norm");
         dk.setArg(0, props);
         dk.setArg(1, params);
         dk.setArg(2, d);
@@ -118,10 +205,32 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   s.params.gmax = gmax;
 }
 
+namespace render_detail {
+
+std::string raycast_source(const Setup& s) {
+  return s.source + kernel_source("raycast.cl");
+}
+
+cl::Kernel raycast_kernel(Device& device, const Setup& s) {
+  // Without generated source the kernel comes through the device's usual path; with it the
+  // source differs per expression, and so does the program cache's key.
+  if (s.source.empty()) return device.kernel("raycast.cl", "raycast_render", s.options);
+  cl::Program program = device.programs().get_source("raycast.cl", raycast_source(s), s.options);
+  return cl_guard("creating kernel raycast_render from kernels/raycast.cl",
+                  [&] { return cl::Kernel(program, "raycast_render"); });
+}
+
+}  // namespace render_detail
+
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
   m.prepare_gradients(s);
+  const bool images = m.use_images(s, settings.sampling);
+  if (images) {
+    m.prepare_images(s);
+    s.options += " -D VF_IMAGES=1";
+  }
   Image img;
   img.width = settings.width;
   img.height = settings.height;
@@ -134,7 +243,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  cl::Kernel k = m.device->kernel("raycast.cl", "raycast_render", s.options);
+  cl::Kernel k = render_detail::raycast_kernel(*m.device, s);
   cl_guard("rendering (kernel raycast_render " + s.options + ")", [&] {
     auto& q = m.device->queue();
     cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof s.params,
@@ -147,7 +256,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
     cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
     // Without gradients the kernel never reads them; any valid buffer will do.
-    const cl::Buffer& grads = s.grads ? m.grads : m.props;
+    const cl::Buffer& grads = s.grads && !s.otf ? m.grads : m.props;
     k.setArg(0, m.props);
     k.setArg(1, grads);
     k.setArg(2, tf);
@@ -156,6 +265,13 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     k.setArg(5, out);
     k.setArg(6, depth);
     k.setArg(7, samples);
+    if (images) {
+      // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
+      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+        k.setArg(8 + j, j < s.slots ? m.prop_images[s.params.active[j]] : m.dummy);
+      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+        k.setArg(8 + VF_RC_MAX_PROPS + j, j < s.grads ? m.grad_images[j] : m.dummy);
+    }
     // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
     const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
     cl::Event ev;
@@ -168,6 +284,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
     stats_.ms = (t1 - t0) * 1e-6;
   });
   stats_.samples = 0;
+  stats_.images = images;
   for (int c : counts) stats_.samples += c;
   return img;
 }

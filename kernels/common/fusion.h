@@ -1,11 +1,13 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
    reference (FUSION.md gives the semantics). The includer first defines the variant hooks
-     vf_decide_opp(p, x, n) -> index, vf_decide_mpp(p, x, n, w), vf_shade(p, m, g, view)
+     vf_decide_opp(p, s, x, a, c, n) -> index, vf_decide_mpp(p, s, x, a, c, n, w),
+     vf_shade(p, m, g, s)
    (the kernel with #if on its -D options, the reference with a switch), so each method below
    reads like its row of the table and compiles to straight-line code in each kernel. */
 #ifndef VOXFUSE_FUSION_H
 #define VOXFUSE_FUSION_H
 
+#include "decision.h"
 #include "raycast_shared.h"
 
 /* --- Decision functions on n inputs x (properties, |g|, opacities) --- */
@@ -31,10 +33,9 @@ VF_FN void vf_proportional(const float* x, vf_int n, float* w) {
 /* --- 1D transfer functions: table `slot` of VF_TF_SIZE rgba entries over tf_range --- */
 VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,
                           vf_int slot, float v) {
-  const float lo = p->tf_range[slot][0], hi = p->tf_range[slot][1];
-  const float scale = (float)(VF_TF_SIZE - 1) / (hi - lo); /* hoisted out of the ray loop */
+  const float lo = p->tf_range[slot][0], scale = p->tf_range[slot][1]; /* no divide per sample */
   const float x = vf_min(vf_max((v - lo) * scale, 0.0f), (float)(VF_TF_SIZE - 1));
-  const vf_int i = (vf_int)vf_min(vf_floor(x), (float)(VF_TF_SIZE - 2));
+  const vf_int i = (vf_int)vf_min(x, (float)(VF_TF_SIZE - 2)); /* x >= 0: truncation floors */
   const float f = x - (float)i;
   const VF_GLOBAL float* e = tf + ((long)slot * VF_TF_SIZE + i) * 4;
   return vf_rgba(e[0] + f * (e[4] - e[0]), e[1] + f * (e[5] - e[1]), e[2] + f * (e[6] - e[2]),
@@ -75,13 +76,13 @@ VF_FN VfRgba vf_mat_gradient(VF_CONSTANT const RaycastParams* p, const VfSample*
   return m;
 }
 VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s->view);
+  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s->view);
+  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s->view);
+  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s);
 }
 
 #endif

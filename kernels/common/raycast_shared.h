@@ -31,6 +31,24 @@
 #define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
 #define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
 #define VF_DECISION_FIXED 2        /* OPP a fixed index; MPP fixed weights */
+/* Shading models (-D VF_SHADING=...): 0 and 1 keep their old meaning. */
+#define VF_SHADE_EA 0       /* emission + absorption: the material's colour, unlit */
+#define VF_SHADE_PHONG 1    /* surface: Phong with the lights */
+#define VF_SHADE_EMISSION 2 /* emission only: additive, nothing absorbed */
+#define VF_SHADE_HYBRID 3   /* surface + volume: Phong where |g| is large, emission inside */
+/* Gradient methods (-D VF_GRAD_METHOD=...) and the fields they differentiate
+   (-D VF_GRAD_FIELD=...). */
+#define VF_GRAD_SOBEL 0
+#define VF_GRAD_CENTRAL 1
+#define VF_GRAD_FORWARD 2
+#define VF_GRAD_BACKWARD 3
+#define VF_GFIELD_CHANNELS 0 /* one gradient per slot (per component) */
+#define VF_GFIELD_DENSITY 1  /* D = sum alpha_k p_k (material modes) */
+#define VF_GFIELD_NORM 2     /* |v| = sqrt(sum v_k^2) over the slots, shared by every slot */
+#define VF_DECISION_EXPR 3         /* a user expression compiled in (VF_EXPR_OPP / VF_EXPR_MPP) */
+#define VF_DECISION_RANGES 4       /* range table in range_* (-D VF_RANGE_RULES, VF_RANGE_TERMS) */
+#define VF_RANGE_MAX_RULES 16      /* rules of a range table */
+#define VF_RANGE_MAX_TERMS 8       /* intervals per rule */
 
 typedef struct {
   float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
@@ -56,12 +74,31 @@ typedef struct {
   vf_int active[VF_RC_MAX_PROPS];         /* the property volume each slot reads */
   float material[VF_RC_MAX_PROPS][4];     /* C_k rgb and alpha_k per slot */
   float weight[VF_RC_MAX_PROPS];          /* fixed MPP weights per slot (sum 1) */
-  float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0 and at the last entry */
+  float tf_range[VF_RC_MAX_PROPS + 1][2]; /* value at table entry 0, entries per unit value */
   float light_dir[VF_RC_MAX_LIGHTS][4];   /* unit vector toward each light, world */
   float light_col[VF_RC_MAX_LIGHTS][4];   /* its rgb intensity */
   float iso;                              /* iso mode: the surface value of every p_k */
   vf_int iso_steps;                       /* iso mode: bisection steps per crossing */
-  float iso_pad[2];
+  vf_int grad_method;                     /* VF_GRAD_* */
+  vf_int grad_field;                      /* VF_GFIELD_* */
+  vf_int grad_otf;                        /* 1: gradients on the fly (reference only) */
+  vf_int shade_model;                     /* VF_SHADE_* (reference only) */
+  vf_int point_lights;                    /* some light_dir[l][3] is 1 (a position) */
+  vf_int attenuate, depth_cueing;         /* light attenuation, depth cueing on */
+  vf_int shade_pad;
+  float atten[4];     /* a, b, c of att(d) = 1 / (a + b d + c d^2) */
+  float cue[4];       /* depth cueing: near depth, 1 / (far - near), strength */
+  float hybrid_inv_g; /* hybrid: 1 / the |g| at which a sample is all surface */
+  float shade_pad2[3];
+  /* Range-table decision (common/decision.h): rule r holds range_terms closed intervals
+     [range_lo, range_hi] on inputs range_in (kind * VF_RC_MAX_PROPS + slot); row r of
+     range_out is its result (OPP: [0] the 0-based index; MPP: the weights), row
+     range_rules the default. */
+  vf_int range_rules, range_terms, range_pad[2];
+  vf_int range_in[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_lo[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_hi[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
+  float range_out[VF_RANGE_MAX_RULES + 1][VF_RC_MAX_PROPS];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */
@@ -163,6 +200,9 @@ VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d,
 typedef struct {
   long i000, dx, dy, dz; /* index of the lower corner and the steps to the upper ones */
   float fx, fy, fz;
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+  float4 at; /* the clamped position + 0.5: the voxel-centre image coordinate */
+#endif
 } VfLerp;
 
 VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
@@ -170,9 +210,10 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
               mz = (float)(p->dims[2] - 1);
   const float x = vf_min(vf_max(pos.x, 0.0f), mx), y = vf_min(vf_max(pos.y, 0.0f), my),
               z = vf_min(vf_max(pos.z, 0.0f), mz);
-  const vf_int x0 = (vf_int)vf_min(vf_floor(x), vf_max(mx - 1.0f, 0.0f));
-  const vf_int y0 = (vf_int)vf_min(vf_floor(y), vf_max(my - 1.0f, 0.0f));
-  const vf_int z0 = (vf_int)vf_min(vf_floor(z), vf_max(mz - 1.0f, 0.0f));
+  /* x, y, z >= 0 here, so truncation is their floor. */
+  const vf_int x0 = (vf_int)vf_min(x, vf_max(mx - 1.0f, 0.0f));
+  const vf_int y0 = (vf_int)vf_min(y, vf_max(my - 1.0f, 0.0f));
+  const vf_int z0 = (vf_int)vf_min(z, vf_max(mz - 1.0f, 0.0f));
   VfLerp l;
   const long sy = (long)p->dims[0], sz = (long)p->dims[0] * (long)p->dims[1];
   l.i000 = x0 + y0 * sy + z0 * sz;
@@ -182,6 +223,9 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
   l.fx = x - (float)x0;
   l.fy = y - (float)y0;
   l.fz = z - (float)z0;
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+  l.at = (float4)(x + 0.5f, y + 0.5f, z + 0.5f, 0.0f);
+#endif
   return l;
 }
 
@@ -197,6 +241,18 @@ VF_FN float vf_lerp(const VF_GLOBAL float* vol, VfLerp l, vf_int stride, vf_int 
   return c0 + l.fz * (c1 - c0);
 }
 
+/* All four components of a volume of float4 (x fastest): in the kernel eight vector loads and
+   seven vector blends, the same arithmetic as four vf_lerp calls of stride 4. */
+#ifdef __OPENCL_VERSION__
+VF_FN float4 vf_lerp4(const __global float4* vol, VfLerp l) {
+  const __global float4* b = vol + l.i000;
+  const float4 c00 = mix(b[0], b[l.dx], l.fx), c10 = mix(b[l.dy], b[l.dy + l.dx], l.fx);
+  const float4 c01 = mix(b[l.dz], b[l.dz + l.dx], l.fx);
+  const float4 c11 = mix(b[l.dz + l.dy], b[l.dz + l.dy + l.dx], l.fx);
+  return mix(mix(c00, c10, l.fy), mix(c01, c11, l.fy), l.fz);
+}
+#endif
+
 /* --- The per-sample queries (the second paper's f_prop and f_grad) --- */
 typedef struct {
   float v[VF_RC_MAX_PROPS];    /* property per slot */
@@ -205,6 +261,9 @@ typedef struct {
   float gmag[VF_RC_MAX_PROPS]; /* |g| interpolated from the precomputed magnitudes */
   VfVec3 view;                 /* unit vector toward the viewer */
   float dt_vox;                /* voxel distance from the previous sample */
+  VfVec3 vpos;                 /* voxel position (gradients on the fly) */
+  VfVec3 wpos;                 /* world position, mm (point lights) */
+  float depth;                 /* mm along the view direction (depth cueing, attenuation) */
 } VfSample;
 
 /* Samples n property slots (planar volumes of nvox voxels) at l. */
@@ -217,8 +276,14 @@ VF_FN void vf_gather_grads(const VF_GLOBAL float* grads, VfLerp l, long nvox, vf
                            VfSample* s) {
   for (vf_int k = 0; k < ngrad; ++k) {
     const VF_GLOBAL float* g = grads + k * nvox * 4;
+#ifdef __OPENCL_VERSION__
+    const float4 v = vf_lerp4((const __global float4*)g, l);
+    s->g[k] = vf_vec3(v.x, v.y, v.z);
+    s->gmag[k] = v.w;
+#else
     s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
     s->gmag[k] = vf_lerp(g, l, 4, 3);
+#endif
   }
 }
 /* Both: the second paper's f_prop and f_grad at one sample. */
@@ -228,6 +293,62 @@ VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* 
   vf_gather_props(p, props, l, nvox, n, s);
   vf_gather_grads(grads, l, nvox, ngrad, s);
 }
+
+#if defined(__OPENCL_VERSION__) && VF_IMAGES
+/* The image variant (-D VF_IMAGES=1): slot k's property volume is the image pk, gradient
+   volume k the CL_RGBA image gk, read with the filtering hardware at the clamped position +
+   0.5 (texel centres), which selects the same corners and weights as vf_lerp_at (up to the
+   device's filter precision). The images travel as separate arguments (OpenCL C has no
+   arrays of images): VF_IMG_PARAMS declares them, VF_IMG_ARGS passes them on. */
+#define VF_IMG_PARAMS                                                         \
+  , read_only image3d_t p0, read_only image3d_t p1, read_only image3d_t p2,   \
+      read_only image3d_t p3, read_only image3d_t p4, read_only image3d_t p5, \
+      read_only image3d_t p6, read_only image3d_t p7, read_only image3d_t g0, \
+      read_only image3d_t g1, read_only image3d_t g2, read_only image3d_t g3, \
+      read_only image3d_t g4, read_only image3d_t g5, read_only image3d_t g6, \
+      read_only image3d_t g7
+#define VF_IMG_ARGS , p0, p1, p2, p3, p4, p5, p6, p7, g0, g1, g2, g3, g4, g5, g6, g7
+__constant sampler_t vf_img_smp =
+    CLK_NORMALIZED_COORDS_FALSE | CLK_ADDRESS_CLAMP_TO_EDGE | CLK_FILTER_LINEAR;
+VF_FN void vf_img_gather_props(VfLerp l, vf_int n, VfSample* s VF_IMG_PARAMS) {
+#define VF_IMG_PROP(k, img) \
+  if (k < n) s->v[k] = read_imagef(img, vf_img_smp, l.at).x
+  VF_IMG_PROP(0, p0);
+  VF_IMG_PROP(1, p1);
+  VF_IMG_PROP(2, p2);
+  VF_IMG_PROP(3, p3);
+  VF_IMG_PROP(4, p4);
+  VF_IMG_PROP(5, p5);
+  VF_IMG_PROP(6, p6);
+  VF_IMG_PROP(7, p7);
+#undef VF_IMG_PROP
+}
+VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS) {
+#define VF_IMG_GRAD(k, img)                              \
+  if (k < ngrad) {                                       \
+    const float4 v = read_imagef(img, vf_img_smp, l.at); \
+    s->g[k] = vf_vec3(v.x, v.y, v.z);                    \
+    s->gmag[k] = v.w;                                    \
+  }                                                      \
+  (void)0
+  VF_IMG_GRAD(0, g0);
+  VF_IMG_GRAD(1, g1);
+  VF_IMG_GRAD(2, g2);
+  VF_IMG_GRAD(3, g3);
+  VF_IMG_GRAD(4, g4);
+  VF_IMG_GRAD(5, g5);
+  VF_IMG_GRAD(6, g6);
+  VF_IMG_GRAD(7, g7);
+#undef VF_IMG_GRAD
+}
+/* From here on the kernel's calls read the images; the buffer arguments stay in the calls
+   (unused), so raycast.cl's pipeline is the same text in both variants. */
+#define vf_gather_props(p, props, l, nvox, n, s) vf_img_gather_props(l, n, s VF_IMG_ARGS)
+#define vf_gather_grads(grads, l, nvox, ngrad, s) vf_img_gather_grads(l, ngrad, s VF_IMG_ARGS)
+#else
+#define VF_IMG_PARAMS
+#define VF_IMG_ARGS
+#endif
 
 /* --- Compositing --- */
 /* Opacity of a segment of length_mm when alpha is the opacity of ref_mm of the material:
