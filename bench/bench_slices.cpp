@@ -66,6 +66,14 @@ int main(int argc, char** argv) {
   std::printf("  \"reference_ms\": {\"min\": %.3f, \"median\": %.3f, \"n\": %d},\n", s.min * 1e3,
               s.median * 1e3, s.n);
   std::printf("  \"device_Msamples_per_s\": %.1f,\n", px_per_slice * K / d.median * 1e-6);
+  // Coarse traffic / flop model (as the ray caster's in bench_render): per pixel and property
+  // the 8 trilinear corners (4 B each, most of them cache hits) and 7 lerps, the window weight
+  // and the colour sum; plus the float4 written. Times include the read-back.
+  const double bytes = px_per_slice * (K * 8 * 4.0 + 16), flops = px_per_slice * K * 23.0;
+  std::printf("  \"model\": {\"bytes_per_slice\": %.0f, \"flop_per_slice\": %.0f},\n", bytes,
+              flops);
+  std::printf("  \"GB_per_s\": %.2f,\n  \"GFLOP_per_s\": %.2f,\n", bytes / d.median * 1e-9,
+              flops / d.median * 1e-9);
   std::printf("  \"speedup_vs_reference\": %.2f\n}\n", s.median / d.median);
   return 0;
 }

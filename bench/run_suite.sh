@@ -125,11 +125,14 @@ fi
 if want roofline; then
   need bench_roofline
   need bench_classify
+  need bench_slices
   log "roofline: triad and FMA limits, EM kernels' achieved rates"
   t0=$(date +%s); l0=$(load)
   "$BIN/bench_roofline" $QUICK > "$TMP/roofline.json"
   "$BIN/bench_classify" speed-sri24 > "$TMP/em.json"
-  finish roofline "$t0" "$l0" limits="$TMP/roofline.json" em="$TMP/em.json"
+  "$BIN/bench_slices" > "$TMP/slices.json"
+  finish roofline "$t0" "$l0" limits="$TMP/roofline.json" em="$TMP/em.json" \
+    slices="$TMP/slices.json"
 fi
 
 # Charts: every part whose JSON is present (one clear line for a missing one).

@@ -382,3 +382,25 @@ TEST(RenderCli, FailedWriteLeavesNoPartialFile) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/frames/frame_002.png"));
   EXPECT_FALSE(std::filesystem::exists(dir + "/frames/frame_003.png"));
 }
+
+// A transparent material's volume is dropped before reading and uploading (cmd_render and
+// scenes call this): visible pairs keep their order; all-transparent lists stay as they are,
+// so the setup's "every material is transparent" error still names the problem.
+TEST(RenderSetup, DropTransparentMaterials) {
+  std::vector<std::string> files = {"bg", "fat", "cortex", "medulla"};
+  std::vector<Material> mats(4);
+  mats[2].opacity = 0.4f;
+  mats[3].opacity = 1.0f;
+  mats[3].colour = {0, 0, 1};
+  drop_transparent(files, mats);
+  ASSERT_EQ(files, (std::vector<std::string>{"cortex", "medulla"}));
+  ASSERT_EQ(mats.size(), 2u);
+  EXPECT_FLOAT_EQ(mats[0].opacity, 0.4f);
+  EXPECT_FLOAT_EQ(mats[1].colour[2], 1.0f);
+  std::vector<std::string> none = {"a", "b"};
+  std::vector<Material> clear(2);
+  drop_transparent(none, clear);
+  EXPECT_EQ(none.size(), 2u);
+  std::vector<Material> one(1);
+  EXPECT_THROW(drop_transparent(none, one), Error);
+}

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Roofline: this machine's measured limits (triad GB/s, FMA GFLOP/s, bench_roofline) and
 every kernel's achieved GB/s and GFLOP/s from its bench's traffic / flop model: the EM
-E-step + statistics (bench_classify speed-sri24) and the ray caster (bench_render --front,
+E-step + statistics (bench_classify speed-sri24), the slice colouring (bench_slices) and the ray caster (bench_render --front,
 render.json, when present)."""
 import common
 
@@ -14,6 +14,10 @@ for case in doc["em"]["speed"]:
     for r in case["runs"]:
         pts.append(("EM %s (%s)" % (r["weighting"], case["study"]), r["GB_per_s"],
                     r["GFLOP_per_s"]))
+if "slices" in doc:  # the slice-colouring kernel (bench_slices, whole render call)
+    sl = doc["slices"]
+    pts.append(("slices, %d properties (coarse model)" % sl["properties"], sl["GB_per_s"],
+                sl["GFLOP_per_s"]))
 render = common.load(results, "render", required=False)
 if render:
     for c in render["bench"]["front"]:

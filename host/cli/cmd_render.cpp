@@ -256,6 +256,11 @@ void run(const RenderOptions& o, const Globals& g) {
   std::vector<std::string> files = o.channels;
   std::vector<std::string> probs;
   if (!o.probs.empty()) probs = probability_files(o.probs);
+  std::vector<Material> mats;
+  if (materials) {
+    mats = pick_materials(probs, o.materials, st.fusion == Fusion::Iso);
+    drop_transparent(probs, mats);  // a transparent material is neither read nor uploaded
+  }
   files.insert(files.end(), probs.begin(), probs.end());
   const Study study = load_study(files);
   const size_t first = materials ? o.channels.size() : 0;
@@ -266,7 +271,7 @@ void run(const RenderOptions& o, const Globals& g) {
     planar.insert(planar.end(), f.begin(), f.end());
   }
   if (materials) {
-    st.materials = pick_materials(probs, o.materials, st.fusion == Fusion::Iso);
+    st.materials = mats;
   } else {
     if (!o.tf_files.empty() && o.tf_files.size() != count)
       throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +

@@ -380,6 +380,27 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   return s;
 }
 
+}  // namespace voxfuse::render_detail
+
+namespace voxfuse {
+
+void drop_transparent(std::vector<std::string>& volumes, std::vector<Material>& materials) {
+  if (volumes.size() != materials.size())
+    throw Error("render: " + std::to_string(materials.size()) + " materials for " +
+                std::to_string(volumes.size()) + " probability volumes");
+  std::vector<std::string> v;
+  std::vector<Material> m;
+  for (size_t k = 0; k < volumes.size(); ++k)
+    if (materials[k].opacity > 0) v.push_back(volumes[k]), m.push_back(materials[k]);
+  if (v.empty()) return;
+  volumes = std::move(v);
+  materials = std::move(m);
+}
+
+}  // namespace voxfuse
+
+namespace voxfuse::render_detail {
+
 std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar) {
   const long n = long(p.dims[0]) * p.dims[1] * p.dims[2];
   std::vector<float> d(n);

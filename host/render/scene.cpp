@@ -644,9 +644,11 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
   m.scene = scene;
   for (const SceneCluster& c : scene.clusters) {
     const bool materials = is_material_mode(c.fusion);
-    std::vector<std::string> files;
+    std::vector<std::string> files, prob_files = c.prob_files;
+    std::vector<Material> mats = c.materials;
+    if (materials) drop_transparent(prob_files, mats);  // neither read nor uploaded
     for (const auto& o : c.objects) files.push_back(o.file);
-    files.insert(files.end(), c.prob_files.begin(), c.prob_files.end());
+    files.insert(files.end(), prob_files.begin(), prob_files.end());
     Study study;
     try {
       study = load_study(files);
@@ -654,7 +656,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
       throw Error(scene.path + ": " + c.path + ": " + e.what());
     }
     const size_t first = materials ? c.objects.size() : 0;
-    const size_t count = materials ? c.prob_files.size() : c.objects.size();
+    const size_t count = materials ? prob_files.size() : c.objects.size();
     std::vector<float> planar;
     for (size_t k = first; k < first + count; ++k) {
       const auto f = study.channels[k].to_float();
@@ -692,7 +694,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.depth_alpha = c.view.prefs.depth_alpha;
     st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
     if (materials) {
-      st.materials = c.materials;
+      st.materials = mats;
     } else {
       bool constant = false;
       for (const auto& o : c.objects) constant = constant || o.constant_opacity >= 0;

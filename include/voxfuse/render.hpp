@@ -197,6 +197,11 @@ class VolumeRenderer {
   RenderStats stats_;
 };
 
+/// Removes the transparent materials (opacity 0) and their volumes from two parallel lists,
+/// so a renderer built from them neither reads, uploads nor samples those volumes; keeps both
+/// lists when every material is transparent (rendering then says so).
+void drop_transparent(std::vector<std::string>& volumes, std::vector<Material>& materials);
+
 /// The scalar C++ reference of raycast_render (same shared per-sample functions).
 Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
                        const RenderSettings& settings, RenderStats* stats = nullptr);
