@@ -98,6 +98,12 @@ int main(int argc, char** argv) {
         "      \"device_steps_ms\": {\"cells\": %.2f, \"scan\": %.2f, \"vertices\": %.2f, "
         "\"triangles\": %.2f},\n",
         st.cells, st.scan, st.vertices, st.triangles);
+    // Traffic model of the resident extraction (integer and table work, no float arithmetic
+    // to speak of): per cell the 4-byte value read, the inside flag and the case written and
+    // read back by the scan and the emit passes (8 B), plus the mesh written (float3
+    // position + normal per vertex, 3 indices per triangle).
+    const double bytes = cells_of(k.grid) * 8.0 + verts * 24.0 + tris * 12.0;
+    std::printf("      \"resident_GB_per_s\": %.2f,\n", bytes / resident.median * 1e-9);
     std::printf("      \"device_Mcells_per_s\": %.1f,\n", mcells / dev.median);
     std::printf("      \"reference_Mcells_per_s\": %.1f,\n", mcells / ref.median);
     std::printf("      \"speedup_vs_reference\": %.2f\n    }%s\n", ref.median / dev.median,

@@ -126,13 +126,15 @@ if want roofline; then
   need bench_roofline
   need bench_classify
   need bench_slices
+  need bench_surfaces
   log "roofline: triad and FMA limits, EM kernels' achieved rates"
   t0=$(date +%s); l0=$(load)
   "$BIN/bench_roofline" $QUICK > "$TMP/roofline.json"
   "$BIN/bench_classify" speed-sri24 > "$TMP/em.json"
   "$BIN/bench_slices" > "$TMP/slices.json"
+  "$BIN/bench_surfaces" --reps 3 --ref-reps 1 > "$TMP/surfaces.json"
   finish roofline "$t0" "$l0" limits="$TMP/roofline.json" em="$TMP/em.json" \
-    slices="$TMP/slices.json"
+    slices="$TMP/slices.json" surfaces="$TMP/surfaces.json"
 fi
 
 # Charts: every part whose JSON is present (one clear line for a missing one).

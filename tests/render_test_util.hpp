@@ -1,11 +1,13 @@
-// Helpers shared by the ray-caster tests: the declared device-vs-reference image tolerance
-// and a grid maker.
+// Helpers shared by the ray-caster tests: the declared device-vs-reference image tolerance,
+// a grid maker and the small blob volumes the tests render.
 #pragma once
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <vector>
 
 #include "voxfuse/io.hpp"
 #include "voxfuse/volume.hpp"
@@ -22,6 +24,31 @@ inline Grid make_grid(std::array<int64_t, 3> dims, std::array<double, 3> spacing
   g.spacing = spacing;
   g.affine = affine_from_spacing(spacing);
   return g;
+}
+
+// K smooth overlapping blobs (probability-like, in [0, 1]) on an anisotropic grid rotated by
+// 0.3 rad about z and shifted; `radius` 7.5 instead of 5.5 makes them reach the volume's
+// faces, so that rays also sample the clamped border.
+struct Blobs {
+  Grid grid;
+  std::vector<float> planar;
+  int K;
+};
+inline Blobs blob_scene(int K, double radius = 5.5) {
+  Blobs s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}, K};
+  const double c = std::cos(0.3), sn = std::sin(0.3);
+  s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
+  s.planar.resize(s.grid.voxels() * K);
+  for (int k = 0; k < K; ++k)
+    for (int z = 0; z < 14; ++z)
+      for (int y = 0; y < 18; ++y)
+        for (int x = 0; x < 22; ++x) {
+          const double dx = x - (6 + 4.5 * k), dy = y - (7 + 2.0 * k), dz = z - 7;
+          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+          s.planar[k * s.grid.voxels() + s.grid.index(x, y, z)] =
+              float(std::clamp(radius - r, 0.0, 1.0) * (0.6 + 0.4 * std::sin(0.5 * x + k)));
+        }
+  return s;
 }
 
 // Device image against the reference image under the tolerance above; never a NaN.

@@ -18,29 +18,6 @@ using voxfuse::test::make_grid;
 
 namespace {
 
-// K smooth overlapping blobs (probability-like, in [0, 1]) on an anisotropic, rotated grid.
-struct Scene {
-  Grid grid;
-  std::vector<float> planar;
-  int K;
-};
-Scene blob_scene(int K) {
-  Scene s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}, K};
-  const double c = std::cos(0.3), sn = std::sin(0.3);  // rotate 0.3 rad about z, shift
-  s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
-  s.planar.resize(s.grid.voxels() * K);
-  for (int k = 0; k < K; ++k)
-    for (int z = 0; z < 14; ++z)
-      for (int y = 0; y < 18; ++y)
-        for (int x = 0; x < 22; ++x) {
-          const double dx = x - (6 + 4.5 * k), dy = y - (7 + 2.0 * k), dz = z - 7;
-          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-          s.planar[k * s.grid.voxels() + s.grid.index(x, y, z)] =
-              float(std::clamp(5.5 - r, 0.0, 1.0) * (0.6 + 0.4 * std::sin(0.5 * x + k)));
-        }
-  return s;
-}
-
 RenderSettings small_settings() {
   RenderSettings st;
   st.width = 40;
@@ -152,7 +129,7 @@ TEST(Render, SobelOfLinearFieldIsItsWorldGradient) {
 }
 
 TEST(Render, MaterialModesMatchReference) {
-  const Scene sc = blob_scene(3);
+  const test::Blobs sc = test::blob_scene(3);
   auto device = Device::open();
   VolumeRenderer r(device, sc.grid, sc.planar, 3);
   RenderSettings st = small_settings();
@@ -167,7 +144,7 @@ TEST(Render, MaterialModesMatchReference) {
 }
 
 TEST(Render, FusionMethodsMatchReference) {
-  const Scene sc = blob_scene(3);
+  const test::Blobs sc = test::blob_scene(3);
   auto device = Device::open();
   VolumeRenderer r(device, sc.grid, sc.planar, 3);
   RenderSettings st = small_settings();
@@ -190,7 +167,7 @@ TEST(Render, FusionMethodsMatchReference) {
 }
 
 TEST(Render, EarlyTerminationStaysWithinItsBound) {
-  const Scene sc = blob_scene(2);
+  const test::Blobs sc = test::blob_scene(2);
   RenderSettings st = small_settings();
   st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
   st.term_alpha = 2;
@@ -267,7 +244,7 @@ TEST(Render, CommandLineRendersProbabilitiesAndReportsBadModes) {
 }
 
 TEST(Render, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
-  const Scene sc = blob_scene(3);
+  const test::Blobs sc = test::blob_scene(3);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   RenderSettings st = small_settings();
   st.materials = {{{1, 0.2f, 0.1f}, 0.3f}, {{0.1f, 0.9f, 0.2f}, 0.5f}, {{0.2f, 0.4f, 1}, 0.7f}};
@@ -321,7 +298,7 @@ TEST(Render, TransferFunctionJsonReadsBothFormats) {
 // Device faults (injected; PoCL never refuses a work group): the 8x8 tiles of
 // raycast_render shrink to 4x4 and the image stays the same, pixel for pixel.
 TEST(DeviceFaults, RefusedTilesShrinkAndKeepTheImage) {
-  const Scene sc = blob_scene(2);
+  const test::Blobs sc = test::blob_scene(2);
   RenderSettings st = small_settings();
   st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 2);
@@ -336,7 +313,7 @@ TEST(DeviceFaults, RefusedTilesShrinkAndKeepTheImage) {
 }
 
 TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
-  const Scene sc = blob_scene(2);
+  const test::Blobs sc = test::blob_scene(2);
   auto d = Device::open();
   d->limit_memory(40000, 0);  // pretend 40000 bytes per allocation
   const std::string m = test::error_of([&] { VolumeRenderer(d, sc.grid, sc.planar, 2); });
@@ -349,8 +326,8 @@ TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
 // Non-finite voxels render as 0 (a warning counts them): the image equals the one with
 // zeros there and holds no NaN, with gradients (Phong) on.
 TEST(BadInput, NonFiniteVoxelsRenderAsZeroWithoutNanPixels) {
-  Scene sc = blob_scene(2);
-  Scene zero = sc;
+  test::Blobs sc = test::blob_scene(2);
+  test::Blobs zero = sc;
   size_t k = 0;
   for (size_t i = 0; i < sc.planar.size(); i += 37, ++k) {
     sc.planar[i] = k % 3 == 0 ? NAN : k % 3 == 1 ? INFINITY : -INFINITY;

@@ -25,29 +25,6 @@ using voxfuse::test::make_grid;
 
 namespace {
 
-// K smooth overlapping blobs in [0, 1] on an anisotropic, rotated grid (as test_render's),
-// reaching the volume's faces so that rays also sample the clamped border.
-struct Blobs {
-  Grid grid;
-  std::vector<float> planar;
-};
-Blobs blobs(int K) {
-  Blobs s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}};
-  const double c = std::cos(0.3), sn = std::sin(0.3);
-  s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
-  s.planar.resize(s.grid.voxels() * K);
-  for (int k = 0; k < K; ++k)
-    for (int z = 0; z < 14; ++z)
-      for (int y = 0; y < 18; ++y)
-        for (int x = 0; x < 22; ++x) {
-          const double dx = x - (6 + 4.5 * k), dy = y - (7 + 2.0 * k), dz = z - 7;
-          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-          s.planar[k * s.grid.voxels() + s.grid.index(x, y, z)] =
-              float(std::clamp(7.5 - r, 0.0, 1.0) * (0.6 + 0.4 * std::sin(0.5 * x + k)));
-        }
-  return s;
-}
-
 RenderSettings small() {
   RenderSettings st;
   st.width = 48;
@@ -108,7 +85,7 @@ void expect_images_match(const Device& d, const Image& img, const Image& buf,
 TEST(RenderImages, ImagesMatchBuffers) {
   auto dev = Device::open();
   if (!has_images(*dev)) GTEST_SKIP() << dev->describe() << " has no image support";
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3, 7.5);
   VolumeRenderer r(dev, b.grid, b.planar, 3);
   struct Case {
     Fusion f;
@@ -158,7 +135,7 @@ TEST(RenderImages, GradientImagesFollowTheMaterials) {
   // gradient volumes, and the images must be copied again.
   auto dev = Device::open();
   if (!has_images(*dev)) GTEST_SKIP() << dev->describe() << " has no image support";
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3, 7.5);
   VolumeRenderer r(dev, b.grid, b.planar, 3);
   RenderSettings st = small();
   st.sampling = Sampling::Images;
@@ -173,7 +150,7 @@ TEST(RenderImages, GradientImagesFollowTheMaterials) {
 
 TEST(RenderImages, AutoPicksBuffersOnCpuDevices) {
   auto dev = Device::open();
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3, 7.5);
   VolumeRenderer r(dev, b.grid, b.planar, 3);
   RenderSettings st = small();
   EXPECT_EQ(st.sampling, Sampling::Auto);
@@ -188,7 +165,7 @@ TEST(RenderImages, AutoPicksBuffersOnCpuDevices) {
 
 TEST(RenderImages, ImagesRefuseWhatTheyCannotSample) {
   auto dev = Device::open();
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3, 7.5);
   VolumeRenderer r(dev, b.grid, b.planar, 3);
   RenderSettings st = small();
   st.sampling = Sampling::Images;

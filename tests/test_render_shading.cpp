@@ -23,28 +23,6 @@ using voxfuse::test::make_grid;
 
 namespace {
 
-// K smooth overlapping blobs in [0, 1] on an anisotropic, rotated grid (as test_render's).
-struct Blobs {
-  Grid grid;
-  std::vector<float> planar;
-};
-Blobs blobs(int K) {
-  Blobs s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}};
-  const double c = std::cos(0.3), sn = std::sin(0.3);
-  s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
-  s.planar.resize(s.grid.voxels() * K);
-  for (int k = 0; k < K; ++k)
-    for (int z = 0; z < 14; ++z)
-      for (int y = 0; y < 18; ++y)
-        for (int x = 0; x < 22; ++x) {
-          const double dx = x - (6 + 4.5 * k), dy = y - (7 + 2.0 * k), dz = z - 7;
-          const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-          s.planar[k * s.grid.voxels() + s.grid.index(x, y, z)] =
-              float(std::clamp(5.5 - r, 0.0, 1.0) * (0.6 + 0.4 * std::sin(0.5 * x + k)));
-        }
-  return s;
-}
-
 RenderSettings small() {
   RenderSettings st;
   st.width = 40;
@@ -102,7 +80,7 @@ constexpr double kFirstSampleMm = 60 - 15 + 0.375;
 TEST(RenderShading, DefaultPipelineKeepsItsBuildOptions) {
   // The default (Phong, one headlight, precomputed Sobel) names no new option, so its
   // program and its cache key are those of before.
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3);
   RenderSettings st = small();
   st.materials = three_materials();
   auto s = render_detail::make_setup(b.grid, 3, st);
@@ -127,7 +105,7 @@ TEST(RenderShading, DefaultPipelineKeepsItsBuildOptions) {
 }
 
 TEST(RenderShading, ShadingModelsMatchReference) {
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3);
   VolumeRenderer r(Device::open(), b.grid, b.planar, 3);
   RenderSettings st = small();
   st.materials = three_materials();
@@ -160,7 +138,7 @@ TEST(RenderShading, ShadingModelsMatchReference) {
 }
 
 TEST(RenderShading, LightsAttenuationDepthCueValueAndConstantOpacityMatchReference) {
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3);
   VolumeRenderer r(Device::open(), b.grid, b.planar, 3);
   RenderSettings base = small();
   base.materials = three_materials();
@@ -229,7 +207,7 @@ TEST(RenderShading, LightsAttenuationDepthCueValueAndConstantOpacityMatchReferen
 }
 
 TEST(RenderShading, GradientMethodsMatchReferenceAndOnTheFlyMatchesPrecomputed) {
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3);
   VolumeRenderer r(Device::open(), b.grid, b.planar, 3);
   RenderSettings st = small();
   st.materials = three_materials();
@@ -444,7 +422,7 @@ TEST(RenderShading, DepthCueingAndValueShadingOnASlab) {
 }
 
 TEST(RenderShading, BadShadingSettingsAreOneLineErrors) {
-  const Blobs b = blobs(3);
+  const test::Blobs b = test::blob_scene(3);
   RenderSettings st = small();
   st.materials = three_materials();
   auto fails = [&](RenderSettings s, const std::string& part) {

@@ -38,6 +38,15 @@ for i, (label, gb, gf) in enumerate(pts):
     ai = gf / gb if gb > 0 else 0
     ax.scatter(ai, gf, marker=markers[i % len(markers)], s=60, zorder=3,
                label="%s: %.1f GB/s, %.1f GFLOP/s" % (label, gb, gf))
+# Marching cubes does integer and table work: no flops to place it by, so its achieved
+# bandwidth (resident extraction, bench_surfaces' traffic model) is drawn on the triad's
+# roof at the left edge and listed in the legend.
+for case in doc.get("surfaces", {}).get("cases", []):
+    if case["name"] in ("phantom_cortex", "sphere_256"):
+        gb = case["resident_GB_per_s"]
+        ax.scatter(xs[0], bw * xs[0] * gb / bw, marker="x", s=60, zorder=3,
+                   label="marching cubes %s: %.2f GB/s, no flops (at the roof's left edge, "
+                   "scaled by GB/s)" % (case["name"], gb))
 ax.set_xscale("log")
 ax.set_yscale("log")
 ax.set_xlabel("arithmetic intensity (flop per byte, from each bench's model)")

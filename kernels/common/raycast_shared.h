@@ -42,13 +42,13 @@
 #define VF_GRAD_CENTRAL 1
 #define VF_GRAD_FORWARD 2
 #define VF_GRAD_BACKWARD 3
-#define VF_GFIELD_CHANNELS 0 /* one gradient per slot (per component) */
-#define VF_GFIELD_DENSITY 1  /* D = sum alpha_k p_k (material modes) */
-#define VF_GFIELD_NORM 2     /* |v| = sqrt(sum v_k^2) over the slots, shared by every slot */
-#define VF_DECISION_EXPR 3         /* a user expression compiled in (VF_EXPR_OPP / VF_EXPR_MPP) */
-#define VF_DECISION_RANGES 4       /* range table in range_* (-D VF_RANGE_RULES, VF_RANGE_TERMS) */
-#define VF_RANGE_MAX_RULES 16      /* rules of a range table */
-#define VF_RANGE_MAX_TERMS 8       /* intervals per rule */
+#define VF_GFIELD_CHANNELS 0  /* one gradient per slot (per component) */
+#define VF_GFIELD_DENSITY 1   /* D = sum alpha_k p_k (material modes) */
+#define VF_GFIELD_NORM 2      /* |v| = sqrt(sum v_k^2) over the slots, shared by every slot */
+#define VF_DECISION_EXPR 3    /* a user expression compiled in (VF_EXPR_OPP / VF_EXPR_MPP) */
+#define VF_DECISION_RANGES 4  /* range table in range_* (-D VF_RANGE_RULES, VF_RANGE_TERMS) */
+#define VF_RANGE_MAX_RULES 16 /* rules of a range table */
+#define VF_RANGE_MAX_TERMS 8  /* intervals per rule */
 
 typedef struct {
   float w2v[12];    /* world (mm) -> voxel index, 3x4 row-major (inverse of the affine) */
