@@ -254,4 +254,16 @@ Volume Volume::from_float_as(const Grid& grid, const std::vector<float>& values,
   return v;
 }
 
+const std::vector<float>& zero_non_finite(const std::vector<float>& values,
+                                          std::vector<float>& scratch, const std::string& what) {
+  const size_t bad = static_cast<size_t>(
+      std::count_if(values.begin(), values.end(), [](float v) { return !std::isfinite(v); }));
+  if (bad == 0) return values;
+  scratch = values;
+  for (float& v : scratch)
+    if (!std::isfinite(v)) v = 0.0f;
+  warn(what + ": " + std::to_string(bad) + " non-finite voxel value(s) (NaN or inf) set to 0");
+  return scratch;
+}
+
 }  // namespace voxfuse

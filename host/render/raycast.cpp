@@ -57,23 +57,12 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
   // against the device before the first allocation.
   m.device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
                                       {"render gradient volumes", uint64_t(planar.size()) * 16}});
-  // Non-finite voxels (NaN, +-inf) count as empty: 0, with a warning counting them, so no
-  // sample, gradient or pixel becomes NaN.
-  std::vector<float> finite;
-  const std::vector<float>* values = &planar;
-  const size_t bad = static_cast<size_t>(
-      std::count_if(planar.begin(), planar.end(), [](float v) { return !std::isfinite(v); }));
-  if (bad) {
-    finite = planar;
-    for (float& v : finite)
-      if (!std::isfinite(v)) v = 0.0f;
-    values = &finite;
-    warn("render: " + std::to_string(bad) +
-         " non-finite voxel value(s) (NaN or inf) rendered as 0");
-  }
-  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values->size() * 4,
-                             "render property volumes", const_cast<float*>(values->data()));
-  m.ranges = render_detail::brick_ranges(grid, values->data(), properties, kBrick);
+  // Non-finite voxels (NaN, +-inf) count as empty, so no sample, gradient or pixel is NaN.
+  std::vector<float> scratch;
+  const std::vector<float>& values = zero_non_finite(planar, scratch, "render");
+  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
+                             "render property volumes", const_cast<float*>(values.data()));
+  m.ranges = render_detail::brick_ranges(grid, values.data(), properties, kBrick);
 }
 
 VolumeRenderer::~VolumeRenderer() = default;

@@ -72,20 +72,11 @@ SliceRenderer::SliceRenderer(std::shared_ptr<Device> device, const Grid& grid,
   if (planar.size() != static_cast<size_t>(grid.voxels()) * properties)
     throw Error("slices: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(grid.voxels()));
-  // Non-finite voxels (NaN, +-inf) show as 0, with a warning counting them: no NaN pixels.
-  std::vector<float> finite;
-  const std::vector<float>* values = &planar;
-  const size_t bad = static_cast<size_t>(
-      std::count_if(planar.begin(), planar.end(), [](float v) { return !std::isfinite(v); }));
-  if (bad) {
-    finite = planar;
-    for (float& v : finite)
-      if (!std::isfinite(v)) v = 0.0f;
-    values = &finite;
-    warn("slices: " + std::to_string(bad) + " non-finite voxel value(s) (NaN or inf) shown as 0");
-  }
-  props_ = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values->size() * 4,
-                           "slice property volumes", const_cast<float*>(values->data()));
+  // Non-finite voxels (NaN, +-inf) show as 0: no NaN pixels.
+  std::vector<float> scratch;
+  const std::vector<float>& values = zero_non_finite(planar, scratch, "slices");
+  props_ = device_->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
+                           "slice property volumes", const_cast<float*>(values.data()));
   kernel_ = device_->kernel("slices.cl", "slices_colour");
 }
 

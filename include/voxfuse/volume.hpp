@@ -59,4 +59,10 @@ struct Volume {
   static Volume from_float_as(const Grid& grid, const std::vector<float>& values, DataType t);
 };
 
+/// `values` itself when every value is finite; else a copy in `scratch` with each NaN or +-inf
+/// set to 0, after the one-line warning "WHAT: N non-finite voxel value(s) (NaN or inf) set
+/// to 0" — how the renderers draw such voxels (empty), so no pixel becomes NaN.
+const std::vector<float>& zero_non_finite(const std::vector<float>& values,
+                                          std::vector<float>& scratch, const std::string& what);
+
 }  // namespace voxfuse
