@@ -749,3 +749,27 @@ TEST(Image, BadInputsAreErrors) {
   EXPECT_ERROR_HAS(read_image(dir + "/missing.png"), dir + "/missing.png");
   EXPECT_TRUE(fs::is_empty(dir));
 }
+
+// Found by fuzz_nifti_header in CI (its crash input, 365 bytes, rebuilt from its non-zero
+// bytes): a header without the NIfTI magic at 344, which nifti_clib reads as ANALYZE 7.5, with
+// dims 1073x1024x1024 int8 and a float vox_offset of 2^33. nifti_clib turns that offset into
+// INT_MIN, so offset + data looked smaller than the file and the load allocated the stated
+// 1.1 GB before failing. Refused before any voxel memory now.
+TEST(NiftiErrors, VoxOffsetBeyondNiftiClibsInt) {
+  const std::string path = scratch_dir() + "/bigoff.nii";
+  std::vector<unsigned char> bytes(365, 0);
+  const std::pair<int, int> nonzero[] = {
+      {0, 0x5c},   {1, 0x01},   {38, 0x72},  {40, 0x03},  {42, 0x31},  {43, 0x04},  {45, 0x04},
+      {47, 0x04},  {49, 0x01},  {51, 0x01},  {53, 0x01},  {55, 0x01},  {71, 0x01},  {73, 0x01},
+      {82, 0x2a},  {88, 0x40},  {92, 0x40},  {111, 0x50}, {112, 0xbc}, {113, 0x71}, {114, 0x4b},
+      {115, 0x9f}, {116, 0x3b}, {124, 0x0a}, {138, 0x79}, {139, 0x79}, {140, 0x79}, {141, 0x79},
+      {142, 0x79}, {143, 0x5a}, {144, 0x79}, {145, 0x79}, {146, 0x79}, {147, 0x79}, {148, 0x79},
+      {149, 0x79}, {150, 0x79}, {151, 0x79}, {152, 0x79}, {153, 0x79}, {155, 0x40}, {164, 0x4e},
+      {165, 0x49}, {166, 0x46}, {167, 0x54}, {168, 0x49}, {169, 0x2d}, {181, 0x04}, {196, 0xff},
+      {232, 0x01}, {234, 0x01}, {243, 0x2a}, {250, 0x80}, {251, 0x3f}, {293, 0x6e}, {294, 0x2b},
+      {295, 0x31}, {340, 0xfd}, {342, 0x10}};
+  for (const auto& [at, value] : nonzero) bytes[at] = static_cast<unsigned char>(value);
+  std::ofstream(path, std::ios::binary)
+      .write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+  EXPECT_ERROR_HAS(read_nifti(path), path, "vox_offset", "out of range");
+}

@@ -264,6 +264,11 @@ Volume read_nifti(const std::string& path) {
   NimPtr nim(nifti_image_read(path.c_str(), 0));
   if (!nim) throw Error(path + ": nifti_clib could not read the header (corrupt or unsupported)");
   if (nim->nvox != nvox) throw Error(path + ": nifti_clib reads a different voxel count");
+  // nifti_clib turns an out-of-range vox_offset into INT_MIN: never a place to read from (the
+  // file-size checks below would pass it, and the load would allocate the stated voxels).
+  if (nim->iname_offset < 0)
+    throw Error(path + ": vox_offset " + std::to_string(h.vox_offset) +
+                " is out of range for nifti_clib (corrupt header?)");
   const int64_t data_bytes = nvox * nim->nbyper;
   const std::string need = "header says dims " + dims_text(h.dims) + " of " +
                            type_text(nim->datatype) + " need " + std::to_string(data_bytes) +
