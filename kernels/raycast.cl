@@ -176,6 +176,146 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
 #endif
 }
 
+/* A ray's march: its constants and the state carried from one segment to the next. */
+typedef struct {
+  VfVec3 o, d, ov, dv, inv_dv; /* world and voxel origin and direction */
+  float t0, t1, dt, inv_dt, vox_per_mm, depth_per_mm;
+} VfRay;
+typedef struct {
+  VfRgba acc;
+  float z, prev_t;
+  float occ_end; /* where the ray leaves the brick last found occupied */
+  int i, last, count, started;
+} VfMarch;
+
+/* Segment m->i of ray r: skip its brick if empty, else sample, composite and count it.
+   Returns whether the ray goes on (segments left, not yet opaque). */
+VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float* props,
+                        __global const float* grads, __global const float* tf,
+                        __global const uchar* occ, long nvox, const VfRay* r, VfMarch* m,
+                        VfSample* s VF_IMG_PARAMS) {
+  const int i = m->i;
+  const float ta = r->t0 + i * r->dt, tb = vf_min(ta + r->dt, r->t1), tm = 0.5f * (ta + tb);
+  const VfVec3 pos = vf_add(r->ov, vf_scale(r->dv, tm));
+  /* A brick is looked up once per entry: samples before the exit of the brick last found
+     occupied are in it (a sample next to a face may belong to the neighbour; reading it
+     costs nothing but the sample, as the reference reads every sample). */
+  if (p->brick > 0 && !(tm < m->occ_end)) {
+    const float exit = vf_brick_exit(p, r->ov, r->inv_dv, pos);
+    if (occ[vf_brick_index(p, pos)]) {
+      m->occ_end = exit;
+    } else {
+      /* Empty brick: resume at the first segment whose middle lies past its exit. The
+         skipped samples are transparent and (class decision) have p = 0. */
+      const int next = -(int)vf_floor((r->t0 - exit) * r->inv_dt + 0.5f);
+      m->i = max(i, next - 1) + 1;
+#if VF_FUSION == VF_FUSION_CLASS
+      for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = 0.0f;
+      m->prev_t = r->t0 + (m->i - 0.5f) * r->dt;
+      m->started = 1;
+#endif
+      return m->i < m->last;
+    }
+  }
+  const VfLerp l = vf_lerp_at(p, pos);
+#if VF_GRAD_OTF
+  s->vpos = pos;
+#endif
+#if VF_NEED_POS
+  s->wpos = vf_add(r->o, vf_scale(r->d, tm));
+  s->depth = tm * r->depth_per_mm;
+#endif
+#if VF_FUSION == VF_FUSION_CLASS
+  if (!m->started) { /* the first sample has no predecessor: f'(k) = 0 */
+    vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
+    for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];
+    m->prev_t = tm - r->dt;
+    m->started = 1;
+  }
+  s->dt_vox = (tm - m->prev_t) * r->vox_per_mm;
+#endif
+  const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, s VF_IMG_ARGS);
+#if VF_SHADING == VF_SHADE_EMISSION
+  vf_emit(&m->acc, c, (tb - ta) / p->ref_mm);
+#else
+  vf_composite(&m->acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
+#endif
+  ++m->count;
+  if (m->z == HUGE_VALF && m->acc.a >= p->depth_alpha) m->z = tm;
+#if VF_FUSION == VF_FUSION_CLASS
+  for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];
+  m->prev_t = tm;
+#endif
+  m->i = i + 1;
+  return m->i < m->last && !(m->acc.a >= p->term_alpha); /* early ray termination */
+}
+
+/* Surfaces between consecutive samples (VF_FUSION_ISO). After a skip (or entering the
+   occupied box) the sample before is read again, so every pair the reference sees is seen
+   here. */
+VF_FN void vf_march_iso(__constant const RaycastParams* p, __global const float* props,
+                        __global const uchar* occ, long nvox, const VfRay* r, VfMarch* m,
+                        VfSample* s) {
+  for (int i = m->i; i < m->last; ++i) {
+    const float ta = r->t0 + i * r->dt, tb = vf_min(ta + r->dt, r->t1), tm = 0.5f * (ta + tb);
+    const VfVec3 pos = vf_add(r->ov, vf_scale(r->dv, tm));
+    if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
+      const int next =
+          -(int)vf_floor((r->t0 - vf_brick_exit(p, r->ov, r->inv_dv, pos)) * r->inv_dt + 0.5f);
+      i = max(i, next - 1);
+      m->started = 0;
+      continue;
+    }
+    vf_iso_gather(p, props, vf_lerp_at(p, pos), nvox, VF_NPROPS, s->v);
+    if (!m->started) {
+      if (i == 0) { /* the ray's first sample has no predecessor */
+        for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];
+        m->prev_t = tm;
+      } else {
+        m->prev_t = r->t0 + (i - 0.5f) * r->dt;
+        vf_iso_gather(p, props, vf_lerp_at(p, vf_add(r->ov, vf_scale(r->dv, m->prev_t))), nvox,
+                      VF_NPROPS, s->prev);
+      }
+      m->started = 1;
+    }
+    vf_iso_segment(p, props, nvox, VF_NPROPS, r->ov, r->dv, s->view, m->prev_t, s->prev, tm, s->v,
+                   &m->acc, &m->z);
+    ++m->count;
+    if (m->acc.a >= p->term_alpha) break; /* early ray termination */
+    for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];
+    m->prev_t = tm;
+  }
+}
+
+/* Sets up pixel (px, py)'s ray: clipped to the volume box, segments of step_vox voxels (the
+   last one shorter) sampled at their middles, the first and last that may be occupied.
+   Returns whether there is a segment to march. */
+VF_FN int vf_ray_setup(__constant const RaycastParams* p, int px, int py, VfRay* r, VfMarch* m,
+                       VfSample* s) {
+  m->acc = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
+  m->z = HUGE_VALF;
+  m->occ_end = -HUGE_VALF;
+  m->count = 0;
+  m->i = m->last = 0;
+  m->started = 0;
+  vf_camera_ray(p, px, py, &r->o, &r->d);
+  r->ov = vf_xform(p->w2v, r->o, 1.0f);
+  r->dv = vf_xform(p->w2v, r->d, 0.0f);
+  if (!vf_clip_box(p, r->ov, r->dv, &r->t0, &r->t1)) return 0;
+  r->vox_per_mm = vf_length(r->dv);
+  r->dt = p->step_vox / r->vox_per_mm;
+  r->inv_dt = 1.0f / r->dt; /* skips: no division per brick */
+  r->inv_dv = vf_inverse_dir(r->dv);
+  r->depth_per_mm = vf_dot(r->d, vf_load3(p->forward));
+  const int steps = (int)ceil((r->t1 - r->t0) / r->dt);
+  m->last = steps;
+  if (p->brick > 0 && !vf_occupied_segments(p, r->ov, r->dv, r->t0, r->dt, steps, &m->i, &m->last))
+    return 0; /* the ray misses every occupied brick */
+  m->prev_t = r->t0;
+  s->view = vf_scale(r->d, -1.0f);
+  return m->i < m->last;
+}
+
 __kernel void raycast_render(__global const float* props, /* planar property volumes */
                              __global const float* grads, /* VF_NGRAD float4 volumes */
                              __global const float* tf,    /* transfer-function tables */
@@ -185,110 +325,18 @@ __kernel void raycast_render(__global const float* props, /* planar property vol
   const int px = get_global_id(0), py = get_global_id(1);
   if (px >= p->width || py >= p->height) return;
   const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
-  VfVec3 o, d;
-  vf_camera_ray(p, px, py, &o, &d);
-  const VfVec3 ov = vf_xform(p->w2v, o, 1.0f), dv = vf_xform(p->w2v, d, 0.0f);
-  VfRgba acc = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
-  float z = HUGE_VALF, t0, t1;
-  int count = 0;
-  if (vf_clip_box(p, ov, dv, &t0, &t1)) {
-    /* Segments of step_vox voxels (the last one shorter), each sampled at its middle. */
-    const float vox_per_mm = vf_length(dv), dt = p->step_vox / vox_per_mm;
-    const int steps = (int)ceil((t1 - t0) / dt);
-    const float inv_dt = 1.0f / dt; /* skips: no division per brick */
-    const VfVec3 inv_dv = vf_inverse_dir(dv);
-    int first = 0, last = steps;
-    if (p->brick > 0 && !vf_occupied_segments(p, ov, dv, t0, dt, steps, &first, &last))
-      last = 0; /* the ray misses every occupied brick */
-    VfSample s;
-    s.view = vf_scale(d, -1.0f);
-#if VF_NEED_POS
-    const float depth_per_mm = vf_dot(d, vf_load3(p->forward));
-#endif
-    float prev_t = t0;
-    int started = 0;
+  VfRay r;
+  VfMarch m;
+  VfSample s;
+  int alive = vf_ray_setup(p, px, py, &r, &m, &s);
 #if VF_FUSION == VF_FUSION_ISO
-    /* Surfaces between consecutive samples. After a skip (or entering the occupied box) the
-       sample before is read again, so every pair the reference sees is seen here. */
-    for (int i = first; i < last; ++i) {
-      const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
-      const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
-      if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
-        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
-        i = max(i, next - 1);
-        started = 0;
-        continue;
-      }
-      vf_iso_gather(p, props, vf_lerp_at(p, pos), nvox, VF_NPROPS, s.v);
-      if (!started) {
-        if (i == 0) { /* the ray's first sample has no predecessor */
-          for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
-          prev_t = tm;
-        } else {
-          prev_t = t0 + (i - 0.5f) * dt;
-          vf_iso_gather(p, props, vf_lerp_at(p, vf_add(ov, vf_scale(dv, prev_t))), nvox, VF_NPROPS,
-                        s.prev);
-        }
-        started = 1;
-      }
-      vf_iso_segment(p, props, nvox, VF_NPROPS, ov, dv, s.view, prev_t, s.prev, tm, s.v, &acc, &z);
-      ++count;
-      if (acc.a >= p->term_alpha) break; /* early ray termination */
-      for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
-      prev_t = tm;
-    }
+  if (alive) vf_march_iso(p, props, occ, nvox, &r, &m, &s);
 #else
-    for (int i = first; i < last; ++i) {
-      const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
-      const VfVec3 pos = vf_add(ov, vf_scale(dv, tm));
-      if (p->brick > 0 && !occ[vf_brick_index(p, pos)]) {
-        /* Empty brick: resume at the first segment whose middle lies past its exit. The
-           skipped samples are transparent and (class decision) have p = 0. */
-        const int next = -(int)vf_floor((t0 - vf_brick_exit(p, ov, inv_dv, pos)) * inv_dt + 0.5f);
-        i = max(i, next - 1);
-#if VF_FUSION == VF_FUSION_CLASS
-        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = 0.0f;
-        prev_t = t0 + (i + 0.5f) * dt;
-        started = 1;
+  while (alive) alive = vf_march_step(p, props, grads, tf, occ, nvox, &r, &m, &s VF_IMG_ARGS);
 #endif
-        continue;
-      }
-      const VfLerp l = vf_lerp_at(p, pos);
-#if VF_GRAD_OTF
-      s.vpos = pos;
-#endif
-#if VF_NEED_POS
-      s.wpos = vf_add(o, vf_scale(d, tm));
-      s.depth = tm * depth_per_mm;
-#endif
-#if VF_FUSION == VF_FUSION_CLASS
-      if (!started) { /* the first sample has no predecessor: f'(k) = 0 */
-        vf_gather_props(p, props, l, nvox, VF_NPROPS, &s);
-        for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
-        prev_t = tm - dt;
-        started = 1;
-      }
-      s.dt_vox = (tm - prev_t) * vox_per_mm;
-#endif
-      const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, &s VF_IMG_ARGS);
-#if VF_SHADING == VF_SHADE_EMISSION
-      vf_emit(&acc, c, (tb - ta) / p->ref_mm);
-#else
-      vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
-#endif
-      ++count;
-      if (z == HUGE_VALF && acc.a >= p->depth_alpha) z = tm;
-      if (acc.a >= p->term_alpha) break; /* early ray termination */
-#if VF_FUSION == VF_FUSION_CLASS
-      for (int k = 0; k < VF_NPROPS; ++k) s.prev[k] = s.v[k];
-      prev_t = tm;
-#endif
-    }
-#endif
-  }
-  const VfRgba f = vf_finish(p, acc);
+  const VfRgba f = vf_finish(p, m.acc);
   const int at = py * p->width + px;
   out[at] = (float4)(f.r, f.g, f.b, f.a);
-  depth[at] = z;
-  samples[at] = count;
+  depth[at] = m.z;
+  samples[at] = m.count;
 }
