@@ -1,6 +1,6 @@
 // `voxfuse demo`: the main job on the built-in scene. Writes the kidney phantom, a montage
 // of its three phases and its ground truth coloured per tissue (the first paper's Eq. 2),
-// and a ray-cast volume rendering of the true fractions in composed mode (Eq. 7).
+// and a ray-cast volume rendering of the classification's probabilities, composed (Eq. 7).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -73,15 +73,27 @@ std::vector<int> match_tissues(const Classification& c, const Phantom& ph) {
 
 // Tissue probabilities (planar, one volume per tissue incl. background) rendered with the
 // first paper's composed colour and opacity and Phong shading, from the front left and above.
+// Like `voxfuse render --probs`, only the visible tissues are uploaded (background and fat are
+// transparent); `shown` gets their names.
 RenderStats render_probabilities(std::shared_ptr<Device> device, const Phantom& ph,
-                                 const std::vector<float>& planar, const std::string& png) {
-  VolumeRenderer renderer(std::move(device), ph.study.grid, planar, kPhantomTissues);
+                                 const std::vector<float>& probs, const std::string& png,
+                                 std::vector<std::string>& shown) {
+  shown.clear();
+  for (int t = 0; t < kPhantomTissues; ++t) shown.push_back(phantom_tissue_name(t));
   RenderSettings st;
+  st.materials = phantom_materials();
+  drop_transparent(shown, st.materials);
+  const int64_t G = ph.study.grid.voxels();
+  std::vector<float> planar;
+  for (const auto& name : shown)
+    for (int t = 0; t < kPhantomTissues; ++t)
+      if (name == phantom_tissue_name(t))
+        planar.insert(planar.end(), probs.begin() + t * G, probs.begin() + (t + 1) * G);
+  VolumeRenderer renderer(std::move(device), ph.study.grid, planar, int(shown.size()));
   st.width = st.height = 448;
   st.camera.azimuth_deg = 35;
   st.camera.elevation_deg = 20;
   st.camera.zoom = 1.4;  // the kidney, not the whole field of view
-  st.materials = phantom_materials();
   st.background = {0.08f, 0.08f, 0.08f, 1};
   write_image(png, renderer.render(st));
   return renderer.last_stats();
@@ -156,7 +168,8 @@ void add_demo(CLI::App& app, Globals& g) {
     write_image(png, montage);
     progress.step("ray casting the classification (composed colour and opacity)");
     const std::string render_png = o->out + "/demo_render.png";
-    const RenderStats stats = render_probabilities(device, ph, probs, render_png);
+    std::vector<std::string> shown;
+    const RenderStats stats = render_probabilities(device, ph, probs, render_png, shown);
     progress.done();
     std::printf(
         "voxfuse demo: wrote %s (rows: the three phases; ground truth; classification, each "
@@ -167,10 +180,12 @@ void add_demo(CLI::App& app, Globals& g) {
     for (int t = 1; t < kPhantomTissues; ++t)
       std::printf(" %s %.3f", phantom_tissue_name(t), dice(matched, ph.labels, t));
     std::printf("\n");
+    std::string tissues;
+    for (const auto& t : shown) tissues += (tissues.empty() ? "" : ", ") + t;
     std::printf(
-        "voxfuse demo: wrote %s (the classification ray-cast, composed, 448x448, %.0f ms, %.1f "
-        "Msamples)\n",
-        render_png.c_str(), stats.ms, stats.samples * 1e-6);
+        "voxfuse demo: wrote %s (the classification ray-cast, composed: %s; 448x448, %.0f ms, "
+        "%.1f Msamples)\n",
+        render_png.c_str(), tissues.c_str(), stats.ms, stats.samples * 1e-6);
     std::printf("voxfuse demo: phantom volumes (%zu NIfTI files) in %s/, device %s\n", files.size(),
                 phantom_dir.c_str(), device->describe().c_str());
   });
