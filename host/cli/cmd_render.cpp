@@ -1,8 +1,10 @@
 // `voxfuse render`: ray-casts aligned channels (fusion methods, with per-channel transfer
 // functions) or tissue probabilities (--probs, the first paper's modes) into a PNG or EXR.
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -157,8 +159,9 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   return out;
 }
 
-// --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE (inline JSON or a
-// file), checked against the mode and the n channels before any volume is read.
+// --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE, checked against the
+// mode and the n channels before any volume is read. TABLE is inline JSON when it starts (after
+// blanks) with '{' or '[', else a file name, so "./{a}.json" names a file.
 void set_decision(const std::string& spec, RenderSettings& st, int n) {
   const auto prefixed = [&](const char* p) { return spec.rfind(p, 0) == 0; };
   if (!prefixed("expr:") && !prefixed("ranges:")) {
@@ -182,9 +185,15 @@ void set_decision(const std::string& spec, RenderSettings& st, int n) {
     return;
   }
   std::string text = spec.substr(7), where = "--decision ranges";
-  if (text.find('{') == std::string::npos) {  // a file
+  const size_t first = text.find_first_not_of(" \t\n\r");
+  if (first == std::string::npos || (text[first] != '{' && text[first] != '[')) {  // a file
+    std::error_code ec;
+    if (fs::is_directory(text, ec))
+      throw Error("render: --decision ranges: \"" + text + "\" is a folder, not a table file");
     std::ifstream in(text);
-    if (!in) throw Error("render: --decision ranges: cannot open \"" + text + "\"");
+    if (!in)
+      throw Error("render: --decision ranges: cannot open \"" + text +
+                  "\": " + std::strerror(errno));
     where = text;
     std::ostringstream all;
     all << in.rdbuf();
@@ -310,7 +319,8 @@ void add_render(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--decision", o->decision,
                   "max, proportional, fixed, expr:EXPRESSION (e.g. 'expr:p2 > 0.3 && g1 < 40 ? 2 "
-                  ": 1'; MPP: n comma-separated weights) or ranges:TABLE (JSON text or file)")
+                  ": 1'; MPP: n comma-separated weights) or ranges:TABLE (inline JSON if it starts "
+                  "with { or [, else a file)")
       ->capture_default_str();
   cmd->add_option("--weights", o->weights, "Fixed MPP weights, one per channel");
   cmd->add_option("--index", o->index, "Fixed OPP channel index")->capture_default_str();
