@@ -381,3 +381,24 @@ TEST(RenderSetup, DropTransparentMaterials) {
   std::vector<Material> one(1);
   EXPECT_THROW(drop_transparent(none, one), Error);
 }
+
+// P&GF decides by the channels' |g|; the gradient of the norm gives every slot the same one,
+// so the decision could only pick slot 0: the setup refuses the pair, naming both.
+TEST(RenderSetup, PgfRefusesTheGradientOfTheNorm) {
+  const Grid g = make_grid({6, 5, 4}, {1, 1, 1});
+  RenderSettings st;
+  st.tfs.assign(2, {{{0, {1, 1, 1, 0}}, {1, {1, 1, 1, 1}}}});
+  st.study_tf = st.tfs[0];
+  for (Fusion f : {Fusion::PGF_OPP, Fusion::PGF_MPP}) {
+    SCOPED_TRACE(fusion_name(f));
+    st.fusion = f;
+    st.gradient_of_norm = false;
+    EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }), "");
+    st.gradient_of_norm = true;
+    EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }),
+              "render: P&GF fusion decides by per-channel gradient magnitudes; the gradient of "
+              "the norm (gradient_of_norm) gives every channel the same one");
+  }
+  st.fusion = Fusion::PF_OPP;  // its decision reads values: the norm only lights it
+  EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }), "");
+}

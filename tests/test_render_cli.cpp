@@ -1,5 +1,5 @@
-// The command line around rendering: what `voxfuse demo` ray-casts and how `render --decision
-// ranges:TABLE` tells inline JSON from a file.
+// The command line around rendering: what `voxfuse demo` ray-casts, how `render --decision
+// ranges:TABLE` tells inline JSON from a file, and the options `render` refuses together.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -114,4 +114,18 @@ TEST(RenderCli, RangesTableMissingFile) {
   EXPECT_NE(r.status, 0);
   EXPECT_EQ(r.output, "voxfuse: error: render: --decision ranges: \"" + dir +
                           "\" is a folder, not a table file\n");
+}
+
+// P&GF decides by the channels' |g|; --gradient-norm would give them all the same one.
+TEST(RenderCli, PgfRefusesGradientNorm) {
+  const std::string dir = test::scratch_dir(), cmd = channels(dir);
+  for (const char* mode : {"P&GF-OPP", "P&GF-MPP"}) {
+    const Outcome r = run_in(dir, cmd + " --mode '" + mode + "' --gradient-norm");
+    EXPECT_NE(r.status, 0);
+    EXPECT_EQ(r.output, std::string("voxfuse: error: render: --mode ") + mode +
+                            " decides by per-channel gradient magnitudes; --gradient-norm gives "
+                            "every channel the same one\n");
+  }
+  EXPECT_EQ(run_in(dir, cmd + " --mode 'P&GF-OPP'").status, 0);
+  EXPECT_EQ(run_in(dir, cmd + " --mode PF-OPP --gradient-norm").status, 0);
 }

@@ -584,3 +584,30 @@ TEST(Scene, ShadingOptionsReachTheRenderer) {
   EXPECT_GT(differ(plain, constant), 0.05);
   EXPECT_GT(differ(plain, emission), 0.05);
 }
+
+// P&GF compares the channels' |g|; with the gradient of the norm every |g| would be the same,
+// so the scene is refused at parse time, naming the method and where the norm was set.
+TEST(Scene, PgfRefusesTheGradientOfTheNorm) {
+  const Files f;
+  const std::string objects = R"("objects": [{"file": "a.nii.gz"}, {"file": "b.nii.gz"}])";
+  const std::string norm = R"("preferences": {"gradient": {"of": "norm"}})";
+  const std::string want =
+      "P&GF fusion decides by per-channel gradient magnitudes; preferences.gradient.of \"norm\" "
+      "gives every channel the same one";
+  EXPECT_EQ(f.error("{" + norm + R"(, "clusters": [{)" + objects +
+                    R"(, "fusion": {"method": "P&GF-OPP"}}]})"),
+            "scene.json: clusters[0].fusion.method: " + want);
+  EXPECT_EQ(f.error(R"({"clusters": [{"fusion": {"method": "PF-OPP"}, )" + objects + "}, {" +
+                    objects + ", " + norm + R"(, "fusion": {"method": "P&GF-MPP"}}]})"),
+            "scene.json: clusters[1].fusion.method: P&GF fusion decides by per-channel gradient "
+            "magnitudes; clusters[1].preferences.gradient.of \"norm\" gives every channel the "
+            "same one");
+  // Per component (the default, or set over the scene's norm) and other methods parse.
+  EXPECT_EQ(f.error(R"({"clusters": [{)" + objects + R"(, "fusion": {"method": "P&GF-OPP"}}]})"),
+            "");
+  EXPECT_EQ(f.error("{" + norm + R"(, "clusters": [{)" + objects +
+                    R"(, "preferences": {"gradient": {"of": "components"}},
+                    "fusion": {"method": "P&GF-MPP"}}, {)" +
+                    objects + R"(, "fusion": {"method": "SF-MPP"}}]})"),
+            "");
+}

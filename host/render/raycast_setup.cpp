@@ -335,6 +335,10 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     if (pf_mpp)
       fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s, st.grey_value);
     const bool pgf = st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP;
+    if (pgf && st.gradient_of_norm)
+      throw Error(
+          "render: P&GF fusion decides by per-channel gradient magnitudes; the gradient of the "
+          "norm (gradient_of_norm) gives every channel the same one");
     // Per component: one gradient per channel; of the norm: one, shared by every slot.
     p.grad_field = st.gradient_of_norm ? VF_GFIELD_NORM : VF_GFIELD_CHANNELS;
     s.grads = lit || pgf ? (st.gradient_of_norm ? 1 : properties) : 0;

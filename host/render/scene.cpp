@@ -371,6 +371,7 @@ struct Reader {
     }
     if (!j.contains("fusion")) fail(path, "missing key \"fusion\"");
     fusion(j["fusion"], key(path, "fusion"), c);
+    pgf_gradients(j, path, c);
     if (j.contains("viewport")) {
       const std::string vp = key(path, "viewport");
       const json& v = j["viewport"];
@@ -417,6 +418,19 @@ struct Reader {
     if (c.decision == Decision::Fixed && !j.contains("weights") && !j.contains("index"))
       fail(path, "decision fixed needs \"weights\" (MPP) or \"index\" (OPP)");
     if (j.contains("study_tf")) c.study_tf = tf(j["study_tf"], key(path, "study_tf"));
+  }
+
+  // P&GF compares the channels' |g|: the gradient of the norm, set by the cluster or inherited
+  // from the scene, would make them all equal (and the decision always slot 0).
+  void pgf_gradients(const json& j, const std::string& path, const SceneCluster& c) const {
+    if (!c.view.prefs.gradient_of_norm ||
+        (c.fusion != Fusion::PGF_OPP && c.fusion != Fusion::PGF_MPP))
+      return;
+    const bool own = j.contains("preferences") && j["preferences"].contains("gradient") &&
+                     j["preferences"]["gradient"].contains("of");
+    fail(key(path, "fusion.method"), "P&GF fusion decides by per-channel gradient magnitudes; " +
+                                         key(own ? path : "", "preferences.gradient.of") +
+                                         " \"norm\" gives every channel the same one");
   }
 
   // "max" / "proportional" / "fixed", {"expression": "..."} or {"ranges": [...], "default": ...}.
