@@ -47,7 +47,7 @@ for t in "${targets[@]}"; do
   echo "fuzz: $t for ${seconds}s"
   # A fixed seed (VOXFUSE_FUZZ_SEED, default 1) makes a CI run reproducible: a failure reruns.
   if ! "$build/fuzz/$t" -max_total_time="$seconds" -seed="${VOXFUSE_FUZZ_SEED:-1}" -timeout=10 -rss_limit_mb=2048 \
-      -malloc_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
+      -malloc_limit_mb=512 -max_len=4096 -print_final_stats=1 \
       -artifact_prefix="$build/crashes/$t-" "${dict[@]}" "${dirs[@]}" 2>"$build/$t.log"; then
     echo "fuzz: $t FAILED (log $build/$t.log):"; tail -40 "$build/$t.log"; status=1
   else

@@ -17,6 +17,26 @@
 #include "voxfuse/io.hpp"
 #include "voxfuse/volume.hpp"
 
+// The largest malloc of this process, to see what nifti_clib allocates: malloc is defined
+// here and forwards to glibc's, so the shared library's calls arrive too. Not with ASan, which
+// brings its own malloc.
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
+#define VF_TRACK_MALLOC 1
+#include <atomic>
+namespace {
+std::atomic<size_t> g_largest_malloc{0};
+}
+extern "C" void* __libc_malloc(size_t n);
+extern "C" void* malloc(size_t n) {
+  size_t seen = g_largest_malloc.load(std::memory_order_relaxed);
+  while (n > seen && !g_largest_malloc.compare_exchange_weak(seen, n)) {
+  }
+  return __libc_malloc(n);
+}
+#else
+#define VF_TRACK_MALLOC 0
+#endif
+
 namespace fs = std::filesystem;
 using namespace voxfuse;
 using voxfuse::test::error_of;
@@ -748,6 +768,31 @@ TEST(Image, BadInputsAreErrors) {
   EXPECT_ERROR_HAS(write_image(dir + "/none/a.png", test_image(false)), "does not exist");
   EXPECT_ERROR_HAS(read_image(dir + "/missing.png"), dir + "/missing.png");
   EXPECT_TRUE(fs::is_empty(dir));
+}
+
+// Found by fuzz_nifti_header (seed 1): a small file with a huge vox_offset and an extension
+// whose size field nifti_clib trusts because it lies below vox_offset; nifti_image_read then
+// allocated the extension (731 MB) before the read failed. The file is too small for its own
+// offset, which is now checked before nifti_clib reads anything but the raw header.
+TEST(NiftiErrors, ExtensionBelowAnOffsetPastTheFile) {
+  const std::string path = scratch_dir() + "/ext.nii";
+  write_nifti(path, make_volume(DataType::U8, false));
+  patch<float>(path, kVoxOffset, 1e9f);
+  const unsigned char extender[4] = {1, 0, 0, 0};  // "extensions follow"
+  const int32_t ext[2] = {0x2B000000, 4};          // esize (a multiple of 16), ecode
+  {
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    f.seekp(348);
+    f.write(reinterpret_cast<const char*>(extender), 4);
+    f.write(reinterpret_cast<const char*>(ext), sizeof ext);
+  }
+#if VF_TRACK_MALLOC
+  g_largest_malloc = 0;
+#endif
+  EXPECT_ERROR_HAS(read_nifti(path), path, "file is 412 bytes", "need 60 + 1000000000");
+#if VF_TRACK_MALLOC
+  EXPECT_LT(g_largest_malloc.load(), size_t(1) << 20) << "nifti_clib allocated the extension";
+#endif
 }
 
 // Found by fuzz_nifti_header in CI (its crash input, 365 bytes, rebuilt from its non-zero

@@ -130,6 +130,34 @@ RawHeader read_raw_header(const std::string& path) {
   return h;
 }
 
+// Bytes per voxel of a readable datatype (nifti_clib's table).
+int64_t bytes_per_voxel(int datatype) {
+  int nbyper = 0, swapsize = 0;
+  nifti_datatype_sizes(datatype, &nbyper, &swapsize);
+  return nbyper;
+}
+
+// The image file `file` must hold `offset` + `data` bytes: exactly when uncompressed; when
+// compressed, within deflate's at most 1032-fold expansion (nifti_image_load allocates all the
+// voxels before it decompresses them, so a corrupt header on a small .gz is refused here).
+void check_room(const std::string& file, bool compressed, int64_t offset, int64_t data,
+                const std::string& what) {
+  std::error_code ec;
+  const auto size = fs::file_size(file, ec);
+  if (ec) throw Error(file + ": cannot read the image file: " + ec.message());
+  const std::string need = what + " need " + std::to_string(data) + " + " + std::to_string(offset);
+  if (!compressed) {
+    if (int64_t(size) < offset + data)
+      throw Error(file + ": file is " + std::to_string(size) + " bytes, " + need);
+    return;
+  }
+  const double most = 1032.0 * double(size) + 65536.0;
+  if (double(offset) + double(data) > most)
+    throw Error(file + ": compressed file of " + std::to_string(size) +
+                " bytes cannot hold the data: " + need + " (at most " +
+                std::to_string(int64_t(most)) + " once decompressed)");
+}
+
 // Converts nifti_clib's loaded data (host byte order) to one of voxfuse's types.
 void convert_data(const std::string& path, const nifti_image* nim, Volume* v) {
   const int64_t n = nim->nvox;
@@ -260,6 +288,13 @@ Volume read_nifti(const std::string& path) {
                 std::to_string(hdr_size) + "-byte header (corrupt header?)");
   }
 
+  // 1b. A single file must hold offset + data: checked before nifti_clib reads the header,
+  // whose extension reader trusts any size below vox_offset and allocates it first (the
+  // fuzzer found a 793-byte file with a huge vox_offset making it malloc 731 MB).
+  if (h.single_file)
+    check_room(path, gz, h.vox_offset, nvox * bytes_per_voxel(h.datatype),
+               "header says dims " + dims_text(h.dims) + " of " + type_text(h.datatype));
+
   // 2. nifti_clib's view of the header (affines, scaling, the image file name).
   NimPtr nim(nifti_image_read(path.c_str(), 0));
   if (!nim) throw Error(path + ": nifti_clib could not read the header (corrupt or unsupported)");
@@ -274,25 +309,10 @@ Volume read_nifti(const std::string& path) {
                            type_text(nim->datatype) + " need " + std::to_string(data_bytes) +
                            " + " + std::to_string(nim->iname_offset);
 
-  // 3. For an uncompressed image file, its size must hold offset + data.
+  // 3. The image file (the same file, or the .img of a pair) must hold offset + data.
   const std::string iname = nim->iname ? nim->iname : path;
-  if (!gz && !ends_with(iname, ".gz")) {
-    const auto size = fs::file_size(iname, ec);
-    if (ec) throw Error(iname + ": cannot read the image file: " + ec.message());
-    if (int64_t(size) < nim->iname_offset + data_bytes)
-      throw Error(iname + ": file is " + std::to_string(size) + " bytes, " + need);
-  } else {
-    // nifti_image_load allocates all the voxels before it decompresses them. Deflate expands
-    // at most 1032-fold, so a compressed file too small to hold the stated data is refused
-    // here, before a huge allocation (a corrupt header on a small .gz).
-    const auto size = fs::file_size(iname, ec);
-    if (ec) throw Error(iname + ": cannot read the image file: " + ec.message());
-    const double most = 1032.0 * double(size) + 65536.0;
-    if (double(nim->iname_offset) + double(data_bytes) > most)
-      throw Error(iname + ": compressed file of " + std::to_string(size) +
-                  " bytes cannot hold the data: " + need + " (at most " +
-                  std::to_string(int64_t(most)) + " once decompressed)");
-  }
+  check_room(iname, gz || ends_with(iname, ".gz"), nim->iname_offset, data_bytes,
+             "header says dims " + dims_text(h.dims) + " of " + type_text(nim->datatype));
 
   // 4. The voxels; a short read (truncated or corrupt .gz) fails here.
   if (nifti_image_load(nim.get()) != 0 || !nim->data)
