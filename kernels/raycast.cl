@@ -7,6 +7,7 @@
      -D VF_SHADING=id   shading model (VF_SHADE_*: emission + absorption, Phong, emission
                         only, hybrid)
      -D VF_POINT_LIGHTS=0|1, -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1   Phong's extras
+     -D VF_SURFACES=0|1 Phong's coefficients per slot (p->surface), or the cluster's
      -D VF_GRAD_METHOD=id (VF_GRAD_*), -D VF_GRAD_FIELD=id (VF_GFIELD_*),
      -D VF_GRAD_OTF=0|1 gradients from the precomputed float4 volumes, or on the fly
      -D VF_IMAGES=0|1   trilinear samples from buffers, or from 3D images (the property and
@@ -22,6 +23,9 @@
 #endif
 #ifndef VF_DEPTH_CUE
 #define VF_DEPTH_CUE 0
+#endif
+#ifndef VF_SURFACES
+#define VF_SURFACES 0
 #endif
 #ifndef VF_GRAD_METHOD
 #define VF_GRAD_METHOD 0
@@ -49,7 +53,11 @@
 #endif
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
+                      const VfSample* s);
+VF_FN vf_int vf_surfaces_on(__constant const RaycastParams* p) {
+  return VF_SURFACES;
+}
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
                            const float* a, const float* c, vf_int n);
 VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
@@ -58,19 +66,21 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
 #include "common/fusion_methods.h"
 
 /* The lit colour of this variant (the default, directional lights without attenuation, is
-   vf_phong itself). */
-VF_FN VfRgba vf_light(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+   vf_phong itself) with the surface coefficients k. */
+VF_FN VfRgba vf_light(__constant const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
+                      const VfSample* s) {
 #if VF_POINT_LIGHTS || VF_ATTEN
-  return vf_phong_lit(p, m, g, s->view, s->wpos, s->depth, VF_POINT_LIGHTS, VF_ATTEN);
+  return vf_phong_lit(p, m, k, g, s->view, s->wpos, s->depth, VF_POINT_LIGHTS, VF_ATTEN);
 #else
-  return vf_phong(p, m, g, s->view);
+  return vf_phong(p, m, k, g, s->view);
 #endif
 }
-VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
+                      const VfSample* s) {
 #if VF_SHADING == VF_SHADE_PHONG
-  m = vf_light(p, m, g, s);
+  m = vf_light(p, m, k, g, s);
 #elif VF_SHADING == VF_SHADE_HYBRID
-  if (m.a > 0.0f) m = vf_hybrid(p, m, g, vf_light(p, m, g, s));
+  if (m.a > 0.0f) m = vf_hybrid(p, m, g, vf_light(p, m, k, g, s));
 #endif
 #if VF_DEPTH_CUE
   m = vf_depth_cue(p, m, s->depth);
@@ -128,27 +138,31 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
 }
 
 /* The pipeline of this variant at position l. The first paper's modes classify first and
-   fetch the density gradient only for visible samples (or for Eq. 8's opacity). */
+   fetch the density gradient only for visible samples (or for Eq. 8's opacity); j is the
+   class decision's material (its surface), unused by the other two. */
 VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const float* props,
                             __global const float* grads, __global const float* tf, VfLerp l,
                             long nvox, VfSample* s VF_IMG_PARAMS) {
 #if VF_FUSION <= VF_FUSION_CLASS
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
 #if VF_FUSION == VF_FUSION_COMPOSED
+  const vf_int j = 0;
   VfRgba m = vf_composed(p, s->v, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_GRADIENT
+  const vf_int j = 0;
   vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
 #else
-  VfRgba m = vf_class_decision(p, s, VF_NPROPS);
+  const vf_int j = vf_class_slot(s, VF_NPROPS);
+  VfRgba m = vf_class_decision(p, s, j);
 #endif
 #if VF_LIT
   if (m.a > 0.0f) {
     if (VF_FUSION != VF_FUSION_GRADIENT) vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
-    m = vf_shade(p, m, s->g[0], s);
+    m = vf_shade(p, m, vf_material_surface(p, s, VF_NPROPS, VF_FUSION, j), s->g[0], s);
   }
 #elif VF_DEPTH_CUE
-  m = vf_shade(p, m, s->g[0], s);
+  m = vf_shade(p, m, vf_cluster_surface(p), s->g[0], s);
 #endif
   return m;
 #else
@@ -279,7 +293,7 @@ VF_FN void vf_march_iso(__constant const RaycastParams* p, __global const float*
       m->started = 1;
     }
     vf_iso_segment(p, props, nvox, VF_NPROPS, r->ov, r->dv, s->view, m->prev_t, s->prev, tm, s->v,
-                   &m->acc, &m->z);
+                   VF_SURFACES, &m->acc, &m->z);
     ++m->count;
     if (m->acc.a >= p->term_alpha) break; /* early ray termination */
     for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];

@@ -340,8 +340,8 @@ TEST(RenderShading, PointAndDirectionalLightAttenuationAtAKnownDistance) {
   p.light_col[0][0] = p.light_col[0][1] = p.light_col[0][2] = 1;
   p.atten[0] = 1, p.atten[1] = 0.1f, p.atten[2] = 0.01f;
   const VfRgba m = vf_rgba(0.9f, 0.5f, 0.3f, 1);
-  const VfRgba lit =
-      vf_phong_lit(&p, m, vf_vec3(0, 0, 1), vf_vec3(0, 0, 1), vf_vec3(3, 4, 0), 500.0f, 1, 1);
+  const VfRgba lit = vf_phong_lit(&p, m, vf_cluster_surface(&p), vf_vec3(0, 0, 1), vf_vec3(0, 0, 1),
+                                  vf_vec3(3, 4, 0), 500.0f, 1, 1);
   EXPECT_NEAR(lit.r, 0.9 / 3, 1e-6);  // N.L = 1, att(10) = 1 / (1 + 1 + 1)
   EXPECT_NEAR(lit.g, 0.5 / 3, 1e-6);
 }

@@ -11,7 +11,10 @@
 #include "common/gradient.h"
 #include "common/iso.h"
 #include "common/shading.h"
-static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s);
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g, const VfSample* s);
+static vf_int vf_surfaces_on(const RaycastParams* p) {
+  return p->surfaces;
+}
 static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
                             const float* a, const float* c, vf_int n);
 static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float* x, const float* a,
@@ -21,14 +24,14 @@ static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float
 // The expression of the render in progress on this thread (the kernel has it compiled in).
 static thread_local const voxfuse::DecisionExpr* t_expr = nullptr;
 
-static VfRgba vf_light(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
+static VfRgba vf_light(const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g, const VfSample* s) {
   if (p->point_lights || p->attenuate)
-    return vf_phong_lit(p, m, g, s->view, s->wpos, s->depth, p->point_lights, p->attenuate);
-  return vf_phong(p, m, g, s->view);
+    return vf_phong_lit(p, m, k, g, s->view, s->wpos, s->depth, p->point_lights, p->attenuate);
+  return vf_phong(p, m, k, g, s->view);
 }
-static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfVec3 g, const VfSample* s) {
-  if (p->shade_model == VF_SHADE_PHONG) m = vf_light(p, m, g, s);
-  if (p->shade_model == VF_SHADE_HYBRID && m.a > 0) m = vf_hybrid(p, m, g, vf_light(p, m, g, s));
+static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g, const VfSample* s) {
+  if (p->shade_model == VF_SHADE_PHONG) m = vf_light(p, m, k, g, s);
+  if (p->shade_model == VF_SHADE_HYBRID && m.a > 0) m = vf_hybrid(p, m, g, vf_light(p, m, k, g, s));
   if (p->depth_cueing) m = vf_depth_cue(p, m, s->depth);
   return m;
 }
@@ -169,7 +172,7 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
             prev_t = tm;
           }
           vf_iso_segment(&p, planar.data(), long(nvox), n, ov, dv, s.view, prev_t, s.prev, tm, s.v,
-                         &acc, &z);
+                         p.surfaces, &acc, &z);
           ++total;
           if (acc.a >= p.term_alpha) break;
           for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];

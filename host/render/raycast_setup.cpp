@@ -12,7 +12,7 @@
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 2896, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 3024, "RaycastParams must match the OpenCL layout");
 
 namespace {
 
@@ -234,6 +234,41 @@ void set_decision(const RenderSettings& st, int properties, Setup& s) {
                " -D VF_RANGE_TERMS=" + std::to_string(terms);
 }
 
+// One material's coefficients: finite, >= 0, shininess > 0.
+void check_surface(const Surface& k, const std::string& what) {
+  const float c[4] = {k.ka, k.kd, k.ks, k.shininess};
+  const char* names[4] = {"ka", "kd", "ks", "shininess"};
+  for (int e = 0; e < 4; ++e) {
+    if (!std::isfinite(c[e]) || c[e] < 0 || (e == 3 && !(c[e] > 0)))
+      throw Error("render: " + what + " " + names[e] + " must be finite and " +
+                  (e == 3 ? "positive" : ">= 0") + ", got " + std::to_string(c[e]));
+  }
+}
+
+// Per-slot surface coefficients: slot i gets those of its property volume (the cluster's
+// ka.. when the settings give none). Only a lit variant with a slot whose coefficients differ
+// from the cluster's reads them (-D VF_SURFACES=1), so the default keeps its program.
+void set_surfaces(const RenderSettings& st, int properties, bool lit, Setup& s) {
+  RaycastParams& p = s.params;
+  if (!st.surfaces.empty() && st.surfaces.size() != size_t(properties))
+    throw Error("render: " + std::to_string(st.surfaces.size()) + " surfaces for " +
+                std::to_string(properties) + " volumes");
+  for (size_t k = 0; k < st.surfaces.size(); ++k)
+    check_surface(st.surfaces[k], "surface " + std::to_string(k));
+  const Surface cluster{st.ka, st.kd, st.ks, st.shininess};
+  bool differ = false;
+  for (int i = 0; i < s.slots; ++i) {
+    const Surface& k = st.surfaces.empty() ? cluster : st.surfaces[p.active[i]];
+    p.surface[i][0] = k.ka;
+    p.surface[i][1] = k.kd;
+    p.surface[i][2] = k.ks;
+    p.surface[i][3] = k.shininess;
+    differ = differ || k.ka != cluster.ka || k.kd != cluster.kd || k.ks != cluster.ks ||
+             k.shininess != cluster.shininess;
+  }
+  p.surfaces = lit && differ ? 1 : 0;
+}
+
 }  // namespace
 
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
@@ -362,6 +397,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     }
   }
   p.props = s.slots;
+  set_surfaces(st, properties, lit, s);
   s.options = "-D VF_NPROPS=" + std::to_string(s.slots) +
               " -D VF_NGRAD=" + std::to_string(s.grads) +
               " -D VF_FUSION=" + std::to_string(p.fusion) +
@@ -371,6 +407,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   if (p.point_lights) s.options += " -D VF_POINT_LIGHTS=1";
   if (p.attenuate) s.options += " -D VF_ATTEN=1";
   if (p.depth_cueing) s.options += " -D VF_DEPTH_CUE=1";
+  if (p.surfaces) s.options += " -D VF_SURFACES=1";
   if (s.grads > 0) {
     if (p.grad_method != VF_GRAD_SOBEL)
       s.options += " -D VF_GRAD_METHOD=" + std::to_string(p.grad_method);

@@ -129,6 +129,12 @@ enum class GradientMethod { Sobel, Central, Forward, Backward };
 const char* gradient_method_name(GradientMethod m);
 GradientMethod parse_gradient_method(const std::string& name);
 
+/// Phong's surface coefficients of one material (FUSION.md "Notation": a material m_i =
+/// classify_i(v_i) carries its own k_a, k_d, k_s and shininess).
+struct Surface {
+  float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+};
+
 struct RenderSettings {
   int width = 512, height = 512;
   Camera camera;
@@ -144,6 +150,10 @@ struct RenderSettings {
   bool shading = true;                ///< `model`, else emission + absorption whatever `model` says
   ShadingModel model = ShadingModel::Phong;
   float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
+  /// Per-material surface coefficients, one per property volume (finite, >= 0, shininess >
+  /// 0); empty: every material has ka, kd, ks, shininess above. How each method shades with
+  /// them: README "Modes" (the chosen material's, or mixed by the decision's weights).
+  std::vector<Surface> surfaces;
   float hybrid_gradient = 0.1f;  ///< Hybrid: |g| (per mm) at which a sample is all surface
   std::vector<Light> lights = {Light{}};
   /// Light attenuation att(d) = 1 / (a + b d + c d^2), d in mm: to a point light, or the

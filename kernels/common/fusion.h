@@ -1,7 +1,8 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
    reference (FUSION.md gives the semantics). The includer first defines the variant hooks
      vf_decide_opp(p, s, x, a, c, n) -> index, vf_decide_mpp(p, s, x, a, c, n, w),
-     vf_shade(p, m, g, s)
+     vf_shade(p, m, k, g, s) (k: the material's VfSurface), vf_surfaces_on(p) -> per-slot
+     surface coefficients in force
    (the kernel with #if on its -D options, the reference with a switch), so each method below
    reads like its row of the table and compiles to straight-line code in each kernel. */
 #ifndef VOXFUSE_FUSION_H
@@ -9,6 +10,16 @@
 
 #include "decision.h"
 #include "raycast_shared.h"
+#include "shading.h"
+
+/* --- Surface coefficients: slot i's own, or mixed by weights w (without per-slot surfaces
+   both are the cluster's, and the kernel computes no mix) --- */
+VF_FN VfSurface vf_surface_of(VF_CONSTANT const RaycastParams* p, vf_int i) {
+  return vf_slot_surface(p, vf_surfaces_on(p), i);
+}
+VF_FN VfSurface vf_surface_mix(VF_CONSTANT const RaycastParams* p, const float* w, vf_int n) {
+  return vf_mix_surface(p, vf_surfaces_on(p), w, n);
+}
 
 /* --- Decision functions on n inputs x (properties, |g|, opacities) --- */
 VF_FN vf_int vf_argmax(const float* x, vf_int n) {
@@ -59,13 +70,27 @@ VF_FN float vf_gradient_weight(VF_CONSTANT const RaycastParams* p, float gmag) {
   const float span = p->gmax - p->gmin;
   return span > 0.0f ? vf_clamp01((gmag - p->gmin) / span) : 0.0f;
 }
-/* Eq. 6: j = argmax_k dp_k/dt; C_s = C_j, alpha_s = alpha_j clamp(f'(j) / slope). */
-VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
+/* Eq. 6: j = argmax_k dp_k/dt (vf_class_slot); C_s = C_j, alpha_s = alpha_j clamp(f'(j) /
+   slope) (vf_class_decision). */
+VF_FN vf_int vf_class_slot(const VfSample* s, vf_int n) {
   float d[VF_RC_MAX_PROPS];
   for (vf_int k = 0; k < n; ++k) d[k] = (s->v[k] - s->prev[k]) / s->dt_vox;
-  const vf_int j = vf_argmax(d, n);
-  const float a = p->material[j][3] * vf_clamp01(d[j] / p->class_slope);
+  return vf_argmax(d, n);
+}
+VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int j) {
+  const float d = (s->v[j] - s->prev[j]) / s->dt_vox;
+  const float a = p->material[j][3] * vf_clamp01(d / p->class_slope);
   return vf_rgba(p->material[j][0], p->material[j][1], p->material[j][2], a);
+}
+/* The surface of a first-paper sample: the class decision's material j (`fusion`, a
+   build-time constant in the kernel), else (composed, gradient) the materials' coefficients
+   mixed by p_k / sum p_k (vf_proportional; a sample with sum p_k = 0 is transparent). */
+VF_FN VfSurface vf_material_surface(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n,
+                                    vf_int fusion, vf_int j) {
+  if (fusion == VF_FUSION_CLASS || !vf_surfaces_on(p)) return vf_surface_of(p, j);
+  float w[VF_RC_MAX_PROPS];
+  vf_proportional(s->v, n, w);
+  return vf_surface_mix(p, w, n);
 }
 
 /* The three first-paper pipelines: material (unshaded), then shaded with the density
@@ -76,13 +101,16 @@ VF_FN VfRgba vf_mat_gradient(VF_CONSTANT const RaycastParams* p, const VfSample*
   return m;
 }
 VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_composed(p, s->v, n), s->g[0], s);
+  const VfSurface k = vf_material_surface(p, s, n, VF_FUSION_COMPOSED, 0);
+  return vf_shade(p, vf_composed(p, s->v, n), k, s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_mat_gradient(p, s, n), s->g[0], s);
+  const VfSurface k = vf_material_surface(p, s, n, VF_FUSION_GRADIENT, 0);
+  return vf_shade(p, vf_mat_gradient(p, s, n), k, s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  return vf_shade(p, vf_class_decision(p, s, n), s->g[0], s);
+  const vf_int j = vf_class_slot(s, n);
+  return vf_shade(p, vf_class_decision(p, s, j), vf_surface_of(p, j), s->g[0], s);
 }
 
 #endif

@@ -2,7 +2,8 @@
    and the scalar reference: between two consecutive samples, every visible material k whose
    probability crosses p->iso (inside: p_k >= iso, as marching cubes) contributes one surface
    point, refined by bisection on p_k along the ray and a last linear interpolation, shaded
-   (Phong, normal from the gradient of p_k) and composited front to back with alpha_k. The
+   (Phong with material k's surface coefficients, normal from the gradient of p_k) and
+   composited front to back with alpha_k. The
    crossings of one segment are composited in ray order, so several materials' surfaces
    overlap in the correct depth order. */
 #ifndef VOXFUSE_ISO_H
@@ -62,10 +63,12 @@ VF_FN VfVec3 vf_iso_gradient(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL
 
 /* The surfaces between samples at ta (properties fa) and tb (fb) of the ray ov + t dv (voxel
    space, t in mm; view: unit vector toward the viewer, world), composited into acc; z gets
-   the depth where acc's alpha first passes p->depth_alpha. */
+   the depth where acc's alpha first passes p->depth_alpha. per_slot (a build-time constant
+   in the kernel): each material's own surface coefficients, else the cluster's. */
 VF_FN void vf_iso_segment(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
                           long nvox, vf_int n, VfVec3 ov, VfVec3 dv, VfVec3 view, float ta,
-                          const float* fa, float tb, const float* fb, VfRgba* acc, float* z) {
+                          const float* fa, float tb, const float* fb, vf_int per_slot, VfRgba* acc,
+                          float* z) {
   float th[VF_RC_MAX_PROPS];
   vf_int kh[VF_RC_MAX_PROPS];
   vf_int m = 0;
@@ -86,7 +89,9 @@ VF_FN void vf_iso_segment(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
     const vf_int k = kh[j];
     const VfVec3 pos = vf_add(ov, vf_scale(dv, th[j]));
     VfRgba c = vf_rgba(p->material[k][0], p->material[k][1], p->material[k][2], p->material[k][3]);
-    if (p->shade > 0.0f) c = vf_phong(p, c, vf_iso_gradient(p, props, nvox, k, pos), view);
+    if (p->shade > 0.0f)
+      c = vf_phong(p, c, vf_slot_surface(p, per_slot, k), vf_iso_gradient(p, props, nvox, k, pos),
+                   view);
     vf_composite(acc, c, c.a);
     if (*z == HUGE_VALF && acc->a >= p->depth_alpha) *z = th[j];
   }

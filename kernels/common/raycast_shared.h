@@ -85,10 +85,10 @@ typedef struct {
   vf_int shade_model;                     /* VF_SHADE_* (reference only) */
   vf_int point_lights;                    /* some light_dir[l][3] is 1 (a position) */
   vf_int attenuate, depth_cueing;         /* light attenuation, depth cueing on */
-  vf_int shade_pad;
-  float atten[4];     /* a, b, c of att(d) = 1 / (a + b d + c d^2) */
-  float cue[4];       /* depth cueing: near depth, 1 / (far - near), strength */
-  float hybrid_inv_g; /* hybrid: 1 / the |g| at which a sample is all surface */
+  vf_int surfaces;                        /* 1: per-slot surfaces (reference only) */
+  float atten[4];                         /* a, b, c of att(d) = 1 / (a + b d + c d^2) */
+  float cue[4];                           /* depth cueing: near depth, 1 / (far - near), strength */
+  float hybrid_inv_g;                     /* hybrid: 1 / the |g| at which a sample is all surface */
   float shade_pad2[3];
   /* Range-table decision (common/decision.h): rule r holds range_terms closed intervals
      [range_lo, range_hi] on inputs range_in (kind * VF_RC_MAX_PROPS + slot); row r of
@@ -99,6 +99,9 @@ typedef struct {
   float range_lo[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
   float range_hi[VF_RANGE_MAX_RULES][VF_RANGE_MAX_TERMS];
   float range_out[VF_RANGE_MAX_RULES + 1][VF_RC_MAX_PROPS];
+  /* Surface coefficients per slot: ka, kd, ks, shininess (the cluster's ka.. when the
+     settings give none); read only by variants with -D VF_SURFACES=1. */
+  float surface[VF_RC_MAX_PROPS][4];
 } RaycastParams;
 
 /* --- 3-vectors and colours usable from both compilers --- */

@@ -3,11 +3,54 @@
    point lights and / or light attenuation (vf_phong_lit), the hybrid surface + volume
    material (vf_hybrid), depth cueing (vf_depth_cue) and the additive compositing of
    emission-only shading (vf_emit). The normal is taken from the gradient and turned to face
-   the viewer. Arguments named `point` / `atten` are build-time constants in the kernel. */
+   the viewer. Phong takes the material's surface coefficients k (VfSurface): a slot's own
+   (vf_slot_surface), a mix of the slots' (vf_mix_surface) or the cluster's. Arguments named
+   `point` / `atten` / `per_slot` are build-time constants in the kernel. */
 #ifndef VOXFUSE_SHADING_H
 #define VOXFUSE_SHADING_H
 
 #include "raycast_shared.h"
+
+/* Phong's surface coefficients of a material (FUSION.md "Notation": m_i carries k_a, k_d,
+   k_s and the shininess). */
+typedef struct {
+  float ka, kd, ks, shininess;
+} VfSurface;
+
+/* The cluster's coefficients (every slot's without per-slot surfaces). */
+VF_FN VfSurface vf_cluster_surface(VF_CONSTANT const RaycastParams* p) {
+  VfSurface k;
+  k.ka = p->ka;
+  k.kd = p->kd;
+  k.ks = p->ks;
+  k.shininess = p->shininess;
+  return k;
+}
+/* Slot i's coefficients when `per_slot`, else the cluster's. */
+VF_FN VfSurface vf_slot_surface(VF_CONSTANT const RaycastParams* p, vf_int per_slot, vf_int i) {
+  if (!per_slot) return vf_cluster_surface(p);
+  VfSurface k;
+  k.ka = p->surface[i][0];
+  k.kd = p->surface[i][1];
+  k.ks = p->surface[i][2];
+  k.shininess = p->surface[i][3];
+  return k;
+}
+/* sum_i w_i k_i over n slots when `per_slot`, else the cluster's; never below 0 (a range
+   table's weights may be negative), so Phong stays finite. */
+VF_FN VfSurface vf_mix_surface(VF_CONSTANT const RaycastParams* p, vf_int per_slot, const float* w,
+                               vf_int n) {
+  if (!per_slot) return vf_cluster_surface(p);
+  float c[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+  for (vf_int i = 0; i < n; ++i)
+    for (vf_int e = 0; e < 4; ++e) c[e] += w[i] * p->surface[i][e];
+  VfSurface k;
+  k.ka = vf_max(c[0], 0.0f);
+  k.kd = vf_max(c[1], 0.0f);
+  k.ks = vf_max(c[2], 0.0f);
+  k.shininess = vf_max(c[3], 0.0f);
+  return k;
+}
 
 /* x^s for x in [0, 1]: by repeated squaring when s is a whole number up to 1024 (the usual
    case; exact to rounding and ~8% of a shaded frame cheaper than exp2(s log2 x)), else vf_powf. */
@@ -22,21 +65,23 @@ VF_FN float vf_pow_shininess(float x, float s) {
   return r;
 }
 
-/* k_a c + sum_lights I_l (k_d c max(N.L, 0) + k_s max(N.H, 0)^shininess); opacity kept.
-   A zero gradient (homogeneous interior) gets N = V, i.e. it is lit as if facing the eye. */
-VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view) {
+/* k_a c + sum_lights I_l (k_d c max(N.L, 0) + k_s max(N.H, 0)^shininess) with the
+   coefficients k; opacity kept. A zero gradient (homogeneous interior) gets N = V, i.e. it is
+   lit as if facing the eye. */
+VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
+                      VfVec3 view) {
   if (!(m.a > 0.0f)) return m; /* an invisible sample needs no light */
   const float len = vf_length(g);
   VfVec3 n = len > 1e-20f ? vf_scale(g, 1.0f / len) : view;
   if (vf_dot(n, view) < 0.0f) n = vf_scale(n, -1.0f);
-  float r = p->ka * m.r, gg = p->ka * m.g, b = p->ka * m.b;
+  float r = k.ka * m.r, gg = k.ka * m.g, b = k.ka * m.b;
   for (vf_int l = 0; l < p->lights; ++l) {
     const VfVec3 L = vf_load3(p->light_dir[l]);
-    const float diff = p->kd * vf_max(vf_dot(n, L), 0.0f);
+    const float diff = k.kd * vf_max(vf_dot(n, L), 0.0f);
     const VfVec3 h = vf_add(L, view);
     const float hl = vf_length(h);
     const float nh = hl > 1e-20f ? vf_max(vf_dot(n, h) / hl, 0.0f) : 0.0f;
-    const float spec = p->ks * vf_pow_shininess(nh, p->shininess);
+    const float spec = k.ks * vf_pow_shininess(nh, k.shininess);
     r += p->light_col[l][0] * (diff * m.r + spec);
     gg += p->light_col[l][1] * (diff * m.g + spec);
     b += p->light_col[l][2] * (diff * m.b + spec);
@@ -53,13 +98,13 @@ VF_FN float vf_attenuation(VF_CONSTANT const RaycastParams* p, float d) {
    (world mm; L = normalize(light - x), d = |light - x|) next to directional ones (w = 0,
    d = the sample's depth along the view direction), and when `atten`, each light's
    contribution scaled by att(d). x is the sample's world position. */
-VF_FN VfRgba vf_phong_lit(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g, VfVec3 view,
-                          VfVec3 x, float depth, vf_int point, vf_int atten) {
+VF_FN VfRgba vf_phong_lit(VF_CONSTANT const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
+                          VfVec3 view, VfVec3 x, float depth, vf_int point, vf_int atten) {
   if (!(m.a > 0.0f)) return m;
   const float len = vf_length(g);
   VfVec3 n = len > 1e-20f ? vf_scale(g, 1.0f / len) : view;
   if (vf_dot(n, view) < 0.0f) n = vf_scale(n, -1.0f);
-  float r = p->ka * m.r, gg = p->ka * m.g, b = p->ka * m.b;
+  float r = k.ka * m.r, gg = k.ka * m.g, b = k.ka * m.b;
   for (vf_int l = 0; l < p->lights; ++l) {
     VfVec3 L = vf_load3(p->light_dir[l]);
     float d = depth;
@@ -71,11 +116,11 @@ VF_FN VfRgba vf_phong_lit(VF_CONSTANT const RaycastParams* p, VfRgba m, VfVec3 g
       d = w * tl + (1.0f - w) * depth;
     }
     const float a = atten ? vf_attenuation(p, d) : 1.0f;
-    const float diff = p->kd * vf_max(vf_dot(n, L), 0.0f);
+    const float diff = k.kd * vf_max(vf_dot(n, L), 0.0f);
     const VfVec3 h = vf_add(L, view);
     const float hl = vf_length(h);
     const float nh = hl > 1e-20f ? vf_max(vf_dot(n, h) / hl, 0.0f) : 0.0f;
-    const float spec = p->ks * vf_pow_shininess(nh, p->shininess);
+    const float spec = k.ks * vf_pow_shininess(nh, k.shininess);
     r += a * p->light_col[l][0] * (diff * m.r + spec);
     gg += a * p->light_col[l][1] * (diff * m.g + spec);
     b += a * p->light_col[l][2] * (diff * m.b + spec);
