@@ -36,8 +36,8 @@ VF_FN VfSurface vf_slot_surface(VF_CONSTANT const RaycastParams* p, vf_int per_s
   k.shininess = p->surface[i][3];
   return k;
 }
-/* sum_i w_i k_i over n slots when `per_slot`, else the cluster's; never below 0 (a range
-   table's weights may be negative), so Phong stays finite. */
+/* sum_i w_i k_i over n slots when `per_slot`, else the cluster's (every decision's weights
+   are >= 0, so are the mixed coefficients). */
 VF_FN VfSurface vf_mix_surface(VF_CONSTANT const RaycastParams* p, vf_int per_slot, const float* w,
                                vf_int n) {
   if (!per_slot) return vf_cluster_surface(p);
@@ -45,10 +45,10 @@ VF_FN VfSurface vf_mix_surface(VF_CONSTANT const RaycastParams* p, vf_int per_sl
   for (vf_int i = 0; i < n; ++i)
     for (vf_int e = 0; e < 4; ++e) c[e] += w[i] * p->surface[i][e];
   VfSurface k;
-  k.ka = vf_max(c[0], 0.0f);
-  k.kd = vf_max(c[1], 0.0f);
-  k.ks = vf_max(c[2], 0.0f);
-  k.shininess = vf_max(c[3], 0.0f);
+  k.ka = c[0];
+  k.kd = c[1];
+  k.ks = c[2];
+  k.shininess = c[3];
   return k;
 }
 
