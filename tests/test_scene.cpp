@@ -611,3 +611,88 @@ TEST(Scene, PgfRefusesTheGradientOfTheNorm) {
                     objects + R"(, "fusion": {"method": "SF-MPP"}}]})"),
             "");
 }
+
+// Per-object and per-material "surface" blocks: each field given overrides, the others come
+// from the cluster's shading (itself over the scene's); errors name the JSON path; and the
+// blocks reach the renderer (an object's own ks changes the image, the cluster's values
+// written out as a block do not).
+TEST(Scene, SurfacesInheritFieldByFieldAndReachTheRenderer) {
+  const Files f;
+  const Scene s = f.parse(R"({
+  "shading": {"ka": 0.2, "ks": 0.4, "shininess": 30},
+  "clusters": [
+    {"objects": [{"file": "a.nii.gz"}, {"file": "b.nii.gz", "surface": {"ks": 0.9, "shininess": 5}}],
+     "shading": {"kd": 0.6}, "fusion": {"method": "SF-MPP"}},
+    {"probabilities": "probs", "fusion": {"method": "composed"},
+     "materials": {"soft": {"opacity": 0.3, "surface": {"ka": 0}}}}]})");
+  const SceneCluster& a = s.clusters[0];
+  const Surface& plain = a.objects[0].surface;
+  EXPECT_FLOAT_EQ(plain.ka, 0.2f);  // the scene's
+  EXPECT_FLOAT_EQ(plain.kd, 0.6f);  // the cluster's
+  EXPECT_FLOAT_EQ(plain.ks, 0.4f);
+  EXPECT_FLOAT_EQ(plain.shininess, 30);
+  const Surface& own = a.objects[1].surface;
+  EXPECT_FLOAT_EQ(own.ka, 0.2f);
+  EXPECT_FLOAT_EQ(own.kd, 0.6f);
+  EXPECT_FLOAT_EQ(own.ks, 0.9f);
+  EXPECT_FLOAT_EQ(own.shininess, 5);
+  const SceneCluster& b = s.clusters[1];
+  ASSERT_EQ(b.surfaces.size(), 2u);  // prob_bone, prob_soft
+  EXPECT_FLOAT_EQ(b.surfaces[0].ka, 0.2f);
+  EXPECT_FLOAT_EQ(b.surfaces[1].ka, 0.0f);
+  EXPECT_FLOAT_EQ(b.surfaces[1].kd, 0.75f);  // the default shading's
+  EXPECT_FLOAT_EQ(b.surfaces[1].ks, 0.4f);
+
+  auto with = [](const std::string& surface) {
+    return R"({"clusters": [{"objects": [{"file": "a.nii.gz"}, {"file": "b.nii.gz", "surface": )" +
+           surface + R"(}], "fusion": {"method": "PF-OPP"}}]})";
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {with(R"({"ks": -0.5})"), "scene.json: clusters[0].objects[1].surface.ks: must be >= 0"},
+      {with(R"({"shininess": 0})"),
+       "scene.json: clusters[0].objects[1].surface.shininess: must be positive"},
+      {with(R"({"kd": "high"})"),
+       "scene.json: clusters[0].objects[1].surface.kd: expected a number, got a string"},
+      {with(R"({"gloss": 1})"), "scene.json: clusters[0].objects[1].surface.gloss: unknown key"},
+      {with("3"), "scene.json: clusters[0].objects[1].surface: expected an object, got a number"},
+      {R"({"clusters": [{"probabilities": "probs", "fusion": {"method": "composed"},
+          "materials": {"bone": {"surface": {"ka": -1}}}}]})",
+       "scene.json: clusters[0].materials.bone.surface.ka: must be >= 0"}};
+  for (const auto& [text, want] : cases) {
+    const std::string got = f.error(text);
+    EXPECT_EQ(got.rfind(want, 0), 0u) << "got: " << got << "\nwant: " << want;
+    EXPECT_EQ(got.find('\n'), std::string::npos);
+  }
+
+  // Rendered: a.nii.gz with a red ramp under a headlight.
+  auto scene = [](const std::string& surface) {
+    return R"({"output": {"size": [32, 32]}, "shading": {"ks": 0.25, "shininess": 24},
+      "clusters": [{"objects": [{"file": "a.nii.gz", "tf": {"points": [[0, 1, 0, 0, 0],
+      [0.5, 0.6, 0.2, 0.1, 0.5]]})" +
+           surface + R"(}], "fusion": {"method": "PF-OPP"}}]})";
+  };
+  auto device = Device::open();
+  auto differ = [](const Image& x, const Image& y) {
+    double m = 0;
+    for (size_t i = 0; i < x.rgba.size(); ++i)
+      m = std::max(m, double(std::fabs(x.rgba[i] - y.rgba[i])));
+    return m;
+  };
+  const Image base = SceneRenderer(device, f.parse(scene(""))).render();
+  const Image same =
+      SceneRenderer(device, f.parse(scene(R"(, "surface": {"ks": 0.25, "shininess": 24})")))
+          .render();
+  const Image glossy =
+      SceneRenderer(device, f.parse(scene(R"(, "surface": {"ks": 1, "shininess": 2})"))).render();
+  EXPECT_EQ(differ(base, same), 0.0);
+  EXPECT_GT(differ(base, glossy), 0.05);
+  // A transparent material is dropped with its surface: the visible one keeps its own.
+  const Scene probs = f.parse(R"({"clusters": [{"probabilities": "probs",
+      "fusion": {"method": "composed"}, "materials": {"bone": {"opacity": 0},
+      "soft": {"opacity": 0.3, "surface": {"ka": 0}}}}]})");
+  const RenderSettings st = SceneRenderer(device, probs).settings(0, {});
+  ASSERT_EQ(st.materials.size(), 1u);
+  ASSERT_EQ(st.surfaces.size(), 1u);
+  EXPECT_FLOAT_EQ(st.surfaces[0].ka, 0);
+  EXPECT_FLOAT_EQ(st.surfaces[0].kd, 0.75f);
+}

@@ -284,6 +284,29 @@ struct Reader {
     if (j.contains("shininess"))
       s.shininess = float(positive(j["shininess"], key(path, "shininess")));
   }
+  // The shading's coefficients as a material's surface.
+  static Surface shading_surface(const SceneShading& sh) {
+    return {sh.ka, sh.kd, sh.ks, sh.shininess};
+  }
+  // An object's or material's "surface" block: each coefficient it gives (>= 0, shininess
+  // > 0) over the cluster's shading ones.
+  Surface surface(const json& j, const std::string& path, const SceneShading& sh) const {
+    keys(j, path, {"ka", "kd", "ks", "shininess"});
+    Surface k = shading_surface(sh);
+    auto coefficient = [&](const char* name, float& v) {
+      if (!j.contains(name)) return;
+      const std::string cp = key(path, name);
+      const double x = number(j[name], cp);
+      if (!(x >= 0)) fail(cp, "must be >= 0, got " + j[name].dump());
+      v = float(x);
+    };
+    coefficient("ka", k.ka);
+    coefficient("kd", k.kd);
+    coefficient("ks", k.ks);
+    if (j.contains("shininess"))
+      k.shininess = float(positive(j["shininess"], key(path, "shininess")));
+    return k;
+  }
   // The camera, lights, preferences and shading a level sets, over its parent's.
   SceneView view(const json& j, const std::string& path, const SceneView& parent) const {
     SceneView v = parent;
@@ -315,7 +338,7 @@ struct Reader {
       expect(o.is_array(), o, op, "an array of objects");
       for (size_t i = 0; i < o.size(); ++i) {
         const std::string p = at(op, i);
-        keys(o[i], p, {"name", "file", "tf", "constant_opacity"});
+        keys(o[i], p, {"name", "file", "tf", "constant_opacity", "surface"});
         SceneObject ob;
         if (!o[i].contains("file")) fail(p, "missing key \"file\"");
         ob.file = file(o[i]["file"], key(p, "file"));
@@ -330,6 +353,9 @@ struct Reader {
           ob.constant_opacity = float(a);
         }
         ob.view = c.view;
+        ob.surface = o[i].contains("surface")
+                         ? surface(o[i]["surface"], key(p, "surface"), c.view.shading)
+                         : shading_surface(c.view.shading);
         c.objects.push_back(std::move(ob));
       }
     }
@@ -342,8 +368,10 @@ struct Reader {
         fail(pp, "no prob_*.nii[.gz] or fraction_*.nii[.gz] files in \"" +
                      j["probabilities"].get<std::string>() + "\"");
       }
-      for (size_t k = 0; k < c.prob_files.size(); ++k)
+      for (size_t k = 0; k < c.prob_files.size(); ++k) {
         c.materials.push_back(default_material(tissue_of(c.prob_files[k]), int(k)));
+        c.surfaces.push_back(shading_surface(c.view.shading));
+      }
     }
     if (j.contains("materials")) {
       const json& m = j["materials"];
@@ -359,7 +387,9 @@ struct Reader {
           for (const auto& f : c.prob_files) have += (have.empty() ? "" : ", ") + tissue_of(f);
           fail(p, "no probability file for tissue \"" + name + "\" (have " + have + ")");
         }
-        keys(v, p, {"colour", "opacity"});
+        keys(v, p, {"colour", "opacity", "surface"});
+        if (v.contains("surface"))
+          c.surfaces[k] = surface(v["surface"], key(p, "surface"), c.view.shading);
         if (v.contains("colour")) c.materials[k].colour = rgb(v["colour"], key(p, "colour"));
         if (v.contains("opacity")) {
           const double a = number(v["opacity"], key(p, "opacity"));
@@ -523,6 +553,23 @@ struct Reader {
   }
 };
 
+// The surfaces of the materials drop_transparent keeps (the visible ones, or every one when
+// none is), in the same order; none (the shading's) when the cluster lists none per material.
+std::vector<Surface> visible_surfaces(const SceneCluster& c) {
+  std::vector<Surface> out;
+  if (c.surfaces.size() != c.materials.size()) return out;
+  for (size_t k = 0; k < c.materials.size(); ++k)
+    if (c.materials[k].opacity > 0) out.push_back(c.surfaces[k]);
+  return out.empty() ? c.surfaces : out;
+}
+
+// Whether some material's surface differs from the settings' shading coefficients.
+bool own_surfaces(const RenderSettings& st) {
+  return std::any_of(st.surfaces.begin(), st.surfaces.end(), [&](const Surface& k) {
+    return k.ka != st.ka || k.kd != st.kd || k.ks != st.ks || k.shininess != st.shininess;
+  });
+}
+
 double wrap360(double a) {
   a = std::fmod(a, 360.0);
   return a < 0 ? a + 360.0 : a;
@@ -660,6 +707,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     const bool materials = is_material_mode(c.fusion);
     std::vector<std::string> files, prob_files = c.prob_files;
     std::vector<Material> mats = c.materials;
+    std::vector<Surface> surfaces = visible_surfaces(c);
     if (materials) drop_transparent(prob_files, mats);  // neither read nor uploaded
     for (const auto& o : c.objects) files.push_back(o.file);
     files.insert(files.end(), prob_files.begin(), prob_files.end());
@@ -709,7 +757,9 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
     if (materials) {
       st.materials = mats;
+      st.surfaces = surfaces;
     } else {
+      for (const auto& o : c.objects) st.surfaces.push_back(o.surface);
       bool constant = false;
       for (const auto& o : c.objects) constant = constant || o.constant_opacity >= 0;
       for (size_t k = 0; constant && k < c.objects.size(); ++k)
@@ -719,6 +769,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
                                          : default_transfer_function(study.channels[k], int(k)));
       st.study_tf = c.study_tf ? *c.study_tf : st.tfs[0];
     }
+    if (!own_surfaces(st)) st.surfaces.clear();  // the shading's (checked as before)
     st.width = c.viewport ? c.viewport->width : scene.width;
     st.height = c.viewport ? c.viewport->height : scene.height;
     m.base.push_back(st);

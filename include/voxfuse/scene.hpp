@@ -59,7 +59,10 @@ struct SceneObject {
   std::string file;                    ///< resolved against the scene file's folder
   std::optional<TransferFunction> tf;  ///< absent: a ramp from the volume's median to p99
   float constant_opacity = -1;         ///< >= 0: the TF's opacity fixed at this where > 0
-  SceneView view;                      ///< inherited from its cluster (objects set none)
+  /// Its material's surface coefficients: the object's "surface" block over the cluster's
+  /// shading ka, kd, ks, shininess (field by field).
+  Surface surface;
+  SceneView view;  ///< inherited from its cluster (objects set none but "surface")
 };
 
 /// A pixel rectangle of the output image (x, y from the top left corner).
@@ -75,6 +78,7 @@ struct SceneCluster {
   std::string probabilities;            ///< folder; empty: none
   std::vector<std::string> prob_files;  ///< its prob_* / fraction_* files, in name order
   std::vector<Material> materials;      ///< one per prob file (material modes)
+  std::vector<Surface> surfaces;        ///< one per prob file: "surface" over the shading's
   Fusion fusion = Fusion::Composed;
   Decision decision = Decision::MaxProperty;
   std::vector<float> weights;
