@@ -1,5 +1,6 @@
-// RenderSettings -> RaycastParams: camera basis, world/voxel transforms, materials, lights,
-// transfer-function tables and build options; shared by the device path and the reference.
+// RenderSettings -> RaycastParams: camera basis, world/voxel transforms, materials and their
+// surface coefficients, lights, transfer-function tables and build options; shared by the
+// device path and the reference.
 #include "render/raycast_setup.hpp"
 
 #include <algorithm>
