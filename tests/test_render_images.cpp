@@ -128,6 +128,17 @@ TEST(RenderImages, ImagesMatchBuffers) {
       }
       expect_images_match(*dev, img, buf, what);
     }
+  // Per-material surface coefficients (-D VF_SURFACES=1) read the same slots from images.
+  RenderSettings st = small();
+  st.fusion = Fusion::MF_MPP;
+  st.decision = Decision::Proportional;
+  st.surfaces = {{0.05f, 0.9f, 0.0f, 4}, {0.4f, 0.3f, 0.9f, 60}, {0.1f, 0.5f, 0.8f, 7}};
+  st.sampling = Sampling::Buffers;
+  const Image buf = r.render(st);
+  st.sampling = Sampling::Images;
+  const Image img = r.render(st);
+  EXPECT_TRUE(r.last_stats().images);
+  expect_images_match(*dev, img, buf, "MF-MPP per-material surfaces");
 }
 
 TEST(RenderImages, GradientImagesFollowTheMaterials) {
