@@ -270,6 +270,9 @@ VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float*
 VF_FN void vf_march_iso(__constant const RaycastParams* p, __global const float* props,
                         __global const uchar* occ, long nvox, const VfRay* r, VfMarch* m,
                         VfSample* s) {
+  const VfIsoLights lights = {r->o, r->d, r->depth_per_mm,
+                              (VF_POINT_LIGHTS ? VF_ISO_POINT : 0) | (VF_ATTEN ? VF_ISO_ATTEN : 0) |
+                                  (VF_DEPTH_CUE ? VF_ISO_CUE : 0)};
   for (int i = m->i; i < m->last; ++i) {
     const float ta = r->t0 + i * r->dt, tb = vf_min(ta + r->dt, r->t1), tm = 0.5f * (ta + tb);
     const VfVec3 pos = vf_add(r->ov, vf_scale(r->dv, tm));
@@ -293,7 +296,7 @@ VF_FN void vf_march_iso(__constant const RaycastParams* p, __global const float*
       m->started = 1;
     }
     vf_iso_segment(p, props, nvox, VF_NPROPS, r->ov, r->dv, s->view, m->prev_t, s->prev, tm, s->v,
-                   VF_SURFACES, &m->acc, &m->z);
+                   VF_SURFACES, lights, &m->acc, &m->z);
     ++m->count;
     if (m->acc.a >= p->term_alpha) break; /* early ray termination */
     for (int k = 0; k < VF_NPROPS; ++k) s->prev[k] = s->v[k];

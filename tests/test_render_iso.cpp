@@ -157,6 +157,60 @@ TEST(RenderIso, MatchesReferenceShadedAndUnshaded) {
     }
 }
 
+// Point lights, attenuation and depth cueing on the surfaces: device against reference, and
+// each one changes the picture (a test of the kernel's variant, not only of agreement).
+TEST(RenderIso, PointLightsAttenuationAndDepthCueMatchTheReference) {
+  const Scene sc = balls_scene(3);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  RenderSettings st = iso_settings(48);
+  st.height = 40;
+  st.materials = {{{1, 0.2f, 0.1f}, 0.4f}, {{0.1f, 0.9f, 0.2f}, 0.0f}, {{0.2f, 0.4f, 1}, 0.7f}};
+  const Image plain = r.render(st);
+  auto differs = [&](const Image& a) {
+    double most = 0;
+    for (size_t i = 0; i < a.rgba.size(); ++i)
+      most = std::max(most, double(std::fabs(a.rgba[i] - plain.rgba[i])));
+    return most;
+  };
+  RenderSettings lit = st;
+  Light near;
+  near.point = true;
+  near.position = {40, 30, -20};  // right of, above and in front of the eye
+  lit.lights = {near};
+  SCOPED_TRACE("point light");
+  Image dev = r.render(lit);
+  expect_close(dev, render_reference(sc.grid, sc.planar, 3, lit));
+  EXPECT_GT(differs(dev), 0.05);
+  lit.attenuation = {1, 0.05f, 0.002f};
+  SCOPED_TRACE("point light, attenuated");
+  const Image attenuated = r.render(lit);
+  expect_close(attenuated, render_reference(sc.grid, sc.planar, 3, lit));
+  double darker = 0;
+  for (size_t i = 0; i < dev.rgba.size(); i += 4) darker += dev.rgba[i] - attenuated.rgba[i];
+  EXPECT_GT(darker, 0) << "attenuation dims the lit surfaces";
+  RenderSettings cue = st;
+  cue.depth_cue = 0.8f;
+  cue.background = {0.2f, 0.3f, 0.4f, 1};
+  for (bool shade : {true, false}) {
+    cue.shading = shade;
+    SCOPED_TRACE(shade ? "depth cue, shaded" : "depth cue, unshaded");
+    dev = r.render(cue);
+    expect_close(dev, render_reference(sc.grid, sc.planar, 3, cue));
+  }
+  cue.shading = true;
+  RenderSettings same_bg = st;
+  same_bg.background = cue.background;
+  const Image before = r.render(same_bg);
+  double most = 0;
+  const Image cued = r.render(cue);
+  for (size_t i = 0; i < cued.rgba.size(); ++i)
+    most = std::max(most, double(std::fabs(cued.rgba[i] - before.rgba[i])));
+  EXPECT_GT(most, 0.05) << "depth cueing blends the surfaces toward the background";
+  RenderSettings hybrid = st;
+  hybrid.model = ShadingModel::Hybrid;
+  EXPECT_THROW(r.render(hybrid), Error);
+}
+
 TEST(RenderIso, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
   // Two small balls in a larger grid, so most bricks hold no surface (a solid ball's inside
   // holds none either).

@@ -161,6 +161,10 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         VfSample s{};
         s.view = vf_scale(d, -1.0f);
         const float depth_per_mm = vf_dot(d, vf_load3(p.forward));
+        const VfIsoLights iso_lights = {o, d, depth_per_mm,
+                                        (p.point_lights ? VF_ISO_POINT : 0) |
+                                            (p.attenuate ? VF_ISO_ATTEN : 0) |
+                                            (p.depth_cueing ? VF_ISO_CUE : 0)};
         float prev_t = t0 - 0.5f * dt;
         for (int i = 0; i < steps && p.fusion == VF_FUSION_ISO; ++i) {
           // Iso-surfaces between consecutive samples (the kernel's VF_FUSION_ISO march).
@@ -172,7 +176,7 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
             prev_t = tm;
           }
           vf_iso_segment(&p, planar.data(), long(nvox), n, ov, dv, s.view, prev_t, s.prev, tm, s.v,
-                         p.surfaces, &acc, &z);
+                         p.surfaces, iso_lights, &acc, &z);
           ++total;
           if (acc.a >= p.term_alpha) break;
           for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];

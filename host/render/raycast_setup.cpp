@@ -339,11 +339,9 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     }
     if (s.slots == 0) throw Error("render: every material is transparent (opacity 0)");
     if (st.fusion == Fusion::Iso) {
-      if (p.point_lights || p.attenuate || p.depth_cueing ||
-          (model != ShadingModel::Phong && model != ShadingModel::EmissionAbsorption))
-        throw Error(
-            "render: iso surfaces take Phong or emission-absorption with directional lights, "
-            "without attenuation or depth cueing");
+      // A surface has no inside to emit from: emission-only and hybrid are volume models.
+      if (model != ShadingModel::Phong && model != ShadingModel::EmissionAbsorption)
+        throw Error("render: iso surfaces take Phong or emission-absorption shading");
       // Surfaces read only the probabilities: normals come from p_k's own gradient.
       if (!(st.iso > 0 && st.iso < 1)) throw Error("render: iso must be in (0, 1)");
       if (st.iso_steps < 0 || st.iso_steps > 16)

@@ -65,10 +65,42 @@ VF_FN VfVec3 vf_iso_gradient(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL
    space, t in mm; view: unit vector toward the viewer, world), composited into acc; z gets
    the depth where acc's alpha first passes p->depth_alpha. per_slot (a build-time constant
    in the kernel): each material's own surface coefficients, else the cluster's. */
+/* The lights of a crossing: point lights, attenuation and depth cueing as VfIsoLights bits
+   (build-time constants in the kernel); they need the world ray o + t d and the depth per mm
+   of t along the view direction. */
+#define VF_ISO_POINT 1
+#define VF_ISO_ATTEN 2
+#define VF_ISO_CUE 4
+typedef struct {
+  VfVec3 o, d;        /* world ray (the voxel ray's twin: the same t) */
+  float depth_per_mm; /* depth along the view direction per unit of t */
+  vf_int flags;       /* VF_ISO_* */
+} VfIsoLights;
+
+/* Colour of material k's surface at ray parameter t, voxel position pos. */
+VF_FN VfRgba vf_iso_shade(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
+                          long nvox, vf_int k, VfVec3 pos, float t, VfVec3 view, vf_int per_slot,
+                          VfIsoLights lights) {
+  VfRgba c = vf_rgba(p->material[k][0], p->material[k][1], p->material[k][2], p->material[k][3]);
+  const float depth = t * lights.depth_per_mm;
+  if (p->shade > 0.0f) {
+    const VfSurface coef = vf_slot_surface(p, per_slot, k);
+    const VfVec3 g = vf_iso_gradient(p, props, nvox, k, pos);
+    const vf_int point = lights.flags & VF_ISO_POINT, atten = lights.flags & VF_ISO_ATTEN;
+    if (point || atten)
+      c = vf_phong_lit(p, c, coef, g, view, vf_add(lights.o, vf_scale(lights.d, t)), depth, point,
+                       atten);
+    else
+      c = vf_phong(p, c, coef, g, view);
+  }
+  if (lights.flags & VF_ISO_CUE) c = vf_depth_cue(p, c, depth);
+  return c;
+}
+
 VF_FN void vf_iso_segment(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
                           long nvox, vf_int n, VfVec3 ov, VfVec3 dv, VfVec3 view, float ta,
-                          const float* fa, float tb, const float* fb, vf_int per_slot, VfRgba* acc,
-                          float* z) {
+                          const float* fa, float tb, const float* fb, vf_int per_slot,
+                          VfIsoLights lights, VfRgba* acc, float* z) {
   float th[VF_RC_MAX_PROPS];
   vf_int kh[VF_RC_MAX_PROPS];
   vf_int m = 0;
@@ -88,10 +120,7 @@ VF_FN void vf_iso_segment(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
   for (vf_int j = 0; j < m; ++j) {
     const vf_int k = kh[j];
     const VfVec3 pos = vf_add(ov, vf_scale(dv, th[j]));
-    VfRgba c = vf_rgba(p->material[k][0], p->material[k][1], p->material[k][2], p->material[k][3]);
-    if (p->shade > 0.0f)
-      c = vf_phong(p, c, vf_slot_surface(p, per_slot, k), vf_iso_gradient(p, props, nvox, k, pos),
-                   view);
+    const VfRgba c = vf_iso_shade(p, props, nvox, k, pos, th[j], view, per_slot, lights);
     vf_composite(acc, c, c.a);
     if (*z == HUGE_VALF && acc->a >= p->depth_alpha) *z = th[j];
   }
