@@ -446,8 +446,8 @@ TEST(RenderShading, BadShadingSettingsAreOneLineErrors) {
   fails(s, "hybrid gradient");
   s = st;
   s.fusion = Fusion::Iso;
-  s.lights[0].point = true;
-  fails(s, "iso surfaces");
+  s.model = ShadingModel::EmissionOnly;  // point lights are fine on surfaces; emission is not
+  fails(s, "iso surfaces take Phong or emission-absorption");
   EXPECT_THROW(parse_shading_model("toon"), Error);
   EXPECT_THROW(parse_gradient_method("sobol"), Error);
   EXPECT_EQ(parse_shading_model("surface"), ShadingModel::Phong);
