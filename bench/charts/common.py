@@ -47,7 +47,7 @@ def footnote(fig, doc, device=None):
     s = doc.get("suite", {})
     dev = device or doc.get("bench", {}).get("device", "?")
     fig.text(0.01, 0.005,
-             "%s, %s; load average %.1f -> %.1f on %s CPUs shared with other jobs%s" % (
+             "%s, %s; load average %.1f -> %.1f on %s CPUs%s" % (
                  dev, s.get("date_utc", "?"), s.get("load_average_before", 0),
                  s.get("load_average_after", 0), s.get("cpus", "?"),
                  ", --quick" if s.get("quick") else ""),
