@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "voxfuse/io.hpp"
+#include "voxfuse/render.hpp"
 #include "voxfuse/volume.hpp"
 
 namespace voxfuse::test {
@@ -24,6 +25,17 @@ inline Grid make_grid(std::array<int64_t, 3> dims, std::array<double, 3> spacing
   g.spacing = spacing;
   g.affine = affine_from_spacing(spacing);
   return g;
+}
+
+// The small oblique view the ray-caster tests render: width x height pixels, the orbit camera
+// at azimuth 35 and elevation 20 degrees, everything else the defaults.
+inline RenderSettings small_view(int width = 40, int height = 32) {
+  RenderSettings st;
+  st.width = width;
+  st.height = height;
+  st.camera.azimuth_deg = 35;
+  st.camera.elevation_deg = 20;
+  return st;
 }
 
 // K smooth overlapping blobs (probability-like, in [0, 1]) on an anisotropic grid rotated by

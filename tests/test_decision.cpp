@@ -23,6 +23,7 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
@@ -150,11 +151,7 @@ Blobs blobs() {
 }
 
 RenderSettings blob_settings() {
-  RenderSettings st;
-  st.width = 40;
-  st.height = 32;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
+  RenderSettings st = small_view();
   const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (int k = 0; k < 2; ++k)
     st.tfs.push_back({{{0.1f, {0, 0, 0, 0}},

@@ -15,15 +15,12 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
 RenderSettings small_settings() {
-  RenderSettings st;
-  st.width = 40;
-  st.height = 32;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
+  RenderSettings st = small_view();
   st.step_vox = 0.5f;
   return st;
 }

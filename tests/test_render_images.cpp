@@ -22,15 +22,12 @@
 using namespace voxfuse;
 using voxfuse::test::error_of;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
 RenderSettings small() {
-  RenderSettings st;
-  st.width = 48;
-  st.height = 40;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
+  RenderSettings st = small_view(48, 40);
   st.materials = {{{1, 0.2f, 0.1f}, 0.3f}, {{0.1f, 0.9f, 0.2f}, 0.0f}, {{0.2f, 0.4f, 1}, 0.7f}};
   const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (int k = 0; k < 3; ++k)

@@ -19,6 +19,7 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
@@ -128,11 +129,8 @@ std::vector<uint8_t> alpha_mask(const Image& img) {
 }
 
 RenderSettings iso_settings(int size) {
-  RenderSettings st;
+  RenderSettings st = small_view(size, size);
   st.fusion = Fusion::Iso;
-  st.width = st.height = size;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
   return st;
 }
 

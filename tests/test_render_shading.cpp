@@ -20,16 +20,12 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
 RenderSettings small() {
-  RenderSettings st;
-  st.width = 40;
-  st.height = 32;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
-  return st;
+  return small_view();
 }
 
 // Three materials (one transparent) for the probability modes.

@@ -15,15 +15,12 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::small_view;
 
 namespace {
 
 RenderSettings small() {
-  RenderSettings st;
-  st.width = 40;
-  st.height = 32;
-  st.camera.azimuth_deg = 35;
-  st.camera.elevation_deg = 20;
+  RenderSettings st = small_view();
   // A second, oblique light, so highlights fall where N.H < 1 and the shininess counts.
   st.lights = {Light{}, Light{{1, 1, 0.5f}, {0.6f, 0.5f, 0.3f}}};
   return st;
