@@ -434,6 +434,12 @@ TEST(RenderShading, BadShadingSettingsAreOneLineErrors) {
   s.attenuation = {0, 0, 0};
   fails(s, "attenuation");
   s = st;
+  s.ks = -0.5f;  // the cluster's coefficients are checked as a surface's are
+  fails(s, "shading ks must be finite and >= 0");
+  s = st;
+  s.shininess = 0;
+  fails(s, "shading shininess must be finite and positive");
+  s = st;
   s.constant_opacity = {0.1f};
   fails(s, "1 constant opacities for 3");
   s = st;

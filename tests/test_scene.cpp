@@ -649,6 +649,9 @@ TEST(Scene, SurfacesInheritFieldByFieldAndReachTheRenderer) {
   };
   const std::vector<std::pair<std::string, std::string>> cases = {
       {with(R"({"ks": -0.5})"), "scene.json: clusters[0].objects[1].surface.ks: must be >= 0"},
+      {R"({"shading": {"kd": -1}, "clusters": [{"objects": [{"file": "a.nii.gz"}],
+          "fusion": {"method": "PF-OPP"}}]})",
+       "scene.json: shading.kd: must be >= 0"},
       {with(R"({"shininess": 0})"),
        "scene.json: clusters[0].objects[1].surface.shininess: must be positive"},
       {with(R"({"kd": "high"})"),

@@ -316,6 +316,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   };
   p.grad_method = static_cast<vf_int>(st.gradient);
   p.grad_otf = st.gradient_on_the_fly ? 1 : 0;
+  check_surface(Surface{st.ka, st.kd, st.ks, st.shininess}, "shading");
   p.ka = st.ka, p.kd = st.kd, p.ks = st.ks, p.shininess = st.shininess;
   for (int k = 0; k < 4; ++k) p.background[k] = st.background[k];
   p.fusion = static_cast<vf_int>(st.fusion);

@@ -230,6 +230,14 @@ struct Reader {
       p.background = {float(b[0]), float(b[1]), float(b[2]), b.size() == 4 ? float(b[3]) : 1.0f};
     }
   }
+  // A shading coefficient path.name (>= 0) when j gives it, else v.
+  float coefficient(const json& j, const std::string& path, const char* name, float v) const {
+    if (!j.contains(name)) return v;
+    const std::string cp = key(path, name);
+    const double x = number(j[name], cp);
+    if (!(x >= 0)) fail(cp, "must be >= 0, got " + j[name].dump());
+    return float(x);
+  }
   void shading(const json& j, const std::string& path, SceneShading& s) const {
     keys(j, path,
          {"model", "ka", "kd", "ks", "shininess", "hybrid_gradient", "colour", "depth_cue",
@@ -278,9 +286,9 @@ struct Reader {
         fail(ap, "a, b, c of 1 / (a + b d + c d^2) must be >= 0 and not all 0");
       s.attenuation = {float(a[0]), float(a[1]), float(a[2])};
     }
-    if (j.contains("ka")) s.ka = float(number(j["ka"], key(path, "ka")));
-    if (j.contains("kd")) s.kd = float(number(j["kd"], key(path, "kd")));
-    if (j.contains("ks")) s.ks = float(number(j["ks"], key(path, "ks")));
+    s.ka = coefficient(j, path, "ka", s.ka);
+    s.kd = coefficient(j, path, "kd", s.kd);
+    s.ks = coefficient(j, path, "ks", s.ks);
     if (j.contains("shininess"))
       s.shininess = float(positive(j["shininess"], key(path, "shininess")));
   }
@@ -293,16 +301,9 @@ struct Reader {
   Surface surface(const json& j, const std::string& path, const SceneShading& sh) const {
     keys(j, path, {"ka", "kd", "ks", "shininess"});
     Surface k = shading_surface(sh);
-    auto coefficient = [&](const char* name, float& v) {
-      if (!j.contains(name)) return;
-      const std::string cp = key(path, name);
-      const double x = number(j[name], cp);
-      if (!(x >= 0)) fail(cp, "must be >= 0, got " + j[name].dump());
-      v = float(x);
-    };
-    coefficient("ka", k.ka);
-    coefficient("kd", k.kd);
-    coefficient("ks", k.ks);
+    k.ka = coefficient(j, path, "ka", k.ka);
+    k.kd = coefficient(j, path, "kd", k.kd);
+    k.ks = coefficient(j, path, "ks", k.ks);
     if (j.contains("shininess"))
       k.shininess = float(positive(j["shininess"], key(path, "shininess")));
     return k;
