@@ -1,7 +1,10 @@
 // The command line around rendering: what `voxfuse demo` ray-casts, how `render --decision
-// ranges:TABLE` tells inline JSON from a file, and the options `render` refuses together.
+// ranges:TABLE` tells inline JSON from a file, per-volume --surface coefficients, and the
+// options `render` refuses together.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -128,4 +131,35 @@ TEST(RenderCli, PgfRefusesGradientNorm) {
   }
   EXPECT_EQ(run_in(dir, cmd + " --mode 'P&GF-OPP'").status, 0);
   EXPECT_EQ(run_in(dir, cmd + " --mode PF-OPP --gradient-norm").status, 0);
+}
+
+// --surface NAME=ka,kd,ks,shininess gives one channel (named by its file) its own highlight:
+// the cluster's own values change nothing, others change the picture, and a name that is no
+// channel, or text that is no coefficient list, is a one-line error.
+TEST(RenderCli, SurfaceGivesOneChannelItsOwnCoefficients) {
+  const std::string dir = test::scratch_dir(), cmd = channels(dir) + " --mode SF-MPP";
+  ASSERT_EQ(run_in(dir, cmd).status, 0);
+  const Image plain = read_image(dir + "/r.png");
+  auto largest_change = [&](const Image& a) {
+    double most = 0;
+    for (size_t i = 0; i < a.rgba.size(); ++i)
+      most = std::max(most, double(std::fabs(a.rgba[i] - plain.rgba[i])));
+    return most;
+  };
+  Outcome r = run_in(dir, cmd + " --surface c1=0.25,0.75,0.25,24");  // the cluster's own
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(largest_change(read_image(dir + "/r.png")), 0);
+  r = run_in(dir, cmd + " --surface c1=0.6,0.2,1,4 --surface c2=0,1,0,8");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_GT(largest_change(read_image(dir + "/r.png")), 0.05);
+  r = run_in(dir, cmd + " --surface c7=0.6,0.2,1,4");
+  EXPECT_NE(r.status, 0);
+  EXPECT_TRUE(has(r.output, "--surface c7: no volume of that name (c0, c1, c2)")) << r.output;
+  r = run_in(dir, cmd + " --surface c1=shiny");
+  EXPECT_NE(r.status, 0);
+  EXPECT_TRUE(has(r.output, "--surface \"c1=shiny\": expected NAME=ka,kd,ks,shininess"))
+      << r.output;
+  r = run_in(dir, cmd + " --surface c1=0.2,0.5,-1,8");
+  EXPECT_NE(r.status, 0);
+  EXPECT_TRUE(has(r.output, "ks must be finite and >= 0")) << r.output;
 }

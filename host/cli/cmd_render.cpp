@@ -26,7 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct RenderOptions {
-  std::vector<std::string> channels, tf_files, materials;
+  std::vector<std::string> channels, tf_files, materials, surfaces;
   std::string probs, mode = "composed", decision = "max", out = "render.png";
   std::vector<int> size = {512, 512};
   std::vector<float> weights;
@@ -159,6 +159,39 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   return out;
 }
 
+// A channel's name for --surface: its file name without folder and extension.
+std::string channel_name(const std::string& path) {
+  std::string n = fs::path(path).filename().string();
+  const auto nii = n.find(".nii");
+  return n.substr(0, nii != std::string::npos ? nii : n.rfind('.'));
+}
+
+// --surface NAME=ka,kd,ks,shininess gives the volumes named NAME (among `names`) their own
+// surface coefficients; the others keep the cluster's. A NAME that is none of `known` is an
+// error listing them; `names` may be fewer (transparent materials dropped). None given: {}.
+std::vector<Surface> pick_surfaces(const std::vector<std::string>& names,
+                                   const std::vector<std::string>& known,
+                                   const std::vector<std::string>& given,
+                                   const RenderSettings& st) {
+  if (given.empty()) return {};
+  std::vector<Surface> out(names.size(), Surface{st.ka, st.kd, st.ks, st.shininess});
+  for (const auto& g : given) {
+    Surface k;
+    char name[128];
+    if (std::sscanf(g.c_str(), "%127[^=]=%f,%f,%f,%f", name, &k.ka, &k.kd, &k.ks, &k.shininess) !=
+        5)
+      throw Error("--surface \"" + g + "\": expected NAME=ka,kd,ks,shininess");
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      std::string list;
+      for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+      throw Error("--surface " + std::string(name) + ": no volume of that name (" + list + ")");
+    }
+    for (size_t i = 0; i < names.size(); ++i)
+      if (names[i] == name) out[i] = k;
+  }
+  return out;
+}
+
 // --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE, checked against the
 // mode and the n channels before any volume is read. TABLE is inline JSON when it starts (after
 // blanks) with '{' or '[', else a file name, so "./{a}.json" names a file.
@@ -270,10 +303,17 @@ void run(const RenderOptions& o, const Globals& g) {
   std::vector<std::string> probs;
   if (!o.probs.empty()) probs = probability_files(o.probs);
   std::vector<Material> mats;
+  std::vector<std::string> known, names;  // --surface's volume names, all and those rendered
   if (materials) {
+    for (const auto& f : probs) known.push_back(tissue_of(f));
     mats = pick_materials(probs, o.materials, st.fusion == Fusion::Iso);
     drop_transparent(probs, mats);  // a transparent material is neither read nor uploaded
+    for (const auto& f : probs) names.push_back(tissue_of(f));
+  } else {
+    for (const auto& f : o.channels) known.push_back(channel_name(f));
+    names = known;
   }
+  st.surfaces = pick_surfaces(names, known, o.surfaces, st);
   files.insert(files.end(), probs.begin(), probs.end());
   const Study study = load_study(files);
   const size_t first = materials ? o.channels.size() : 0;
@@ -330,6 +370,9 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--index", o->index, "Fixed OPP channel index")->capture_default_str();
   cmd->add_option("--tf", o->tf_files, "Transfer-function JSON per channel (voxfuse or ParaView)");
   cmd->add_option("--material", o->materials, "NAME=r,g,b,alpha for a probability volume");
+  cmd->add_option("--surface", o->surfaces,
+                  "NAME=ka,kd,ks,shininess: one volume's own Phong coefficients (NAME: a tissue "
+                  "with --probs, else a channel's file name without extension)");
   cmd->add_option("-o,--out", o->out, "Output image (.png, .tif, .exr with depth)")
       ->capture_default_str();
   cmd->add_option("--size", o->size, "Width and height")->expected(2)->capture_default_str();
@@ -378,31 +421,14 @@ void add_render(CLI::App& app, Globals& g) {
     o->preview_factor = preview->count() > 0 ? (bare ? 2 : o->preview[0]) : 0;
     o->out_given = cmd->get_option("--out")->count() > 0;
     o->channel_only_given.clear();
-    for (const char* name : {"--probs",
-                             "--mode",
-                             "--decision",
-                             "--weights",
-                             "--index",
-                             "--tf",
-                             "--material",
-                             "--size",
-                             "--azimuth",
-                             "--elevation",
-                             "--fov",
-                             "--zoom",
-                             "--step",
-                             "--ortho",
-                             "--no-shading",
-                             "--no-early",
-                             "--shading",
-                             "--grey",
-                             "--depth-cue",
-                             "--attenuation",
-                             "--point-light",
-                             "--gradient",
-                             "--gradient-on-the-fly",
-                             "--gradient-norm",
-                             "--sampling"})
+    for (const char* name :
+         {"--probs",         "--mode",        "--decision",  "--weights",
+          "--index",         "--tf",          "--material",  "--surface",
+          "--size",          "--azimuth",     "--elevation", "--fov",
+          "--zoom",          "--step",        "--ortho",     "--no-shading",
+          "--no-early",      "--shading",     "--grey",      "--depth-cue",
+          "--attenuation",   "--point-light", "--gradient",  "--gradient-on-the-fly",
+          "--gradient-norm", "--sampling"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });
