@@ -21,6 +21,8 @@
 // `reps` turned views. SRI24 T1 (the VTK scene) at --size, the other methods at
 // --method-size (256), everything at --method-size with --quick. --save-dir writes the SRI24 T1
 // reference and step-2 images as PNG (for bench/peers/image_metrics.py's cross-check).
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -54,23 +56,25 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
   const double w0 = bench::now_s();
   r.render(st);  // warm-up: the program (usually from the disk cache) and any precomputation
   const double first_ms = (bench::now_s() - w0) * 1e3;
-  std::vector<double> ms;
+  std::vector<double> ms, kernel_ms;
   long long samples = 0;
   for (int i = 0; i < o.reps; ++i) {
     st.camera.azimuth_deg += 7;  // a new view each frame, as an orbiting user would
     const double t0 = bench::now_s();
     r.render(st);
     ms.push_back((bench::now_s() - t0) * 1e3);
+    kernel_ms.push_back(r.last_stats().ms);
     samples += r.last_stats().samples;
   }
-  const auto s = bench::stats(ms);
+  const auto s = bench::stats(ms), sk = bench::stats(kernel_ms);
   const double msamples = samples / double(o.reps) * 1e-6;
   std::printf(
       "%s    {\"name\": \"%s\", \"fusion\": \"%s\", \"grid\": [%lld, %lld, %lld], "
       "\"size\": [%d, %d], \"step_vox\": %.2f, \"shading\": %s, \"early_termination\": %s, "
       "\"empty_space_skipping\": %s, \"gradient\": \"%s\", \"on_the_fly\": %s, "
-      "\"sampling\": \"%s\", "
-      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"first_ms\": %.1f, "
+      "\"sampling\": \"%s\", \"packet\": %d, "
+      "\"ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, \"kernel_ms\": %.1f, "
+      "\"first_ms\": %.1f, "
       "\"fps\": %.1f, "
       "\"Msamples\": %.2f, \"Msamples_per_s\": %.1f}",
       first ? "" : ",\n", name.c_str(), fusion_name(st.fusion), (long long)g.dims[0],
@@ -78,7 +82,8 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       st.shading ? "true" : "false", st.term_alpha <= 1 ? "true" : "false",
       st.skip_empty ? "true" : "false", gradient_method_name(st.gradient),
       st.gradient_on_the_fly ? "true" : "false", r.last_stats().images ? "images" : "buffers",
-      s.min, s.median, s.n, first_ms, 1e3 / s.median, msamples, msamples / (s.median * 1e-3));
+      r.last_stats().packet, s.min, s.median, s.n, sk.median, first_ms, 1e3 / s.median, msamples,
+      msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
 }
@@ -396,6 +401,27 @@ int main(int argc, char** argv) {
       st.tfs = {t1_tf()};
       run_case(r, st, "sri24-t1", sri.grid, o, first);
       ablations(r, st, "sri24-t1", sri.grid, o, first);
+      // One ray per work item against packets of 8 and 16 (opt-in: --only packets), shaded
+      // and unshaded, with each packet image's largest channel difference from the one-ray
+      // image of the same view.
+      if (o.only == "packets") {
+        for (bool shade : {true, false}) {
+          st.shading = shade;
+          for (int pk : {0, 8, 16}) {
+            st.packet = pk;
+            run_case(r, st, "packets", sri.grid, o, first);
+          }
+          RenderSettings a = st, b = st;
+          a.packet = 0;
+          b.packet = 16;
+          const Image ia = r.render(a), ib = r.render(b);
+          float d = 0;
+          for (size_t i = 0; i < ia.rgba.size(); ++i)
+            d = std::max(d, std::abs(ia.rgba[i] - ib.rgba[i]));
+          std::fprintf(stderr, "packets: shading %d: largest channel difference %.3g (%.2f/255)\n",
+                       int(shade), d, d * 255);
+        }
+      }
     }
     if (!o.quick && (o.only.empty() || o.only == "sri24-3ch")) {
       VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);

@@ -26,6 +26,10 @@ struct VolumeRenderer::Impl {
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
   cl::Buffer grads;
+  // The packet kernel's half4 copy of the first gradient volume, for grad_half_key.
+  cl::Buffer grads_half;
+  std::string grad_half_key;
+  float half_scale = 1;  // the factor grads_half holds the gradients times
   float gmin = 0, gmax = 0;
   // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
   // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
@@ -40,6 +44,8 @@ struct VolumeRenderer::Impl {
   bool use_images(const Setup& s, Sampling mode);
   // Creates (or reuses) the images of the property and gradient volumes.
   void prepare_images(const Setup& s);
+  // Creates (or reuses) grads_half from the first gradient volume.
+  void prepare_half_gradients();
 };
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
@@ -133,6 +139,32 @@ void VolumeRenderer::Impl::prepare_images(const Setup& s) {
   });
 }
 
+void VolumeRenderer::Impl::prepare_half_gradients() {
+  if (grad_half_key == grad_key) return;
+  // A power of two that brings the largest component to at most 2^15 (half's range ends at
+  // 65504): the directions Phong reads are unchanged by it.
+  std::vector<float> g(nvox * 4);
+  cl_guard("reading the gradient volume back",
+           [&] { device->queue().enqueueReadBuffer(grads, CL_TRUE, 0, g.size() * 4, g.data()); });
+  float big = 0;
+  for (size_t i = 0; i < g.size(); ++i)
+    if (i % 4 != 3) big = std::max(big, std::abs(g[i]));
+  int e = 0;
+  if (big > 0) std::frexp(big, &e);  // big < 2^e
+  half_scale = std::ldexp(1.0f, std::clamp(15 - e, -100, 100));
+  grads_half = device->buffer(CL_MEM_READ_WRITE, nvox * 8, "render half gradient volume");
+  cl_guard("converting gradients to half (kernels/raycast_prep.cl)", [&] {
+    cl::Kernel k = device->kernel("raycast_prep.cl", "raycast_half");
+    k.setArg(0, grads);
+    k.setArg(1, grads_half);
+    k.setArg(2, cl_long(nvox));
+    k.setArg(3, half_scale);
+    device->launch(k, cl::NDRange(nvox), cl::NullRange, "kernel raycast_half");
+    device->queue().finish();
+  });
+  grad_half_key = grad_key;
+}
+
 void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   if (s.grads == 0) return;
   // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
@@ -211,6 +243,25 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s) {
 
 }  // namespace render_detail
 
+// Rays per work item for this frame: 0 for raycast_render, else the packet kernel's width,
+// which serves one slot through its table (PF-OPP, and MF-OPP / CF-OPP, which one slot makes
+// the same), unlit or Phong with the cluster's coefficients and directional lights, from
+// precomputed gradients in buffers, and volumes its 32-bit indices reach.
+static int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
+                       size_t nvox) {
+  const RaycastParams& p = s.params;
+  const bool fits = s.slots == 1 && s.source.empty() && !images && !s.otf &&
+                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
+                    (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+                     p.fusion == VF_FUSION_CF_OPP) &&
+                    (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL) &&
+                    (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
+                    !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
+  if (!fits || st.packet == 0) return 0;
+  if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
+  return st.packet == 8 ? 8 : 16;
+}
+
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
@@ -232,48 +283,75 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  cl::Kernel k = render_detail::raycast_kernel(*m.device, s);
-  cl_guard("rendering (kernel raycast_render " + s.options + ")", [&] {
-    auto& q = m.device->queue();
-    cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof s.params,
-                                         "render parameters", &s.params);
-    cl::Buffer tf = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, s.tf.size() * 4,
-                                     "transfer-function tables", s.tf.data());
-    cl::Buffer occupancy = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, occ.size(),
-                                            "render brick occupancy", occ.data());
-    cl::Buffer out = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 16, "render image");
-    cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
-    cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
-    // Without gradients the kernel never reads them; any valid buffer will do.
-    const cl::Buffer& grads = s.grads && !s.otf ? m.grads : m.props;
-    k.setArg(0, m.props);
-    k.setArg(1, grads);
-    k.setArg(2, tf);
-    k.setArg(3, occupancy);
-    k.setArg(4, params);
-    k.setArg(5, out);
-    k.setArg(6, depth);
-    k.setArg(7, samples);
-    if (images) {
-      // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
-      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
-        k.setArg(8 + j, j < s.slots ? m.prop_images[s.params.active[j]] : m.dummy);
-      for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
-        k.setArg(8 + VF_RC_MAX_PROPS + j, j < s.grads ? m.grad_images[j] : m.dummy);
-    }
-    // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core.
-    const size_t gw = (img.width + 7) / 8 * 8, gh = (img.height + 7) / 8 * 8;
-    cl::Event ev;
-    m.device->launch(k, cl::NDRange(gw, gh), cl::NDRange(8, 8), "kernel raycast_render", &ev);
-    q.enqueueReadBuffer(out, CL_FALSE, 0, npx * 16, img.rgba.data());
-    q.enqueueReadBuffer(depth, CL_FALSE, 0, npx * 4, img.depth.data());
-    q.enqueueReadBuffer(samples, CL_TRUE, 0, npx * 4, counts.data());
-    const auto t0 = ev.getProfilingInfo<CL_PROFILING_COMMAND_START>();
-    const auto t1 = ev.getProfilingInfo<CL_PROFILING_COMMAND_END>();
-    stats_.ms = (t1 - t0) * 1e-6;
-  });
+  const int packet = packet_rays(s, settings, m.device->info(), images, m.nvox);
+  cl::Kernel k =
+      packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
+                                "-D VF_PACKET=" + std::to_string(packet) +
+                                    " -D VF_SHADING=" + std::to_string(s.params.shade_model))
+             : render_detail::raycast_kernel(*m.device, s);
+  cl_guard(
+      packet ? "rendering (kernel raycast_packet)"
+             : "rendering (kernel raycast_render " + s.options + ")",
+      [&] {
+        auto& q = m.device->queue();
+        cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                                             sizeof s.params, "render parameters", &s.params);
+        // The packet kernel reads table 0 planar (r, g, b, a rows), so an entry and the next are
+        // adjacent per channel.
+        std::vector<float> planar;
+        if (packet) {
+          planar.resize(4 * VF_TF_SIZE);
+          for (int e = 0; e < VF_TF_SIZE; ++e)
+            for (int c = 0; c < 4; ++c) planar[c * VF_TF_SIZE + e] = s.tf[e * 4 + c];
+        }
+        const std::vector<float>& table = packet ? planar : s.tf;
+        cl::Buffer tf =
+            m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, table.size() * 4,
+                             "transfer-function tables", const_cast<float*>(table.data()));
+        cl::Buffer occupancy = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, occ.size(),
+                                                "render brick occupancy", occ.data());
+        cl::Buffer out = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 16, "render image");
+        cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
+        cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
+        // Without gradients the kernel never reads them; any valid buffer will do.
+        const bool half = packet && s.grads > 0 && s.params.shade_model == VF_SHADE_PHONG;
+        if (half) m.prepare_half_gradients();
+        const cl::Buffer& grads = half ? m.grads_half : s.grads && !s.otf ? m.grads : m.props;
+        k.setArg(0, m.props);
+        k.setArg(1, grads);
+        k.setArg(2, tf);
+        k.setArg(3, occupancy);
+        k.setArg(4, params);
+        k.setArg(5, out);
+        k.setArg(6, depth);
+        k.setArg(7, samples);
+        if (packet) k.setArg(8, half ? m.half_scale : 1.0f);
+        if (images) {
+          // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
+          for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+            k.setArg(8 + j, j < s.slots ? m.prop_images[s.params.active[j]] : m.dummy);
+          for (int j = 0; j < VF_RC_MAX_PROPS; ++j)
+            k.setArg(8 + VF_RC_MAX_PROPS + j, j < s.grads ? m.grad_images[j] : m.dummy);
+        }
+        // 8x8 tiles keep neighbouring rays, which read the same voxels, on one core; a packet
+        // work item takes 4x4 or 4x2 pixels, and a group of 4x4 items 16x16 or 16x8.
+        const int tw = packet ? 4 : 1, th = packet == 16 ? 4 : packet == 8 ? 2 : 1;
+        const size_t lw = packet ? 4 : 8, lh = packet ? 4 : 8;
+        const size_t iw = (img.width + tw - 1) / tw, ih = (img.height + th - 1) / th;
+        const size_t gw = (iw + lw - 1) / lw * lw, gh = (ih + lh - 1) / lh * lh;
+        cl::Event ev;
+        m.device->launch(k, cl::NDRange(gw, gh), cl::NDRange(lw, lh),
+                         packet ? "kernel raycast_packet" : "kernel raycast_render", &ev);
+        q.enqueueReadBuffer(out, CL_FALSE, 0, npx * 16, img.rgba.data());
+        q.enqueueReadBuffer(depth, CL_FALSE, 0, npx * 4, img.depth.data());
+        q.enqueueReadBuffer(samples, CL_TRUE, 0, npx * 4, counts.data());
+        const auto t0 = ev.getProfilingInfo<CL_PROFILING_COMMAND_START>();
+        const auto t1 = ev.getProfilingInfo<CL_PROFILING_COMMAND_END>();
+        stats_.ms = (t1 - t0) * 1e-6;
+      });
   stats_.samples = 0;
   stats_.images = images;
+  stats_.packet = packet;
   for (int c : counts) stats_.samples += c;
   return img;
 }

@@ -181,6 +181,12 @@ struct RenderSettings {
   float iso = 0.5f;   ///< Iso: the surface value of each visible material's probability
   int iso_steps = 5;  ///< Iso: bisection steps refining each crossing (then a linear zero)
   Sampling sampling = Sampling::Auto;  ///< device only: buffers or 3D images
+  /// Device only: rays per work item of the packet kernel (kernels/raycast_packet.cl), which
+  /// serves the single-volume pipeline (one slot through its transfer function, emission +
+  /// absorption or Phong with directional lights, precomputed gradients, buffers). -1: 16 on
+  /// a CPU device, where one ray per work item runs in scalar code, and none elsewhere; 0:
+  /// never; 8 or 16: whenever the pipeline allows. Other pipelines cast one ray per item.
+  int packet = -1;
 };
 
 /// What a render did: samples taken and time on the device.
@@ -188,6 +194,7 @@ struct RenderStats {
   double ms = 0;
   long long samples = 0;
   bool images = false;  ///< the frame sampled 3D images (else buffers)
+  int packet = 0;       ///< rays per work item of the packet kernel (0: raycast_render)
 };
 
 /// Uploads K planar property volumes (x fastest, volume after volume) once, then renders

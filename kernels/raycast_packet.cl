@@ -1,0 +1,519 @@
+/* Ray packets for CPU devices: one work item marches a tile of VF_PACKET rays (4x4 or 4x2
+   pixels) together, every per-sample operation on a float16 / float8 of rays, so the
+   device's SIMD units run VF_PACKET rays per instruction and the latency chain of one ray
+   (sample, table entry, opacity, composite) overlaps with the others'. A GPU runs
+   kernels/raycast.cl instead, one ray per work item.
+   The packet kernel covers the single-volume pipeline, a user's plain `render t1.nii.gz`
+   and VTK's scene: one property slot through its 1D transfer function (PF-OPP; MF-OPP and
+   CF-OPP are the same with one slot), emission + absorption or Phong with the cluster's
+   coefficients and directional lights, precomputed gradients, buffers. It computes what
+   raycast_render computes with that variant, sample for sample in the same order: the same
+   segments, skips, opacity correction and early termination (the render tests compare both
+   with the reference). Lanes whose ray has ended ride along masked.
+     -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG */
+#ifndef VF_PACKET
+#define VF_PACKET 16
+#endif
+#include "common/occupancy.h"
+#include "common/raycast_shared.h"
+
+#define VF_CAT2(a, b) a##b
+#define VF_CAT(a, b) VF_CAT2(a, b)
+typedef VF_CAT(float, VF_PACKET) vfloat;
+typedef VF_CAT(int, VF_PACKET) vint;
+#define vf_cvt_f VF_CAT(convert_float, VF_PACKET)
+#define vf_cvt_i VF_CAT(convert_int, VF_PACKET) /* rounds toward zero, as a C cast does */
+#define vf_as_f VF_CAT(as_float, VF_PACKET)
+#define vf_as_i VF_CAT(as_int, VF_PACKET)
+#if VF_PACKET == 16
+#define VF_TILE_W 4
+#define VF_TILE_H 4
+#define VF_LANES(F, i)                                                                      \
+  F(i.s0), F(i.s1), F(i.s2), F(i.s3), F(i.s4), F(i.s5), F(i.s6), F(i.s7), F(i.s8), F(i.s9), \
+      F(i.sa), F(i.sb), F(i.sc), F(i.sd), F(i.se), F(i.sf)
+#elif VF_PACKET == 8
+#define VF_TILE_W 4
+#define VF_TILE_H 2
+#define VF_LANES(F, i) F(i.s0), F(i.s1), F(i.s2), F(i.s3), F(i.s4), F(i.s5), F(i.s6), F(i.s7)
+#else
+#error "VF_PACKET: 16 or 8 rays per work item"
+#endif
+/* Lane-wise access for the per-ray setup, the gradient fetch and the output. */
+typedef union {
+  vfloat v;
+  float s[VF_PACKET];
+} VfLanesF;
+typedef union {
+  vint v;
+  int s[VF_PACKET];
+} VfLanesI;
+
+/* Whether some lane of a mask (0 or -1 per lane) is set: halving ORs. PoCL's any() tests
+   the lanes one by one, a branch each, and took a tenth of the loop. */
+VF_FN int vfp_any(vint m) {
+#if VF_PACKET == 16
+  const int8 h = m.lo | m.hi;
+#else
+  const int8 h = m;
+#endif
+  const int4 q = h.lo | h.hi;
+  const int2 d = q.lo | q.hi;
+  return (d.x | d.y) != 0;
+}
+
+/* --- Lane-wise versions of portable.h's helpers, with the same operations --- */
+VF_FN vfloat vfp_min(vfloat a, vfloat b) {
+  return select(b, a, a < b);
+}
+VF_FN vfloat vfp_max(vfloat a, vfloat b) {
+  return select(b, a, a > b);
+}
+VF_FN vfloat vfp_clamp01(vfloat v) {
+  return vfp_min(vfp_max(v, (vfloat)0.0f), (vfloat)1.0f);
+}
+VF_FN vfloat vfp_floor(vfloat x) {
+  const vfloat t = vf_cvt_f(vf_cvt_i(x));
+  return select(t, t - 1.0f, t > x);
+}
+VF_FN vfloat vfp_log2(vfloat x) {
+  const vint bits = vf_as_i(x);
+  const vfloat e = vf_cvt_f(((bits >> 23) & 255) - 127);
+  const vfloat m = vf_as_f((bits & 0x007fffff) | 0x3f800000) - 1.0f;
+  const vfloat p =
+      1.4426932f +
+      m * (-0.72116221f +
+           m * (0.47770163f +
+                m * (-0.33923252f + m * (0.21556228f + m * (-0.096044578f + m * 0.020483472f)))));
+  return e + m * p;
+}
+VF_FN vfloat vfp_exp2(vfloat y) {
+  y = vfp_max(y, (vfloat)-126.0f);
+  const vfloat fi = vfp_floor(y), f = y - fi;
+  const vfloat p =
+      0.9999999f +
+      f * (0.69315462f +
+           f * (0.24014079f + f * (0.055863258f + f * (0.0089462249f + f * 0.0018951086f))));
+  return p * vf_as_f((vf_cvt_i(fi) + 127) << 23);
+}
+/* vf_correct_alpha lane-wise. */
+VF_FN vfloat vfp_correct_alpha(vfloat alpha, vfloat length_ratio) {
+  const vfloat a = vfp_clamp01(alpha);
+  const vfloat c = 1.0f - vfp_exp2(length_ratio * vfp_log2(1.0f - a));
+  return select(select(c, (vfloat)1.0f, a >= 1.0f), (vfloat)0.0f, ~(a > 0.0f));
+}
+
+/* --- Gathers: one element per lane at that lane's index --- */
+VF_FN vfloat vfp_gather(const __global float* b, vint i) {
+#define VF_LD(k) b[k]
+  return (vfloat)(VF_LANES(VF_LD, i));
+#undef VF_LD
+}
+/* Each lane's pair b[i], b[i + 1] (lo, hi): 64-bit gathers, half the elements of two
+   32-bit gathers. vload2 needs only the floats' alignment. */
+typedef union {
+  float2 lane[VF_PACKET];
+  float16 row[VF_PACKET / 8];
+} VfLanes2;
+VF_FN void vfp_gather2(const __global float* b, vint i, vfloat* lo, vfloat* hi) {
+  VfLanes2 u;
+#define VF_LD(k, c) u.lane[k] = vload2(0, b + i.c);
+  VF_LD(0, s0)
+  VF_LD(1, s1) VF_LD(2, s2) VF_LD(3, s3) VF_LD(4, s4) VF_LD(5, s5) VF_LD(6, s6) VF_LD(7, s7)
+#if VF_PACKET == 16
+      VF_LD(8, s8) VF_LD(9, s9) VF_LD(10, sa) VF_LD(11, sb) VF_LD(12, sc) VF_LD(13, sd)
+          VF_LD(14, se) VF_LD(15, sf)* lo = (vfloat)(u.row[0].even, u.row[1].even);
+  *hi = (vfloat)(u.row[0].odd, u.row[1].odd);
+#else
+      * lo = u.row[0].even;
+  *hi = u.row[0].odd;
+#endif
+#undef VF_LD
+}
+VF_FN vint vfp_gather_occ(const __global uchar* b, vint i) {
+#define VF_LD(k) (int)b[k]
+  return (vint)(VF_LANES(VF_LD, i));
+#undef VF_LD
+}
+
+/* --- Empty-space skipping (occupancy.h) lane-wise --- */
+VF_FN vint vfp_brick_index(__constant const RaycastParams* p, vfloat x, vfloat y, vfloat z) {
+  const float ib = 1.0f / (float)p->brick;
+  const vint bx = clamp(vf_cvt_i(vfp_floor(x * ib)), 0, p->bdims[0] - 1);
+  const vint by = clamp(vf_cvt_i(vfp_floor(y * ib)), 0, p->bdims[1] - 1);
+  const vint bz = clamp(vf_cvt_i(vfp_floor(z * ib)), 0, p->bdims[2] - 1);
+  return bx + p->bdims[0] * (by + p->bdims[1] * bz);
+}
+/* One axis of vf_brick_exit: t where the ray leaves the brick slab along it (no limit on an
+   axis the ray runs parallel to, inv = 0). */
+VF_FN vfloat vfp_slab_exit(float b, float ib, vfloat pos, vfloat o, vfloat inv) {
+  const vfloat lo = vfp_floor(pos * ib) * b;
+  const vfloat edge = select(lo, lo + b, inv > 0.0f);
+  return select((edge - o) * inv, (vfloat)3.0e38f, inv == 0.0f);
+}
+
+/* The rays of one packet: constants per lane. */
+typedef struct {
+  vfloat ox, oy, oz, dx, dy, dz;         /* voxel-space origin and direction */
+  vfloat ix, iy, iz;                     /* 1 / direction, 0 on parallel axes */
+  vfloat t0, t1, dt, inv_dt, vx, vy, vz; /* segments; unit vector toward the viewer (world) */
+  /* Phong's unit half vector between each light and the viewer (0 where they are opposite),
+     constant along a ray with directional lights */
+  vfloat hx[VF_RC_MAX_LIGHTS], hy[VF_RC_MAX_LIGHTS], hz[VF_RC_MAX_LIGHTS];
+} VfPacket;
+
+/* Phong (shading.h's vf_phong) lane-wise with the cluster's coefficients. */
+VF_FN void vfp_phong(__constant const RaycastParams* p, vfloat* r, vfloat* g, vfloat* b, vfloat gx,
+                     vfloat gy, vfloat gz, float flat_len, const VfPacket* q) {
+  const vfloat len2 = gx * gx + gy * gy + gz * gz, inv = native_rsqrt(len2);
+  const vint flat = ~(len2 > flat_len * flat_len); /* |g| <= 1e-20 in the gradients' units */
+  vfloat nx = select(gx * inv, q->vx, flat), ny = select(gy * inv, q->vy, flat),
+         nz = select(gz * inv, q->vz, flat);
+  const vint back = nx * q->vx + ny * q->vy + nz * q->vz < 0.0f;
+  nx = select(nx, -nx, back);
+  ny = select(ny, -ny, back);
+  nz = select(nz, -nz, back);
+  vfloat cr = p->ka * *r, cg = p->ka * *g, cb = p->ka * *b;
+  for (int l = 0; l < p->lights; ++l) {
+    const float Lx = p->light_dir[l][0], Ly = p->light_dir[l][1], Lz = p->light_dir[l][2];
+    const vfloat diff = p->kd * vfp_max(nx * Lx + ny * Ly + nz * Lz, (vfloat)0.0f);
+    const vfloat nh = vfp_max(nx * q->hx[l] + ny * q->hy[l] + nz * q->hz[l], (vfloat)0.0f);
+    /* vf_pow_shininess: repeated squaring for a whole shininess up to 1024 */
+    const float s = p->shininess;
+    const int e0 = (int)s;
+    vfloat pw;
+    if ((float)e0 != s || e0 < 0 || e0 > 1024) {
+      pw = select((vfloat)0.0f, vfp_exp2(s * vfp_log2(nh)), nh > 0.0f);
+    } else {
+      vfloat base = nh;
+      pw = (vfloat)1.0f;
+      for (int e = e0; e > 0; e >>= 1) {
+        if (e & 1) pw *= base;
+        base *= base;
+      }
+    }
+    const vfloat spec = p->ks * pw;
+    cr += p->light_col[l][0] * (diff * *r + spec);
+    cg += p->light_col[l][1] * (diff * *g + spec);
+    cb += p->light_col[l][2] * (diff * *b + spec);
+  }
+  *r = vfp_clamp01(cr);
+  *g = vfp_clamp01(cg);
+  *b = vfp_clamp01(cb);
+}
+
+/* The gradient (gx, gy, gz) of every lane, trilinear from the half4 volume
+   (kernels/raycast_prep.cl's raycast_half) with vf_lerp4's blends: a row's two corners are
+   one 16-byte load. Lane by lane (every lane's corner index is a valid voxel; the caller
+   masks the lanes it does not use). 32-bit gathers of half pairs, a plane per component,
+   were slower on PoCL (65.7 against 54.8 ms a frame). */
+VF_FN float4 vfp_lerp_half4(const __global half* grads, int at, int sy, int sz, float fx, float fy,
+                            float fz) {
+  /* y and z first on both x corners at once (8 floats), then x */
+  const __global half* b = grads + (long)at * 4;
+  const float8 r00 = vload_half8(0, b), r10 = vload_half8(0, b + sy * 4);
+  const float8 r01 = vload_half8(0, b + sz * 4), r11 = vload_half8(0, b + (sz + sy) * 4);
+  const float8 c = mix(mix(r00, r10, fy), mix(r01, r11, fy), fz);
+  return mix(c.lo, c.hi, fx);
+}
+/* The lanes' float4 results to three vectors: through private memory, then shuffles. */
+typedef union {
+  float4 lane[VF_PACKET];
+  float16 row[VF_PACKET / 4];
+} VfLanes4;
+VF_FN void vfp_gradients(const __global half* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
+                         vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz) {
+  VfLanes4 u;
+#define VF_G(k, c) u.lane[k] = vfp_lerp_half4(grads, at.c, sy, sz, fx.c, fy.c, fz.c);
+  VF_G(0, s0)
+  VF_G(1, s1) VF_G(2, s2) VF_G(3, s3) VF_G(4, s4) VF_G(5, s5) VF_G(6, s6) VF_G(7, s7)
+#if VF_PACKET == 16
+      VF_G(8, s8) VF_G(9, s9) VF_G(10, sa) VF_G(11, sb) VF_G(12, sc) VF_G(13, sd) VF_G(14, se)
+          VF_G(15, sf)
+#endif
+#undef VF_G
+              const float16 r0 = u.row[0],
+                            r1 = u.row[1];
+#if VF_PACKET == 16
+  const float16 r2 = u.row[2], r3 = u.row[3];
+  *gx = (vfloat)(r0.s048c, r1.s048c, r2.s048c, r3.s048c);
+  *gy = (vfloat)(r0.s159d, r1.s159d, r2.s159d, r3.s159d);
+  *gz = (vfloat)(r0.s26ae, r1.s26ae, r2.s26ae, r3.s26ae);
+#else
+  *gx = (vfloat)(r0.s048c, r1.s048c);
+  *gy = (vfloat)(r0.s159d, r1.s159d);
+  *gz = (vfloat)(r0.s26ae, r1.s26ae);
+#endif
+}
+
+/* vf_clip_range lane-wise on one axis: narrows [tn, tf] to the slab lo..hi; a lane running
+   parallel to it keeps its range and is marked `out` when it lies outside. */
+VF_FN void vfp_clip_axis(float lo, float hi, vfloat o, vfloat d, vfloat* tn, vfloat* tf,
+                         vint* out) {
+  const vint par = fabs(d) < 1e-12f;
+  *out |= par & ((o < lo) | (o > hi));
+  const vfloat inv = 1.0f / d;
+  const vfloat ta = (lo - o) * inv, tb = (hi - o) * inv;
+  const vint swap = ta > tb;
+  *tn = select(vfp_max(*tn, select(ta, tb, swap)), *tn, par);
+  *tf = select(vfp_min(*tf, select(tb, ta, swap)), *tf, par);
+}
+VF_FN vint vfp_clip_range(const float* lo, const float* hi, vfloat ox, vfloat oy, vfloat oz,
+                          vfloat dx, vfloat dy, vfloat dz, vfloat* t0, vfloat* t1) {
+  vfloat tn = 0.0f, tf = 3.0e38f;
+  vint out = 0;
+  vfp_clip_axis(lo[0], hi[0], ox, dx, &tn, &tf, &out);
+  vfp_clip_axis(lo[1], hi[1], oy, dy, &tn, &tf, &out);
+  vfp_clip_axis(lo[2], hi[2], oz, dz, &tn, &tf, &out);
+  *t0 = tn;
+  *t1 = tf;
+  return ~out & (tn < tf);
+}
+/* 1 / d, 0 on an axis the ray runs parallel to (vf_inverse_dir). */
+VF_FN vfloat vfp_inverse(vfloat d) {
+  return select(1.0f / d, (vfloat)0.0f, fabs(d) < 1e-12f);
+}
+
+/* The packet's rays, lane k at pixel (tx + k % VF_TILE_W, ty + k / VF_TILE_W): vf_ray_setup
+   lane-wise (camera ray, clipped to the volume box, segments, the first and last that may be
+   occupied), the same operations in the same order, without contraction where the scalar
+   code's products and sums sit in separate helpers. [first, last) is empty for a lane outside
+   the image or whose ray misses the volume or every occupied brick. */
+VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket* q, vint* first,
+                     vint* last) {
+#pragma OPENCL FP_CONTRACT OFF
+#if VF_PACKET == 16
+  const vint lx = (vint)(0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3);
+  const vint ly = (vint)(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
+#else
+  const vint lx = (vint)(0, 1, 2, 3, 0, 1, 2, 3), ly = (vint)(0, 0, 0, 0, 1, 1, 1, 1);
+#endif
+  const vint px = tx + lx, py = ty + ly;
+  /* vf_camera_ray */
+  const vfloat u = 2.0f * (vf_cvt_f(px) + 0.5f) / (float)p->width - 1.0f;
+  const vfloat v = 1.0f - 2.0f * (vf_cvt_f(py) + 0.5f) / (float)p->height;
+  const vfloat ofx = p->right[0] * u + p->up[0] * v, ofy = p->right[1] * u + p->up[1] * v,
+               ofz = p->right[2] * u + p->up[2] * v;
+  const float ortho = (float)p->ortho, persp = 1.0f - ortho;
+  const vfloat wox = p->eye[0] + ofx * ortho, woy = p->eye[1] + ofy * ortho,
+               woz = p->eye[2] + ofz * ortho;
+  vfloat wdx = p->forward[0] + ofx * persp, wdy = p->forward[1] + ofy * persp,
+         wdz = p->forward[2] + ofz * persp;
+  {
+#pragma OPENCL FP_CONTRACT ON
+    const vfloat len = native_sqrt(wdx * wdx + wdy * wdy + wdz * wdz); /* vf_length */
+    const vfloat inv = 1.0f / len;
+    wdx *= inv;
+    wdy *= inv;
+    wdz *= inv;
+    /* vf_xform with w2v: a point (w = 1) and a direction (w = 0) */
+    __constant const float* m = p->w2v;
+    q->ox = m[0] * wox + m[1] * woy + m[2] * woz + m[3];
+    q->oy = m[4] * wox + m[5] * woy + m[6] * woz + m[7];
+    q->oz = m[8] * wox + m[9] * woy + m[10] * woz + m[11];
+    q->dx = m[0] * wdx + m[1] * wdy + m[2] * wdz;
+    q->dy = m[4] * wdx + m[5] * wdy + m[6] * wdz;
+    q->dz = m[8] * wdx + m[9] * wdy + m[10] * wdz;
+  }
+  q->vx = -wdx, q->vy = -wdy, q->vz = -wdz;
+  for (int l = 0; l < p->lights; ++l) {
+#pragma OPENCL FP_CONTRACT ON
+    const vfloat hx = p->light_dir[l][0] + q->vx, hy = p->light_dir[l][1] + q->vy,
+                 hz = p->light_dir[l][2] + q->vz;
+    const vfloat hl = native_sqrt(hx * hx + hy * hy + hz * hz);
+    const vint some = hl > 1e-20f;
+    const vfloat inv = 1.0f / hl;
+    q->hx[l] = select((vfloat)0.0f, hx * inv, some);
+    q->hy[l] = select((vfloat)0.0f, hy * inv, some);
+    q->hz[l] = select((vfloat)0.0f, hz * inv, some);
+  }
+  /* vf_clip_box */
+  const float lo[3] = {-0.5f, -0.5f, -0.5f};
+  const float hi[3] = {(float)p->dims[0] - 0.5f, (float)p->dims[1] - 0.5f,
+                       (float)p->dims[2] - 0.5f};
+  vint alive = (px < p->width) & (py < p->height) &
+               vfp_clip_range(lo, hi, q->ox, q->oy, q->oz, q->dx, q->dy, q->dz, &q->t0, &q->t1);
+  vfloat vox_per_mm;
+  {
+#pragma OPENCL FP_CONTRACT ON
+    vox_per_mm = native_sqrt(q->dx * q->dx + q->dy * q->dy + q->dz * q->dz);
+  }
+  q->dt = p->step_vox / vox_per_mm;
+  q->inv_dt = 1.0f / q->dt;
+  q->ix = vfp_inverse(q->dx), q->iy = vfp_inverse(q->dy), q->iz = vfp_inverse(q->dz);
+  const vint steps = vf_cvt_i(ceil((q->t1 - q->t0) / q->dt));
+  vint i = 0, end = steps;
+  if (p->brick > 0) { /* vf_occupied_segments */
+    const float olo[3] = {p->occ_lo[0], p->occ_lo[1], p->occ_lo[2]};
+    const float ohi[3] = {p->occ_hi[0], p->occ_hi[1], p->occ_hi[2]};
+    vfloat a, b;
+    alive &= vfp_clip_range(olo, ohi, q->ox, q->oy, q->oz, q->dx, q->dy, q->dz, &a, &b);
+    i = vf_cvt_i(vfp_max(vfp_floor((a - q->t0) / q->dt - 0.5f), (vfloat)0.0f));
+    end = vf_cvt_i(vfp_min(vfp_floor((b - q->t0) / q->dt + 0.5f) + 2.0f, vf_cvt_f(steps)));
+  }
+  /* A lane without a ray samples nothing and keeps finite values. */
+  const vfloat zero = 0.0f;
+  q->ox = select(zero, q->ox, alive), q->oy = select(zero, q->oy, alive);
+  q->oz = select(zero, q->oz, alive), q->dx = select(zero, q->dx, alive);
+  q->dy = select(zero, q->dy, alive), q->dz = select(zero, q->dz, alive);
+  q->ix = select(zero, q->ix, alive), q->iy = select(zero, q->iy, alive);
+  q->iz = select(zero, q->iz, alive), q->t0 = select(zero, q->t0, alive);
+  q->t1 = select(zero, q->t1, alive), q->dt = select(zero, q->dt, alive);
+  q->inv_dt = select(zero, q->inv_dt, alive);
+  *first = select((vint)0, i, alive);
+  *last = select((vint)0, end, alive);
+}
+
+/* Per-frame constants of the march. */
+typedef struct {
+  int sx, sy, sz;       /* index steps to the upper corners */
+  float mx, my, mz;     /* the last voxel index per axis */
+  float cx, cy, cz;     /* the last lower-corner index per axis */
+  float lo, scale;      /* table 0's range */
+  float inv_ref, b, ib; /* 1 / ref_mm, brick edge and its reciprocal */
+} VfConsts;
+/* Where each lane's march stands. */
+typedef struct {
+  vint i, last, live; /* next segment, end, the ray goes on */
+  vfloat occ_end;     /* where the ray leaves the brick last found occupied */
+} VfMarchState;
+/* The segments a packet takes in one step: lanes in `take`, their segment bounds and
+   middle, trilinear corner and weights, and the sampled value. */
+typedef struct {
+  vint take, at;
+  vfloat ta, tb, tm, fx, fy, fz, v;
+} VfTaken;
+
+/* One step of every live lane (vf_march_step up to the sample): a lane entering an empty
+   brick jumps to the first segment past it and takes nothing; the others take segment i,
+   sampled at its middle, and move on to i + 1. */
+VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* vol,
+                       const __global uchar* occ, const VfConsts* c, const VfPacket* q,
+                       VfMarchState* st) {
+  VfTaken t;
+  t.ta = q->t0 + vf_cvt_f(st->i) * q->dt;
+  t.tb = vfp_min(t.ta + q->dt, q->t1);
+  t.tm = 0.5f * (t.ta + t.tb);
+  const vfloat x = q->ox + q->dx * t.tm, y = q->oy + q->dy * t.tm, z = q->oz + q->dz * t.tm;
+  t.take = st->live;
+  if (p->brick > 0) {
+    /* A brick is looked up once per entry (vf_march_step). */
+    const vint look = st->live & ~(t.tm < st->occ_end);
+    if (vfp_any(look)) {
+      const vfloat exit = vfp_min(vfp_min(vfp_slab_exit(c->b, c->ib, x, q->ox, q->ix),
+                                          vfp_slab_exit(c->b, c->ib, y, q->oy, q->iy)),
+                                  vfp_slab_exit(c->b, c->ib, z, q->oz, q->iz));
+      const vint o = vfp_gather_occ(occ, vfp_brick_index(p, x, y, z));
+      st->occ_end = select(st->occ_end, exit, look & (o != 0));
+      const vint empty = look & (o == 0);
+      const vint next = -vf_cvt_i(vfp_floor((q->t0 - exit) * q->inv_dt + 0.5f));
+      st->i = select(st->i, max(st->i, next - 1) + 1, empty);
+      st->live = select(st->live, st->i < st->last, empty);
+      t.take = st->live & ~empty;
+    }
+  }
+  /* vf_lerp_at: clamped position, lower corner, weights */
+  const vfloat px = vfp_min(vfp_max(x, (vfloat)0.0f), (vfloat)c->mx),
+               py = vfp_min(vfp_max(y, (vfloat)0.0f), (vfloat)c->my),
+               pz = vfp_min(vfp_max(z, (vfloat)0.0f), (vfloat)c->mz);
+  const vint x0 = vf_cvt_i(vfp_min(px, (vfloat)c->cx)), y0 = vf_cvt_i(vfp_min(py, (vfloat)c->cy)),
+             z0 = vf_cvt_i(vfp_min(pz, (vfloat)c->cz));
+  t.fx = px - vf_cvt_f(x0);
+  t.fy = py - vf_cvt_f(y0);
+  t.fz = pz - vf_cvt_f(z0);
+  t.at = x0 + y0 * c->sy + z0 * c->sz;
+  /* vf_lerp of the property */
+  vfloat v000, v100, v010, v110, v001, v101, v011, v111;
+  vfp_gather2(vol, t.at, &v000, &v100);
+  vfp_gather2(vol, t.at + c->sy, &v010, &v110);
+  vfp_gather2(vol, t.at + c->sz, &v001, &v101);
+  vfp_gather2(vol, t.at + c->sz + c->sy, &v011, &v111);
+  const vfloat c00 = v000 + t.fx * (v100 - v000), c10 = v010 + t.fx * (v110 - v010);
+  const vfloat c01 = v001 + t.fx * (v101 - v001), c11 = v011 + t.fx * (v111 - v011);
+  const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
+  t.v = c0 + t.fz * (c1 - c0);
+  st->i = select(st->i, st->i + 1, t.take);
+  st->live = select(st->live, st->i < st->last, t.take);
+  return t;
+}
+
+__kernel void raycast_packet(__global const float* props, __global const half* grads,
+                             __global const float* tf, __global const uchar* occ,
+                             __constant RaycastParams* p, __global float4* out,
+                             __global float* depth, __global int* samples,
+                             float gscale /* the gradients' factor (raycast_half) */) {
+  const int tx = get_global_id(0) * VF_TILE_W, ty = get_global_id(1) * VF_TILE_H;
+  VfPacket q;
+  vint first, last;
+  vfp_setup(p, tx, ty, &q, &first, &last);
+  VfConsts c;
+  c.sx = 1; /* dims[0] > 1: an x pair is adjacent */
+  c.sy = p->dims[0];
+  c.sz = p->dims[0] * p->dims[1];
+  c.mx = (float)(p->dims[0] - 1), c.my = (float)(p->dims[1] - 1), c.mz = (float)(p->dims[2] - 1);
+  c.cx = vf_max(c.mx - 1.0f, 0.0f), c.cy = vf_max(c.my - 1.0f, 0.0f);
+  c.cz = vf_max(c.mz - 1.0f, 0.0f);
+  c.lo = p->tf_range[0][0], c.scale = p->tf_range[0][1], c.inv_ref = 1.0f / p->ref_mm;
+  c.b = (float)p->brick, c.ib = 1.0f / c.b;
+  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+  const __global float* vol = props + p->active[0] * nvox;
+  VfMarchState st;
+  st.i = first;
+  st.last = last;
+  st.live = st.i < st.last;
+  st.occ_end = -HUGE_VALF;
+  vint n = 0;
+  vfloat ar = 0.0f, ag = 0.0f, ab = 0.0f, aa = 0.0f, z = HUGE_VALF;
+  while (vfp_any(st.live)) {
+    VfTaken cur = vfp_take(p, vol, occ, &c, &q, &st);
+    if (vfp_any(cur.take)) {
+      /* vf_tf_lookup of table 0: opacity first; colour only when some lane is visible */
+      const vfloat tx_ =
+          vfp_min(vfp_max((cur.v - c.lo) * c.scale, (vfloat)0.0f), (vfloat)(VF_TF_SIZE - 1));
+      const vint e = vf_cvt_i(vfp_min(tx_, (vfloat)(VF_TF_SIZE - 2)));
+      const vfloat f = tx_ - vf_cvt_f(e);
+      vfloat a0, a1;
+      vfp_gather2(tf + 3 * VF_TF_SIZE, e, &a0, &a1);
+      const vfloat a = a0 + f * (a1 - a0);
+      const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
+      const vint vis = cur.take & (a > 0.0f);
+      vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f;
+      if (vfp_any(vis)) {
+        vfloat r0, r1, g0, g1, b0, b1;
+        vfp_gather2(tf, e, &r0, &r1);
+        vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
+        vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
+        cr = r0 + f * (r1 - r0);
+        cg = g0 + f * (g1 - g0);
+        cb = b0 + f * (b1 - b0);
+#if VF_SHADING == VF_SHADE_PHONG
+        vfloat gx, gy, gz;
+        vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz);
+        /* the precomputed gradients are in world units, as raycast_render's */
+        vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, 1e-20f * gscale, &q);
+#endif
+      }
+      /* vf_composite on the lanes that sampled */
+      const vfloat w = select((vfloat)0.0f, (1.0f - aa) * alpha, cur.take);
+      ar += w * cr;
+      ag += w * cg;
+      ab += w * cb;
+      aa += w;
+      n -= cur.take; /* a true lane is -1 */
+      z = select(z, cur.tm, cur.take & (z == HUGE_VALF) & (aa >= p->depth_alpha));
+      const vint opaque = cur.take & (aa >= p->term_alpha); /* early ray termination */
+      st.live &= ~opaque;
+    }
+  }
+  VfLanesF R, G, B, A, Zd;
+  VfLanesI N;
+  R.v = ar, G.v = ag, B.v = ab, A.v = aa, Zd.v = z, N.v = n;
+  for (int k = 0; k < VF_PACKET; ++k) {
+    const int px = tx + k % VF_TILE_W, py = ty + k / VF_TILE_W;
+    if (px >= p->width || py >= p->height) continue;
+    const VfRgba fin = vf_finish(p, vf_rgba(R.s[k], G.s[k], B.s[k], A.s[k]));
+    const int at = py * p->width + px;
+    out[at] = (float4)(fin.r, fin.g, fin.b, fin.a);
+    depth[at] = Zd.s[k];
+    samples[at] = N.s[k];
+  }
+}
