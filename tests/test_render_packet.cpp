@@ -1,0 +1,178 @@
+// Ray packets (kernels/raycast_packet.cl) against the scalar reference and the one-ray kernel
+// (kernels/raycast.cl), and which pipelines they serve.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include "render_test_util.hpp"
+#include "test_util.hpp"
+#include "voxfuse/decision.hpp"
+#include "voxfuse/device.hpp"
+#include "voxfuse/render.hpp"
+#include "voxfuse/study.hpp"
+
+using namespace voxfuse;
+using voxfuse::test::expect_close;
+using voxfuse::test::small_view;
+
+namespace {
+
+// The single-volume scene of the packet kernel: one blob (values in [0, 1]) through a ramp.
+RenderSettings one_volume(float scale = 1) {
+  RenderSettings st = small_view();
+  st.fusion = Fusion::PF_OPP;
+  st.tfs = {{{{0.1f * scale, {0, 0, 0, 0}},
+              {0.5f * scale, {1, 0.4f, 0.2f, 0.3f}},
+              {1.0f * scale, {1, 1, 0.9f, 0.9f}}}}};
+  return st;
+}
+
+std::vector<float> scaled(std::vector<float> v, float s) {
+  for (float& x : v) x *= s;
+  return v;
+}
+
+// The packet image, its counts and depth against the one-ray kernel's and the reference's.
+void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSettings st,
+                           int packet) {
+  st.packet = 0;
+  const Image one = r.render(st);
+  const long long one_samples = r.last_stats().samples;
+  ASSERT_EQ(r.last_stats().packet, 0);
+  st.packet = packet;
+  const Image pk = r.render(st);
+  ASSERT_EQ(r.last_stats().packet, packet);
+  // The same segments, skips and terminations: the same samples and first-opaque depths.
+  EXPECT_EQ(r.last_stats().samples, one_samples);
+  size_t depth_off = 0;
+  for (size_t i = 0; i < pk.depth.size(); ++i)
+    if (!(pk.depth[i] == one.depth[i] || std::fabs(pk.depth[i] - one.depth[i]) < 1e-4f))
+      ++depth_off;
+  EXPECT_EQ(depth_off, 0u);
+  expect_close(pk, one);
+  expect_close(pk, render_reference(sc.grid, sc.planar, 1, st));
+}
+
+}  // namespace
+
+TEST(RenderPacket, MatchesOneRayKernelAndReference) {
+  const test::Blobs sc = test::blob_scene(1, 7.5);  // reaches the faces: clamped borders
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  for (int packet : {16, 8})
+    for (bool shade : {true, false})
+      for (bool ortho : {false, true})
+        for (bool skip : {true, false}) {
+          RenderSettings st = one_volume();
+          st.width = 37;  // not a multiple of the 4x4 / 4x2 tiles
+          st.height = 29;
+          st.shading = shade;
+          st.camera.orthographic = ortho;
+          st.skip_empty = skip;
+          if (ortho) {  // two lights, one from behind, and a whole shininess not 2^k
+            st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+            st.shininess = 13;
+          } else {
+            st.shininess = 7.5f;  // not whole: exp2(s log2 x)
+          }
+          SCOPED_TRACE("packet " + std::to_string(packet) + " shading " + std::to_string(shade) +
+                       " ortho " + std::to_string(ortho) + " skip " + std::to_string(skip));
+          expect_packet_matches(r, sc, st, packet);
+        }
+}
+
+TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
+  // With one slot MF-OPP and CF-OPP reduce to PF-OPP, and proportional to max.
+  const test::Blobs sc = test::blob_scene(1);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  for (Fusion f : {Fusion::MF_OPP, Fusion::CF_OPP, Fusion::PF_OPP})
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional}) {
+      RenderSettings st = one_volume();
+      st.fusion = f;
+      st.decision = d;
+      SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d));
+      expect_packet_matches(r, sc, st, 16);
+    }
+}
+
+TEST(RenderPacket, HalfGradientsKeepLargeAndSmallValues) {
+  // The packet kernel reads the gradients as halves times a power of two: values of 1e8 (far
+  // past half's 65504) and 1e-7 (below its normal range) shade as the reference does.
+  const test::Blobs sc = test::blob_scene(1);
+  for (float s : {1e8f, 1e-7f}) {
+    test::Blobs big = sc;
+    big.planar = scaled(sc.planar, s);
+    VolumeRenderer r(Device::open(), big.grid, big.planar, 1);
+    RenderSettings st = one_volume(s);
+    st.ks = 0.6f;  // a strong highlight, where a wrong normal shows most
+    SCOPED_TRACE("scale " + std::to_string(s));
+    expect_packet_matches(r, big, st, 16);
+  }
+}
+
+TEST(RenderPacket, ServesOnlyItsPipeline) {
+  auto device = Device::open();
+  const test::Blobs sc = test::blob_scene(1), three = test::blob_scene(3);
+  VolumeRenderer one(device, sc.grid, sc.planar, 1), multi(device, three.grid, three.planar, 3);
+  const int automatic = device->info().type == "cpu" ? 16 : 0;
+  RenderSettings st = one_volume();
+  one.render(st);
+  EXPECT_EQ(one.last_stats().packet, automatic) << "auto: 16 on a CPU, none elsewhere";
+  st.packet = 0;
+  one.render(st);
+  EXPECT_EQ(one.last_stats().packet, 0);
+  // What the packet kernel does not do goes to raycast_render, even when asked for packets.
+  const auto expect_one_ray = [&](VolumeRenderer& r, RenderSettings s, const char* what) {
+    s.packet = 16;
+    r.render(s);
+    EXPECT_EQ(r.last_stats().packet, 0) << what;
+  };
+  RenderSettings s = one_volume();
+  s.lights = {Light{{0, 0, 1}, {1, 1, 1}, true, {0, 0, 10}}};
+  expect_one_ray(one, s, "point light");
+  s = one_volume();
+  s.attenuation = {1, 0.01f, 0};
+  expect_one_ray(one, s, "attenuation");
+  s = one_volume();
+  s.depth_cue = 0.5f;
+  expect_one_ray(one, s, "depth cueing");
+  s = one_volume();
+  s.gradient_on_the_fly = true;
+  expect_one_ray(one, s, "gradients on the fly");
+  s = one_volume();
+  s.model = ShadingModel::EmissionOnly;
+  expect_one_ray(one, s, "emission only");
+  s = one_volume();
+  s.model = ShadingModel::Hybrid;
+  expect_one_ray(one, s, "hybrid");
+  s = one_volume();
+  s.fusion = Fusion::Composed;
+  s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};
+  expect_one_ray(one, s, "composed");
+  s = one_volume();
+  s.decision = Decision::Expression;
+  s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);
+  expect_one_ray(one, s, "expression");
+  s = one_volume();
+  s.tfs = {s.tfs[0], s.tfs[0], s.tfs[0]};
+  expect_one_ray(multi, s, "three channels");
+  // A volume one voxel thick along an axis has no x (or y, z) pair.
+  const Grid flat = test::make_grid({12, 10, 1}, {1, 1, 1});
+  VolumeRenderer thin(device, flat, std::vector<float>(flat.voxels(), 0.7f), 1);
+  expect_one_ray(thin, one_volume(), "one-voxel axis");
+}
+
+TEST(RenderPacket, Sri24T1MatchesOneRayKernel) {
+  // The VTK scene's volume (bench_render's sri24-t1) at 96x96.
+  const std::string dir = test::data_dir() + "/sri24";
+  if (!std::filesystem::exists(dir + "/spgr.nii.gz"))
+    GTEST_SKIP() << dir << "/spgr.nii.gz not found: SRI24 packet test skipped";
+  const Study sri = load_study({dir + "/spgr.nii.gz"});
+  test::Blobs sc{sri.grid, sri.channels[0].to_float(), 1};
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  RenderSettings st = small_view(96, 96);
+  st.fusion = Fusion::PF_OPP;
+  st.tfs = {{{{300, {0, 0, 0, 0}}, {550, {0.8f, 0.5f, 0.3f, 0.05f}}, {800, {1, 1, 0.9f, 0.3f}}}}};
+  expect_packet_matches(r, sc, st, 16);
+}
