@@ -1,6 +1,7 @@
 // The device ray caster: uploads the property volumes once, keeps the precomputed density
 // gradient (per set of material opacities) and channel gradients, and renders frames with
-// the kernel variant the settings select (kernels/raycast.cl, kernels/raycast_prep.cl).
+// the kernel variant the settings select (kernels/raycast.cl, kernels/raycast_prep.cl), or
+// on CPU devices ray packets where the pipeline allows (kernels/raycast_packet.cl).
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -26,10 +27,9 @@ struct VolumeRenderer::Impl {
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
   cl::Buffer grads;
-  // The packet kernel's half4 copy of the first gradient volume, for grad_half_key.
-  cl::Buffer grads_half;
-  std::string grad_half_key;
-  float half_scale = 1;  // the factor grads_half holds the gradients times
+  // The packet kernel's half copy of the first gradient volume, for half_key.
+  render_detail::HalfGradients half;
+  std::string half_key;
   float gmin = 0, gmax = 0;
   // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
   // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
@@ -44,8 +44,6 @@ struct VolumeRenderer::Impl {
   bool use_images(const Setup& s, Sampling mode);
   // Creates (or reuses) the images of the property and gradient volumes.
   void prepare_images(const Setup& s);
-  // Creates (or reuses) grads_half from the first gradient volume.
-  void prepare_half_gradients();
 };
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
@@ -139,32 +137,6 @@ void VolumeRenderer::Impl::prepare_images(const Setup& s) {
   });
 }
 
-void VolumeRenderer::Impl::prepare_half_gradients() {
-  if (grad_half_key == grad_key) return;
-  // A power of two that brings the largest component to at most 2^15 (half's range ends at
-  // 65504): the directions Phong reads are unchanged by it.
-  std::vector<float> g(nvox * 4);
-  cl_guard("reading the gradient volume back",
-           [&] { device->queue().enqueueReadBuffer(grads, CL_TRUE, 0, g.size() * 4, g.data()); });
-  float big = 0;
-  for (size_t i = 0; i < g.size(); ++i)
-    if (i % 4 != 3) big = std::max(big, std::abs(g[i]));
-  int e = 0;
-  if (big > 0) std::frexp(big, &e);  // big < 2^e
-  half_scale = std::ldexp(1.0f, std::clamp(15 - e, -100, 100));
-  grads_half = device->buffer(CL_MEM_READ_WRITE, nvox * 8, "render half gradient volume");
-  cl_guard("converting gradients to half (kernels/raycast_prep.cl)", [&] {
-    cl::Kernel k = device->kernel("raycast_prep.cl", "raycast_half");
-    k.setArg(0, grads);
-    k.setArg(1, grads_half);
-    k.setArg(2, cl_long(nvox));
-    k.setArg(3, half_scale);
-    device->launch(k, cl::NDRange(nvox), cl::NullRange, "kernel raycast_half");
-    device->queue().finish();
-  });
-  grad_half_key = grad_key;
-}
-
 void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
   if (s.grads == 0) return;
   // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
@@ -243,25 +215,6 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s) {
 
 }  // namespace render_detail
 
-// Rays per work item for this frame: 0 for raycast_render, else the packet kernel's width,
-// which serves one slot through its table (PF-OPP, and MF-OPP / CF-OPP, which one slot makes
-// the same), unlit or Phong with the cluster's coefficients and directional lights, from
-// precomputed gradients in buffers, and volumes its 32-bit indices reach.
-static int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
-                       size_t nvox) {
-  const RaycastParams& p = s.params;
-  const bool fits = s.slots == 1 && s.source.empty() && !images && !s.otf &&
-                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
-                    (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
-                     p.fusion == VF_FUSION_CF_OPP) &&
-                    (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL) &&
-                    (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
-                    !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
-  if (!fits || st.packet == 0) return 0;
-  if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
-  return st.packet == 8 ? 8 : 16;
-}
-
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
@@ -283,7 +236,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  const int packet = packet_rays(s, settings, m.device->info(), images, m.nvox);
+  const int packet = render_detail::packet_rays(s, settings, m.device->info(), images, m.nvox);
   cl::Kernel k =
       packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
                                 "-D VF_PACKET=" + std::to_string(packet) +
@@ -296,14 +249,8 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         auto& q = m.device->queue();
         cl::Buffer params = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
                                              sizeof s.params, "render parameters", &s.params);
-        // The packet kernel reads table 0 planar (r, g, b, a rows), so an entry and the next are
-        // adjacent per channel.
-        std::vector<float> planar;
-        if (packet) {
-          planar.resize(4 * VF_TF_SIZE);
-          for (int e = 0; e < VF_TF_SIZE; ++e)
-            for (int c = 0; c < 4; ++c) planar[c * VF_TF_SIZE + e] = s.tf[e * 4 + c];
-        }
+        const std::vector<float> planar =
+            packet ? render_detail::packet_table(s) : std::vector<float>();
         const std::vector<float>& table = packet ? planar : s.tf;
         cl::Buffer tf =
             m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, table.size() * 4,
@@ -315,8 +262,11 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
         // Without gradients the kernel never reads them; any valid buffer will do.
         const bool half = packet && s.grads > 0 && s.params.shade_model == VF_SHADE_PHONG;
-        if (half) m.prepare_half_gradients();
-        const cl::Buffer& grads = half ? m.grads_half : s.grads && !s.otf ? m.grads : m.props;
+        if (half && m.half_key != m.grad_key) {
+          m.half = render_detail::half_gradients(*m.device, m.grads, m.nvox);
+          m.half_key = m.grad_key;
+        }
+        const cl::Buffer& grads = half ? m.half.buffer : s.grads && !s.otf ? m.grads : m.props;
         k.setArg(0, m.props);
         k.setArg(1, grads);
         k.setArg(2, tf);
@@ -325,7 +275,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         k.setArg(5, out);
         k.setArg(6, depth);
         k.setArg(7, samples);
-        if (packet) k.setArg(8, half ? m.half_scale : 1.0f);
+        if (packet) k.setArg(8, half ? m.half.scale : 1.0f);
         if (images) {
           // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
           for (int j = 0; j < VF_RC_MAX_PROPS; ++j)

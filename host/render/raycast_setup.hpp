@@ -1,5 +1,6 @@
 // Internal to host/render: turns RenderSettings into the kernel's RaycastParams, the
-// transfer-function tables and the build options, for the device path and the reference.
+// transfer-function tables and the build options, for the device path and the reference;
+// and the packet kernel's choices and inputs (host/render/raycast_packet.cpp).
 #pragma once
 
 #include <array>
@@ -52,6 +53,24 @@ std::vector<float> sobel_reference(const RaycastParams& p, const float* volume);
 /// and its built kernel raycast_render, through the device's program cache.
 std::string raycast_source(const Setup& s);
 cl::Kernel raycast_kernel(Device& device, const Setup& s);
+
+/// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
+/// raycast_render: one slot through its table (PF-OPP, and MF-OPP / CF-OPP, the same with
+/// one slot; max or proportional decision), emission + absorption or Phong with the
+/// cluster's coefficients and directional lights, precomputed gradients, buffers, every axis
+/// longer than one voxel and 32-bit voxel indices; then RenderSettings::packet decides.
+int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
+                size_t nvox);
+/// Table 0 of the setup planar, the packet kernel's layout: VF_TF_SIZE reds, then greens,
+/// blues and opacities, so an entry and the next are adjacent per channel.
+std::vector<float> packet_table(const Setup& s);
+/// The packet kernel's gradients: the first float4 volume of `grads` as half4 times `scale`,
+/// a power of two that keeps the largest component within half's range.
+struct HalfGradients {
+  cl::Buffer buffer;
+  float scale = 1;
+};
+HalfGradients half_gradients(Device& device, const cl::Buffer& grads, size_t nvox);
 
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
