@@ -1,15 +1,17 @@
 /* Ray packets for CPU devices: one work item marches a tile of VF_PACKET rays (4x4 or 4x2
-   pixels) together, every per-sample operation on a float16 / float8 of rays, so the
-   device's SIMD units run VF_PACKET rays per instruction and the latency chain of one ray
-   (sample, table entry, opacity, composite) overlaps with the others'. A GPU runs
-   kernels/raycast.cl instead, one ray per work item.
-   The packet kernel covers the single-volume pipeline, a user's plain `render t1.nii.gz`
-   and VTK's scene: one property slot through its 1D transfer function (PF-OPP; MF-OPP and
-   CF-OPP are the same with one slot), emission + absorption or Phong with the cluster's
-   coefficients and directional lights, precomputed gradients, buffers. It computes what
-   raycast_render computes with that variant, sample for sample in the same order: the same
-   segments, skips, opacity correction and early termination (the render tests compare both
-   with the reference). Lanes whose ray has ended ride along masked.
+   pixels) together, every per-sample operation on a float16 / float8 of rays, so the SIMD
+   units take VF_PACKET rays per instruction. PoCL runs kernels/raycast.cl's one ray per work
+   item as scalar code (it cannot vectorise a divergent ray loop across work items); a GPU
+   runs that kernel, and so does every pipeline this one does not serve.
+   It serves the single-volume pipeline, a plain `voxfuse render t1.nii.gz` and VTK's scene:
+   one property slot through its 1D transfer function (PF-OPP; MF-OPP and CF-OPP are the same
+   with one slot), emission + absorption or Phong with the cluster's coefficients and
+   directional lights, precomputed gradients, buffers (host/render/raycast_packet.cpp
+   decides). Per lane it takes raycast_render's segments, brick skips, opacity correction and
+   early termination with the same operations (the tests check equal sample counts and
+   depths); Phong differs by rounding (half vectors per ray) and by the gradients, read as
+   halves (kernels/raycast_prep.cl's raycast_half; < 0.4/255 on SRI24). Lanes whose ray has
+   ended ride along masked.
      -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG */
 #ifndef VF_PACKET
 #define VF_PACKET 16
@@ -102,29 +104,37 @@ VF_FN vfloat vfp_correct_alpha(vfloat alpha, vfloat length_ratio) {
   return select(select(c, (vfloat)1.0f, a >= 1.0f), (vfloat)0.0f, ~(a > 0.0f));
 }
 
-/* --- Gathers: one element per lane at that lane's index --- */
-VF_FN vfloat vfp_gather(const __global float* b, vint i) {
-#define VF_LD(k) b[k]
-  return (vfloat)(VF_LANES(VF_LD, i));
-#undef VF_LD
-}
-/* Each lane's pair b[i], b[i + 1] (lo, hi): 64-bit gathers, half the elements of two
-   32-bit gathers. vload2 needs only the floats' alignment. */
+/* --- Gathers: per lane at that lane's index. LLVM turns a vector built from loads into
+   vgatherdps, which was slower here than loads of pairs into private memory and shuffles. */
 typedef union {
   float2 lane[VF_PACKET];
   float16 row[VF_PACKET / 8];
 } VfLanes2;
+/* Each lane's pair b[i], b[i + 1] (lo, hi). vload2 needs only the floats' alignment. */
 VF_FN void vfp_gather2(const __global float* b, vint i, vfloat* lo, vfloat* hi) {
   VfLanes2 u;
-#define VF_LD(k, c) u.lane[k] = vload2(0, b + i.c);
-  VF_LD(0, s0)
-  VF_LD(1, s1) VF_LD(2, s2) VF_LD(3, s3) VF_LD(4, s4) VF_LD(5, s5) VF_LD(6, s6) VF_LD(7, s7)
+#define VF_LD(k, c) u.lane[k] = vload2(0, b + i.c)
+  VF_LD(0, s0);
+  VF_LD(1, s1);
+  VF_LD(2, s2);
+  VF_LD(3, s3);
+  VF_LD(4, s4);
+  VF_LD(5, s5);
+  VF_LD(6, s6);
+  VF_LD(7, s7);
 #if VF_PACKET == 16
-      VF_LD(8, s8) VF_LD(9, s9) VF_LD(10, sa) VF_LD(11, sb) VF_LD(12, sc) VF_LD(13, sd)
-          VF_LD(14, se) VF_LD(15, sf)* lo = (vfloat)(u.row[0].even, u.row[1].even);
+  VF_LD(8, s8);
+  VF_LD(9, s9);
+  VF_LD(10, sa);
+  VF_LD(11, sb);
+  VF_LD(12, sc);
+  VF_LD(13, sd);
+  VF_LD(14, se);
+  VF_LD(15, sf);
+  *lo = (vfloat)(u.row[0].even, u.row[1].even);
   *hi = (vfloat)(u.row[0].odd, u.row[1].odd);
 #else
-      * lo = u.row[0].even;
+  *lo = u.row[0].even;
   *hi = u.row[0].odd;
 #endif
 #undef VF_LD
@@ -223,16 +233,27 @@ typedef union {
 VF_FN void vfp_gradients(const __global half* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
                          vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz) {
   VfLanes4 u;
-#define VF_G(k, c) u.lane[k] = vfp_lerp_half4(grads, at.c, sy, sz, fx.c, fy.c, fz.c);
-  VF_G(0, s0)
-  VF_G(1, s1) VF_G(2, s2) VF_G(3, s3) VF_G(4, s4) VF_G(5, s5) VF_G(6, s6) VF_G(7, s7)
+#define VF_G(k, c) u.lane[k] = vfp_lerp_half4(grads, at.c, sy, sz, fx.c, fy.c, fz.c)
+  VF_G(0, s0);
+  VF_G(1, s1);
+  VF_G(2, s2);
+  VF_G(3, s3);
+  VF_G(4, s4);
+  VF_G(5, s5);
+  VF_G(6, s6);
+  VF_G(7, s7);
 #if VF_PACKET == 16
-      VF_G(8, s8) VF_G(9, s9) VF_G(10, sa) VF_G(11, sb) VF_G(12, sc) VF_G(13, sd) VF_G(14, se)
-          VF_G(15, sf)
+  VF_G(8, s8);
+  VF_G(9, s9);
+  VF_G(10, sa);
+  VF_G(11, sb);
+  VF_G(12, sc);
+  VF_G(13, sd);
+  VF_G(14, se);
+  VF_G(15, sf);
 #endif
 #undef VF_G
-              const float16 r0 = u.row[0],
-                            r1 = u.row[1];
+  const float16 r0 = u.row[0], r1 = u.row[1];
 #if VF_PACKET == 16
   const float16 r2 = u.row[2], r3 = u.row[3];
   *gx = (vfloat)(r0.s048c, r1.s048c, r2.s048c, r3.s048c);
@@ -365,7 +386,7 @@ VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket
 
 /* Per-frame constants of the march. */
 typedef struct {
-  int sx, sy, sz;       /* index steps to the upper corners */
+  int sy, sz;           /* index steps to the upper y and z corners (x: 1) */
   float mx, my, mz;     /* the last voxel index per axis */
   float cx, cy, cz;     /* the last lower-corner index per axis */
   float lo, scale;      /* table 0's range */
@@ -446,7 +467,6 @@ __kernel void raycast_packet(__global const float* props, __global const half* g
   vint first, last;
   vfp_setup(p, tx, ty, &q, &first, &last);
   VfConsts c;
-  c.sx = 1; /* dims[0] > 1: an x pair is adjacent */
   c.sy = p->dims[0];
   c.sz = p->dims[0] * p->dims[1];
   c.mx = (float)(p->dims[0] - 1), c.my = (float)(p->dims[1] - 1), c.mz = (float)(p->dims[2] - 1);
