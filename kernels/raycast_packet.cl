@@ -9,9 +9,8 @@
    directional lights, precomputed gradients, buffers (host/render/raycast_packet.cpp
    decides). Per lane it takes raycast_render's segments, brick skips, opacity correction and
    early termination with the same operations (the tests check equal sample counts and
-   depths); Phong differs by rounding (half vectors per ray) and by the gradients, read as
-   halves (kernels/raycast_prep.cl's raycast_half; < 0.4/255 on SRI24). Lanes whose ray has
-   ended ride along masked.
+   depths); Phong differs by rounding (half vectors per ray, gradient blends in another
+   order, rsqrt; 0.06/255 at most on SRI24). Lanes whose ray has ended ride along masked.
      -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG */
 #ifndef VF_PACKET
 #define VF_PACKET 16
@@ -173,9 +172,9 @@ typedef struct {
 
 /* Phong (shading.h's vf_phong) lane-wise with the cluster's coefficients. */
 VF_FN void vfp_phong(__constant const RaycastParams* p, vfloat* r, vfloat* g, vfloat* b, vfloat gx,
-                     vfloat gy, vfloat gz, float flat_len, const VfPacket* q) {
+                     vfloat gy, vfloat gz, const VfPacket* q) {
   const vfloat len2 = gx * gx + gy * gy + gz * gz, inv = native_rsqrt(len2);
-  const vint flat = ~(len2 > flat_len * flat_len); /* |g| <= 1e-20 in the gradients' units */
+  const vint flat = ~(native_sqrt(len2) > 1e-20f); /* a zero gradient faces the viewer */
   vfloat nx = select(gx * inv, q->vx, flat), ny = select(gy * inv, q->vy, flat),
          nz = select(gz * inv, q->vz, flat);
   const vint back = nx * q->vx + ny * q->vy + nz * q->vz < 0.0f;
@@ -211,17 +210,17 @@ VF_FN void vfp_phong(__constant const RaycastParams* p, vfloat* r, vfloat* g, vf
   *b = vfp_clamp01(cb);
 }
 
-/* The gradient (gx, gy, gz) of every lane, trilinear from the half4 volume
-   (kernels/raycast_prep.cl's raycast_half) with vf_lerp4's blends: a row's two corners are
-   one 16-byte load. Lane by lane (every lane's corner index is a valid voxel; the caller
-   masks the lanes it does not use). 32-bit gathers of half pairs, a plane per component,
-   were slower on PoCL (65.7 against 54.8 ms a frame). */
-VF_FN float4 vfp_lerp_half4(const __global half* grads, int at, int sy, int sz, float fx, float fy,
+/* The gradient (gx, gy, gz) of every lane, trilinear from the float4 volume with vf_lerp4's
+   blends (y and z first, on both x corners at once): a row's two corners are one 32-byte
+   load. Lane by lane (every lane's corner index is a valid voxel; the caller masks the
+   lanes it does not use), through private memory into three vectors. 32-bit gathers of
+   half pairs, a plane per component, were slower (65.7 against 54.8 ms a frame), and half4
+   rows were no faster than float4 rows. */
+VF_FN float4 vfp_lerp4_rows(const __global float* grads, int at, int sy, int sz, float fx, float fy,
                             float fz) {
-  /* y and z first on both x corners at once (8 floats), then x */
-  const __global half* b = grads + (long)at * 4;
-  const float8 r00 = vload_half8(0, b), r10 = vload_half8(0, b + sy * 4);
-  const float8 r01 = vload_half8(0, b + sz * 4), r11 = vload_half8(0, b + (sz + sy) * 4);
+  const __global float* b = grads + (long)at * 4;
+  const float8 r00 = vload8(0, b), r10 = vload8(0, b + sy * 4);
+  const float8 r01 = vload8(0, b + sz * 4), r11 = vload8(0, b + (sz + sy) * 4);
   const float8 c = mix(mix(r00, r10, fy), mix(r01, r11, fy), fz);
   return mix(c.lo, c.hi, fx);
 }
@@ -230,10 +229,10 @@ typedef union {
   float4 lane[VF_PACKET];
   float16 row[VF_PACKET / 4];
 } VfLanes4;
-VF_FN void vfp_gradients(const __global half* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
+VF_FN void vfp_gradients(const __global float* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
                          vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz) {
   VfLanes4 u;
-#define VF_G(k, c) u.lane[k] = vfp_lerp_half4(grads, at.c, sy, sz, fx.c, fy.c, fz.c)
+#define VF_G(k, c) u.lane[k] = vfp_lerp4_rows(grads, at.c, sy, sz, fx.c, fy.c, fz.c)
   VF_G(0, s0);
   VF_G(1, s1);
   VF_G(2, s2);
@@ -457,11 +456,10 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
   return t;
 }
 
-__kernel void raycast_packet(__global const float* props, __global const half* grads,
+__kernel void raycast_packet(__global const float* props, __global const float* grads,
                              __global const float* tf, __global const uchar* occ,
                              __constant RaycastParams* p, __global float4* out,
-                             __global float* depth, __global int* samples,
-                             float gscale /* the gradients' factor (raycast_half) */) {
+                             __global float* depth, __global int* samples) {
   const int tx = get_global_id(0) * VF_TILE_W, ty = get_global_id(1) * VF_TILE_H;
   VfPacket q;
   vint first, last;
@@ -509,7 +507,7 @@ __kernel void raycast_packet(__global const float* props, __global const half* g
         vfloat gx, gy, gz;
         vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz);
         /* the precomputed gradients are in world units, as raycast_render's */
-        vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, 1e-20f * gscale, &q);
+        vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, &q);
 #endif
       }
       /* vf_composite on the lanes that sampled */

@@ -32,11 +32,3 @@ __kernel void raycast_sobel(__global const float* vols, int channel, __constant 
   grad[channel * nvox + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] =
       (float4)(g[0], g[1], g[2], g[3]);
 }
-
-/* The packet kernel's gradients (kernels/raycast_packet.cl): the float4 volume grad as half4
-   (round to nearest even), times `scale`, a power of two that keeps the largest component
-   within half's range; half the bytes a sample's corners bring in. One work item per voxel. */
-__kernel void raycast_half(__global const float4* grad, __global half* out, long n, float scale) {
-  const long i = get_global_id(0);
-  if (i < n) vstore_half4(grad[i] * scale, i, out);
-}

@@ -27,9 +27,6 @@ struct VolumeRenderer::Impl {
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
   cl::Buffer grads;
-  // The packet kernel's half copy of the first gradient volume, for half_key.
-  render_detail::HalfGradients half;
-  std::string half_key;
   float gmin = 0, gmax = 0;
   // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
   // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
@@ -261,12 +258,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
         cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
         // Without gradients the kernel never reads them; any valid buffer will do.
-        const bool half = packet && s.grads > 0 && s.params.shade_model == VF_SHADE_PHONG;
-        if (half && m.half_key != m.grad_key) {
-          m.half = render_detail::half_gradients(*m.device, m.grads, m.nvox);
-          m.half_key = m.grad_key;
-        }
-        const cl::Buffer& grads = half ? m.half.buffer : s.grads && !s.otf ? m.grads : m.props;
+        const cl::Buffer& grads = s.grads && !s.otf ? m.grads : m.props;
         k.setArg(0, m.props);
         k.setArg(1, grads);
         k.setArg(2, tf);
@@ -275,7 +267,6 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         k.setArg(5, out);
         k.setArg(6, depth);
         k.setArg(7, samples);
-        if (packet) k.setArg(8, half ? m.half.scale : 1.0f);
         if (images) {
           // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
           for (int j = 0; j < VF_RC_MAX_PROPS; ++j)

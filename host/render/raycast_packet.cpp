@@ -1,5 +1,5 @@
 // The packet kernel's side of the device ray caster (kernels/raycast_packet.cl): which frames
-// it serves, its planar copy of the transfer-function table and its half gradients.
+// it serves and its planar copy of the transfer-function table.
 #include <algorithm>
 #include <cmath>
 
@@ -29,32 +29,6 @@ std::vector<float> packet_table(const Setup& s) {
   for (int e = 0; e < VF_TF_SIZE; ++e)
     for (int c = 0; c < 4; ++c) planar[c * VF_TF_SIZE + e] = s.tf[e * 4 + c];
   return planar;
-}
-
-HalfGradients half_gradients(Device& device, const cl::Buffer& grads, size_t nvox) {
-  // A power of two that brings the largest component to at most 2^15 (half's range ends at
-  // 65504; without it values of 1e8 shade wrong): the directions Phong reads are unchanged.
-  std::vector<float> g(nvox * 4);
-  cl_guard("reading the gradient volume back",
-           [&] { device.queue().enqueueReadBuffer(grads, CL_TRUE, 0, g.size() * 4, g.data()); });
-  float big = 0;
-  for (size_t i = 0; i < g.size(); ++i)
-    if (i % 4 != 3) big = std::max(big, std::abs(g[i]));
-  int e = 0;
-  if (big > 0) std::frexp(big, &e);  // big < 2^e
-  HalfGradients h;
-  h.scale = std::ldexp(1.0f, std::clamp(15 - e, -100, 100));
-  h.buffer = device.buffer(CL_MEM_READ_WRITE, nvox * 8, "render half gradient volume");
-  cl_guard("converting gradients to half (kernels/raycast_prep.cl)", [&] {
-    cl::Kernel k = device.kernel("raycast_prep.cl", "raycast_half");
-    k.setArg(0, grads);
-    k.setArg(1, h.buffer);
-    k.setArg(2, cl_long(nvox));
-    k.setArg(3, h.scale);
-    device.launch(k, cl::NDRange(nvox), cl::NullRange, "kernel raycast_half");
-    device.queue().finish();
-  });
-  return h;
 }
 
 }  // namespace voxfuse::render_detail

@@ -64,14 +64,6 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 /// Table 0 of the setup planar, the packet kernel's layout: VF_TF_SIZE reds, then greens,
 /// blues and opacities, so an entry and the next are adjacent per channel.
 std::vector<float> packet_table(const Setup& s);
-/// The packet kernel's gradients: the first float4 volume of `grads` as half4 times `scale`,
-/// a power of two that keeps the largest component within half's range.
-struct HalfGradients {
-  cl::Buffer buffer;
-  float scale = 1;
-};
-HalfGradients half_gradients(Device& device, const cl::Buffer& grads, size_t nvox);
-
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
 
