@@ -392,10 +392,35 @@ TEST(RenderSetup, PgfRefusesTheGradientOfTheNorm) {
     st.gradient_of_norm = false;
     EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }), "");
     st.gradient_of_norm = true;
-    EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }),
-              "render: P&GF fusion decides by per-channel gradient magnitudes; the gradient of "
-              "the norm (gradient_of_norm) gives every channel the same one");
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional}) {
+      st.decision = d;
+      EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }),
+                std::string("render: P&GF fusion's ") + decision_name(d) +
+                    " decision compares per-channel gradient magnitudes; the gradient of "
+                    "the norm (gradient_of_norm) gives every channel the same one");
+    }
+    st.decision = Decision::Fixed;  // reads no |g|
+    EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }), "");
+    st.decision = Decision::MaxProperty;
   }
   st.fusion = Fusion::PF_OPP;  // its decision reads values: the norm only lights it
   EXPECT_EQ(test::error_of([&] { render_detail::make_setup(g, 2, st); }), "");
+}
+
+TEST(Render, PgfWithAFixedChoiceAndTheNormRendersAsPf) {
+  // A fixed choice reads neither values nor |g|, so P&GF-OPP renders PF-OPP's image.
+  const test::Blobs sc = test::blob_scene(2);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 2);
+  RenderSettings st = small_settings();
+  st.tfs = {{{{0.1f, {0, 0, 0, 0}}, {0.8f, {1, 0.5f, 0.2f, 0.6f}}}},
+            {{{0.1f, {0, 0, 0, 0}}, {0.8f, {0.2f, 0.5f, 1, 0.6f}}}}};
+  st.gradient_of_norm = true;
+  st.decision = Decision::Fixed;
+  st.fixed_index = 1;
+  st.fusion = Fusion::PF_OPP;
+  const Image pf = r.render(st);
+  st.fusion = Fusion::PGF_OPP;
+  const Image pgf = r.render(st);
+  EXPECT_EQ(pgf.rgba, pf.rgba);
+  expect_close(pgf, render_reference(sc.grid, sc.planar, 2, st));
 }

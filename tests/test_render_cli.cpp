@@ -119,18 +119,27 @@ TEST(RenderCli, RangesTableMissingFile) {
                           "\" is a folder, not a table file\n");
 }
 
-// P&GF decides by the channels' |g|; --gradient-norm would give them all the same one.
-TEST(RenderCli, PgfRefusesGradientNorm) {
+// P&GF's max and proportional decisions compare the channels' |g|; --gradient-norm would give
+// them all the same one. A fixed choice or an expression may read the norm's |g|.
+TEST(RenderCli, PgfRefusesGradientNormWhereItsDecisionComparesGradients) {
   const std::string dir = test::scratch_dir(), cmd = channels(dir);
-  for (const char* mode : {"P&GF-OPP", "P&GF-MPP"}) {
-    const Outcome r = run_in(dir, cmd + " --mode '" + mode + "' --gradient-norm");
-    EXPECT_NE(r.status, 0);
-    EXPECT_EQ(r.output, std::string("voxfuse: error: render: --mode ") + mode +
-                            " decides by per-channel gradient magnitudes; --gradient-norm gives "
-                            "every channel the same one\n");
-  }
+  for (const char* mode : {"P&GF-OPP", "P&GF-MPP"})
+    for (const char* decision : {"max", "proportional"}) {
+      const Outcome r =
+          run_in(dir, cmd + " --mode '" + mode + "' --decision " + decision + " --gradient-norm");
+      EXPECT_NE(r.status, 0);
+      EXPECT_EQ(r.output, std::string("voxfuse: error: render: --mode ") + mode +
+                              " with --decision " + decision +
+                              " compares per-channel gradient magnitudes; --gradient-norm gives "
+                              "every channel the same one\n");
+    }
   EXPECT_EQ(run_in(dir, cmd + " --mode 'P&GF-OPP'").status, 0);
   EXPECT_EQ(run_in(dir, cmd + " --mode PF-OPP --gradient-norm").status, 0);
+  EXPECT_EQ(run_in(dir, cmd + " --mode 'P&GF-OPP' --decision 'expr:g1 > 40 ? 2 : 1' "
+                              "--gradient-norm")
+                .status,
+            0);
+  EXPECT_EQ(run_in(dir, cmd + " --mode 'P&GF-MPP' --decision fixed --gradient-norm").status, 0);
 }
 
 // --surface NAME=ka,kd,ks,shininess gives one channel (named by its file) its own highlight:

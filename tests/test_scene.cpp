@@ -592,16 +592,24 @@ TEST(Scene, PgfRefusesTheGradientOfTheNorm) {
   const std::string objects = R"("objects": [{"file": "a.nii.gz"}, {"file": "b.nii.gz"}])";
   const std::string norm = R"("preferences": {"gradient": {"of": "norm"}})";
   const std::string want =
-      "P&GF fusion decides by per-channel gradient magnitudes; preferences.gradient.of \"norm\" "
-      "gives every channel the same one";
+      "P&GF fusion's max decision compares per-channel gradient magnitudes; "
+      "preferences.gradient.of \"norm\" gives every channel the same one";
   EXPECT_EQ(f.error("{" + norm + R"(, "clusters": [{)" + objects +
                     R"(, "fusion": {"method": "P&GF-OPP"}}]})"),
             "scene.json: clusters[0].fusion.method: " + want);
   EXPECT_EQ(f.error(R"({"clusters": [{"fusion": {"method": "PF-OPP"}, )" + objects + "}, {" +
                     objects + ", " + norm + R"(, "fusion": {"method": "P&GF-MPP"}}]})"),
-            "scene.json: clusters[1].fusion.method: P&GF fusion decides by per-channel gradient "
-            "magnitudes; clusters[1].preferences.gradient.of \"norm\" gives every channel the "
-            "same one");
+            "scene.json: clusters[1].fusion.method: P&GF fusion's max decision compares "
+            "per-channel gradient magnitudes; clusters[1].preferences.gradient.of \"norm\" gives "
+            "every channel the same one");
+  // A fixed choice or an expression may read the norm's |g|.
+  EXPECT_EQ(f.error("{" + norm + R"(, "clusters": [{)" + objects +
+                    R"(, "fusion": {"method": "P&GF-OPP", "decision": "fixed", "index": 1}}]})"),
+            "");
+  EXPECT_EQ(f.error("{" + norm + R"(, "clusters": [{)" + objects +
+                    R"(, "fusion": {"method": "P&GF-OPP",
+                                    "decision": {"expression": "g1 > 40 ? 2 : 1"}}}]})"),
+            "");
   // Per component (the default, or set over the scene's norm) and other methods parse.
   EXPECT_EQ(f.error(R"({"clusters": [{)" + objects + R"(, "fusion": {"method": "P&GF-OPP"}}]})"),
             "");

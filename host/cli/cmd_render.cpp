@@ -258,11 +258,13 @@ void run(const RenderOptions& o, const Globals& g) {
     throw Error("render: --size takes two positive numbers");
   RenderSettings st;
   st.fusion = parse_fusion(o.mode);
-  if (o.gradient_norm && (st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP))
-    throw Error(std::string("render: --mode ") + fusion_name(st.fusion) +
-                " decides by per-channel gradient magnitudes; --gradient-norm gives every "
-                "channel the same one");
   set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
+  if (o.gradient_norm && (st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP) &&
+      (st.decision == Decision::MaxProperty || st.decision == Decision::Proportional))
+    throw Error(std::string("render: --mode ") + fusion_name(st.fusion) + " with --decision " +
+                decision_name(st.decision) +
+                " compares per-channel gradient magnitudes; --gradient-norm gives every "
+                "channel the same one");
   st.width = o.size[0];
   st.height = o.size[1];
   st.camera.azimuth_deg = o.azimuth;

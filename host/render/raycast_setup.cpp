@@ -370,10 +370,15 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     if (pf_mpp)
       fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s, st.grey_value);
     const bool pgf = st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP;
-    if (pgf && st.gradient_of_norm)
-      throw Error(
-          "render: P&GF fusion decides by per-channel gradient magnitudes; the gradient of the "
-          "norm (gradient_of_norm) gives every channel the same one");
+    // The max and proportional decisions compare the channels' |g|: with the norm's one
+    // gradient they would always pick slot 0 (or weigh all alike). A fixed choice, an
+    // expression or a range table may still read the norm's |g| (g1 .. gn, all equal).
+    const bool compares_g =
+        st.decision == Decision::MaxProperty || st.decision == Decision::Proportional;
+    if (pgf && st.gradient_of_norm && compares_g)
+      throw Error(std::string("render: P&GF fusion's ") + decision_name(st.decision) +
+                  " decision compares per-channel gradient magnitudes; the gradient of the "
+                  "norm (gradient_of_norm) gives every channel the same one");
     // Per component: one gradient per channel; of the norm: one, shared by every slot.
     p.grad_field = st.gradient_of_norm ? VF_GFIELD_NORM : VF_GFIELD_CHANNELS;
     s.grads = lit || pgf ? (st.gradient_of_norm ? 1 : properties) : 0;

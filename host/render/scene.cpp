@@ -451,15 +451,18 @@ struct Reader {
     if (j.contains("study_tf")) c.study_tf = tf(j["study_tf"], key(path, "study_tf"));
   }
 
-  // P&GF compares the channels' |g|: the gradient of the norm, set by the cluster or inherited
-  // from the scene, would make them all equal (and the decision always slot 0).
+  // P&GF's max and proportional decisions compare the channels' |g|: the gradient of the
+  // norm, set by the cluster or inherited from the scene, would make them all equal (the
+  // decision always slot 0, or equal weights). Fixed, expression and range decisions may.
   void pgf_gradients(const json& j, const std::string& path, const SceneCluster& c) const {
     if (!c.view.prefs.gradient_of_norm ||
-        (c.fusion != Fusion::PGF_OPP && c.fusion != Fusion::PGF_MPP))
+        (c.fusion != Fusion::PGF_OPP && c.fusion != Fusion::PGF_MPP) ||
+        (c.decision != Decision::MaxProperty && c.decision != Decision::Proportional))
       return;
     const bool own = j.contains("preferences") && j["preferences"].contains("gradient") &&
                      j["preferences"]["gradient"].contains("of");
-    fail(key(path, "fusion.method"), "P&GF fusion decides by per-channel gradient magnitudes; " +
+    fail(key(path, "fusion.method"), std::string("P&GF fusion's ") + decision_name(c.decision) +
+                                         " decision compares per-channel gradient magnitudes; " +
                                          key(own ? path : "", "preferences.gradient.of") +
                                          " \"norm\" gives every channel the same one");
   }
