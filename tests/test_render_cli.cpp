@@ -119,6 +119,20 @@ TEST(RenderCli, RangesTableMissingFile) {
                           "\" is a folder, not a table file\n");
 }
 
+// Without --mode, channel volumes render with PF-OPP (probabilities with composed), so
+// `voxfuse render t1.nii.gz -o out.png` works as it reads.
+TEST(RenderCli, ModeDefaultsByTheInputs) {
+  const std::string dir = test::scratch_dir(), cmd = channels(dir);
+  const Outcome one = run_in(dir, std::string(VOXFUSE_CLI) + " -q render " + dir +
+                                      "/c0.nii.gz --size 24 20 -o " + dir + "/one.png");
+  EXPECT_EQ(one.status, 0) << one.output;
+  EXPECT_NE(one.output.find("PF-OPP"), std::string::npos) << one.output;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/one.png"));
+  const Outcome three = run_in(dir, cmd);
+  EXPECT_EQ(three.status, 0) << three.output;
+  EXPECT_NE(three.output.find("PF-OPP"), std::string::npos) << three.output;
+}
+
 // P&GF's max and proportional decisions compare the channels' |g|; --gradient-norm would give
 // them all the same one. A fixed choice or an expression may read the norm's |g|.
 TEST(RenderCli, PgfRefusesGradientNormWhereItsDecisionComparesGradients) {

@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 
 struct RenderOptions {
   std::vector<std::string> channels, tf_files, materials, surfaces;
-  std::string probs, mode = "composed", decision = "max", out = "render.png";
+  std::string probs, mode, decision = "max", out = "render.png";  // mode "": by the inputs
   std::vector<int> size = {512, 512};
   std::vector<float> weights;
   int index = 0;
@@ -257,7 +257,9 @@ void run(const RenderOptions& o, const Globals& g) {
   if (o.size.size() != 2 || o.size[0] < 1 || o.size[1] < 1)
     throw Error("render: --size takes two positive numbers");
   RenderSettings st;
-  st.fusion = parse_fusion(o.mode);
+  // Without --mode: the first paper's composed mode over probabilities, else one channel's
+  // (or several channels') PF-OPP, so `voxfuse render t1.nii.gz` renders the volume.
+  st.fusion = parse_fusion(!o.mode.empty() ? o.mode : o.probs.empty() ? "PF-OPP" : "composed");
   set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
   if (o.gradient_norm && (st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP) &&
       (st.decision == Decision::MaxProperty || st.decision == Decision::Proportional))
@@ -361,8 +363,8 @@ void add_render(CLI::App& app, Globals& g) {
                   "Folder of probability volumes (prob_*.nii.gz or fraction_*.nii.gz)");
   cmd->add_option("--mode", o->mode,
                   "composed, gradient, class, iso (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
-                  "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels)")
-      ->capture_default_str();
+                  "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels); default "
+                  "composed with --probs, else PF-OPP");
   cmd->add_option("--decision", o->decision,
                   "max, proportional, fixed, expr:EXPRESSION (e.g. 'expr:p2 > 0.3 && g1 < 40 ? 2 "
                   ": 1'; MPP: n comma-separated weights) or ranges:TABLE (inline JSON if it starts "
