@@ -94,6 +94,13 @@ TEST(RenderCli, RangesTableFromAFile) {
   EXPECT_NE(r.status, 0);
   EXPECT_TRUE(has(r.output, "voxfuse: error: render: " + dir + "/bad.json: invalid JSON"))
       << r.output;
+  // A path inside the file follows its name after a colon.
+  std::ofstream(dir + "/q.json")
+      << R"({"ranges": [{"when": {"q1": 1}, "select": 1}], "default": 1})";
+  r = run_in(dir, cmd + " --decision ranges:" + dir + "/q.json");
+  EXPECT_NE(r.status, 0);
+  EXPECT_TRUE(has(r.output, "voxfuse: error: render: " + dir + "/q.json: ranges[0].when.q1: "))
+      << r.output;
 }
 
 TEST(RenderCli, RangesTableFileWhoseNameHoldsABrace) {

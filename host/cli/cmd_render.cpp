@@ -217,7 +217,7 @@ void set_decision(const std::string& spec, RenderSettings& st, int n) {
     st.decision = Decision::Expression;
     return;
   }
-  std::string text = spec.substr(7), where = "--decision ranges";
+  std::string text = spec.substr(7), where = "--decision ranges:";
   const size_t first = text.find_first_not_of(" \t\n\r");
   if (first == std::string::npos || (text[first] != '{' && text[first] != '[')) {  // a file
     std::error_code ec;
@@ -227,7 +227,7 @@ void set_decision(const std::string& spec, RenderSettings& st, int n) {
     if (!in)
       throw Error("render: --decision ranges: cannot open \"" + text +
                   "\": " + std::strerror(errno));
-    where = text;
+    where = text + ":";
     std::ostringstream all;
     all << in.rdbuf();
     text = all.str();

@@ -11,6 +11,14 @@ namespace {
 
 using nlohmann::json;
 
+// `where` and a JSON path below it: "scene.json: clusters[0].fusion.decision" + ".ranges[0]",
+// or, where `where` ends in ':' (a file or an option, no path of its own), "t.json: ranges[0]".
+std::string located(const std::string& where, const std::string& path) {
+  if (!where.empty() && where.back() == ':')
+    return path.empty() ? where.substr(0, where.size() - 1) : where + " " + path;
+  return path.empty() ? where : where + "." + path;
+}
+
 struct RangeReader {
   std::string where;
   int n;
@@ -18,7 +26,7 @@ struct RangeReader {
   unsigned allowed;
 
   [[noreturn]] void fail(const std::string& path, const std::string& msg) const {
-    throw Error(where + (path.empty() ? "" : "." + path) + ": " + msg);
+    throw Error(located(where, path) + ": " + msg);
   }
   int select(const json& j, const std::string& path) const {
     if (!j.is_number() || std::floor(j.get<double>()) != j.get<double>() || j.get<double>() < 1 ||
@@ -139,13 +147,14 @@ struct RangeReader {
 RangeTable parse_range_table(const std::string& json_text, int n_inputs, bool mpp, unsigned allowed,
                              const std::string& where) {
   if (n_inputs < 1 || n_inputs > kRangeMaxTerms)
-    throw Error(where + ": a range table needs 1 to 8 inputs, got " + std::to_string(n_inputs));
+    throw Error(located(where, "") + ": a range table needs 1 to 8 inputs, got " +
+                std::to_string(n_inputs));
   json j;
   try {
     j = json::parse(json_text);
   } catch (const json::exception& e) {
     const std::string m = e.what();
-    throw Error(where + ": invalid JSON: " + m.substr(m.find(']') + 2));
+    throw Error(located(where, "") + ": invalid JSON: " + m.substr(m.find(']') + 2));
   }
   return RangeReader{where, n_inputs, mpp, allowed}.table(j);
 }

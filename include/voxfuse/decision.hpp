@@ -137,7 +137,8 @@ constexpr int kRangeMaxRules = 16, kRangeMaxTerms = 8;
 /// "default": 1} (OPP, 1-based like p1..pn) or with "weights": [w1..wn] per rule and a
 /// weight list as "default" (MPP). An interval is [lo, hi] (null: open) or one number.
 /// Errors name `where` and the JSON path ("scene.json: clusters[0].fusion.decision.ranges[1]
-/// .when.q1: unknown input ..."). Throws Error.
+/// .when.q1: unknown input ..."); a `where` ending in ':' is a file or an option of its own
+/// ("render: t.json:" gives "render: t.json: ranges[1].when.q1: ..."). Throws Error.
 RangeTable parse_range_table(const std::string& json_text, int n_inputs, bool mpp, unsigned allowed,
                              const std::string& where);
 
