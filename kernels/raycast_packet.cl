@@ -11,9 +11,18 @@
    early termination with the same operations (the tests check equal sample counts and
    depths); Phong differs by rounding (half vectors per ray, gradient blends in another
    order, rsqrt; 0.06/255 at most on SRI24). Lanes whose ray has ended ride along masked.
-     -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG */
+     -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG
+     -D VF_COMPOSED=0|1  slot 0's table, or the first paper's composed colour and opacity
+                         (Eq. 7) over VF_NPROPS visible materials, lit by the density's
+                         gradient */
 #ifndef VF_PACKET
 #define VF_PACKET 16
+#endif
+#ifndef VF_COMPOSED
+#define VF_COMPOSED 0
+#endif
+#ifndef VF_NPROPS
+#define VF_NPROPS 1
 #endif
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
@@ -390,6 +399,7 @@ typedef struct {
   float cx, cy, cz;     /* the last lower-corner index per axis */
   float lo, scale;      /* table 0's range */
   float inv_ref, b, ib; /* 1 / ref_mm, brick edge and its reciprocal */
+  long nvox;            /* voxels per property volume */
 } VfConsts;
 /* Where each lane's march stands. */
 typedef struct {
@@ -400,13 +410,13 @@ typedef struct {
    middle, trilinear corner and weights, and the sampled value. */
 typedef struct {
   vint take, at;
-  vfloat ta, tb, tm, fx, fy, fz, v;
+  vfloat ta, tb, tm, fx, fy, fz, v[VF_NPROPS];
 } VfTaken;
 
 /* One step of every live lane (vf_march_step up to the sample): a lane entering an empty
    brick jumps to the first segment past it and takes nothing; the others take segment i,
    sampled at its middle, and move on to i + 1. */
-VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* vol,
+VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* props,
                        const __global uchar* occ, const VfConsts* c, const VfPacket* q,
                        VfMarchState* st) {
   VfTaken t;
@@ -441,16 +451,19 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
   t.fy = py - vf_cvt_f(y0);
   t.fz = pz - vf_cvt_f(z0);
   t.at = x0 + y0 * c->sy + z0 * c->sz;
-  /* vf_lerp of the property */
-  vfloat v000, v100, v010, v110, v001, v101, v011, v111;
-  vfp_gather2(vol, t.at, &v000, &v100);
-  vfp_gather2(vol, t.at + c->sy, &v010, &v110);
-  vfp_gather2(vol, t.at + c->sz, &v001, &v101);
-  vfp_gather2(vol, t.at + c->sz + c->sy, &v011, &v111);
-  const vfloat c00 = v000 + t.fx * (v100 - v000), c10 = v010 + t.fx * (v110 - v010);
-  const vfloat c01 = v001 + t.fx * (v101 - v001), c11 = v011 + t.fx * (v111 - v011);
-  const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
-  t.v = c0 + t.fz * (c1 - c0);
+  /* vf_lerp of each slot's property volume */
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    const __global float* vol = props + p->active[k] * c->nvox;
+    vfloat v000, v100, v010, v110, v001, v101, v011, v111;
+    vfp_gather2(vol, t.at, &v000, &v100);
+    vfp_gather2(vol, t.at + c->sy, &v010, &v110);
+    vfp_gather2(vol, t.at + c->sz, &v001, &v101);
+    vfp_gather2(vol, t.at + c->sz + c->sy, &v011, &v111);
+    const vfloat c00 = v000 + t.fx * (v100 - v000), c10 = v010 + t.fx * (v110 - v010);
+    const vfloat c01 = v001 + t.fx * (v101 - v001), c11 = v011 + t.fx * (v111 - v011);
+    const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
+    t.v[k] = c0 + t.fz * (c1 - c0);
+  }
   st->i = select(st->i, st->i + 1, t.take);
   st->live = select(st->live, st->i < st->last, t.take);
   return t;
@@ -472,8 +485,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   c.cz = vf_max(c.mz - 1.0f, 0.0f);
   c.lo = p->tf_range[0][0], c.scale = p->tf_range[0][1], c.inv_ref = 1.0f / p->ref_mm;
   c.b = (float)p->brick, c.ib = 1.0f / c.b;
-  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
-  const __global float* vol = props + p->active[0] * nvox;
+  c.nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
   VfMarchState st;
   st.i = first;
   st.last = last;
@@ -482,11 +494,25 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   vint n = 0;
   vfloat ar = 0.0f, ag = 0.0f, ab = 0.0f, aa = 0.0f, z = HUGE_VALF;
   while (vfp_any(st.live)) {
-    VfTaken cur = vfp_take(p, vol, occ, &c, &q, &st);
+    VfTaken cur = vfp_take(p, props, occ, &c, &q, &st);
     if (vfp_any(cur.take)) {
+#if VF_COMPOSED
+      /* vf_composed (Eq. 7): C = sum C_k p_k, alpha = sum alpha_k p_k, clamped */
+      vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f, a = 0.0f;
+      for (int k = 0; k < VF_NPROPS; ++k) {
+        cr += p->material[k][0] * cur.v[k];
+        cg += p->material[k][1] * cur.v[k];
+        cb += p->material[k][2] * cur.v[k];
+        a += p->material[k][3] * cur.v[k];
+      }
+      cr = vfp_clamp01(cr), cg = vfp_clamp01(cg), cb = vfp_clamp01(cb), a = vfp_clamp01(a);
+      const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
+      const vint vis = cur.take & (a > 0.0f);
+      if (vfp_any(vis)) {
+#else
       /* vf_tf_lookup of table 0: opacity first; colour only when some lane is visible */
       const vfloat tx_ =
-          vfp_min(vfp_max((cur.v - c.lo) * c.scale, (vfloat)0.0f), (vfloat)(VF_TF_SIZE - 1));
+          vfp_min(vfp_max((cur.v[0] - c.lo) * c.scale, (vfloat)0.0f), (vfloat)(VF_TF_SIZE - 1));
       const vint e = vf_cvt_i(vfp_min(tx_, (vfloat)(VF_TF_SIZE - 2)));
       const vfloat f = tx_ - vf_cvt_f(e);
       vfloat a0, a1;
@@ -503,10 +529,12 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         cr = r0 + f * (r1 - r0);
         cg = g0 + f * (g1 - g0);
         cb = b0 + f * (b1 - b0);
+#endif
 #if VF_SHADING == VF_SHADE_PHONG
         vfloat gx, gy, gz;
         vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz);
-        /* the precomputed gradients are in world units, as raycast_render's */
+        /* the precomputed gradients (the channel's, or composed: the density's) are in
+           world units, as raycast_render's */
         vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, &q);
 #endif
       }

@@ -299,14 +299,19 @@ TEST(DeviceFaults, RefusedTilesShrinkAndKeepTheImage) {
   RenderSettings st = small_settings();
   st.materials = {{{1, 0.5f, 0.2f}, 0.9f}, {{0.2f, 0.5f, 1}, 0.9f}};
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 2);
-  const Image want = r.render(st);
-  inject_launch_faults(1, 16, CL_OUT_OF_RESOURCES);  // 8x8 refused once, 4x4 runs
-  const Image got = r.render(st);
-  const int faults = injected_launch_faults();
-  inject_launch_faults(0, 0, 0);
-  EXPECT_EQ(faults, 1);
-  EXPECT_EQ(got.rgba, want.rgba);
-  EXPECT_EQ(got.depth, want.depth);
+  // One ray per work item: 8x8 refused once, 4x4 runs; ray packets: 4x4 items refused, 2x2.
+  for (int packet : {0, 16}) {
+    st.packet = packet;
+    const Image want = r.render(st);
+    ASSERT_EQ(r.last_stats().packet, packet);
+    inject_launch_faults(1, packet ? 8 : 16, CL_OUT_OF_RESOURCES);
+    const Image got = r.render(st);
+    const int faults = injected_launch_faults();
+    inject_launch_faults(0, 0, 0);
+    EXPECT_EQ(faults, 1) << "packet " << packet;
+    EXPECT_EQ(got.rgba, want.rgba) << "packet " << packet;
+    EXPECT_EQ(got.depth, want.depth) << "packet " << packet;
+  }
 }
 
 TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {

@@ -1,5 +1,6 @@
 // Ray packets (kernels/raycast_packet.cl) against the scalar reference and the one-ray kernel
-// (kernels/raycast.cl), and which pipelines they serve.
+// (kernels/raycast.cl), and which pipelines they serve: one channel through its table, and
+// the composed mode.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -52,7 +53,7 @@ void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSetti
       ++depth_off;
   EXPECT_EQ(depth_off, 0u);
   expect_close(pk, one);
-  expect_close(pk, render_reference(sc.grid, sc.planar, 1, st));
+  expect_close(pk, render_reference(sc.grid, sc.planar, sc.K, st));
 }
 
 }  // namespace
@@ -80,6 +81,40 @@ TEST(RenderPacket, MatchesOneRayKernelAndReference) {
                        " ortho " + std::to_string(ortho) + " skip " + std::to_string(skip));
           expect_packet_matches(r, sc, st, packet);
         }
+}
+
+TEST(RenderPacket, ComposedMatchesOneRayKernelAndReference) {
+  // The first paper's composed mode over four materials, one of them transparent (no slot),
+  // lit by the density's gradient.
+  const test::Blobs sc = test::blob_scene(4, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 4);
+  for (bool shade : {true, false})
+    for (bool skip : {true, false})
+      for (bool ortho : {false, true}) {
+        RenderSettings st = small_view(37, 29);
+        st.fusion = Fusion::Composed;
+        // Reds that sum past 1 where the blobs overlap: the clamp of Eq. 7 shows.
+        st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
+                        {{0.2f, 1, 0.3f}, 0.0f},
+                        {{1, 0.4f, 1}, 0.8f},
+                        {{1, 1, 1}, 0.3f}};
+        st.shading = shade;
+        st.skip_empty = skip;
+        st.camera.orthographic = ortho;
+        if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+        SCOPED_TRACE("shading " + std::to_string(shade) + " skip " + std::to_string(skip) +
+                     " ortho " + std::to_string(ortho));
+        expect_packet_matches(r, sc, st, 16);
+      }
+  // Per-material surfaces are raycast_render's.
+  RenderSettings st = small_view();
+  st.fusion = Fusion::Composed;
+  st.materials = {
+      {{1, 0.4f, 0.2f}, 0.5f}, {{0.2f, 1, 0.3f}, 0.4f}, {{0.3f, 0.4f, 1}, 0.8f}, {{1, 1, 1}, 0.3f}};
+  st.surfaces.assign(4, Surface{0.1f, 0.6f, 0.8f, 30});
+  st.surfaces[2].ks = 0;
+  r.render(st);
+  EXPECT_EQ(r.last_stats().packet, 0) << "per-material surfaces";
 }
 
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
@@ -147,9 +182,11 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.model = ShadingModel::Hybrid;
   expect_one_ray(one, s, "hybrid");
   s = one_volume();
-  s.fusion = Fusion::Composed;
+  s.fusion = Fusion::ClassDecision;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};
-  expect_one_ray(one, s, "composed");
+  expect_one_ray(one, s, "class decision");
+  s.fusion = Fusion::GradientOpacity;
+  expect_one_ray(one, s, "gradient-weighted opacity");
   s = one_volume();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);

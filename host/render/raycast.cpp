@@ -234,11 +234,9 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
   const int packet = render_detail::packet_rays(s, settings, m.device->info(), images, m.nvox);
-  cl::Kernel k =
-      packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
-                                "-D VF_PACKET=" + std::to_string(packet) +
-                                    " -D VF_SHADING=" + std::to_string(s.params.shade_model))
-             : render_detail::raycast_kernel(*m.device, s);
+  cl::Kernel k = packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
+                                           render_detail::packet_options(s, packet))
+                        : render_detail::raycast_kernel(*m.device, s);
   cl_guard(
       packet ? "rendering (kernel raycast_packet)"
              : "rendering (kernel raycast_render " + s.options + ")",

@@ -2,6 +2,7 @@
 // it serves and its planar copy of the transfer-function table.
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "render/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
@@ -12,16 +13,27 @@ namespace voxfuse::render_detail {
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox) {
   const RaycastParams& p = s.params;
-  const bool fits = s.slots == 1 && s.source.empty() && !images && !s.otf &&
-                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
-                    (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
-                     p.fusion == VF_FUSION_CF_OPP) &&
-                    (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL) &&
+  // One channel through its table, or the composed mode over the visible materials.
+  const bool table = s.slots == 1 && s.source.empty() &&
+                     (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+                      p.fusion == VF_FUSION_CF_OPP) &&
+                     (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
+  const bool composed = p.fusion == VF_FUSION_COMPOSED;
+  const bool fits = (table || composed) && !images && !s.otf && nvox < (size_t(1) << 31) &&
+                    p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
                     !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
   if (!fits || st.packet == 0) return 0;
   if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
   return st.packet == 8 ? 8 : 16;
+}
+
+std::string packet_options(const Setup& s, int packet) {
+  std::string o = "-D VF_PACKET=" + std::to_string(packet) +
+                  " -D VF_SHADING=" + std::to_string(s.params.shade_model);
+  if (s.params.fusion == VF_FUSION_COMPOSED)
+    o += " -D VF_COMPOSED=1 -D VF_NPROPS=" + std::to_string(s.slots);
+  return o;
 }
 
 std::vector<float> packet_table(const Setup& s) {
