@@ -12,9 +12,9 @@
    depths); Phong differs by rounding (half vectors per ray, gradient blends in another
    order, rsqrt; 0.06/255 at most on SRI24). Lanes whose ray has ended ride along masked.
      -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG
-     -D VF_COMPOSED=0|1  slot 0's table, or the first paper's composed colour and opacity
+     -D VF_COMPOSED=0|1|2  slot 0's table, or the first paper's composed colour and opacity
                          (Eq. 7) over VF_NPROPS visible materials, lit by the density's
-                         gradient */
+                         gradient; 2: and its opacity weighted by |G| (Eqs. 8-9) */
 #ifndef VF_PACKET
 #define VF_PACKET 16
 #endif
@@ -239,7 +239,7 @@ typedef union {
   float16 row[VF_PACKET / 4];
 } VfLanes4;
 VF_FN void vfp_gradients(const __global float* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
-                         vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz) {
+                         vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz, vfloat* gm) {
   VfLanes4 u;
 #define VF_G(k, c) u.lane[k] = vfp_lerp4_rows(grads, at.c, sy, sz, fx.c, fy.c, fz.c)
   VF_G(0, s0);
@@ -267,10 +267,12 @@ VF_FN void vfp_gradients(const __global float* grads, vint at, int sy, int sz, v
   *gx = (vfloat)(r0.s048c, r1.s048c, r2.s048c, r3.s048c);
   *gy = (vfloat)(r0.s159d, r1.s159d, r2.s159d, r3.s159d);
   *gz = (vfloat)(r0.s26ae, r1.s26ae, r2.s26ae, r3.s26ae);
+  *gm = (vfloat)(r0.s37bf, r1.s37bf, r2.s37bf, r3.s37bf);
 #else
   *gx = (vfloat)(r0.s048c, r1.s048c);
   *gy = (vfloat)(r0.s159d, r1.s159d);
   *gz = (vfloat)(r0.s26ae, r1.s26ae);
+  *gm = (vfloat)(r0.s37bf, r1.s37bf);
 #endif
 }
 
@@ -506,6 +508,13 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         a += p->material[k][3] * cur.v[k];
       }
       cr = vfp_clamp01(cr), cg = vfp_clamp01(cg), cb = vfp_clamp01(cb), a = vfp_clamp01(a);
+      vfloat gx, gy, gz, gm;
+#if VF_COMPOSED == 2
+      /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
+      vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
+      const float span = p->gmax - p->gmin;
+      a = span > 0.0f ? a * vfp_clamp01((gm - p->gmin) / span) : (vfloat)0.0f;
+#endif
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
@@ -531,8 +540,12 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         cb = b0 + f * (b1 - b0);
 #endif
 #if VF_SHADING == VF_SHADE_PHONG
-        vfloat gx, gy, gz;
-        vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz);
+#if VF_COMPOSED != 2 /* the gradient-weighted opacity has it already */
+#if !VF_COMPOSED
+        vfloat gx, gy, gz, gm;
+#endif
+        vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
+#endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */
         vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, &q);

@@ -85,27 +85,28 @@ TEST(RenderPacket, MatchesOneRayKernelAndReference) {
 
 TEST(RenderPacket, ComposedMatchesOneRayKernelAndReference) {
   // The first paper's composed mode over four materials, one of them transparent (no slot),
-  // lit by the density's gradient.
+  // lit by the density's gradient; and with the gradient-weighted opacity (Eqs. 8-9).
   const test::Blobs sc = test::blob_scene(4, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 4);
-  for (bool shade : {true, false})
-    for (bool skip : {true, false})
-      for (bool ortho : {false, true}) {
-        RenderSettings st = small_view(37, 29);
-        st.fusion = Fusion::Composed;
-        // Reds that sum past 1 where the blobs overlap: the clamp of Eq. 7 shows.
-        st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
-                        {{0.2f, 1, 0.3f}, 0.0f},
-                        {{1, 0.4f, 1}, 0.8f},
-                        {{1, 1, 1}, 0.3f}};
-        st.shading = shade;
-        st.skip_empty = skip;
-        st.camera.orthographic = ortho;
-        if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
-        SCOPED_TRACE("shading " + std::to_string(shade) + " skip " + std::to_string(skip) +
-                     " ortho " + std::to_string(ortho));
-        expect_packet_matches(r, sc, st, 16);
-      }
+  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity})
+    for (bool shade : {true, false})
+      for (bool skip : {true, false})
+        for (bool ortho : {false, true}) {
+          RenderSettings st = small_view(37, 29);
+          st.fusion = f;
+          // Reds that sum past 1 where the blobs overlap: the clamp of Eq. 7 shows.
+          st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
+                          {{0.2f, 1, 0.3f}, 0.0f},
+                          {{1, 0.4f, 1}, 0.8f},
+                          {{1, 1, 1}, 0.3f}};
+          st.shading = shade;
+          st.skip_empty = skip;
+          st.camera.orthographic = ortho;
+          if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+          SCOPED_TRACE(std::string(fusion_name(f)) + " shading " + std::to_string(shade) +
+                       " skip " + std::to_string(skip) + " ortho " + std::to_string(ortho));
+          expect_packet_matches(r, sc, st, 16);
+        }
   // Per-material surfaces are raycast_render's.
   RenderSettings st = small_view();
   st.fusion = Fusion::Composed;
@@ -185,8 +186,6 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.fusion = Fusion::ClassDecision;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};
   expect_one_ray(one, s, "class decision");
-  s.fusion = Fusion::GradientOpacity;
-  expect_one_ray(one, s, "gradient-weighted opacity");
   s = one_volume();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);

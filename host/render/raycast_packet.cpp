@@ -18,7 +18,7 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                      (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
                       p.fusion == VF_FUSION_CF_OPP) &&
                      (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
-  const bool composed = p.fusion == VF_FUSION_COMPOSED;
+  const bool composed = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT;
   const bool fits = (table || composed) && !images && !s.otf && nvox < (size_t(1) << 31) &&
                     p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
@@ -31,8 +31,9 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 std::string packet_options(const Setup& s, int packet) {
   std::string o = "-D VF_PACKET=" + std::to_string(packet) +
                   " -D VF_SHADING=" + std::to_string(s.params.shade_model);
-  if (s.params.fusion == VF_FUSION_COMPOSED)
-    o += " -D VF_COMPOSED=1 -D VF_NPROPS=" + std::to_string(s.slots);
+  if (s.params.fusion == VF_FUSION_COMPOSED || s.params.fusion == VF_FUSION_GRADIENT)
+    o += std::string(" -D VF_COMPOSED=") + (s.params.fusion == VF_FUSION_GRADIENT ? "2" : "1") +
+         " -D VF_NPROPS=" + std::to_string(s.slots);
   return o;
 }
 

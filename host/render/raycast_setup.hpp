@@ -56,7 +56,8 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: one slot through its table (PF-OPP, and MF-OPP / CF-OPP, the same with
-/// one slot; max or proportional decision) or the composed mode over the visible materials,
+/// one slot; max or proportional decision) or the composed mode over the visible materials
+/// (also with the gradient-weighted opacity),
 /// emission + absorption or Phong with the cluster's coefficients and directional lights,
 /// precomputed gradients, buffers, every axis longer than one voxel and 32-bit voxel
 /// indices; then RenderSettings::packet decides.
