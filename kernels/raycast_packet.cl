@@ -5,22 +5,23 @@
    runs that kernel, and so does every pipeline this one does not serve.
    It serves the single-volume pipeline, a plain `voxfuse render t1.nii.gz` and VTK's scene:
    one property slot through its 1D transfer function (PF-OPP; MF-OPP and CF-OPP are the same
-   with one slot), emission + absorption or Phong with the cluster's coefficients and
-   directional lights, precomputed gradients, buffers (host/render/raycast_packet.cpp
-   decides). Per lane it takes raycast_render's segments, brick skips, opacity correction and
-   early termination with the same operations (the tests check equal sample counts and
-   depths); Phong differs by rounding (half vectors per ray, gradient blends in another
-   order, rsqrt; 0.06/255 at most on SRI24). Lanes whose ray has ended ride along masked.
-     -D VF_PACKET=16|8   rays per work item     -D VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG
-     -D VF_COMPOSED=0|1|2  slot 0's table, or the first paper's composed colour and opacity
-                         (Eq. 7) over VF_NPROPS visible materials, lit by the density's
-                         gradient; 2: and its opacity weighted by |G| (Eqs. 8-9) */
+   with one slot); and the first paper's three material modes over the visible materials'
+   probabilities; each unlit or Phong with the cluster's coefficients and directional lights,
+   precomputed gradients, buffers (host/render/raycast_packet.cpp decides). Per lane it takes
+   raycast_render's segments, brick skips, opacity correction and early termination with the same
+   operations (the tests check equal sample counts and depths); Phong differs by rounding (half
+   vectors per ray, gradient blends in another order, rsqrt; 0.06/255 at most on SRI24). Lanes whose
+   ray has ended ride along masked. -D VF_PACKET=16|8   rays per work item     -D
+   VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG -D VF_FUSION=id     VF_FUSION_PF_OPP: slot 0's table;
+   VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or VF_FUSION_CLASS (Eq. 6) over
+                         VF_NPROPS visible materials, lit by the density's gradient */
 #ifndef VF_PACKET
 #define VF_PACKET 16
 #endif
-#ifndef VF_COMPOSED
-#define VF_COMPOSED 0
+#ifndef VF_FUSION
+#define VF_FUSION VF_FUSION_PF_OPP
 #endif
+#define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 #ifndef VF_NPROPS
 #define VF_NPROPS 1
 #endif
@@ -174,6 +175,7 @@ typedef struct {
   vfloat ox, oy, oz, dx, dy, dz;         /* voxel-space origin and direction */
   vfloat ix, iy, iz;                     /* 1 / direction, 0 on parallel axes */
   vfloat t0, t1, dt, inv_dt, vx, vy, vz; /* segments; unit vector toward the viewer (world) */
+  vfloat vox_per_mm;                     /* voxels per mm along the ray */
   /* Phong's unit half vector between each light and the viewer (0 where they are opposite),
      constant along a ray with directional lights */
   vfloat hx[VF_RC_MAX_LIGHTS], hy[VF_RC_MAX_LIGHTS], hz[VF_RC_MAX_LIGHTS];
@@ -363,12 +365,11 @@ VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket
                        (float)p->dims[2] - 0.5f};
   vint alive = (px < p->width) & (py < p->height) &
                vfp_clip_range(lo, hi, q->ox, q->oy, q->oz, q->dx, q->dy, q->dz, &q->t0, &q->t1);
-  vfloat vox_per_mm;
   {
 #pragma OPENCL FP_CONTRACT ON
-    vox_per_mm = native_sqrt(q->dx * q->dx + q->dy * q->dy + q->dz * q->dz);
+    q->vox_per_mm = native_sqrt(q->dx * q->dx + q->dy * q->dy + q->dz * q->dz);
   }
-  q->dt = p->step_vox / vox_per_mm;
+  q->dt = p->step_vox / q->vox_per_mm;
   q->inv_dt = 1.0f / q->dt;
   q->ix = vfp_inverse(q->dx), q->iy = vfp_inverse(q->dy), q->iz = vfp_inverse(q->dz);
   const vint steps = vf_cvt_i(ceil((q->t1 - q->t0) / q->dt));
@@ -407,6 +408,10 @@ typedef struct {
 typedef struct {
   vint i, last, live; /* next segment, end, the ray goes on */
   vfloat occ_end;     /* where the ray leaves the brick last found occupied */
+#if VF_FUSION == VF_FUSION_CLASS
+  vfloat prev[VF_NPROPS], prev_t; /* the sample before (Eq. 6's dp/dt) and its t */
+  vint started;                   /* a sample before exists */
+#endif
 } VfMarchState;
 /* The segments a packet takes in one step: lanes in `take`, their segment bounds and
    middle, trilinear corner and weights, and the sampled value. */
@@ -441,6 +446,12 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
       st->i = select(st->i, max(st->i, next - 1) + 1, empty);
       st->live = select(st->live, st->i < st->last, empty);
       t.take = st->live & ~empty;
+#if VF_FUSION == VF_FUSION_CLASS
+      /* skipped samples are transparent and have p = 0 (vf_march_step) */
+      for (int k = 0; k < VF_NPROPS; ++k) st->prev[k] = select(st->prev[k], (vfloat)0.0f, empty);
+      st->prev_t = select(st->prev_t, q->t0 + (vf_cvt_f(st->i) - 0.5f) * q->dt, empty);
+      st->started |= empty;
+#endif
     }
   }
   /* vf_lerp_at: clamped position, lower corner, weights */
@@ -466,6 +477,13 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
     const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
     t.v[k] = c0 + t.fz * (c1 - c0);
   }
+#if VF_FUSION == VF_FUSION_CLASS
+  /* a ray's first sample has no predecessor: f'(k) = 0 */
+  const vint first = t.take & ~st->started;
+  for (int k = 0; k < VF_NPROPS; ++k) st->prev[k] = select(st->prev[k], t.v[k], first);
+  st->prev_t = select(st->prev_t, t.tm - q->dt, first);
+  st->started |= t.take;
+#endif
   st->i = select(st->i, st->i + 1, t.take);
   st->live = select(st->live, st->i < st->last, t.take);
   return t;
@@ -493,12 +511,38 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   st.last = last;
   st.live = st.i < st.last;
   st.occ_end = -HUGE_VALF;
+#if VF_FUSION == VF_FUSION_CLASS
+  for (int k = 0; k < VF_NPROPS; ++k) st.prev[k] = 0.0f;
+  st.prev_t = q.t0;
+  st.started = 0;
+#endif
   vint n = 0;
   vfloat ar = 0.0f, ag = 0.0f, ab = 0.0f, aa = 0.0f, z = HUGE_VALF;
   while (vfp_any(st.live)) {
     VfTaken cur = vfp_take(p, props, occ, &c, &q, &st);
     if (vfp_any(cur.take)) {
-#if VF_COMPOSED
+#if VF_FUSION == VF_FUSION_CLASS
+      /* Eq. 6: j = argmax_k dp_k/dt (the first on a tie, as vf_argmax), C = C_j,
+         alpha = alpha_j clamp(f'(j) / slope) */
+      const vfloat dt_vox = (cur.tm - st.prev_t) * q.vox_per_mm;
+      vfloat best = (cur.v[0] - st.prev[0]) / dt_vox;
+      vfloat cr = p->material[0][0], cg = p->material[0][1], cb = p->material[0][2],
+             am = p->material[0][3];
+      for (int k = 1; k < VF_NPROPS; ++k) {
+        const vfloat d = (cur.v[k] - st.prev[k]) / dt_vox;
+        const vint up = d > best;
+        best = select(best, d, up);
+        cr = select(cr, (vfloat)p->material[k][0], up);
+        cg = select(cg, (vfloat)p->material[k][1], up);
+        cb = select(cb, (vfloat)p->material[k][2], up);
+        am = select(am, (vfloat)p->material[k][3], up);
+      }
+      const vfloat a = am * vfp_clamp01(best / p->class_slope);
+      vfloat gx, gy, gz, gm;
+      const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
+      const vint vis = cur.take & (a > 0.0f);
+      if (vfp_any(vis)) {
+#elif VF_MATERIALS
       /* vf_composed (Eq. 7): C = sum C_k p_k, alpha = sum alpha_k p_k, clamped */
       vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f, a = 0.0f;
       for (int k = 0; k < VF_NPROPS; ++k) {
@@ -509,7 +553,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       }
       cr = vfp_clamp01(cr), cg = vfp_clamp01(cg), cb = vfp_clamp01(cb), a = vfp_clamp01(a);
       vfloat gx, gy, gz, gm;
-#if VF_COMPOSED == 2
+#if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
       vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
       const float span = p->gmax - p->gmin;
@@ -540,8 +584,8 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         cb = b0 + f * (b1 - b0);
 #endif
 #if VF_SHADING == VF_SHADE_PHONG
-#if VF_COMPOSED != 2 /* the gradient-weighted opacity has it already */
-#if !VF_COMPOSED
+#if VF_FUSION != VF_FUSION_GRADIENT /* the gradient-weighted opacity has it already */
+#if !VF_MATERIALS
         vfloat gx, gy, gz, gm;
 #endif
         vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
@@ -561,6 +605,10 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       z = select(z, cur.tm, cur.take & (z == HUGE_VALF) & (aa >= p->depth_alpha));
       const vint opaque = cur.take & (aa >= p->term_alpha); /* early ray termination */
       st.live &= ~opaque;
+#if VF_FUSION == VF_FUSION_CLASS
+      for (int k = 0; k < VF_NPROPS; ++k) st.prev[k] = select(st.prev[k], cur.v[k], cur.take);
+      st.prev_t = select(st.prev_t, cur.tm, cur.take);
+#endif
     }
   }
   VfLanesF R, G, B, A, Zd;

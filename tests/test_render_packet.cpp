@@ -1,6 +1,6 @@
 // Ray packets (kernels/raycast_packet.cl) against the scalar reference and the one-ray kernel
 // (kernels/raycast.cl), and which pipelines they serve: one channel through its table, and
-// the composed mode.
+// the first paper's material modes.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -83,12 +83,13 @@ TEST(RenderPacket, MatchesOneRayKernelAndReference) {
         }
 }
 
-TEST(RenderPacket, ComposedMatchesOneRayKernelAndReference) {
-  // The first paper's composed mode over four materials, one of them transparent (no slot),
-  // lit by the density's gradient; and with the gradient-weighted opacity (Eqs. 8-9).
+TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
+  // The first paper's three modes over four materials, one of them transparent (no slot),
+  // lit by the density's gradient: composed (Eq. 7), gradient-weighted opacity (Eqs. 8-9)
+  // and class decision (Eq. 6; with skipping its p = 0 over empty bricks).
   const test::Blobs sc = test::blob_scene(4, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 4);
-  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity})
+  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision})
     for (bool shade : {true, false})
       for (bool skip : {true, false})
         for (bool ortho : {false, true}) {
@@ -116,6 +117,36 @@ TEST(RenderPacket, ComposedMatchesOneRayKernelAndReference) {
   st.surfaces[2].ks = 0;
   r.render(st);
   EXPECT_EQ(r.last_stats().packet, 0) << "per-material surfaces";
+}
+
+TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
+  // Small blobs in a larger grid, so rays skip empty bricks between them (after a skip the
+  // sample before counts as p = 0); volumes 0 and 1 equal, so dp/dt ties and the first
+  // material must win, as in vf_argmax.
+  test::Blobs sc{test::make_grid({48, 40, 32}, {1, 1, 1.2}), {}, 3};
+  const int64_t G = sc.grid.voxels();
+  sc.planar.assign(G * 3, 0.0f);
+  for (int z = 0; z < 32; ++z)
+    for (int y = 0; y < 40; ++y)
+      for (int x = 0; x < 48; ++x) {
+        const auto blob = [&](double cx, double cy, double cz, double r) {
+          const double d =
+              std::sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy) + (z - cz) * (z - cz));
+          return float(std::clamp(r - d, 0.0, 1.0));
+        };
+        const int64_t i = sc.grid.index(x, y, z);
+        sc.planar[i] = sc.planar[G + i] = blob(14, 14, 12, 5) + blob(36, 28, 20, 4);
+        sc.planar[2 * G + i] = blob(30, 12, 14, 5);
+      }
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  for (bool shade : {true, false}) {
+    RenderSettings st = small_view(48, 40);
+    st.fusion = Fusion::ClassDecision;
+    st.materials = {{{1, 0.2f, 0.1f}, 0.9f}, {{0.1f, 0.3f, 1}, 0.9f}, {{0.2f, 1, 0.2f}, 0.7f}};
+    st.shading = shade;
+    SCOPED_TRACE("shading " + std::to_string(shade));
+    expect_packet_matches(r, sc, st, 16);
+  }
 }
 
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
@@ -183,9 +214,9 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.model = ShadingModel::Hybrid;
   expect_one_ray(one, s, "hybrid");
   s = one_volume();
-  s.fusion = Fusion::ClassDecision;
+  s.fusion = Fusion::Iso;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};
-  expect_one_ray(one, s, "class decision");
+  expect_one_ray(one, s, "iso-surfaces");
   s = one_volume();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);

@@ -13,13 +13,14 @@ namespace voxfuse::render_detail {
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox) {
   const RaycastParams& p = s.params;
-  // One channel through its table, or the composed mode over the visible materials.
+  // One channel through its table, or a first-paper mode over the visible materials.
   const bool table = s.slots == 1 && s.source.empty() &&
                      (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
                       p.fusion == VF_FUSION_CF_OPP) &&
                      (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
-  const bool composed = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT;
-  const bool fits = (table || composed) && !images && !s.otf && nvox < (size_t(1) << 31) &&
+  const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
+                         p.fusion == VF_FUSION_CLASS;
+  const bool fits = (table || materials) && !images && !s.otf && nvox < (size_t(1) << 31) &&
                     p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
                     !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
@@ -31,9 +32,9 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 std::string packet_options(const Setup& s, int packet) {
   std::string o = "-D VF_PACKET=" + std::to_string(packet) +
                   " -D VF_SHADING=" + std::to_string(s.params.shade_model);
-  if (s.params.fusion == VF_FUSION_COMPOSED || s.params.fusion == VF_FUSION_GRADIENT)
-    o += std::string(" -D VF_COMPOSED=") + (s.params.fusion == VF_FUSION_GRADIENT ? "2" : "1") +
-         " -D VF_NPROPS=" + std::to_string(s.slots);
+  // The table methods are one pipeline with one slot: PF-OPP's.
+  const int fusion = s.params.fusion <= VF_FUSION_CLASS ? s.params.fusion : VF_FUSION_PF_OPP;
+  o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots);
   return o;
 }
 

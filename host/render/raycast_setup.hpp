@@ -56,15 +56,15 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: one slot through its table (PF-OPP, and MF-OPP / CF-OPP, the same with
-/// one slot; max or proportional decision) or the composed mode over the visible materials
-/// (also with the gradient-weighted opacity),
+/// one slot; max or proportional decision) or a first-paper mode (composed, gradient-weighted,
+/// class decision) over the visible materials,
 /// emission + absorption or Phong with the cluster's coefficients and directional lights,
 /// precomputed gradients, buffers, every axis longer than one voxel and 32-bit voxel
 /// indices; then RenderSettings::packet decides.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox);
-/// The packet kernel's build options: rays per work item, shading model, and for the
-/// composed mode its slot count.
+/// The packet kernel's build options: rays per work item, shading model, pipeline and slot
+/// count.
 std::string packet_options(const Setup& s, int packet);
 /// Table 0 of the setup planar, the packet kernel's layout: VF_TF_SIZE reds, then greens,
 /// blues and opacities, so an entry and the next are adjacent per channel.
