@@ -808,6 +808,7 @@ Image SceneRenderer::render(const SceneRenderOptions& o) {
       stats_.ms += m.renderers[i]->last_stats().ms;
       stats_.samples += m.renderers[i]->last_stats().samples;
       stats_.images = stats_.images || m.renderers[i]->last_stats().images;
+      stats_.packet = std::max(stats_.packet, m.renderers[i]->last_stats().packet);
       if (m.scene.clusters[i].viewport)
         inset.emplace_back(i, std::move(img));
       else
