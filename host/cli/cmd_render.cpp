@@ -105,7 +105,9 @@ void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
                   ? (", full frame; " + std::to_string(int(wall + 0.5)) + " ms in all").c_str()
                   : "",
               st.samples * 1e-6,
-              st.images ? ", 3D images" : st.packet ? ", ray packets" : "");
+              st.images   ? ", 3D images"
+              : st.packet ? ", ray packets"
+                          : "");
 }
 
 // `voxfuse render scene.json`: every cluster of the scene file into one image.
