@@ -3,6 +3,7 @@
 // the first paper's material modes.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -81,6 +82,22 @@ TEST(RenderPacket, MatchesOneRayKernelAndReference) {
                        " ortho " + std::to_string(ortho) + " skip " + std::to_string(skip));
           expect_packet_matches(r, sc, st, packet);
         }
+}
+
+TEST(RenderPacket, TinyAndOddImagesMatch) {
+  // Images smaller than one packet or one work group, and odd sizes: lanes outside the image
+  // march nothing and write nothing.
+  const test::Blobs sc = test::blob_scene(1);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  for (const auto& wh : {std::array<int, 2>{1, 1}, {3, 2}, {5, 17}, {65, 3}})
+    for (int packet : {16, 8}) {
+      RenderSettings st = one_volume();
+      st.width = wh[0];
+      st.height = wh[1];
+      SCOPED_TRACE(std::to_string(wh[0]) + "x" + std::to_string(wh[1]) + " packet " +
+                   std::to_string(packet));
+      expect_packet_matches(r, sc, st, packet);
+    }
 }
 
 TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
