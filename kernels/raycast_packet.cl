@@ -3,18 +3,24 @@
    units take VF_PACKET rays per instruction. PoCL runs kernels/raycast.cl's one ray per work
    item as scalar code (it cannot vectorise a divergent ray loop across work items); a GPU
    runs that kernel, and so does every pipeline this one does not serve.
-   It serves the single-volume pipeline, a plain `voxfuse render t1.nii.gz` and VTK's scene:
-   one property slot through its 1D transfer function (PF-OPP; MF-OPP and CF-OPP are the same
-   with one slot); and the first paper's three material modes over the visible materials'
-   probabilities; each unlit or Phong with the cluster's coefficients and directional lights,
-   precomputed gradients, buffers (host/render/raycast_packet.cpp decides). Per lane it takes
-   raycast_render's segments, brick skips, opacity correction and early termination with the same
-   operations (the tests check equal sample counts and depths); Phong differs by rounding (half
-   vectors per ray, gradient blends in another order, rsqrt; 0.06/255 at most on SRI24). Lanes whose
-   ray has ended ride along masked. -D VF_PACKET=16|8   rays per work item     -D
-   VF_SHADING=VF_SHADE_EA|VF_SHADE_PHONG -D VF_FUSION=id     VF_FUSION_PF_OPP: slot 0's table;
-   VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or VF_FUSION_CLASS (Eq. 6) over
-                         VF_NPROPS visible materials, lit by the density's gradient */
+   It serves channels through their 1D transfer functions under the max OPP decision (PF-OPP
+   and MF-OPP with a gradient per channel; with one channel CF-OPP, the same then): the
+   single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
+   first paper's three material modes over the visible materials' probabilities; each unlit
+   or Phong with the cluster's coefficients and directional lights, precomputed gradients,
+   buffers (host/render/raycast_packet.cpp decides).
+   Per lane it takes raycast_render's segments, brick skips, opacity correction and early
+   termination with the same operations, fused where raycast_render's are and not where they
+   are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
+   identical). Phong differs by rounding (half vectors per ray, gradient blends in another
+   order, rsqrt; 3.6e-7 at most on SRI24 T1). Lanes whose ray has ended ride along masked.
+     -D VF_PACKET=16|8   rays per work item
+     -D VF_SHADING=id    VF_SHADE_EA or VF_SHADE_PHONG
+     -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables;
+                         VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or
+                         VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
+                         gradient
+     -D VF_NPROPS=n      slots sampled */
 #ifndef VF_PACKET
 #define VF_PACKET 16
 #endif
@@ -240,10 +246,13 @@ typedef union {
   float4 lane[VF_PACKET];
   float16 row[VF_PACKET / 4];
 } VfLanes4;
-VF_FN void vfp_gradients(const __global float* grads, vint at, int sy, int sz, vfloat fx, vfloat fy,
-                         vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz, vfloat* gm) {
+VF_FN void vfp_gradients(const __global float* grads, vint vol, long nvox, vint at, int sy, int sz,
+                         vfloat fx, vfloat fy, vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz,
+                         vfloat* gm) {
   VfLanes4 u;
-#define VF_G(k, c) u.lane[k] = vfp_lerp4_rows(grads, at.c, sy, sz, fx.c, fy.c, fz.c)
+  /* lane k reads gradient volume vol.k */
+#define VF_G(k, c) \
+  u.lane[k] = vfp_lerp4_rows(grads + vol.c * nvox * 4, at.c, sy, sz, fx.c, fy.c, fz.c)
   VF_G(0, s0);
   VF_G(1, s1);
   VF_G(2, s2);
@@ -395,12 +404,29 @@ VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket
   *last = select((vint)0, end, alive);
 }
 
+/* vf_tf_lookup's opacity of table `slot` (planar, 4 planes of VF_TF_SIZE a slot) at x with
+   the table's range lo, scale per lane: the lower entry e (within the slot), the fraction f
+   and the opacity a. */
+VF_FN void vfp_tf_alpha_at(const __global float* tf, vint slot, vfloat x, vfloat lo, vfloat scale,
+                           vint* e, vfloat* f, vfloat* a) {
+  const vfloat t = vfp_min(vfp_max((x - lo) * scale, (vfloat)0.0f), (vfloat)(VF_TF_SIZE - 1));
+  *e = vf_cvt_i(vfp_min(t, (vfloat)(VF_TF_SIZE - 2)));
+  *f = t - vf_cvt_f(*e);
+  vfloat a0, a1;
+  vfp_gather2(tf + 3 * VF_TF_SIZE, *e + slot * (4 * VF_TF_SIZE), &a0, &a1);
+  *a = a0 + *f * (a1 - a0);
+}
+/* The same for one slot k in every lane. */
+VF_FN void vfp_tf_alpha(__constant const RaycastParams* p, const __global float* tf, int k,
+                        vfloat x, vint* e, vfloat* f, vfloat* a) {
+  vfp_tf_alpha_at(tf, (vint)k, x, (vfloat)p->tf_range[k][0], (vfloat)p->tf_range[k][1], e, f, a);
+}
+
 /* Per-frame constants of the march. */
 typedef struct {
   int sy, sz;           /* index steps to the upper y and z corners (x: 1) */
   float mx, my, mz;     /* the last voxel index per axis */
   float cx, cy, cz;     /* the last lower-corner index per axis */
-  float lo, scale;      /* table 0's range */
   float inv_ref, b, ib; /* 1 / ref_mm, brick edge and its reciprocal */
   long nvox;            /* voxels per property volume */
 } VfConsts;
@@ -430,7 +456,12 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
   t.ta = q->t0 + vf_cvt_f(st->i) * q->dt;
   t.tb = vfp_min(t.ta + q->dt, q->t1);
   t.tm = 0.5f * (t.ta + t.tb);
-  const vfloat x = q->ox + q->dx * t.tm, y = q->oy + q->dy * t.tm, z = q->oz + q->dz * t.tm;
+  vfloat x, y, z;
+  {
+    /* vf_add(ov, vf_scale(dv, tm)): a product, then a sum, not fused */
+#pragma OPENCL FP_CONTRACT OFF
+    x = q->ox + q->dx * t.tm, y = q->oy + q->dy * t.tm, z = q->oz + q->dz * t.tm;
+  }
   t.take = st->live;
   if (p->brick > 0) {
     /* A brick is looked up once per entry (vf_march_step). */
@@ -503,7 +534,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   c.mx = (float)(p->dims[0] - 1), c.my = (float)(p->dims[1] - 1), c.mz = (float)(p->dims[2] - 1);
   c.cx = vf_max(c.mx - 1.0f, 0.0f), c.cy = vf_max(c.my - 1.0f, 0.0f);
   c.cz = vf_max(c.mz - 1.0f, 0.0f);
-  c.lo = p->tf_range[0][0], c.scale = p->tf_range[0][1], c.inv_ref = 1.0f / p->ref_mm;
+  c.inv_ref = 1.0f / p->ref_mm;
   c.b = (float)p->brick, c.ib = 1.0f / c.b;
   c.nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
   VfMarchState st;
@@ -555,7 +586,8 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       vfloat gx, gy, gz, gm;
 #if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
-      vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
+      vfp_gradients(grads, (vint)0, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy,
+                    &gz, &gm);
       const float span = p->gmax - p->gmin;
       a = span > 0.0f ? a * vfp_clamp01((gm - p->gmin) / span) : (vfloat)0.0f;
 #endif
@@ -563,14 +595,38 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
 #else
-      /* vf_tf_lookup of table 0: opacity first; colour only when some lane is visible */
-      const vfloat tx_ =
-          vfp_min(vfp_max((cur.v[0] - c.lo) * c.scale, (vfloat)0.0f), (vfloat)(VF_TF_SIZE - 1));
-      const vint e = vf_cvt_i(vfp_min(tx_, (vfloat)(VF_TF_SIZE - 2)));
-      const vfloat f = tx_ - vf_cvt_f(e);
-      vfloat a0, a1;
-      vfp_gather2(tf + 3 * VF_TF_SIZE, e, &a0, &a1);
-      const vfloat a = a0 + f * (a1 - a0);
+      /* vf_tf_lookup of the chosen slot j's table (host/render/raycast_packet.cpp's planar
+         layout, 4 planes a slot): opacity first, colour only when some lane is visible. The
+         OPP decision (max; proportional is max for OPP): PF on the values, MF on the
+         materials' opacities; the first slot on a tie, as vf_argmax. */
+      vint j = 0, e = 0;
+      vfloat f = 0.0f, a = 0.0f;
+#if VF_NPROPS > 1 && VF_FUSION == VF_FUSION_MF_OPP
+      for (int k = 0; k < VF_NPROPS; ++k) {
+        vint ek;
+        vfloat fk, ak;
+        vfp_tf_alpha(p, tf, k, cur.v[k], &ek, &fk, &ak);
+        const vint up = k == 0 ? (vint)-1 : ak > a;
+        j = select(j, (vint)k, up);
+        e = select(e, ek, up);
+        f = select(f, fk, up);
+        a = select(a, ak, up);
+      }
+#else
+      vfloat x = cur.v[0];
+      for (int k = 1; k < VF_NPROPS; ++k) {
+        const vint up = cur.v[k] > x;
+        j = select(j, (vint)k, up);
+        x = select(x, cur.v[k], up);
+      }
+      vfloat vlo = p->tf_range[0][0], vscale = p->tf_range[0][1];
+      for (int k = 1; k < VF_NPROPS; ++k) {
+        vlo = select(vlo, (vfloat)p->tf_range[k][0], j == k);
+        vscale = select(vscale, (vfloat)p->tf_range[k][1], j == k);
+      }
+      vfp_tf_alpha_at(tf, j, x, vlo, vscale, &e, &f, &a);
+#endif
+      e += j * (4 * VF_TF_SIZE);
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);
       vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f;
@@ -588,7 +644,11 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #if !VF_MATERIALS
         vfloat gx, gy, gz, gm;
 #endif
-        vfp_gradients(grads, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz, &gm);
+#if VF_MATERIALS
+        const vint j = 0; /* the density's one gradient volume */
+#endif
+        vfp_gradients(grads, j, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz,
+                      &gm);
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */

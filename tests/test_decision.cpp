@@ -585,6 +585,7 @@ TEST(Decision, MaxPropertyAsAnExpressionRendersTheSameImage) {
     SCOPED_TRACE(fusion_name(c.fusion));
     RenderSettings mx = blob_settings();
     mx.fusion = c.fusion;
+    mx.packet = 0;  // the one-ray kernel for both: ray packets round Phong differently
     RenderSettings ex = mx;
     ex.decision = Decision::Expression;
     ex.expression = parse_decision_expression(c.expr, 3, is_mpp(c.fusion), kDecisionAll);

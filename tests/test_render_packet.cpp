@@ -53,6 +53,15 @@ void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSetti
     if (!(pk.depth[i] == one.depth[i] || std::fabs(pk.depth[i] - one.depth[i]) < 1e-4f))
       ++depth_off;
   EXPECT_EQ(depth_off, 0u);
+  // Unlit, the operations are raycast_render's, fused where its are: the same image to a few
+  // float ulps (seen: identical on SRI24 T1, at most 1.8e-7 on the rotated blob grids). The
+  // gradient-weighted opacity reads |G| through blends in another order.
+  if (!st.shading && st.fusion != Fusion::GradientOpacity) {
+    float worst = 0;
+    for (size_t i = 0; i < pk.rgba.size(); ++i)
+      worst = std::max(worst, std::fabs(pk.rgba[i] - one.rgba[i]));
+    EXPECT_LE(worst, 1e-6f);
+  }
   expect_close(pk, one);
   expect_close(pk, render_reference(sc.grid, sc.planar, sc.K, st));
 }
@@ -166,6 +175,35 @@ TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
   }
 }
 
+TEST(RenderPacket, ThreeChannelOppMatchesOneRayKernelAndReference) {
+  // PF-OPP (the largest value's channel) and MF-OPP (the most opaque material's), each
+  // channel through its own table and lit by its own gradient; ties go to the first.
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  for (Fusion f : {Fusion::PF_OPP, Fusion::MF_OPP})
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional})
+      for (bool shade : {true, false})
+        for (bool skip : {true, false}) {
+          RenderSettings st = small_view(37, 29);
+          st.fusion = f;
+          st.decision = d;
+          st.shading = shade;
+          st.skip_empty = skip;
+          for (int k = 0; k < 3; ++k)  // different ranges and ramps per channel
+            st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                               {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                               {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+          SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " shading " +
+                       std::to_string(shade) + " skip " + std::to_string(skip));
+          expect_packet_matches(r, sc, st, 16);
+          // Outside the blobs every value is 0, a tie that PF-OPP must give to channel 0,
+          // transparent there, not to channel 2, whose table is opaque at 0.
+          st.tfs[2].points.front().rgba[3] = 0.3f;
+          expect_packet_matches(r, sc, st, 16);
+        }
+}
+
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
   // With one slot MF-OPP and CF-OPP reduce to PF-OPP, and proportional to max.
   const test::Blobs sc = test::blob_scene(1);
@@ -238,9 +276,22 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);
   expect_one_ray(one, s, "expression");
+  // Three channels: only PF-OPP and MF-OPP under max / proportional, a gradient per channel.
   s = one_volume();
   s.tfs = {s.tfs[0], s.tfs[0], s.tfs[0]};
-  expect_one_ray(multi, s, "three channels");
+  s.study_tf = s.tfs[0];
+  for (Fusion f : {Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_MPP, Fusion::SF_MPP,
+                   Fusion::CF_OPP, Fusion::CF_MPP}) {
+    s.fusion = f;
+    expect_one_ray(multi, s, fusion_name(f));
+  }
+  s.fusion = Fusion::PF_OPP;
+  s.decision = Decision::Fixed;
+  s.fixed_index = 1;
+  expect_one_ray(multi, s, "fixed decision");
+  s.decision = Decision::MaxProperty;
+  s.gradient_of_norm = true;
+  expect_one_ray(multi, s, "the gradient of the norm");
   // A volume one voxel thick along an axis has no x (or y, z) pair.
   const Grid flat = test::make_grid({12, 10, 1}, {1, 1, 1});
   VolumeRenderer thin(device, flat, std::vector<float>(flat.voxels(), 0.7f), 1);

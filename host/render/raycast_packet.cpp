@@ -13,11 +13,16 @@ namespace voxfuse::render_detail {
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox) {
   const RaycastParams& p = s.params;
-  // One channel through its table, or a first-paper mode over the visible materials.
-  const bool table = s.slots == 1 && s.source.empty() &&
-                     (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
-                      p.fusion == VF_FUSION_CF_OPP) &&
-                     (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
+  // Channels through their tables under the max OPP decision (proportional is max for OPP):
+  // PF-OPP and MF-OPP, each channel with its own gradient; with one channel CF-OPP, which is
+  // the same then, and any gradient. Or a first-paper mode over the visible materials.
+  const bool opp =
+      s.source.empty() && (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
+  const bool table =
+      opp && ((s.slots == 1 && (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+                                p.fusion == VF_FUSION_CF_OPP)) ||
+              ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP) &&
+               (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
   const bool fits = (table || materials) && !images && !s.otf && nvox < (size_t(1) << 31) &&
@@ -32,16 +37,20 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 std::string packet_options(const Setup& s, int packet) {
   std::string o = "-D VF_PACKET=" + std::to_string(packet) +
                   " -D VF_SHADING=" + std::to_string(s.params.shade_model);
-  // The table methods are one pipeline with one slot: PF-OPP's.
-  const int fusion = s.params.fusion <= VF_FUSION_CLASS ? s.params.fusion : VF_FUSION_PF_OPP;
+  // With one slot the table methods are one pipeline: PF-OPP's.
+  const int fusion =
+      s.params.fusion <= VF_FUSION_CLASS || s.slots > 1 ? s.params.fusion : VF_FUSION_PF_OPP;
   o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots);
   return o;
 }
 
 std::vector<float> packet_table(const Setup& s) {
-  std::vector<float> planar(4 * VF_TF_SIZE);
-  for (int e = 0; e < VF_TF_SIZE; ++e)
-    for (int c = 0; c < 4; ++c) planar[c * VF_TF_SIZE + e] = s.tf[e * 4 + c];
+  const int slots = std::max(1, s.slots);
+  std::vector<float> planar(size_t(slots) * 4 * VF_TF_SIZE);
+  for (int k = 0; k < slots; ++k)
+    for (int e = 0; e < VF_TF_SIZE; ++e)
+      for (int c = 0; c < 4; ++c)
+        planar[(size_t(k) * 4 + c) * VF_TF_SIZE + e] = s.tf[(size_t(k) * VF_TF_SIZE + e) * 4 + c];
   return planar;
 }
 

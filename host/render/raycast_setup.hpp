@@ -55,9 +55,10 @@ std::string raycast_source(const Setup& s);
 cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
-/// raycast_render: one slot through its table (PF-OPP, and MF-OPP / CF-OPP, the same with
-/// one slot; max or proportional decision) or a first-paper mode (composed, gradient-weighted,
-/// class decision) over the visible materials,
+/// raycast_render: channels through their tables under the max (or proportional) OPP
+/// decision — PF-OPP and MF-OPP with a gradient per channel, and with one channel CF-OPP —
+/// or a first-paper mode (composed, gradient-weighted, class decision) over the visible
+/// materials,
 /// emission + absorption or Phong with the cluster's coefficients and directional lights,
 /// precomputed gradients, buffers, every axis longer than one voxel and 32-bit voxel
 /// indices; then RenderSettings::packet decides.
@@ -66,8 +67,8 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 /// The packet kernel's build options: rays per work item, shading model, pipeline and slot
 /// count.
 std::string packet_options(const Setup& s, int packet);
-/// Table 0 of the setup planar, the packet kernel's layout: VF_TF_SIZE reds, then greens,
-/// blues and opacities, so an entry and the next are adjacent per channel.
+/// The slots' tables planar, the packet kernel's layout: per slot VF_TF_SIZE reds, then
+/// greens, blues and opacities, so an entry and the next are adjacent per channel.
 std::vector<float> packet_table(const Setup& s);
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
