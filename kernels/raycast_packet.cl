@@ -241,18 +241,21 @@ VF_FN float4 vfp_lerp4_rows(const __global float* grads, int at, int sy, int sz,
   const float8 c = mix(mix(r00, r10, fy), mix(r01, r11, fy), fz);
   return mix(c.lo, c.hi, fx);
 }
-/* The lanes' float4 results to three vectors: through private memory, then shuffles. */
+/* The lanes' float4 results to three vectors: through private memory, then shuffles. Only
+   the lanes in `vis` read (the others get 0): a branch per lane was 4% faster on SRI24 T1
+   than reading all 16 (45.0 against 47.0 ms, alternating runs). */
 typedef union {
   float4 lane[VF_PACKET];
   float16 row[VF_PACKET / 4];
 } VfLanes4;
 VF_FN void vfp_gradients(const __global float* grads, vint vol, long nvox, vint at, int sy, int sz,
                          vfloat fx, vfloat fy, vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz,
-                         vfloat* gm) {
+                         vfloat* gm, vint vis) {
   VfLanes4 u;
   /* lane k reads gradient volume vol.k */
-#define VF_G(k, c) \
-  u.lane[k] = vfp_lerp4_rows(grads + vol.c * nvox * 4, at.c, sy, sz, fx.c, fy.c, fz.c)
+#define VF_G(k, c)                                                                             \
+  u.lane[k] = vis.c ? vfp_lerp4_rows(grads + vol.c * nvox * 4, at.c, sy, sz, fx.c, fy.c, fz.c) \
+                    : (float4)(0.0f)
   VF_G(0, s0);
   VF_G(1, s1);
   VF_G(2, s2);
@@ -587,7 +590,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
       vfp_gradients(grads, (vint)0, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy,
-                    &gz, &gm);
+                    &gz, &gm, cur.take);
       const float span = p->gmax - p->gmin;
       a = span > 0.0f ? a * vfp_clamp01((gm - p->gmin) / span) : (vfloat)0.0f;
 #endif
@@ -648,7 +651,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         const vint j = 0; /* the density's one gradient volume */
 #endif
         vfp_gradients(grads, j, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz,
-                      &gm);
+                      &gm, vis);
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */
