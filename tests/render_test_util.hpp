@@ -63,6 +63,14 @@ inline Blobs blob_scene(int K, double radius = 5.5) {
   return s;
 }
 
+// The largest per-channel difference between two images of one size.
+inline double max_diff(const Image& a, const Image& b) {
+  double d = 0;
+  for (size_t i = 0; i < a.rgba.size(); ++i)
+    d = std::max(d, double(std::fabs(a.rgba[i] - b.rgba[i])));
+  return d;
+}
+
 // Device image against the reference image under the tolerance above; never a NaN.
 inline void expect_close(const Image& dev, const Image& ref) {
   ASSERT_EQ(dev.width, ref.width);

@@ -23,6 +23,7 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
 namespace {
@@ -163,13 +164,6 @@ RenderSettings blob_settings() {
 }
 
 // Image difference, max over channels.
-double max_diff(const Image& a, const Image& b) {
-  double d = 0;
-  for (size_t i = 0; i < a.rgba.size(); ++i)
-    d = std::max(d, double(std::fabs(a.rgba[i] - b.rgba[i])));
-  return d;
-}
-
 }  // namespace
 
 TEST(Decision, ParserAcceptsTheGrammar) {

@@ -57,10 +57,7 @@ void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSetti
   // float ulps (seen: identical on SRI24 T1, at most 1.8e-7 on the rotated blob grids). The
   // gradient-weighted opacity reads |G| through blends in another order.
   if (!st.shading && st.fusion != Fusion::GradientOpacity) {
-    float worst = 0;
-    for (size_t i = 0; i < pk.rgba.size(); ++i)
-      worst = std::max(worst, std::fabs(pk.rgba[i] - one.rgba[i]));
-    EXPECT_LE(worst, 1e-6f);
+    EXPECT_LE(test::max_diff(pk, one), 1e-6);
   }
   expect_close(pk, one);
   expect_close(pk, render_reference(sc.grid, sc.planar, sc.K, st));

@@ -20,6 +20,7 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
 namespace {
@@ -43,12 +44,6 @@ void channel_tfs(RenderSettings& st) {
   st.study_tf = {{{0.0f, {0, 0, 0, 0}}, {0.8f, {1, 0.8f, 0.5f, 0.6f}}}};
 }
 
-double max_diff(const Image& a, const Image& b) {
-  double m = 0;
-  for (size_t i = 0; i < a.rgba.size(); ++i)
-    m = std::max(m, double(std::fabs(a.rgba[i] - b.rgba[i])));
-  return m;
-}
 const float* centre(const Image& img) {
   return &img.rgba[(size_t(img.height / 2) * img.width + img.width / 2) * 4];
 }

@@ -15,6 +15,7 @@
 using namespace voxfuse;
 using voxfuse::test::expect_close;
 using voxfuse::test::make_grid;
+using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
 namespace {
@@ -38,13 +39,6 @@ void three_of_each(RenderSettings& st) {
 // Three clearly different materials: matte, glossy, shiny and dim.
 std::vector<Surface> three_surfaces() {
   return {{0.05f, 0.9f, 0.0f, 4}, {0.4f, 0.3f, 0.9f, 60}, {0.1f, 0.5f, 0.8f, 7}};
-}
-
-double max_diff(const Image& a, const Image& b) {
-  double m = 0;
-  for (size_t i = 0; i < a.rgba.size(); ++i)
-    m = std::max(m, double(std::fabs(a.rgba[i] - b.rgba[i])));
-  return m;
 }
 
 }  // namespace
