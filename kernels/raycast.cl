@@ -167,6 +167,7 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
   return m;
 #else
   vf_gather_props(p, props, l, nvox, VF_NPROPS, s);
+  if (vf_sample_void(s, VF_NPROPS)) return vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
   vf_grads(p, props, grads, l, nvox, VF_NGRAD, s VF_IMG_ARGS);
 #if VF_FUSION == VF_FUSION_PF_OPP
   return vf_pf_opp(p, tf, s, VF_NPROPS, s->v);

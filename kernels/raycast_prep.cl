@@ -32,3 +32,10 @@ __kernel void raycast_sobel(__global const float* vols, int channel, __constant 
   grad[channel * nvox + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] =
       (float4)(g[0], g[1], g[2], g[3]);
 }
+
+/* dst = src with NaN (the non-finite input voxels) as 0: the probability volumes of the
+   material modes, where such a voxel holds no material. One work item per value. */
+__kernel void raycast_nan_to_zero(__global const float* src, __global float* dst, long n) {
+  const long i = get_global_id(0);
+  if (i < n) dst[i] = isnan(src[i]) ? 0.0f : src[i];
+}

@@ -8,12 +8,13 @@ packages=(
   ocl-icd-opencl-dev opencl-clhpp-headers pocl-opencl-icd clinfo
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
   libgtest-dev zlib1g-dev fonts-dejavu-core libmeshoptimizer-dev
+  python3-nibabel python3-numpy
 )
-# Optional: Python peers, the benchmark suite's charts (bench/run_suite.sh: scikit-learn,
-# VTK under xvfb-run, matplotlib) and the independent NIfTI reader used to record test values.
+# The tests read files written by nibabel (an independent NIfTI reader), under /usr/bin/python3.
+# Optional: Python peers and the benchmark suite's charts (bench/run_suite.sh: scikit-learn,
+# VTK under xvfb-run, matplotlib).
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then
-  packages+=(python3-numpy python3-nibabel python3-matplotlib python3-scipy python3-sklearn
-             python3-vtk9 xvfb)
+  packages+=(python3-matplotlib python3-scipy python3-sklearn python3-vtk9 xvfb)
 fi
 # Optional: the libFuzzer targets (scripts/fuzz.sh, run by CI): clang 14 with its sanitizer
 # and libFuzzer runtimes, and python3 for the seed script.

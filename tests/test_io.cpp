@@ -818,3 +818,125 @@ TEST(NiftiErrors, VoxOffsetBeyondNiftiClibsInt) {
       .write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
   EXPECT_ERROR_HAS(read_nifti(path), path, "vox_offset", "out of range");
 }
+
+// --- Silent wrong data: the reader refuses or reports, never guesses -------------------------
+
+// X.nii.gz is read from itself even when X.nii lies beside it (nifti_clib would take X.nii).
+TEST(NiftiExact, TheFileNamedIsTheFileRead) {
+  const std::string dir = scratch_dir();
+  const Volume v = make_volume(DataType::I16, false);
+  Volume other = v;
+  std::fill(other.bytes.begin(), other.bytes.end(), uint8_t(0));
+  write_nifti(dir + "/ch.nii.gz", v);
+  write_nifti(dir + "/ch.nii", other);
+  EXPECT_EQ(read_volume(dir + "/ch.nii.gz").bytes, v.bytes);
+  EXPECT_EQ(read_volume(dir + "/ch.nii").bytes, other.bytes);
+}
+
+// NaN and inf floats are read as they are (nifti_clib sets them to 0) and counted.
+TEST(NiftiExact, NonFiniteFloatsAreKeptAndCounted) {
+  const std::string dir = scratch_dir();
+  Volume v = make_volume(DataType::F32, false);
+  v.scl_slope = 1, v.scl_inter = 0;
+  std::vector<float> f = v.to_float();
+  f[0] = NAN, f[5] = INFINITY, f[6] = -INFINITY;
+  v = Volume::from_float(v.grid, f);
+  for (const char* ext : {".nii", ".nii.gz"}) {
+    write_nifti(dir + "/f" + ext, v);
+    const Volume r = read_volume(dir + "/f" + ext);
+    EXPECT_EQ(r.bytes, v.bytes) << ext;
+    EXPECT_EQ(r.non_finite(), 3) << ext;
+    const auto range = r.range();
+    EXPECT_TRUE(std::isfinite(range[0]) && std::isfinite(range[1]));
+  }
+}
+
+// Scaled values beyond float32 are refused (they became inf); so is float64 past it (the
+// nibabel test writes that one).
+TEST(NiftiExact, ScalingBeyondFloatIsRefused) {
+  const std::string path = scratch_dir() + "/s.nii";
+  Volume v = make_volume(DataType::I16, false);
+  v.scl_slope = 1e38;
+  v.scl_inter = 0;
+  write_nifti(path, v);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "scl_slope 1e+38", "beyond the float32 range");
+}
+
+// A converted type is named, so `info` can say what the file holds.
+TEST(NiftiExact, ConvertedTypesAreNamed) {
+  const std::string path = scratch_dir() + "/i8.nii";
+  write_nifti(path, make_volume(DataType::U8, false));
+  patch<int16_t>(path, 70, 256);  // datatype: DT_INT8, same size as u8
+  const Volume r = read_nifti(path);
+  EXPECT_EQ(r.type, DataType::I16);
+  EXPECT_EQ(r.stored_type, "int8");
+  write_nifti(path, make_volume(DataType::U8, false));
+  EXPECT_EQ(read_nifti(path).stored_type, "");
+}
+
+// Voxel sizes of 0 or NaN are refused where they define the grid (qform or pixdim), and
+// taken from the sform where it does; NaN or singular affines are refused with the file.
+TEST(NiftiExact, BadSpacingAndAffinesAreRefused) {
+  const std::string path = scratch_dir() + "/g.nii";
+  const Volume v = make_volume(DataType::I16, false);
+  constexpr size_t kPixdim = 76;
+  for (float bad : {0.0f, NAN}) {
+    write_nifti(path, v);
+    patch<float>(path, kPixdim + 4, bad);  // pixdim[1]
+    const Volume s = read_nifti(path);     // the sform gives the size
+    EXPECT_NEAR(s.grid.spacing[0], v.grid.spacing[0], 1e-5);
+    patch<int16_t>(path, kSformCode, 0);
+    EXPECT_ERROR_HAS(read_nifti(path), path, "pixdim[1]", "voxel sizes must be non-zero");
+  }
+  write_nifti(path, v);
+  for (int c = 0; c < 4; ++c) patch<float>(path, kSrowX + 4 * c, 0.0f);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "the sform", "singular", "sform_code 1");
+  write_nifti(path, v);
+  patch<float>(path, kSrowX + 4, NAN);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "the sform", "NaN or inf");
+}
+
+// More than 4 dimensions are counted as such (a 6-D CIFTI file is not "4D").
+TEST(NiftiExact, DimensionsAreCountedInMessages) {
+  const std::string path = scratch_dir() + "/six.nii";
+  write_nifti(path, make_volume(DataType::U8, false, {60, 1, 1}));
+  const int16_t dims[8] = {6, 5, 4, 1, 1, 1, 3, 0};
+  for (int i = 0; i < 8; ++i) patch<int16_t>(path, kDim + 2 * i, dims[i]);
+  EXPECT_ERROR_HAS(read_nifti(path), path, "6D file with 3 volumes");
+}
+
+// The written qform is the sform's nearest rigid transform: the same without shear, and with
+// shear agreeing at the grid's centre; the grid's xform codes are written as they are.
+TEST(NiftiExact, QformIsTheNearestRigidTransformAndCodesAreKept) {
+  const std::string path = scratch_dir() + "/q.nii";
+  Volume v = make_volume(DataType::I16, false, {21, 17, 13});
+  v.grid.sform_code = 4, v.grid.qform_code = 2;
+  write_nifti(path, v);
+  Volume r = read_nifti(path);
+  EXPECT_EQ(r.grid.sform_code, 4);
+  EXPECT_EQ(r.grid.qform_code, 2);
+  patch<int16_t>(path, kSformCode, 0);
+  expect_affine_near(read_nifti(path).grid.affine, v.grid.affine, 1e-4);
+  // Shear: x gains 0.4 mm per voxel of y.
+  v.grid.affine[1] += 0.4;
+  write_nifti(path, v);
+  patch<int16_t>(path, kSformCode, 0);
+  const Grid q = read_nifti(path).grid;
+  const auto a = q.world(10, 8, 6), b = v.grid.world(10, 8, 6);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(a[i], b[i], 1e-4) << "centre, axis " << i;
+  // The error at the corners is half what agreeing at voxel 0 would give.
+  double worst = 0;
+  for (int c = 0; c < 8; ++c) {
+    const double x = c & 1 ? 20 : 0, y = c & 2 ? 16 : 0, z = c & 4 ? 12 : 0;
+    const auto p = q.world(x, y, z), s = v.grid.world(x, y, z);
+    for (int i = 0; i < 3; ++i) worst = std::max(worst, std::fabs(p[i] - s[i]));
+  }
+  EXPECT_LT(worst, 0.4 * 16 * 0.75);
+  // Codes 0 / 0 with an affine beyond pixdim: kept as a scanner-frame sform.
+  v = make_volume(DataType::I16, false);
+  v.grid.sform_code = v.grid.qform_code = 0;
+  write_nifti(path, v);
+  r = read_nifti(path);
+  EXPECT_EQ(r.grid.sform_code, 1);
+  expect_affine_near(r.grid.affine, v.grid.affine, 1e-5);
+}

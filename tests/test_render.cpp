@@ -429,3 +429,41 @@ TEST(Render, PgfWithAFixedChoiceAndTheNormRendersAsPf) {
   EXPECT_EQ(pgf.rgba, pf.rgba);
   expect_close(pgf, render_reference(sc.grid, sc.planar, 2, st));
 }
+
+// In the channel modes a non-finite voxel is empty space, whatever its transfer function
+// gives at 0 (here opaque): a sample touching one adds nothing. The device (one ray per item:
+// the packet kernel has no empty-sample test) matches the reference, no pixel is NaN, and a
+// volume of nothing but NaN renders as the background.
+TEST(BadInput, NonFiniteChannelVoxelsAreEmptySpace) {
+  test::Blobs sc = test::blob_scene(2);
+  test::Blobs zero = sc;
+  const int64_t G = sc.grid.voxels();
+  for (int64_t i = 0; i < G; ++i)
+    if (std::abs(i % sc.grid.dims[0] - sc.grid.dims[0] / 2) <= 2) {
+      sc.planar[size_t(i)] = i % 2 ? NAN : INFINITY;  // a slab across channel 0
+      zero.planar[size_t(i)] = 0;
+    }
+  RenderSettings st = small_settings();
+  st.background = {0, 0, 0, 0};  // the image's alpha is what the volume covers
+  for (int k = 0; k < 2; ++k)
+    st.tfs.push_back({{{0.0f, {1, 0.8f, 0.6f, 0.04f}}, {1.0f, {0.3f, 0.6f, 1, 0.9f}}}});
+  st.study_tf = st.tfs[0];
+  auto d = Device::open();
+  VolumeRenderer with_nan(d, sc.grid, sc.planar, 2), with_zero(d, zero.grid, zero.planar, 2);
+  for (Fusion f : {Fusion::PF_OPP, Fusion::MF_OPP, Fusion::CF_MPP})
+    for (bool shade : {false, true}) {
+      st.fusion = f;
+      st.shading = shade;
+      SCOPED_TRACE(std::string(fusion_name(f)) + (shade ? " shaded" : ""));
+      const Image got = with_nan.render(st);
+      EXPECT_EQ(with_nan.last_stats().packet, 0);
+      expect_close(got, render_reference(sc.grid, sc.planar, 2, st));
+      // The slab hides what lies behind it when it holds zeros; when it is NaN it is a gap.
+      EXPECT_LT(centre_alpha(got), centre_alpha(with_zero.render(st)) - 0.01f);
+    }
+  std::vector<float> all(sc.planar.size(), NAN);
+  st.fusion = Fusion::PF_OPP;
+  const Image none = VolumeRenderer(d, sc.grid, all, 2).render(st);
+  for (float v : none.rgba) ASSERT_EQ(v, 0.0f) << "nothing but the transparent background";
+  EXPECT_EQ(render_reference(sc.grid, all, 2, st).rgba, none.rgba);
+}

@@ -191,5 +191,5 @@ TEST(RenderCli, SurfaceGivesOneChannelItsOwnCoefficients) {
       << r.output;
   r = run_in(dir, cmd + " --surface c1=0.2,0.5,-1,8");
   EXPECT_NE(r.status, 0);
-  EXPECT_TRUE(has(r.output, "ks must be finite and >= 0")) << r.output;
+  EXPECT_TRUE(has(r.output, "--surface c1 ks: -1 is outside [0, 1000]")) << r.output;
 }

@@ -206,7 +206,7 @@ TEST(Scene, ErrorsNameTheJsonPathOnOneLine) {
       {R"({"clusters": []})", "scene.json: clusters: expected a non-empty array of clusters"},
       {with("{" + obj + R"(, "fusion": {"method": "PF-OPP"}})",
             R"("preferences": {"depth_alpha": 2}, )"),
-       "scene.json: preferences.depth_alpha: must lie in (0, 1], got 2"},
+       "scene.json: preferences.depth_alpha: 2 is outside (0, 1]"},
       {with("{" + obj + "}"), "scene.json: clusters[0]: missing key \"fusion\""},
   };
   for (const auto& [text, want] : cases) {
@@ -427,7 +427,7 @@ TEST(Scene, TypeErrorsNameThePathForEveryFieldKind) {
       {top(R"("camera": {"azimuth": "east"})"),
        "scene.json: camera.azimuth: expected a number, got a string"},
       {top(R"("camera": {"distance": -5})"),
-       "scene.json: camera.distance: must be positive, got -5"},
+       "scene.json: camera.distance: -5 is outside (0, 1e+07] mm"},
       {top(R"("camera": {"fov": null})"), "scene.json: camera.fov: expected a number, got null"},
       {top(R"("camera": {"orthographic": 1})"),
        "scene.json: camera.orthographic: expected a boolean, got a number"},
@@ -532,7 +532,7 @@ TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
       {with(R"("shading": {"colour": "rainbow"})"),
        "scene.json: clusters[0].shading.colour: expected \"table\" or \"value\""},
       {with(R"("shading": {"depth_cue": 2})"),
-       "scene.json: clusters[0].shading.depth_cue: must lie in [0, 1], got 2"},
+       "scene.json: clusters[0].shading.depth_cue: 2 is outside [0, 1]"},
       {with(R"("shading": {"depth_cue": {"near": 5}})"),
        "scene.json: clusters[0].shading.depth_cue: give both near and far, or neither"},
       {with(R"("shading": {"attenuation": [0, 0, 0]})"),
@@ -546,7 +546,7 @@ TEST(Scene, ShadingFunctionsGradientsAndConstantOpacityParseAndInherit) {
       {with(R"("preferences": {"gradient": {"of": "sum"}})"),
        "scene.json: clusters[0].preferences.gradient.of: expected \"components\" or \"norm\""},
       {R"({"clusters": [{"objects": [{"file": "a.nii.gz", "constant_opacity": 3}], "fusion": {"method": "PF-OPP"}}]})",
-       "scene.json: clusters[0].objects[0].constant_opacity: must lie in [0, 1], got 3"},
+       "scene.json: clusters[0].objects[0].constant_opacity: 3 is outside [0, 1]"},
   };
   for (const auto& [text, want] : cases) {
     const std::string got = f.error(text);
@@ -656,19 +656,20 @@ TEST(Scene, SurfacesInheritFieldByFieldAndReachTheRenderer) {
            surface + R"(}], "fusion": {"method": "PF-OPP"}}]})";
   };
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {with(R"({"ks": -0.5})"), "scene.json: clusters[0].objects[1].surface.ks: must be >= 0"},
+      {with(R"({"ks": -0.5})"),
+       "scene.json: clusters[0].objects[1].surface.ks: -0.5 is outside [0, 1000]"},
       {R"({"shading": {"kd": -1}, "clusters": [{"objects": [{"file": "a.nii.gz"}],
           "fusion": {"method": "PF-OPP"}}]})",
-       "scene.json: shading.kd: must be >= 0"},
+       "scene.json: shading.kd: -1 is outside [0, 1000]"},
       {with(R"({"shininess": 0})"),
-       "scene.json: clusters[0].objects[1].surface.shininess: must be positive"},
+       "scene.json: clusters[0].objects[1].surface.shininess: 0 is outside (0, 10000]"},
       {with(R"({"kd": "high"})"),
        "scene.json: clusters[0].objects[1].surface.kd: expected a number, got a string"},
       {with(R"({"gloss": 1})"), "scene.json: clusters[0].objects[1].surface.gloss: unknown key"},
       {with("3"), "scene.json: clusters[0].objects[1].surface: expected an object, got a number"},
       {R"({"clusters": [{"probabilities": "probs", "fusion": {"method": "composed"},
           "materials": {"bone": {"surface": {"ka": -1}}}}]})",
-       "scene.json: clusters[0].materials.bone.surface.ka: must be >= 0"}};
+       "scene.json: clusters[0].materials.bone.surface.ka: -1 is outside [0, 1000]"}};
   for (const auto& [text, want] : cases) {
     const std::string got = f.error(text);
     EXPECT_EQ(got.rfind(want, 0), 0u) << "got: " << got << "\nwant: " << want;

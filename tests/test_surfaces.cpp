@@ -290,7 +290,9 @@ TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
   std::ifstream err(dir + "/err.txt");
   std::string line, rest;
   std::getline(err, line);
-  EXPECT_NE(line.find("no prob_<k>.nii.gz"), std::string::npos) << line;
+  EXPECT_NE(line.find("no prob_<k>.nii[.gz] or fraction_<tissue>.nii[.gz] files"),
+            std::string::npos)
+      << line;
   EXPECT_FALSE(std::getline(err, rest)) << "more than one line: " << rest;
 }
 

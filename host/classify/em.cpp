@@ -7,8 +7,10 @@
 #include <numeric>
 
 #include "classify/em_internal.hpp"
+#include "core/limits.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/memory.hpp"
 
 namespace voxfuse {
 namespace {
@@ -18,12 +20,34 @@ double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
+// The most classes the masked voxels can hold: each needs n + 1 voxels (a mean and a
+// spread per channel), below which EM empties it.
+int most_classes(const em::Data& d) {
+  return static_cast<int>(std::min<int64_t>(d.voxels / (d.n + 1), VF_EM_MAX_CLASSES));
+}
+
+std::string count_text(int64_t v, const std::string& noun) {
+  return std::to_string(v) + " " + noun + (v == 1 ? "" : noun.back() == 's' ? "es" : "s");
+}
+
 int choose_classes(const em::Data& d, const ClassifyOptions& o, Classification* out) {
-  if (o.classes > 0) return o.classes;
+  const std::string held =
+      "the mask holds " + count_text(d.voxels, "voxel") + " with finite values";
+  const std::string each = " (each class of " + count_text(d.n, "channel") + " needs at least " +
+                           std::to_string(d.n + 1) + ")";
+  if (o.classes > 0) {
+    if (o.classes > most_classes(d))
+      throw Error("classify: " + held + ", too few for " + count_text(o.classes, "class") + each);
+    return o.classes;
+  }
   if (o.auto_min < 1 || o.auto_max > VF_EM_MAX_CLASSES || o.auto_min > o.auto_max)
     throw Error("classify: --classes auto needs 1 <= min <= max <= 16");
+  const int most = std::min(o.auto_max, most_classes(d));
+  if (most < o.auto_min)
+    throw Error("classify: " + held + ", too few for --classes auto from " +
+                count_text(o.auto_min, "class") + each);
   int best = o.auto_min;
-  for (int K = o.auto_min; K <= o.auto_max; ++K) {
+  for (int K = o.auto_min; K <= most; ++K) {
     const double b = em::subsample_bic(d, K, o);
     out->bic.emplace_back(K, b);
     if (b < out->bic[best - o.auto_min].second) best = K;
@@ -50,12 +74,33 @@ std::vector<GaussianClass> to_input_units(const em::Model& m, const em::Data& d)
 }  // namespace
 
 Classification classify(Device& device, const Study& study, const ClassifyOptions& o) {
+  using namespace limits;
+  if (o.classes != 0) require("classify: classes", o.classes, kClasses);
+  require("classify: strength", o.neighbourhood.strength, kStrength);
+  require("classify: max iterations", o.max_iterations, kMaxIterations);
+  require("classify: tolerance", o.tolerance, kTolerance);
+  require("classify: covariance floor", o.covariance_floor, Range{0, 1, true, false});
+  require("classify: init subsample", double(o.init_subsample), kInitSubsample);
+  require("classify: init restarts", o.init_restarts, kInitRestarts);
+  for (const auto& m : o.init_means)
+    for (double v : m) require("classify: init means", v, Range{-3.4e38, 3.4e38});
   Classification out;
   out.options = o;
   out.grid = study.grid;
   out.device = device.describe();
   const auto t0 = Clock::now();
+  // Memory, up front: gathering the voxels (every channel as floats, then the masked ones
+  // normalised, with their indices), then EM and its outputs once the mask's size is known.
+  const uint64_t N = uint64_t(study.grid.voxels()), n = study.channel_count();
+  require_memory("classify", N * (4 * n + 1) + N * (4 * n + 12));
   const em::Data d = em::prepare(study, &out.warnings);
+  {
+    const uint64_t M = uint64_t(d.voxels), B = uint64_t(d.box_voxels()),
+                   K = uint64_t(o.classes > 0 ? o.classes : o.auto_max);
+    const uint64_t quantised = o.storage == ProbabilityType::F32 ? 0 : 2 * K * N;
+    require_memory("classify", M * (4 * K + 1) + N * (4 * K + 5) + quantised + B * 4 * (n + 1),
+                   B * (4 * n + 4 + 8 * K) + M * 4, &device);
+  }
   out.channels = d.n;
   out.masked_voxels = d.voxels;
   out.excluded_nonfinite = d.excluded_nonfinite;
@@ -87,7 +132,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
   std::vector<int> reseeded;
   bool first = true;
-  for (int it = 1; it <= std::max(1, o.max_iterations); ++it) {
+  for (int it = 1; it <= o.max_iterations; ++it) {
     const double ll = em_device->estep(model, !first);
     if (!std::isfinite(ll))
       throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));

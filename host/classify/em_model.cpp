@@ -120,6 +120,13 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
                           " emptied and was re-seeded by splitting class " +
                           std::to_string(big + 1));
   }
+  // The last class is never removed: with too few voxels for any class, the fullest one
+  // keeps its previous parameters.
+  if (static_cast<int>(remove.size()) == K) {
+    auto fullest = std::max_element(remove.begin(), remove.end(),
+                                    [&](int a, int b) { return s.r[a] < s.r[b]; });
+    remove.erase(fullest);
+  }
   std::sort(remove.rbegin(), remove.rend());
   for (int k : remove) {
     m.mean.erase(m.mean.begin() + k);

@@ -1,6 +1,7 @@
 // What classify() produces on disk: probability maps, labels, a picture and a JSON report;
 // plus names of the options and the Dice coefficient.
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -87,6 +88,37 @@ Image classes_picture(Device& device, const Classification& c,
 
 }  // namespace
 
+namespace {
+
+// Removes what an earlier run left in dir that this one does not overwrite: its report.json
+// first (so no manifest ever lists a mix of two runs), then every prob_<k>.nii[.gz] beyond
+// this run's K classes or in the other compression. Warns with what went.
+void remove_stale_outputs(const std::string& dir, int classes) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::remove(fs::path(dir) / "report.json", ec);
+  std::vector<std::string> gone;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    const bool gz = n.size() > 7 && n.compare(n.size() - 7, 7, ".nii.gz") == 0;
+    const bool nii = n.size() > 4 && n.compare(n.size() - 4, 4, ".nii") == 0;
+    if (n.rfind("prob_", 0) != 0 || !(gz || nii)) continue;
+    const std::string k = n.substr(5, n.size() - 5 - (gz ? 7 : 4));
+    if (k.empty() || k.size() > 3 || !std::all_of(k.begin(), k.end(), ::isdigit)) continue;
+    if (gz && std::stoi(k) >= 1 && std::stoi(k) <= classes) continue;  // overwritten below
+    if (fs::remove(e.path(), ec)) gone.push_back(n);
+  }
+  if (!gone.empty()) {
+    std::sort(gone.begin(), gone.end());
+    std::string list;
+    for (const auto& n : gone) list += (list.empty() ? "" : ", ") + n;
+    warn(dir + ": removed " + std::to_string(gone.size()) +
+         " probability map(s) of an earlier run (" + list + ")");
+  }
+}
+
+}  // namespace
+
 std::string classification_report(const Classification& c) {
   nlohmann::json j;
   j["device"] = c.device;
@@ -115,6 +147,12 @@ std::string classification_report(const Classification& c) {
   for (const auto& [K, b] : c.bic) j["bic"].push_back({{"classes", K}, {"bic", b}});
   j["seconds"] = c.seconds;
   j["warnings"] = c.warnings;
+  // The manifest: exactly this run's files, relative to the folder; readers of the folder
+  // (probability_files) take the maps from here.
+  for (int k = 0; k < c.classes; ++k)
+    j["outputs"]["probabilities"].push_back("prob_" + std::to_string(k + 1) + ".nii.gz");
+  j["outputs"]["labels"] = "labels.nii.gz";
+  j["outputs"]["picture"] = "classes.png";
   return j.dump(2);
 }
 
@@ -125,6 +163,7 @@ std::vector<std::string> write_classification(Device& device, const Classificati
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw Error(dir + ": cannot create the output folder: " + ec.message());
+  remove_stale_outputs(dir, c.classes);
   std::vector<std::string> files;
   const int64_t G = c.grid.voxels();
   for (int k = 0; k < c.classes; ++k) {

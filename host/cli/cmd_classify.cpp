@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
+#include "cli/option_checks.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/progress.hpp"
@@ -56,28 +57,38 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("-k,--classes", p->classes, "Number of classes K (1-16), or auto (BIC)")
       ->capture_default_str();
   cmd->add_option("--auto-range", o.auto_min, "Smallest K tried by --classes auto")
+      ->check(in(limits::kClasses))
       ->capture_default_str();
   cmd->add_option("--auto-max", o.auto_max, "Largest K tried by --classes auto")
+      ->check(in(limits::kClasses))
       ->capture_default_str();
   cmd->add_option("--covariance", p->covariance, "full or diag")->capture_default_str();
   cmd->add_option("--weighting", p->weighting, "Neighbourhood term: none, paper, prior, potts")
       ->capture_default_str();
-  cmd->add_option("-s,--strength", o.neighbourhood.strength, "Strength s of the neighbourhood term")
+  cmd->add_option("-s,--strength", o.neighbourhood.strength,
+                  "Strength s of the neighbourhood term (prior: at most 1)")
+      ->check(in(limits::kStrength))
       ->capture_default_str();
   cmd->add_option("--connectivity", o.neighbourhood.connectivity, "6, 18 or 26")
+      ->check(CLI::IsMember({6, 18, 26}))
       ->capture_default_str();
   cmd->add_flag("--include-self", o.neighbourhood.include_self, "Count the voxel itself in W");
   cmd->add_flag("!--equal-weights", o.neighbourhood.distance_weighted,
                 "Weigh neighbours equally instead of by 1 / physical distance");
-  cmd->add_option("--max-iter", o.max_iterations, "Maximum EM iterations")->capture_default_str();
+  cmd->add_option("--max-iter", o.max_iterations, "Maximum EM iterations")
+      ->check(in(limits::kMaxIterations))
+      ->capture_default_str();
   cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")
+      ->check(in(limits::kTolerance))
       ->capture_default_str();
   cmd->add_option("--seed", o.seed, "Seed of the k-means++ initialisation")->capture_default_str();
   cmd->add_option("--init-subsample", o.init_subsample,
                   "Voxels the k-means++ starts and start-up EM run on (fewer: faster start)")
+      ->check(in(limits::kInitSubsample))
       ->capture_default_str();
   cmd->add_option("--init-restarts", o.init_restarts,
                   "k-means++ starts tried (plus one first-channel start)")
+      ->check(in(limits::kInitRestarts))
       ->capture_default_str();
   cmd->add_option("--init-means", p->means,
                   "Starting means, classes split by ';', channels by ','");
@@ -98,12 +109,11 @@ void add_classify(CLI::App& app, Globals& g) {
       }
       if (used == 0 || used != p->classes.size())
         throw Error("--classes: \"" + p->classes + "\" is neither a number nor auto");
+      limits::require("--classes", o.classes, limits::kClasses);
     }
-    if (o.init_subsample < 100)
-      throw Error("--init-subsample: " + std::to_string(o.init_subsample) +
-                  " voxels (at least 100)");
-    if (o.init_restarts < 1)
-      throw Error("--init-restarts: " + std::to_string(o.init_restarts) + " (at least 1)");
+    if (o.auto_min > o.auto_max)
+      throw Error("--auto-range: " + std::to_string(o.auto_min) + " is above --auto-max " +
+                  std::to_string(o.auto_max));
     if (p->covariance != "full" && p->covariance != "diag")
       throw Error("--covariance: \"" + p->covariance + "\" (full or diag)");
     o.covariance = p->covariance == "full" ? Covariance::Full : Covariance::Diagonal;

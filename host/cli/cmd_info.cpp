@@ -3,6 +3,7 @@
 #include <optional>
 
 #include "cli/commands.hpp"
+#include "cli/option_checks.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/study.hpp"
@@ -22,7 +23,9 @@ void add_info(CLI::App& app, Globals&) {
   cmd->add_option("--raw", o->raw,
                   "Layout of raw files without a sidecar: DIMS:TYPE[:SPACING][:be]"
                   ", e.g. 91x109x91:u8:2x2x2");
-  cmd->add_option("--tolerance", o->tolerance, "Alignment tolerance in mm")->capture_default_str();
+  cmd->add_option("--tolerance", o->tolerance, "Alignment tolerance in mm")
+      ->check(in(limits::kAlignTolerance))
+      ->capture_default_str();
   cmd->callback([o] {
     std::optional<RawSpec> spec;
     if (!o->raw.empty()) spec = parse_raw_spec(o->raw);
@@ -38,9 +41,18 @@ void add_info(CLI::App& app, Globals&) {
       std::printf("    spacing  %g x %g x %g mm\n", g.spacing[0], g.spacing[1], g.spacing[2]);
       std::printf("    origin   %.3f %.3f %.3f mm\n", origin[0], origin[1], origin[2]);
       std::printf("    type     %s", type_name(v.type));
+      if (!v.stored_type.empty()) std::printf(" (converted from %s)", v.stored_type.c_str());
       if (v.scl_slope != 1.0 || v.scl_inter != 0.0)
         std::printf(" (scaled: value = stored * %g + %g)", v.scl_slope, v.scl_inter);
-      std::printf("\n    range    %g .. %g\n", r[0], r[1]);
+      std::printf("\n    xform    sform_code %d, qform_code %d\n", g.sform_code, g.qform_code);
+      const int64_t bad = v.non_finite();
+      if (bad == v.voxels()) {
+        std::printf("    range    none: every voxel is NaN or inf\n");
+      } else {
+        std::printf("    range    %g .. %g", r[0], r[1]);
+        if (bad > 0) std::printf(" (%lld voxels NaN or inf, left out)", (long long)bad);
+        std::printf("\n");
+      }
       vols.push_back(std::move(v));
     }
     if (vols.size() < 2) return;

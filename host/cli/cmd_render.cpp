@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
+#include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"
@@ -148,8 +149,19 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
     if (std::sscanf(g.c_str(), "%127[^=]=%f,%f,%f,%f", name, &m.colour[0], &m.colour[1],
                     &m.colour[2], &m.opacity) != 5)
       throw Error("--material \"" + g + "\": expected NAME=r,g,b,alpha");
+    for (int c = 0; c < 3; ++c)
+      limits::require("--material " + std::string(name) + " colour", m.colour[c], limits::kUnit);
+    limits::require("--material " + std::string(name) + " alpha", m.opacity, limits::kUnit);
     named[name] = m;
   }
+  std::vector<std::string> known;
+  for (const auto& f : files) known.push_back(tissue_of(f));
+  for (const auto& [name, m] : named)
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      std::string list;
+      for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+      throw Error("--material " + name + ": no probability volume of that name (" + list + ")");
+    }
   std::vector<Material> out;
   for (size_t k = 0; k < files.size(); ++k) {
     const std::string t = tissue_of(files[k]);
@@ -184,6 +196,11 @@ std::vector<Surface> pick_surfaces(const std::vector<std::string>& names,
     if (std::sscanf(g.c_str(), "%127[^=]=%f,%f,%f,%f", name, &k.ka, &k.kd, &k.ks, &k.shininess) !=
         5)
       throw Error("--surface \"" + g + "\": expected NAME=ka,kd,ks,shininess");
+    const std::string what = "--surface " + std::string(name);
+    limits::require(what + " ka", k.ka, limits::kCoefficient);
+    limits::require(what + " kd", k.kd, limits::kCoefficient);
+    limits::require(what + " ks", k.ks, limits::kCoefficient);
+    limits::require(what + " shininess", k.shininess, limits::kShininess);
     if (std::find(known.begin(), known.end(), name) == known.end()) {
       std::string list;
       for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
@@ -373,8 +390,11 @@ void add_render(CLI::App& app, Globals& g) {
                   ": 1'; MPP: n comma-separated weights) or ranges:TABLE (inline JSON if it starts "
                   "with { or [, else a file)")
       ->capture_default_str();
-  cmd->add_option("--weights", o->weights, "Fixed MPP weights, one per channel");
-  cmd->add_option("--index", o->index, "Fixed OPP channel index")->capture_default_str();
+  cmd->add_option("--weights", o->weights, "Fixed MPP weights, one per channel")
+      ->check(in(limits::kWeight));
+  cmd->add_option("--index", o->index, "Fixed OPP channel index")
+      ->check(in(limits::kIndex))
+      ->capture_default_str();
   cmd->add_option("--tf", o->tf_files, "Transfer-function JSON per channel (voxfuse or ParaView)");
   cmd->add_option("--material", o->materials, "NAME=r,g,b,alpha for a probability volume");
   cmd->add_option("--surface", o->surfaces,
@@ -382,14 +402,27 @@ void add_render(CLI::App& app, Globals& g) {
                   "with --probs, else a channel's file name without extension)");
   cmd->add_option("-o,--out", o->out, "Output image (.png, .tif, .exr with depth)")
       ->capture_default_str();
-  cmd->add_option("--size", o->size, "Width and height")->expected(2)->capture_default_str();
-  cmd->add_option("--azimuth", o->azimuth, "Degrees about +z (0: looking along +y)")
+  cmd->add_option("--size", o->size, "Width and height")
+      ->expected(2)
+      ->check(in(limits::kImageSide))
       ->capture_default_str();
-  cmd->add_option("--elevation", o->elevation, "Degrees above the xy plane")->capture_default_str();
-  cmd->add_option("--fov", o->fov, "Vertical field of view in degrees")->capture_default_str();
-  cmd->add_option("--zoom", o->zoom, "Magnification of the fitted view")->capture_default_str();
-  cmd->add_option("--step", o->step, "Sample spacing in voxels")->capture_default_str();
+  cmd->add_option("--azimuth", o->azimuth, "Degrees about +z (0: looking along +y)")
+      ->check(in(limits::kAzimuth))
+      ->capture_default_str();
+  cmd->add_option("--elevation", o->elevation, "Degrees above the xy plane")
+      ->check(in(limits::kElevation))
+      ->capture_default_str();
+  cmd->add_option("--fov", o->fov, "Vertical field of view in degrees")
+      ->check(in(limits::kFov))
+      ->capture_default_str();
+  cmd->add_option("--zoom", o->zoom, "Magnification of the fitted view")
+      ->check(in(limits::kZoom))
+      ->capture_default_str();
+  cmd->add_option("--step", o->step, "Sample spacing in voxels")
+      ->check(in(limits::kStep))
+      ->capture_default_str();
   cmd->add_option("--iso", o->iso, "Surface value of each probability (--mode iso)")
+      ->check(in(limits::kRenderIso))
       ->capture_default_str();
   cmd->add_flag("--ortho", o->ortho, "Orthographic camera");
   cmd->add_flag("--no-shading", o->no_shading, "Emission + absorption only (no Phong)");
@@ -398,12 +431,15 @@ void add_render(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_flag("--grey", o->grey, "Value shading: grey levels instead of the colour table");
   cmd->add_option("--depth-cue", o->depth_cue, "Depth cueing strength in [0, 1] (0: off)")
+      ->check(in(limits::kDepthCue))
       ->capture_default_str();
   cmd->add_option("--attenuation", o->attenuation, "a b c of 1 / (a + b d + c d^2), d in mm")
-      ->expected(3);
+      ->expected(3)
+      ->check(in(limits::kAttenuation));
   cmd->add_option("--point-light", o->point_light,
                   "The light as a point at x y z mm in the camera frame (z toward the viewer)")
-      ->expected(3);
+      ->expected(3)
+      ->check(in(limits::kPosition));
   cmd->add_option("--gradient", o->gradient, "sobel, central, forward or backward")
       ->capture_default_str();
   cmd->add_flag("--gradient-on-the-fly", o->gradient_otf,
@@ -416,7 +452,8 @@ void add_render(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--turntable", o->turntable,
                   "Render N frames 360/N degrees apart in azimuth into -o (a folder, default "
-                  "turntable/) as frame_000.png ...");
+                  "turntable/) as frame_000.png ...")
+      ->check(in(limits::kTurntable));
   auto* preview = cmd->add_option("--preview", o->preview,
                                   "First a preview at 1/F resolution (2 or 4; default 2) with a "
                                   "doubled step, written beside -o as NAME_preview.EXT; both "

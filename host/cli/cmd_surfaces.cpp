@@ -8,6 +8,7 @@
 #include <set>
 
 #include "cli/commands.hpp"
+#include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
@@ -26,42 +27,11 @@ struct Found {
   std::string name, path;
 };
 
-// The material name of a file "<prefix><name>.nii[.gz]", or "" when it is not one.
-std::string material_of(const std::string& file, const std::string& prefix) {
-  if (file.rfind(prefix, 0) != 0) return "";
-  for (const char* ext : {".nii.gz", ".nii"}) {
-    const std::string e = ext;
-    if (file.size() > prefix.size() + e.size() &&
-        file.compare(file.size() - e.size(), e.size(), e) == 0)
-      return file.substr(prefix.size(), file.size() - prefix.size() - e.size());
-  }
-  return "";
-}
-
-// prob_<k> files win over fraction_<tissue> files.
+// Every probability volume of the folder (probability_files' order), named by its tissue.
 std::vector<Found> find_materials(const std::string& dir) {
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) throw Error(dir + ": not a folder");
-  for (const char* prefix : {"prob_", "fraction_"}) {
-    std::vector<Found> found;
-    for (const auto& entry : fs::directory_iterator(dir, ec)) {
-      const std::string name = material_of(entry.path().filename().string(), prefix);
-      if (!name.empty()) found.push_back({name, entry.path().string()});
-    }
-    // Order: class numbers, then the phantom's tissues in label order, then by name.
-    auto key = [](const Found& f) {
-      long rank = 1000000000L;
-      if (std::all_of(f.name.begin(), f.name.end(), ::isdigit) && f.name.size() < 9)
-        rank = std::stol(f.name);
-      for (int t = 0; t < kPhantomTissues; ++t)
-        if (f.name == phantom_tissue_name(t)) rank = 100000000L + t;
-      return std::make_pair(rank, f.name);
-    };
-    std::sort(found.begin(), found.end(),
-              [&](const Found& a, const Found& b) { return key(a) < key(b); });
-    if (!found.empty()) return found;
-  }
-  throw Error(dir + ": no prob_<k>.nii.gz or fraction_<tissue>.nii.gz files");
+  std::vector<Found> found;
+  for (const std::string& path : probability_files(dir)) found.push_back({tissue_of(path), path});
+  return found;
 }
 
 // The paper's colours for the phantom's tissues (fat red, cortex green, medulla blue,
@@ -91,7 +61,9 @@ void add_surfaces(CLI::App& app, Globals& g) {
   auto o = std::make_shared<Opts>();
   cmd->add_option("dir", o->dir, "Folder with prob_<k>.nii.gz or fraction_<tissue>.nii.gz")
       ->required();
-  cmd->add_option("--iso", o->iso, "Iso-value of the surfaces")->capture_default_str();
+  cmd->add_option("--iso", o->iso, "Iso-value of the surfaces (a probability)")
+      ->check(in(limits::kSurfaceIso))
+      ->capture_default_str();
   cmd->add_option("-o,--out", o->out, "Output folder")->capture_default_str();
   cmd->add_option("--skip", o->skip, "Materials to leave out")
       ->delimiter(',')
@@ -101,7 +73,7 @@ void add_surfaces(CLI::App& app, Globals& g) {
       ->check(CLI::IsMember({"ply", "obj", "glb"}))
       ->capture_default_str();
   cmd->add_option("--opacity", o->opacity, "Opacity of every surface in the MTL and glTF")
-      ->check(CLI::Range(0.0f, 1.0f))
+      ->check(in(limits::kSurfaceOpacity))
       ->capture_default_str();
   cmd->add_option("--frame", o->frame,
                   "world: through the volume's affine (Slicer, FSLeyes); scaled: index x "
@@ -111,12 +83,10 @@ void add_surfaces(CLI::App& app, Globals& g) {
   cmd->add_option("--simplify", o->simplify,
                   "Simplify each mesh to this target error (mm, meshoptimizer edge collapse); "
                   "0: keep the marching-cubes mesh")
+      ->check(in(limits::kSimplify))
       ->capture_default_str();
   cmd->callback([o, &g] {
-    // Check the inputs first, so a wrong folder or value fails before the device opens.
-    if (!std::isfinite(o->iso)) throw Error("--iso: not a finite number");
-    if (!std::isfinite(o->simplify) || o->simplify < 0)
-      throw Error("--simplify: not a finite number >= 0");
+    // Check the inputs first, so a wrong folder fails before the device opens.
     std::vector<Found> found = find_materials(o->dir);
     const std::set<std::string> skip(o->skip.begin(), o->skip.end());
     found.erase(std::remove_if(found.begin(), found.end(),

@@ -1,9 +1,15 @@
 // NIfTI-1/2 reading and NIfTI-1 writing through nifti_clib.
 //
 // Reading validates the raw header (dims, vox_offset, file size) before any voxel memory is
-// allocated, then lets nifti_image_read/load do the byte swapping. Datatypes outside voxfuse's
-// five are converted: int8 -> i16, float64 -> f32, uint32/int64/uint64 -> i32 when every
-// value fits (else an Error); complex, RGB and float128 are rejected.
+// allocated and takes the header's fields from nifti_clib (nifti_image_read), but reads the
+// voxels itself, from exactly the file named (nifti_clib would read X.nii for X.nii.gz when
+// both exist) and unaltered (nifti_clib sets NaN and inf floats to 0, which would hide them
+// from the mask and from `info`). Datatypes outside voxfuse's five are converted: int8 -> i16,
+// float64 -> f32, uint32/int64/uint64 -> i32 when every value fits (else an Error), and the
+// scaled values must fit in float32 too; complex, RGB and float128 are rejected.
+// Geometry follows NIfTI (sform if its code is set, else qform, else pixdim) and, for ANALYZE
+// 7.5 pairs, SPM's reading of the originator field (as nibabel does); voxel sizes must be
+// positive and the chosen affine finite and invertible.
 //
 // Writing builds the header with nifti_clib (nifti_convert_nim2n1hdr) but writes the bytes
 // with zlib itself: nifti_image_write() ignores data write errors, which would let a full
@@ -12,6 +18,8 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <array>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -19,10 +27,12 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "io_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/memory.hpp"
 
 namespace voxfuse {
 
@@ -52,6 +62,9 @@ struct RawHeader {
   int64_t vox_offset = 0;
   double vox_offset_value = 0;  // as stored (a float in NIfTI-1), before the range check
   bool single_file = true;      // magic "n+1" / "n+2"
+  bool analyze = false;         // no NIfTI magic: ANALYZE 7.5
+  std::array<int16_t, 3> origin = {0, 0, 0};  // ANALYZE: SPM's originator (1-based voxel)
+  std::array<double, 3> pixdim = {0, 0, 0};   // as stored: nifti_clib makes 0 into 1
 };
 
 // A datatype as messages show it: voxfuse's names where they exist, else nifti_clib's.
@@ -98,17 +111,32 @@ RawHeader read_raw_header(const std::string& path) {
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n2->dim + 1, n2->dim + 1 + dim0);
     h.datatype = n2->datatype;
     h.vox_offset_value = double(n2->vox_offset);
+    for (int i = 0; i < 3; ++i) h.pixdim[i] = double(n2->pixdim[i + 1]);
     h.single_file = std::strncmp(n2->magic, "n+2", 3) == 0;
   } else {
     auto* n1 = static_cast<nifti_1_header*>(raw.get());
-    if (n1->sizeof_hdr != 348) swap_nifti_header(n1, 1);
+    uint8_t file_bytes[sizeof(nifti_1_header)];  // in file order, before any swap
+    std::memcpy(file_bytes, n1, sizeof file_bytes);
+    const bool swapped = n1->sizeof_hdr != 348;
+    if (swapped) swap_nifti_header(n1, 1);
     h.sizeof_hdr = n1->sizeof_hdr;
     dim0 = n1->dim[0];
     dim0_value = dim0;
     if (dim0 >= 1 && dim0 <= 7) h.dims.assign(n1->dim + 1, n1->dim + 1 + dim0);
     h.datatype = n1->datatype;
     h.vox_offset_value = n1->vox_offset;
+    for (int i = 0; i < 3; ++i) h.pixdim[i] = double(n1->pixdim[i + 1]);
     h.single_file = std::strncmp(n1->magic, "n+1", 3) == 0;
+    h.analyze = !h.single_file && std::strncmp(n1->magic, "ni1", 3) != 0;
+    if (h.analyze) {
+      // SPM keeps the origin in five int16 at byte 253 (the data_history's originator),
+      // where NIfTI has the xform codes and quatern_b: read from the unswapped bytes.
+      for (int a = 0; a < 3; ++a) {
+        uint8_t b[2] = {file_bytes[253 + 2 * a], file_bytes[254 + 2 * a]};
+        if (swapped) std::swap(b[0], b[1]);
+        std::memcpy(&h.origin[a], b, 2);
+      }
+    }
   }
   // nifti_read_header also accepts junk as ANALYZE; a real header states its own size.
   const int expect_size = h.version == 2 ? 540 : 348;
@@ -158,10 +186,8 @@ void check_room(const std::string& file, bool compressed, int64_t offset, int64_
                 std::to_string(int64_t(most)) + " once decompressed)");
 }
 
-// Converts nifti_clib's loaded data (host byte order) to one of voxfuse's types.
-void convert_data(const std::string& path, const nifti_image* nim, Volume* v) {
-  const int64_t n = nim->nvox;
-  const auto* src = static_cast<const uint8_t*>(nim->data);
+// Converts voxels in host byte order (`src`, nvox of `datatype`) to one of voxfuse's types.
+void convert_data(const std::string& path, int datatype, const uint8_t* src, int64_t n, Volume* v) {
   auto widen = [&](auto tag, DataType to, auto out_tag) {
     using S = decltype(tag);
     using D = decltype(out_tag);
@@ -184,15 +210,29 @@ void convert_data(const std::string& path, const nifti_image* nim, Volume* v) {
       lo = std::min(lo, s), hi = std::max(hi, s);
     }
     if (n > 0 && (double(lo) < double(INT32_MIN) || double(hi) > double(INT32_MAX)))
-      throw Error(path + ": " + type_text(nim->datatype) + " values " + std::to_string(lo) +
-                  " to " + std::to_string(hi) + " do not fit in i32");
+      throw Error(path + ": " + type_text(datatype) + " values " + std::to_string(lo) + " to " +
+                  std::to_string(hi) + " do not fit in i32");
     widen(tag, DataType::I32, int32_t());
+  };
+  // float64 becomes f32; NaN and inf stay what they are, finite values beyond float's range
+  // would become inf and are refused.
+  auto to_f32 = [&] {
+    double worst = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      double d;
+      std::memcpy(&d, src + i * sizeof d, sizeof d);
+      if (std::isfinite(d)) worst = std::max(worst, std::fabs(d));
+    }
+    if (worst > double(std::numeric_limits<float>::max()))
+      throw Error(path + ": float64 values up to " + io_detail::num(worst) +
+                  " lie beyond the float32 range (+-3.40282e+38)");
+    widen(double(), DataType::F32, float());
   };
   auto copy = [&](DataType to) {
     v->type = to;
     v->bytes.assign(src, src + n * type_size(to));
   };
-  switch (nim->datatype) {
+  switch (datatype) {
     case DT_UINT8:
       copy(DataType::U8);
       break;
@@ -212,7 +252,7 @@ void convert_data(const std::string& path, const nifti_image* nim, Volume* v) {
       widen(int8_t(), DataType::I16, int16_t());
       break;
     case DT_FLOAT64:
-      widen(double(), DataType::F32, float());
+      to_f32();
       break;
     case DT_UINT32:
       to_i32(uint32_t());
@@ -223,6 +263,11 @@ void convert_data(const std::string& path, const nifti_image* nim, Volume* v) {
     case DT_UINT64:
       to_i32(uint64_t());
       break;
+  }
+  if (type_text(datatype) != type_name(v->type)) {
+    v->stored_type = nifti_datatype_to_string(datatype);  // "NIFTI_TYPE_INT8"
+    if (v->stored_type.rfind("NIFTI_TYPE_", 0) == 0) v->stored_type.erase(0, 11);
+    for (char& c : v->stored_type) c = char(std::tolower(static_cast<unsigned char>(c)));
   }
 }
 
@@ -245,16 +290,114 @@ bool datatype_readable(int dt) {
   }
 }
 
-// sform if its code is set, else qform if set, else the spacing diagonal (NIfTI's rule).
-Affine choose_affine(const nifti_image* nim, const std::array<double, 3>& spacing) {
-  const nifti_dmat44* m = nim->sform_code > 0   ? &nim->sto_xyz
-                          : nim->qform_code > 0 ? &nim->qto_xyz
-                                                : nullptr;
-  if (!m) return affine_from_spacing(spacing);
+// The pair's image file beside header `path` (X.hdr or X.hdr.gz): X.img or X.img.gz, the one
+// compressed like the header first (when both exist the header names neither).
+std::string pair_image_file(const std::string& path) {
+  const bool gz = ends_with(path, ".gz");
+  const std::string base = path.substr(0, path.size() - (gz ? 7 : 4));  // drop .hdr[.gz]
+  const std::string ext = path.substr(base.size(), 3 + 1);              // ".hdr" as spelt
+  const std::string img = base + (ext == ".HDR" ? ".IMG" : ".img");
+  std::error_code ec;
+  for (const std::string& c :
+       gz ? std::vector<std::string>{img + ".gz", img} : std::vector<std::string>{img, img + ".gz"})
+    if (fs::is_regular_file(c, ec)) return c;
+  throw Error(path + ": the image file " + img + " of this header pair does not exist");
+}
+
+// Reads `bytes` voxel bytes at `offset` of `file` (plain or gzip: zlib reads both) into out.
+void read_voxel_bytes(const std::string& file, int64_t offset, int64_t bytes,
+                      const std::string& need, std::vector<uint8_t>* out) {
+  gzFile f = gzopen(file.c_str(), "rb");
+  if (!f) throw Error(file + ": cannot open: " + std::strerror(errno));
+  gzbuffer(f, 1 << 20);
+  out->resize(size_t(bytes));
+  bool ok = offset == 0 || gzseek(f, z_off_t(offset), SEEK_SET) == z_off_t(offset);
+  for (int64_t done = 0; ok && done < bytes;) {
+    const unsigned chunk = unsigned(std::min<int64_t>(bytes - done, int64_t(1) << 30));
+    const int got = gzread(f, out->data() + done, chunk);
+    ok = got == int(chunk);
+    done += std::max(got, 0);
+  }
+  gzclose(f);
+  if (!ok)
+    throw Error(file + ": could not read the voxel data (file truncated or corrupt; " + need + ")");
+}
+
+Affine to_affine(const nifti_dmat44& m) {
   Affine a{};
   for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) a[4 * r + c] = m->m[r][c];
+    for (int c = 0; c < 4; ++c) a[4 * r + c] = m.m[r][c];
   return a;
+}
+
+// The voxel sizes pixdim[1..3] as stored (their magnitudes), or why they are unusable.
+bool pixdim_spacing(const RawHeader& h, std::array<double, 3>* out, std::string* why) {
+  const auto& d = h.pixdim;
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(d[i]) || d[i] == 0) {
+      *why = "pixdim[" + std::to_string(i + 1) + "] is " + io_detail::num(d[i]);
+      return false;
+    }
+    (*out)[i] = std::fabs(d[i]);
+  }
+  return true;
+}
+
+// Grid geometry by NIfTI's rule (sform if its code is set, else qform, else pixdim) or, for
+// ANALYZE 7.5, nibabel's and SPM's: x flipped (radiological), the origin from the
+// originator when it lies near the volume, else the centre. Spacing is pixdim's, or the
+// sform's column lengths when pixdim holds no usable size; NaN, inf or singular affines and
+// missing voxel sizes are refused.
+void set_geometry(const std::string& path, const RawHeader& h, const nifti_image* nim, Grid* g) {
+  std::string why;
+  const bool pixdim_ok = pixdim_spacing(h, &g->spacing, &why);
+  const char* source = "the sform";
+  if (h.analyze) {
+    if (!pixdim_ok) throw Error(path + ": " + why + ": voxel sizes must be non-zero numbers");
+    g->sform_code = g->qform_code = 0;
+    Affine a = affine_from_spacing(g->spacing);
+    a[0] = -a[0];
+    const bool near = (h.origin[0] || h.origin[1] || h.origin[2]) && [&] {
+      for (int i = 0; i < 3; ++i)
+        if (!(h.origin[i] > -g->dims[i] && h.origin[i] < 2 * g->dims[i])) return false;
+      return true;
+    }();
+    for (int i = 0; i < 3; ++i) {
+      const double o = near ? h.origin[i] - 1.0 : (g->dims[i] - 1) / 2.0;
+      a[4 * i + 3] = -o * a[5 * i];
+    }
+    g->affine = a;
+    source = "the ANALYZE origin";
+  } else if (nim->sform_code > 0) {
+    g->affine = to_affine(nim->sto_xyz);
+    if (!pixdim_ok)
+      for (int c = 0; c < 3; ++c)
+        g->spacing[c] = std::sqrt(std::pow(g->affine[c], 2) + std::pow(g->affine[4 + c], 2) +
+                                  std::pow(g->affine[8 + c], 2));
+  } else {
+    if (!pixdim_ok)
+      throw Error(path + ": " + why + ": voxel sizes must be non-zero numbers (and there is no " +
+                  "sform to take them from)");
+    if (nim->qform_code > 0) {
+      // nifti_clib's qto_xyz, but with pixdim's magnitudes as the sizes, which it would
+      // replace by 1 where negative.
+      g->affine = to_affine(nifti_quatern_to_dmat44(
+          nim->quatern_b, nim->quatern_c, nim->quatern_d, nim->qoffset_x, nim->qoffset_y,
+          nim->qoffset_z, g->spacing[0], g->spacing[1], g->spacing[2], nim->qfac));
+      source = "the qform";
+    } else {
+      g->affine = affine_from_spacing(g->spacing);
+      source = "pixdim";
+    }
+  }
+  if (!h.analyze) g->sform_code = nim->sform_code, g->qform_code = nim->qform_code;
+  for (double sp : g->spacing)
+    if (!(sp > 0) || !std::isfinite(sp))
+      throw Error(path + ": the sform has a zero or non-finite column: no voxel size");
+  if (const char* fault = affine_fault(g->affine))
+    throw Error(path + ": the voxel-to-world transform from " + std::string(source) + " " + fault +
+                " (sform_code " + std::to_string(nim->sform_code) + ", qform_code " +
+                std::to_string(nim->qform_code) + ")");
 }
 
 }  // namespace
@@ -273,8 +416,9 @@ Volume read_nifti(const std::string& path) {
   int64_t frames = 1;
   for (size_t i = 3; i < h.dims.size(); ++i) frames *= h.dims[i];
   if (frames > 1) {
-    throw Error(path + ": 4D file with " + std::to_string(frames) + " volumes (dims " +
-                dims_text(h.dims) + "); only 3D volumes can be read");
+    throw Error(path + ": " + std::to_string(h.dims.size()) + "D file with " +
+                std::to_string(frames) + " volumes (dims " + dims_text(h.dims) +
+                "); only 3D volumes can be read");
   }
   if (!datatype_readable(h.datatype)) {
     throw Error(path + ": NIfTI datatype " + type_text(h.datatype) + " (" +
@@ -295,7 +439,8 @@ Volume read_nifti(const std::string& path) {
     check_room(path, gz, h.vox_offset, nvox * bytes_per_voxel(h.datatype),
                "header says dims " + dims_text(h.dims) + " of " + type_text(h.datatype));
 
-  // 2. nifti_clib's view of the header (affines, scaling, the image file name).
+  // 2. nifti_clib's view of the header (affines, scaling, byte order). It opens the header
+  // by exactly this name; its choice of image file is not used (see the top of this file).
   NimPtr nim(nifti_image_read(path.c_str(), 0));
   if (!nim) throw Error(path + ": nifti_clib could not read the header (corrupt or unsupported)");
   if (nim->nvox != nvox) throw Error(path + ": nifti_clib reads a different voxel count");
@@ -310,29 +455,38 @@ Volume read_nifti(const std::string& path) {
                            " + " + std::to_string(nim->iname_offset);
 
   // 3. The image file (the same file, or the .img of a pair) must hold offset + data.
-  const std::string iname = nim->iname ? nim->iname : path;
-  check_room(iname, gz || ends_with(iname, ".gz"), nim->iname_offset, data_bytes,
+  const std::string iname = h.single_file ? path : pair_image_file(path);
+  check_room(iname, ends_with(iname, ".gz"), nim->iname_offset, data_bytes,
              "header says dims " + dims_text(h.dims) + " of " + type_text(nim->datatype));
 
-  // 4. The voxels; a short read (truncated or corrupt .gz) fails here.
-  if (nifti_image_load(nim.get()) != 0 || !nim->data)
-    throw Error(path + ": could not read the voxel data (file truncated or corrupt; " + need + ")");
-
-  // 5. The volume: dims (missing trailing ones are 1), spacing from pixdim, affine, data.
+  // 4. The grid: dims (missing trailing ones are 1), spacing, affine and xform codes.
   Volume v;
   v.source = path;
   v.grid.dims = {h.dims[0], h.dims.size() > 1 ? h.dims[1] : 1, h.dims.size() > 2 ? h.dims[2] : 1};
-  const double d[3] = {nim->dx, nim->dy, nim->dz};
-  for (int i = 0; i < 3; ++i) {
-    double s = std::fabs(d[i]);
-    v.grid.spacing[i] = (std::isfinite(s) && s > 0) ? s : 1.0;
-  }
-  v.grid.affine = choose_affine(nim.get(), v.grid.spacing);
-  // Store the effective scaling: slope 0 or NaN means none.
+  set_geometry(path, h, nim.get(), &v.grid);
+
+  // 5. The voxels, as stored (a short read of a truncated or corrupt .gz fails here), in
+  // host byte order.
+  require_memory(path, uint64_t(data_bytes) + uint64_t(nvox) * 4);  // as stored, then converted
+  std::vector<uint8_t> raw;
+  read_voxel_bytes(iname, nim->iname_offset, data_bytes, need, &raw);
+  if (nim->byteorder != nifti_short_order() && nim->swapsize > 1)
+    io_detail::swap_bytes(raw.data(), size_t(nvox), size_t(nim->swapsize));
+  convert_data(path, nim->datatype, raw.data(), nvox, &v);
+
+  // 6. Scaling: slope 0 or NaN means none; scaled values must stay within float's range.
   const bool scaled = std::isfinite(nim->scl_slope) && nim->scl_slope != 0;
+  const auto r = v.range();  // of the stored values: v has no scaling yet
   v.scl_slope = scaled ? nim->scl_slope : 1.0;
   v.scl_inter = scaled && std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
-  convert_data(path, nim.get(), &v);
+  if (scaled) {
+    const double worst = std::max(std::fabs(r[0] * v.scl_slope + v.scl_inter),
+                                  std::fabs(r[1] * v.scl_slope + v.scl_inter));
+    if (worst > double(std::numeric_limits<float>::max()))
+      throw Error(path + ": scl_slope " + io_detail::num(v.scl_slope) + " and scl_inter " +
+                  io_detail::num(v.scl_inter) + " scale stored values up to " +
+                  io_detail::num(worst) + ", beyond the float32 range (+-3.40282e+38)");
+  }
   return v;
 }
 
@@ -355,6 +509,32 @@ int nifti_datatype(DataType t) {
   return DT_UNKNOWN;
 }
 
+// The qform is a rotation, the voxel sizes (pixdim) and a translation: it cannot hold a
+// sheared sform. It is written as the rigid transform nearest the sform: the rotation of the
+// polar decomposition of the sform's normalised columns (nifti_clib's
+// nifti_dmat44_to_quatern), pixdim's sizes, and the translation that makes both agree at the
+// grid's centre voxel, which halves the largest disagreement over the grid compared with
+// agreeing at voxel 0. Without shear the two are the same transform.
+void set_nearest_rigid_qform(const Grid& g, nifti_image* nim) {
+  double qdx, qdy, qdz;
+  nifti_dmat44_to_quatern(nim->sto_xyz, &nim->quatern_b, &nim->quatern_c, &nim->quatern_d,
+                          &nim->qoffset_x, &nim->qoffset_y, &nim->qoffset_z, &qdx, &qdy, &qdz,
+                          &nim->qfac);
+  const nifti_dmat44 q =
+      nifti_quatern_to_dmat44(nim->quatern_b, nim->quatern_c, nim->quatern_d, 0, 0, 0, g.spacing[0],
+                              g.spacing[1], g.spacing[2], nim->qfac);
+  const double c[3] = {(g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0};
+  const auto centre = g.world(c[0], c[1], c[2]);
+  double off[3];
+  for (int r = 0; r < 3; ++r)
+    off[r] = centre[r] - (q.m[r][0] * c[0] + q.m[r][1] * c[1] + q.m[r][2] * c[2]);
+  nim->qoffset_x = off[0], nim->qoffset_y = off[1], nim->qoffset_z = off[2];
+  nim->qto_xyz =
+      nifti_quatern_to_dmat44(nim->quatern_b, nim->quatern_c, nim->quatern_d, off[0], off[1],
+                              off[2], g.spacing[0], g.spacing[1], g.spacing[2], nim->qfac);
+  nim->qto_ijk = nifti_dmat44_inverse(nim->qto_xyz);
+}
+
 // Builds the NIfTI-1 header for frames (all on frames[0]'s grid) with nifti_clib.
 nifti_1_header make_header(const std::string& path, const std::vector<const Volume*>& frames,
                            bool four_d) {
@@ -370,23 +550,21 @@ nifti_1_header make_header(const std::string& path, const std::vector<const Volu
   NimPtr nim(nifti_make_new_nim(dims, nifti_datatype(v0.type), 0));
   if (!nim) throw Error(path + ": nifti_clib could not create a header");
 
-  // Grid: pixdim = spacing, sform = the affine, qform = its closest rigid+scale form.
+  // Grid: pixdim = spacing, sform = the affine, qform = its nearest rigid form, each with the
+  // grid's own xform code.
   for (int i = 0; i < 3; ++i) nim->pixdim[i + 1] = g.spacing[i];
   nim->dx = g.spacing[0], nim->dy = g.spacing[1], nim->dz = g.spacing[2];
   nim->pixdim[4] = nim->dt = 1.0;
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) nim->sto_xyz.m[r][c] = g.affine[4 * r + c];
   nim->sto_ijk = nifti_dmat44_inverse(nim->sto_xyz);
-  nim->sform_code = NIFTI_XFORM_SCANNER_ANAT;
-  double qdx, qdy, qdz;
-  nifti_dmat44_to_quatern(nim->sto_xyz, &nim->quatern_b, &nim->quatern_c, &nim->quatern_d,
-                          &nim->qoffset_x, &nim->qoffset_y, &nim->qoffset_z, &qdx, &qdy, &qdz,
-                          &nim->qfac);
-  nim->qform_code = NIFTI_XFORM_SCANNER_ANAT;
-  nim->qto_xyz = nifti_quatern_to_dmat44(nim->quatern_b, nim->quatern_c, nim->quatern_d,
-                                         nim->qoffset_x, nim->qoffset_y, nim->qoffset_z,
-                                         g.spacing[0], g.spacing[1], g.spacing[2], nim->qfac);
-  nim->qto_ijk = nifti_dmat44_inverse(nim->qto_xyz);
+  nim->sform_code = g.sform_code;
+  nim->qform_code = g.qform_code;
+  // A grid without codes whose affine is more than pixdim (an ANALYZE origin, a grid made in
+  // memory) keeps it as a scanner-frame sform rather than losing it.
+  if (g.sform_code <= 0 && g.qform_code <= 0 && g.affine != affine_from_spacing(g.spacing))
+    nim->sform_code = NIFTI_XFORM_SCANNER_ANAT;
+  set_nearest_rigid_qform(g, nim.get());
   nim->xyz_units = NIFTI_UNITS_MM;
   nim->time_units = NIFTI_UNITS_UNKNOWN;
   nim->scl_slope = v0.scl_slope;

@@ -16,6 +16,7 @@
 #include "io_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/memory.hpp"
 
 namespace voxfuse {
 
@@ -192,6 +193,7 @@ Volume read_raw(const std::string& path, const RawSpec& spec) {
   if (!f) throw Error(path + ": cannot open: " + std::strerror(errno));
   std::unique_ptr<gzFile_s, decltype(&gzclose)> guard(f, &gzclose);
   gzbuffer(f, 1 << 20);
+  require_memory(path, want);
   std::vector<uint8_t> bytes;
   bytes.reserve(size_t(std::min<uint64_t>(want, uint64_t(64) << 20)));
   uint64_t got = 0;

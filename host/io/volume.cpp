@@ -71,6 +71,18 @@ std::array<double, 3> Grid::world(double i, double j, double k) const {
   return w;
 }
 
+const char* affine_fault(const Affine& a) {
+  for (double v : a)
+    if (!std::isfinite(v)) return "holds NaN or inf";
+  const double det = a[0] * (a[5] * a[10] - a[6] * a[9]) - a[1] * (a[4] * a[10] - a[6] * a[8]) +
+                     a[2] * (a[4] * a[9] - a[5] * a[8]);
+  double columns = 1;
+  for (int c = 0; c < 3; ++c)
+    columns *= std::sqrt(a[c] * a[c] + a[4 + c] * a[4 + c] + a[8 + c] * a[8 + c]);
+  if (!(std::fabs(det) >= 1e-9 * columns) || columns == 0) return "is singular";
+  return nullptr;
+}
+
 // Reports whichever of spacing or affine differs most; spacing wins a tie because it is the
 // easier difference for a user to recognise.
 double grid_difference(const Grid& a, const Grid& b, std::string* what) {
@@ -187,18 +199,27 @@ std::vector<float> Volume::to_float() const {
   return out;
 }
 
-// NaN voxels are skipped; an empty or all-NaN volume gives {0, 0}.
+// Non-finite voxels are skipped; an empty or all-non-finite volume gives {0, 0}.
 std::array<float, 2> Volume::range() const {
   double s, o;
   effective_scaling(scl_slope, scl_inter, &s, &o);
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   for_each_stored(*this, [&](int64_t, double v) {
-    float x = float(v * s + o);
-    if (x < lo) lo = x;  // NaN fails both tests and is skipped
-    if (x > hi) hi = x;
+    const float x = float(v * s + o);
+    if (!std::isfinite(x)) return;
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
   });
-  if (lo > hi) return {0.0f, 0.0f};  // empty or all NaN
+  if (lo > hi) return {0.0f, 0.0f};  // empty or nothing finite
   return {lo, hi};
+}
+
+int64_t Volume::non_finite() const {
+  double s, o;
+  effective_scaling(scl_slope, scl_inter, &s, &o);
+  int64_t n = 0;
+  for_each_stored(*this, [&](int64_t, double v) { n += !std::isfinite(float(v * s + o)); });
+  return n;
 }
 
 // --- Construction from floats ---

@@ -9,6 +9,7 @@
 #include "render/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/memory.hpp"
 #include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
 
@@ -23,6 +24,10 @@ struct VolumeRenderer::Impl {
   int properties = 0;
   size_t nvox = 0;
   cl::Buffer props;
+  // Voxels that were NaN or +-inf: NaN in props (channels: empty samples); the material
+  // modes read props_zero, a copy with them 0, made on first use.
+  int64_t non_finite = 0;
+  cl::Buffer props_zero;
   render_detail::BrickRanges ranges;  // per-brick value ranges, for empty-space skipping
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
@@ -32,15 +37,18 @@ struct VolumeRenderer::Impl {
   // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
   std::vector<cl::Image3D> prop_images, grad_images;
   std::string grad_images_key;
+  bool prop_images_zero = false;  // prop_images hold props_zero
   cl::Image3D dummy;
   int formats_ok = -1;  // CL_R and CL_RGBA float 3D images supported (-1: not asked yet)
 
+  // The property volumes a mode reads: props, or for the material modes props_zero.
+  const cl::Buffer& values(bool materials);
   // Computes (or reuses) the gradient volumes the setup samples.
-  void prepare_gradients(Setup& s);
+  void prepare_gradients(Setup& s, const cl::Buffer& values);
   // Whether this frame samples images (throws for Sampling::Images when it cannot).
   bool use_images(const Setup& s, Sampling mode);
   // Creates (or reuses) the images of the property and gradient volumes.
-  void prepare_images(const Setup& s);
+  void prepare_images(const Setup& s, bool materials);
 };
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
@@ -55,15 +63,39 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
     throw Error("render: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(m.nvox) + " voxels");
   // The volumes plus the largest gradient set (4 floats per voxel and volume), checked
-  // against the device before the first allocation.
+  // against the host (a copy with non-finite values as NaN) and the device before the first
+  // allocation.
+  require_memory("render", uint64_t(planar.size()) * 4, uint64_t(planar.size()) * 20 + m.nvox * 4,
+                 m.device.get());
   m.device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
                                       {"render gradient volumes", uint64_t(planar.size()) * 16}});
-  // Non-finite voxels (NaN, +-inf) count as empty, so no sample, gradient or pixel is NaN.
-  std::vector<float> scratch;
-  const std::vector<float>& values = zero_non_finite(planar, scratch, "render");
+  // Non-finite voxels (NaN, +-inf) are empty space: uploaded as NaN, which the kernels test
+  // (vf_sample_void; gradients reading one are 0), so no sample, gradient or pixel is NaN.
+  const std::vector<float> nan = render_detail::device_values(planar, false);
+  const std::vector<float>& values = nan.empty() ? planar : nan;
+  m.non_finite = std::count_if(nan.begin(), nan.end(), [](float v) { return std::isnan(v); });
+  if (m.non_finite > 0)
+    warn("render: " + std::to_string(m.non_finite) +
+         " voxel values are NaN or inf: they are empty space");
   m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
                              "render property volumes", const_cast<float*>(values.data()));
   m.ranges = render_detail::brick_ranges(grid, values.data(), properties, kBrick);
+}
+
+const cl::Buffer& VolumeRenderer::Impl::values(bool materials) {
+  if (!materials || non_finite == 0) return props;
+  if (props_zero() == nullptr) {
+    const size_t n = nvox * size_t(properties);
+    props_zero = device->buffer(CL_MEM_READ_WRITE, n * 4, "render probability volumes");
+    cl_guard("zeroing non-finite probabilities (kernels/raycast_prep.cl)", [&] {
+      cl::Kernel k = device->kernel("raycast_prep.cl", "raycast_nan_to_zero");
+      k.setArg(0, props);
+      k.setArg(1, props_zero);
+      k.setArg(2, cl_long(n));
+      device->launch(k, cl::NDRange(n), cl::NullRange, "kernel raycast_nan_to_zero");
+    });
+  }
+  return props_zero;
 }
 
 VolumeRenderer::~VolumeRenderer() = default;
@@ -107,7 +139,7 @@ bool VolumeRenderer::Impl::use_images(const Setup& s, Sampling mode) {
   return false;
 }
 
-void VolumeRenderer::Impl::prepare_images(const Setup& s) {
+void VolumeRenderer::Impl::prepare_images(const Setup& s, bool materials) {
   auto& q = device->queue();
   const size_t w = grid.dims[0], h = grid.dims[1], dd = grid.dims[2];
   const std::array<size_t, 3> origin = {0, 0, 0}, region = {w, h, dd};
@@ -115,12 +147,16 @@ void VolumeRenderer::Impl::prepare_images(const Setup& s) {
     if (dummy() == nullptr)
       dummy = cl::Image3D(device->context(), CL_MEM_READ_ONLY, cl::ImageFormat(CL_RGBA, CL_FLOAT),
                           1, 1, 1);
-    if (prop_images.empty()) {
+    const bool zero = materials && non_finite > 0;
+    if (prop_images.empty() || prop_images_zero != zero) {
+      prop_images.clear();
       for (int k = 0; k < properties; ++k) {
         prop_images.emplace_back(device->context(), CL_MEM_READ_ONLY,
                                  cl::ImageFormat(CL_R, CL_FLOAT), w, h, dd);
-        q.enqueueCopyBufferToImage(props, prop_images.back(), k * nvox * 4, origin, region);
+        q.enqueueCopyBufferToImage(values(materials), prop_images.back(), k * nvox * 4, origin,
+                                   region);
       }
+      prop_images_zero = zero;
     }
     if (s.grads > 0 && grad_images_key != grad_key) {
       grad_images.clear();
@@ -134,7 +170,7 @@ void VolumeRenderer::Impl::prepare_images(const Setup& s) {
   });
 }
 
-void VolumeRenderer::Impl::prepare_gradients(Setup& s) {
+void VolumeRenderer::Impl::prepare_gradients(Setup& s, const cl::Buffer& props) {
   if (s.grads == 0) return;
   // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
   if (s.otf && !(s.density && s.params.fusion == VF_FUSION_GRADIENT)) return;
@@ -215,10 +251,12 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s) {
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
-  m.prepare_gradients(s);
+  const bool materials = is_material_mode(settings.fusion);
+  const cl::Buffer& props = m.values(materials);
+  m.prepare_gradients(s, props);
   const bool images = m.use_images(s, settings.sampling);
   if (images) {
-    m.prepare_images(s);
+    m.prepare_images(s, materials);
     s.options += " -D VF_IMAGES=1";
   }
   Image img;
@@ -233,7 +271,8 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  const int packet = render_detail::packet_rays(s, settings, m.device->info(), images, m.nvox);
+  const int packet =
+      render_detail::packet_rays(s, settings, m.device->info(), images, m.nvox, m.non_finite > 0);
   cl::Kernel k = packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
                                            render_detail::packet_options(s, packet))
                         : render_detail::raycast_kernel(*m.device, s);
@@ -256,8 +295,8 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         cl::Buffer depth = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render depth");
         cl::Buffer samples = m.device->buffer(CL_MEM_WRITE_ONLY, npx * 4, "render sample counts");
         // Without gradients the kernel never reads them; any valid buffer will do.
-        const cl::Buffer& grads = s.grads && !s.otf ? m.grads : m.props;
-        k.setArg(0, m.props);
+        const cl::Buffer& grads = s.grads && !s.otf ? m.grads : props;
+        k.setArg(0, props);
         k.setArg(1, grads);
         k.setArg(2, tf);
         k.setArg(3, occupancy);

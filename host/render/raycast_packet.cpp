@@ -11,7 +11,7 @@
 namespace voxfuse::render_detail {
 
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
-                size_t nvox) {
+                size_t nvox, bool nan_channels) {
   const RaycastParams& p = s.params;
   // Channels through their tables under the max OPP decision (proportional is max for OPP):
   // PF-OPP and MF-OPP, each channel with its own gradient; with one channel CF-OPP, which is
@@ -25,8 +25,8 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
-  const bool fits = (table || materials) && !images && !s.otf && nvox < (size_t(1) << 31) &&
-                    p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
+  const bool fits = ((table && !nan_channels) || materials) && !images && !s.otf &&
+                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
                     !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
   if (!fits || st.packet == 0) return 0;

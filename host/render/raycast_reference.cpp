@@ -117,6 +117,10 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
     throw Error("render: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
   render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
+  // Non-finite voxels as the device holds them: NaN in channels, 0 in probability volumes.
+  const std::vector<float> uploaded =
+      render_detail::device_values(planar, is_material_mode(settings.fusion));
+  const std::vector<float>& values = uploaded.empty() ? planar : uploaded;
   RaycastParams& p = su.params;
   struct ExprScope {  // the hooks read the expression through t_expr for this call
     const DecisionExpr* saved = t_expr;
@@ -128,15 +132,15 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
   std::vector<float> grads;
   const int method = p.grad_method;
   if (su.grads && su.density) {
-    grads = render_detail::gradient_reference(p, render_detail::density_reference(p, planar).data(),
+    grads = render_detail::gradient_reference(p, render_detail::density_reference(p, values).data(),
                                               method);
     render_detail::set_gradient_range(p, grads);
   } else if (su.grads && p.grad_field == VF_GFIELD_NORM) {
-    grads = render_detail::gradient_reference(p, render_detail::norm_reference(p, planar).data(),
+    grads = render_detail::gradient_reference(p, render_detail::norm_reference(p, values).data(),
                                               method);
   } else if (su.grads) {
     for (int k = 0; k < su.grads; ++k) {
-      const auto g = render_detail::gradient_reference(p, planar.data() + k * nvox, method);
+      const auto g = render_detail::gradient_reference(p, values.data() + k * nvox, method);
       grads.insert(grads.end(), g.begin(), g.end());
     }
   }
@@ -169,13 +173,13 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
         for (int i = 0; i < steps && p.fusion == VF_FUSION_ISO; ++i) {
           // Iso-surfaces between consecutive samples (the kernel's VF_FUSION_ISO march).
           const float ta = t0 + i * dt, tb = vf_min(ta + dt, t1), tm = 0.5f * (ta + tb);
-          vf_iso_gather(&p, planar.data(), vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm))), long(nvox),
+          vf_iso_gather(&p, values.data(), vf_lerp_at(&p, vf_add(ov, vf_scale(dv, tm))), long(nvox),
                         n, s.v);
           if (i == 0) {
             for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
             prev_t = tm;
           }
-          vf_iso_segment(&p, planar.data(), long(nvox), n, ov, dv, s.view, prev_t, s.prev, tm, s.v,
+          vf_iso_segment(&p, values.data(), long(nvox), n, ov, dv, s.view, prev_t, s.prev, tm, s.v,
                          p.surfaces, iso_lights, &acc, &z);
           ++total;
           if (acc.a >= p.term_alpha) break;
@@ -188,16 +192,18 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
           s.wpos = vf_add(o, vf_scale(d, tm));
           s.depth = tm * depth_per_mm;
           const VfLerp l = vf_lerp_at(&p, s.vpos);
-          vf_gather_props(&p, planar.data(), l, long(nvox), n, &s);
+          vf_gather_props(&p, values.data(), l, long(nvox), n, &s);
           if (p.grad_otf)
-            vf_otf_grads(&p, planar.data(), long(nvox), p.grad_method, p.grad_field, su.grads, &s);
+            vf_otf_grads(&p, values.data(), long(nvox), p.grad_method, p.grad_field, su.grads, &s);
           else
             vf_gather_grads(grads.data(), l, long(nvox), su.grads, &s);
           if (su.grads && p.grad_field == VF_GFIELD_NORM) vf_spread_grads(&s, n);
           if (i == 0)
             for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
           s.dt_vox = (tm - prev_t) * vox_per_mm;
-          const VfRgba c = sample_rgba(&p, su.tf.data(), &s, n);
+          const bool channels = p.fusion > VF_FUSION_CLASS;
+          const VfRgba c = channels && vf_sample_void(&s, n) ? vf_rgba(0, 0, 0, 0)
+                                                             : sample_rgba(&p, su.tf.data(), &s, n);
           if (p.shade_model == VF_SHADE_EMISSION)
             vf_emit(&acc, c, (tb - ta) / p.ref_mm);
           else

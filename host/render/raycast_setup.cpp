@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "common/decision.h"
 #include "common/gradient.h"
+#include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
 
 namespace voxfuse::render_detail {
@@ -270,14 +272,63 @@ void set_surfaces(const RenderSettings& st, int properties, bool lit, Setup& s) 
   p.surfaces = lit && differ ? 1 : 0;
 }
 
+// Every number of the settings against the range table (core/limits.hpp), so no NaN, inf or
+// absurd value reaches the kernels: "render: camera azimuth: nan is not a finite number".
+void check_numbers(const RenderSettings& st) {
+  using namespace limits;
+  auto need = [](const std::string& what, double v, const Range& r) {
+    require("render: " + what, v, r);
+  };
+  auto need3 = [&](const std::string& what, const auto& v, const Range& r) {
+    for (size_t i = 0; i < v.size(); ++i) need(what + "[" + std::to_string(i) + "]", v[i], r);
+  };
+  need("width", st.width, kImageSide);
+  need("height", st.height, kImageSide);
+  const Camera& c = st.camera;
+  need("camera azimuth", c.azimuth_deg, kAzimuth);
+  need("camera elevation", c.elevation_deg, kElevation);
+  need("camera fov", c.fov_deg, kFov);
+  need("camera zoom", c.zoom, kZoom);
+  if (c.distance_mm != 0) need("camera distance", c.distance_mm, kDistance);
+  if (c.ortho_height_mm != 0) need("camera ortho height", c.ortho_height_mm, kDistance);
+  need3("camera eye", c.eye, kPosition);
+  need3("camera target", c.target, kPosition);
+  need3("camera up", c.up, kDirection);
+  for (size_t l = 0; l < st.lights.size(); ++l) {
+    const std::string w = "light " + std::to_string(l);
+    need3(w + " direction", st.lights[l].direction, kDirection);
+    need3(w + " position", st.lights[l].position, kPosition);
+    need3(w + " colour", st.lights[l].colour, kCoefficient);
+  }
+  need3("attenuation", st.attenuation, kAttenuation);
+  need("depth cue", st.depth_cue, kDepthCue);
+  need("depth cue near", st.cue_near_mm, kPosition);
+  need("depth cue far", st.cue_far_mm, kPosition);
+  need("hybrid gradient", st.hybrid_gradient, kHybridGradient);
+  need("step", st.step_vox, kStep);
+  if (st.ref_mm != 0) need("reference length", st.ref_mm, kRefLength);
+  // Early termination past 1 means none.
+  need("early termination", st.term_alpha, Range{0, 2, true, false});
+  need("depth alpha", st.depth_alpha, kAlpha);
+  need("class slope", st.class_slope, kClassSlope);
+  need("iso", st.iso, kRenderIso);
+  need("iso steps", st.iso_steps, kIsoSteps);
+  need3("background", st.background, kUnit);
+  need3("weights", st.weights, kWeight);
+  for (float a : st.constant_opacity)
+    if (a >= 0 || !std::isfinite(a)) need("constant opacity", a, kUnit);
+  for (size_t k = 0; k < st.materials.size(); ++k) {
+    need3("material " + std::to_string(k) + " colour", st.materials[k].colour, kUnit);
+    need("material " + std::to_string(k) + " opacity", st.materials[k].opacity, kUnit);
+  }
+}
+
 }  // namespace
 
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   Setup s;
   RaycastParams& p = s.params;
-  if (st.width < 1 || st.height < 1 || st.width > 16384 || st.height > 16384)
-    throw Error("render: image size must be 1 to 16384 pixels a side");
-  if (!(st.step_vox > 0)) throw Error("render: step must be positive");
+  check_numbers(st);
   for (int a = 0; a < 3; ++a) p.dims[a] = static_cast<vf_int>(grid.dims[a]);
   p.width = st.width;
   p.height = st.height;
@@ -473,6 +524,16 @@ std::vector<float> gradient_reference(const RaycastParams& p, const float* volum
 
 std::vector<float> sobel_reference(const RaycastParams& p, const float* volume) {
   return gradient_reference(p, volume, VF_GRAD_SOBEL);
+}
+
+std::vector<float> device_values(const std::vector<float>& planar, bool materials) {
+  const auto bad = [](float v) { return !std::isfinite(v); };
+  if (std::none_of(planar.begin(), planar.end(), bad)) return {};
+  std::vector<float> out = planar;
+  const float empty = materials ? 0.0f : std::numeric_limits<float>::quiet_NaN();
+  for (float& v : out)
+    if (bad(v)) v = empty;
+  return out;
 }
 
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4) {

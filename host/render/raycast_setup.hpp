@@ -62,14 +62,20 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 /// emission + absorption or Phong with the cluster's coefficients and directional lights,
 /// precomputed gradients, buffers, every axis longer than one voxel and 32-bit voxel
 /// indices; then RenderSettings::packet decides.
+/// Channels holding NaN (non-finite input voxels) cast one ray per item: the packet kernel
+/// has no empty-sample test.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
-                size_t nvox);
+                size_t nvox, bool nan_channels = false);
 /// The packet kernel's build options: rays per work item, shading model, pipeline and slot
 /// count.
 std::string packet_options(const Setup& s, int packet);
 /// The slots' tables planar, the packet kernel's layout: per slot VF_TF_SIZE reds, then
 /// greens, blues and opacities, so an entry and the next are adjacent per channel.
 std::vector<float> packet_table(const Setup& s);
+/// The property values as the device holds them when some are NaN or +-inf: those become
+/// NaN in channels (a sample touching one is empty space, vf_sample_void) and 0 in
+/// probability volumes (no material). Empty when every value is finite.
+std::vector<float> device_values(const std::vector<float>& planar, bool materials);
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
 

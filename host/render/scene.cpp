@@ -12,6 +12,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/study.hpp"
@@ -73,9 +74,11 @@ struct Reader {
     expect(j.is_number(), j, path, "a number");
     return j.get<double>();
   }
-  double positive(const json& j, const std::string& path) const {
+  // A number in r (the range table, core/limits.hpp), else "PATH: 1e+30 is outside ...".
+  double ranged(const json& j, const std::string& path, const limits::Range& r) const {
     const double v = number(j, path);
-    if (!(v > 0)) fail(path, "must be positive, got " + j.dump());
+    const std::string why = limits::problem(v, r);
+    if (!why.empty()) fail(path, why);
     return v;
   }
   int integer(const json& j, const std::string& path) const {
@@ -106,8 +109,15 @@ struct Reader {
     for (size_t i = 0; i < j.size(); ++i) out.push_back(number(j[i], at(path, i)));
     return out;
   }
-  std::array<float, 3> rgb(const json& j, const std::string& path) const {
-    const auto v = numbers(j, path, 3);
+  std::vector<double> numbers(const json& j, const std::string& path, size_t n, size_t n_alt,
+                              const limits::Range& r) const {
+    const auto v = numbers(j, path, n, n_alt);
+    for (size_t i = 0; i < v.size(); ++i) ranged(j[i], at(path, i), r);
+    return v;
+  }
+  std::array<float, 3> rgb(const json& j, const std::string& path,
+                           const limits::Range& r = limits::kUnit) const {
+    const auto v = numbers(j, path, 3, 0, r);
     return {float(v[0]), float(v[1]), float(v[2])};
   }
   std::string file(const json& j, const std::string& path, bool folder = false) const {
@@ -128,21 +138,22 @@ struct Reader {
     const bool look = j.contains("eye") || j.contains("target");
     if (orbit && look) fail(path, "give azimuth / elevation / distance or eye / target, not both");
     if (orbit) c.look_at = false;
-    if (j.contains("azimuth")) c.azimuth_deg = number(j["azimuth"], key(path, "azimuth"));
-    if (j.contains("elevation")) c.elevation_deg = number(j["elevation"], key(path, "elevation"));
-    if (j.contains("distance")) c.distance_mm = positive(j["distance"], key(path, "distance"));
-    if (j.contains("fov")) {
-      c.fov_deg = positive(j["fov"], key(path, "fov"));
-      if (c.fov_deg >= 180) fail(key(path, "fov"), "must be below 180 degrees");
-    }
+    if (j.contains("azimuth"))
+      c.azimuth_deg = ranged(j["azimuth"], key(path, "azimuth"), limits::kAzimuth);
+    if (j.contains("elevation"))
+      c.elevation_deg = ranged(j["elevation"], key(path, "elevation"), limits::kElevation);
+    if (j.contains("distance"))
+      c.distance_mm = ranged(j["distance"], key(path, "distance"), limits::kDistance);
+    if (j.contains("fov")) c.fov_deg = ranged(j["fov"], key(path, "fov"), limits::kFov);
     if (j.contains("orthographic"))
       c.orthographic = boolean(j["orthographic"], key(path, "orthographic"));
     if (j.contains("ortho_height"))
-      c.ortho_height_mm = positive(j["ortho_height"], key(path, "ortho_height"));
-    if (j.contains("zoom")) c.zoom = positive(j["zoom"], key(path, "zoom"));
+      c.ortho_height_mm = ranged(j["ortho_height"], key(path, "ortho_height"), limits::kDistance);
+    if (j.contains("zoom")) c.zoom = ranged(j["zoom"], key(path, "zoom"), limits::kZoom);
     auto vec3 = [&](const char* k, std::array<double, 3>& v) {
       if (!j.contains(k)) return;
-      const auto n = numbers(j[k], key(path, k), 3);
+      const auto n = numbers(j[k], key(path, k), 3, 0,
+                             std::string(k) == "up" ? limits::kDirection : limits::kPosition);
       v = {n[0], n[1], n[2]};
     };
     if (look) {
@@ -163,12 +174,14 @@ struct Reader {
       Light l;
       if (j[i].contains("direction") && j[i].contains("position"))
         fail(p, "a light has a direction (directional) or a position (point), not both");
-      if (j[i].contains("direction")) l.direction = rgb(j[i]["direction"], key(p, "direction"));
+      if (j[i].contains("direction"))
+        l.direction = rgb(j[i]["direction"], key(p, "direction"), limits::kDirection);
       if (j[i].contains("position")) {
         l.point = true;
-        l.position = rgb(j[i]["position"], key(p, "position"));
+        l.position = rgb(j[i]["position"], key(p, "position"), limits::kPosition);
       }
-      if (j[i].contains("colour")) l.colour = rgb(j[i]["colour"], key(p, "colour"));
+      if (j[i].contains("colour"))
+        l.colour = rgb(j[i]["colour"], key(p, "colour"), limits::kCoefficient);
       out.push_back(l);
     }
     if (out.size() > 4) fail(path, "at most 4 lights, got " + std::to_string(out.size()));
@@ -198,7 +211,7 @@ struct Reader {
         p.gradient_of_norm = of == "norm";
       }
     }
-    if (j.contains("step")) p.step_vox = float(positive(j["step"], key(path, "step")));
+    if (j.contains("step")) p.step_vox = float(ranged(j["step"], key(path, "step"), limits::kStep));
     if (j.contains("early_termination")) {
       const json& e = j["early_termination"];
       const std::string ep = key(path, "early_termination");
@@ -219,24 +232,19 @@ struct Reader {
         fail(key(path, "sampling"), e.what());
       }
     }
-    if (j.contains("ref_mm")) p.ref_mm = positive(j["ref_mm"], key(path, "ref_mm"));
-    if (j.contains("depth_alpha")) {
-      p.depth_alpha = float(positive(j["depth_alpha"], key(path, "depth_alpha")));
-      if (p.depth_alpha > 1)
-        fail(key(path, "depth_alpha"), "must lie in (0, 1], got " + j["depth_alpha"].dump());
-    }
+    if (j.contains("ref_mm"))
+      p.ref_mm = ranged(j["ref_mm"], key(path, "ref_mm"), limits::kRefLength);
+    if (j.contains("depth_alpha"))
+      p.depth_alpha = float(ranged(j["depth_alpha"], key(path, "depth_alpha"), limits::kAlpha));
     if (j.contains("background")) {
-      const auto b = numbers(j["background"], key(path, "background"), 3, 4);
+      const auto b = numbers(j["background"], key(path, "background"), 3, 4, limits::kUnit);
       p.background = {float(b[0]), float(b[1]), float(b[2]), b.size() == 4 ? float(b[3]) : 1.0f};
     }
   }
   // A shading coefficient path.name (>= 0) when j gives it, else v.
   float coefficient(const json& j, const std::string& path, const char* name, float v) const {
     if (!j.contains(name)) return v;
-    const std::string cp = key(path, name);
-    const double x = number(j[name], cp);
-    if (!(x >= 0)) fail(cp, "must be >= 0, got " + j[name].dump());
-    return float(x);
+    return float(ranged(j[name], key(path, name), limits::kCoefficient));
   }
   void shading(const json& j, const std::string& path, SceneShading& s) const {
     keys(j, path,
@@ -252,7 +260,8 @@ struct Reader {
       s.phong = s.model == ShadingModel::Phong || s.model == ShadingModel::Hybrid;
     }
     if (j.contains("hybrid_gradient"))
-      s.hybrid_gradient = float(positive(j["hybrid_gradient"], key(path, "hybrid_gradient")));
+      s.hybrid_gradient = float(
+          ranged(j["hybrid_gradient"], key(path, "hybrid_gradient"), limits::kHybridGradient));
     if (j.contains("colour")) {
       const std::string c = string(j["colour"], key(path, "colour"));
       if (c != "table" && c != "value")
@@ -268,20 +277,18 @@ struct Reader {
         keys(d, dp, {"strength", "near", "far"});
         if (d.contains("near") != d.contains("far")) fail(dp, "give both near and far, or neither");
         if (d.contains("near")) {
-          s.cue_near_mm = number(d["near"], key(dp, "near"));
-          s.cue_far_mm = number(d["far"], key(dp, "far"));
+          s.cue_near_mm = ranged(d["near"], key(dp, "near"), limits::kPosition);
+          s.cue_far_mm = ranged(d["far"], key(dp, "far"), limits::kPosition);
           if (!(s.cue_near_mm >= 0 && s.cue_far_mm > s.cue_near_mm))
             fail(dp, "needs 0 <= near < far");
         }
       }
       const std::string sp = d.is_object() ? key(dp, "strength") : dp;
-      const double v = number(sj, sp);
-      if (!(v >= 0 && v <= 1)) fail(sp, "must lie in [0, 1], got " + sj.dump());
-      s.depth_cue = float(v);
+      s.depth_cue = float(ranged(sj, sp, limits::kDepthCue));
     }
     if (j.contains("attenuation")) {
       const std::string ap = key(path, "attenuation");
-      const auto a = numbers(j["attenuation"], ap, 3);
+      const auto a = numbers(j["attenuation"], ap, 3, 0, limits::kAttenuation);
       if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
         fail(ap, "a, b, c of 1 / (a + b d + c d^2) must be >= 0 and not all 0");
       s.attenuation = {float(a[0]), float(a[1]), float(a[2])};
@@ -290,7 +297,7 @@ struct Reader {
     s.kd = coefficient(j, path, "kd", s.kd);
     s.ks = coefficient(j, path, "ks", s.ks);
     if (j.contains("shininess"))
-      s.shininess = float(positive(j["shininess"], key(path, "shininess")));
+      s.shininess = float(ranged(j["shininess"], key(path, "shininess"), limits::kShininess));
   }
   // The shading's coefficients as a material's surface.
   static Surface shading_surface(const SceneShading& sh) {
@@ -305,7 +312,7 @@ struct Reader {
     k.kd = coefficient(j, path, "kd", k.kd);
     k.ks = coefficient(j, path, "ks", k.ks);
     if (j.contains("shininess"))
-      k.shininess = float(positive(j["shininess"], key(path, "shininess")));
+      k.shininess = float(ranged(j["shininess"], key(path, "shininess"), limits::kShininess));
     return k;
   }
   // The camera, lights, preferences and shading a level sets, over its parent's.
@@ -347,11 +354,8 @@ struct Reader {
                                         : fs::path(ob.file).filename().string();
         if (o[i].contains("tf")) ob.tf = tf(o[i]["tf"], key(p, "tf"));
         if (o[i].contains("constant_opacity")) {
-          const std::string cp = key(p, "constant_opacity");
-          const double a = number(o[i]["constant_opacity"], cp);
-          if (!(a >= 0 && a <= 1))
-            fail(cp, "must lie in [0, 1], got " + o[i]["constant_opacity"].dump());
-          ob.constant_opacity = float(a);
+          ob.constant_opacity =
+              float(ranged(o[i]["constant_opacity"], key(p, "constant_opacity"), limits::kUnit));
         }
         ob.view = c.view;
         ob.surface = o[i].contains("surface")
@@ -392,12 +396,8 @@ struct Reader {
         if (v.contains("surface"))
           c.surfaces[k] = surface(v["surface"], key(p, "surface"), c.view.shading);
         if (v.contains("colour")) c.materials[k].colour = rgb(v["colour"], key(p, "colour"));
-        if (v.contains("opacity")) {
-          const double a = number(v["opacity"], key(p, "opacity"));
-          if (a < 0 || a > 1)
-            fail(key(p, "opacity"), "must lie in [0, 1], got " + v["opacity"].dump());
-          c.materials[k].opacity = float(a);
-        }
+        if (v.contains("opacity"))
+          c.materials[k].opacity = float(ranged(v["opacity"], key(p, "opacity"), limits::kUnit));
       }
     }
     if (!j.contains("fusion")) fail(path, "missing key \"fusion\"");
@@ -437,7 +437,7 @@ struct Reader {
     if (j.contains("decision")) decision(j["decision"], key(path, "decision"), int(n), c);
     if (j.contains("weights")) {
       const std::string wp = key(path, "weights");
-      const auto w = numbers(j["weights"], wp, n);
+      const auto w = numbers(j["weights"], wp, n, 0, limits::kWeight);
       c.weights.assign(w.begin(), w.end());
     }
     if (j.contains("index")) {
@@ -598,27 +598,6 @@ Scene read_scene(const std::string& path) {
   std::ostringstream s;
   s << in.rdbuf();
   return parse_scene(s.str(), path, fs::path(path).parent_path().string());
-}
-
-std::vector<std::string> probability_files(const std::string& dir) {
-  if (!fs::is_directory(dir)) throw Error(dir + ": not a folder of probability volumes");
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const std::string n = e.path().filename().string();
-    const bool nii = n.size() > 4 && (n.find(".nii") != std::string::npos);
-    if (nii && (n.rfind("prob", 0) == 0 || n.rfind("fraction_", 0) == 0))
-      out.push_back(e.path().string());
-  }
-  std::sort(out.begin(), out.end());
-  if (out.empty()) throw Error(dir + ": no prob_*.nii[.gz] or fraction_*.nii[.gz] files");
-  return out;
-}
-
-std::string tissue_of(const std::string& path) {
-  std::string n = fs::path(path).filename().string();
-  n = n.substr(0, n.find(".nii"));
-  const auto us = n.find('_');
-  return us == std::string::npos ? n : n.substr(us + 1);
 }
 
 Material default_material(const std::string& tissue, int k) {

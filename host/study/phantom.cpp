@@ -44,9 +44,11 @@
 #include <cstring>
 #include <filesystem>
 
+#include "core/limits.hpp"
 #include "study/phantom_geometry.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/memory.hpp"
 
 namespace voxfuse {
 namespace {
@@ -65,21 +67,15 @@ constexpr std::array<std::array<double, 3>, kPhantomTissues> kMeansHu = {{
 constexpr double kMinHu = -1024, kMaxHu = 3071;
 
 void check_params(const PhantomParams& p) {
-  auto fail = [](const std::string& what) { throw Error("phantom: " + what); };
   for (int a = 0; a < 3; ++a) {
     const std::string axis(1, "xyz"[a]);
-    if (p.dims[a] < 8 || p.dims[a] > 2048)
-      fail("dims " + axis + " = " + std::to_string(p.dims[a]) + " is outside [8, 2048]");
-    if (!(p.spacing[a] > 0) || !std::isfinite(p.spacing[a]))
-      fail("spacing " + axis + " = " + std::to_string(p.spacing[a]) + " mm must be > 0");
+    limits::require("phantom: dims " + axis, double(p.dims[a]), limits::kPhantomDims);
+    limits::require("phantom: spacing " + axis, p.spacing[a], limits::kPhantomSpacing);
   }
-  if (p.supersample < 1 || p.supersample > 8)
-    fail("supersample = " + std::to_string(p.supersample) + " is outside [1, 8]");
-  if (!(p.noise_hu >= 0) || !std::isfinite(p.noise_hu))
-    fail("noise = " + std::to_string(p.noise_hu) + " HU must be >= 0");
-  if (!(p.contrast > 0) || !std::isfinite(p.contrast))
-    fail("contrast = " + std::to_string(p.contrast) + " must be > 0");
-  if (!(std::fabs(p.bias) < 1)) fail("bias = " + std::to_string(p.bias) + " must lie in (-1, 1)");
+  limits::require("phantom: supersample", p.supersample, limits::kPhantomSupersample);
+  limits::require("phantom: noise", p.noise_hu, limits::kPhantomNoise);
+  limits::require("phantom: contrast", p.contrast, limits::kPhantomContrast);
+  limits::require("phantom: bias", p.bias, limits::kPhantomBias);
 }
 
 /// dims x spacing, centred on the origin.
@@ -181,6 +177,11 @@ const char* phantom_tissue_name(int tissue) {
 Phantom make_phantom(const PhantomParams& params) {
   check_params(params);
   const Grid grid = centred_grid(params);
+  // Five float fractions, three int16 phases with their float renderings, labels and mask at
+  // their peak together: about 40 bytes a voxel (34 measured).
+  require_memory("phantom " + std::to_string(grid.dims[0]) + "x" + std::to_string(grid.dims[1]) +
+                     "x" + std::to_string(grid.dims[2]),
+                 40 * uint64_t(grid.voxels()));
   Sampled sampled = phantom::sample_fractions(grid, params.supersample);
 
   Phantom ph;

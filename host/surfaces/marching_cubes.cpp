@@ -9,6 +9,7 @@
 
 #include "surfaces/mc_params.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/memory.hpp"
 #include "voxfuse/surfaces.hpp"
 
 namespace voxfuse {
@@ -68,6 +69,7 @@ Mesh MarchingCubes::extract(const Grid& grid, const std::vector<float>& values,
   }
   // The volume, the per-cell cases and vertex bases and the inside bits, before allocating.
   const uint64_t n = values.size();
+  require_memory("surfaces", bad ? n * 4 : 0, n * 10, device_.get());
   device_->require_memory("surfaces", {{"marching-cubes volume", n * 4},
                                        {"marching-cubes cases", n},
                                        {"marching-cubes vertex bases", n * 4},

@@ -34,14 +34,21 @@ std::optional<std::string> find_raw_sidecar(const std::string& raw_path);
 bool is_nifti_path(const std::string& path);
 bool is_raw_path(const std::string& path);
 
+/// Reads a 3D NIfTI-1/2 file or pair, or an ANALYZE 7.5 pair, from exactly the files named:
+/// values as stored (NaN and inf kept), the affine by NIfTI's rule (sform, qform, pixdim) or
+/// SPM's ANALYZE origin, and the xform codes. Throws Error "PATH: problem".
 Volume read_nifti(const std::string& path);
 Volume read_raw(const std::string& path, const RawSpec& spec);
 /// Reads any supported volume; a raw file takes spec, else its sidecar. Throws Error
 /// "PATH: problem" on any failure.
 Volume read_volume(const std::string& path, const std::optional<RawSpec>& spec = std::nullopt);
 
-/// Writes a NIfTI-1 (.nii or .nii.gz) with grid's affine as sform and qform. The file
-/// appears atomically (written to a temporary name, renamed on success).
+/// Writes a NIfTI-1 (.nii or .nii.gz): the grid's affine as the sform with its sform_code,
+/// and as the qform its nearest rigid transform (the polar decomposition's rotation, the
+/// spacing as voxel sizes, agreeing with the sform at the grid's centre; the same transform
+/// when the affine has no shear) with its qform_code. A grid without codes whose affine is
+/// more than its spacing gets sform_code 1. The file appears atomically (written to a
+/// temporary name, renamed on success).
 /// Supported types: u8, i16, u16, i32, f32.
 void write_nifti(const std::string& path, const Volume& volume);
 /// Writes a 4D NIfTI holding one 3D frame per element of frames (same grid and type).

@@ -13,6 +13,7 @@
 #include "voxfuse/device.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/render.hpp"
+#include "voxfuse/study.hpp"
 #include "voxfuse/volume.hpp"
 
 namespace voxfuse {
@@ -107,10 +108,6 @@ Scene parse_scene(const std::string& json_text, const std::string& where,
 /// The same from a file (relative paths against its folder).
 Scene read_scene(const std::string& path);
 
-/// Probability volumes in a folder: prob_*, probability_* or fraction_* NIfTIs, name order.
-std::vector<std::string> probability_files(const std::string& dir);
-/// The tissue a probability file holds: its stem after the prefix ("fraction_cortex").
-std::string tissue_of(const std::string& path);
 /// The default material of a tissue: the phantom's colours for its tissue names, else
 /// palette colour k at opacity 0.2 ("background" transparent).
 Material default_material(const std::string& tissue, int k);

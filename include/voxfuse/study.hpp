@@ -38,4 +38,13 @@ Study load_study(const std::vector<std::string>& paths, const std::string& mask_
 Study make_study(std::vector<Volume> channels, std::vector<std::string> names,
                  std::optional<Volume> mask = std::nullopt, double tolerance_mm = 1e-3);
 
+/// The probability volumes of a folder, in class order: the files its report.json lists
+/// (`classify` writes that manifest, and readers use nothing else, so maps of an earlier run
+/// in the same folder are never mixed in; a listed file that is missing is an Error); without
+/// one, prob_<k> (or probability_<k>) by class number, else the phantom's fraction_<tissue>
+/// in label order. Throws Error when there are none.
+std::vector<std::string> probability_files(const std::string& dir);
+/// The tissue a probability file holds: its stem after the prefix ("fraction_cortex").
+std::string tissue_of(const std::string& path);
+
 }  // namespace voxfuse

@@ -26,12 +26,22 @@ struct Grid {
   std::array<int64_t, 3> dims = {0, 0, 0};                           ///< x fastest
   std::array<double, 3> spacing = {1, 1, 1};                         ///< mm
   Affine affine = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  ///< identity
+  /// NIfTI xform codes of the world frame (1 scanner, 2 aligned, 3 Talairach, 4 MNI, 5
+  /// template; 0 unknown). A file's codes travel with its grid into every output on it: the
+  /// sform is `affine` with sform_code, the qform its nearest rigid form (see write_nifti)
+  /// with qform_code. Alignment checks ignore them.
+  int sform_code = 1, qform_code = 1;
 
   int64_t voxels() const { return dims[0] * dims[1] * dims[2]; }
   int64_t index(int64_t x, int64_t y, int64_t z) const { return x + dims[0] * (y + dims[1] * z); }
   /// World position (mm) of the centre of voxel (i, j, k), through the affine.
   std::array<double, 3> world(double i, double j, double k) const;
 };
+
+/// Why an affine cannot map voxels to the world ("holds NaN or inf", "is singular"), or
+/// nullptr when it can: finite, and its 3x3 part of determinant at least 1e-9 of the product
+/// of its column lengths.
+const char* affine_fault(const Affine& a);
 
 /// The largest |difference| between two grids' spacings and affines (mm), or +inf when
 /// their dims differ. Used for study alignment checks.
@@ -44,14 +54,17 @@ struct Volume {
   double scl_inter = 0.0;
   std::vector<uint8_t> bytes;  ///< voxels() * type_size(type), host byte order
   std::string source;          ///< file it came from, for messages
+  std::string stored_type;     ///< the file's own data type when it was converted ("int8")
 
   int64_t voxels() const { return grid.voxels(); }
   /// Scaled value of voxel i.
   float value(int64_t i) const;
   /// All scaled values as floats.
   std::vector<float> to_float() const;
-  /// min and max scaled value.
+  /// min and max finite scaled value ({0, 0} when there is none).
   std::array<float, 2> range() const;
+  /// Voxels whose scaled value is NaN or +-inf.
+  int64_t non_finite() const;
 
   /// A float volume on grid holding values (copied).
   static Volume from_float(const Grid& grid, const std::vector<float>& values);

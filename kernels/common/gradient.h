@@ -12,6 +12,12 @@
 #include "raycast_shared.h"
 #include "trilinear.h"
 
+/* A gradient whose stencil read a NaN voxel (non-finite input voxels are NaN on the device,
+   and empty space) is 0: no direction, no NaN in the shading. */
+VF_FN VfVec3 vf_finite_gradient(VfVec3 g) {
+  return vf_isnan(g.x) || vf_isnan(g.y) || vf_isnan(g.z) ? vf_vec3(0.0f, 0.0f, 0.0f) : g;
+}
+
 /* D at voxel i over the active material slots (Eq. 4). */
 VF_FN float vf_density_at(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
                           long nvox, long i) {
@@ -55,7 +61,7 @@ VF_FN void vf_sobel_at(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float
     }
   }
   const VfVec3 gi = vf_vec3(gx / 32.0f, gy / 32.0f, gz / 32.0f);
-  const VfVec3 gw = vf_xform(p->g2w, gi, 0.0f);
+  const VfVec3 gw = vf_finite_gradient(vf_xform(p->g2w, gi, 0.0f));
   out4[0] = gw.x;
   out4[1] = gw.y;
   out4[2] = gw.z;
@@ -81,7 +87,8 @@ VF_FN void vf_gradient_at(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
                    vol[x + sy * vf_clampi(y - down, 0, ny - 1) + sz * z];
   const float gz = vol[x + sy * y + sz * vf_clampi(z + up, 0, nz - 1)] -
                    vol[x + sy * y + sz * vf_clampi(z - down, 0, nz - 1)];
-  const VfVec3 gw = vf_xform(p->g2w, vf_vec3(gx * scale, gy * scale, gz * scale), 0.0f);
+  const VfVec3 gw =
+      vf_finite_gradient(vf_xform(p->g2w, vf_vec3(gx * scale, gy * scale, gz * scale), 0.0f));
   out4[0] = gw.x;
   out4[1] = gw.y;
   out4[2] = gw.z;
@@ -157,7 +164,7 @@ VF_FN VfVec3 vf_gradient_otf(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL
     gy = s * (vf_field_off(p, props, nvox, pos, field, k, 0.0f, s, 0.0f) - c);
     gz = s * (vf_field_off(p, props, nvox, pos, field, k, 0.0f, 0.0f, s) - c);
   }
-  return vf_xform(p->g2w, vf_vec3(gx, gy, gz), 0.0f);
+  return vf_finite_gradient(vf_xform(p->g2w, vf_vec3(gx, gy, gz), 0.0f));
 }
 
 /* f_grad on the fly: ngrad gradients at the sample's voxel position, |g| of each. */

@@ -21,6 +21,7 @@ typedef uint vf_uint;
 #define vf_log2 native_log2
 #define vf_as_int as_int
 #define vf_as_float as_float
+#define vf_isnan isnan
 #else
 #include <cmath>
 #include <cstdint>
@@ -36,6 +37,7 @@ typedef uint32_t vf_uint;
 #define vf_fabs std::fabs
 #define vf_exp2 std::exp2
 #define vf_log2 std::log2
+#define vf_isnan std::isnan
 #include <cstring>
 inline int32_t vf_as_int(float f) {
   int32_t i;

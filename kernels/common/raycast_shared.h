@@ -269,6 +269,15 @@ typedef struct {
   float depth;                 /* mm along the view direction (depth cueing, attenuation) */
 } VfSample;
 
+/* Whether one of the n sampled channel values is NaN: its trilinear cell touches a voxel
+   that was NaN or inf in the input, and the sample is empty space (the host uploads such
+   voxels as NaN; probability volumes as 0). */
+VF_FN vf_int vf_sample_void(const VfSample* s, vf_int n) {
+  vf_int any = 0;
+  for (vf_int k = 0; k < n; ++k) any |= vf_isnan(s->v[k]) ? 1 : 0;
+  return any;
+}
+
 /* Samples n property slots (planar volumes of nvox voxels) at l. */
 VF_FN void vf_gather_props(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
                            VfLerp l, long nvox, vf_int n, VfSample* s) {
