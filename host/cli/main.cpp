@@ -1,9 +1,28 @@
 // voxfuse: the command-line tool. Parses with CLI11 and turns every failure into one line on
 // stderr and a non-zero exit.
+#include <cctype>
 #include <iostream>
+#include <string>
 
 #include "cli/commands.hpp"
 #include "voxfuse/errors.hpp"
+
+namespace {
+
+// The message on one line: line breaks become "; ", trailing blanks go.
+std::string one_line(std::string m) {
+  while (!m.empty() && std::isspace(static_cast<unsigned char>(m.back()))) m.pop_back();
+  std::string out;
+  for (char c : m) {
+    if (c == '\n')
+      out += "; ";
+    else if (c != '\r')
+      out += c;
+  }
+  return out;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -26,8 +45,14 @@ int main(int argc, char** argv) {
   voxfuse::cli::add_render(app, g);
   try {
     app.parse(argc, argv);
+  } catch (const CLI::Success& e) {
+    return app.exit(e);  // --help, --help-all, --version: their text on stdout, status 0
+  } catch (const CLI::RuntimeError& e) {
+    return e.get_exit_code();  // a deliberate silent exit with its own status
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // A bad command line is an error like any other: one line, status 1 (not CLI11's codes).
+    std::cerr << "voxfuse: error: " << one_line(e.what()) << "\n";
+    return 1;
   } catch (const voxfuse::BuildError& e) {
     std::cerr << "voxfuse: error: " << e.what() << "\n";  // the build log follows its line
     return 1;
