@@ -1,11 +1,17 @@
 // The command line itself: a bad command line is one `voxfuse: error:` line and status 1 while
-// --help and --version print to stdout with status 0.
+// --help and --version print to stdout with status 0; an interrupt while writing leaves no
+// temporary file behind and still kills the process with its signal.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "test_util.hpp"
@@ -46,6 +52,52 @@ std::vector<std::string> lines(const std::string& text) {
     start = end + 1;
   }
   return out;
+}
+
+// A child running argv with the fatal signals at their default (as a terminal starts it,
+// even when this test runs in the background with SIGINT ignored), output to log.
+pid_t spawn(const std::vector<std::string>& args, const std::string& log, bool ignore_sigint) {
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::signal(sig, SIG_DFL);
+    if (ignore_sigint) ::signal(SIGINT, SIG_IGN);
+    if (FILE* f = std::freopen(log.c_str(), "w", stdout)) ::dup2(::fileno(f), 2);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// Waits up to `seconds` for pid; kills it (and returns false) when it outlives that.
+bool wait_for(pid_t pid, int* status, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (::waitpid(pid, status, WNOHANG) == pid) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, status, 0);
+  return false;
+}
+
+// Polls dir until a write_atomically temporary appears; false when the child exits first or
+// none appears within `seconds` (then *status holds the child's status if it exited).
+bool wait_for_temporary(pid_t pid, const std::string& dir, int* status, double seconds,
+                        bool* exited) {
+  *exited = false;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (!voxfuse::test::leftover_temporaries(dir).empty()) return true;
+    if (::waitpid(pid, status, WNOHANG) == pid) {
+      *exited = true;
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return false;
 }
 
 }  // namespace
@@ -91,4 +143,46 @@ TEST(Cli, HelpAndVersionPrintToStdoutWithStatusZero) {
   EXPECT_EQ(exit_code(v.status), 0) << v.err;
   EXPECT_EQ(v.out, "voxfuse 0.1.0\n");
   EXPECT_EQ(v.err, "");
+}
+
+// SIGINT while an output's temporary exists: the temporary is removed and the process still
+// dies of SIGINT (so a shell or make sees the interrupt, not an ordinary failure).
+TEST(Cli, InterruptWhileWritingLeavesNoTemporary) {
+  const std::string dir = voxfuse::test::scratch_dir(), out = dir + "/ph";
+  std::filesystem::create_directories(out);
+  const pid_t pid = spawn({VOXFUSE_CLI, "-q", "phantom", "--dims", "200", "200", "200", "-o", out},
+                          dir + "/log.txt", false);
+  ASSERT_GT(pid, 0);
+  int status = 0;
+  bool exited = false;
+  if (!wait_for_temporary(pid, out, &status, 30, &exited)) {
+    if (!exited) wait_for(pid, &status, 0);
+    GTEST_SKIP() << "no temporary seen while the phantom was written: " << slurp(dir + "/log.txt");
+  }
+  ::kill(pid, SIGINT);
+  ASSERT_TRUE(wait_for(pid, &status, 30)) << "still running 30 s after SIGINT";
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGINT)
+      << "wait status " << status << ": " << slurp(dir + "/log.txt");
+  EXPECT_EQ(voxfuse::test::leftover_temporaries(out), std::vector<std::string>{});
+}
+
+// A process started with SIGINT ignored (nohup, a background job of a script) keeps ignoring
+// it: the write goes on and every file is complete.
+TEST(Cli, IgnoredInterruptStaysIgnored) {
+  const std::string dir = voxfuse::test::scratch_dir(), out = dir + "/ph";
+  std::filesystem::create_directories(out);
+  const pid_t pid = spawn({VOXFUSE_CLI, "-q", "phantom", "--dims", "64", "64", "64", "-o", out},
+                          dir + "/log.txt", true);
+  ASSERT_GT(pid, 0);
+  int status = 0;
+  bool exited = false;
+  const bool seen = wait_for_temporary(pid, out, &status, 30, &exited);
+  if (seen) ::kill(pid, SIGINT);
+  if (!exited) {
+    ASSERT_TRUE(wait_for(pid, &status, 60)) << "phantom did not finish";
+  }
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "wait status " << status << ": " << slurp(dir + "/log.txt");
+  EXPECT_EQ(voxfuse::test::leftover_temporaries(out), std::vector<std::string>{});
+  if (!seen) GTEST_SKIP() << "no temporary seen, so no SIGINT was sent";
 }

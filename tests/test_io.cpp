@@ -2,6 +2,9 @@
 // damaged headers and files, raw specs and sidecars, images, atomic writes, and real data
 // checked against figures recorded with nibabel.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -715,6 +718,73 @@ TEST(Atomic, ThrowingWriterLeavesNothing) {
   EXPECT_THROW(write_atomically(target, [](const std::string&) { throw Error("no"); }), Error);
   EXPECT_EQ(read_file(target).size(), 4u);
   EXPECT_ERROR_HAS(write_atomically(dir + "/x.txt", [](const std::string&) {}), "produced no file");
+}
+
+namespace {
+
+volatile sig_atomic_t g_own_handler_ran = 0;
+extern "C" void own_sigterm_handler(int) {
+  g_own_handler_ran = 1;
+}
+
+// Runs child() in a forked process and returns its wait status.
+template <class F>
+int in_child(F&& child) {
+  const pid_t pid = ::fork();
+  if (pid == 0) ::_exit(child());
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return status;
+}
+
+}  // namespace
+
+// A fatal signal while the temporary exists removes it, and the process still dies of that
+// signal (so its parent sees the signal, not an exit status).
+TEST(Atomic, FatalSignalRemovesTheTemporaryAndStillKills) {
+  const std::string dir = scratch_dir();
+  const int status = in_child([&] {
+    struct sigaction now;
+    ::sigaction(SIGTERM, nullptr, &now);
+    if (now.sa_handler == SIG_IGN) return 77;  // inherited as ignored: stays ignored
+    write_atomically(dir + "/first.txt", [](const std::string& tmp) { std::ofstream(tmp) << "1"; });
+    write_atomically(dir + "/big.nii.gz", [](const std::string& tmp) {
+      std::ofstream(tmp) << std::string(1 << 20, 'x');
+      ::raise(SIGTERM);
+    });
+    return 0;  // not reached: SIGTERM kills
+  });
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 77)
+    GTEST_SKIP() << "SIGTERM is ignored in this process";
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGTERM) << "wait status " << status;
+  EXPECT_EQ(test::leftover_temporaries(dir), std::vector<std::string>{});
+  EXPECT_TRUE(fs::exists(dir + "/first.txt"));
+  EXPECT_FALSE(fs::exists(dir + "/big.nii.gz"));
+}
+
+// A program's own handler stays in charge: write_atomically never replaces it, and a write
+// during which that handler runs completes normally.
+TEST(Atomic, OwnSignalHandlerIsKept) {
+  const std::string dir = scratch_dir();
+  const int status = in_child([&] {
+    struct sigaction own;
+    std::memset(&own, 0, sizeof own);
+    own.sa_handler = own_sigterm_handler;
+    sigemptyset(&own.sa_mask);
+    ::sigaction(SIGTERM, &own, nullptr);
+    write_atomically(dir + "/out.txt", [](const std::string& tmp) {
+      std::ofstream(tmp) << "done";
+      ::raise(SIGTERM);
+    });
+    struct sigaction now;
+    ::sigaction(SIGTERM, nullptr, &now);
+    if (now.sa_handler != own_sigterm_handler) return 2;
+    return g_own_handler_ran ? 0 : 3;
+  });
+  ASSERT_TRUE(WIFEXITED(status)) << "wait status " << status;
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "2: handler replaced, 3: handler not run";
+  EXPECT_EQ(read_file(dir + "/out.txt").size(), 4u);
+  EXPECT_EQ(test::leftover_temporaries(dir), std::vector<std::string>{});
 }
 
 namespace {

@@ -60,7 +60,10 @@ void write_image(const std::string& path, const Image& image);
 Image read_image(const std::string& path);
 
 /// Runs write(tmp) with a temporary path beside `path` keeping its extension(s), then renames
-/// it onto `path`; the temporary is removed if write throws.
+/// it onto `path`; the temporary is removed if write throws. The first call installs a
+/// handler for SIGINT, SIGTERM and SIGHUP, each only while its disposition is the default,
+/// that removes every temporary still being written and re-raises the signal; a program that
+/// handles or ignores these signals itself keeps its own disposition.
 void write_atomically(const std::string& path,
                       const std::function<void(const std::string&)>& write);
 
