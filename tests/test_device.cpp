@@ -1,5 +1,6 @@
 // Device layer: listing, selection, OpenCL error naming, build failures, program cache.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -31,6 +32,27 @@ void expect_program_runs(Device& d, cl::Program p) {
   d.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(v.size()));
   d.queue().enqueueReadBuffer(b, CL_TRUE, 0, v.size() * 4, v.data());
   for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], float(i) + 1) << "element " << i;
+}
+
+struct CliOutcome {
+  int code;  // exit status, -1 when killed by a signal
+  std::string out, err;
+};
+
+// Runs `ENV... voxfuse ARGS` through the shell with stdout and stderr captured apart in dir.
+CliOutcome run_cli(const std::string& dir, const std::string& env, const std::string& args) {
+  const std::string out = dir + "/cli_out.txt", err = dir + "/cli_err.txt";
+  const int status =
+      std::system((env + " " + VOXFUSE_CLI + " " + args + " > " + out + " 2> " + err).c_str());
+  auto slurp = [](const std::string& path) {
+    std::ifstream in(path);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+size_t line_count(const std::string& text) {
+  return static_cast<size_t>(std::count(text.begin(), text.end(), '\n'));
 }
 
 }  // namespace
@@ -98,6 +120,29 @@ TEST(Device, UnmatchedRequestListsDevices) {
     EXPECT_NE(m.find(devs[0].name), std::string::npos) << "lists the devices: " << m;
   }
   EXPECT_THROW(select_device_index("99", devs), Error);
+}
+
+// `voxfuse devices` with a request that matches nothing, from --device or $VOXFUSE_DEVICE:
+// the listing, then select_device_index's error and status 1.
+TEST(Device, DevicesCommandFailsOnUnmatchedRequest) {
+  const std::string dir = test::scratch_dir();
+  for (const auto& [env, args] : std::vector<std::pair<std::string, std::string>>{
+           {"VOXFUSE_DEVICE=no-such-device-xyz", "devices"},
+           {"env -u VOXFUSE_DEVICE", "devices --device no-such-device-xyz"},
+           {"VOXFUSE_DEVICE=cpu", "devices --device no-such-device-xyz"}}) {
+    const CliOutcome r = run_cli(dir, env, args);
+    EXPECT_EQ(r.code, 1) << env << " " << args << ": " << r.out << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << r.err;
+    EXPECT_EQ(r.err.rfind("voxfuse: error: no OpenCL device matches \"no-such-device-xyz\"", 0), 0u)
+        << env << " " << args << ": " << r.err;
+  }
+  // A request that matches, and none at all, still succeed.
+  CliOutcome r = run_cli(dir, "VOXFUSE_DEVICE=0", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("[0] (chosen)"), std::string::npos) << r.out;
+  r = run_cli(dir, "env -u VOXFUSE_DEVICE", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
 }
 
 TEST(Errors, NamesOpenClCodesSymbolically) {

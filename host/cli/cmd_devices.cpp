@@ -1,5 +1,7 @@
 // `voxfuse devices`: every OpenCL platform and device with the limits that matter here.
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
@@ -10,6 +12,9 @@ void add_devices(CLI::App& app, Globals& g) {
   auto* cmd = app.add_subcommand("devices", "List OpenCL devices and which one is chosen");
   cmd->callback([&g] {
     const auto devices = list_devices();
+    // What was asked for: --device, else $VOXFUSE_DEVICE (as select_device_index reads it).
+    std::string request = g.device;
+    if (const char* env = std::getenv("VOXFUSE_DEVICE"); request.empty() && env) request = env;
     int chosen = -1;
     try {
       chosen = select_device_index(g.device, devices);
@@ -33,7 +38,8 @@ void add_devices(CLI::App& app, Globals& g) {
       else
         std::printf("    images          no\n");
     }
-    if (!g.device.empty() && chosen < 0) select_device_index(g.device, devices);  // throws
+    // A request that matches nothing fails after the listing, as opening the device would.
+    if (!request.empty() && chosen < 0) select_device_index(g.device, devices);  // throws
   });
 }
 
