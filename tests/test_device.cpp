@@ -122,6 +122,96 @@ TEST(Device, UnmatchedRequestListsDevices) {
   EXPECT_THROW(select_device_index("99", devs), Error);
 }
 
+namespace {
+
+bool has_pocl_device() {
+  for (const auto& d : list_devices())
+    if (d.platform.find("Portable") != std::string::npos ||
+        d.platform_version.find("PoCL") != std::string::npos)
+      return true;
+  return false;
+}
+
+bool contains(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+}  // namespace
+
+// A PoCL cache folder that cannot be created makes PoCL list no device: `voxfuse devices` and
+// a command that opens the device say so, naming the folder, instead of "no device found,
+// install PoCL". The folder is the one PoCL picks: $POCL_CACHE_DIR, else
+// $XDG_CACHE_HOME/pocl/kcache, else $HOME/.cache/pocl/kcache.
+TEST(Device, UncreatablePoclCacheFolderIsNamed) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  const std::string dir = test::scratch_dir(), file = dir + "/a-file";
+  std::ofstream(file) << "not a folder";
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"POCL_CACHE_DIR=/proc/voxfuse-no-such", "/proc/voxfuse-no-such"},
+      {"POCL_CACHE_DIR=" + file + "/x", file + "/x"},
+      {"env -u POCL_CACHE_DIR XDG_CACHE_HOME=" + file, file + "/pocl/kcache"},
+      {"env -u POCL_CACHE_DIR -u XDG_CACHE_HOME HOME=" + file, file + "/.cache/pocl/kcache"},
+  };
+  for (const auto& [env, folder] : cases) {
+    for (const std::string& args :
+         {std::string("devices"),
+          "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out"}) {
+      const CliOutcome r = run_cli(dir, "VOXFUSE_CACHE_DIR=- " + env, args);
+      EXPECT_EQ(r.code, 1) << env << " " << args << ": " << r.out << r.err;
+      EXPECT_EQ(line_count(r.err), 1u) << env << " " << args << ": " << r.err;
+      EXPECT_EQ(r.err.rfind("voxfuse: error: no OpenCL device found: PoCL cannot create its "
+                            "cache folder " +
+                                folder,
+                            0),
+                0u)
+          << env << " " << args << ": " << r.err;
+      EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+    }
+  }
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+// An existing PoCL cache folder that takes no files (/proc, even for root) lets PoCL list its
+// device but build nothing: `voxfuse devices` warns, and building a kernel (from source, or
+// from voxfuse's cached binary) is one error naming the folder, not a bare build failure.
+TEST(Device, UnwritablePoclCacheFolderIsNamedWhenBuilding) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  if (std::FILE* f = std::fopen("/proc/voxfuse-probe", "w")) {
+    std::fclose(f);
+    GTEST_SKIP() << "/proc takes files here";
+  }
+  const std::string dir = test::scratch_dir();
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::string classify =
+      "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out";
+  const std::string expected = "PoCL's cache folder /proc (from $POCL_CACHE_DIR) is not writable (";
+  CliOutcome r = run_cli(dir, "POCL_CACHE_DIR=/proc", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("voxfuse: warning: " + expected, 0), 0u) << r.err;
+  EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+  // From source, then from a binary in voxfuse's own cache (filled by a run with PoCL's).
+  for (const std::string& cache : {std::string("-"), dir + "/vcache"}) {
+    if (cache != "-") {
+      r = run_cli(dir, "VOXFUSE_CACHE_DIR=" + cache, classify);
+      ASSERT_EQ(r.code, 0) << r.err;
+      fs::remove_all(dir + "/out");
+    }
+    r = run_cli(dir, "POCL_CACHE_DIR=/proc VOXFUSE_CACHE_DIR=" + cache, classify);
+    EXPECT_EQ(r.code, 1) << cache << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << cache << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("voxfuse: error: kernels/", 0), 0u) << cache << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, ": cannot build: " + expected)) << cache << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+  }
+}
+
 // `voxfuse devices` with a request that matches nothing, from --device or $VOXFUSE_DEVICE:
 // the listing, then select_device_index's error and status 1.
 TEST(Device, DevicesCommandFailsOnUnmatchedRequest) {

@@ -5,6 +5,7 @@
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
+#include "voxfuse/errors.hpp"
 
 namespace voxfuse::cli {
 
@@ -20,6 +21,11 @@ void add_devices(CLI::App& app, Globals& g) {
       chosen = select_device_index(g.device, devices);
     } catch (const std::exception&) {
     }
+    // A PoCL that cannot use its cache folder lists no device or builds no program: an error
+    // when there is no device at all, else a warning under the listing.
+    const std::string pocl_problem = pocl_cache_problem();
+    if (devices.empty() && !pocl_problem.empty())
+      throw Error("no OpenCL device found: " + pocl_problem);
     if (devices.empty()) std::printf("no OpenCL device found (install pocl-opencl-icd)\n");
     constexpr double MiB = 1024.0 * 1024.0;
     for (const auto& d : devices) {
@@ -38,6 +44,7 @@ void add_devices(CLI::App& app, Globals& g) {
       else
         std::printf("    images          no\n");
     }
+    if (!pocl_problem.empty()) warn(pocl_problem);
     // A request that matches nothing fails after the listing, as opening the device would.
     if (!request.empty() && chosen < 0) select_device_index(g.device, devices);  // throws
   });

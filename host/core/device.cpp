@@ -1,11 +1,16 @@
 // Device discovery, selection (--device / $VOXFUSE_DEVICE) and the Device handle.
 #include "voxfuse/device.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstdlib>
+#include <filesystem>
 #include <mutex>
 #include <sstream>
+#include <system_error>
 
 #include "voxfuse/errors.hpp"
 #include "voxfuse/program_cache.hpp"
@@ -161,7 +166,85 @@ bool is_pocl(const DeviceInfo& d) {
          lower(d.platform).find("pocl") != std::string::npos;
 }
 
+// Whether a PoCL platform is installed, devices or not (PoCL keeps its platform when its
+// cache folder fails, and lists no device on it).
+bool pocl_platform_present() {
+  try {
+    cl_uint n = 0;
+    if (clGetPlatformIDs(0, nullptr, &n) != CL_SUCCESS || n == 0) return false;
+    std::vector<cl::Platform> platforms;
+    cl::Platform::get(&platforms);
+    for (auto& p : platforms) {
+      DeviceInfo d;
+      d.platform = clean(p.getInfo<CL_PLATFORM_NAME>());
+      if (is_pocl(d)) return true;
+    }
+  } catch (const std::exception&) {
+  }
+  return false;
+}
+
+// "" when files can be created in the folder dir, else why not (errno's text).
+std::string cannot_create_in(const std::filesystem::path& dir) {
+  std::string probe = (dir / ".voxfuse-probe-XXXXXX").string();
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) return std::error_code(errno, std::generic_category()).message();
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return "";
+}
+
+// Where pocl_cache_folder() came from, for the message.
+std::string pocl_cache_origin() {
+  if (std::getenv("POCL_CACHE_DIR")) return "from $POCL_CACHE_DIR";
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return "from $XDG_CACHE_HOME";
+  if (std::getenv("HOME")) return "from $HOME";
+  return "PoCL's default";
+}
+
 }  // namespace
+
+std::string pocl_cache_folder() {
+  if (const char* dir = std::getenv("POCL_CACHE_DIR")) return dir;
+  const char* on = std::getenv("POCL_KERNEL_CACHE");  // when set, on if it starts with "1"
+  const std::string leaf = !on || on[0] == '1' ? "pocl/kcache" : "pocl/uncached";
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/" + leaf;
+  if (const char* h = std::getenv("HOME")) return std::string(h) + "/.cache/" + leaf;
+  return "/tmp/" + leaf;
+}
+
+std::string pocl_cache_problem() {
+  namespace fs = std::filesystem;
+  const std::string folder = pocl_cache_folder();
+  if (folder.empty() || !pocl_platform_present()) return "";
+  const std::string named = folder + " (" + pocl_cache_origin() + ")";
+  const std::string advice = "; set POCL_CACHE_DIR to a writable folder";
+  std::error_code ec;
+  const fs::path dir = fs::absolute(folder, ec);
+  if (ec) return "";
+  const fs::file_status st = fs::status(dir, ec);
+  if (fs::exists(st)) {
+    if (!fs::is_directory(st)) return "PoCL's cache folder " + named + " is not a folder" + advice;
+    const std::string why = cannot_create_in(dir);
+    if (why.empty()) return "";
+    return "PoCL's cache folder " + named + " is not writable (" + why + ")" + advice;
+  }
+  // PoCL creates it with its parents: the nearest existing ancestor must be a writable folder.
+  for (fs::path up = dir.parent_path(); !up.empty(); up = up.parent_path()) {
+    const fs::file_status a = fs::status(up, ec);
+    if (fs::exists(a)) {
+      std::string why = !fs::is_directory(a) ? up.string() + " is not a folder" : "";
+      if (why.empty()) {
+        why = cannot_create_in(up);
+        if (!why.empty()) why = "cannot create in " + up.string() + ": " + why;
+      }
+      if (why.empty()) return "";
+      return "PoCL cannot create its cache folder " + named + ": " + why + advice;
+    }
+    if (up == up.root_path()) break;
+  }
+  return "";
+}
 
 void inject_launch_faults(int count, size_t above, int code) {
   LaunchFaults& f = faults();
@@ -192,8 +275,12 @@ int select_device_index(const std::string& request_in, const std::vector<DeviceI
     const char* env = std::getenv("VOXFUSE_DEVICE");
     if (env && *env) request = env;
   }
-  if (devices.empty())
-    throw Error("no OpenCL device found: install pocl-opencl-icd (CPU) or a GPU driver's ICD");
+  if (devices.empty()) {
+    // PoCL lists no device when it cannot create its cache folder: say so, not "install".
+    const std::string why = pocl_cache_problem();
+    throw Error("no OpenCL device found: " +
+                (why.empty() ? "install pocl-opencl-icd (CPU) or a GPU driver's ICD" : why));
+  }
   if (request.empty()) {
     // Default: the first GPU, else the PoCL CPU device, else any CPU, else the first device.
     for (const auto& d : devices)
@@ -221,7 +308,10 @@ int select_device_index(const std::string& request_in, const std::vector<DeviceI
           lower(d.platform_version).find(want) != std::string::npos)
         return d.index;
   }
-  throw Error("no OpenCL device matches \"" + request + "\"; devices: " + device_list(devices));
+  std::string why;  // PoCL's devices are missing when its cache folder fails
+  if (std::none_of(devices.begin(), devices.end(), is_pocl)) why = pocl_cache_problem();
+  throw Error("no OpenCL device matches \"" + request + "\"; devices: " + device_list(devices) +
+              (why.empty() ? "" : "; " + why));
 }
 
 std::shared_ptr<Device> Device::open(const std::string& request) {

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <cctype>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -43,6 +44,17 @@ bool read_exact(std::ifstream& in, void* p, size_t n) {
 
 std::string full_options(const std::string& options) {
   return options.empty() ? kBaseOptions : std::string(kBaseOptions) + " " + options;
+}
+
+// PoCL builds every program in its cache folder and fails with an empty log when it cannot
+// write there: for a PoCL device, that cause replaces the bare build failure.
+void throw_if_pocl_cannot_build(const DeviceInfo& info, const std::string& name) {
+  std::string platform = info.platform;
+  for (auto& c : platform) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (platform.find("portable") == std::string::npos && platform.find("pocl") == std::string::npos)
+    return;
+  const std::string why = pocl_cache_problem();
+  if (!why.empty()) throw Error("kernels/" + name + ": cannot build: " + why);
 }
 
 }  // namespace
@@ -121,6 +133,7 @@ cl::Program ProgramCache::build_from_source(const std::string& name, const std::
       log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(device_);
     } catch (...) {
     }
+    throw_if_pocl_cannot_build(info_, name);
     if (e.err() == CL_BUILD_PROGRAM_FAILURE || e.err() == CL_INVALID_BUILD_OPTIONS)
       throw BuildError(name, opts, log);
     throw ClError(e.what(), e.err(), "building kernels/" + name);
@@ -159,6 +172,7 @@ bool ProgramCache::try_load_binary(const std::string& path, const std::string& k
     *out = p;
     return true;
   } catch (const cl::Error& e) {
+    throw_if_pocl_cannot_build(info_, name);
     return reject(std::string("unusable (") + e.what() + ": " + cl_error_name(e.err()) + ")");
   }
 }

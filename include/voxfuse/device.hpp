@@ -35,8 +35,19 @@ std::vector<DeviceInfo> list_devices();
 /// Index into list_devices() for a request: "" (default: first GPU, else first CPU, else the
 /// first device), a number, "cpu", "gpu", or a case-insensitive substring of platform or
 /// device name. The empty request also honours $VOXFUSE_DEVICE. Throws Error listing the
-/// devices when nothing matches.
+/// devices when nothing matches, or saying why there is none (see pocl_cache_problem).
 int select_device_index(const std::string& request, const std::vector<DeviceInfo>& devices);
+
+/// The folder PoCL keeps its kernel cache in and builds every program in, as PoCL 3 picks
+/// it: $POCL_CACHE_DIR, else $XDG_CACHE_HOME/pocl/kcache, else $HOME/.cache/pocl/kcache, else
+/// /tmp/pocl/kcache ("uncached" for "kcache" when $POCL_KERNEL_CACHE is off).
+std::string pocl_cache_folder();
+
+/// Why PoCL cannot work, when a PoCL platform is installed and its cache folder cannot be
+/// created (PoCL then lists no device) or is not writable (PoCL then builds no program):
+/// one line naming the folder and saying to set POCL_CACHE_DIR to a writable folder. ""
+/// when the folder is usable or no PoCL platform is installed.
+std::string pocl_cache_problem();
 
 class ProgramCache;
 
