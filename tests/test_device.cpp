@@ -212,6 +212,40 @@ TEST(Device, UnwritablePoclCacheFolderIsNamedWhenBuilding) {
   }
 }
 
+// voxfuse's own program cache ($VOXFUSE_CACHE_DIR, else $XDG_CACHE_HOME/voxfuse, else
+// ~/.cache/voxfuse) in a folder that cannot be written: the command still succeeds, with one
+// warning naming the folder and the variable to set (not one per program), and leaves no
+// temporary entry.
+TEST(ProgramCache, UnwritableFolderIsOneWarning) {
+  const std::string dir = test::scratch_dir(), file = dir + "/a-file";
+  std::ofstream(file) << "not a folder";
+  fs::create_directories(dir + "/pocl");
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::string pocl = "POCL_CACHE_DIR=" + dir + "/pocl";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {pocl + " VOXFUSE_CACHE_DIR=" + file + "/cache", file + "/cache"},
+      {pocl + " VOXFUSE_CACHE_DIR=" + file, file},
+      {pocl + " VOXFUSE_CACHE_DIR=/proc", "/proc"},
+      {pocl + " env -u VOXFUSE_CACHE_DIR XDG_CACHE_HOME=" + file, file + "/voxfuse"},
+  };
+  for (const auto& [env, folder] : cases) {
+    fs::remove_all(dir + "/out");
+    const CliOutcome r = run_cli(
+        dir, env, "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out");
+    EXPECT_EQ(r.code, 0) << env << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << env << ": " << r.err;
+    EXPECT_EQ(
+        r.err.rfind("voxfuse: warning: program cache folder " + folder + " is not writable", 0), 0u)
+        << env << ": " << r.err;
+    EXPECT_NE(r.err.find("set VOXFUSE_CACHE_DIR to a writable folder"), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/out")) << env;
+  }
+  EXPECT_EQ(test::leftover_temporaries(dir), std::vector<std::string>{});
+}
+
 // `voxfuse devices` with a request that matches nothing, from --device or $VOXFUSE_DEVICE:
 // the listing, then select_device_index's error and status 1.
 TEST(Device, DevicesCommandFailsOnUnmatchedRequest) {

@@ -5,11 +5,13 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <system_error>
 
 #include "voxfuse/errors.hpp"
 
@@ -179,26 +181,56 @@ bool ProgramCache::try_load_binary(const std::string& path, const std::string& k
 
 void ProgramCache::store_binary(const std::string& path, const std::string& key,
                                 const cl::Program& p) {
+  if (store_failed_) return;  // warned once already: the folder takes no entries
+  // The first failure says which folder and what to do; later programs skip the disk.
+  auto give_up = [&](const std::string& why) {
+    store_failed_ = true;
+    warn("program cache folder " + dir_ + " is not writable (" + why +
+         "), so kernels are compiled in every run; set VOXFUSE_CACHE_DIR to a writable folder, "
+         "or to - to keep the cache in memory only");
+  };
+  std::string payload;
   try {
     auto bins = p.getInfo<CL_PROGRAM_BINARIES>();
     if (bins.empty() || bins[0].empty()) return;  // driver offers no binaries: memory only
-    const std::string payload(bins[0].begin(), bins[0].end());
-    fs::create_directories(dir_);
-    const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-    {
-      std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
-      const uint64_t key_len = key.size(), size = payload.size(), sum = fnv1a(payload);
-      o.write(kMagic, sizeof kMagic - 1);
-      o.write(reinterpret_cast<const char*>(&key_len), 8);
-      o.write(key.data(), static_cast<std::streamsize>(key.size()));
-      o.write(reinterpret_cast<const char*>(&size), 8);
-      o.write(reinterpret_cast<const char*>(&sum), 8);
-      o.write(payload.data(), static_cast<std::streamsize>(payload.size()));
-      if (!o) throw std::runtime_error("write failed");
-    }
-    fs::rename(tmp, path);  // atomic: a reader never sees half an entry
+    payload.assign(bins[0].begin(), bins[0].end());
   } catch (const std::exception& e) {
-    warn("cannot write program cache entry " + path + ": " + e.what());
+    warn("cannot read the binary of a built program for the cache: " + std::string(e.what()));
+    return;
+  }
+  std::error_code ec;
+  if (fs::exists(dir_, ec)) {
+    if (!fs::is_directory(dir_, ec)) return give_up("it is a file, not a folder");
+  } else if (fs::create_directories(dir_, ec), ec) {
+    return give_up(ec.message());
+  }
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    errno = 0;
+    std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
+    if (!o) {
+      const int err = errno;
+      return give_up(err ? std::error_code(err, std::generic_category()).message()
+                         : "cannot create " + tmp);
+    }
+    const uint64_t key_len = key.size(), size = payload.size(), sum = fnv1a(payload);
+    o.write(kMagic, sizeof kMagic - 1);
+    o.write(reinterpret_cast<const char*>(&key_len), 8);
+    o.write(key.data(), static_cast<std::streamsize>(key.size()));
+    o.write(reinterpret_cast<const char*>(&size), 8);
+    o.write(reinterpret_cast<const char*>(&sum), 8);
+    o.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    o.close();
+    if (!o) {
+      fs::remove(tmp, ec);
+      return give_up("writing " + tmp + " failed");
+    }
+  }
+  fs::rename(tmp, path, ec);  // atomic: a reader never sees half an entry
+  if (ec) {
+    const std::string why = ec.message();
+    fs::remove(tmp, ec);
+    give_up(why);
   }
 }
 

@@ -16,7 +16,9 @@ enum class ProgramSource { Memory, Disk, Compiled };
 
 class ProgramCache {
  public:
-  /// cache_dir "" means $XDG_CACHE_HOME/voxfuse, else ~/.cache/voxfuse; "-" disables disk.
+  /// cache_dir "" means $VOXFUSE_CACHE_DIR, else $XDG_CACHE_HOME/voxfuse, else
+  /// ~/.cache/voxfuse; "-" disables disk. A folder that takes no entries is one warning
+  /// (naming it and VOXFUSE_CACHE_DIR), after which programs stay in memory only.
   ProgramCache(cl::Context context, cl::Device device, DeviceInfo info, std::string cache_dir = "");
 
   /// The built program for kernel_file (a name in the kernel table) with options.
@@ -46,6 +48,7 @@ class ProgramCache {
   std::map<std::string, cl::Program> memory_;
   std::mutex mutex_;
   ProgramSource last_source_ = ProgramSource::Compiled;
+  bool store_failed_ = false;  ///< the disk folder refused an entry (warned once)
 };
 
 /// The kernel source for a file under kernels/, with its #include "..." lines expanded.
