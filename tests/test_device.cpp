@@ -175,6 +175,16 @@ TEST(Device, UncreatablePoclCacheFolderIsNamed) {
   EXPECT_FALSE(fs::exists(dir + "/out"));
 }
 
+// A set but empty POCL_CACHE_DIR counts as unset (PoCL alone aborts on it, with status 134).
+TEST(Device, EmptyPoclCacheDirIsUnset) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  const std::string dir = test::scratch_dir();
+  const CliOutcome r = run_cli(dir, "POCL_CACHE_DIR=", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  EXPECT_TRUE(contains(r.out, "[0]")) << r.out;
+}
+
 // An existing PoCL cache folder that takes no files (/proc, even for root) lets PoCL list its
 // device but build nothing: `voxfuse devices` warns, and building a kernel (from source, or
 // from voxfuse's cached binary) is one error naming the folder, not a bare build failure.

@@ -36,7 +36,19 @@ std::string clean(std::string s) {
   return s;
 }
 
+// PoCL takes a set but empty $POCL_CACHE_DIR as its cache folder "" and aborts the process on
+// an assertion inside the first clGetPlatformIDs. Empty means unset here, as the XDG rules say
+// for $XDG_CACHE_HOME: the variable is dropped once, before the first OpenCL call, and PoCL
+// uses its default folder.
+void drop_empty_pocl_cache_dir() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    if (const char* dir = std::getenv("POCL_CACHE_DIR"); dir && !*dir) ::unsetenv("POCL_CACHE_DIR");
+  });
+}
+
 std::vector<std::pair<cl::Platform, cl::Device>> enumerate() {
+  drop_empty_pocl_cache_dir();
   std::vector<cl::Platform> platforms;
   // The ICD loader reports "no platform" as an error code; that is an empty list, not a fault.
   cl_uint n = 0;
@@ -169,6 +181,7 @@ bool is_pocl(const DeviceInfo& d) {
 // Whether a PoCL platform is installed, devices or not (PoCL keeps its platform when its
 // cache folder fails, and lists no device on it).
 bool pocl_platform_present() {
+  drop_empty_pocl_cache_dir();
   try {
     cl_uint n = 0;
     if (clGetPlatformIDs(0, nullptr, &n) != CL_SUCCESS || n == 0) return false;
@@ -196,7 +209,7 @@ std::string cannot_create_in(const std::filesystem::path& dir) {
 
 // Where pocl_cache_folder() came from, for the message.
 std::string pocl_cache_origin() {
-  if (std::getenv("POCL_CACHE_DIR")) return "from $POCL_CACHE_DIR";
+  if (const char* dir = std::getenv("POCL_CACHE_DIR"); dir && *dir) return "from $POCL_CACHE_DIR";
   if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return "from $XDG_CACHE_HOME";
   if (std::getenv("HOME")) return "from $HOME";
   return "PoCL's default";
@@ -205,7 +218,7 @@ std::string pocl_cache_origin() {
 }  // namespace
 
 std::string pocl_cache_folder() {
-  if (const char* dir = std::getenv("POCL_CACHE_DIR")) return dir;
+  if (const char* dir = std::getenv("POCL_CACHE_DIR"); dir && *dir) return dir;
   const char* on = std::getenv("POCL_KERNEL_CACHE");  // when set, on if it starts with "1"
   const std::string leaf = !on || on[0] == '1' ? "pocl/kcache" : "pocl/uncached";
   if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/" + leaf;
