@@ -1,5 +1,6 @@
 // Device layer: listing, selection, OpenCL error naming, build failures, program cache.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -31,6 +32,27 @@ void expect_program_runs(Device& d, cl::Program p) {
   d.queue().enqueueNDRangeKernel(k, cl::NullRange, cl::NDRange(v.size()));
   d.queue().enqueueReadBuffer(b, CL_TRUE, 0, v.size() * 4, v.data());
   for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], float(i) + 1) << "element " << i;
+}
+
+struct CliOutcome {
+  int code;  // exit status, -1 when killed by a signal
+  std::string out, err;
+};
+
+// Runs `ENV... voxfuse ARGS` through the shell with stdout and stderr captured apart in dir.
+CliOutcome run_cli(const std::string& dir, const std::string& env, const std::string& args) {
+  const std::string out = dir + "/cli_out.txt", err = dir + "/cli_err.txt";
+  const int status =
+      std::system((env + " " + VOXFUSE_CLI + " " + args + " > " + out + " 2> " + err).c_str());
+  auto slurp = [](const std::string& path) {
+    std::ifstream in(path);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+size_t line_count(const std::string& text) {
+  return static_cast<size_t>(std::count(text.begin(), text.end(), '\n'));
 }
 
 }  // namespace
@@ -98,6 +120,163 @@ TEST(Device, UnmatchedRequestListsDevices) {
     EXPECT_NE(m.find(devs[0].name), std::string::npos) << "lists the devices: " << m;
   }
   EXPECT_THROW(select_device_index("99", devs), Error);
+}
+
+namespace {
+
+bool has_pocl_device() {
+  for (const auto& d : list_devices())
+    if (d.platform.find("Portable") != std::string::npos ||
+        d.platform_version.find("PoCL") != std::string::npos)
+      return true;
+  return false;
+}
+
+bool contains(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+}  // namespace
+
+// A PoCL cache folder that cannot be created makes PoCL list no device: `voxfuse devices` and
+// a command that opens the device say so, naming the folder, instead of "no device found,
+// install PoCL". The folder is the one PoCL picks: $POCL_CACHE_DIR, else
+// $XDG_CACHE_HOME/pocl/kcache, else $HOME/.cache/pocl/kcache.
+TEST(Device, UncreatablePoclCacheFolderIsNamed) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  const std::string dir = test::scratch_dir(), file = dir + "/a-file";
+  std::ofstream(file) << "not a folder";
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"POCL_CACHE_DIR=/proc/voxfuse-no-such", "/proc/voxfuse-no-such"},
+      {"POCL_CACHE_DIR=" + file + "/x", file + "/x"},
+      {"env -u POCL_CACHE_DIR XDG_CACHE_HOME=" + file, file + "/pocl/kcache"},
+      {"env -u POCL_CACHE_DIR -u XDG_CACHE_HOME HOME=" + file, file + "/.cache/pocl/kcache"},
+  };
+  for (const auto& [env, folder] : cases) {
+    for (const std::string& args :
+         {std::string("devices"),
+          "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out"}) {
+      const CliOutcome r = run_cli(dir, "VOXFUSE_CACHE_DIR=- " + env, args);
+      EXPECT_EQ(r.code, 1) << env << " " << args << ": " << r.out << r.err;
+      EXPECT_EQ(line_count(r.err), 1u) << env << " " << args << ": " << r.err;
+      EXPECT_EQ(r.err.rfind("voxfuse: error: no OpenCL device found: PoCL cannot create its "
+                            "cache folder " +
+                                folder,
+                            0),
+                0u)
+          << env << " " << args << ": " << r.err;
+      EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+    }
+  }
+  EXPECT_FALSE(fs::exists(dir + "/out"));
+}
+
+// A set but empty POCL_CACHE_DIR counts as unset (PoCL alone aborts on it, with status 134).
+TEST(Device, EmptyPoclCacheDirIsUnset) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  const std::string dir = test::scratch_dir();
+  const CliOutcome r = run_cli(dir, "POCL_CACHE_DIR=", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  EXPECT_TRUE(contains(r.out, "[0]")) << r.out;
+}
+
+// An existing PoCL cache folder that takes no files (/proc, even for root) lets PoCL list its
+// device but build nothing: `voxfuse devices` warns, and building a kernel (from source, or
+// from voxfuse's cached binary) is one error naming the folder, not a bare build failure.
+TEST(Device, UnwritablePoclCacheFolderIsNamedWhenBuilding) {
+  if (!has_pocl_device()) GTEST_SKIP() << "no PoCL device here";
+  if (std::FILE* f = std::fopen("/proc/voxfuse-probe", "w")) {
+    std::fclose(f);
+    GTEST_SKIP() << "/proc takes files here";
+  }
+  const std::string dir = test::scratch_dir();
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::string classify =
+      "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out";
+  const std::string expected = "PoCL's cache folder /proc (from $POCL_CACHE_DIR) is not writable (";
+  CliOutcome r = run_cli(dir, "POCL_CACHE_DIR=/proc", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("voxfuse: warning: " + expected, 0), 0u) << r.err;
+  EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+  // From source, then from a binary in voxfuse's own cache (filled by a run with PoCL's).
+  for (const std::string& cache : {std::string("-"), dir + "/vcache"}) {
+    if (cache != "-") {
+      r = run_cli(dir, "VOXFUSE_CACHE_DIR=" + cache, classify);
+      ASSERT_EQ(r.code, 0) << r.err;
+      fs::remove_all(dir + "/out");
+    }
+    r = run_cli(dir, "POCL_CACHE_DIR=/proc VOXFUSE_CACHE_DIR=" + cache, classify);
+    EXPECT_EQ(r.code, 1) << cache << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << cache << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("voxfuse: error: kernels/", 0), 0u) << cache << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, ": cannot build: " + expected)) << cache << ": " << r.err;
+    EXPECT_TRUE(contains(r.err, "set POCL_CACHE_DIR to a writable folder")) << r.err;
+  }
+}
+
+// voxfuse's own program cache ($VOXFUSE_CACHE_DIR, else $XDG_CACHE_HOME/voxfuse, else
+// ~/.cache/voxfuse) in a folder that cannot be written: the command still succeeds, with one
+// warning naming the folder and the variable to set (not one per program), and leaves no
+// temporary entry.
+TEST(ProgramCache, UnwritableFolderIsOneWarning) {
+  const std::string dir = test::scratch_dir(), file = dir + "/a-file";
+  std::ofstream(file) << "not a folder";
+  fs::create_directories(dir + "/pocl");
+  ASSERT_EQ(std::system((std::string(VOXFUSE_CLI) + " -q phantom --dims 16 16 16 -o " + dir +
+                         "/ph > /dev/null")
+                            .c_str()),
+            0);
+  const std::string pocl = "POCL_CACHE_DIR=" + dir + "/pocl";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {pocl + " VOXFUSE_CACHE_DIR=" + file + "/cache", file + "/cache"},
+      {pocl + " VOXFUSE_CACHE_DIR=" + file, file},
+      {pocl + " VOXFUSE_CACHE_DIR=/proc", "/proc"},
+      {pocl + " env -u VOXFUSE_CACHE_DIR XDG_CACHE_HOME=" + file, file + "/voxfuse"},
+  };
+  for (const auto& [env, folder] : cases) {
+    fs::remove_all(dir + "/out");
+    const CliOutcome r = run_cli(
+        dir, env, "-q classify " + dir + "/ph/excretory.nii.gz --classes 3 -o " + dir + "/out");
+    EXPECT_EQ(r.code, 0) << env << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << env << ": " << r.err;
+    EXPECT_EQ(
+        r.err.rfind("voxfuse: warning: program cache folder " + folder + " is not writable", 0), 0u)
+        << env << ": " << r.err;
+    EXPECT_NE(r.err.find("set VOXFUSE_CACHE_DIR to a writable folder"), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/out")) << env;
+  }
+  EXPECT_EQ(test::leftover_temporaries(dir), std::vector<std::string>{});
+}
+
+// `voxfuse devices` with a request that matches nothing, from --device or $VOXFUSE_DEVICE:
+// the listing, then select_device_index's error and status 1.
+TEST(Device, DevicesCommandFailsOnUnmatchedRequest) {
+  const std::string dir = test::scratch_dir();
+  for (const auto& [env, args] : std::vector<std::pair<std::string, std::string>>{
+           {"VOXFUSE_DEVICE=no-such-device-xyz", "devices"},
+           {"env -u VOXFUSE_DEVICE", "devices --device no-such-device-xyz"},
+           {"VOXFUSE_DEVICE=cpu", "devices --device no-such-device-xyz"}}) {
+    const CliOutcome r = run_cli(dir, env, args);
+    EXPECT_EQ(r.code, 1) << env << " " << args << ": " << r.out << r.err;
+    EXPECT_EQ(line_count(r.err), 1u) << r.err;
+    EXPECT_EQ(r.err.rfind("voxfuse: error: no OpenCL device matches \"no-such-device-xyz\"", 0), 0u)
+        << env << " " << args << ": " << r.err;
+  }
+  // A request that matches, and none at all, still succeed.
+  CliOutcome r = run_cli(dir, "VOXFUSE_DEVICE=0", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("[0] (chosen)"), std::string::npos) << r.out;
+  r = run_cli(dir, "env -u VOXFUSE_DEVICE", "devices");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
 }
 
 TEST(Errors, NamesOpenClCodesSymbolically) {

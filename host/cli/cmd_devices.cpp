@@ -1,8 +1,11 @@
 // `voxfuse devices`: every OpenCL platform and device with the limits that matter here.
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 
 #include "cli/commands.hpp"
 #include "voxfuse/device.hpp"
+#include "voxfuse/errors.hpp"
 
 namespace voxfuse::cli {
 
@@ -10,11 +13,19 @@ void add_devices(CLI::App& app, Globals& g) {
   auto* cmd = app.add_subcommand("devices", "List OpenCL devices and which one is chosen");
   cmd->callback([&g] {
     const auto devices = list_devices();
+    // What was asked for: --device, else $VOXFUSE_DEVICE (as select_device_index reads it).
+    std::string request = g.device;
+    if (const char* env = std::getenv("VOXFUSE_DEVICE"); request.empty() && env) request = env;
     int chosen = -1;
     try {
       chosen = select_device_index(g.device, devices);
     } catch (const std::exception&) {
     }
+    // A PoCL that cannot use its cache folder lists no device or builds no program: an error
+    // when there is no device at all, else a warning under the listing.
+    const std::string pocl_problem = pocl_cache_problem();
+    if (devices.empty() && !pocl_problem.empty())
+      throw Error("no OpenCL device found: " + pocl_problem);
     if (devices.empty()) std::printf("no OpenCL device found (install pocl-opencl-icd)\n");
     constexpr double MiB = 1024.0 * 1024.0;
     for (const auto& d : devices) {
@@ -33,7 +44,9 @@ void add_devices(CLI::App& app, Globals& g) {
       else
         std::printf("    images          no\n");
     }
-    if (!g.device.empty() && chosen < 0) select_device_index(g.device, devices);  // throws
+    if (!pocl_problem.empty()) warn(pocl_problem);
+    // A request that matches nothing fails after the listing, as opening the device would.
+    if (!request.empty() && chosen < 0) select_device_index(g.device, devices);  // throws
   });
 }
 

@@ -4,11 +4,14 @@
 
 #include <unistd.h>
 
+#include <cctype>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <system_error>
 
 #include "voxfuse/errors.hpp"
 
@@ -43,6 +46,17 @@ bool read_exact(std::ifstream& in, void* p, size_t n) {
 
 std::string full_options(const std::string& options) {
   return options.empty() ? kBaseOptions : std::string(kBaseOptions) + " " + options;
+}
+
+// PoCL builds every program in its cache folder and fails with an empty log when it cannot
+// write there: for a PoCL device, that cause replaces the bare build failure.
+void throw_if_pocl_cannot_build(const DeviceInfo& info, const std::string& name) {
+  std::string platform = info.platform;
+  for (auto& c : platform) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (platform.find("portable") == std::string::npos && platform.find("pocl") == std::string::npos)
+    return;
+  const std::string why = pocl_cache_problem();
+  if (!why.empty()) throw Error("kernels/" + name + ": cannot build: " + why);
 }
 
 }  // namespace
@@ -121,6 +135,7 @@ cl::Program ProgramCache::build_from_source(const std::string& name, const std::
       log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(device_);
     } catch (...) {
     }
+    throw_if_pocl_cannot_build(info_, name);
     if (e.err() == CL_BUILD_PROGRAM_FAILURE || e.err() == CL_INVALID_BUILD_OPTIONS)
       throw BuildError(name, opts, log);
     throw ClError(e.what(), e.err(), "building kernels/" + name);
@@ -159,32 +174,63 @@ bool ProgramCache::try_load_binary(const std::string& path, const std::string& k
     *out = p;
     return true;
   } catch (const cl::Error& e) {
+    throw_if_pocl_cannot_build(info_, name);
     return reject(std::string("unusable (") + e.what() + ": " + cl_error_name(e.err()) + ")");
   }
 }
 
 void ProgramCache::store_binary(const std::string& path, const std::string& key,
                                 const cl::Program& p) {
+  if (store_failed_) return;  // warned once already: the folder takes no entries
+  // The first failure says which folder and what to do; later programs skip the disk.
+  auto give_up = [&](const std::string& why) {
+    store_failed_ = true;
+    warn("program cache folder " + dir_ + " is not writable (" + why +
+         "), so kernels are compiled in every run; set VOXFUSE_CACHE_DIR to a writable folder, "
+         "or to - to keep the cache in memory only");
+  };
+  std::string payload;
   try {
     auto bins = p.getInfo<CL_PROGRAM_BINARIES>();
     if (bins.empty() || bins[0].empty()) return;  // driver offers no binaries: memory only
-    const std::string payload(bins[0].begin(), bins[0].end());
-    fs::create_directories(dir_);
-    const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-    {
-      std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
-      const uint64_t key_len = key.size(), size = payload.size(), sum = fnv1a(payload);
-      o.write(kMagic, sizeof kMagic - 1);
-      o.write(reinterpret_cast<const char*>(&key_len), 8);
-      o.write(key.data(), static_cast<std::streamsize>(key.size()));
-      o.write(reinterpret_cast<const char*>(&size), 8);
-      o.write(reinterpret_cast<const char*>(&sum), 8);
-      o.write(payload.data(), static_cast<std::streamsize>(payload.size()));
-      if (!o) throw std::runtime_error("write failed");
-    }
-    fs::rename(tmp, path);  // atomic: a reader never sees half an entry
+    payload.assign(bins[0].begin(), bins[0].end());
   } catch (const std::exception& e) {
-    warn("cannot write program cache entry " + path + ": " + e.what());
+    warn("cannot read the binary of a built program for the cache: " + std::string(e.what()));
+    return;
+  }
+  std::error_code ec;
+  if (fs::exists(dir_, ec)) {
+    if (!fs::is_directory(dir_, ec)) return give_up("it is a file, not a folder");
+  } else if (fs::create_directories(dir_, ec), ec) {
+    return give_up(ec.message());
+  }
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    errno = 0;
+    std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
+    if (!o) {
+      const int err = errno;
+      return give_up(err ? std::error_code(err, std::generic_category()).message()
+                         : "cannot create " + tmp);
+    }
+    const uint64_t key_len = key.size(), size = payload.size(), sum = fnv1a(payload);
+    o.write(kMagic, sizeof kMagic - 1);
+    o.write(reinterpret_cast<const char*>(&key_len), 8);
+    o.write(key.data(), static_cast<std::streamsize>(key.size()));
+    o.write(reinterpret_cast<const char*>(&size), 8);
+    o.write(reinterpret_cast<const char*>(&sum), 8);
+    o.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    o.close();
+    if (!o) {
+      fs::remove(tmp, ec);
+      return give_up("writing " + tmp + " failed");
+    }
+  }
+  fs::rename(tmp, path, ec);  // atomic: a reader never sees half an entry
+  if (ec) {
+    const std::string why = ec.message();
+    fs::remove(tmp, ec);
+    give_up(why);
   }
 }
 
