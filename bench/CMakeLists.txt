@@ -7,6 +7,23 @@ foreach(src IN LISTS VOXFUSE_BENCHES)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/kernels ${PROJECT_SOURCE_DIR}/host)
   target_compile_definitions(${name} PRIVATE VOXFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_compile_definitions(${name} PRIVATE VOXFUSE_BENCH_DATA="${VOXFUSE_BENCH_DATA}")
-  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings)
+  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endforeach()
+
+# Every bench's command line: --help prints the usage without measuring, a bad value or an
+# unknown option is one error line and exit status 1 (bench/check_cli.cmake).
+if(VOXFUSE_BUILD_TESTS)
+  set(VOXFUSE_BENCH_BAD_bench_render "--size 0|--size 3.5|--only no-such-case|--method-size 0")
+  set(VOXFUSE_BENCH_BAD_bench_classify "no-such-mode|speed extra|--reps 1.5")
+  set(VOXFUSE_BENCH_BAD_bench_roofline "--mfloats 0|--mfloats 99999")
+  set(VOXFUSE_BENCH_BAD_bench_slices "--props 0|--props 17")
+  set(VOXFUSE_BENCH_BAD_bench_surfaces "--ref-reps 0")
+  foreach(src IN LISTS VOXFUSE_BENCHES)
+    get_filename_component(name ${src} NAME_WE)
+    add_test(NAME bench_cli.${name}
+             COMMAND ${CMAKE_COMMAND} -DBIN=$<TARGET_FILE:${name}> -DNAME=${name}
+                     "-DBAD=${VOXFUSE_BENCH_BAD_${name}}" -P ${CMAKE_CURRENT_SOURCE_DIR}/check_cli.cmake)
+    set_tests_properties(bench_cli.${name} PROPERTIES LABELS "cpu" TIMEOUT 120)
+  endforeach()
+endif()

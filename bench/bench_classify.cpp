@@ -2,7 +2,8 @@
 //   bench_classify speed     ms per EM iteration (E-step + statistics + host M-step) and
 //                            Mvoxel/s on SRI24 (n=3, K=3) and a synthetic 256^3 study (n=3, K=4),
 //                            plain and weighted, with achieved GB/s and GFLOP/s from a model
-//                            of the kernels' traffic and arithmetic.
+//                            of the kernels' traffic and arithmetic. In the same run (unless
+//                            --no-peers): scikit-learn on the SRI24 voxels.
 //   bench_classify accuracy  Dice per tissue on SRI24 for T1 alone and T1+PD+T2, plain and
 //                            weighted, under noise 0/5/10% and bias 0/30% (bench/peers/common.py
 //                            formulas).
@@ -11,7 +12,6 @@
 //   bench_classify storage   what u16 / u8 probability maps cost in Dice, error and bytes.
 //   bench_classify sweep     the same for strengths, neighbourhoods and self-inclusion of the
 //                            neighbourhood term (how the defaults were chosen).
-//                            In the same run (unless --no-peers): scikit-learn on the SRI24 voxels.
 //   bench_classify front     mean Dice against seconds per fit on SRI24 (T1+PD+T2) for the
 //                            plain mixture, the weighted one at several strengths and
 //                            neighbourhoods, iteration caps, u8/u16 maps and initialisation
@@ -20,6 +20,7 @@
 //                            and against the kidney phantom's tissue contrast, for the
 //                            product's k-means (em::kmeans_labels), the plain and the weighted
 //                            mixture (--quick: fewer points).
+// Usage: bench_classify [MODE] [--quick] [--reps N] [--no-peers]   (MODE: speed by default)
 // Prints one JSON object. Data: $VOXFUSE_DATA or ../shared/data.
 #include <algorithm>
 #include <cmath>
@@ -583,14 +584,21 @@ void stability(Device& dev, bool quick) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string mode = argc > 1 ? argv[1] : "speed";
-  bool quick = false;
+  std::string mode = "speed";
+  bool quick = false, no_peers = false;
   int reps = 3;
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--quick") quick = true;
-    if (a == "--reps" && i + 1 < argc) reps = std::max(1, std::atoi(argv[++i]));
-  }
+  CLI::App app{"Speed and accuracy of the neighbourhood-weighted mixture; prints JSON.",
+               "bench_classify"};
+  app.add_option("mode", mode,
+                 "speed (ms per EM iteration, SRI24 and 256^3, with scikit-learn), speed-sri24 "
+                 "(SRI24 only), accuracy, sweep, agreement, storage, front or stability")
+      ->check(CLI::IsMember({"speed", "speed-sri24", "accuracy", "sweep", "agreement", "storage",
+                             "front", "stability"}))
+      ->capture_default_str();
+  app.add_flag("--quick", quick, "front, stability: fewer cases (front: one fit each)");
+  bench::add_count(app, "--reps", reps, "front: timed fits per case");
+  app.add_flag("--no-peers", no_peers, "speed: no scikit-learn run");
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
   try {
     auto dev = Device::open();
     std::printf("{\n  \"bench\": \"classify\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
@@ -604,7 +612,7 @@ int main(int argc, char** argv) {
       speed_case(*dev, "sri24", sri24({"spgr", "erly", "late"}), 3, true);
       speed_case(*dev, "synthetic_256", synthetic(256), 4, false);
       std::printf("\n  ]");
-      if (argc < 3 || std::string(argv[2]) != "--no-peers") {
+      if (!no_peers) {
         const std::string peer = sklearn_peer();
         std::printf(",\n  \"sklearn\": %s", peer.empty() ? "null" : peer.c_str());
       }
@@ -626,14 +634,8 @@ int main(int argc, char** argv) {
             std::string("--quick --no-synthetic --channel-set T1+PD+T2 --covariance ") + cov);
         std::printf(",\n  \"sklearn_%s\": %s", cov, peer.empty() ? "null" : peer.c_str());
       }
-    } else if (mode == "stability") {
+    } else {  // stability (the mode is checked by the parser)
       stability(*dev, quick);
-    } else {
-      std::fprintf(stderr,
-                   "usage: bench_classify "
-                   "speed|speed-sri24|accuracy|sweep|agreement|storage|front|stability "
-                   "[--quick] [--reps N]\n");
-      return 2;
     }
     std::printf("\n}\n");
   } catch (const std::exception& e) {

@@ -5,7 +5,6 @@
 #include <unistd.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -55,11 +54,15 @@ Run run_child(const std::string& self, const std::string& vf_dir, const std::str
 
 int main(int argc, char** argv) {
   int reps = 5;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--child") return child();
-    if (a == "--reps" && i + 1 < argc) reps = std::atoi(argv[++i]);
-  }
+  bool is_child = false;
+  CLI::App app{
+      "Time program builds (slices.cl, build and first launch) cold and through each cache "
+      "level, each in a fresh child process; prints JSON.",
+      "bench_device"};
+  bench::add_count(app, "--reps", reps, "Children per cache level");
+  app.add_flag("--child", is_child, "One measurement (run by the bench itself)")->group("");
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
+  if (is_child) return child();
   const std::string self = fs::canonical("/proc/self/exe").string();
   const fs::path root = fs::temp_directory_path() / ("voxfuse-bench-" + std::to_string(getpid()));
   std::vector<double> cold, vf_disk, both_warm, memory, open;

@@ -2,7 +2,6 @@
 // intensities, noise) at the default grid and supersampling levels. Prints one JSON object.
 // Usage: bench_phantom [--reps N]
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 #include <thread>
 
@@ -13,8 +12,10 @@ using namespace voxfuse;
 
 int main(int argc, char** argv) {
   int reps = 5;
-  for (int i = 1; i + 1 < argc; ++i)
-    if (std::string(argv[i]) == "--reps") reps = std::atoi(argv[++i]);
+  CLI::App app{"Time the built-in kidney phantom at supersampling 2, 4 and 8; prints JSON.",
+               "bench_phantom"};
+  bench::add_count(app, "--reps", reps, "Builds timed per supersampling level");
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
   std::printf("{\n  \"bench\": \"phantom\",\n  \"threads\": %u,\n  \"cases\": [\n",
               std::thread::hardware_concurrency());
   const int levels[] = {2, 4, 8};

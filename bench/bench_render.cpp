@@ -24,7 +24,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -274,18 +273,34 @@ int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings b
 
 int main(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--reps" && i + 1 < argc) o.reps = std::atoi(argv[++i]);
-    if (a == "--size" && i + 1 < argc) o.size = std::atoi(argv[++i]);
-    if (a == "--data" && i + 1 < argc) o.data = argv[++i];
-    if (a == "--only" && i + 1 < argc) o.only = argv[++i];
-    if (a == "--quick") o.quick = true;
-    if (a == "--front") o.front = true;
-    if (a == "--save-dir" && i + 1 < argc) o.save_dir = argv[++i];
-    if (a == "--method-size" && i + 1 < argc) o.method_size = std::atoi(argv[++i]);
-    if (a == "--main-only") o.ablations = false;
-  }
+  bool main_only = false;
+  CLI::App app{
+      "Ray-casting speed (ms per frame, Msamples/s) on the kidney phantom and SRI24, "
+      "or with --front the speed/accuracy front; prints JSON.",
+      "bench_render"};
+  bench::add_count(app, "--reps", o.reps, "Timed frames per case (front: per variant)");
+  bench::add_count(app, "--size", o.size, "Image width and height (front: the SRI24 T1 scene)",
+                   16384);
+  app.add_flag("--quick", o.quick, "Fewer cases");
+  app.add_flag("--main-only", main_only,
+               "Skip the reruns without early termination and without empty-space skipping");
+  app.add_option("--data", o.data, "Folder holding sri24/ (SRI24 cases are skipped without it)")
+      ->check(CLI::ExistingDirectory)
+      ->capture_default_str();
+  app.add_option("--only", o.only,
+                 "Run only this case: phantom, gradients, phantom-iso, sri24-t1, sri24-3ch, or "
+                 "the opt-in sampling, packets, sri24-decision")
+      ->check(CLI::IsMember({"phantom", "gradients", "phantom-iso", "sri24-t1", "sri24-3ch",
+                             "sampling", "packets", "sri24-decision"}));
+  app.add_flag("--front", o.front, "The speed/accuracy front instead of the speed cases");
+  app.add_option("--save-dir", o.save_dir,
+                 "Front: write the SRI24 T1 reference and step-2 images as PNG here")
+      ->check(CLI::ExistingDirectory);
+  bench::add_count(app, "--method-size", o.method_size,
+                   "Front: image size of the per-method scenes (and of every scene with --quick)",
+                   16384);
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
+  o.ablations = !main_only;
   auto device = Device::open();
   std::printf("{\n  \"bench\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s\",\n",
               device->info().name.c_str(), device->info().driver_version.c_str());

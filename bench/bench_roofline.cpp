@@ -5,7 +5,6 @@
 // machine's limit, least disturbed by other load); the median is printed too.
 // Usage: bench_roofline [--reps N] [--mfloats M] [--quick]   Prints one JSON object.
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -16,17 +15,22 @@ using namespace voxfuse;
 
 int main(int argc, char** argv) {
   int reps = 10;
-  size_t mfloats = 16;  // 3 arrays x 64 MB
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--reps" && i + 1 < argc) reps = std::atoi(argv[++i]);
-    if (a == "--mfloats" && i + 1 < argc) mfloats = std::strtoul(argv[++i], nullptr, 10);
-    if (a == "--quick") reps = 5;
-  }
+  int mfloats = 16;  // 3 arrays x 64 MB
+  bool quick = false;
+  CLI::App app{
+      "Measure this device's memory bandwidth (STREAM triad) and FMA peak for the "
+      "roofline chart; prints JSON.",
+      "bench_roofline"};
+  auto* reps_opt =
+      bench::add_count(app, "--reps", reps, "Timed runs of each probe (the best counts)");
+  bench::add_count(app, "--mfloats", mfloats, "Length of each triad array in Mi floats", 4096);
+  app.add_flag("--quick", quick, "5 runs of each probe (unless --reps is given)");
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
+  if (quick && reps_opt->count() == 0) reps = 5;
   try {
     auto device = Device::open();
     RooflineProbes p(device);
-    const size_t n = mfloats * 1024 * 1024;
+    const size_t n = size_t(mfloats) * 1024 * 1024;
     std::vector<float> b(n, 1.0f), c(n, 2.0f);
     p.set_triad_inputs(b, c);
     p.run_triad(3.0f);  // warm-up: program build, first touch of the pages

@@ -2,11 +2,11 @@
 // scalar C++ reference, on a phantom-sized volume. Prints one JSON object.
 // Usage: bench_slices [--reps N] [--props K]
 #include <cstdio>
-#include <cstdlib>
 #include <random>
 #include <string>
 
 #include "bench_util.hpp"
+#include "common/slices_shared.h"
 #include "voxfuse/device.hpp"
 #include "voxfuse/slices.hpp"
 
@@ -14,13 +14,13 @@ using namespace voxfuse;
 
 int main(int argc, char** argv) {
   int reps = 20, K = 5;
-  for (int i = 1; i + 1 < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--reps")
-      reps = std::atoi(argv[++i]);
-    else if (a == "--props")
-      K = std::atoi(argv[++i]);
-  }
+  CLI::App app{
+      "Throughput of the slice-colouring kernel against its scalar reference on a "
+      "phantom-sized volume; prints JSON.",
+      "bench_slices"};
+  bench::add_count(app, "--reps", reps, "Timed renders of each of the three mid slices");
+  bench::add_count(app, "--props", K, "Property volumes coloured", VF_SLICES_MAX_PROPS);
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
   Grid g;
   g.dims = {132, 119, 155};
   g.spacing = {0.65, 0.65, 0.8};

@@ -2,7 +2,6 @@
 // the phantom's four tissues (132x119x155) and on a 256^3 sphere. Prints one JSON object.
 // Usage: bench_surfaces [--reps N] [--ref-reps N]
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 
 #include "bench_util.hpp"
@@ -46,13 +45,13 @@ void print_stats(const char* key, const bench::Stats& s, const char* tail) {
 
 int main(int argc, char** argv) {
   int reps = 5, ref_reps = 3;
-  for (int i = 1; i + 1 < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--reps")
-      reps = std::atoi(argv[++i]);
-    else if (a == "--ref-reps")
-      ref_reps = std::atoi(argv[++i]);
-  }
+  CLI::App app{
+      "Marching-cubes extraction on the device against its scalar reference (phantom "
+      "tissues, a 256^3 sphere); prints JSON.",
+      "bench_surfaces"};
+  bench::add_count(app, "--reps", reps, "Timed device extractions per case");
+  bench::add_count(app, "--ref-reps", ref_reps, "Timed reference extractions per case");
+  if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
   // The scenes: the default phantom's tissues and a partial-volume sphere of radius 100.
   std::vector<Case> cases;
   const Phantom ph = make_phantom(PhantomParams{});

@@ -1,14 +1,46 @@
-// Small helpers for the benchmarks: timing, min/median, JSON output.
+// Small helpers for the benchmarks: the command line, timing, min/median, JSON output.
 #pragma once
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iostream>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "voxfuse/io.hpp"
 
 namespace voxfuse::bench {
+
+// --- Command line ---
+
+/// Parses a bench's command line (app named after the bench). Returns the status main should
+/// exit with, or nothing when the bench should run: --help prints the usage on stdout and
+/// gives 0; an unknown option or a bad value gives one line "NAME: error: ..." on stderr
+/// and 1 (not CLI11's own codes), before anything is measured or printed on stdout.
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string m = e.what();
+    if (auto nl = m.find('\n'); nl != std::string::npos) m.resize(nl);
+    std::cerr << app.get_name() << ": error: " << m << " (see --help)\n";
+    return 1;
+  }
+  return std::nullopt;
+}
+
+/// A count option such as --reps N: an integer in [1, max].
+inline CLI::Option* add_count(CLI::App& app, const std::string& name, int& value,
+                              const std::string& what, int max = 1000000) {
+  return app.add_option(name, value, what)->check(CLI::Range(1, max))->capture_default_str();
+}
 
 inline double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
