@@ -24,6 +24,17 @@
 #ifndef VF_PACKET
 #define VF_PACKET 16
 #endif
+/* On a CPU without AVX-512, PoCL's clang warns (-Wpsabi) at every call that passes a float16
+   or int16 by value, ours and the built-ins' (select, convert_float16, ...) alike: there such
+   vectors travel in memory instead of 512-bit registers. Every function of the program, PoCL's
+   built-in library included, is compiled for that one target and the helpers are inlined, so
+   no call can cross the two conventions; the 16-ray packet cannot do without float16 calls.
+   The warning says nothing about this code: silence it, and only it. */
+#ifdef __has_warning
+#if __has_warning("-Wpsabi")
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
+#endif
 #ifndef VF_FUSION
 #define VF_FUSION VF_FUSION_PF_OPP
 #endif

@@ -2,6 +2,15 @@
 // FMA loop with independent chains), for the benchmark suite's roofline chart.
 #include "common/roofline_shared.h"
 
+// The float16 calls below draw clang's -Wpsabi warning on CPUs without AVX-512 (such vectors
+// pass in memory there); the whole program is compiled for one target, so no call crosses
+// conventions. Silenced for that reason only, as in kernels/raycast_packet.cl.
+#ifdef __has_warning
+#if __has_warning("-Wpsabi")
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
+#endif
+
 // a[i] = b[i] + s * c[i], 16 floats per work item (12 bytes moved per float: 2 reads and a
 // write, the STREAM convention).
 __kernel void roofline_triad(__global const float16* b, __global const float16* c,

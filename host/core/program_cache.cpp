@@ -78,6 +78,11 @@ std::string ProgramCache::entry_path(const std::string& source, const std::strin
   return dir_ + "/" + digest(key_of(source, options)) + ".bin";
 }
 
+std::vector<ProgramBuild> ProgramCache::builds() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return builds_;
+}
+
 void ProgramCache::clear_memory() {
   std::lock_guard<std::mutex> lock(mutex_);
   memory_.clear();
@@ -125,6 +130,13 @@ cl::Program ProgramCache::build_from_source(const std::string& name, const std::
       throw BuildError(name, opts, log);
     throw ClError(e.what(), e.err(), "building kernels/" + name);
   }
+  std::string log;
+  try {
+    log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(device_);
+  } catch (const cl::Error&) {
+    // A driver that keeps no log of a successful build: nothing to report.
+  }
+  builds_.push_back({name, opts, log});
   return program;
 }
 

@@ -5,6 +5,7 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "voxfuse/cl.hpp"
 #include "voxfuse/device.hpp"
@@ -13,6 +14,12 @@ namespace voxfuse {
 
 /// Where a program came from on its last get(); for tests and the build-time report.
 enum class ProgramSource { Memory, Disk, Compiled };
+
+/// One program compiled from source: its kernel file, full build options and the
+/// compiler's log (empty, or its warnings).
+struct ProgramBuild {
+  std::string name, options, log;
+};
 
 class ProgramCache {
  public:
@@ -26,6 +33,9 @@ class ProgramCache {
                          const std::string& options = "");
 
   ProgramSource last_source() const { return last_source_; }
+  /// Every program this cache compiled from source, oldest first, with its build log (for
+  /// tests: a clean kernel build logs no warnings).
+  std::vector<ProgramBuild> builds();
   const std::string& directory() const { return dir_; }
   /// The disk path a (source, options) pair would be cached under.
   std::string entry_path(const std::string& source, const std::string& options) const;
@@ -46,6 +56,7 @@ class ProgramCache {
   std::map<std::string, cl::Program> memory_;
   std::mutex mutex_;
   ProgramSource last_source_ = ProgramSource::Compiled;
+  std::vector<ProgramBuild> builds_;
 };
 
 /// The kernel source for a file under kernels/, with its #include "..." lines expanded.
