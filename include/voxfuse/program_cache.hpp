@@ -5,6 +5,7 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "voxfuse/cl.hpp"
 #include "voxfuse/device.hpp"
@@ -13,6 +14,12 @@ namespace voxfuse {
 
 /// Where a program came from on its last get(); for tests and the build-time report.
 enum class ProgramSource { Memory, Disk, Compiled };
+
+/// One program compiled from source: its kernel file, full build options and the
+/// compiler's log (empty, or its warnings).
+struct ProgramBuild {
+  std::string name, options, log;
+};
 
 class ProgramCache {
  public:
@@ -28,6 +35,9 @@ class ProgramCache {
                          const std::string& options = "");
 
   ProgramSource last_source() const { return last_source_; }
+  /// Every program this cache compiled from source, oldest first, with its build log (for
+  /// tests: a clean kernel build logs no warnings).
+  std::vector<ProgramBuild> builds();
   const std::string& directory() const { return dir_; }
   /// The disk path a (source, options) pair would be cached under.
   std::string entry_path(const std::string& source, const std::string& options) const;
@@ -49,6 +59,7 @@ class ProgramCache {
   std::mutex mutex_;
   ProgramSource last_source_ = ProgramSource::Compiled;
   bool store_failed_ = false;  ///< the disk folder refused an entry (warned once)
+  std::vector<ProgramBuild> builds_;
 };
 
 /// The kernel source for a file under kernels/, with its #include "..." lines expanded.
