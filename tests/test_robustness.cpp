@@ -5,6 +5,7 @@
 // found before (silent wrong data, crashes, kills and hangs, unclear answers).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -80,7 +81,8 @@ struct Fixture {
 const Fixture& fixture() {
   static const Fixture f = [] {
     Fixture x;
-    x.dir = std::string(VOXFUSE_TEST_TMP) + "/robustness_fixture";
+    // One per process: CTest runs the tests of this file side by side.
+    x.dir = std::string(VOXFUSE_TEST_TMP) + "/robustness_fixture_" + std::to_string(getpid());
     fs::remove_all(x.dir);
     fs::create_directories(x.dir);
     x.ph = x.dir + "/ph";
@@ -357,4 +359,43 @@ TEST(Robustness, OutOfRangeNumbersNameTheOptionAndTheRange) {
     EXPECT_LT(r.seconds, 10);
     EXPECT_FALSE(fs::exists(dir + "/r.png"));
   }
+}
+
+// Scene files: every number is checked against the same ranges, naming its JSON path.
+TEST(Robustness, SceneNumbersAreCheckedWithTheirPath) {
+  const std::string dir = test::scratch_dir();
+  const std::string obj = R"({"objects": [{"file": ")" + fixture().ph +
+                          R"(/unenhanced.nii.gz"}], "fusion": {"method": "PF-OPP"})";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"("preferences": {"step": 1e-9})",
+       "clusters[0].preferences.step: 1e-09 is outside [0.01, 100] voxels"},
+      {R"("camera": {"azimuth": 1e300})", "clusters[0].camera.azimuth: 1e+300 is outside"},
+      {R"("camera": {"elevation": 95})", "clusters[0].camera.elevation: 95 is outside [-90, 90]"},
+      {R"("lights": [{"direction": [0, 0, 1], "colour": [-1, 0, 0]}])",
+       "clusters[0].lights[0].colour[0]: -1 is outside [0, 1000]"},
+      {R"("shading": {"shininess": 1e40})", "clusters[0].shading.shininess: 1e+40 is outside"},
+  };
+  for (const auto& [extra, want] : cases) {
+    SCOPED_TRACE(extra);
+    std::ofstream(dir + "/scene.json") << R"({"clusters": [)" << obj << ", " << extra << "}]}";
+    const CliRun r = cli(dir, "-q render scene.json -o r.png", 30);
+    EXPECT_TRUE(one_line_error(r, {"scene.json: " + want}));
+    EXPECT_FALSE(fs::exists(dir + "/r.png"));
+  }
+}
+
+// A file whose affine cannot map voxels to the world is refused by every command, by name.
+TEST(Robustness, SingularAffinesAreRefusedNamingTheFile) {
+  const std::string dir = test::scratch_dir();
+  Volume v = read_volume(fixture().ph + "/unenhanced.nii.gz");
+  v.grid.affine[0] = v.grid.affine[5] = v.grid.affine[10] = 0;
+  v.grid.sform_code = 1, v.grid.qform_code = 0;
+  write_nifti(dir + "/flat.nii.gz", v);
+  for (const char* cmd :
+       {"info flat.nii.gz", "classify flat.nii.gz -o cl", "render flat.nii.gz -o r.png"}) {
+    SCOPED_TRACE(cmd);
+    EXPECT_TRUE(one_line_error(cli(dir, std::string("-q ") + cmd, 30),
+                               {"error: flat.nii.gz: ", "is singular"}));
+  }
+  EXPECT_FALSE(fs::exists(dir + "/cl"));
 }

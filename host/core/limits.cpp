@@ -29,8 +29,10 @@ std::string problem(double v, const Range& r) {
   if (!std::isfinite(v)) return num(v) + " is not a finite number (expected " + describe(r) + ")";
   if (r.integer && v != std::floor(v))
     return num(v) + " is not a whole number (expected " + describe(r) + ")";
-  const bool below = r.lo_open ? !(v > r.lo) : !(v >= r.lo);
-  const bool above = r.hi_open ? !(v < r.hi) : !(v <= r.hi);
+  // A closed bound admits what float rounding makes of it (0.01f is 0.0099999998).
+  const double slack_lo = 1e-6 * std::fabs(r.lo), slack_hi = 1e-6 * std::fabs(r.hi);
+  const bool below = r.lo_open ? !(v > r.lo) : !(v >= r.lo - slack_lo);
+  const bool above = r.hi_open ? !(v < r.hi) : !(v <= r.hi + slack_hi);
   if (below || above) return num(v) + " is outside " + describe(r);
   return "";
 }
