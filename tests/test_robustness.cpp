@@ -119,11 +119,12 @@ std::vector<NumericOption> numeric_options(const std::string& sub) {
     if (!std::regex_match(l, m, line)) continue;
     NumericOption o;
     o.name = m[1];
-    o.count = int(std::count(m[3].str().begin(), m[3].str().end(), ',')) + 1;
+    const std::string types = m[3];
+    o.count = int(std::count(types.begin(), types.end(), ',')) + 1;
     std::smatch x;
     const std::string rest = m[4];
     if (std::regex_search(rest, x, std::regex(R"(\sx\s(\d+))"))) o.count = std::stoi(x[1]);
-    o.integer = m[3].str().find("INT") != std::string::npos;
+    o.integer = types.find("INT") != std::string::npos;
     out.push_back(o);
   }
   return out;

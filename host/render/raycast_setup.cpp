@@ -62,7 +62,6 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
   bounding_sphere(g, &c, &r);
   const double aspect = double(s.width) / s.height;
   const double half_v = std::tan(cam.fov_deg * M_PI / 360.0);
-  if (!(cam.fov_deg > 0 && cam.fov_deg < 180)) throw Error("render: fov must be in (0, 180)");
   V3 eye, fwd, up_hint = cam.up;
   if (cam.look_at) {
     eye = cam.eye;
@@ -73,7 +72,6 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
     // Orbit: azimuth 0 looks along +y with +z up; positive elevation looks down.
     const double az = cam.azimuth_deg * M_PI / 180, el = cam.elevation_deg * M_PI / 180;
     const V3 back = {std::sin(az) * std::cos(el), -std::cos(az) * std::cos(el), std::sin(el)};
-    if (!(cam.zoom > 0)) throw Error("render: zoom must be positive");
     const double fit = r / std::sin(std::atan(half_v * std::min(1.0, aspect))) / cam.zoom;
     const double dist = cam.distance_mm > 0 ? cam.distance_mm : (cam.orthographic ? 2 * r : fit);
     eye = add(c, mul(back, dist));
@@ -345,10 +343,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   p.shade = lit ? 1.0f : 0.0f;
   p.shade_model = static_cast<vf_int>(model);
   if (model == ShadingModel::EmissionOnly) p.term_alpha = 2;  // nothing hides what lies behind
-  if (model == ShadingModel::Hybrid) {
-    if (!(st.hybrid_gradient > 0)) throw Error("render: hybrid gradient must be positive");
-    p.hybrid_inv_g = 1.0f / st.hybrid_gradient;
-  }
+  if (model == ShadingModel::Hybrid) p.hybrid_inv_g = 1.0f / st.hybrid_gradient;
   if (st.attenuation != std::array<float, 3>{1, 0, 0}) {
     const auto& a = st.attenuation;
     if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
@@ -356,7 +351,6 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     for (int k = 0; k < 3; ++k) p.atten[k] = a[k];
     p.attenuate = 1;
   }
-  if (!(st.depth_cue >= 0)) throw Error("render: depth cueing strength must be >= 0");
   if (!st.constant_opacity.empty() && st.constant_opacity.size() != size_t(properties))
     throw Error("render: " + std::to_string(st.constant_opacity.size()) +
                 " constant opacities for " + std::to_string(properties) + " volumes");
@@ -395,9 +389,6 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       if (model != ShadingModel::Phong && model != ShadingModel::EmissionAbsorption)
         throw Error("render: iso surfaces take Phong or emission-absorption shading");
       // Surfaces read only the probabilities: normals come from p_k's own gradient.
-      if (!(st.iso > 0 && st.iso < 1)) throw Error("render: iso must be in (0, 1)");
-      if (st.iso_steps < 0 || st.iso_steps > 16)
-        throw Error("render: iso bisection steps must be 0 to 16");
       p.iso = st.iso;
       p.iso_steps = st.iso_steps;
     } else {
