@@ -263,6 +263,9 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   img.width = settings.width;
   img.height = settings.height;
   const size_t npx = size_t(img.width) * img.height;
+  // The frame: rgba, depth and sample counts on the host and the device.
+  require_memory("render " + std::to_string(img.width) + "x" + std::to_string(img.height),
+                 uint64_t(npx) * 24, uint64_t(npx) * 24, m.device.get());
   img.rgba.resize(npx * 4);
   img.depth.resize(npx);
   std::vector<int> counts(npx);
