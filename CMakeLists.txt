@@ -37,6 +37,10 @@ find_library(ZNZ_LIBRARY znz REQUIRED)
 add_library(voxfuse_nifti INTERFACE)
 target_include_directories(voxfuse_nifti INTERFACE ${NIFTI_INCLUDE_DIR})
 target_link_libraries(voxfuse_nifti INTERFACE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
+# gzip output (NIfTI .nii.gz) through libdeflate, several times faster than zlib; Debian's
+# libdeflate-dev 1.14 ships no CMake package.
+find_path(LIBDEFLATE_INCLUDE_DIR libdeflate.h REQUIRED)
+find_library(LIBDEFLATE_LIBRARY deflate REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 # Mesh simplification (voxfuse surfaces --simplify): meshoptimizer, as issue 5 names it;
@@ -77,11 +81,13 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp)
 add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE})
 target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host)
+                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host
+                                           ${LIBDEFLATE_INCLUDE_DIR})
 target_compile_definitions(voxfuse PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(voxfuse
   PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
   PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads
+          ${LIBDEFLATE_LIBRARY}
           meshoptimizer::meshoptimizer)
 
 # --- The command-line tool ---

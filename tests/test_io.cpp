@@ -1010,3 +1010,18 @@ TEST(NiftiExact, QformIsTheNearestRigidTransformAndCodesAreKept) {
   EXPECT_EQ(r.grid.sform_code, 1);
   expect_affine_near(r.grid.affine, v.grid.affine, 1e-5);
 }
+
+// .nii.gz files are written as several gzip members (8 MiB chunks compressed in parallel):
+// one valid gzip stream, read back exactly by zlib (our reader, gzip -t) across the chunks.
+TEST(NiftiWrite, LargeGzipFilesSpanSeveralMembersAndReadBack) {
+  const std::string path = scratch_dir() + "/large.nii.gz";
+  Grid g;
+  g.dims = {160, 150, 100};  // 9.6 MB of float: two chunks and a half
+  std::vector<float> f(size_t(g.voxels()));
+  for (size_t i = 0; i < f.size(); ++i) f[i] = float(std::sin(0.001 * double(i)) * 1000.0);
+  const Volume v = Volume::from_float(g, f);
+  write_nifti(path, v);
+  EXPECT_LT(fs::file_size(path), v.bytes.size());
+  EXPECT_EQ(read_nifti(path).bytes, v.bytes);
+  EXPECT_EQ(std::system(("gzip -t " + path).c_str()), 0);
+}

@@ -2,9 +2,12 @@
 // each refined by a short plain EM (double, host) so the best start is chosen by likelihood.
 // Also the BIC used by --classes auto.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <random>
+#include <thread>
 
 #include "classify/em_internal.hpp"
 #include "voxfuse/errors.hpp"
@@ -20,8 +23,11 @@ double dist2(const float* x, const std::vector<double>& c, int n) {
 
 int nearest(const float* x, const std::vector<std::vector<double>>& centres, int n) {
   int best = 0;
-  for (size_t k = 1; k < centres.size(); ++k)
-    if (dist2(x, centres[k], n) < dist2(x, centres[best], n)) best = static_cast<int>(k);
+  double best_d = dist2(x, centres[0], n);
+  for (size_t k = 1; k < centres.size(); ++k) {
+    const double d = dist2(x, centres[k], n);
+    if (d < best_d) best_d = d, best = static_cast<int>(k);
+  }
   return best;
 }
 
@@ -170,26 +176,46 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
     }
     return model_from_centres(s, c, o.covariance_floor);
   }
+  // Candidates: k-means++ restarts (seeded one after the other from one generator: cheap,
+  // and the same starts for a seed as ever) and (K > 1) the first-channel start, each refined
+  // by a short plain EM; the refinements run side by side on the host's cores and the best
+  // log-likelihood wins (the first of equals, as in order).
+  const int restarts = std::max(1, o.init_restarts), candidates = restarts + (K > 1 ? 1 : 0);
   std::mt19937_64 rng(o.seed);
+  std::vector<std::vector<std::vector<double>>> centres(restarts);
+  std::vector<int> distinct(restarts, K);
+  for (int r = 0; r < restarts; ++r) centres[r] = kmeans(s, K, rng, &distinct[r]);
+  std::vector<Model> fitted(candidates);
+  std::vector<double> ll(candidates, -std::numeric_limits<double>::infinity());
+  auto run = [&](int c) {
+    const Model m = c < restarts ? model_from_centres(s, centres[c], o.covariance_floor)
+                                 : first_channel_start(s, K, o);
+    fitted[c] = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll[c]);
+  };
+  const int threads =
+      std::max(1, std::min<int>(candidates, int(std::thread::hardware_concurrency())));
+  std::vector<std::thread> pool;
+  std::vector<std::exception_ptr> failed(candidates);
+  std::atomic<int> next{0};
+  for (int t = 0; t < threads; ++t)
+    pool.emplace_back([&] {
+      for (int c = next++; c < candidates; c = next++) try {
+          run(c);
+        } catch (...) {
+          failed[c] = std::current_exception();
+        }
+    });
+  for (auto& t : pool) t.join();
+  for (const auto& e : failed)
+    if (e) std::rethrow_exception(e);
   Model best;
   double best_ll = -std::numeric_limits<double>::infinity();
   int most_distinct = 0;
-  for (int r = 0; r < std::max(1, o.init_restarts); ++r) {
-    int distinct = 0;
-    Model m = model_from_centres(s, kmeans(s, K, rng, &distinct), o.covariance_floor);
-    most_distinct = std::max(most_distinct, distinct);
-    double ll = 0;
-    m = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll);
-    if (m.K == K && ll > best_ll) best_ll = ll, best = m;
-    if (best.K == 0) best = m;  // keep something even if every restart lost a class
+  for (int c = 0; c < candidates; ++c) {
+    if (c < restarts) most_distinct = std::max(most_distinct, distinct[c]);
+    if (fitted[c].K == K && ll[c] > best_ll) best_ll = ll[c], best = fitted[c];
   }
-  // One more candidate: the first-channel start (see above); the likelihood decides.
-  if (K > 1) {
-    double ll = 0;
-    Model m = reference_fit(s, first_channel_start(s, K, o), o.covariance, o.covariance_floor, 30,
-                            1e-5, &ll);
-    if (m.K == K && ll > best_ll) best_ll = ll, best = m;
-  }
+  if (best.K == 0) best = fitted[0];  // keep something even if every start lost a class
   if (most_distinct < K && warnings)
     warnings->push_back("the data hold only " + std::to_string(most_distinct) +
                         " distinct starting points for " + std::to_string(K) + " classes");

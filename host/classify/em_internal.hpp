@@ -56,6 +56,7 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
 struct Factor {
   std::vector<double> inv_l;
   double log_norm = 0;
+  bool diagonal = false;  ///< inv_l is diagonal: log_gaussian skips the zeros
 };
 Factor factor(const std::vector<double>& cov, int n, Covariance c);
 /// log N(x | mean, Sigma) through a factor.
@@ -95,7 +96,8 @@ Data subsample(const Data& d, int64_t count, uint64_t seed);
 double reference_estep(const Data& d, const Model& m, Covariance cov,
                        const NeighbourhoodOptions& nb, bool use_neighbours,
                        const std::vector<double>& prev, std::vector<double>* post);
-Stats reference_stats(const Data& d, int K, const std::vector<double>& post);
+/// diagonal: only the diagonal of sum r x x^T (what a diagonal M-step reads) is summed.
+Stats reference_stats(const Data& d, int K, const std::vector<double>& post, bool diagonal = false);
 /// A complete plain EM in double (no neighbourhood), for initialisation and tests.
 Model reference_fit(const Data& d, Model m, Covariance cov, double floor, int iterations,
                     double tolerance, double* loglik);

@@ -24,6 +24,7 @@ Factor factor(const std::vector<double>& cov, int n, Covariance c) {
   }
   // Forward substitution column by column: L^-1 is lower triangular too.
   Factor f;
+  f.diagonal = c == Covariance::Diagonal;
   f.inv_l.assign(n * n, 0.0);
   for (int col = 0; col < n; ++col)
     for (int r = col; r < n; ++r) {
@@ -38,6 +39,13 @@ Factor factor(const std::vector<double>& cov, int n, Covariance c) {
 
 double log_gaussian(const float* x, const std::vector<double>& mean, const Factor& f, int n) {
   double q = 0;
+  if (f.diagonal) {
+    for (int r = 0; r < n; ++r) {
+      const double y = f.inv_l[r * n + r] * (x[r] - mean[r]);
+      q += y * y;
+    }
+    return f.log_norm - 0.5 * q;
+  }
   for (int r = 0; r < n; ++r) {
     double y = 0;
     for (int c = 0; c <= r; ++c) y += f.inv_l[r * n + c] * (x[c] - mean[c]);

@@ -18,13 +18,12 @@ double reference_estep(const Data& d, const Model& m, Covariance cov,
   const Neighbourhood stencil = weighted ? neighbourhood(d, nb) : Neighbourhood{};
   const double s = nb.strength;
   double ll = 0;
-  std::vector<double> lr(K), w(K);
+  std::vector<double> lr(K), w(K), log_weight(K);
+  for (int k = 0; k < K; ++k)
+    log_weight[k] = weighted && nb.weighting == Weighting::Prior ? 0.0 : std::log(m.weight[k]);
   for (int64_t v = 0; v < d.voxels; ++v) {
     const float* x = &d.x[v * n];
-    for (int k = 0; k < K; ++k) {
-      lr[k] = log_gaussian(x, m.mean[k], f[k], n);
-      if (!(weighted && nb.weighting == Weighting::Prior)) lr[k] += std::log(m.weight[k]);
-    }
+    for (int k = 0; k < K; ++k) lr[k] = log_gaussian(x, m.mean[k], f[k], n) + log_weight[k];
     if (weighted) {
       // W_ik: weighted mean of the neighbours' previous posteriors over in-mask neighbours.
       std::fill(w.begin(), w.end(), 0.0);
@@ -55,7 +54,7 @@ double reference_estep(const Data& d, const Model& m, Covariance cov,
   return ll;
 }
 
-Stats reference_stats(const Data& d, int K, const std::vector<double>& post) {
+Stats reference_stats(const Data& d, int K, const std::vector<double>& post, bool diagonal) {
   const int n = d.n;
   Stats s(n, K);
   for (int64_t v = 0; v < d.voxels; ++v) {
@@ -66,7 +65,10 @@ Stats reference_stats(const Data& d, int K, const std::vector<double>& post) {
       s.r[k] += r;
       for (int a = 0; a < n; ++a) {
         s.rx[k * n + a] += r * x[a];
-        for (int c = 0; c < n; ++c) s.rxx[(k * n + a) * n + c] += r * x[a] * x[c];
+        if (diagonal)
+          s.rxx[(k * n + a) * n + a] += r * x[a] * x[a];
+        else
+          for (int c = 0; c < n; ++c) s.rxx[(k * n + a) * n + c] += r * x[a] * x[c];
       }
     }
   }
@@ -86,7 +88,8 @@ Model reference_fit(const Data& d, Model m, Covariance cov, double floor, int it
     ll = reference_estep(d, m, cov, none, false, {}, &post);
     if (std::fabs(ll - prev) <= tolerance * std::fabs(ll)) break;
     prev = ll;
-    m = mstep(reference_stats(d, m.K, post), m, cov, floor, &reseeded, nullptr);
+    m = mstep(reference_stats(d, m.K, post, cov == Covariance::Diagonal), m, cov, floor, &reseeded,
+              nullptr);
   }
   if (loglik) *loglik = ll;
   return m;

@@ -30,4 +30,15 @@ bool host_is_big_endian();
 /// Reverses the byte order of count elements of elem_size bytes in place.
 void swap_bytes(uint8_t* data, size_t count, size_t elem_size);
 
+/// A run of bytes to write.
+struct ByteSpan {
+  const uint8_t* data;
+  size_t size;
+};
+/// Writes the parts one after another to `file` (a new file): plain when level < 0, else
+/// gzip at that libdeflate level (1 fastest .. 12 smallest). Throws Error "PATH: ..." on any
+/// failed write; `path` is the name messages use.
+void write_bytes(const std::string& path, const std::string& file,
+                 const std::vector<ByteSpan>& parts, int level);
+
 }  // namespace voxfuse::io_detail

@@ -582,33 +582,16 @@ nifti_1_header make_header(const std::string& path, const std::vector<const Volu
   return hdr;
 }
 
-// Writes header, an empty extension block and the frames' bytes; every call is checked.
+// Writes header, an empty extension block and the frames' bytes (gzip for .gz).
 void write_file(const std::string& path, const std::string& tmp, const nifti_1_header& hdr,
                 const std::vector<const Volume*>& frames) {
-  // zlib's "T" mode writes plain bytes, so one code path serves .nii and .nii.gz.
-  const bool gz = ends_with(path, ".gz");
-  gzFile f = gzopen(tmp.c_str(), gz ? "wb6" : "wbT");
-  if (!f) throw Error(path + ": cannot create " + tmp + ": " + std::strerror(errno));
-  gzbuffer(f, 1 << 20);
-  auto put = [&](const void* data, size_t n) {
-    const auto* p = static_cast<const uint8_t*>(data);
-    while (n > 0) {
-      const unsigned chunk = unsigned(std::min<size_t>(n, size_t(1) << 30));
-      if (gzwrite(f, p, chunk) != int(chunk)) {
-        int code = 0;
-        std::string msg = gzerror(f, &code);
-        if (code == Z_ERRNO) msg = std::strerror(errno);
-        gzclose(f);
-        throw Error(path + ": write failed: " + msg);
-      }
-      p += chunk, n -= chunk;
-    }
-  };
-  const char extension[4] = {0, 0, 0, 0};
-  put(&hdr, sizeof hdr);
-  put(extension, sizeof extension);
-  for (const Volume* v : frames) put(v->bytes.data(), v->bytes.size());
-  if (gzclose(f) != Z_OK) throw Error(path + ": write failed when closing the file");
+  static const uint8_t extension[4] = {0, 0, 0, 0};
+  std::vector<io_detail::ByteSpan> parts = {{reinterpret_cast<const uint8_t*>(&hdr), sizeof hdr},
+                                            {extension, sizeof extension}};
+  for (const Volume* v : frames) parts.push_back({v->bytes.data(), v->bytes.size()});
+  // libdeflate level 1: on probability maps (float mantissas) 1.8x faster than level 6 for
+  // files under 1% larger; label maps grow by a third, from very little.
+  io_detail::write_bytes(path, tmp, parts, ends_with(path, ".gz") ? 1 : -1);
 }
 
 // Common path of write_nifti and write_nifti_4d: validate, encode the header, write atomically.

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <future>
 
 #include "voxfuse/errors.hpp"
 
@@ -99,16 +100,23 @@ Study make_study(std::vector<Volume> channels, std::vector<std::string> names,
 Study load_study(const std::vector<std::string>& paths, const std::string& mask_path,
                  const StudyOptions& options) {
   if (paths.empty()) throw Error("study: no channel files given");
+  // The files are read side by side (decompression dominates), then checked in order, so the
+  // first bad file in the list is the one reported.
+  std::vector<std::string> all = paths;
+  if (!mask_path.empty()) all.push_back(mask_path);
+  std::vector<std::future<Volume>> reads;
+  for (const std::string& p : all)
+    reads.push_back(
+        std::async(std::launch::async, [&options, p] { return read_volume(p, options.raw_spec); }));
   std::vector<Volume> channels;
   std::vector<std::string> names;
-  for (const std::string& p : paths) {
-    channels.push_back(read_volume(p, options.raw_spec));
-    names.push_back(stem_of(p));
-    // Check as we go, so a misfit is reported before the remaining files are read.
+  for (size_t i = 0; i < paths.size(); ++i) {
+    channels.push_back(reads[i].get());
+    names.push_back(stem_of(paths[i]));
     check_aligned(channels.front(), channels.back(), options.tolerance_mm);
   }
   std::optional<Volume> mask;
-  if (!mask_path.empty()) mask = read_volume(mask_path, options.raw_spec);
+  if (!mask_path.empty()) mask = reads.back().get();
   return make_study(std::move(channels), std::move(names), std::move(mask), options.tolerance_mm);
 }
 
