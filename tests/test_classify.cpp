@@ -13,6 +13,7 @@
 #include "classify/em_internal.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
+#include "voxfuse/degrade.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 
@@ -123,7 +124,7 @@ TEST_P(EmKernels, MatchReference) {
     for (int c = 0; c < n; ++c) ASSERT_TRUE(kStats.ok(a.rx[k * n + c], b.rx[k * n + c]));
     for (int r = 0; r < n; ++r) {
       ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + r], b.rxx[(k * n + r) * n + r]));
-      if (cov != Covariance::Full) continue;
+      if (cov == Covariance::Diagonal) continue;
       for (int c = 0; c < n; ++c) {
         ASSERT_TRUE(kStats.ok(a.rxx[(k * n + r) * n + c], b.rxx[(k * n + r) * n + c]));
       }
@@ -134,7 +135,8 @@ TEST_P(EmKernels, MatchReference) {
 INSTANTIATE_TEST_SUITE_P(AllVariants, EmKernels,
                          ::testing::Combine(::testing::Values(1, 3),
                                             ::testing::Values(Covariance::Full,
-                                                              Covariance::Diagonal),
+                                                              Covariance::Diagonal,
+                                                              Covariance::Tied),
                                             ::testing::Values(Weighting::None, Weighting::Paper,
                                                               Weighting::Prior, Weighting::Potts)));
 
@@ -324,7 +326,85 @@ TEST(Classify, AutoChoosesTheBlobCount) {
   o.auto_max = 6;
   const Classification c = classify(*device(), st, o);
   EXPECT_EQ(c.classes, 4);
-  EXPECT_EQ(c.bic.size(), 5u);
+  ASSERT_EQ(c.bic.size(), 5u);
+  ASSERT_EQ(c.icl.size(), 5u);
+  int smallest = 0;
+  for (size_t i = 0; i < c.icl.size(); ++i) {
+    EXPECT_EQ(c.icl[i].first, c.bic[i].first);
+    EXPECT_GE(c.icl[i].second, c.bic[i].second) << "ICL adds an entropy, which is >= 0";
+    if (c.icl[i].second < c.icl[smallest].second) smallest = int(i);
+  }
+  EXPECT_EQ(c.icl[smallest].first, 4) << "the smallest ICL picks K";
+  const auto j = nlohmann::json::parse(classification_report(c));
+  ASSERT_EQ(j["auto_classes"].size(), 5u);
+  EXPECT_TRUE(j["auto_classes"][2]["chosen"].get<bool>());
+  EXPECT_DOUBLE_EQ(j["auto_classes"][2]["icl"].get<double>(), c.icl[2].second);
+}
+
+// --covariance auto: diagonal, tied and full are scored at K and the smallest ICL is used
+// and reported.
+TEST(Classify, CovarianceAutoTakesTheSmallestIcl) {
+  const Study st = blobs(3, 8.0, 7);
+  ClassifyOptions o;
+  o.classes = 4;
+  o.covariance_auto = true;
+  const Classification c = classify(*device(), st, o);
+  ASSERT_EQ(c.covariance_candidates.size(), 3u);
+  auto best = c.covariance_candidates[0];
+  for (const auto& cc : c.covariance_candidates) {
+    EXPECT_GE(cc.icl, cc.bic);
+    if (cc.icl < best.icl) best = cc;
+  }
+  EXPECT_EQ(c.options.covariance, best.covariance);
+  const auto j = nlohmann::json::parse(classification_report(c));
+  ASSERT_EQ(j["auto_covariance"].size(), 3u);
+  EXPECT_EQ(j["options"]["covariance"], covariance_name(best.covariance));
+  int chosen = 0;
+  for (const auto& a : j["auto_covariance"]) chosen += a["chosen"].get<bool>();
+  EXPECT_EQ(chosen, 1);
+}
+
+// Tied covariance: the M-step gives every class the pooled within-class covariance
+// sum_k sum_i r_ik (x_i - mu_k)(x_i - mu_k)^T / N plus the floor, computed here from the
+// posteriors directly; the E-step kernels then see the same factor for every class.
+TEST(Classify, TiedCovarianceIsThePooledWithinClassCovariance) {
+  const Study st = blobs(3, 8.0, 6);
+  const em::Data d = em::prepare(st, nullptr);
+  const int K = 4, n = d.n;
+  const em::Model start = start_model(d, K, Covariance::Full);
+  std::vector<double> post(d.box_voxels() * K, 0.0);
+  NeighbourhoodOptions none;
+  none.weighting = Weighting::None;
+  em::reference_estep(d, start, Covariance::Full, none, false, {}, &post);
+  const double floor = 1e-3;
+  const em::Model m =
+      em::mstep(em::reference_stats(d, K, post), start, Covariance::Tied, floor, nullptr, nullptr);
+  ASSERT_EQ(m.K, K);
+  std::vector<double> pooled(n * n, 0.0);
+  double total = 0;
+  for (int64_t v = 0; v < d.voxels; ++v)
+    for (int k = 0; k < K; ++k) {
+      const double r = post[d.box_index[v] * K + k];
+      total += r;
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b)
+          pooled[a * n + b] +=
+              r * (d.x[v * n + a] - m.mean[k][a]) * (d.x[v * n + b] - m.mean[k][b]);
+    }
+  for (int k = 0; k < K; ++k)
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        EXPECT_NEAR(m.cov[k][a * n + b], pooled[a * n + b] / total + (a == b ? floor : 0.0),
+                    1e-9)
+            << "class " << k << " (" << a << ", " << b << ")";
+  ClassifyOptions o;
+  o.classes = K;
+  o.covariance = Covariance::Tied;
+  const Classification c = classify(*device(), st, o);
+  for (int k = 1; k < c.classes; ++k)
+    for (int i = 0; i < n * n; ++i)
+      EXPECT_DOUBLE_EQ(c.model[k].covariance[i], c.model[0].covariance[i]);
+  EXPECT_EQ(nlohmann::json::parse(classification_report(c))["options"]["covariance"], "tied");
 }
 
 TEST(Classify, WritesMapsLabelsPictureAndReport) {
@@ -376,6 +456,40 @@ TEST(RealData, Icbm152AgreesWithItsTissueMaps) {
   }
 }
 
+// SRI24 with noise 9 % and bias 30 % (degrade(), the formulas of bench/peers/common.py): three
+// channels must hold at least as well as T1 alone. The likeliest 3-class mixture of the noisy
+// three channels spends a class on the mask's dark edge (mean Dice 0.54 from k-means++
+// starts); the first-channel start keeps the tissues (0.83 against T1 alone's 0.77 when this
+// test was written).
+TEST(RealData, NoisySri24ThreeChannelsHoldAgainstT1Alone) {
+  VOXFUSE_REQUIRE_DATA("sri24");
+  const std::string base = data_root + "/sri24/";
+  Study three = load_study({base + "spgr.nii.gz", base + "erly.nii.gz", base + "late.nii.gz"});
+  const Volume truth = read_nifti(base + "tissues.nii.gz");
+  std::vector<float> mask(three.grid.voxels());
+  for (int64_t i = 0; i < three.grid.voxels(); ++i) mask[i] = truth.value(i) > 0;
+  three.mask = Volume::from_float_as(three.grid, mask, DataType::U8);
+  Degradation g;
+  g.noise_pct = 9;
+  g.bias_pct = 30;
+  g.seed = 1;
+  const Study noisy = degrade(three, g);
+  Study t1 = noisy;
+  t1.channels.resize(1);
+  ClassifyOptions o;
+  o.classes = 3;
+  auto mean_dice = [&](const Study& s, const char* name) {
+    const Classification c = classify(*device(), s, o);
+    double sum = 0;
+    for (int k = 1; k <= 3; ++k) sum += dice(c.labels, truth, k);
+    std::printf("sri24 noise 9%% bias 30%%, %s: mean dice %.3f\n", name, sum / 3);
+    return sum / 3;
+  };
+  const double d3 = mean_dice(noisy, "T1+PD+T2"), d1 = mean_dice(t1, "T1");
+  EXPECT_GT(d3, 0.78);
+  EXPECT_GE(d3, d1);
+}
+
 // The command line end to end on a small phantom: outputs written, bad options refused with a
 // non-zero exit and nothing written.
 TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
@@ -395,7 +509,9 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
   EXPECT_EQ(read_nifti(dir + "/out/prob_2.nii.gz").type, DataType::U16);
   // A smaller, single-start initialisation: taken, and recorded in the report.
   ASSERT_EQ(std::system((cli + " classify -q " + inputs +
-                         " --classes 4 --init-subsample 3000 --init-restarts 1 -o " + dir +
+                         " --classes 4 --init-subsample 3000 --init-restarts 1 --init kmeans "
+                         "--covariance tied -o " +
+                         dir +
                          "/small > /dev/null")
                             .c_str()),
             0);
@@ -404,8 +520,11 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
     const auto j = nlohmann::json::parse(in);
     EXPECT_EQ(j["options"]["init_subsample"].get<int64_t>(), 3000);
     EXPECT_EQ(j["options"]["init_restarts"].get<int>(), 1);
+    EXPECT_EQ(j["options"]["init"], "kmeans");
+    EXPECT_EQ(j["options"]["covariance"], "tied");
   }
-  for (const char* bad : {"--init-subsample 10", "--init-restarts 0"})
+  for (const char* bad : {"--init-subsample 10", "--init-restarts 0", "--init best",
+                          "--covariance spherical"})
     EXPECT_NE(std::system(
                   (cli + " classify -q " + inputs + " " + bad + " -o " + dir + "/bad 2> /dev/null")
                       .c_str()),

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "classify/em_internal.hpp"
@@ -48,9 +49,10 @@ int choose_classes(const em::Data& d, const ClassifyOptions& o, Classification* 
                 count_text(o.auto_min, "class") + each);
   int best = o.auto_min;
   for (int K = o.auto_min; K <= most; ++K) {
-    const double b = em::subsample_bic(d, K, o);
-    out->bic.emplace_back(K, b);
-    if (b < out->bic[best - o.auto_min].second) best = K;
+    const em::Criteria c = em::subsample_criteria(d, K, o);
+    out->bic.emplace_back(K, c.bic);
+    out->icl.emplace_back(K, c.icl);
+    if (c.icl < out->icl[best - o.auto_min].second) best = K;
   }
   return best;
 }
@@ -73,8 +75,9 @@ std::vector<GaussianClass> to_input_units(const em::Model& m, const em::Data& d)
 
 }  // namespace
 
-Classification classify(Device& device, const Study& study, const ClassifyOptions& o) {
+Classification classify(Device& device, const Study& study, const ClassifyOptions& options) {
   using namespace limits;
+  ClassifyOptions o = options;  // --covariance auto settles o.covariance below
   if (o.classes != 0) require("classify: classes", o.classes, kClasses);
   require("classify: strength", o.neighbourhood.strength, kStrength);
   require("classify: max iterations", o.max_iterations, kMaxIterations);
@@ -123,6 +126,18 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
                                             [&](auto& m) { return (int)m.size() != d.n; })))
     throw Error("classify: --init-means needs " + std::to_string(K) + " means of " +
                 std::to_string(d.n) + " values");
+  if (o.covariance_auto) {
+    // The covariance form with the smallest ICL at this K, on the same subsample fits.
+    double best = std::numeric_limits<double>::infinity();
+    for (Covariance c : {Covariance::Diagonal, Covariance::Tied, Covariance::Full}) {
+      ClassifyOptions oc = o;
+      oc.covariance = c;
+      const em::Criteria cr = em::subsample_criteria(d, K, oc);
+      out.covariance_candidates.push_back({c, cr.bic, cr.icl});
+      if (cr.icl < best) best = cr.icl, o.covariance = c;
+    }
+    out.options.covariance = o.covariance;
+  }
   em::Model model = em::initialise(d, K, o, &out.warnings);
   out.seconds["initialise"] = since(t);
 

@@ -31,6 +31,26 @@ int nearest(const float* x, const std::vector<std::vector<double>>& centres, int
   return best;
 }
 
+// Runs f(0) ... f(count - 1) on the host's cores; the first exception is rethrown.
+template <class F>
+void parallel_for(int count, F f) {
+  const int threads = std::max(1, std::min<int>(count, int(std::thread::hardware_concurrency())));
+  std::vector<std::thread> pool;
+  std::vector<std::exception_ptr> failed(count);
+  std::atomic<int> next{0};
+  for (int t = 0; t < threads; ++t)
+    pool.emplace_back([&] {
+      for (int c = next++; c < count; c = next++) try {
+          f(c);
+        } catch (...) {
+          failed[c] = std::current_exception();
+        }
+    });
+  for (auto& t : pool) t.join();
+  for (const auto& e : failed)
+    if (e) std::rethrow_exception(e);
+}
+
 // Weights, means and covariances of a hard assignment to the nearest centre.
 Model model_from_centres(const Data& s, std::vector<std::vector<double>> centres, double floor) {
   const int n = s.n, K = static_cast<int>(centres.size());
@@ -113,10 +133,13 @@ std::vector<std::vector<double>> kmeans(const Data& s, int K, std::mt19937_64& r
   return c;
 }
 
-// A start from the first channel alone: a 1D mixture from quantile means, whose posteriors
-// then give the n-dimensional means, covariances and weights. Classes are ordered by the
-// first channel in the end, and one channel separates the classes' order well in most studies.
-Model first_channel_start(const Data& s, int K, const ClassifyOptions& o) {
+// A start from the first channel alone: the likeliest 1D mixture of the first channel (from
+// quantile means and from k-means++ starts, `restarts` of them, drawn from rng), whose
+// posteriors then give the n-dimensional means, covariances and weights. Classes are ordered
+// by the first channel in the end, and one channel separates the classes' order well in most
+// studies.
+Model first_channel_start(const Data& s, int K, const ClassifyOptions& o, int restarts,
+                          std::mt19937_64& rng) {
   Data one;
   one.n = 1;
   one.voxels = s.voxels;
@@ -132,7 +155,21 @@ Model first_channel_start(const Data& s, int K, const ClassifyOptions& o) {
     m1.cov.push_back({1.0 / (K * K) + o.covariance_floor});
     m1.weight.push_back(1.0 / K);
   }
-  m1 = reference_fit(one, m1, Covariance::Diagonal, o.covariance_floor, 50, 1e-6, nullptr);
+  // Starts drawn one after the other from rng (the same for a seed), fitted side by side.
+  std::vector<Model> starts{m1};
+  for (int r = 0; r < restarts; ++r) {
+    int distinct = 0;
+    starts.push_back(model_from_centres(one, kmeans(one, K, rng, &distinct), o.covariance_floor));
+  }
+  std::vector<double> ll(starts.size(), -std::numeric_limits<double>::infinity());
+  std::vector<Model> fits(starts.size());
+  parallel_for(static_cast<int>(starts.size()), [&](int c) {
+    fits[c] =
+        reference_fit(one, starts[c], Covariance::Diagonal, o.covariance_floor, 50, 1e-6, &ll[c]);
+  });
+  double best_ll = -std::numeric_limits<double>::infinity();
+  for (size_t c = 0; c < fits.size(); ++c)
+    if (fits[c].K == K && ll[c] > best_ll) best_ll = ll[c], m1 = fits[c];
   std::vector<double> post(s.voxels * static_cast<int64_t>(m1.K));
   NeighbourhoodOptions none;
   none.weighting = Weighting::None;
@@ -176,6 +213,17 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
     }
     return model_from_centres(s, c, o.covariance_floor);
   }
+  // The first-channel start: classes that order along the first channel (T1 of a brain,
+  // FLAIR of a glioma study). The likeliest mixture need not be the tissues: on a noisy
+  // multichannel brain it spends a class on the mask's dark edge voxels (partial volume with
+  // the outside), and k-means++ starts run into that; this start keeps the tissue ordering.
+  // It falls back to the restarts when it loses a class.
+  if (o.init == Init::FirstChannel && K > 1) {
+    std::mt19937_64 rng(o.seed);
+    Model m = reference_fit(s, first_channel_start(s, K, o, o.init_restarts, rng), o.covariance,
+                            o.covariance_floor, 30, 1e-5, nullptr);
+    if (m.K == K) return m;
+  }
   // Candidates: k-means++ restarts (seeded one after the other from one generator: cheap,
   // and the same starts for a seed as ever) and (K > 1) the first-channel start, each refined
   // by a short plain EM; the refinements run side by side on the host's cores and the best
@@ -187,27 +235,13 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
   for (int r = 0; r < restarts; ++r) centres[r] = kmeans(s, K, rng, &distinct[r]);
   std::vector<Model> fitted(candidates);
   std::vector<double> ll(candidates, -std::numeric_limits<double>::infinity());
+  std::mt19937_64 rng1d(o.seed);  // unused: the candidate among restarts is quantiles only
   auto run = [&](int c) {
     const Model m = c < restarts ? model_from_centres(s, centres[c], o.covariance_floor)
-                                 : first_channel_start(s, K, o);
+                                 : first_channel_start(s, K, o, 0, rng1d);
     fitted[c] = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll[c]);
   };
-  const int threads =
-      std::max(1, std::min<int>(candidates, int(std::thread::hardware_concurrency())));
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> failed(candidates);
-  std::atomic<int> next{0};
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      for (int c = next++; c < candidates; c = next++) try {
-          run(c);
-        } catch (...) {
-          failed[c] = std::current_exception();
-        }
-    });
-  for (auto& t : pool) t.join();
-  for (const auto& e : failed)
-    if (e) std::rethrow_exception(e);
+  parallel_for(candidates, run);
   Model best;
   double best_ll = -std::numeric_limits<double>::infinity();
   int most_distinct = 0;
@@ -222,7 +256,7 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
   return best;
 }
 
-double subsample_bic(const Data& d, int K, const ClassifyOptions& o) {
+Criteria subsample_criteria(const Data& d, int K, const ClassifyOptions& o) {
   ClassifyOptions oo = o;
   oo.init_restarts = std::min(o.init_restarts, 2);
   const Data s = subsample(d, o.init_subsample, o.seed);
@@ -230,9 +264,25 @@ double subsample_bic(const Data& d, int K, const ClassifyOptions& o) {
   double ll = 0;
   m = reference_fit(s, m, o.covariance, o.covariance_floor, 60, 1e-6, &ll);
   const int n = d.n;
-  const double per_class = n + (o.covariance == Covariance::Full ? n * (n + 1) / 2.0 : n) + 1;
-  const double params = m.K * per_class - 1;
-  return -2.0 * ll + params * std::log(static_cast<double>(s.voxels));
+  const double full = n * (n + 1) / 2.0;
+  const double per_class = n + 1 + (o.covariance == Covariance::Full       ? full
+                                    : o.covariance == Covariance::Diagonal ? n
+                                                                           : 0.0);
+  const double params = m.K * per_class - 1 + (o.covariance == Covariance::Tied ? full : 0.0);
+  Criteria c;
+  c.bic = -2.0 * ll + params * std::log(static_cast<double>(s.voxels));
+  // ICL adds twice the posteriors' entropy: a class that only reshapes a non-Gaussian tissue
+  // overlaps its neighbour, and its voxels' uncertain posteriors cost what its likelihood
+  // gains (Biernacki, Celeux & Govaert 2000).
+  std::vector<double> post(s.voxels * static_cast<int64_t>(m.K));
+  NeighbourhoodOptions none;
+  none.weighting = Weighting::None;
+  reference_estep(s, m, o.covariance, none, false, {}, &post);
+  double entropy = 0;
+  for (double r : post)
+    if (r > 0) entropy -= r * std::log(r);
+  c.icl = c.bic + 2.0 * entropy;
+  return c;
 }
 
 }  // namespace voxfuse::em

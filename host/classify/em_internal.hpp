@@ -83,8 +83,12 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
 /// voxel, the clusters ordered by their first-channel centre like the mixture's classes.
 std::vector<uint8_t> kmeans_labels(const Data& d, int K, uint64_t seed);
 
-/// BIC of a plain mixture with K classes fitted on a subsample (for --classes auto).
-double subsample_bic(const Data& d, int K, const ClassifyOptions& o);
+/// BIC and ICL (BIC + 2 x the posteriors' entropy) of a plain mixture with K classes fitted on
+/// a subsample (for --classes auto, which takes the smallest ICL).
+struct Criteria {
+  double bic = 0, icl = 0;
+};
+Criteria subsample_criteria(const Data& d, int K, const ClassifyOptions& o);
 
 /// A subsample of d (no spatial structure kept): every voxel when d is small enough.
 Data subsample(const Data& d, int64_t count, uint64_t seed);

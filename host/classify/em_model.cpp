@@ -75,6 +75,29 @@ void split_into(Model& m, int big, int target) {
   m.weight[target] = m.weight[big] = 0.5 * m.weight[big];
 }
 
+// Tied: every class takes the pooled within-class covariance sum_k N_k Sigma_k / N (the
+// classes' own covariances before their floor), floored once.
+void pool_covariances(const Stats& s, Model* m, double floor) {
+  const int n = s.n, K = s.K;
+  std::vector<double> pooled(n * n, 0.0);
+  double total = 0;
+  for (int k = 0; k < K; ++k) {
+    if (empty_class(s.r[k], n)) continue;
+    total += s.r[k];
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c)
+        pooled[r * n + c] +=
+            s.rxx[(k * n + r) * n + c] - s.r[k] * m->mean[k][r] * m->mean[k][c];
+  }
+  if (!(total > 0)) return;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      pooled[r * n + c] = pooled[r * n + c] / total + (r == c ? floor : 0.0);
+  for (int r = 0; r < n; ++r) pooled[r * n + r] = std::max(pooled[r * n + r], floor);
+  for (int k = 0; k < K; ++k)
+    if (!empty_class(s.r[k], n)) m->cov[k] = pooled;
+}
+
 }  // namespace
 
 Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
@@ -101,6 +124,7 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
         m.cov[k][r * n + c] = v;
       }
   }
+  if (cov == Covariance::Tied) pool_covariances(s, &m, floor);
   if (empty.empty()) return m;
   // Re-seed each empty class once by splitting the heaviest class; remove it the second time.
   std::vector<int> remove;

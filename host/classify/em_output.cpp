@@ -14,6 +14,15 @@
 
 namespace voxfuse {
 
+const char* covariance_name(Covariance c) {
+  switch (c) {
+    case Covariance::Full: return "full";
+    case Covariance::Tied: return "tied";
+    case Covariance::Diagonal: break;
+  }
+  return "diagonal";
+}
+
 const char* weighting_name(Weighting w) {
   switch (w) {
     case Weighting::None:
@@ -130,7 +139,7 @@ std::string classification_report(const Classification& c) {
   j["converged"] = c.converged;
   j["log_likelihood"] = c.log_likelihood;
   const auto& o = c.options;
-  j["options"] = {{"covariance", o.covariance == Covariance::Full ? "full" : "diagonal"},
+  j["options"] = {{"covariance", covariance_name(o.covariance)},
                   {"weighting", weighting_name(o.neighbourhood.weighting)},
                   {"strength", o.neighbourhood.strength},
                   {"connectivity", o.neighbourhood.connectivity},
@@ -141,10 +150,20 @@ std::string classification_report(const Classification& c) {
                   {"covariance_floor", o.covariance_floor},
                   {"seed", o.seed},
                   {"init_subsample", o.init_subsample},
+                  {"init", o.init == Init::FirstChannel ? "first" : "kmeans"},
                   {"init_restarts", o.init_restarts}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
-  for (const auto& [K, b] : c.bic) j["bic"].push_back({{"classes", K}, {"bic", b}});
+  for (const auto& cc : c.covariance_candidates)
+    j["auto_covariance"].push_back({{"covariance", covariance_name(cc.covariance)},
+                                    {"bic", cc.bic},
+                                    {"icl", cc.icl},
+                                    {"chosen", cc.covariance == o.covariance}});
+  for (size_t i = 0; i < c.bic.size(); ++i)
+    j["auto_classes"].push_back({{"classes", c.bic[i].first},
+                                 {"bic", c.bic[i].second},
+                                 {"icl", c.icl[i].second},
+                                 {"chosen", c.bic[i].first == c.classes}});
   j["seconds"] = c.seconds;
   j["warnings"] = c.warnings;
   // The manifest: exactly this run's files, relative to the folder; readers of the folder

@@ -45,7 +45,7 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw;
+                      weighting = "prior", storage = "f32", means, raw, init = "first";
     ClassifyOptions o;
   };
   auto p = std::make_shared<Opts>();
@@ -54,7 +54,7 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("--mask", p->mask,
                   "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
   cmd->add_option("-o,--out", p->out, "Output folder")->capture_default_str();
-  cmd->add_option("-k,--classes", p->classes, "Number of classes K (1-16), or auto (BIC)")
+  cmd->add_option("-k,--classes", p->classes, "Number of classes K (1-16), or auto (smallest ICL)")
       ->capture_default_str();
   cmd->add_option("--auto-range", o.auto_min, "Smallest K tried by --classes auto")
       ->check(in(limits::kClasses))
@@ -62,7 +62,9 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("--auto-max", o.auto_max, "Largest K tried by --classes auto")
       ->check(in(limits::kClasses))
       ->capture_default_str();
-  cmd->add_option("--covariance", p->covariance, "full or diag")->capture_default_str();
+  cmd->add_option("--covariance", p->covariance,
+                  "full, diag, tied (one full covariance shared by every class) or auto (the "
+                  "smallest ICL of the three)")->capture_default_str();
   cmd->add_option("--weighting", p->weighting, "Neighbourhood term: none, paper, prior, potts")
       ->capture_default_str();
   cmd->add_option("-s,--strength", o.neighbourhood.strength,
@@ -86,8 +88,12 @@ void add_classify(CLI::App& app, Globals& g) {
                   "Voxels the k-means++ starts and start-up EM run on (fewer: faster start)")
       ->check(in(limits::kInitSubsample))
       ->capture_default_str();
+  cmd->add_option("--init", p->init,
+                  "Start: first (a mixture of the first channel alone) or kmeans (k-means++ "
+                  "restarts and the first-channel start, best likelihood)")
+      ->capture_default_str();
   cmd->add_option("--init-restarts", o.init_restarts,
-                  "k-means++ starts tried (plus one first-channel start)")
+                  "k-means++ starts tried by --init kmeans (plus one first-channel start)")
       ->check(in(limits::kInitRestarts))
       ->capture_default_str();
   cmd->add_option("--init-means", p->means,
@@ -114,9 +120,16 @@ void add_classify(CLI::App& app, Globals& g) {
     if (o.auto_min > o.auto_max)
       throw Error("--auto-range: " + std::to_string(o.auto_min) + " is above --auto-max " +
                   std::to_string(o.auto_max));
-    if (p->covariance != "full" && p->covariance != "diag")
-      throw Error("--covariance: \"" + p->covariance + "\" (full or diag)");
-    o.covariance = p->covariance == "full" ? Covariance::Full : Covariance::Diagonal;
+    if (p->covariance != "full" && p->covariance != "diag" && p->covariance != "tied" &&
+        p->covariance != "auto")
+      throw Error("--covariance: \"" + p->covariance + "\" (full, diag, tied or auto)");
+    o.covariance_auto = p->covariance == "auto";
+    o.covariance = p->covariance == "full"   ? Covariance::Full
+                   : p->covariance == "tied" ? Covariance::Tied
+                                             : Covariance::Diagonal;
+    if (p->init != "first" && p->init != "kmeans")
+      throw Error("--init: \"" + p->init + "\" (first or kmeans)");
+    o.init = p->init == "first" ? Init::FirstChannel : Init::KMeans;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

@@ -15,10 +15,16 @@
 
 namespace voxfuse {
 
-enum class Covariance { Full, Diagonal };
+/// Per-class full or diagonal covariances, or one full covariance shared by every class.
+enum class Covariance { Full, Diagonal, Tied };
+const char* covariance_name(Covariance c);
 /// How the neighbourhood weight W_ik enters the E-step (see the README's model section).
 enum class Weighting { None, Paper, Prior, Potts };
 enum class ProbabilityType { F32, U16, U8 };
+/// How EM starts (see em::initialise): from a mixture of the first channel alone, or from
+/// k-means++ restarts (with the first-channel start among them) of which the best
+/// log-likelihood wins.
+enum class Init { FirstChannel, KMeans };
 
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
@@ -33,16 +39,19 @@ struct NeighbourhoodOptions {
 };
 
 struct ClassifyOptions {
-  int classes = 3;  ///< K; 0 = choose by BIC over [auto_min, auto_max]
+  int classes = 3;  ///< K; 0 = choose by ICL over [auto_min, auto_max]
   int auto_min = 2, auto_max = 8;
   Covariance covariance = Covariance::Diagonal;
+  /// Choose the covariance form (diagonal, tied, full) by the smallest ICL at the chosen K.
+  bool covariance_auto = false;
   NeighbourhoodOptions neighbourhood;
   int max_iterations = 100;
   double tolerance = 1e-5;         ///< on the relative change of the log-likelihood
   double covariance_floor = 1e-3;  ///< fraction of each channel's variance added / kept
   uint64_t seed = 1;
   int64_t init_subsample = 60000;  ///< voxels for k-means++ and the start-up EM
-  int init_restarts = 4;
+  int init_restarts = 4;           ///< k-means++ starts (Init::KMeans)
+  Init init = Init::FirstChannel;
   std::vector<std::vector<double>> init_means;  ///< K x n in input units; empty: k-means++
   /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
   /// K values add up to the full scale exactly.
@@ -72,6 +81,12 @@ struct Classification {
   int64_t excluded_nonfinite = 0;  ///< NaN / Inf voxels left out of the mask
   std::vector<std::string> warnings;
   std::vector<std::pair<int, double>> bic;  ///< (K, BIC) when K was chosen automatically
+  std::vector<std::pair<int, double>> icl;  ///< (K, ICL): the smallest picks K
+  struct CovarianceCandidate {
+    Covariance covariance;
+    double bic, icl;
+  };
+  std::vector<CovarianceCandidate> covariance_candidates;  ///< with covariance_auto
   std::map<std::string, double> seconds;    ///< time per stage
   std::string device;
   ClassifyOptions options;
