@@ -341,6 +341,36 @@ TEST(Classify, AutoChoosesTheBlobCount) {
   EXPECT_DOUBLE_EQ(j["auto_classes"][2]["icl"].get<double>(), c.icl[2].second);
 }
 
+// The one-channel start takes the channel whose 1D mixture separates the classes best (the
+// smallest posterior entropy): here channel 2, as channel 1 is noise without classes; a
+// given channel is taken as given. Both are reported.
+TEST(Classify, OneChannelStartTakesTheChannelThatSeparates) {
+  Study st = blobs(2, 5.0, 8);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(50, 20);
+  std::vector<float> flat(st.grid.voxels());
+  for (float& v : flat) v = float(noise(rng));
+  st.channels[0] = Volume::from_float(st.grid, flat);
+  ClassifyOptions o;
+  o.classes = 3;
+  const Classification c = classify(*device(), st, o);
+  ASSERT_EQ(c.init_entropy.size(), 2u);
+  EXPECT_GT(c.init_entropy[0], c.init_entropy[1]);
+  EXPECT_EQ(c.init_channel, 1);
+  const auto j = nlohmann::json::parse(classification_report(c));
+  EXPECT_EQ(j["init_channel"].get<int>(), 2) << "1-based in the report";
+  EXPECT_EQ(j["options"]["init"], "channel");
+  o.init_channel = 0;
+  const Classification forced = classify(*device(), st, o);
+  EXPECT_EQ(forced.init_channel, 0);
+  EXPECT_EQ(forced.init_entropy.size(), 1u);
+  o.init_channel = 2;
+  EXPECT_THROW(classify(*device(), st, o), Error) << "no third channel";
+  o.init_channel = -1;
+  o.init = Init::KMeans;
+  EXPECT_EQ(classify(*device(), st, o).init_channel, -1);
+}
+
 // --covariance auto: diagonal, tied and full are scored at K and the smallest ICL is used
 // and reported.
 TEST(Classify, CovarianceAutoTakesTheSmallestIcl) {

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Makes build/peers-venv, a virtual environment over Debian's /usr/bin/python3 (its numpy,
-# scipy and nibabel) with antspyx from PyPI, for bench/peers/atropos.py. Needs PyPI; when it
+# scipy and nibabel) with antspyx from PyPI, for bench/peers/devset_peers.py --peer atropos. Needs PyPI; when it
 # cannot be reached the peer is skipped with this script's message. Idempotent.
 set -euo pipefail
 cd "$(dirname "$0")/../.."

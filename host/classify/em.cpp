@@ -104,6 +104,9 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     require_memory("classify", M * (4 * K + 1) + N * (4 * K + 5) + quantised + B * 4 * (n + 1),
                    B * (4 * n + 4 + 8 * K) + M * 4, &device);
   }
+  if (o.init_channel >= d.n)
+    throw Error("classify: --init-channel " + std::to_string(o.init_channel + 1) + " of " +
+                std::to_string(d.n) + " channels");
   out.channels = d.n;
   out.masked_voxels = d.voxels;
   out.excluded_nonfinite = d.excluded_nonfinite;
@@ -138,7 +141,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     }
     out.options.covariance = o.covariance;
   }
-  em::Model model = em::initialise(d, K, o, &out.warnings);
+  em::Model model =
+      em::initialise(d, K, o, &out.warnings, &out.init_entropy, &out.init_channel);
   out.seconds["initialise"] = since(t);
 
   // EM: E-step (neighbourhood weights from the previous posteriors), then M-step.

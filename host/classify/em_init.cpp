@@ -1,6 +1,6 @@
-// Starting models for EM: the user's means, or seeded k-means++ with restarts on a subsample,
-// each refined by a short plain EM (double, host) so the best start is chosen by likelihood.
-// Also the BIC used by --classes auto.
+// Starting models for EM, on a subsample: the user's means, a one-channel mixture lifted to
+// every channel, or seeded k-means++ restarts of which the best likelihood wins, each refined
+// by a short plain EM (double, host). Also the BIC and ICL used by --classes auto.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -133,25 +133,25 @@ std::vector<std::vector<double>> kmeans(const Data& s, int K, std::mt19937_64& r
   return c;
 }
 
-// A start from the first channel alone: the likeliest 1D mixture of the first channel (from
-// quantile means and from k-means++ starts, `restarts` of them, drawn from rng), whose
-// posteriors then give the n-dimensional means, covariances and weights. Classes are ordered
-// by the first channel in the end, and one channel separates the classes' order well in most
-// studies.
-Model first_channel_start(const Data& s, int K, const ClassifyOptions& o, int restarts,
-                          std::mt19937_64& rng) {
+// A start from one channel alone: the likeliest 1D mixture of channel c (from quantile means
+// and from k-means++ starts, `restarts` of them, drawn from rng), whose posteriors then give
+// the n-dimensional means, covariances and weights. *entropy: the 1D posteriors' mean
+// entropy per voxel over log K (0: every voxel certain, 1: no separation at all).
+Model one_channel_start(const Data& s, int K, const ClassifyOptions& o, int c, int restarts,
+                        std::mt19937_64& rng, double* entropy) {
+  // The 1D fits run on every stride-th voxel (at least 15,000): plenty for one channel.
+  const int64_t stride = std::max<int64_t>(1, s.voxels / 15000);
   Data one;
   one.n = 1;
-  one.voxels = s.voxels;
-  one.x.resize(s.voxels);
-  for (int64_t v = 0; v < s.voxels; ++v) one.x[v] = s.x[v * s.n];
+  for (int64_t v = 0; v < s.voxels; v += stride) one.x.push_back(s.x[v * s.n + c]);
+  one.voxels = static_cast<int64_t>(one.x.size());
   std::vector<float> sorted = one.x;
   std::sort(sorted.begin(), sorted.end());
   Model m1;
   m1.n = 1;
   m1.K = K;
   for (int k = 0; k < K; ++k) {
-    m1.mean.push_back({sorted[static_cast<size_t>((k + 0.5) / K * (s.voxels - 1))]});
+    m1.mean.push_back({sorted[static_cast<size_t>((k + 0.5) / K * (one.voxels - 1))]});
     m1.cov.push_back({1.0 / (K * K) + o.covariance_floor});
     m1.weight.push_back(1.0 / K);
   }
@@ -170,10 +170,22 @@ Model first_channel_start(const Data& s, int K, const ClassifyOptions& o, int re
   double best_ll = -std::numeric_limits<double>::infinity();
   for (size_t c = 0; c < fits.size(); ++c)
     if (fits[c].K == K && ll[c] > best_ll) best_ll = ll[c], m1 = fits[c];
+  // Posteriors of the whole subsample's channel c.
+  Data all;
+  all.n = 1;
+  all.voxels = s.voxels;
+  all.x.resize(s.voxels);
+  for (int64_t v = 0; v < s.voxels; ++v) all.x[v] = s.x[v * s.n + c];
   std::vector<double> post(s.voxels * static_cast<int64_t>(m1.K));
   NeighbourhoodOptions none;
   none.weighting = Weighting::None;
-  reference_estep(one, m1, Covariance::Diagonal, none, false, {}, &post);
+  reference_estep(all, m1, Covariance::Diagonal, none, false, {}, &post);
+  if (entropy) {
+    double h = 0;
+    for (double r : post)
+      if (r > 0) h -= r * std::log(r);
+    *entropy = m1.K > 1 ? h / (s.voxels * std::log(double(m1.K))) : 0.0;
+  }
   Model start;
   start.n = s.n;
   start.K = m1.K;
@@ -201,7 +213,9 @@ std::vector<uint8_t> kmeans_labels(const Data& d, int K, uint64_t seed) {
 }
 
 Model initialise(const Data& d, int K, const ClassifyOptions& o,
-                 std::vector<std::string>* warnings) {
+                 std::vector<std::string>* warnings, std::vector<double>* choice,
+                 int* chosen_channel) {
+  if (chosen_channel) *chosen_channel = -1;
   const Data s = subsample(d, o.init_subsample, o.seed);
   if (!o.init_means.empty()) {
     // The user's means, normalised like the data; covariances from a nearest-mean split.
@@ -213,16 +227,33 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
     }
     return model_from_centres(s, c, o.covariance_floor);
   }
-  // The first-channel start: classes that order along the first channel (T1 of a brain,
-  // FLAIR of a glioma study). The likeliest mixture need not be the tissues: on a noisy
+  // The one-channel start: classes that separate along one channel (T1 of a brain, a
+  // contrast phase of a CT). The likeliest mixture need not be the tissues: on a noisy
   // multichannel brain it spends a class on the mask's dark edge voxels (partial volume with
-  // the outside), and k-means++ starts run into that; this start keeps the tissue ordering.
+  // the outside), and k-means++ starts run into that; this start keeps the tissues apart.
   // It falls back to the restarts when it loses a class.
-  if (o.init == Init::FirstChannel && K > 1) {
-    std::mt19937_64 rng(o.seed);
-    Model m = reference_fit(s, first_channel_start(s, K, o, o.init_restarts, rng), o.covariance,
-                            o.covariance_floor, 30, 1e-5, nullptr);
-    if (m.K == K) return m;
+  if (o.init == Init::Channel && K > 1) {
+    if (o.init_channel >= d.n)
+      throw Error("classify: --init-channel " + std::to_string(o.init_channel + 1) + " of " +
+                  std::to_string(d.n) + " channels");
+    // The channel whose 1D mixture separates the K classes best (the smallest posterior
+    // entropy), unless one is given.
+    Model start;
+    int chosen = 0;
+    double best_h = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < d.n; ++c) {
+      if (o.init_channel >= 0 && c != o.init_channel) continue;
+      std::mt19937_64 rng(o.seed);
+      double h = 0;
+      Model m = one_channel_start(s, K, o, c, o.init_restarts, rng, &h);
+      if (choice) choice->push_back(h);
+      if (h < best_h) best_h = h, start = std::move(m), chosen = c;
+    }
+    Model m = reference_fit(s, start, o.covariance, o.covariance_floor, 30, 1e-5, nullptr);
+    if (m.K == K) {
+      if (chosen_channel) *chosen_channel = chosen;
+      return m;
+    }
   }
   // Candidates: k-means++ restarts (seeded one after the other from one generator: cheap,
   // and the same starts for a seed as ever) and (K > 1) the first-channel start, each refined
@@ -238,7 +269,7 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
   std::mt19937_64 rng1d(o.seed);  // unused: the candidate among restarts is quantiles only
   auto run = [&](int c) {
     const Model m = c < restarts ? model_from_centres(s, centres[c], o.covariance_floor)
-                                 : first_channel_start(s, K, o, 0, rng1d);
+                                 : one_channel_start(s, K, o, 0, 0, rng1d, nullptr);
     fitted[c] = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll[c]);
   };
   parallel_for(candidates, run);

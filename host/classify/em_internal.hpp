@@ -75,8 +75,11 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
 
 /// Starting model: given means, else seeded k-means++ with restarts on a subsample, each
 /// refined by a short plain EM on that subsample; the best log-likelihood wins.
+/// choice (may be null): the one-channel start's entropy per channel tried; chosen_channel:
+/// the channel it started from (-1: none, k-means++ or given means).
 Model initialise(const Data& d, int K, const ClassifyOptions& o,
-                 std::vector<std::string>* warnings);
+                 std::vector<std::string>* warnings, std::vector<double>* choice = nullptr,
+                 int* chosen_channel = nullptr);
 
 /// The initialisation's k-means (k-means++ seeding, then up to 50 Lloyd iterations) run on
 /// every voxel of d, as a baseline classifier (bench_classify stability): a label 1..K per

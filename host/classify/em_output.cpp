@@ -150,10 +150,12 @@ std::string classification_report(const Classification& c) {
                   {"covariance_floor", o.covariance_floor},
                   {"seed", o.seed},
                   {"init_subsample", o.init_subsample},
-                  {"init", o.init == Init::FirstChannel ? "first" : "kmeans"},
+                  {"init", o.init == Init::Channel ? "channel" : "kmeans"},
                   {"init_restarts", o.init_restarts}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
+  j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
+  if (!c.init_entropy.empty()) j["init_entropy"] = c.init_entropy;
   for (const auto& cc : c.covariance_candidates)
     j["auto_covariance"].push_back({{"covariance", covariance_name(cc.covariance)},
                                     {"bic", cc.bic},

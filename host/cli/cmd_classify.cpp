@@ -45,7 +45,8 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "first";
+                      weighting = "prior", storage = "f32", means, raw, init = "channel";
+    int init_channel = 0;
     ClassifyOptions o;
   };
   auto p = std::make_shared<Opts>();
@@ -83,14 +84,18 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")
       ->check(in(limits::kTolerance))
       ->capture_default_str();
-  cmd->add_option("--seed", o.seed, "Seed of the k-means++ initialisation")->capture_default_str();
+  cmd->add_option("--seed", o.seed, "Seed of the subsample and the k-means++ starts")->capture_default_str();
   cmd->add_option("--init-subsample", o.init_subsample,
                   "Voxels the k-means++ starts and start-up EM run on (fewer: faster start)")
       ->check(in(limits::kInitSubsample))
       ->capture_default_str();
   cmd->add_option("--init", p->init,
-                  "Start: first (a mixture of the first channel alone) or kmeans (k-means++ "
-                  "restarts and the first-channel start, best likelihood)")
+                  "Start: channel (a mixture of the one channel that separates the classes best) "
+                  "or kmeans (k-means++ restarts and the first-channel start, best likelihood)")
+      ->capture_default_str();
+  cmd->add_option("--init-channel", p->init_channel,
+                  "The channel (1-based) --init channel starts from; 0: the best")
+      ->check(in(limits::kInitChannel))
       ->capture_default_str();
   cmd->add_option("--init-restarts", o.init_restarts,
                   "k-means++ starts tried by --init kmeans (plus one first-channel start)")
@@ -127,9 +132,10 @@ void add_classify(CLI::App& app, Globals& g) {
     o.covariance = p->covariance == "full"   ? Covariance::Full
                    : p->covariance == "tied" ? Covariance::Tied
                                              : Covariance::Diagonal;
-    if (p->init != "first" && p->init != "kmeans")
-      throw Error("--init: \"" + p->init + "\" (first or kmeans)");
-    o.init = p->init == "first" ? Init::FirstChannel : Init::KMeans;
+    if (p->init != "channel" && p->init != "kmeans")
+      throw Error("--init: \"" + p->init + "\" (channel or kmeans)");
+    o.init = p->init == "channel" ? Init::Channel : Init::KMeans;
+    o.init_channel = p->init_channel - 1;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

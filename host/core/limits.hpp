@@ -43,6 +43,7 @@ constexpr Range kMaxIterations{1, 100000, false, false, "", true};
 constexpr Range kTolerance{0, 1};
 constexpr Range kInitSubsample{100, 1e9, false, false, "voxels", true};
 constexpr Range kInitRestarts{1, 100, false, false, "", true};
+constexpr Range kInitChannel{0, 8, false, false, "", true};  ///< 1-based; 0: the best
 
 // --- surfaces ---
 constexpr Range kSurfaceIso{0, 1, true, true};  ///< of a probability

@@ -21,10 +21,10 @@ const char* covariance_name(Covariance c);
 /// How the neighbourhood weight W_ik enters the E-step (see the README's model section).
 enum class Weighting { None, Paper, Prior, Potts };
 enum class ProbabilityType { F32, U16, U8 };
-/// How EM starts (see em::initialise): from a mixture of the first channel alone, or from
-/// k-means++ restarts (with the first-channel start among them) of which the best
-/// log-likelihood wins.
-enum class Init { FirstChannel, KMeans };
+/// How EM starts (see em::initialise): from a mixture of one channel alone (the one that
+/// separates the classes best, or ClassifyOptions::init_channel), or from k-means++ restarts
+/// (with the first-channel start among them) of which the best log-likelihood wins.
+enum class Init { Channel, KMeans };
 
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
@@ -51,7 +51,8 @@ struct ClassifyOptions {
   uint64_t seed = 1;
   int64_t init_subsample = 60000;  ///< voxels for k-means++ and the start-up EM
   int init_restarts = 4;           ///< k-means++ starts (Init::KMeans)
-  Init init = Init::FirstChannel;
+  Init init = Init::Channel;
+  int init_channel = -1;  ///< Init::Channel: 0-based channel to start from; -1: the best
   std::vector<std::vector<double>> init_means;  ///< K x n in input units; empty: k-means++
   /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
   /// K values add up to the full scale exactly.
@@ -87,6 +88,8 @@ struct Classification {
     double bic, icl;
   };
   std::vector<CovarianceCandidate> covariance_candidates;  ///< with covariance_auto
+  std::vector<double> init_entropy;  ///< Init::Channel: 1D posterior entropy per channel tried
+  int init_channel = -1;             ///< the channel the start came from (-1: none)
   std::map<std::string, double> seconds;    ///< time per stage
   std::string device;
   ClassifyOptions options;
