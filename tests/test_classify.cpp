@@ -341,10 +341,11 @@ TEST(Classify, AutoChoosesTheBlobCount) {
   EXPECT_DOUBLE_EQ(j["auto_classes"][2]["icl"].get<double>(), c.icl[2].second);
 }
 
-// The one-channel start takes the channel whose 1D mixture separates the classes best (the
-// smallest posterior entropy): here channel 2, as channel 1 is noise without classes; a
-// given channel is taken as given. Both are reported.
-TEST(Classify, OneChannelStartTakesTheChannelThatSeparates) {
+// The starts: by default (Init::Best) the k-means++ start and one start per channel, in
+// order of decreasing 1D entropy, each run through the full EM; the highest final
+// log-likelihood is chosen and reported. Init::Channel takes only the channel whose 1D
+// mixture separates the classes best: here channel 2, as channel 1 is noise without classes.
+TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   Study st = blobs(2, 5.0, 8);
   std::mt19937_64 rng(3);
   std::normal_distribution<double> noise(50, 20);
@@ -354,21 +355,42 @@ TEST(Classify, OneChannelStartTakesTheChannelThatSeparates) {
   ClassifyOptions o;
   o.classes = 3;
   const Classification c = classify(*device(), st, o);
-  ASSERT_EQ(c.init_entropy.size(), 2u);
-  EXPECT_GT(c.init_entropy[0], c.init_entropy[1]);
-  EXPECT_EQ(c.init_channel, 1);
+  ASSERT_EQ(c.starts.size(), 3u);
+  EXPECT_EQ(c.starts[0].name, "k-means++");
+  EXPECT_EQ(c.starts[1].channel, 0);
+  EXPECT_EQ(c.starts[2].channel, 1);
+  EXPECT_GT(c.starts[1].entropy, c.starts[2].entropy) << "the separating channel last";
+  int chosen = -1;
+  for (size_t i = 0; i < c.starts.size(); ++i)
+    if (c.starts[i].chosen) {
+      EXPECT_EQ(chosen, -1) << "one start chosen";
+      chosen = int(i);
+    }
+  ASSERT_GE(chosen, 0);
+  for (const auto& s : c.starts)
+    EXPECT_LE(s.log_likelihood, c.starts[chosen].log_likelihood);
+  // The chosen fit is then refined to the tolerance from its model (a plain E-step first).
+  EXPECT_NEAR(c.log_likelihood.back(), c.starts[chosen].log_likelihood,
+              1e-3 * std::fabs(c.starts[chosen].log_likelihood))
+      << "the outputs are the chosen fit's";
   const auto j = nlohmann::json::parse(classification_report(c));
-  EXPECT_EQ(j["init_channel"].get<int>(), 2) << "1-based in the report";
-  EXPECT_EQ(j["options"]["init"], "channel");
+  ASSERT_EQ(j["starts"].size(), 3u);
+  EXPECT_EQ(j["starts"][2]["channel"].get<int>(), 2) << "1-based in the report";
+  EXPECT_EQ(j["options"]["init"], "best");
+
+  o.init = Init::Channel;
+  const Classification one = classify(*device(), st, o);
+  ASSERT_EQ(one.starts.size(), 1u);
+  EXPECT_EQ(one.init_channel, 1);
   o.init_channel = 0;
-  const Classification forced = classify(*device(), st, o);
-  EXPECT_EQ(forced.init_channel, 0);
-  EXPECT_EQ(forced.init_entropy.size(), 1u);
+  EXPECT_EQ(classify(*device(), st, o).init_channel, 0) << "a given channel is taken";
   o.init_channel = 2;
   EXPECT_THROW(classify(*device(), st, o), Error) << "no third channel";
   o.init_channel = -1;
   o.init = Init::KMeans;
-  EXPECT_EQ(classify(*device(), st, o).init_channel, -1);
+  const Classification km = classify(*device(), st, o);
+  ASSERT_EQ(km.starts.size(), 1u);
+  EXPECT_EQ(km.init_channel, -1);
 }
 
 // --covariance auto: diagonal, tied and full are scored at K and the smallest ICL is used
@@ -553,7 +575,7 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
     EXPECT_EQ(j["options"]["init"], "kmeans");
     EXPECT_EQ(j["options"]["covariance"], "tied");
   }
-  for (const char* bad : {"--init-subsample 10", "--init-restarts 0", "--init best",
+  for (const char* bad : {"--init-subsample 10", "--init-restarts 0", "--init likeliest",
                           "--covariance spherical"})
     EXPECT_NE(std::system(
                   (cli + " classify -q " + inputs + " " + bad + " -o " + dir + "/bad 2> /dev/null")

@@ -80,7 +80,7 @@ def main():
         import sklearn
         ants = None
         peer = "scikit-learn %s GaussianMixture (full)" % sklearn.__version__
-    name = args.peer
+    tag = args.peer
     rows = []
     data = common.DATA
     if "sri24" in args.only:
@@ -93,7 +93,7 @@ def main():
                 folder = os.path.join(args.work, "sri24_n%g_b%g_s1" % (noise, bias))
                 paths = [os.path.join(folder, c + ".nii.gz") for c in common.SRI24_CHANNELS]
                 if not os.path.exists(paths[-1]):
-                    log("%s: %s missing (run bench/devset.py first)" % (name, folder))
+                    log("%s: %s missing (run bench/devset.py first)" % (tag, folder))
                     continue
             channels, truth, mask = common.load_study(paths, truth_path)
             for mrf in ([None] if ants is None else [0.1] if args.quick else [0.0, 0.1]):
@@ -107,7 +107,7 @@ def main():
                        "channels": "T1+PD+T2", "dice": [round(x, 4) for x in d],
                        "mean_dice": round(float(np.mean(d)), 4), "seconds": round(secs, 1),
                        "threads": args.threads}
-                log(name + ":", json.dumps(row))
+                log(tag + ":", json.dumps(row))
                 rows.append(row)
     patients = []
     if "ms" in args.only:
@@ -143,7 +143,7 @@ def main():
                    "recall": round(float(tp / max(truth.sum(), 1)), 4),
                    "precision": round(float(tp / max(pred.sum(), 1)), 4),
                    "seconds": round(secs, 1), "threads": args.threads}
-            log(name + ":", json.dumps(row))
+            log(tag + ":", json.dumps(row))
             rows.append(row)
     print(json.dumps({"peer": peer, "rows": rows}, indent=1))
 

@@ -73,6 +73,56 @@ std::vector<GaussianClass> to_input_units(const em::Model& m, const em::Data& d)
   return out;
 }
 
+// Relative log-likelihood change at which the fits from several starts stop and are compared.
+constexpr double kRaceTolerance = 1e-4;
+
+struct Fit {
+  em::Model model;
+  std::vector<double> log_likelihood;
+  int iterations = 0;
+  bool converged = false, whole = false;
+  std::vector<std::string> warnings;
+};
+
+// EM from `start`: E-step (neighbourhood weights from the previous posteriors), then M-step,
+// until the relative change of the log-likelihood is below the tolerance. *em_device holds
+// the posteriors afterwards (made anew when its class count differs) and *model the model
+// they came from.
+Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
+           double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model) {
+  Fit f;
+  *model = start;
+  if (!*em_device || (*em_device)->classes() != model->K)
+    *em_device =
+        std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
+  std::vector<int> reseeded;
+  bool first = true;
+  for (int it = 1; it <= o.max_iterations; ++it) {
+    const double ll = (*em_device)->estep(*model, !first);
+    if (!std::isfinite(ll))
+      throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));
+    f.log_likelihood.push_back(ll);
+    f.iterations = it;
+    if (o.on_iteration) o.on_iteration(it, ll);
+    const size_t L = f.log_likelihood.size();
+    // Converged only once the neighbourhood term is in play (the first E-step has none).
+    if (L >= 3 && std::fabs(ll - f.log_likelihood[L - 2]) <= tolerance * std::fabs(ll)) {
+      f.converged = true;
+      break;
+    }
+    if (it == o.max_iterations) break;
+    *model = em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
+                       &reseeded, &f.warnings);
+    first = false;
+    if (model->K != (*em_device)->classes()) {
+      *em_device =
+          std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
+      first = true;
+    }
+  }
+  return f;
+}
+
 }  // namespace
 
 Classification classify(Device& device, const Study& study, const ClassifyOptions& options) {
@@ -119,7 +169,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
                 weighting_name(o.neighbourhood.weighting) + " (" + (prior ? "0 to 1" : ">= 0") +
                 ")");
 
-  // Initialise: K (given or by BIC), then the starting model.
+  // Initialise: K (given or by ICL), then the starting models.
   auto t = Clock::now();
   const int K = choose_classes(d, o, &out);
   if (K < 1 || K > VF_EM_MAX_CLASSES)
@@ -141,38 +191,42 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     }
     out.options.covariance = o.covariance;
   }
-  em::Model model =
-      em::initialise(d, K, o, &out.warnings, &out.init_entropy, &out.init_channel);
+  const std::vector<em::Start> starts = em::starts(d, K, o, &out.warnings);
   out.seconds["initialise"] = since(t);
 
-  // EM: E-step (neighbourhood weights from the previous posteriors), then M-step.
+  // EM from each start, to a looser tolerance when there are several; the highest final
+  // (penalised) log-likelihood wins, and its model is then refined to the tolerance. The fit
+  // of a start that lost a class competes only if every start did.
   t = Clock::now();
-  auto em_device =
-      std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
-  std::vector<int> reseeded;
-  bool first = true;
-  for (int it = 1; it <= o.max_iterations; ++it) {
-    const double ll = em_device->estep(model, !first);
-    if (!std::isfinite(ll))
-      throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));
-    out.log_likelihood.push_back(ll);
-    out.iterations = it;
-    if (o.on_iteration) o.on_iteration(it, ll);
-    const size_t L = out.log_likelihood.size();
-    // Converged only once the neighbourhood term is in play (the first E-step has none).
-    if (L >= 3 && std::fabs(ll - out.log_likelihood[L - 2]) <= o.tolerance * std::fabs(ll)) {
-      out.converged = true;
-      break;
-    }
-    if (it == o.max_iterations) break;
-    model = em::mstep(em_device->statistics(), model, o.covariance, o.covariance_floor, &reseeded,
-                      &out.warnings);
-    first = false;
-    if (model.K != em_device->classes()) {
-      em_device = std::make_unique<em::DeviceEm>(device, d, model.K, o.covariance, o.neighbourhood);
-      first = true;
+  std::unique_ptr<em::DeviceEm> em_device;
+  em::Model model;
+  size_t best = 0;
+  Fit won;
+  const double race = starts.size() > 1 ? std::max(o.tolerance, kRaceTolerance) : o.tolerance;
+  for (size_t i = 0; i < starts.size(); ++i) {
+    Fit f = run_em(device, d, starts[i].model, o, race, &em_device, &model);
+    const bool whole = model.K == K;
+    Classification::StartFit sf{starts[i].name, starts[i].channel, starts[i].entropy,
+                                f.log_likelihood.back(), f.iterations, false};
+    out.starts.push_back(sf);
+    if (i == 0 || (whole && (!won.whole || f.log_likelihood.back() > won.log_likelihood.back()))) {
+      best = i;
+      won = std::move(f);
+      won.whole = whole;
+      won.model = model;
     }
   }
+  if (starts.size() > 1) {
+    const int raced = won.iterations;
+    won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model);
+    won.iterations += raced;
+  }
+  out.starts[best].chosen = true;
+  out.init_channel = starts[best].channel;
+  out.log_likelihood = won.log_likelihood;
+  out.iterations = won.iterations;
+  out.converged = won.converged;
+  for (auto& w : won.warnings) out.warnings.push_back(w);
   out.seconds["em"] = since(t);
 
   // Results: posteriors and labels, classes ordered by the mean of the first channel.

@@ -133,49 +133,147 @@ std::vector<std::vector<double>> kmeans(const Data& s, int K, std::mt19937_64& r
   return c;
 }
 
+// One channel's values as a histogram: bin centres x, counts w (bins of `width`).
+struct Histogram {
+  std::vector<double> x, w;
+  double width = 1;
+};
+
+Histogram histogram(const std::vector<float>& v, int bins) {
+  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+  Histogram h;
+  h.width = std::max((double(*hi) - *lo) / bins, 1e-12);
+  h.x.resize(bins);
+  h.w.assign(bins, 0.0);
+  for (int b = 0; b < bins; ++b) h.x[b] = *lo + (b + 0.5) * h.width;
+  for (float x : v) h.w[std::min(bins - 1, int((x - *lo) / h.width))] += 1;
+  return h;
+}
+
+// A 1D mixture fitted by EM on a histogram (each bin's count weighs its centre; the bins'
+// own spread, width^2 / 12, is added to every variance). Returns the log-likelihood, or -inf
+// when a class empties.
+double fit_histogram(const Histogram& h, Model* m, double floor, int iterations) {
+  const int K = m->K, B = static_cast<int>(h.x.size());
+  std::vector<double> r(static_cast<size_t>(B) * K);
+  double prev = -std::numeric_limits<double>::infinity(), ll = prev;
+  for (int it = 0; it < iterations; ++it) {
+    ll = 0;
+    for (int b = 0; b < B; ++b) {
+      if (h.w[b] == 0) continue;
+      double mx = -std::numeric_limits<double>::infinity();
+      for (int k = 0; k < K; ++k) {
+        const double v = m->cov[k][0], d = h.x[b] - m->mean[k][0];
+        r[b * K + k] = std::log(m->weight[k]) - 0.5 * std::log(2 * M_PI * v) - 0.5 * d * d / v;
+        mx = std::max(mx, r[b * K + k]);
+      }
+      double sum = 0;
+      for (int k = 0; k < K; ++k) sum += r[b * K + k] = std::exp(r[b * K + k] - mx);
+      for (int k = 0; k < K; ++k) r[b * K + k] /= sum;
+      ll += h.w[b] * (mx + std::log(sum));
+    }
+    if (std::fabs(ll - prev) <= 1e-7 * std::fabs(ll)) break;
+    prev = ll;
+    double total = 0;
+    for (double w : h.w) total += w;
+    for (int k = 0; k < K; ++k) {
+      double n = 0, sx = 0, sxx = 0;
+      for (int b = 0; b < B; ++b) {
+        const double q = h.w[b] * r[b * K + k];
+        n += q, sx += q * h.x[b], sxx += q * h.x[b] * h.x[b];
+      }
+      if (!(n >= 2)) return -std::numeric_limits<double>::infinity();
+      m->weight[k] = n / total;
+      m->mean[k][0] = sx / n;
+      m->cov[k][0] = std::max(sxx / n - m->mean[k][0] * m->mean[k][0], 0.0) +
+                     h.width * h.width / 12 + floor;
+    }
+  }
+  return ll;
+}
+
+// k-means++ on a histogram (D^2 sampling weighted by the counts, then Lloyd iterations): a
+// 1D model with the clusters' weights, means and variances.
+Model kmeans_histogram(const Histogram& h, int K, std::mt19937_64& rng, double floor) {
+  const int B = static_cast<int>(h.x.size());
+  std::vector<double> c, d2(B);
+  auto pick = [&](const std::vector<double>& p) {
+    double total = 0;
+    for (double q : p) total += q;
+    double u = std::uniform_real_distribution<double>(0, total)(rng);
+    int b = 0;
+    for (; b < B - 1 && u > p[b]; ++b) u -= p[b];
+    return h.x[b];
+  };
+  c.push_back(pick(h.w));
+  for (int k = 1; k < K; ++k) {
+    for (int b = 0; b < B; ++b) {
+      double m = std::numeric_limits<double>::infinity();
+      for (double cc : c) m = std::min(m, (h.x[b] - cc) * (h.x[b] - cc));
+      d2[b] = h.w[b] * m;
+    }
+    c.push_back(pick(d2));
+  }
+  std::vector<int> lab(B, 0);
+  for (int it = 0; it < 50; ++it) {
+    for (int b = 0; b < B; ++b)
+      for (int k = 1; k < K; ++k)
+        if (std::fabs(h.x[b] - c[k]) < std::fabs(h.x[b] - c[lab[b]])) lab[b] = k;
+    std::vector<double> n(K, 0), s(K, 0);
+    for (int b = 0; b < B; ++b) n[lab[b]] += h.w[b], s[lab[b]] += h.w[b] * h.x[b];
+    for (int k = 0; k < K; ++k)
+      if (n[k] > 0) c[k] = s[k] / n[k];
+  }
+  Model m;
+  m.n = 1;
+  m.K = K;
+  std::vector<double> n(K, 0), s(K, 0), ss(K, 0);
+  for (int b = 0; b < B; ++b)
+    n[lab[b]] += h.w[b], s[lab[b]] += h.w[b] * h.x[b], ss[lab[b]] += h.w[b] * h.x[b] * h.x[b];
+  double total = 0;
+  for (double q : n) total += q;
+  for (int k = 0; k < K; ++k) {
+    const double mean = n[k] > 0 ? s[k] / n[k] : c[k];
+    const double var = n[k] > 1 ? ss[k] / n[k] - mean * mean : 0.0;
+    m.mean.push_back({mean});
+    m.cov.push_back({std::max(var, 0.0) + h.width * h.width / 12 + floor});
+    m.weight.push_back(std::max(n[k], 1.0) / std::max(total, 1.0));
+  }
+  return m;
+}
+
 // A start from one channel alone: the likeliest 1D mixture of channel c (from quantile means
-// and from k-means++ starts, `restarts` of them, drawn from rng), whose posteriors then give
-// the n-dimensional means, covariances and weights. *entropy: the 1D posteriors' mean
-// entropy per voxel over log K (0: every voxel certain, 1: no separation at all).
+// and from k-means++ starts, `restarts` of them, drawn from rng; fitted on the channel's
+// histogram), whose posteriors then give the n-dimensional means, covariances and weights.
+// *entropy: the 1D posteriors' mean entropy per voxel over log K (0: every voxel certain,
+// 1: no separation at all).
 Model one_channel_start(const Data& s, int K, const ClassifyOptions& o, int c, int restarts,
                         std::mt19937_64& rng, double* entropy) {
-  // The 1D fits run on every stride-th voxel (at least 15,000): plenty for one channel.
-  const int64_t stride = std::max<int64_t>(1, s.voxels / 15000);
-  Data one;
-  one.n = 1;
-  for (int64_t v = 0; v < s.voxels; v += stride) one.x.push_back(s.x[v * s.n + c]);
-  one.voxels = static_cast<int64_t>(one.x.size());
-  std::vector<float> sorted = one.x;
+  std::vector<float> values(s.voxels);
+  for (int64_t v = 0; v < s.voxels; ++v) values[v] = s.x[v * s.n + c];
+  const Histogram h = histogram(values, 1024);
+  std::vector<float> sorted = values;
   std::sort(sorted.begin(), sorted.end());
   Model m1;
   m1.n = 1;
   m1.K = K;
   for (int k = 0; k < K; ++k) {
-    m1.mean.push_back({sorted[static_cast<size_t>((k + 0.5) / K * (one.voxels - 1))]});
+    m1.mean.push_back({sorted[static_cast<size_t>((k + 0.5) / K * (s.voxels - 1))]});
     m1.cov.push_back({1.0 / (K * K) + o.covariance_floor});
     m1.weight.push_back(1.0 / K);
   }
-  // Starts drawn one after the other from rng (the same for a seed), fitted side by side.
   std::vector<Model> starts{m1};
-  for (int r = 0; r < restarts; ++r) {
-    int distinct = 0;
-    starts.push_back(model_from_centres(one, kmeans(one, K, rng, &distinct), o.covariance_floor));
-  }
-  std::vector<double> ll(starts.size(), -std::numeric_limits<double>::infinity());
-  std::vector<Model> fits(starts.size());
-  parallel_for(static_cast<int>(starts.size()), [&](int c) {
-    fits[c] =
-        reference_fit(one, starts[c], Covariance::Diagonal, o.covariance_floor, 50, 1e-6, &ll[c]);
-  });
+  for (int r = 0; r < restarts; ++r) starts.push_back(kmeans_histogram(h, K, rng, o.covariance_floor));
   double best_ll = -std::numeric_limits<double>::infinity();
-  for (size_t c = 0; c < fits.size(); ++c)
-    if (fits[c].K == K && ll[c] > best_ll) best_ll = ll[c], m1 = fits[c];
+  for (Model& m : starts) {
+    const double ll = fit_histogram(h, &m, o.covariance_floor, 200);
+    if (ll > best_ll) best_ll = ll, m1 = m;
+  }
   // Posteriors of the whole subsample's channel c.
   Data all;
   all.n = 1;
   all.voxels = s.voxels;
-  all.x.resize(s.voxels);
-  for (int64_t v = 0; v < s.voxels; ++v) all.x[v] = s.x[v * s.n + c];
+  all.x = std::move(values);
   std::vector<double> post(s.voxels * static_cast<int64_t>(m1.K));
   NeighbourhoodOptions none;
   none.weighting = Weighting::None;
@@ -212,53 +310,25 @@ std::vector<uint8_t> kmeans_labels(const Data& d, int K, uint64_t seed) {
   return labels;
 }
 
-Model initialise(const Data& d, int K, const ClassifyOptions& o,
-                 std::vector<std::string>* warnings, std::vector<double>* choice,
-                 int* chosen_channel) {
-  if (chosen_channel) *chosen_channel = -1;
-  const Data s = subsample(d, o.init_subsample, o.seed);
-  if (!o.init_means.empty()) {
-    // The user's means, normalised like the data; covariances from a nearest-mean split.
-    std::vector<std::vector<double>> c;
-    for (const auto& m : o.init_means) {
-      std::vector<double> z(d.n);
-      for (int a = 0; a < d.n; ++a) z[a] = (m[a] - d.centre[a]) / d.scale[a];
-      c.push_back(z);
-    }
-    return model_from_centres(s, c, o.covariance_floor);
+namespace {
+
+// The user's means, normalised like the data; covariances from a nearest-mean split.
+Model means_start(const Data& s, const ClassifyOptions& o, const Data& d) {
+  std::vector<std::vector<double>> c;
+  for (const auto& m : o.init_means) {
+    std::vector<double> z(d.n);
+    for (int a = 0; a < d.n; ++a) z[a] = (m[a] - d.centre[a]) / d.scale[a];
+    c.push_back(z);
   }
-  // The one-channel start: classes that separate along one channel (T1 of a brain, a
-  // contrast phase of a CT). The likeliest mixture need not be the tissues: on a noisy
-  // multichannel brain it spends a class on the mask's dark edge voxels (partial volume with
-  // the outside), and k-means++ starts run into that; this start keeps the tissues apart.
-  // It falls back to the restarts when it loses a class.
-  if (o.init == Init::Channel && K > 1) {
-    if (o.init_channel >= d.n)
-      throw Error("classify: --init-channel " + std::to_string(o.init_channel + 1) + " of " +
-                  std::to_string(d.n) + " channels");
-    // The channel whose 1D mixture separates the K classes best (the smallest posterior
-    // entropy), unless one is given.
-    Model start;
-    int chosen = 0;
-    double best_h = std::numeric_limits<double>::infinity();
-    for (int c = 0; c < d.n; ++c) {
-      if (o.init_channel >= 0 && c != o.init_channel) continue;
-      std::mt19937_64 rng(o.seed);
-      double h = 0;
-      Model m = one_channel_start(s, K, o, c, o.init_restarts, rng, &h);
-      if (choice) choice->push_back(h);
-      if (h < best_h) best_h = h, start = std::move(m), chosen = c;
-    }
-    Model m = reference_fit(s, start, o.covariance, o.covariance_floor, 30, 1e-5, nullptr);
-    if (m.K == K) {
-      if (chosen_channel) *chosen_channel = chosen;
-      return m;
-    }
-  }
-  // Candidates: k-means++ restarts (seeded one after the other from one generator: cheap,
-  // and the same starts for a seed as ever) and (K > 1) the first-channel start, each refined
-  // by a short plain EM; the refinements run side by side on the host's cores and the best
-  // log-likelihood wins (the first of equals, as in order).
+  return model_from_centres(s, c, o.covariance_floor);
+}
+
+// k-means++ restarts (seeded one after the other from one generator: cheap, and the same
+// starts for a seed as ever) and (K > 1) the first-channel quantile start, each refined by a
+// short plain EM side by side on the host's cores; the best log-likelihood wins (the first of
+// equals, as in order).
+Model kmeans_start(const Data& s, int K, const ClassifyOptions& o,
+                   std::vector<std::string>* warnings) {
   const int restarts = std::max(1, o.init_restarts), candidates = restarts + (K > 1 ? 1 : 0);
   std::mt19937_64 rng(o.seed);
   std::vector<std::vector<std::vector<double>>> centres(restarts);
@@ -266,13 +336,12 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
   for (int r = 0; r < restarts; ++r) centres[r] = kmeans(s, K, rng, &distinct[r]);
   std::vector<Model> fitted(candidates);
   std::vector<double> ll(candidates, -std::numeric_limits<double>::infinity());
-  std::mt19937_64 rng1d(o.seed);  // unused: the candidate among restarts is quantiles only
-  auto run = [&](int c) {
+  std::mt19937_64 unused(o.seed);  // the quantile start draws nothing
+  parallel_for(candidates, [&](int c) {
     const Model m = c < restarts ? model_from_centres(s, centres[c], o.covariance_floor)
-                                 : one_channel_start(s, K, o, 0, 0, rng1d, nullptr);
+                                 : one_channel_start(s, K, o, 0, 0, unused, nullptr);
     fitted[c] = reference_fit(s, m, o.covariance, o.covariance_floor, 30, 1e-5, &ll[c]);
-  };
-  parallel_for(candidates, run);
+  });
   Model best;
   double best_ll = -std::numeric_limits<double>::infinity();
   int most_distinct = 0;
@@ -285,6 +354,60 @@ Model initialise(const Data& d, int K, const ClassifyOptions& o,
     warnings->push_back("the data hold only " + std::to_string(most_distinct) +
                         " distinct starting points for " + std::to_string(K) + " classes");
   return best;
+}
+
+// One start per channel (or the given one), in order of decreasing entropy (the channel that
+// separates best last). No n-channel refinement on the host: the full EM follows.
+std::vector<Start> channel_starts(const Data& s, int K, const ClassifyOptions& o) {
+  std::vector<Start> out;
+  for (int c = 0; c < s.n; ++c) {
+    if (o.init_channel >= 0 && c != o.init_channel) continue;
+    std::mt19937_64 rng(o.seed);
+    Start st;
+    st.name = "channel " + std::to_string(c + 1);
+    st.channel = c;
+    st.model = one_channel_start(s, K, o, c, o.init_restarts, rng, &st.entropy);
+    out.push_back(std::move(st));
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const Start& a, const Start& b) { return a.entropy > b.entropy; });
+  return out;
+}
+
+}  // namespace
+
+std::vector<Start> starts(const Data& d, int K, const ClassifyOptions& o,
+                          std::vector<std::string>* warnings) {
+  if (o.init_channel >= d.n)
+    throw Error("classify: --init-channel " + std::to_string(o.init_channel + 1) + " of " +
+                std::to_string(d.n) + " channels");
+  const Data s = subsample(d, o.init_subsample, o.seed);
+  if (!o.init_means.empty()) return {Start{means_start(s, o, d), "given means"}};
+  // The likeliest plain mixture need not be the tissues: on a noisy multichannel brain it
+  // spends a class on the mask's dark edge voxels (partial volume with the outside), and the
+  // k-means++ starts run into that, where a start from one channel keeps the tissues apart.
+  // But one channel can mislead as well (PD under a strong bias field), so by default every
+  // start is taken through the full neighbourhood-weighted EM and its objective decides.
+  std::vector<Start> out;
+  if (o.init == Init::KMeans || K == 1 || (o.init == Init::Best && o.init_channel < 0))
+    out.push_back(Start{kmeans_start(s, K, o, warnings), "k-means++"});
+  if (K > 1 && o.init != Init::KMeans) {
+    std::vector<Start> ch = channel_starts(s, K, o);
+    if (o.init == Init::Channel) ch.erase(ch.begin(), ch.end() - 1);  // the best entropy only
+    for (auto& c : ch) out.push_back(std::move(c));
+  }
+  return out;
+}
+
+Model initialise(const Data& d, int K, const ClassifyOptions& o,
+                 std::vector<std::string>* warnings) {
+  // One start, without the full EM: the best-entropy channel's (or the k-means++ start).
+  ClassifyOptions one = o;
+  if (one.init == Init::Best) one.init = Init::Channel;
+  std::vector<Start> st = starts(d, K, one, warnings);
+  for (auto it = st.rbegin(); it != st.rend(); ++it)
+    if (it->model.K == K) return it->model;
+  return st.back().model;
 }
 
 Criteria subsample_criteria(const Data& d, int K, const ClassifyOptions& o) {

@@ -73,13 +73,26 @@ struct Neighbourhood {
 };
 Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
 
-/// Starting model: given means, else seeded k-means++ with restarts on a subsample, each
-/// refined by a short plain EM on that subsample; the best log-likelihood wins.
-/// choice (may be null): the one-channel start's entropy per channel tried; chosen_channel:
-/// the channel it started from (-1: none, k-means++ or given means).
+/// A starting model and where it came from.
+struct Start {
+  Model model;
+  std::string name;            ///< "k-means++", "channel 2", "given means"
+  int channel = -1;            ///< one-channel starts: the channel (0-based)
+  double entropy = 0;          ///< one-channel starts: the 1D posteriors' entropy over log K
+};
+
+/// The starts EM runs from, each refined by a short plain EM on a subsample: the given means;
+/// else by o.init: Best, the k-means++ start and every channel's one-channel start (the
+/// best-separating channel last); Channel, the best-separating (or given) channel's; KMeans,
+/// the k-means++ start (best plain likelihood of k-means++ restarts and the first-channel
+/// quantile start).
+std::vector<Start> starts(const Data& d, int K, const ClassifyOptions& o,
+                          std::vector<std::string>* warnings);
+
+/// One start without the full EM (for the model-selection fits): the last usable of
+/// starts() with Best taken as Channel.
 Model initialise(const Data& d, int K, const ClassifyOptions& o,
-                 std::vector<std::string>* warnings, std::vector<double>* choice = nullptr,
-                 int* chosen_channel = nullptr);
+                 std::vector<std::string>* warnings);
 
 /// The initialisation's k-means (k-means++ seeding, then up to 50 Lloyd iterations) run on
 /// every voxel of d, as a baseline classifier (bench_classify stability): a label 1..K per

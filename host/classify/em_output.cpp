@@ -14,6 +14,15 @@
 
 namespace voxfuse {
 
+const char* init_name(Init i) {
+  switch (i) {
+    case Init::Channel: return "channel";
+    case Init::KMeans: return "kmeans";
+    case Init::Best: break;
+  }
+  return "best";
+}
+
 const char* covariance_name(Covariance c) {
   switch (c) {
     case Covariance::Full: return "full";
@@ -150,12 +159,19 @@ std::string classification_report(const Classification& c) {
                   {"covariance_floor", o.covariance_floor},
                   {"seed", o.seed},
                   {"init_subsample", o.init_subsample},
-                  {"init", o.init == Init::Channel ? "channel" : "kmeans"},
+                  {"init", init_name(o.init)},
                   {"init_restarts", o.init_restarts}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
-  if (!c.init_entropy.empty()) j["init_entropy"] = c.init_entropy;
+  for (const auto& s : c.starts) {
+    nlohmann::json e = {{"start", s.name},
+                        {"log_likelihood", s.log_likelihood},
+                        {"iterations", s.iterations},
+                        {"chosen", s.chosen}};
+    if (s.channel >= 0) e["channel"] = s.channel + 1, e["entropy"] = s.entropy;
+    j["starts"].push_back(e);
+  }
   for (const auto& cc : c.covariance_candidates)
     j["auto_covariance"].push_back({{"covariance", covariance_name(cc.covariance)},
                                     {"bic", cc.bic},

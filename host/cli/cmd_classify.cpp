@@ -45,7 +45,7 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "channel";
+                      weighting = "prior", storage = "f32", means, raw, init = "best";
     int init_channel = 0;
     ClassifyOptions o;
   };
@@ -90,11 +90,12 @@ void add_classify(CLI::App& app, Globals& g) {
       ->check(in(limits::kInitSubsample))
       ->capture_default_str();
   cmd->add_option("--init", p->init,
-                  "Start: channel (a mixture of the one channel that separates the classes best) "
-                  "or kmeans (k-means++ restarts and the first-channel start, best likelihood)")
+                  "Start: best (full EM from the k-means++ start and from each channel's "
+                  "one-channel start; the highest penalised likelihood wins), channel (the "
+                  "channel that separates the classes best) or kmeans")
       ->capture_default_str();
   cmd->add_option("--init-channel", p->init_channel,
-                  "The channel (1-based) --init channel starts from; 0: the best")
+                  "The channel (1-based) the one-channel start uses; 0: every / the best")
       ->check(in(limits::kInitChannel))
       ->capture_default_str();
   cmd->add_option("--init-restarts", o.init_restarts,
@@ -132,9 +133,9 @@ void add_classify(CLI::App& app, Globals& g) {
     o.covariance = p->covariance == "full"   ? Covariance::Full
                    : p->covariance == "tied" ? Covariance::Tied
                                              : Covariance::Diagonal;
-    if (p->init != "channel" && p->init != "kmeans")
-      throw Error("--init: \"" + p->init + "\" (channel or kmeans)");
-    o.init = p->init == "channel" ? Init::Channel : Init::KMeans;
+    if (p->init != "best" && p->init != "channel" && p->init != "kmeans")
+      throw Error("--init: \"" + p->init + "\" (best, channel or kmeans)");
+    o.init = p->init == "best" ? Init::Best : p->init == "channel" ? Init::Channel : Init::KMeans;
     o.init_channel = p->init_channel - 1;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);

@@ -21,10 +21,12 @@ const char* covariance_name(Covariance c);
 /// How the neighbourhood weight W_ik enters the E-step (see the README's model section).
 enum class Weighting { None, Paper, Prior, Potts };
 enum class ProbabilityType { F32, U16, U8 };
-/// How EM starts (see em::initialise): from a mixture of one channel alone (the one that
-/// separates the classes best, or ClassifyOptions::init_channel), or from k-means++ restarts
-/// (with the first-channel start among them) of which the best log-likelihood wins.
-enum class Init { Channel, KMeans };
+/// How EM starts (see em::starts): Best runs the full EM from the k-means++ start and from
+/// every channel's one-channel start and keeps the fit of the highest penalised
+/// log-likelihood; Channel starts from the one channel that separates the classes best (or
+/// ClassifyOptions::init_channel); KMeans from the best of k-means++ restarts.
+enum class Init { Best, Channel, KMeans };
+const char* init_name(Init i);
 
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
@@ -51,8 +53,8 @@ struct ClassifyOptions {
   uint64_t seed = 1;
   int64_t init_subsample = 60000;  ///< voxels for k-means++ and the start-up EM
   int init_restarts = 4;           ///< k-means++ starts (Init::KMeans)
-  Init init = Init::Channel;
-  int init_channel = -1;  ///< Init::Channel: 0-based channel to start from; -1: the best
+  Init init = Init::Best;
+  int init_channel = -1;  ///< 0-based channel the one-channel start uses; -1: every / the best
   std::vector<std::vector<double>> init_means;  ///< K x n in input units; empty: k-means++
   /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
   /// K values add up to the full scale exactly.
@@ -88,8 +90,17 @@ struct Classification {
     double bic, icl;
   };
   std::vector<CovarianceCandidate> covariance_candidates;  ///< with covariance_auto
-  std::vector<double> init_entropy;  ///< Init::Channel: 1D posterior entropy per channel tried
-  int init_channel = -1;             ///< the channel the start came from (-1: none)
+  /// Every start EM ran from, with its fit's final (penalised) log-likelihood.
+  struct StartFit {
+    std::string name;
+    int channel = -1;     ///< one-channel starts (0-based)
+    double entropy = 0;   ///< one-channel starts: 1D posterior entropy over log K
+    double log_likelihood = 0;
+    int iterations = 0;
+    bool chosen = false;
+  };
+  std::vector<StartFit> starts;
+  int init_channel = -1;  ///< the chosen start's channel (-1: k-means++ or given means)
   std::map<std::string, double> seconds;    ///< time per stage
   std::string device;
   ClassifyOptions options;
