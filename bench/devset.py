@@ -13,7 +13,10 @@ Cases (../shared/data, or $VOXFUSE_DATA):
   phantom          the kidney phantom: Dice per tissue against its labels.
 
 Usage: /usr/bin/python3 bench/devset.py [--voxfuse build/bin/voxfuse] [--work DIR]
-           [--only sri24,ms,brats2013,phantom] [--classes K] [--quick] [-- extra classify args]
+           [--only sri24,ms,brats2013,phantom] [--classes K] [--quick] [--record NAME]
+           [-- extra classify args]
+--record NAME adds the rows as run NAME to bench/results/devset.json, which
+bench/charts/devset.py draws (docs/charts/devset.png) beside the peers' runs.
 Prints one JSON object (progress on stderr). Degraded volumes are cached under --work.
 """
 import argparse
@@ -196,6 +199,8 @@ def main():
     ap.add_argument("--only", default="sri24,ms,brats2013,phantom")
     ap.add_argument("--classes", default=None)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--record", metavar="NAME",
+                    help="also add the rows as run NAME to bench/results/devset.json")
     ap.add_argument("extra", nargs="*", help="extra classify arguments (after --)")
     args = ap.parse_args()
     os.makedirs(os.path.join(args.work, "out"), exist_ok=True)
@@ -204,6 +209,8 @@ def main():
     t0 = time.time()
     for name in args.only.split(","):
         rows += runs[name](args, args.extra)
+    if args.record:
+        common.record_run(os.path.join(HERE, "results", "devset.json"), args.record, rows)
     print(json.dumps({"devset": rows, "extra_args": args.extra, "seconds": round(time.time() - t0, 1)},
                      indent=1))
 

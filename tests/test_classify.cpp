@@ -343,7 +343,7 @@ TEST(Classify, AutoChoosesTheBlobCount) {
 
 // The starts: by default (Init::Best) the k-means++ start and one start per channel, in
 // order of decreasing 1D entropy, each run through the full EM; the highest final
-// log-likelihood is chosen and reported. Init::Channel takes only the channel whose 1D
+// log-likelihood is chosen (the best-separating channel's within a margin) and reported. Init::Channel takes only the channel whose 1D
 // mixture separates the classes best: here channel 2, as channel 1 is noise without classes.
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   Study st = blobs(2, 5.0, 8);
@@ -367,8 +367,11 @@ TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
       chosen = int(i);
     }
   ASSERT_GE(chosen, 0);
+  // The likeliest fit, or the best-separating channel's (the last start) when no other is
+  // likelier by more than 0.05 nats per voxel.
+  const double margin = chosen == 2 ? 0.05 * double(c.masked_voxels) : 0.0;
   for (const auto& s : c.starts)
-    EXPECT_LE(s.log_likelihood, c.starts[chosen].log_likelihood);
+    EXPECT_LE(s.log_likelihood, c.starts[chosen].log_likelihood + margin);
   // The chosen fit is then refined to the tolerance from its model (a plain E-step first).
   EXPECT_NEAR(c.log_likelihood.back(), c.starts[chosen].log_likelihood,
               1e-3 * std::fabs(c.starts[chosen].log_likelihood))

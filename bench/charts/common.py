@@ -46,11 +46,11 @@ def pareto(points):
 def footnote(fig, doc, device=None):
     s = doc.get("suite", {})
     dev = device or doc.get("bench", {}).get("device", "?")
+    load = ("; load average %.1f -> %.1f" % (s["load_average_before"], s["load_average_after"])
+            if "load_average_before" in s else "")
     fig.text(0.01, 0.005,
-             "%s, %s; load average %.1f -> %.1f on %s CPUs%s" % (
-                 dev, s.get("date_utc", "?"), s.get("load_average_before", 0),
-                 s.get("load_average_after", 0), s.get("cpus", "?"),
-                 ", --quick" if s.get("quick") else ""),
+             "%s, %s%s on %s CPUs%s" % (dev, s.get("date_utc", "?"), load, s.get("cpus", "?"),
+                                         ", --quick" if s.get("quick") else ""),
              fontsize=7, color="0.35", ha="left", va="bottom")
 
 

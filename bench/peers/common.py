@@ -49,6 +49,7 @@ counts) with the truth labels 1..K (scipy linear_sum_assignment). Both are repor
 Dice per class l: 2 |P_l & T_l| / (|P_l| + |T_l|) over in-mask voxels (1.0 if both empty).
 """
 import math
+import json
 import os
 import sys
 import time
@@ -89,6 +90,32 @@ def load_sri24(names=SRI24_CHANNELS, root=SRI24):
         raise FileNotFoundError("SRI24 data not found at %s (set VOXFUSE_DATA)" % root)
     return load_study([os.path.join(root, n + ".nii.gz") for n in names],
                       os.path.join(root, "tissues.nii.gz"))
+
+
+def record_run(path, method, rows):
+    """Adds (or replaces) the run `method` in the development-set results file `path`
+    (bench/results/devset.json, drawn by bench/charts/devset.py), with the machine."""
+    import datetime
+    import platform
+    doc = {"runs": []}
+    if os.path.exists(path):
+        with open(path) as f:
+            doc = json.load(f)
+    model = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    doc["machine"] = "%s, %d CPUs" % (model, os.cpu_count() or 0)
+    doc["suite"] = {"date_utc": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
+                    "cpus": os.cpu_count()}
+    doc["runs"] = [r for r in doc["runs"] if r["method"] != method] + [
+        {"method": method, "rows": rows}]
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(doc, f, indent=1)
+    os.replace(tmp, path)
 
 
 def percentile99(values):

@@ -69,6 +69,8 @@ def main():
     ap.add_argument("--only", default="sri24,ms,brats2013")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--peer", choices=["atropos", "sklearn"], default="atropos")
+    ap.add_argument("--record", action="store_true",
+                    help="also add the rows to bench/results/devset.json")
     args = ap.parse_args()
     os.environ["ITK_GLOBAL_DEFAULT_NUMBER_OF_THREADS"] = str(args.threads)
     for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
@@ -145,6 +147,8 @@ def main():
                    "seconds": round(secs, 1), "threads": args.threads}
             log(tag + ":", json.dumps(row))
             rows.append(row)
+    if args.record:
+        common.record_run(os.path.join(HERE, "..", "results", "devset.json"), peer, rows)
     print(json.dumps({"peer": peer, "rows": rows}, indent=1))
 
 

@@ -75,6 +75,9 @@ std::vector<GaussianClass> to_input_units(const em::Model& m, const em::Data& d)
 
 // Relative log-likelihood change at which the fits from several starts stop and are compared.
 constexpr double kRaceTolerance = 1e-4;
+// How much likelier (nats per voxel) another start's fit must be to replace the
+// best-separating channel's.
+constexpr double kKeepMargin = 0.05;
 
 struct Fit {
   em::Model model;
@@ -201,7 +204,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   std::unique_ptr<em::DeviceEm> em_device;
   em::Model model;
   size_t best = 0;
-  Fit won;
+  Fit won, pref_fit;
   const double race = starts.size() > 1 ? std::max(o.tolerance, kRaceTolerance) : o.tolerance;
   for (size_t i = 0; i < starts.size(); ++i) {
     Fit f = run_em(device, d, starts[i].model, o, race, &em_device, &model);
@@ -209,12 +212,28 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     Classification::StartFit sf{starts[i].name, starts[i].channel, starts[i].entropy,
                                 f.log_likelihood.back(), f.iterations, false};
     out.starts.push_back(sf);
+    if (i == starts.size() - 1) {
+      pref_fit = f;
+      pref_fit.whole = whole;
+      pref_fit.model = model;
+    }
     if (i == 0 || (whole && (!won.whole || f.log_likelihood.back() > won.log_likelihood.back()))) {
       best = i;
       won = std::move(f);
       won.whole = whole;
       won.model = model;
     }
+  }
+  // The best-separating channel's start (the last one-channel start) is kept unless another
+  // fit is likelier by more than kKeepMargin nats per voxel: at high noise the weighted
+  // objective can favour a class spent on partial-volume edge voxels by a little (0.023 on
+  // SRI24 at 12 % noise), where a wrong start loses by far more (0.13 under a 40 % bias).
+  const size_t pref = starts.size() - 1;
+  if (starts[pref].channel >= 0 && best != pref && pref_fit.whole &&
+      (out.starts[best].log_likelihood - out.starts[pref].log_likelihood) <=
+          kKeepMargin * double(d.voxels)) {
+    best = pref;
+    won = std::move(pref_fit);
   }
   if (starts.size() > 1) {
     const int raced = won.iterations;

@@ -324,12 +324,13 @@ Model means_start(const Data& s, const ClassifyOptions& o, const Data& d) {
 }
 
 // k-means++ restarts (seeded one after the other from one generator: cheap, and the same
-// starts for a seed as ever) and (K > 1) the first-channel quantile start, each refined by a
-// short plain EM side by side on the host's cores; the best log-likelihood wins (the first of
-// equals, as in order).
-Model kmeans_start(const Data& s, int K, const ClassifyOptions& o,
+// starts for a seed as ever) and (K > 1, with_quantile) the first-channel quantile start, each
+// refined by a short plain EM side by side on the host's cores; the best log-likelihood wins
+// (the first of equals, as in order).
+Model kmeans_start(const Data& s, int K, const ClassifyOptions& o, bool with_quantile,
                    std::vector<std::string>* warnings) {
-  const int restarts = std::max(1, o.init_restarts), candidates = restarts + (K > 1 ? 1 : 0);
+  const int restarts = std::max(1, o.init_restarts);
+  const int candidates = restarts + (K > 1 && with_quantile ? 1 : 0);
   std::mt19937_64 rng(o.seed);
   std::vector<std::vector<std::vector<double>>> centres(restarts);
   std::vector<int> distinct(restarts, K);
@@ -360,15 +361,18 @@ Model kmeans_start(const Data& s, int K, const ClassifyOptions& o,
 // separates best last). No n-channel refinement on the host: the full EM follows.
 std::vector<Start> channel_starts(const Data& s, int K, const ClassifyOptions& o) {
   std::vector<Start> out;
-  for (int c = 0; c < s.n; ++c) {
-    if (o.init_channel >= 0 && c != o.init_channel) continue;
+  for (int c = 0; c < s.n; ++c)
+    if (o.init_channel < 0 || c == o.init_channel) {
+      Start st;
+      st.name = "channel " + std::to_string(c + 1);
+      st.channel = c;
+      out.push_back(std::move(st));
+    }
+  // Side by side: each channel draws from its own generator, seeded alike.
+  parallel_for(static_cast<int>(out.size()), [&](int i) {
     std::mt19937_64 rng(o.seed);
-    Start st;
-    st.name = "channel " + std::to_string(c + 1);
-    st.channel = c;
-    st.model = one_channel_start(s, K, o, c, o.init_restarts, rng, &st.entropy);
-    out.push_back(std::move(st));
-  }
+    out[i].model = one_channel_start(s, K, o, out[i].channel, o.init_restarts, rng, &out[i].entropy);
+  });
   std::stable_sort(out.begin(), out.end(),
                    [](const Start& a, const Start& b) { return a.entropy > b.entropy; });
   return out;
@@ -390,7 +394,8 @@ std::vector<Start> starts(const Data& d, int K, const ClassifyOptions& o,
   // start is taken through the full neighbourhood-weighted EM and its objective decides.
   std::vector<Start> out;
   if (o.init == Init::KMeans || K == 1 || (o.init == Init::Best && o.init_channel < 0))
-    out.push_back(Start{kmeans_start(s, K, o, warnings), "k-means++"});
+    // Beside the one-channel starts, the first channel's quantile start adds nothing.
+    out.push_back(Start{kmeans_start(s, K, o, o.init != Init::Best, warnings), "k-means++"});
   if (K > 1 && o.init != Init::KMeans) {
     std::vector<Start> ch = channel_starts(s, K, o);
     if (o.init == Init::Channel) ch.erase(ch.begin(), ch.end() - 1);  // the best entropy only
