@@ -132,13 +132,12 @@ TEST_P(EmKernels, MatchReference) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllVariants, EmKernels,
-                         ::testing::Combine(::testing::Values(1, 3),
-                                            ::testing::Values(Covariance::Full,
-                                                              Covariance::Diagonal,
-                                                              Covariance::Tied),
-                                            ::testing::Values(Weighting::None, Weighting::Paper,
-                                                              Weighting::Prior, Weighting::Potts)));
+INSTANTIATE_TEST_SUITE_P(
+    AllVariants, EmKernels,
+    ::testing::Combine(::testing::Values(1, 3),
+                       ::testing::Values(Covariance::Full, Covariance::Diagonal, Covariance::Tied),
+                       ::testing::Values(Weighting::None, Weighting::Paper, Weighting::Prior,
+                                         Weighting::Potts)));
 
 // The weighted E-step equals the reference for every stencil (the kernel reads it by neighbour
 // row: 6 / 18 / 26 neighbours, with or without the voxel itself, equal or distance weights),
@@ -343,8 +342,9 @@ TEST(Classify, AutoChoosesTheBlobCount) {
 
 // The starts: by default (Init::Best) the k-means++ start and one start per channel, in
 // order of decreasing 1D entropy, each run through the full EM; the highest final
-// log-likelihood is chosen (the best-separating channel's within a margin) and reported. Init::Channel takes only the channel whose 1D
-// mixture separates the classes best: here channel 2, as channel 1 is noise without classes.
+// log-likelihood is chosen (the best-separating channel's within a margin) and reported.
+// Init::Channel takes only the channel whose 1D mixture separates the classes best: here channel 2,
+// as channel 1 is noise without classes.
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   Study st = blobs(2, 5.0, 8);
   std::mt19937_64 rng(3);
@@ -449,8 +449,7 @@ TEST(Classify, TiedCovarianceIsThePooledWithinClassCovariance) {
   for (int k = 0; k < K; ++k)
     for (int a = 0; a < n; ++a)
       for (int b = 0; b < n; ++b)
-        EXPECT_NEAR(m.cov[k][a * n + b], pooled[a * n + b] / total + (a == b ? floor : 0.0),
-                    1e-9)
+        EXPECT_NEAR(m.cov[k][a * n + b], pooled[a * n + b] / total + (a == b ? floor : 0.0), 1e-9)
             << "class " << k << " (" << a << ", " << b << ")";
   ClassifyOptions o;
   o.classes = K;
@@ -566,8 +565,7 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
   ASSERT_EQ(std::system((cli + " classify -q " + inputs +
                          " --classes 4 --init-subsample 3000 --init-restarts 1 --init kmeans "
                          "--covariance tied -o " +
-                         dir +
-                         "/small > /dev/null")
+                         dir + "/small > /dev/null")
                             .c_str()),
             0);
   {
@@ -578,8 +576,8 @@ TEST(ClassifyCli, WritesOutputsAndRefusesBadOptions) {
     EXPECT_EQ(j["options"]["init"], "kmeans");
     EXPECT_EQ(j["options"]["covariance"], "tied");
   }
-  for (const char* bad : {"--init-subsample 10", "--init-restarts 0", "--init likeliest",
-                          "--covariance spherical"})
+  for (const char* bad :
+       {"--init-subsample 10", "--init-restarts 0", "--init likeliest", "--covariance spherical"})
     EXPECT_NE(std::system(
                   (cli + " classify -q " + inputs + " " + bad + " -o " + dir + "/bad 2> /dev/null")
                       .c_str()),

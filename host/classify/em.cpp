@@ -96,8 +96,7 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
   Fit f;
   *model = start;
   if (!*em_device || (*em_device)->classes() != model->K)
-    *em_device =
-        std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
+    *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
   std::vector<int> reseeded;
   bool first = true;
   for (int it = 1; it <= o.max_iterations; ++it) {
@@ -209,8 +208,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   for (size_t i = 0; i < starts.size(); ++i) {
     Fit f = run_em(device, d, starts[i].model, o, race, &em_device, &model);
     const bool whole = model.K == K;
-    Classification::StartFit sf{starts[i].name, starts[i].channel, starts[i].entropy,
-                                f.log_likelihood.back(), f.iterations, false};
+    Classification::StartFit sf{starts[i].name,          starts[i].channel, starts[i].entropy,
+                                f.log_likelihood.back(), f.iterations,      false};
     out.starts.push_back(sf);
     if (i == starts.size() - 1) {
       pref_fit = f;

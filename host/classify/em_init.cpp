@@ -185,8 +185,8 @@ double fit_histogram(const Histogram& h, Model* m, double floor, int iterations)
       if (!(n >= 2)) return -std::numeric_limits<double>::infinity();
       m->weight[k] = n / total;
       m->mean[k][0] = sx / n;
-      m->cov[k][0] = std::max(sxx / n - m->mean[k][0] * m->mean[k][0], 0.0) +
-                     h.width * h.width / 12 + floor;
+      m->cov[k][0] =
+          std::max(sxx / n - m->mean[k][0] * m->mean[k][0], 0.0) + h.width * h.width / 12 + floor;
     }
   }
   return ll;
@@ -263,7 +263,8 @@ Model one_channel_start(const Data& s, int K, const ClassifyOptions& o, int c, i
     m1.weight.push_back(1.0 / K);
   }
   std::vector<Model> starts{m1};
-  for (int r = 0; r < restarts; ++r) starts.push_back(kmeans_histogram(h, K, rng, o.covariance_floor));
+  for (int r = 0; r < restarts; ++r)
+    starts.push_back(kmeans_histogram(h, K, rng, o.covariance_floor));
   double best_ll = -std::numeric_limits<double>::infinity();
   for (Model& m : starts) {
     const double ll = fit_histogram(h, &m, o.covariance_floor, 200);
@@ -371,7 +372,8 @@ std::vector<Start> channel_starts(const Data& s, int K, const ClassifyOptions& o
   // Side by side: each channel draws from its own generator, seeded alike.
   parallel_for(static_cast<int>(out.size()), [&](int i) {
     std::mt19937_64 rng(o.seed);
-    out[i].model = one_channel_start(s, K, o, out[i].channel, o.init_restarts, rng, &out[i].entropy);
+    out[i].model =
+        one_channel_start(s, K, o, out[i].channel, o.init_restarts, rng, &out[i].entropy);
   });
   std::stable_sort(out.begin(), out.end(),
                    [](const Start& a, const Start& b) { return a.entropy > b.entropy; });
@@ -424,9 +426,10 @@ Criteria subsample_criteria(const Data& d, int K, const ClassifyOptions& o) {
   m = reference_fit(s, m, o.covariance, o.covariance_floor, 60, 1e-6, &ll);
   const int n = d.n;
   const double full = n * (n + 1) / 2.0;
-  const double per_class = n + 1 + (o.covariance == Covariance::Full       ? full
-                                    : o.covariance == Covariance::Diagonal ? n
-                                                                           : 0.0);
+  const double per_class = n + 1 +
+                           (o.covariance == Covariance::Full       ? full
+                            : o.covariance == Covariance::Diagonal ? n
+                                                                   : 0.0);
   const double params = m.K * per_class - 1 + (o.covariance == Covariance::Tied ? full : 0.0);
   Criteria c;
   c.bic = -2.0 * ll + params * std::log(static_cast<double>(s.voxels));

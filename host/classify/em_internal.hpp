@@ -76,9 +76,9 @@ Neighbourhood neighbourhood(const Data& d, const NeighbourhoodOptions& o);
 /// A starting model and where it came from.
 struct Start {
   Model model;
-  std::string name;            ///< "k-means++", "channel 2", "given means"
-  int channel = -1;            ///< one-channel starts: the channel (0-based)
-  double entropy = 0;          ///< one-channel starts: the 1D posteriors' entropy over log K
+  std::string name;    ///< "k-means++", "channel 2", "given means"
+  int channel = -1;    ///< one-channel starts: the channel (0-based)
+  double entropy = 0;  ///< one-channel starts: the 1D posteriors' entropy over log K
 };
 
 /// The starts EM runs from, each refined by a short plain EM on a subsample: the given means;

@@ -86,8 +86,7 @@ void pool_covariances(const Stats& s, Model* m, double floor) {
     total += s.r[k];
     for (int r = 0; r < n; ++r)
       for (int c = 0; c < n; ++c)
-        pooled[r * n + c] +=
-            s.rxx[(k * n + r) * n + c] - s.r[k] * m->mean[k][r] * m->mean[k][c];
+        pooled[r * n + c] += s.rxx[(k * n + r) * n + c] - s.r[k] * m->mean[k][r] * m->mean[k][c];
   }
   if (!(total > 0)) return;
   for (int r = 0; r < n; ++r)

@@ -16,18 +16,24 @@ namespace voxfuse {
 
 const char* init_name(Init i) {
   switch (i) {
-    case Init::Channel: return "channel";
-    case Init::KMeans: return "kmeans";
-    case Init::Best: break;
+    case Init::Channel:
+      return "channel";
+    case Init::KMeans:
+      return "kmeans";
+    case Init::Best:
+      break;
   }
   return "best";
 }
 
 const char* covariance_name(Covariance c) {
   switch (c) {
-    case Covariance::Full: return "full";
-    case Covariance::Tied: return "tied";
-    case Covariance::Diagonal: break;
+    case Covariance::Full:
+      return "full";
+    case Covariance::Tied:
+      return "tied";
+    case Covariance::Diagonal:
+      break;
   }
   return "diagonal";
 }

@@ -65,7 +65,8 @@ void add_classify(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--covariance", p->covariance,
                   "full, diag, tied (one full covariance shared by every class) or auto (the "
-                  "smallest ICL of the three)")->capture_default_str();
+                  "smallest ICL of the three)")
+      ->capture_default_str();
   cmd->add_option("--weighting", p->weighting, "Neighbourhood term: none, paper, prior, potts")
       ->capture_default_str();
   cmd->add_option("-s,--strength", o.neighbourhood.strength,
@@ -84,7 +85,8 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option("--tol", o.tolerance, "Relative log-likelihood change to stop at")
       ->check(in(limits::kTolerance))
       ->capture_default_str();
-  cmd->add_option("--seed", o.seed, "Seed of the subsample and the k-means++ starts")->capture_default_str();
+  cmd->add_option("--seed", o.seed, "Seed of the subsample and the k-means++ starts")
+      ->capture_default_str();
   cmd->add_option("--init-subsample", o.init_subsample,
                   "Voxels the k-means++ starts and start-up EM run on (fewer: faster start)")
       ->check(in(limits::kInitSubsample))

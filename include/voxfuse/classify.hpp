@@ -93,15 +93,15 @@ struct Classification {
   /// Every start EM ran from, with its fit's final (penalised) log-likelihood.
   struct StartFit {
     std::string name;
-    int channel = -1;     ///< one-channel starts (0-based)
-    double entropy = 0;   ///< one-channel starts: 1D posterior entropy over log K
+    int channel = -1;    ///< one-channel starts (0-based)
+    double entropy = 0;  ///< one-channel starts: 1D posterior entropy over log K
     double log_likelihood = 0;
     int iterations = 0;
     bool chosen = false;
   };
   std::vector<StartFit> starts;
   int init_channel = -1;  ///< the chosen start's channel (-1: k-means++ or given means)
-  std::map<std::string, double> seconds;    ///< time per stage
+  std::map<std::string, double> seconds;  ///< time per stage
   std::string device;
   ClassifyOptions options;
 };
