@@ -2,14 +2,12 @@
 // every channel, or seeded k-means++ restarts of which the best likelihood wins, each refined
 // by a short plain EM (double, host). Also the BIC and ICL used by --classes auto.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
 #include <limits>
 #include <random>
-#include <thread>
 
 #include "classify/em_internal.hpp"
+#include "core/parallel.hpp"
 #include "voxfuse/errors.hpp"
 
 namespace voxfuse::em {
@@ -29,26 +27,6 @@ int nearest(const float* x, const std::vector<std::vector<double>>& centres, int
     if (d < best_d) best_d = d, best = static_cast<int>(k);
   }
   return best;
-}
-
-// Runs f(0) ... f(count - 1) on the host's cores; the first exception is rethrown.
-template <class F>
-void parallel_for(int count, F f) {
-  const int threads = std::max(1, std::min<int>(count, int(std::thread::hardware_concurrency())));
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> failed(count);
-  std::atomic<int> next{0};
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      for (int c = next++; c < count; c = next++) try {
-          f(c);
-        } catch (...) {
-          failed[c] = std::current_exception();
-        }
-    });
-  for (auto& t : pool) t.join();
-  for (const auto& e : failed)
-    if (e) std::rethrow_exception(e);
 }
 
 // Weights, means and covariances of a hard assignment to the nearest centre.

@@ -3,8 +3,8 @@
 // surface can cross it, so a 256^3 sphere takes a fraction of a second.
 #include <algorithm>
 #include <cmath>
-#include <thread>
 
+#include "core/parallel.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"
 
@@ -46,12 +46,7 @@ std::vector<float> implicit_fractions(const Grid& grid, const SignedDistance& sd
           out[grid.index(x, y, z)] = f;
         }
   };
-  const int64_t n =
-      std::max<int64_t>(1, std::min<int64_t>(std::thread::hardware_concurrency(), grid.dims[2]));
-  std::vector<std::thread> pool;
-  for (int64_t t = 0; t < n; ++t)
-    pool.emplace_back(slab, grid.dims[2] * t / n, grid.dims[2] * (t + 1) / n);
-  for (auto& th : pool) th.join();
+  parallel_slabs(grid.dims[2], slab);
   return out;
 }
 

@@ -6,9 +6,9 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
-#include <thread>
 #include <vector>
 
+#include "core/parallel.hpp"
 #include "voxfuse/volume.hpp"
 
 namespace voxfuse::phantom {
@@ -83,16 +83,6 @@ struct Sampled {
 /// slow reference the tests compare the corner test with).
 Sampled sample_fractions(const Grid& grid, int s, bool skip_pure = true);
 
-/// Runs body(z0, z1) over [0, n) split into contiguous slabs on up to 8 threads.
-template <class F>
-void parallel_slabs(int64_t n, F&& body) {
-  int64_t threads = std::clamp<int64_t>(std::thread::hardware_concurrency(), 1, 8);
-  threads = std::min(threads, n);
-  if (threads <= 1) return body(int64_t(0), n);
-  std::vector<std::thread> pool;
-  for (int64_t t = 0; t < threads; ++t)
-    pool.emplace_back([&, t] { body(n * t / threads, n * (t + 1) / threads); });
-  for (auto& th : pool) th.join();
-}
+using voxfuse::parallel_slabs;  ///< core/parallel.hpp
 
 }  // namespace voxfuse::phantom
