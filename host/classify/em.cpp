@@ -9,6 +9,7 @@
 
 #include "classify/em_internal.hpp"
 #include "core/limits.hpp"
+#include "core/parallel.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/memory.hpp"
@@ -91,8 +92,11 @@ struct Fit {
 // until the relative change of the log-likelihood is below the tolerance. *em_device holds
 // the posteriors afterwards (made anew when its class count differs) and *model the model
 // they came from.
+// With a bias field, each M-step is followed by a Gauss-Newton step of the field from the
+// same posteriors, and the channels are corrected before the next E-step.
 Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
-           double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model) {
+           double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model,
+           em::BiasField* bias = nullptr) {
   Fit f;
   *model = start;
   if (!*em_device || (*em_device)->classes() != model->K)
@@ -116,13 +120,88 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
     *model = em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
                        &reseeded, &f.warnings);
     first = false;
-    if (model->K != (*em_device)->classes()) {
+    const bool remade = model->K != (*em_device)->classes();
+    if (remade) {
       *em_device =
           std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
       first = true;
     }
+    if (bias) {
+      if (!remade) em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n);
+      (*em_device)->apply_bias(*bias);
+    }
   }
   return f;
+}
+
+// The bias field, fitted from the chosen fit onwards: EM goes on with a field for each
+// channel that can take one. With BiasMode::Auto the field is kept only when it raises the
+// log-likelihood by more than BIC's penalty for its coefficients (its Jacobian adds nothing:
+// see common/em_bias.h); otherwise the channels are restored and EM goes back to the fit
+// without it. *won and *model end as the kept fit.
+void fit_bias(Device& device, const Study& study, const em::Data& d, const ClassifyOptions& o,
+              Fit* won, em::Model* model, std::unique_ptr<em::DeviceEm>* em_device,
+              Classification* out) {
+  auto& b = out->bias;
+  b.channels = em::bias_channels(d);
+  if (b.channels.empty()) {
+    out->warnings.push_back(
+        "bias field: no channel takes one (each has more than 1 % of its masked values below 0)");
+    return;
+  }
+  em::BiasField field = em::bias_field(d, o.bias_order, b.channels);
+  const em::Model before = *model;
+  Fit f = run_em(device, d, before, o, o.tolerance, em_device, model, &field);
+  b.iterations = f.iterations;
+  b.gain = f.log_likelihood.back() - won->log_likelihood.back();
+  b.penalty = 0.5 * field.params.terms * double(b.channels.size()) * std::log(double(d.voxels));
+  b.kept = o.bias == BiasMode::On || b.gain > b.penalty;
+  for (int c : b.channels) {
+    const float* coef = &field.params.coef[c * VF_BIAS_MAX_TERMS];
+    b.coefficients.emplace_back(coef, coef + field.params.terms);
+    double lo = INFINITY, hi = -INFINITY;
+    for (int64_t v = 0; v < d.voxels; ++v) {
+      const int64_t i = d.box_index[v], X = d.box_dims[0], Y = d.box_dims[1];
+      const double m = em::bias_multiplier(field, c, i % X, (i / X) % Y, i / (X * Y));
+      lo = std::min(lo, m), hi = std::max(hi, m);
+    }
+    b.range.emplace_back(lo, hi);
+  }
+  if (!b.kept) {
+    std::fill(std::begin(field.params.coef), std::end(field.params.coef), 0.0f);
+    (*em_device)->apply_bias(field);
+    f = run_em(device, d, before, o, o.tolerance, em_device, model);
+  }
+  won->iterations += b.iterations + (b.kept ? 0 : f.iterations);
+  won->log_likelihood.insert(won->log_likelihood.end(), f.log_likelihood.begin(),
+                             f.log_likelihood.end());
+  won->converged = f.converged;
+  for (auto& w : f.warnings) won->warnings.push_back(w);
+  if (!b.kept || !o.corrected_channels) return;
+  // The corrected channels on the whole grid, the field held at its value on the mask's
+  // bounding box outside it (the polynomial is not extrapolated).
+  const Grid& g = study.grid;
+  const double lo[3] = {field.params.origin[0], field.params.origin[1], field.params.origin[2]};
+  double hi[3];
+  for (int a = 0; a < 3; ++a)
+    hi[a] = field.params.inv_half[a] > 0 ? lo[a] + 2.0 / field.params.inv_half[a] : lo[a];
+  for (int c = 0; c < d.n; ++c) {
+    std::vector<float> v = study.channels[c].to_float();
+    if (std::find(b.channels.begin(), b.channels.end(), c) != b.channels.end())
+      parallel_slabs(g.dims[2], [&](int64_t z0, int64_t z1) {
+        for (int64_t z = z0; z < z1; ++z)
+          for (int64_t y = 0; y < g.dims[1]; ++y)
+            for (int64_t x = 0; x < g.dims[0]; ++x) {
+              const int64_t p[3] = {x, y, z};
+              double q[3];
+              for (int a = 0; a < 3; ++a)
+                q[a] = std::clamp(double(p[a] - d.box_origin[a]), lo[a], hi[a]);
+              v[x + g.dims[0] * (y + g.dims[1] * z)] *=
+                  float(em::bias_multiplier(field, c, q[0], q[1], q[2]));
+            }
+      });
+    out->corrected.push_back(Volume::from_float(g, v));
+  }
 }
 
 }  // namespace
@@ -137,6 +216,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   require("classify: covariance floor", o.covariance_floor, Range{0, 1, true, false});
   require("classify: init subsample", double(o.init_subsample), kInitSubsample);
   require("classify: init restarts", o.init_restarts, kInitRestarts);
+  require("classify: bias order", o.bias_order, kBiasOrder);
   for (const auto& m : o.init_means)
     for (double v : m) require("classify: init means", v, Range{-3.4e38, 3.4e38});
   Classification out;
@@ -239,6 +319,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model);
     won.iterations += raced;
   }
+  if (o.bias != BiasMode::Off) fit_bias(device, study, d, o, &won, &model, &em_device, &out);
   out.starts[best].chosen = true;
   out.init_channel = starts[best].channel;
   out.log_likelihood = won.log_likelihood;

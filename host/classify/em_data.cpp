@@ -51,7 +51,7 @@ Data prepare(const Study& study, std::vector<std::string>* warnings) {
     warnings->push_back(std::to_string(d.excluded_nonfinite) +
                         " voxels with NaN or Inf values were left out of the mask");
   // Box around the mask with (at least) one voxel of padding on every side.
-  for (int a = 0; a < 3; ++a) d.box_dims[a] = hi[a] - lo[a] + 3;
+  for (int a = 0; a < 3; ++a) d.box_dims[a] = hi[a] - lo[a] + 3, d.box_origin[a] = lo[a] - 1;
   // Rows padded so the kernels' vectors never straddle two rows.
   d.box_dims[0] = (d.box_dims[0] + VF_EM_ROW_ALIGN - 1) / VF_EM_ROW_ALIGN * VF_EM_ROW_ALIGN;
   if (d.box_voxels() * VF_EM_MAX_CLASSES >= (int64_t(1) << 31))

@@ -86,7 +86,7 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   }
   span_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, rows_ * sizeof(cl_int2),
                         "EM row spans", span.data());
-  x_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * n * 4, "EM channel planes",
+  x_ = device.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, plane_ * n * 4, "EM channel planes",
                      planes.data());
   mask_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * 4, "EM mask plane",
                         planes.data() + n * plane_);

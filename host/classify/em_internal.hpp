@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "common/em_bias.h"
 #include "common/em_shared.h"
 #include "voxfuse/classify.hpp"
 
@@ -22,6 +23,7 @@ struct Data {
   std::vector<int32_t> box_index;   ///< voxels
   std::vector<int64_t> grid_index;  ///< voxels, index into the study's grid
   std::array<int64_t, 3> box_dims = {0, 0, 0};
+  std::array<int64_t, 3> box_origin = {0, 0, 0};  ///< grid position of box voxel (0, 0, 0)
   std::array<double, 3> spacing = {1, 1, 1};
   std::vector<double> centre, scale;  ///< per channel
   int64_t excluded_nonfinite = 0;
@@ -122,6 +124,35 @@ Stats reference_stats(const Data& d, int K, const std::vector<double>& post, boo
 Model reference_fit(const Data& d, Model m, Covariance cov, double floor, int iterations,
                     double tolerance, double* loglik);
 
+/// The bias field (kernels/common/em_bias.h): its parameters as uploaded, the channels that
+/// have one, and per block of the box the centred monomials at the centroid of the block's
+/// mask voxels (where em_bias_terms' sums are taken to sit).
+struct BiasField {
+  EmBias params{};
+  std::vector<int> channels;
+  std::array<int, 3> blocks = {0, 0, 0};
+  std::vector<double> block_phi;  ///< blocks x params.terms
+  int64_t block_count() const { return int64_t(blocks[0]) * blocks[1] * blocks[2]; }
+};
+/// Channels whose masked values are intensities: at most 1 % below 0 (noise around a dark
+/// tissue); a multiplicative field means nothing on values already centred, such as z-scores.
+std::vector<int> bias_channels(const Data& d);
+/// The basis of a field of the given order (1 to VF_BIAS_MAX_ORDER) on d's box, coefficients 0.
+BiasField bias_field(const Data& d, int order, const std::vector<int>& channels);
+/// One Gauss-Newton step of the coefficients from em_bias_terms' block sums (blocks x 2n).
+/// Returns the largest change of any channel's log field at a block.
+double bias_step(BiasField* f, const std::vector<double>& terms, int n);
+/// Class means (K x n) and precisions (K x n x n) as em_bias_terms reads them.
+void bias_class_terms(const Model& m, Covariance cov, std::vector<float>* mean,
+                      std::vector<float>* precision);
+/// exp(u_c) at box position (x, y, z).
+double bias_multiplier(const BiasField& f, int c, double x, double y, double z);
+/// References of the kernels: block sums from d's (corrected) channels and box-indexed
+/// posteriors (K per box voxel); the corrected channels from the uncorrected ones.
+std::vector<double> reference_bias_terms(const Data& d, const Model& m, Covariance cov,
+                                         const std::vector<double>& post, const BiasField& f);
+Data reference_bias_apply(const Data& raw, const BiasField& f);
+
 /// The E-step and statistics on the device: data uploaded once, posteriors stay there.
 /// Posteriors live in K planes of a padded box (see kernels/em_estep.cl).
 class DeviceEm {
@@ -137,6 +168,10 @@ class DeviceEm {
   /// Largest-remainder quantisation to `scale` (255 or 65535) per voxel, on the device.
   std::vector<uint16_t> quantised(float scale);
   int classes() const { return K_; }
+  /// The bias field (kernels/em_bias.cl): em_bias_terms' block sums (blocks x 2n) at model m
+  /// and the latest posteriors; the channels recomputed from the uncorrected ones.
+  std::vector<double> bias_terms(const Model& m, const BiasField& f);
+  void apply_bias(const BiasField& f);
 
  private:
   void labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised);
@@ -153,6 +188,9 @@ class DeviceEm {
   cl::Buffer x_, mask_, span_, voxel_, post_[2], classes_, params_, partial_;
   int current_ = 0;  ///< which post_ set holds the latest posteriors
   cl::Kernel estep_plain_, estep_weighted_, labels_;
+  cl::Buffer raw_, bias_, bias_mean_, bias_precision_, bias_sums_;  ///< made by the bias field
+  cl::Kernel bias_terms_, bias_apply_;
+  void upload_bias(const BiasField& f);
   std::string estep_options_, weighted_options_;  ///< em_estep's -D options but VF_GROUP
 };
 

@@ -26,6 +26,18 @@ const char* init_name(Init i) {
   return "best";
 }
 
+const char* bias_name(BiasMode b) {
+  switch (b) {
+    case BiasMode::On:
+      return "on";
+    case BiasMode::Auto:
+      return "auto";
+    case BiasMode::Off:
+      break;
+  }
+  return "off";
+}
+
 const char* covariance_name(Covariance c) {
   switch (c) {
     case Covariance::Full:
@@ -116,8 +128,9 @@ namespace {
 
 // Removes what an earlier run left in dir that this one does not overwrite: its report.json
 // first (so no manifest ever lists a mix of two runs), then every prob_<k>.nii[.gz] beyond
-// this run's K classes or in the other compression. Warns with what went.
-void remove_stale_outputs(const std::string& dir, int classes) {
+// this run's K classes or in the other compression, and corrected_<c> beyond its corrected
+// channels. Warns with what went.
+void remove_stale_outputs(const std::string& dir, int classes, int corrected) {
   namespace fs = std::filesystem;
   std::error_code ec;
   fs::remove(fs::path(dir) / "report.json", ec);
@@ -126,18 +139,21 @@ void remove_stale_outputs(const std::string& dir, int classes) {
     const std::string n = e.path().filename().string();
     const bool gz = n.size() > 7 && n.compare(n.size() - 7, 7, ".nii.gz") == 0;
     const bool nii = n.size() > 4 && n.compare(n.size() - 4, 4, ".nii") == 0;
-    if (n.rfind("prob_", 0) != 0 || !(gz || nii)) continue;
-    const std::string k = n.substr(5, n.size() - 5 - (gz ? 7 : 4));
+    const bool prob = n.rfind("prob_", 0) == 0, corr = n.rfind("corrected_", 0) == 0;
+    if (!(prob || corr) || !(gz || nii)) continue;
+    const size_t at = prob ? 5 : 10;
+    const std::string k = n.substr(at, n.size() - at - (gz ? 7 : 4));
     if (k.empty() || k.size() > 3 || !std::all_of(k.begin(), k.end(), ::isdigit)) continue;
-    if (gz && std::stoi(k) >= 1 && std::stoi(k) <= classes) continue;  // overwritten below
+    if (gz && std::stoi(k) >= 1 && std::stoi(k) <= (prob ? classes : corrected))
+      continue;  // overwritten below
     if (fs::remove(e.path(), ec)) gone.push_back(n);
   }
   if (!gone.empty()) {
     std::sort(gone.begin(), gone.end());
     std::string list;
     for (const auto& n : gone) list += (list.empty() ? "" : ", ") + n;
-    warn(dir + ": removed " + std::to_string(gone.size()) +
-         " probability map(s) of an earlier run (" + list + ")");
+    warn(dir + ": removed " + std::to_string(gone.size()) + " map(s) of an earlier run (" + list +
+         ")");
   }
 }
 
@@ -166,7 +182,9 @@ std::string classification_report(const Classification& c) {
                   {"seed", o.seed},
                   {"init_subsample", o.init_subsample},
                   {"init", init_name(o.init)},
-                  {"init_restarts", o.init_restarts}};
+                  {"init_restarts", o.init_restarts},
+                  {"bias", bias_name(o.bias)},
+                  {"bias_order", o.bias_order}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
@@ -177,6 +195,19 @@ std::string classification_report(const Classification& c) {
                         {"chosen", s.chosen}};
     if (s.channel >= 0) e["channel"] = s.channel + 1, e["entropy"] = s.entropy;
     j["starts"].push_back(e);
+  }
+  if (o.bias != BiasMode::Off) {
+    nlohmann::json b = {{"kept", c.bias.kept},
+                        {"log_likelihood_gain", c.bias.gain},
+                        {"penalty", c.bias.penalty},
+                        {"iterations", c.bias.iterations},
+                        {"channels", nlohmann::json::array()}};
+    for (size_t i = 0; i < c.bias.channels.size(); ++i)
+      b["channels"].push_back({{"channel", c.bias.channels[i] + 1},
+                               {"coefficients", c.bias.coefficients[i]},
+                               {"multiplier_min", c.bias.range[i].first},
+                               {"multiplier_max", c.bias.range[i].second}});
+    j["bias_field"] = b;
   }
   for (const auto& cc : c.covariance_candidates)
     j["auto_covariance"].push_back({{"covariance", covariance_name(cc.covariance)},
@@ -194,6 +225,8 @@ std::string classification_report(const Classification& c) {
   // (probability_files) take the maps from here.
   for (int k = 0; k < c.classes; ++k)
     j["outputs"]["probabilities"].push_back("prob_" + std::to_string(k + 1) + ".nii.gz");
+  for (size_t i = 0; i < c.corrected.size(); ++i)
+    j["outputs"]["corrected"].push_back("corrected_" + std::to_string(i + 1) + ".nii.gz");
   j["outputs"]["labels"] = "labels.nii.gz";
   j["outputs"]["picture"] = "classes.png";
   return j.dump(2);
@@ -206,7 +239,7 @@ std::vector<std::string> write_classification(Device& device, const Classificati
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw Error(dir + ": cannot create the output folder: " + ec.message());
-  remove_stale_outputs(dir, c.classes);
+  remove_stale_outputs(dir, c.classes, static_cast<int>(c.corrected.size()));
   std::vector<std::string> files;
   const int64_t G = c.grid.voxels();
   for (int k = 0; k < c.classes; ++k) {
@@ -224,6 +257,10 @@ std::vector<std::string> write_classification(Device& device, const Classificati
     }
     files.push_back(dir + "/prob_" + std::to_string(k + 1) + ".nii.gz");
     write_nifti(files.back(), v);
+  }
+  for (size_t i = 0; i < c.corrected.size(); ++i) {
+    files.push_back(dir + "/corrected_" + std::to_string(i + 1) + ".nii.gz");
+    write_nifti(files.back(), c.corrected[i]);
   }
   files.push_back(dir + "/labels.nii.gz");
   write_nifti(files.back(), c.labels);

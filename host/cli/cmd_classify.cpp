@@ -45,7 +45,7 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "best";
+                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off";
     int init_channel = 0;
     ClassifyOptions o;
   };
@@ -106,6 +106,16 @@ void add_classify(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--init-means", p->means,
                   "Starting means, classes split by ';', channels by ','");
+  cmd->add_option(
+         "--bias", p->bias,
+         "Bias field inside EM: off, on (a smooth multiplicative field per channel "
+         "of intensities, at most 1 % of them below 0) or auto (fitted, kept when BIC says so)")
+      ->capture_default_str();
+  cmd->add_option("--bias-order", o.bias_order, "Polynomial degree of the log bias field")
+      ->check(in(limits::kBiasOrder))
+      ->capture_default_str();
+  cmd->add_flag("--write-corrected", o.corrected_channels,
+                "Write the bias-corrected channels (corrected_<c>.nii.gz) when a field is kept");
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
       ->capture_default_str();
   cmd->add_option("--raw", p->raw,
@@ -139,6 +149,9 @@ void add_classify(CLI::App& app, Globals& g) {
       throw Error("--init: \"" + p->init + "\" (best, channel or kmeans)");
     o.init = p->init == "best" ? Init::Best : p->init == "channel" ? Init::Channel : Init::KMeans;
     o.init_channel = p->init_channel - 1;
+    if (p->bias != "off" && p->bias != "on" && p->bias != "auto")
+      throw Error("--bias: \"" + p->bias + "\" (off, on or auto)");
+    o.bias = p->bias == "on" ? BiasMode::On : p->bias == "auto" ? BiasMode::Auto : BiasMode::Off;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

@@ -28,6 +28,13 @@ enum class ProbabilityType { F32, U16, U8 };
 enum class Init { Best, Channel, KMeans };
 const char* init_name(Init i);
 
+/// The bias field inside EM (kernels/common/em_bias.h): On fits a smooth multiplicative field
+/// per channel of intensities (at most 1 % of its masked values below 0); Auto fits it the same way
+/// and keeps it only when it raises the log-likelihood by more than BIC's penalty for its
+/// coefficients.
+enum class BiasMode { Off, On, Auto };
+const char* bias_name(BiasMode b);
+
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
 ProbabilityType parse_probability_type(const std::string& s);
@@ -59,6 +66,10 @@ struct ClassifyOptions {
   /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
   /// K values add up to the full scale exactly.
   ProbabilityType storage = ProbabilityType::F32;
+  BiasMode bias = BiasMode::Off;
+  int bias_order = 3;  ///< polynomial degree of the log field (1 to 4)
+  bool corrected_channels =
+      false;  ///< keep the bias-corrected channels (Classification::corrected)
   /// Progress per iteration (iteration, log-likelihood); may be empty.
   std::function<void(int, double)> on_iteration;
 };
@@ -101,6 +112,21 @@ struct Classification {
   };
   std::vector<StartFit> starts;
   int init_channel = -1;  ///< the chosen start's channel (-1: k-means++ or given means)
+  /// The bias field: the channels it was fitted to (0-based), whether it was kept, its
+  /// log-likelihood gain over the fit without it and BIC's penalty, the iterations it took,
+  /// per fitted channel the coefficients and the multiplier's range over the mask.
+  struct BiasFit {
+    std::vector<int> channels;
+    bool kept = false;
+    double gain = 0, penalty = 0;
+    int iterations = 0;
+    std::vector<std::vector<double>> coefficients;
+    std::vector<std::pair<double, double>> range;
+  };
+  BiasFit bias;
+  /// With ClassifyOptions::corrected_channels and a kept field: every channel, the fitted
+  /// ones multiplied by their correction field (float32, on the study's grid).
+  std::vector<Volume> corrected;
   std::map<std::string, double> seconds;  ///< time per stage
   std::string device;
   ClassifyOptions options;
