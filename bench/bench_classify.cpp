@@ -1,8 +1,10 @@
 // bench/classify: speed and accuracy of the neighbourhood-weighted mixture.
 //   bench_classify speed     ms per EM iteration (E-step + statistics + host M-step) and
 //                            Mvoxel/s on SRI24 (n=3, K=3) and a synthetic 256^3 study (n=3, K=4),
-//                            plain and weighted, with achieved GB/s and GFLOP/s from a model
-//                            of the kernels' traffic and arithmetic. In the same run (unless
+//                            plain, weighted, and weighted with the bias field's step (the
+//                            model's figures are the E-step's), with achieved GB/s and GFLOP/s from
+//                            a model of the kernels' traffic and arithmetic. In the same run
+//                            (unless
 //                            --no-peers): scikit-learn on the SRI24 voxels.
 //   bench_classify accuracy  Dice per tissue on SRI24 for T1 alone and T1+PD+T2, plain and
 //                            weighted, under noise 0/5/10% and bias 0/30% (bench/peers/common.py
@@ -99,17 +101,25 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
       "%s    {\"study\": \"%s\", \"voxels\": %lld, \"channels\": %d, \"classes\": %d, \"runs\": "
       "[\n",
       first ? "" : ",\n", name, (long long)d.voxels, d.n, K);
-  const Weighting ws[] = {Weighting::None, Weighting::Prior};
-  for (int wi = 0; wi < 2; ++wi) {
+  // Plain, weighted, and weighted with the bias field's step after each M-step (--bias).
+  const Weighting ws[] = {Weighting::None, Weighting::Prior, Weighting::Prior};
+  for (int wi = 0; wi < 3; ++wi) {
     NeighbourhoodOptions nb;
     nb.weighting = ws[wi];
     em::DeviceEm em_dev(dev, d, K, o.covariance, nb);
     em::Model m = m0;
+    const std::vector<int> biased = wi == 2 ? em::bias_channels(d) : std::vector<int>{};
+    em::BiasField field;
+    if (!biased.empty()) field = em::bias_field(d, o.bias_order, biased);
     std::vector<double> t;
     for (int it = 0; it < 12; ++it) {
       const double t0 = bench::now_s();
       em_dev.estep(m, it > 0);
       m = em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor, nullptr, nullptr);
+      if (!biased.empty()) {
+        em::bias_step(&field, em_dev.bias_terms(m, field), d.n);
+        em_dev.apply_bias(field);
+      }
       if (it >= 2) t.push_back(bench::now_s() - t0);  // two warm-up iterations
     }
     const auto s = bench::stats(t);
@@ -117,11 +127,12 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
     cost_model(d.n, K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
     const double vps = d.voxels / s.median;
     std::printf(
-        "      {\"weighting\": \"%s\", \"ms_per_iteration\": {\"min\": %.2f, \"median\": %.2f, "
-        "\"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, \"GFLOP_per_s\": %.2f, "
-        "\"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": %.0f}%s\n",
-        weighting_name(nb.weighting), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
-        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi == 0 ? "," : "");
+        "      {\"weighting\": \"%s\", \"bias_channels\": %zu, \"ms_per_iteration\": {\"min\": "
+        "%.2f, \"median\": %.2f, \"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, "
+        "\"GFLOP_per_s\": %.2f, \"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": "
+        "%.0f}%s\n",
+        weighting_name(nb.weighting), biased.size(), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
+        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi < 2 ? "," : "");
   }
   std::printf("    ]}");
 }

@@ -3,9 +3,12 @@
    polynomial to the blocks), em_bias_apply recomputes the corrected channels from the
    uncorrected ones and the field.
    Compile-time: VF_N channels, VF_K classes, VF_BIAS_ORDER. */
+#define vf_real float8
 #include "common/em_bias.h"
 
-/* One work item per block of VF_BIAS_BLOCK^3 box voxels: 2 VF_N sums (g then h per channel). */
+/* One work item per block of VF_BIAS_BLOCK^3 box voxels: 2 VF_N sums (g then h per channel).
+   A block's rows are one aligned vector of VF_BIAS_BLOCK (= 8) voxels each (box rows are
+   padded to 16), so the voxel terms run on float8, like em_estep's. */
 __kernel void em_bias_terms(__global const float* restrict x,    /* VF_N planes, corrected */
                             __global const float* restrict mask, /* 1 plane */
                             __global const float* restrict post, /* VF_K planes */
@@ -18,27 +21,27 @@ __kernel void em_bias_terms(__global const float* restrict x,    /* VF_N planes,
   const int id = get_global_id(0);
   if (id >= blocks.x * blocks.y * blocks.z) return;
   const int bx = id % blocks.x, by = (id / blocks.x) % blocks.y, bz = id / (blocks.x * blocks.y);
-  float G[VF_N], H[VF_N];
+  float8 G[VF_N], H[VF_N];
   VF_UNROLL for (int c = 0; c < VF_N; ++c) G[c] = H[c] = 0.0f;
-  const int x1 = min(box.x, (bx + 1) * VF_BIAS_BLOCK), y1 = min(box.y, (by + 1) * VF_BIAS_BLOCK),
-            z1 = min(box.z, (bz + 1) * VF_BIAS_BLOCK);
+  const int y1 = min(box.y, (by + 1) * VF_BIAS_BLOCK), z1 = min(box.z, (bz + 1) * VF_BIAS_BLOCK);
   for (int k = bz * VF_BIAS_BLOCK; k < z1; ++k)
-    for (int j = by * VF_BIAS_BLOCK; j < y1; ++j)
-      for (int i = bx * VF_BIAS_BLOCK; i < x1; ++i) {
-        const long v = guard + i + (long)box.x * (j + (long)box.y * k);
-        if (mask[v] == 0.0f) continue;
-        float z[VF_N], r[VF_K], g[VF_N], h[VF_N];
-        VF_UNROLL for (int c = 0; c < VF_N; ++c) z[c] = x[c * (long)plane + v];
-        VF_UNROLL for (int q = 0; q < VF_K; ++q) r[q] = post[q * (long)plane + v];
-        vf_bias_voxel_terms(z, r, mean, precision, bias, VF_N, VF_K, g, h);
-        VF_UNROLL for (int c = 0; c < VF_N; ++c) {
-          G[c] += g[c];
-          H[c] += h[c];
-        }
+    for (int j = by * VF_BIAS_BLOCK; j < y1; ++j) {
+      const long v = guard + bx * VF_BIAS_BLOCK + (long)box.x * (j + (long)box.y * k);
+      const float8 m = vload8(0, mask + v);
+      if (!any(m != 0.0f)) continue;
+      float8 z[VF_N], r[VF_K], g[VF_N], h[VF_N];
+      VF_UNROLL for (int c = 0; c < VF_N; ++c) z[c] = vload8(0, x + c * (long)plane + v);
+      VF_UNROLL for (int q = 0; q < VF_K; ++q) r[q] = vload8(0, post + q * (long)plane + v);
+      vf_bias_voxel_terms(z, r, mean, precision, bias, VF_N, VF_K, g, h);
+      VF_UNROLL for (int c = 0; c < VF_N; ++c) {
+        G[c] += m * g[c];
+        H[c] += m * h[c];
       }
+    }
   VF_UNROLL for (int c = 0; c < VF_N; ++c) {
-    out[(long)id * 2 * VF_N + c] = G[c];
-    out[(long)id * 2 * VF_N + VF_N + c] = H[c];
+    const float4 g4 = G[c].lo + G[c].hi, h4 = H[c].lo + H[c].hi;
+    out[(long)id * 2 * VF_N + c] = (g4.x + g4.y) + (g4.z + g4.w);
+    out[(long)id * 2 * VF_N + VF_N + c] = (h4.x + h4.y) + (h4.z + h4.w);
   }
 }
 

@@ -160,6 +160,22 @@ TEST(BiasField, CentredBasisAndStepOnlyOnItsChannels) {
     for (int t = 0; t < f.params.terms; ++t) mean[t] += phi[t] / double(d.voxels);
   }
   for (int t = 0; t < f.params.terms; ++t) EXPECT_NEAR(mean[t], 0.0, 1e-4) << "term " << t;
+  // The multiplier's range (row by row, Horner) against every voxel's monomials.
+  {
+    em::BiasField g = f;
+    for (int t = 0; t < g.params.terms; ++t) g.params.coef[VF_BIAS_MAX_TERMS + t] = 0.05f * (t % 3);
+    double lo = INFINITY, hi = -INFINITY;
+    for (int64_t v = 0; v < d.voxels; ++v) {
+      const int64_t i = d.box_index[v], X = d.box_dims[0], Y = d.box_dims[1];
+      const double m = em::bias_multiplier(g, 1, i % X, (i / X) % Y, i / (X * Y));
+      lo = std::min(lo, m), hi = std::max(hi, m);
+    }
+    const auto [rlo, rhi] = em::bias_range(g, d, 1);
+    EXPECT_NEAR(rlo, lo, 1e-5);
+    EXPECT_NEAR(rhi, hi, 1e-5);
+    EXPECT_LT(lo, 0.99);
+    EXPECT_GT(hi, 1.01);
+  }
   ClassifyOptions o;
   const em::Model m = em::initialise(d, 3, o, nullptr);
   em::DeviceEm dev(*device(), d, 3, Covariance::Diagonal, NeighbourhoodOptions{});

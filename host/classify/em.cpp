@@ -159,13 +159,7 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   for (int c : b.channels) {
     const float* coef = &field.params.coef[c * VF_BIAS_MAX_TERMS];
     b.coefficients.emplace_back(coef, coef + field.params.terms);
-    double lo = INFINITY, hi = -INFINITY;
-    for (int64_t v = 0; v < d.voxels; ++v) {
-      const int64_t i = d.box_index[v], X = d.box_dims[0], Y = d.box_dims[1];
-      const double m = em::bias_multiplier(field, c, i % X, (i / X) % Y, i / (X * Y));
-      lo = std::min(lo, m), hi = std::max(hi, m);
-    }
-    b.range.emplace_back(lo, hi);
+    b.range.push_back(em::bias_range(field, d, c));
   }
   if (!b.kept) {
     std::fill(std::begin(field.params.coef), std::end(field.params.coef), 0.0f);

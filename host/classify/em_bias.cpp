@@ -10,6 +10,9 @@
 namespace voxfuse::em {
 namespace {
 
+// em_bias_terms reads a block's rows as one aligned float8.
+static_assert(VF_BIAS_BLOCK == 8 && VF_EM_ROW_ALIGN % VF_BIAS_BLOCK == 0, "bias block rows");
+
 std::array<int64_t, 3> box_position(const Data& d, int64_t box_index) {
   const int64_t X = d.box_dims[0], Y = d.box_dims[1];
   return {box_index % X, (box_index / X) % Y, box_index / (X * Y)};
@@ -74,20 +77,43 @@ BiasField bias_field(const Data& d, int order, const std::vector<int>& channels)
     p.origin[a] = static_cast<float>(lo[a]);
     p.inv_half[a] = hi[a] > lo[a] ? 2.0f / float(hi[a] - lo[a]) : 0.0f;
   }
-  // The monomials' means over the mask (computed with the means at 0), then each block's
-  // centroid.
-  float phi[VF_BIAS_MAX_TERMS];
-  std::vector<double> mean(VF_BIAS_MAX_TERMS, 0.0);
+  // The monomials' means over the mask (computed with the means at 0, per thread), then
+  // each block's centroid.
   for (int a = 0; a < 3; ++a)
     f.blocks[a] = static_cast<int>((d.box_dims[a] + VF_BIAS_BLOCK - 1) / VF_BIAS_BLOCK);
+  p.terms = order * (order * order + 6 * order + 11) / 6;
+  auto block_of = [&](const std::array<int64_t, 3>& q) {
+    return q[0] / VF_BIAS_BLOCK +
+           f.blocks[0] * (q[1] / VF_BIAS_BLOCK + int64_t(f.blocks[1]) * (q[2] / VF_BIAS_BLOCK));
+  };
+  // Row by row (the voxels come in box order): sum_x u^a over a row's mask voxels, then
+  // times v^b w^c of the row, so each voxel costs `order` products, not a monomial each.
+  std::vector<double> mean(VF_BIAS_MAX_TERMS, 0.0);
+  double su[VF_BIAS_MAX_ORDER + 1] = {0};
+  int64_t row = -1;
+  auto flush = [&] {
+    if (row < 0) return;
+    float pv[VF_BIAS_MAX_ORDER + 1], pw[VF_BIAS_MAX_ORDER + 1];
+    vf_bias_powers(&p, vf_bias_axis(&p, 1, float(row % d.box_dims[1])), pv);
+    vf_bias_powers(&p, vf_bias_axis(&p, 2, float(row / d.box_dims[1])), pw);
+    int t = 0;
+    for (int deg = 1; deg <= order; ++deg)
+      for (int a = deg; a >= 0; --a)
+        for (int c = deg - a; c >= 0; --c, ++t) mean[t] += su[a] * pv[c] * pw[deg - a - c];
+    std::fill(std::begin(su), std::end(su), 0.0);
+  };
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const int64_t r = d.box_index[v] / d.box_dims[0];
+    if (r != row) flush(), row = r;
+    const double u = vf_bias_axis(&p, 0, float(d.box_index[v] % d.box_dims[0]));
+    double pu = 1;
+    for (int a = 0; a <= order; ++a, pu *= u) su[a] += pu;
+  }
+  flush();
   std::vector<double> centroid(f.block_count() * 4, 0.0);
   for (int64_t v = 0; v < d.voxels; ++v) {
     const auto q = box_position(d, d.box_index[v]);
-    p.terms = vf_bias_monomials(&p, float(q[0]), float(q[1]), float(q[2]), phi);
-    for (int t = 0; t < p.terms; ++t) mean[t] += phi[t];
-    const int64_t b =
-        q[0] / VF_BIAS_BLOCK +
-        f.blocks[0] * (q[1] / VF_BIAS_BLOCK + int64_t(f.blocks[1]) * (q[2] / VF_BIAS_BLOCK));
+    const int64_t b = block_of(q);
     for (int a = 0; a < 3; ++a) centroid[b * 4 + a] += double(q[a]);
     centroid[b * 4 + 3] += 1;
   }
@@ -96,6 +122,7 @@ BiasField bias_field(const Data& d, int order, const std::vector<int>& channels)
   for (int64_t b = 0; b < f.block_count(); ++b) {
     const double count = centroid[b * 4 + 3];
     if (count == 0) continue;
+    float phi[VF_BIAS_MAX_TERMS];
     vf_bias_monomials(&p, float(centroid[b * 4] / count), float(centroid[b * 4 + 1] / count),
                       float(centroid[b * 4 + 2] / count), phi);
     for (int t = 0; t < p.terms; ++t) f.block_phi[b * p.terms + t] = phi[t];
@@ -166,6 +193,26 @@ double bias_multiplier(const BiasField& f, int c, double x, double y, double z) 
   float phi[VF_BIAS_MAX_TERMS];
   vf_bias_monomials(&f.params, float(x), float(y), float(z), phi);
   return std::exp(double(vf_bias_log_field(&f.params, phi, c)));
+}
+
+std::pair<double, double> bias_range(const BiasField& f, const Data& d, int c) {
+  // Row by row, as em_bias_apply evaluates the field.
+  double lo = INFINITY, hi = -INFINITY;
+  float poly[VF_BIAS_MAX_ORDER + 1];
+  int64_t row = -1;
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const int64_t r = d.box_index[v] / d.box_dims[0];
+    if (r != row) {
+      row = r;
+      vf_bias_row_polynomial(&f.params, float(r % d.box_dims[1]), float(r / d.box_dims[1]), c,
+                             poly);
+    }
+    const float t = vf_bias_axis(&f.params, 0, float(d.box_index[v] % d.box_dims[0]));
+    float u = poly[f.params.order];
+    for (int a = f.params.order - 1; a >= 0; --a) u = u * t + poly[a];
+    lo = std::min(lo, double(u)), hi = std::max(hi, double(u));
+  }
+  return {std::exp(lo), std::exp(hi)};
 }
 
 std::vector<double> reference_bias_terms(const Data& d, const Model& m, Covariance cov,

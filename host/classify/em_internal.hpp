@@ -147,6 +147,8 @@ void bias_class_terms(const Model& m, Covariance cov, std::vector<float>* mean,
                       std::vector<float>* precision);
 /// exp(u_c) at box position (x, y, z).
 double bias_multiplier(const BiasField& f, int c, double x, double y, double z);
+/// The smallest and largest exp(u_c) over d's mask voxels.
+std::pair<double, double> bias_range(const BiasField& f, const Data& d, int c);
 /// References of the kernels: block sums from d's (corrected) channels and box-indexed
 /// posteriors (K per box voxel); the corrected channels from the uncorrected ones.
 std::vector<double> reference_bias_terms(const Data& d, const Model& m, Covariance cov,

@@ -680,84 +680,129 @@ struct SceneRenderer::Impl {
   Scene scene;
   std::vector<std::unique_ptr<VolumeRenderer>> renderers;
   std::vector<RenderSettings> base;  // per cluster, at the cluster's full size
+  std::vector<std::string> uploaded;  // per cluster: what its renderer holds (volume_key)
+  std::vector<std::vector<TransferFunction>> default_tfs;  // per cluster, per object
 };
+
+namespace {
+
+// The volumes a cluster uploads (its objects' files, or its visible materials' probability
+// files) and, for material modes, the materials left after dropping the transparent ones.
+std::vector<std::string> cluster_files(const SceneCluster& c, std::vector<Material>* mats) {
+  std::vector<std::string> files, prob_files = c.prob_files;
+  *mats = c.materials;
+  if (is_material_mode(c.fusion)) {
+    drop_transparent(prob_files, *mats);  // neither read nor uploaded
+    return prob_files;
+  }
+  for (const auto& o : c.objects) files.push_back(o.file);
+  return files;
+}
+
+std::string volume_key(const SceneCluster& c) {
+  std::vector<Material> mats;
+  std::string key = is_material_mode(c.fusion) ? "materials" : "channels";
+  for (const auto& f : cluster_files(c, &mats)) key += "\n" + f;
+  return key;
+}
+
+// A cluster's render settings at its full size.
+RenderSettings cluster_settings(const Scene& scene, const SceneCluster& c,
+                                const std::vector<TransferFunction>& default_tfs) {
+  const bool materials = is_material_mode(c.fusion);
+  std::vector<Material> mats;
+  cluster_files(c, &mats);
+  RenderSettings st;
+  st.fusion = c.fusion;
+  st.decision = c.decision;
+  st.weights = c.weights;
+  st.fixed_index = c.fixed_index;
+  st.expression = c.expression;
+  st.ranges = c.ranges;
+  st.camera = c.view.camera;
+  st.lights = c.view.lights;
+  st.shading = true;
+  st.model = c.view.shading.model;
+  st.hybrid_gradient = c.view.shading.hybrid_gradient;
+  st.grey_value = c.view.shading.grey_value;
+  st.depth_cue = c.view.shading.depth_cue;
+  st.cue_near_mm = c.view.shading.cue_near_mm;
+  st.cue_far_mm = c.view.shading.cue_far_mm;
+  st.attenuation = c.view.shading.attenuation;
+  st.gradient = c.view.prefs.gradient;
+  st.gradient_on_the_fly = c.view.prefs.gradient_on_the_fly;
+  st.gradient_of_norm = c.view.prefs.gradient_of_norm;
+  st.ka = c.view.shading.ka;
+  st.kd = c.view.shading.kd;
+  st.ks = c.view.shading.ks;
+  st.shininess = c.view.shading.shininess;
+  st.step_vox = c.view.prefs.step_vox;
+  st.term_alpha = c.view.prefs.term_alpha;
+  st.skip_empty = c.view.prefs.skip_empty;
+  st.sampling = c.view.prefs.sampling;
+  st.ref_mm = c.view.prefs.ref_mm;
+  st.depth_alpha = c.view.prefs.depth_alpha;
+  st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
+  if (materials) {
+    st.materials = mats;
+    st.surfaces = visible_surfaces(c);
+  } else {
+    for (const auto& o : c.objects) st.surfaces.push_back(o.surface);
+    bool constant = false;
+    for (const auto& o : c.objects) constant = constant || o.constant_opacity >= 0;
+    for (size_t k = 0; constant && k < c.objects.size(); ++k)
+      st.constant_opacity.push_back(c.objects[k].constant_opacity);
+    for (size_t k = 0; k < c.objects.size(); ++k)
+      st.tfs.push_back(c.objects[k].tf ? *c.objects[k].tf : default_tfs.at(k));
+    st.study_tf = c.study_tf ? *c.study_tf : st.tfs[0];
+  }
+  if (!own_surfaces(st)) st.surfaces.clear();  // the shading's (checked as before)
+  st.width = c.viewport ? c.viewport->width : scene.width;
+  st.height = c.viewport ? c.viewport->height : scene.height;
+  return st;
+}
+
+}  // namespace
 
 SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.scene = scene;
   for (const SceneCluster& c : scene.clusters) {
-    const bool materials = is_material_mode(c.fusion);
-    std::vector<std::string> files, prob_files = c.prob_files;
-    std::vector<Material> mats = c.materials;
-    std::vector<Surface> surfaces = visible_surfaces(c);
-    if (materials) drop_transparent(prob_files, mats);  // neither read nor uploaded
-    for (const auto& o : c.objects) files.push_back(o.file);
-    files.insert(files.end(), prob_files.begin(), prob_files.end());
+    std::vector<Material> mats;
+    const std::vector<std::string> files = cluster_files(c, &mats);
     Study study;
     try {
       study = load_study(files);
     } catch (const Error& e) {
       throw Error(scene.path + ": " + c.path + ": " + e.what());
     }
-    const size_t first = materials ? c.objects.size() : 0;
-    const size_t count = materials ? prob_files.size() : c.objects.size();
     std::vector<float> planar;
-    for (size_t k = first; k < first + count; ++k) {
-      const auto f = study.channels[k].to_float();
+    for (const auto& ch : study.channels) {
+      const auto f = ch.to_float();
       planar.insert(planar.end(), f.begin(), f.end());
     }
-    RenderSettings st;
-    st.fusion = c.fusion;
-    st.decision = c.decision;
-    st.weights = c.weights;
-    st.fixed_index = c.fixed_index;
-    st.expression = c.expression;
-    st.ranges = c.ranges;
-    st.camera = c.view.camera;
-    st.lights = c.view.lights;
-    st.shading = true;
-    st.model = c.view.shading.model;
-    st.hybrid_gradient = c.view.shading.hybrid_gradient;
-    st.grey_value = c.view.shading.grey_value;
-    st.depth_cue = c.view.shading.depth_cue;
-    st.cue_near_mm = c.view.shading.cue_near_mm;
-    st.cue_far_mm = c.view.shading.cue_far_mm;
-    st.attenuation = c.view.shading.attenuation;
-    st.gradient = c.view.prefs.gradient;
-    st.gradient_on_the_fly = c.view.prefs.gradient_on_the_fly;
-    st.gradient_of_norm = c.view.prefs.gradient_of_norm;
-    st.ka = c.view.shading.ka;
-    st.kd = c.view.shading.kd;
-    st.ks = c.view.shading.ks;
-    st.shininess = c.view.shading.shininess;
-    st.step_vox = c.view.prefs.step_vox;
-    st.term_alpha = c.view.prefs.term_alpha;
-    st.skip_empty = c.view.prefs.skip_empty;
-    st.sampling = c.view.prefs.sampling;
-    st.ref_mm = c.view.prefs.ref_mm;
-    st.depth_alpha = c.view.prefs.depth_alpha;
-    st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
-    if (materials) {
-      st.materials = mats;
-      st.surfaces = surfaces;
-    } else {
-      for (const auto& o : c.objects) st.surfaces.push_back(o.surface);
-      bool constant = false;
-      for (const auto& o : c.objects) constant = constant || o.constant_opacity >= 0;
-      for (size_t k = 0; constant && k < c.objects.size(); ++k)
-        st.constant_opacity.push_back(c.objects[k].constant_opacity);
+    std::vector<TransferFunction> tfs;
+    if (!is_material_mode(c.fusion))
       for (size_t k = 0; k < c.objects.size(); ++k)
-        st.tfs.push_back(c.objects[k].tf ? *c.objects[k].tf
-                                         : default_transfer_function(study.channels[k], int(k)));
-      st.study_tf = c.study_tf ? *c.study_tf : st.tfs[0];
-    }
-    if (!own_surfaces(st)) st.surfaces.clear();  // the shading's (checked as before)
-    st.width = c.viewport ? c.viewport->width : scene.width;
-    st.height = c.viewport ? c.viewport->height : scene.height;
-    m.base.push_back(st);
-    m.renderers.push_back(std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count)));
+        tfs.push_back(default_transfer_function(study.channels[k], int(k)));
+    m.base.push_back(cluster_settings(scene, c, tfs));
+    m.default_tfs.push_back(std::move(tfs));
+    m.uploaded.push_back(volume_key(c));
+    m.renderers.push_back(
+        std::make_unique<VolumeRenderer>(device, study.grid, planar, int(files.size())));
   }
+}
+
+bool SceneRenderer::update(const Scene& scene) {
+  Impl& m = *impl_;
+  if (scene.clusters.size() != m.scene.clusters.size()) return false;
+  for (size_t i = 0; i < scene.clusters.size(); ++i)
+    if (volume_key(scene.clusters[i]) != m.uploaded[i]) return false;
+  for (size_t i = 0; i < scene.clusters.size(); ++i)
+    m.base[i] = cluster_settings(scene, scene.clusters[i], m.default_tfs[i]);
+  m.scene = scene;
+  return true;
 }
 
 SceneRenderer::~SceneRenderer() = default;

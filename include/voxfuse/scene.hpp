@@ -140,6 +140,11 @@ class SceneRenderer {
   SceneRenderer(std::shared_ptr<Device> device, const Scene& scene);
   ~SceneRenderer();
   Image render(const SceneRenderOptions& options = {});
+  /// Takes another scene's settings (camera, fusion, materials, shading, size, ...) without
+  /// reading or uploading volumes again, when each of its clusters reads the same volumes as
+  /// this renderer's (the same files; in material modes, the same visible materials).
+  /// Returns false, changing nothing, otherwise.
+  bool update(const Scene& scene);
   /// Device time and samples of the last render, summed over clusters.
   const RenderStats& last_stats() const { return stats_; }
   /// The settings cluster i renders with under `options` (its size is its viewport's or

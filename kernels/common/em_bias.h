@@ -103,22 +103,23 @@ VF_FN float vf_bias_log_field(const VF_CONSTANT EmBias* b, const float* phi, vf_
 }
 
 /* g_c and h_c of one voxel (above) from its corrected channels z, posteriors r and the
-   classes' means and precisions (precision: K blocks of n x n, row-major). */
-VF_FN void vf_bias_voxel_terms(const float* z, const float* r, const VF_CONSTANT float* mean,
+   classes' means and precisions (precision: K blocks of n x n, row-major). Over vf_real: one
+   voxel on the host, a vector of voxels of a row in em_bias_terms. */
+VF_FN void vf_bias_voxel_terms(const vf_real* z, const vf_real* r, const VF_CONSTANT float* mean,
                                const VF_CONSTANT float* precision, const VF_CONSTANT EmBias* b,
-                               vf_int n, vf_int K, float* g, float* h) {
+                               vf_int n, vf_int K, vf_real* g, vf_real* h) {
   VF_UNROLL for (vf_int c = 0; c < n; ++c) g[c] = h[c] = 0.0f;
   VF_UNROLL for (vf_int k = 0; k < K; ++k) {
     const VF_CONSTANT float* L = precision + k * n * n;
     VF_UNROLL for (vf_int c = 0; c < n; ++c) {
-      float q = 0.0f;
+      vf_real q = 0.0f;
       VF_UNROLL for (vf_int e = 0; e < n; ++e) q += L[c * n + e] * (z[e] - mean[k * n + e]);
       g[c] += r[k] * q;
       h[c] += r[k] * L[c * n + c];
     }
   }
   VF_UNROLL for (vf_int c = 0; c < n; ++c) {
-    const float a = z[c] + b->offset[c];
+    const vf_real a = z[c] + b->offset[c];
     g[c] *= a;
     h[c] *= a * a;
   }
