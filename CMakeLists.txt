@@ -74,12 +74,28 @@ add_custom_command(
   DEPENDS ${VOXFUSE_KERNEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
   COMMENT "Embedding OpenCL kernels")
 
+# --- The viewer's page (web/viewer.html), embedded like the kernels ---
+set(VOXFUSE_WEB_PAGE ${CMAKE_CURRENT_BINARY_DIR}/generated/web_page.cpp)
+add_custom_command(
+  OUTPUT ${VOXFUSE_WEB_PAGE}
+  COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_CURRENT_SOURCE_DIR}/web/viewer.html -DOUT=${VOXFUSE_WEB_PAGE}
+          -DNAME=web/viewer.html -DNAMESPACE=voxfuse::serve -DSYMBOL=kViewerPage
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_file.cmake
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/viewer.html ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_file.cmake
+  COMMENT "Embedding the viewer's page")
+# HTTP for `voxfuse serve`: cpp-httplib (Debian's libcpp-httplib-dev). Debian builds it as a
+# library with OpenSSL, zlib and Brotli support, and its pkg-config flags select the matching
+# declarations in httplib.h.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
 # --- The library ---
 file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/core/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/io/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/classify/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp)
-add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE})
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
+add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE} ${VOXFUSE_WEB_PAGE})
 target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host
                                            ${LIBDEFLATE_INCLUDE_DIR})
@@ -88,7 +104,7 @@ target_link_libraries(voxfuse
   PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
   PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads
           ${LIBDEFLATE_LIBRARY}
-          meshoptimizer::meshoptimizer)
+          meshoptimizer::meshoptimizer PkgConfig::HTTPLIB)
 
 # --- The command-line tool ---
 file(GLOB VOXFUSE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)

@@ -7,7 +7,7 @@ packages=(
   cmake g++ make pkg-config
   ocl-icd-opencl-dev opencl-clhpp-headers pocl-opencl-icd clinfo
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
-  libgtest-dev zlib1g-dev libdeflate-dev fonts-dejavu-core libmeshoptimizer-dev
+  libgtest-dev zlib1g-dev libdeflate-dev fonts-dejavu-core libmeshoptimizer-dev libcpp-httplib-dev
   python3-nibabel python3-numpy
 )
 # The tests read files written by nibabel (an independent NIfTI reader), under /usr/bin/python3.

@@ -19,6 +19,9 @@ foreach(src IN LISTS VOXFUSE_TESTS)
     VOXFUSE_CLI="$<TARGET_FILE:voxfuse_cli>")
   target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings GTest::gtest_main)
   add_dependencies(${name} voxfuse_cli)
+  if(name STREQUAL "test_serve")  # talks to the server through cpp-httplib's client
+    target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}."
                        PROPERTIES LABELS "cpu" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
 endforeach()

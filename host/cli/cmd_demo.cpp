@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "cli/commands.hpp"
+#include "cli/phantom_classes.hpp"
 #include "cli/phantom_options.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/device.hpp"
@@ -53,22 +54,6 @@ SliceStyle truth_style(int props, int first_fraction) {
   s.windows.assign(props, {0, 1});
   for (int t = 0; t < kPhantomTissues; ++t) s.colours[first_fraction + t] = kTissueColour[t];
   return s;
-}
-
-// The class -> tissue assignment (classes are unnamed) that puts each fitted mean nearest to
-// a tissue's true HU means: the best of all K! permutations, K = 4.
-std::vector<int> match_tissues(const Classification& c, const Phantom& ph) {
-  std::vector<int> perm(c.classes), best;
-  for (int k = 0; k < c.classes; ++k) perm[k] = k + 1;  // class k -> tissue perm[k]
-  double best_cost = 1e300;
-  do {
-    double cost = 0;
-    for (int k = 0; k < c.classes; ++k)
-      for (int ch = 0; ch < c.channels; ++ch)
-        cost += std::pow(c.model[k].mean[ch] - ph.means[perm[k]][ch], 2);
-    if (cost < best_cost) best_cost = cost, best = perm;
-  } while (std::next_permutation(perm.begin(), perm.end()));
-  return best;
 }
 
 // Tissue probabilities (planar, one volume per tissue incl. background) rendered with the
@@ -119,13 +104,7 @@ void add_demo(CLI::App& app, Globals& g) {
 
     // Classify the three phases into the four tissues inside the mask (fat and kidney).
     progress.step("classifying on " + device->info().name);
-    // CT numbers are calibrated, so a scan's tissues come with known HU per phase: the demo
-    // starts EM at the phantom's table (voxfuse classify --init-means does the same).
-    ClassifyOptions co;
-    co.classes = kPhantomTissues - 1;
-    for (int t = 1; t < kPhantomTissues; ++t)
-      co.init_means.push_back({ph.means[t][0], ph.means[t][1], ph.means[t][2]});
-    const Classification cls = classify(*device, ph.study, co);
+    const Classification cls = classify(*device, ph.study, phantom_classify_options(ph));
     const std::vector<int> tissue = match_tissues(cls, ph);
     std::vector<std::string> class_names;
     for (int k = 0; k < cls.classes; ++k) class_names.push_back(phantom_tissue_name(tissue[k]));

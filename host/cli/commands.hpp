@@ -19,5 +19,6 @@ void add_demo(CLI::App& app, Globals& g);
 void add_classify(CLI::App& app, Globals& g);
 void add_surfaces(CLI::App& app, Globals& g);
 void add_render(CLI::App& app, Globals& g);
+void add_serve(CLI::App& app, Globals& g);
 
 }  // namespace voxfuse::cli

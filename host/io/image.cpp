@@ -2,6 +2,7 @@
 // RGBA plus Z. Values in [0, 1] are quantized as they are (no transfer curve is applied), and
 // colours are straight, not premultiplied by alpha, in memory and in every file: OpenImageIO
 // is told so ("oiio:UnassociatedAlpha") both ways, so it converts nothing.
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -101,6 +102,27 @@ void write_image(const std::string& path, const Image& image) {
     throw Error(path + ": " + std::to_string(image.depth.size()) + " depth values for " +
                 std::to_string(n) + " pixels");
   write_atomically(path, [&](const std::string& tmp) { write_oiio(path, tmp, image, fmt); });
+}
+
+std::vector<unsigned char> encode_png(const Image& image, int compression) {
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgba.size() != size_t(image.width) * size_t(image.height) * 4)
+    throw Error("encode_png: image size " + std::to_string(image.width) + "x" +
+                std::to_string(image.height) + " with " + std::to_string(image.rgba.size()) +
+                " RGBA values");
+  OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
+  spec.channelnames = {"R", "G", "B", "A"};
+  spec.alpha_channel = 3;
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  spec.attribute("png:compressionLevel", std::clamp(compression, 0, 9));
+  const std::vector<uint8_t> px = quantize<uint8_t>(image.rgba);  // as write_image's PNG
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput vec(bytes);
+  auto out = OIIO::ImageOutput::create("frame.png", &vec);
+  if (!out || !out->open("frame.png", spec) ||
+      !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
+    throw Error(std::string("encode_png: ") + (out ? out->geterror() : OIIO::geterror()));
+  return bytes;
 }
 
 // Reads any file OpenImageIO can open into straight RGBA floats (and depth from a Z channel).

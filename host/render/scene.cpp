@@ -679,7 +679,7 @@ Image composite_by_depth(const std::vector<const Image*>& layers, const std::arr
 struct SceneRenderer::Impl {
   Scene scene;
   std::vector<std::unique_ptr<VolumeRenderer>> renderers;
-  std::vector<RenderSettings> base;  // per cluster, at the cluster's full size
+  std::vector<RenderSettings> base;   // per cluster, at the cluster's full size
   std::vector<std::string> uploaded;  // per cluster: what its renderer holds (volume_key)
   std::vector<std::vector<TransferFunction>> default_tfs;  // per cluster, per object
 };

@@ -63,6 +63,8 @@ struct Image {
 
 /// Writes PNG (8-bit), TIFF (16-bit) or EXR (float RGBA + Z) by extension, atomically.
 void write_image(const std::string& path, const Image& image);
+/// The same image as write_image's 8-bit PNG, in memory (zlib level `compression`, 0-9).
+std::vector<unsigned char> encode_png(const Image& image, int compression = 1);
 /// Reads an image into RGBA float (for tests and references).
 Image read_image(const std::string& path);
 

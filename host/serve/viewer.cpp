@@ -1,0 +1,215 @@
+// The viewer's scene document, the page's view applied to it, and its frames.
+#include "serve/viewer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/render.hpp"
+
+namespace voxfuse::serve {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+[[noreturn]] void refuse(const std::string& path, const std::string& what) {
+  throw Error("view: " + path + ": " + what);
+}
+
+void require_object(const json& j, const std::string& path) {
+  if (!j.is_object()) refuse(path, "expected an object, got " + std::string(j.type_name()));
+}
+
+// Merges the keys of `patch` into `into` (objects field by field, anything else replaced).
+void merge(json& into, const json& patch) {
+  if (!into.is_object()) into = json::object();
+  for (auto it = patch.begin(); it != patch.end(); ++it) {
+    if (it.value().is_object() && into.contains(it.key()) && into[it.key()].is_object())
+      merge(into[it.key()], it.value());
+    else
+      into[it.key()] = it.value();
+  }
+}
+
+// Strings that could name a file are refused where the scene format would read one.
+void no_files(const json& fusion) {
+  if (fusion.contains("study_tf") && fusion["study_tf"].is_string())
+    refuse("fusion.study_tf", "file names are not accepted from the page (give points inline)");
+  if (fusion.contains("decision") && fusion["decision"].is_object() &&
+      fusion["decision"].contains("expression")) {
+    const json& e = fusion["decision"]["expression"];
+    if (e.is_string() && e.get<std::string>().size() > kMaxExpression)
+      refuse("fusion.decision.expression",
+             "longer than " + std::to_string(kMaxExpression) + " characters");
+  }
+}
+
+double since_ms(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+json absolute_paths(json scene, const std::string& base_dir) {
+  auto fix = [&](json& v) {
+    if (v.is_string() && !v.get<std::string>().empty())
+      v = (fs::path(base_dir) / v.get<std::string>()).lexically_normal().string();
+  };
+  if (!scene.contains("clusters") || !scene["clusters"].is_array()) return scene;
+  for (auto& c : scene["clusters"]) {
+    if (!c.is_object()) continue;
+    if (c.contains("probabilities")) fix(c["probabilities"]);
+    if (c.contains("objects") && c["objects"].is_array())
+      for (auto& o : c["objects"]) {
+        if (!o.is_object()) continue;
+        if (o.contains("file")) fix(o["file"]);
+        if (o.contains("tf") && o["tf"].is_string()) fix(o["tf"]);
+      }
+    if (c.contains("fusion") && c["fusion"].is_object() && c["fusion"].contains("study_tf") &&
+        c["fusion"]["study_tf"].is_string())
+      fix(c["fusion"]["study_tf"]);
+  }
+  if (scene.contains("output") && scene["output"].is_object()) scene["output"].erase("file");
+  return scene;
+}
+
+json channels_scene(const std::vector<std::string>& channels, const std::string& probs) {
+  json cluster = {{"name", "study"}};
+  for (const auto& c : channels) {
+    json o = {{"file", fs::absolute(c).lexically_normal().string()}};
+    o["name"] = fs::path(c).filename().string();
+    cluster["objects"].push_back(o);
+  }
+  if (!probs.empty()) cluster["probabilities"] = fs::absolute(probs).lexically_normal().string();
+  cluster["fusion"] = {{"method", probs.empty() ? "MF-MPP" : "composed"}};
+  if (probs.empty()) cluster["fusion"]["decision"] = "proportional";
+  return {{"clusters", json::array({cluster})}};
+}
+
+Viewer::Viewer(std::shared_ptr<Device> device, json scene, std::string name)
+    : device_(std::move(device)), doc_(std::move(scene)), name_(std::move(name)) {
+  parsed_ = parse_scene(doc_.dump(), name_, "/");
+  if (parsed_.clusters.empty()) throw Error(name_ + ": the scene has no cluster");
+}
+
+json Viewer::info() const {
+  const SceneCluster& c = parsed_.clusters[0];
+  json j;
+  j["name"] = name_;
+  j["size"] = {parsed_.width, parsed_.height};
+  for (const auto& o : c.objects) j["objects"].push_back(o.name);
+  for (size_t k = 0; k < c.prob_files.size(); ++k)
+    j["materials"].push_back({{"name", tissue_of(c.prob_files[k])},
+                              {"colour", c.materials[k].colour},
+                              {"opacity", c.materials[k].opacity}});
+  std::vector<std::string> modes;
+  for (int f = int(Fusion::Composed); f <= int(Fusion::Iso); ++f) {
+    const bool material = is_material_mode(Fusion(f));
+    if ((material && !c.prob_files.empty()) || (!material && !c.objects.empty()))
+      modes.push_back(fusion_name(Fusion(f)));
+  }
+  j["modes"] = modes;
+  j["mode"] = fusion_name(c.fusion);
+  j["decisions"] = {"max", "proportional", "fixed", "expression"};
+  j["shading_models"] = {"phong", "emission-absorption", "emission", "hybrid"};
+  j["gradients"] = {"sobel", "central", "forward", "backward"};
+  // The bounding sphere of the first volume's grid, as the renderer fits its camera.
+  const std::string first = c.objects.empty() ? c.prob_files[0] : c.objects[0].file;
+  const Grid g = read_volume(first).grid;
+  const auto centre = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  double r = 0;
+  for (int k = 0; k < 8; ++k) {
+    const auto w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
+                           k & 4 ? g.dims[2] - 0.5 : -0.5);
+    r = std::max(r, std::hypot(w[0] - centre[0], w[1] - centre[1], w[2] - centre[2]));
+  }
+  j["centre"] = centre;
+  j["radius"] = r;
+  j["camera"] = {{"azimuth", c.view.camera.azimuth_deg},
+                 {"elevation", c.view.camera.elevation_deg},
+                 {"zoom", c.view.camera.zoom},
+                 {"fov", c.view.camera.fov_deg}};
+  return j;
+}
+
+json Viewer::apply(const json& view) const {
+  require_object(view, "the view");
+  json doc = doc_;
+  json& cluster = doc["clusters"][0];
+  for (auto it = view.begin(); it != view.end(); ++it) {
+    const std::string& k = it.key();
+    const json& v = it.value();
+    if (k == "camera" || k == "shading") {
+      require_object(v, k);
+      if (k == "camera") {
+        doc["camera"] = v;  // the page's camera replaces the scene's and the clusters'
+        for (auto& c : doc["clusters"]) c.erase("camera");
+      } else {
+        merge(doc["shading"], v);
+      }
+    } else if (k == "lights") {
+      if (!v.is_array()) refuse(k, "expected a list of lights");
+      doc["lights"] = v;
+    } else if (k == "preferences") {
+      require_object(v, k);
+      for (auto p = v.begin(); p != v.end(); ++p)
+        if (p.key() != "step" && p.key() != "early_termination" && p.key() != "gradient" &&
+            p.key() != "background")
+          refuse("preferences." + p.key(), "not settable from the page");
+      merge(doc["preferences"], v);
+    } else if (k == "fusion") {
+      require_object(v, k);
+      no_files(v);
+      cluster["fusion"] = v;
+    } else if (k == "materials") {
+      require_object(v, k);
+      for (auto m = v.begin(); m != v.end(); ++m) {
+        require_object(m.value(), "materials." + m.key());
+        for (auto f = m.value().begin(); f != m.value().end(); ++f)
+          if (f.key() != "colour" && f.key() != "opacity" && f.key() != "surface")
+            refuse("materials." + m.key() + "." + f.key(), "not settable from the page");
+      }
+      merge(cluster["materials"], v);
+    } else if (k == "size") {
+      if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
+          !v[1].is_number_integer() || v[0].get<int64_t>() < 1 || v[1].get<int64_t>() < 1 ||
+          v[0].get<int64_t>() > kMaxSide || v[1].get<int64_t>() > kMaxSide)
+        refuse(k, "expected [width, height], each 1 to " + std::to_string(kMaxSide));
+      doc["output"]["size"] = v;
+    } else {
+      refuse(k,
+             "unknown key (expected camera, lights, shading, preferences, fusion, materials, "
+             "size)");
+    }
+  }
+  parse_scene(doc.dump(), "view", "/");  // validates; its errors are the scene format's
+  return doc;
+}
+
+Frame Viewer::frame(const json& view, int downscale) {
+  const Scene scene = parse_scene(apply(view).dump(), "view", "/");
+  std::lock_guard<std::mutex> lock(render_);
+  Frame f;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!renderer_ || !renderer_->update(scene)) {
+    renderer_.reset();  // its device buffers go before the new ones are made
+    renderer_ = std::make_unique<SceneRenderer>(device_, scene);
+  }
+  SceneRenderOptions o;
+  o.downscale = std::clamp(downscale, 1, 8);
+  const Image img = renderer_->render(o);
+  f.render_ms = since_ms(t0);
+  f.samples = renderer_->last_stats().samples;
+  const auto t1 = std::chrono::steady_clock::now();
+  f.png = encode_png(img, 1);
+  f.encode_ms = since_ms(t1);
+  f.width = img.width;
+  f.height = img.height;
+  return f;
+}
+
+}  // namespace voxfuse::serve

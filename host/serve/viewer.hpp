@@ -1,0 +1,62 @@
+// The interactive viewer's state (voxfuse serve): one scene document, the page's view
+// settings applied to it, validated by the scene parser and rendered by a SceneRenderer whose
+// volumes stay on the device while only settings change.
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "voxfuse/device.hpp"
+#include "voxfuse/scene.hpp"
+
+namespace voxfuse::serve {
+
+/// Bounds on what a page may ask for (beyond them: Error, answered 400).
+constexpr int kMaxSide = 2048;                ///< pixels per image side
+constexpr size_t kMaxExpression = 2000;       ///< characters of a decision expression
+constexpr size_t kMaxRequestBytes = 1 << 16;  ///< body of a request
+
+struct Frame {
+  std::vector<unsigned char> png;
+  int width = 0, height = 0;
+  double render_ms = 0, encode_ms = 0;
+  long long samples = 0;
+};
+
+class Viewer {
+ public:
+  /// `scene`: a scene document whose paths are absolute (see absolute_paths); `name` names
+  /// it in messages. Parsed once here (throws Error).
+  Viewer(std::shared_ptr<Device> device, nlohmann::json scene, std::string name);
+  /// What the page needs: the first cluster's objects and materials, the modes, decisions,
+  /// shading models and gradient methods, the image size and the volume's bounding sphere.
+  nlohmann::json info() const;
+  /// The scene document with the page's view applied: camera, lights, shading and
+  /// preferences (step, early termination, gradient, background) at the scene level, fusion
+  /// and materials on the first cluster, size on the output. No key may name a file. The
+  /// result has been parsed (throws Error with the parser's one-line message).
+  nlohmann::json apply(const nlohmann::json& view) const;
+  /// Renders the view at 1 / downscale of its size (step doubled when > 1), as PNG.
+  Frame frame(const nlohmann::json& view, int downscale);
+
+ private:
+  std::shared_ptr<Device> device_;
+  nlohmann::json doc_;
+  std::string name_;
+  Scene parsed_;
+  std::mutex render_;
+  std::unique_ptr<SceneRenderer> renderer_;
+};
+
+/// Makes every file path of a scene document absolute against `base_dir` (objects' files and
+/// string transfer functions, probability folders, study_tf files).
+nlohmann::json absolute_paths(nlohmann::json scene, const std::string& base_dir);
+
+/// The scene of `voxfuse serve CHANNELS... [--probs DIR]`: one cluster of the channels (and
+/// the probabilities), in MF-MPP (or composed, with probabilities).
+nlohmann::json channels_scene(const std::vector<std::string>& channels, const std::string& probs);
+
+}  // namespace voxfuse::serve

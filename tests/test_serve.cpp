@@ -1,0 +1,208 @@
+// voxfuse serve: the viewer's HTTP API on a small phantom (channels and tissue fractions):
+// the token, frames of every mode, bad requests answered 400 with their message, the
+// newest-request rule, and the saved scene rendered by `voxfuse render` as the viewer drew it.
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "serve/server.hpp"
+#include "serve/viewer.hpp"
+#include "test_util.hpp"
+#include "voxfuse/io.hpp"
+#include "voxfuse/phantom.hpp"
+
+using namespace voxfuse;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A server on a free port over a small phantom, stopped at the end of the test.
+struct Running {
+  std::string dir;
+  std::unique_ptr<serve::Viewer> viewer;
+  std::unique_ptr<serve::Server> server;
+  std::thread thread;
+  int port = 0;
+  explicit Running(const std::string& d) : dir(d) {
+    PhantomParams p;
+    p.dims = {40, 36, 44};
+    p.spacing = {1.5, 1.5, 1.8};
+    p.supersample = 1;
+    const Phantom ph = make_phantom(p);
+    write_phantom(ph, dir + "/ph");
+    std::vector<std::string> channels;
+    for (const auto& n : ph.study.names) channels.push_back(dir + "/ph/" + n + ".nii.gz");
+    viewer = std::make_unique<serve::Viewer>(Device::open(),
+                                             serve::channels_scene(channels, dir + "/ph"), "ph");
+    serve::ServeOptions o;
+    o.port = 0;
+    o.token = "t0ken";
+    server = std::make_unique<serve::Server>(*viewer, o);
+    port = server->bind();
+    thread = std::thread([this] { server->run(); });
+  }
+  ~Running() {
+    server->stop();
+    thread.join();
+  }
+  httplib::Client client() const {
+    httplib::Client c("127.0.0.1", port);
+    c.set_read_timeout(120, 0);
+    return c;
+  }
+};
+
+std::string with_token(const std::string& path, const std::string& query = "") {
+  return path + "?token=t0ken" + (query.empty() ? "" : "&" + query);
+}
+
+Image decode(const std::string& png, const std::string& path) {
+  std::ofstream(path, std::ios::binary) << png;
+  return read_image(path);
+}
+
+}  // namespace
+
+TEST(Serve, EveryRouteNeedsTheToken) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  for (const char* path : {"/", "/api/info"}) {
+    auto none = c.Get(path);
+    ASSERT_TRUE(none);
+    EXPECT_EQ(none->status, 403) << path;
+    auto wrong = c.Get(std::string(path) + "?token=t0kem");
+    EXPECT_EQ(wrong->status, 403) << path;
+    auto longer = c.Get(std::string(path) + "?token=t0ken1");
+    EXPECT_EQ(longer->status, 403) << path;
+  }
+  auto frame = c.Post("/api/frame", "{}", "application/json");
+  EXPECT_EQ(frame->status, 403);
+  auto page = c.Get(with_token("/"));
+  ASSERT_EQ(page->status, 200);
+  EXPECT_NE(page->body.find("voxfuse viewer"), std::string::npos);
+  EXPECT_NE(r.server->url().find("http://127.0.0.1:" + std::to_string(r.port) + "/?token=t0ken"),
+            std::string::npos);
+}
+
+// Every mode the scene offers (the nine methods on the channels, the material modes on the
+// fractions) gives a PNG of the asked size, not blank.
+TEST(Serve, FramesOfEveryMode) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  auto info = c.Get(with_token("/api/info"));
+  ASSERT_EQ(info->status, 200);
+  const json j = json::parse(info->body);
+  ASSERT_EQ(j["modes"].size(), 13u) << j.dump();
+  EXPECT_EQ(j["objects"].size(), 3u);
+  ASSERT_EQ(j["materials"].size(), 5u);  // the phantom's fractions, background included
+  for (const auto& m : j["modes"]) {
+    json view = {{"fusion", {{"method", m}}}, {"size", {96, 80}}};
+    if (m.get<std::string>().find("PP") != std::string::npos)
+      view["fusion"]["decision"] = "proportional";
+    auto f = c.Post(with_token("/api/frame", "preview=2"), view.dump(), "application/json");
+    ASSERT_TRUE(f);
+    ASSERT_EQ(f->status, 200) << m << ": " << f->body;
+    EXPECT_EQ(f->get_header_value("Content-Type"), "image/png");
+    EXPECT_GT(std::stod(f->get_header_value("X-Voxfuse-Render-Ms")), 0.0);
+    const Image img = decode(f->body, r.dir + "/frame.png");
+    EXPECT_EQ(img.width, 48) << m;
+    EXPECT_EQ(img.height, 40) << m;
+    double lit = 0;
+    for (size_t i = 0; i < img.rgba.size(); i += 4)
+      lit += img.rgba[i] + img.rgba[i + 1] + img.rgba[i + 2];
+    EXPECT_GT(lit, 1.0) << m << ": a blank frame";
+  }
+}
+
+TEST(Serve, BadRequestsAreAnswered400WithTheirMessage) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  auto post = [&](const std::string& body, const std::string& query = "") {
+    return c.Post(with_token("/api/frame", query), body, "application/json");
+  };
+  struct Case {
+    std::string body, query, message;
+  };
+  const std::vector<Case> cases = {
+      {"{not json", "", "view: not JSON"},
+      {R"({"size": [100000, 10]})", "", "view: size: expected [width, height], each 1 to 2048"},
+      {R"({"colour": 1})", "", "view: colour: unknown key"},
+      {R"({"fusion": {"method": "PFX"}})", "", "unknown method \"PFX\""},
+      {R"({"fusion": {"method": "PF-MPP", "study_tf": "/etc/passwd"}})", "",
+       "file names are not accepted"},
+      {R"({"preferences": {"output": 1}})", "", "preferences.output: not settable"},
+      {R"({"fusion": {"method": "PF-OPP", "decision": {"expression": "p1 > ? 1 : 2"}}})", "",
+       "column"},
+      {"{}", "preview=abc", "request: preview=abc"},
+      {"{}", "preview=0", "request: preview=0"},
+      {std::string(70000, ' '), "", ""},  // beyond the request bound: refused by the server
+  };
+  for (const auto& k : cases) {
+    auto res = post(k.body, k.query);
+    ASSERT_TRUE(res) << k.body.substr(0, 40);
+    if (k.message.empty()) {
+      EXPECT_GE(res->status, 400) << "oversized body";
+      continue;
+    }
+    EXPECT_EQ(res->status, 400) << k.body << " -> " << res->body;
+    const json e = json::parse(res->body);
+    EXPECT_NE(e["error"].get<std::string>().find(k.message), std::string::npos)
+        << k.body << " -> " << e["error"];
+  }
+  // Still serving.
+  auto ok = post(R"({"size": [32, 32]})");
+  EXPECT_EQ(ok->status, 200);
+}
+
+// A request older than the newest of its client is dropped (204), another client's is not.
+TEST(Serve, OnlyTheNewestRequestOfAClientIsRendered) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const std::string view = R"({"size": [32, 32]})";
+  EXPECT_EQ(c.Post(with_token("/api/frame", "client=a&seq=5"), view, "application/json")->status,
+            200);
+  EXPECT_EQ(c.Post(with_token("/api/frame", "client=a&seq=3"), view, "application/json")->status,
+            204);
+  EXPECT_EQ(c.Post(with_token("/api/frame", "client=b&seq=3"), view, "application/json")->status,
+            200);
+}
+
+// The saved scene, rendered by the CLI at the same size, matches the viewer's full frame
+// within 1/255 on 99 % of the pixels.
+TEST(Serve, SavedSceneRendersAsTheViewerDrewIt) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const json view = {{"camera", {{"azimuth", 40}, {"elevation", 25}, {"zoom", 1.3}}},
+                     {"fusion", {{"method", "composed"}}},
+                     {"materials", {{"cortex", {{"opacity", 0.3}}}}},
+                     {"size", {120, 100}}};
+  auto f = c.Post(with_token("/api/frame"), view.dump(), "application/json");
+  ASSERT_EQ(f->status, 200) << f->body;
+  auto s = c.Post(with_token("/api/scene"), view.dump(), "application/json");
+  ASSERT_EQ(s->status, 200) << s->body;
+  const json scene = json::parse(s->body);
+  EXPECT_FALSE(scene.contains("output") && scene["output"].contains("file"));
+  std::ofstream(r.dir + "/saved.json") << s->body;
+  const std::string cmd = std::string(VOXFUSE_CLI) + " -q render " + r.dir + "/saved.json -o " +
+                          r.dir + "/cli.png > " + r.dir + "/render.log 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const Image a = decode(f->body, r.dir + "/viewer.png"), b = read_image(r.dir + "/cli.png");
+  ASSERT_EQ(a.width, b.width);
+  ASSERT_EQ(a.height, b.height);
+  size_t off = 0, lit = 0;
+  for (size_t p = 0; p < a.rgba.size() / 4; ++p) {
+    bool same = true;
+    for (int k = 0; k < 4; ++k)
+      same = same && std::fabs(a.rgba[4 * p + k] - b.rgba[4 * p + k]) <= 1.0f / 255 + 1e-6f;
+    off += !same;
+    lit += a.rgba[4 * p] + a.rgba[4 * p + 1] + a.rgba[4 * p + 2] > 0.05f;
+  }
+  EXPECT_LE(off, a.rgba.size() / 4 / 100) << off << " pixels differ";
+  EXPECT_GT(lit, a.rgba.size() / 4 / 20) << "the frame is nearly blank";
+}
