@@ -16,6 +16,11 @@ packages=(
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then
   packages+=(python3-matplotlib python3-scipy python3-sklearn python3-vtk9 xvfb)
 fi
+# Optional: the viewer's browser test (tests/browser/test_viewer.py, run by CI): a headless
+# Chromium driven through Selenium.
+if [[ "${VOXFUSE_WITH_BROWSER:-0}" == 1 ]]; then
+  packages+=(chromium chromium-driver python3-selenium)
+fi
 # Optional: the libFuzzer targets (scripts/fuzz.sh, run by CI): clang 14 with its sanitizer
 # and libFuzzer runtimes, and python3 for the seed script.
 if [[ "${VOXFUSE_WITH_FUZZ:-0}" == 1 ]]; then

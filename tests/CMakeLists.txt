@@ -25,3 +25,12 @@ foreach(src IN LISTS VOXFUSE_TESTS)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}."
                        PROPERTIES LABELS "cpu" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
 endforeach()
+
+# The viewer (voxfuse serve) in a real headless Chromium; skipped (exit 77, with a message)
+# without Debian's chromium, chromium-driver and python3-selenium (VOXFUSE_WITH_BROWSER=1
+# scripts/install-deps.sh installs them; CI does). Screenshots go to the build tree.
+add_test(NAME browser.viewer
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_viewer.py
+                 --voxfuse $<TARGET_FILE:voxfuse_cli> --out ${CMAKE_CURRENT_BINARY_DIR}/browser)
+set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                     LABELS "cpu;browser" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
