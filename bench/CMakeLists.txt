@@ -9,6 +9,9 @@ foreach(src IN LISTS VOXFUSE_BENCHES)
   target_compile_definitions(${name} PRIVATE VOXFUSE_BENCH_DATA="${VOXFUSE_BENCH_DATA}")
   target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+  if(name STREQUAL "bench_serve")  # an HTTP client of the viewer
+    target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
+  endif()
 endforeach()
 
 # Every bench's command line: --help prints the usage without measuring, a bad value or an
@@ -19,6 +22,7 @@ if(VOXFUSE_BUILD_TESTS)
   set(VOXFUSE_BENCH_BAD_bench_roofline "--mfloats 0|--mfloats 99999")
   set(VOXFUSE_BENCH_BAD_bench_slices "--props 0|--props 17")
   set(VOXFUSE_BENCH_BAD_bench_surfaces "--ref-reps 0")
+  set(VOXFUSE_BENCH_BAD_bench_serve "--frames 0|--frames x")
   foreach(src IN LISTS VOXFUSE_BENCHES)
     get_filename_component(name ${src} NAME_WE)
     add_test(NAME bench_cli.${name}
