@@ -80,8 +80,11 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/classify/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp)
 add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE})
+# kernels/ is public for common/fusion_table.h, the one table of fusion methods that
+# voxfuse/render.hpp's Fusion is generated from.
 target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_SOURCE_DIR}/host
+                                          ${CMAKE_CURRENT_SOURCE_DIR}/kernels
+                                   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
                                            ${LIBDEFLATE_INCLUDE_DIR})
 target_compile_definitions(voxfuse PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(voxfuse

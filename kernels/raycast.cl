@@ -3,7 +3,8 @@
    step-corrected opacity, front-to-back compositing and early termination.
    Build options pick the variant, so the per-sample code is straight-line:
      -D VF_NPROPS=n     property slots sampled      -D VF_NGRAD=m   gradient volumes sampled
-     -D VF_FUSION=id    pipeline (VF_FUSION_*)      -D VF_DECISION=id  decision (VF_DECISION_*)
+     -D VF_FUSION=id    pipeline: a row of common/fusion_table.h (another id: #error)
+     -D VF_DECISION=id  decision (VF_DECISION_*)
      -D VF_SHADING=id   shading model (VF_SHADE_*: emission + absorption, Phong, emission
                         only, hybrid)
      -D VF_POINT_LIGHTS=0|1, -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1   Phong's extras
@@ -48,6 +49,9 @@
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 #include "common/shading.h"
+#if !defined(VF_FUSION) || !VF_FUSION_KNOWN
+#error "VF_FUSION: not the id of a row of common/fusion_table.h"
+#endif
 #if VF_IMAGES && (VF_FUSION == VF_FUSION_ISO || VF_GRAD_OTF)
 #error "VF_IMAGES: the iso mode and gradients on the fly sample the buffers"
 #endif
@@ -137,6 +141,7 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
 #endif
 }
 
+#if VF_FUSION != VF_FUSION_ISO /* the iso mode marches with vf_march_iso instead */
 /* The pipeline of this variant at position l. The first paper's modes classify first and
    fetch the density gradient only for visible samples (or for Eq. 8's opacity); j is the
    class decision's material (its surface), unused by the other two. */
@@ -152,9 +157,11 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
   const vf_int j = 0;
   vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
-#else
+#elif VF_FUSION == VF_FUSION_CLASS
   const vf_int j = vf_class_slot(s, VF_NPROPS);
   VfRgba m = vf_class_decision(p, s, j);
+#else
+#error "VF_FUSION: a first-paper mode without its pipeline here"
 #endif
 #if VF_LIT
   if (m.a > 0.0f) {
@@ -185,11 +192,15 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
   return vf_sf_mpp(p, tf, s, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_CF_OPP
   return vf_cf_opp(p, tf, s, VF_NPROPS);
-#else
+#elif VF_FUSION == VF_FUSION_CF_MPP
   return vf_cf_mpp(p, tf, s, VF_NPROPS);
+#else
+#error "VF_FUSION: a method of common/fusion_table.h without its pipeline here"
 #endif
 #endif
 }
+
+#endif
 
 /* A ray's march: its constants and the state carried from one segment to the next. */
 typedef struct {
@@ -203,6 +214,7 @@ typedef struct {
   int i, last, count, started;
 } VfMarch;
 
+#if VF_FUSION != VF_FUSION_ISO /* as vf_sample_rgba */
 /* Segment m->i of ray r: skip its brick if empty, else sample, composite and count it.
    Returns whether the ray goes on (segments left, not yet opaque). */
 VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float* props,
@@ -264,6 +276,7 @@ VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float*
   m->i = i + 1;
   return m->i < m->last && !(m->acc.a >= p->term_alpha); /* early ray termination */
 }
+#endif
 
 /* Surfaces between consecutive samples (VF_FUSION_ISO). After a skip (or entering the
    occupied box) the sample before is read again, so every pair the reference sees is seen

@@ -35,15 +35,19 @@
 #pragma clang diagnostic ignored "-Wpsabi"
 #endif
 #endif
-#ifndef VF_FUSION
-#define VF_FUSION VF_FUSION_PF_OPP
-#endif
-#define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 #ifndef VF_NPROPS
 #define VF_NPROPS 1
 #endif
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
+/* The pipelines served (host/render/raycast_packet.cpp picks them); any other id is an error,
+   not a silent PF-OPP. */
+#if !defined(VF_FUSION) || !(VF_FUSION == VF_FUSION_COMPOSED || VF_FUSION == VF_FUSION_GRADIENT || \
+                             VF_FUSION == VF_FUSION_CLASS || VF_FUSION == VF_FUSION_PF_OPP ||      \
+                             VF_FUSION == VF_FUSION_MF_OPP)
+#error "VF_FUSION: the packet kernel serves composed, gradient, class, PF-OPP and MF-OPP"
+#endif
+#define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 
 #define VF_CAT2(a, b) a##b
 #define VF_CAT(a, b) VF_CAT2(a, b)

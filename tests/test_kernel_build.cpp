@@ -266,3 +266,34 @@ TEST(KernelBuild, DecisionRenderProgramsHaveNoWarnings) {
   }
   expect_clean_builds(*d, from);
 }
+
+// An id that is no row of common/fusion_table.h, or one the packet kernel does not serve,
+// stops the build at the kernel's #error instead of rendering another method.
+TEST(KernelBuild, UnknownFusionIdIsABuildError) {
+  Device& d = *fresh_device();
+  auto build_log = [&](const char* file, const char* kernel, const std::string& options) {
+    try {
+      d.kernel(file, kernel, options);
+    } catch (const BuildError& e) {
+      return e.log();
+    }
+    return std::string("(built)");
+  };
+  const std::string rest = " -D VF_NPROPS=1 -D VF_NGRAD=0 -D VF_DECISION=0 -D VF_SHADING=0";
+  const std::vector<std::string> unknown = {"", " -D VF_FUSION=-1",
+                                            " -D VF_FUSION=" + std::to_string(VF_FUSION_COUNT)};
+  for (const std::string& fusion : unknown) {
+    const std::string log = build_log("raycast.cl", "raycast_render", fusion + rest);
+    EXPECT_NE(log.find("VF_FUSION: not the id of a row"), std::string::npos)
+        << fusion << ": " << log;
+  }
+  const std::string packet = "-D VF_PACKET=16 -D VF_SHADING=0 -D VF_NPROPS=3 -D VF_FUSION=";
+  const std::string log =
+      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_CF_MPP));
+  EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << log;
+  // The same options with a row's id build.
+  EXPECT_EQ(build_log("raycast.cl", "raycast_render", " -D VF_FUSION=3" + rest), "(built)");
+  EXPECT_EQ(
+      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_MF_OPP)),
+      "(built)");
+}

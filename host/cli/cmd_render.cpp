@@ -281,7 +281,7 @@ void run(const RenderOptions& o, const Globals& g) {
   // (or several channels') PF-OPP, so `voxfuse render t1.nii.gz` renders the volume.
   st.fusion = parse_fusion(!o.mode.empty() ? o.mode : o.probs.empty() ? "PF-OPP" : "composed");
   set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
-  if (o.gradient_norm && (st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP) &&
+  if (o.gradient_norm && fusion_info(st.fusion).key == VF_FK_GRAD &&
       (st.decision == Decision::MaxProperty || st.decision == Decision::Proportional))
     throw Error(std::string("render: --mode ") + fusion_name(st.fusion) + " with --decision " +
                 decision_name(st.decision) +
@@ -382,9 +382,9 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--probs", o->probs,
                   "Folder of probability volumes (prob_*.nii.gz or fraction_*.nii.gz)");
   cmd->add_option("--mode", o->mode,
-                  "composed, gradient, class, iso (with --probs), or PF-OPP, PF-MPP, P&GF-OPP, "
-                  "P&GF-MPP, MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP (channels); default "
-                  "composed with --probs, else PF-OPP");
+                  fusion_names(VF_FO_MATERIALS) + " (with --probs), or " +
+                      fusion_names(VF_FO_CHANNELS) +
+                      " (channels); default composed with --probs, else PF-OPP");
   cmd->add_option("--decision", o->decision,
                   "max, proportional, fixed, expr:EXPRESSION (e.g. 'expr:p2 > 0.3 && g1 < 40 ? 2 "
                   ": 1'; MPP: n comma-separated weights) or ranges:TABLE (inline JSON if it starts "

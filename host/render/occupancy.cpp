@@ -66,7 +66,7 @@ std::vector<uint8_t> occupancy(const BrickRanges& r, Setup& s) {
   std::vector<uint8_t> occ(nb, 0);
   const bool material = s.density;
   const int f = s.params.fusion;
-  const bool study_tf = f == VF_FUSION_PF_MPP || f == VF_FUSION_PGF_MPP;
+  const bool study_tf = fusion_info(Fusion(f)).study_tf;
   if (f == VF_FUSION_ISO) {
     // A surface passes through a brick whose range of some p_k holds iso. Two consecutive
     // samples with a crossing between them lie in that brick or its 26 neighbours, and a

@@ -2,6 +2,7 @@
 // calling the same shared per-sample functions; the variant is chosen by a switch here
 // (the kernel resolves it at build time). Tests compare the two.
 #include <cmath>
+#include <string>
 
 #include "render/raycast_setup.hpp"
 #include "voxfuse/errors.hpp"
@@ -78,34 +79,40 @@ static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float
 namespace voxfuse {
 namespace {
 
-// The per-sample pipeline of p->fusion (the kernel's vf_sample_rgba).
+// The per-sample pipeline of p->fusion (the kernel's vf_sample_rgba). A switch over the
+// enum without a default: a row added to the table without its case here fails the build
+// (-Wswitch is an error in this file).
+#pragma GCC diagnostic error "-Wswitch"
 VfRgba sample_rgba(const RaycastParams* p, const float* tf, const VfSample* s, int n) {
-  switch (p->fusion) {
-    case VF_FUSION_COMPOSED:
+  switch (static_cast<Fusion>(p->fusion)) {
+    case Fusion::Composed:
       return vf_fuse_composed(p, s, n);
-    case VF_FUSION_GRADIENT:
+    case Fusion::GradientOpacity:
       return vf_fuse_gradient(p, s, n);
-    case VF_FUSION_CLASS:
+    case Fusion::ClassDecision:
       return vf_fuse_class(p, s, n);
-    case VF_FUSION_PF_OPP:
+    case Fusion::PF_OPP:
       return vf_pf_opp(p, tf, s, n, s->v);
-    case VF_FUSION_PF_MPP:
+    case Fusion::PF_MPP:
       return vf_pf_mpp(p, tf, s, n, s->v);
-    case VF_FUSION_PGF_OPP:
+    case Fusion::PGF_OPP:
       return vf_pf_opp(p, tf, s, n, s->gmag);
-    case VF_FUSION_PGF_MPP:
+    case Fusion::PGF_MPP:
       return vf_pf_mpp(p, tf, s, n, s->gmag);
-    case VF_FUSION_MF_OPP:
+    case Fusion::MF_OPP:
       return vf_mf_opp(p, tf, s, n);
-    case VF_FUSION_MF_MPP:
+    case Fusion::MF_MPP:
       return vf_mf_mpp(p, tf, s, n);
-    case VF_FUSION_SF_MPP:
+    case Fusion::SF_MPP:
       return vf_sf_mpp(p, tf, s, n);
-    case VF_FUSION_CF_OPP:
+    case Fusion::CF_OPP:
       return vf_cf_opp(p, tf, s, n);
-    default:
+    case Fusion::CF_MPP:
       return vf_cf_mpp(p, tf, s, n);
+    case Fusion::Iso:  // marched by the surface loop, never sampled here
+      break;
   }
+  throw Error("render: fusion id " + std::to_string(p->fusion) + " has no per-sample pipeline");
 }
 
 }  // namespace

@@ -368,7 +368,10 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   p.decision = static_cast<vf_int>(st.decision);
   s.tf.assign(size_t(VF_RC_MAX_PROPS + 1) * VF_TF_SIZE * 4, 0.0f);
   const std::string K = std::to_string(properties);
-  if (is_material_mode(st.fusion)) {
+  const FusionInfo& method = fusion_info(st.fusion);
+  // Gradient volumes: the row says whether the method reads them unlit too.
+  const bool grads = method.grads == VF_FG_ALWAYS || (method.grads == VF_FG_LIT && lit);
+  if (method.objects == VF_FO_MATERIALS) {
     // Materials: only the visible ones become slots (a transparent one is never sampled).
     if (st.materials.size() != size_t(properties))
       throw Error("render: " + std::to_string(st.materials.size()) + " materials for " + K +
@@ -393,7 +396,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       p.iso_steps = st.iso_steps;
     } else {
       s.density = true;
-      s.grads = lit || st.fusion == Fusion::GradientOpacity ? 1 : 0;
+      s.grads = grads ? 1 : 0;
       p.grad_field = VF_GFIELD_DENSITY;
     }
   } else {
@@ -408,10 +411,9 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
       fill_table(st.tfs[k], k, "transfer function " + std::to_string(k), s, st.grey_value,
                  constant(k));
     }
-    const bool pf_mpp = st.fusion == Fusion::PF_MPP || st.fusion == Fusion::PGF_MPP;
-    if (pf_mpp)
+    if (method.study_tf)
       fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s, st.grey_value);
-    const bool pgf = st.fusion == Fusion::PGF_OPP || st.fusion == Fusion::PGF_MPP;
+    const bool pgf = method.key == VF_FK_GRAD;
     // The max and proportional decisions compare the channels' |g|: with the norm's one
     // gradient they would always pick slot 0 (or weigh all alike). A fixed choice, an
     // expression or a range table may still read the norm's |g| (g1 .. gn, all equal).
@@ -423,7 +425,7 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
                   "norm (gradient_of_norm) gives every channel the same one");
     // Per component: one gradient per channel; of the norm: one, shared by every slot.
     p.grad_field = st.gradient_of_norm ? VF_GFIELD_NORM : VF_GFIELD_CHANNELS;
-    s.grads = lit || pgf ? (st.gradient_of_norm ? 1 : properties) : 0;
+    s.grads = grads ? (st.gradient_of_norm ? 1 : properties) : 0;
     if (st.decision == Decision::Fixed) {
       if (st.fixed_index < 0 || st.fixed_index >= properties)
         throw Error("render: fixed index " + std::to_string(st.fixed_index) + " outside 0.." +

@@ -1,7 +1,11 @@
-// Names and parsing of fusion methods and decision functions, 1D transfer-function
-// evaluation, and the default materials of the kidney phantom.
+// The fusion methods' table on the host (voxfuse::Fusion's rows, tied to
+// kernels/common/fusion_table.h by static_asserts), names and parsing of fusion methods,
+// decision functions and the other options, 1D transfer-function evaluation, and the default
+// materials of the kidney phantom.
 #include <algorithm>
 #include <cctype>
+#include <string>
+#include <vector>
 
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"
@@ -10,9 +14,37 @@
 namespace voxfuse {
 namespace {
 
-constexpr const char* kFusionNames[] = {"composed", "gradient", "class",  "PF-OPP", "PF-MPP",
-                                        "P&GF-OPP", "P&GF-MPP", "MF-OPP", "MF-MPP", "SF-MPP",
-                                        "CF-OPP",   "CF-MPP",   "iso"};
+// The table's rows, in id order.
+constexpr FusionInfo kFusions[] = {
+#define VF_FUSION_ROW(ID, Enum, name, objects, combine, key, reads, grads, study) \
+  {Fusion::Enum, name, objects, combine, key, reads, grads, study != 0},
+    VF_FUSION_TABLE(VF_FUSION_ROW)
+#undef VF_FUSION_ROW
+};
+constexpr int kFusionCount = int(sizeof(kFusions) / sizeof(kFusions[0]));
+
+// What the kernels and the code below rely on, row by row.
+static_assert(kFusionCount == VF_FUSION_COUNT, "VF_FUSION_COUNT is the number of rows");
+static_assert(VF_RD_P == kDecisionP && VF_RD_G == kDecisionG && VF_RD_M == kDecisionM &&
+                  VF_RD_A == kDecisionA && VF_RD_C == kDecisionC,
+              "VF_RD_* are the DecisionInputKind bits");
+constexpr bool rows_consistent() {
+  for (int i = 0; i < kFusionCount; ++i) {
+    const FusionInfo& r = kFusions[i];
+    if (int(r.fusion) != i) return false;  // ids 0..count-1 in row order: kFusions[id]
+    const bool decides = r.combine != VF_FC_NONE;
+    if (decides != (r.key != VF_FK_NONE) || decides != (r.reads != 0)) return false;
+    if (r.reads & ~unsigned(kDecisionAll)) return false;
+    // The kernels take ids 0..VF_FUSION_CLASS as the first paper's volume modes.
+    const bool volume_materials = r.objects == VF_FO_MATERIALS && r.fusion != Fusion::Iso;
+    if (volume_materials != (i <= VF_FUSION_CLASS)) return false;
+    if (r.objects == VF_FO_MATERIALS && decides) return false;  // materials take no decision
+    if (r.study_tf && r.combine != VF_FC_MPP) return false;     // only a mix needs a new TF
+  }
+  return true;
+}
+static_assert(rows_consistent(), "a row of kernels/common/fusion_table.h breaks its rules");
+
 constexpr const char* kDecisionNames[] = {"max", "proportional", "fixed", "expression", "ranges"};
 
 // Lower case without '-', '_', '&' and spaces, so "P&GF-OPP", "pgf_opp" and "PGFOPP" agree.
@@ -25,24 +57,47 @@ std::string squash(const std::string& s) {
 
 }  // namespace
 
+const FusionInfo& fusion_info(Fusion f) {
+  const int i = static_cast<int>(f);
+  if (i < 0 || i >= kFusionCount)
+    throw Error("render: fusion id " + std::to_string(i) + " is no method");
+  return kFusions[i];
+}
+
 const char* fusion_name(Fusion f) {
-  return kFusionNames[static_cast<int>(f)];
+  return fusion_info(f).name;
+}
+
+std::string fusion_names(int objects) {
+  std::vector<const char*> names;
+  for (const FusionInfo& r : kFusions)
+    if (objects < 0 || r.objects == objects) names.push_back(r.name);
+  std::string out;
+  for (size_t i = 0; i < names.size(); ++i)
+    out += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + std::string(names[i]);
+  return out;
 }
 
 Fusion parse_fusion(const std::string& name) {
   const std::string want = squash(name);
-  for (int k = 0; k < 13; ++k)
-    if (squash(kFusionNames[k]) == want) return static_cast<Fusion>(k);
+  for (const FusionInfo& r : kFusions)
+    if (squash(r.name) == want) return r.fusion;
   if (want == "composedgradient" || want == "gradientopacity") return Fusion::GradientOpacity;
   if (want == "classdecision") return Fusion::ClassDecision;
   if (want == "isosurface" || want == "surface" || want == "surfaces") return Fusion::Iso;
-  throw Error("unknown fusion mode \"" + name +
-              "\" (expected composed, gradient, class, PF-OPP, PF-MPP, P&GF-OPP, P&GF-MPP, "
-              "MF-OPP, MF-MPP, SF-MPP, CF-OPP, CF-MPP or iso)");
+  throw Error("unknown fusion mode \"" + name + "\" (expected " + fusion_names() + ")");
 }
 
 bool is_material_mode(Fusion f) {
-  return static_cast<int>(f) <= 2 || f == Fusion::Iso;
+  return fusion_info(f).objects == VF_FO_MATERIALS;
+}
+
+bool is_mpp(Fusion f) {
+  return fusion_info(f).combine == VF_FC_MPP;
+}
+
+unsigned decision_inputs(Fusion f) {
+  return fusion_info(f).reads;
 }
 
 const char* shading_model_name(ShadingModel m) {
@@ -98,30 +153,6 @@ Decision parse_decision(const std::string& name) {
   if (want == "expr") return Decision::Expression;
   throw Error("unknown decision function \"" + name +
               "\" (expected max, proportional, fixed, expr:EXPRESSION or ranges:TABLE)");
-}
-
-bool is_mpp(Fusion f) {
-  return f == Fusion::PF_MPP || f == Fusion::PGF_MPP || f == Fusion::MF_MPP ||
-         f == Fusion::SF_MPP || f == Fusion::CF_MPP;
-}
-
-unsigned decision_inputs(Fusion f) {
-  switch (f) {
-    case Fusion::PF_OPP:
-    case Fusion::PF_MPP:
-      return kDecisionP | kDecisionM;
-    case Fusion::PGF_OPP:
-    case Fusion::PGF_MPP:
-      return kDecisionP | kDecisionG | kDecisionM;
-    case Fusion::MF_OPP:
-    case Fusion::MF_MPP:
-    case Fusion::SF_MPP:
-    case Fusion::CF_OPP:
-    case Fusion::CF_MPP:
-      return kDecisionP | kDecisionM | kDecisionA | kDecisionC;
-    default:
-      return 0;
-  }
 }
 
 // Piecewise-linear between the points, constant beyond the ends.

@@ -424,9 +424,7 @@ struct Reader {
     try {
       c.fusion = parse_fusion(m);
     } catch (const Error&) {
-      fail(mp, "unknown method \"" + m +
-                   "\" (expected composed, gradient, class, PF-OPP, PF-MPP, P&GF-OPP, P&GF-MPP, "
-                   "MF-OPP, MF-MPP, SF-MPP, CF-OPP or CF-MPP)");
+      fail(mp, "unknown method \"" + m + "\" (expected " + fusion_names() + ")");
     }
     const bool materials = is_material_mode(c.fusion);
     const size_t n = materials ? c.prob_files.size() : c.objects.size();
@@ -455,8 +453,7 @@ struct Reader {
   // norm, set by the cluster or inherited from the scene, would make them all equal (the
   // decision always slot 0, or equal weights). Fixed, expression and range decisions may.
   void pgf_gradients(const json& j, const std::string& path, const SceneCluster& c) const {
-    if (!c.view.prefs.gradient_of_norm ||
-        (c.fusion != Fusion::PGF_OPP && c.fusion != Fusion::PGF_MPP) ||
+    if (!c.view.prefs.gradient_of_norm || fusion_info(c.fusion).key != VF_FK_GRAD ||
         (c.decision != Decision::MaxProperty && c.decision != Decision::Proportional))
       return;
     const bool own = j.contains("preferences") && j["preferences"].contains("gradient") &&

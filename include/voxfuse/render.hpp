@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/fusion_table.h"
 #include "voxfuse/decision.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/io.hpp"
@@ -16,27 +17,32 @@
 
 namespace voxfuse {
 
-/// The per-sample pipeline. The first three read probability volumes and materials; the
-/// other nine (the second paper's names) read channels and per-channel transfer functions.
+/// The per-sample pipeline, one enumerator per row of kernels/common/fusion_table.h (its
+/// value is the kernels' VF_FUSION id). The first three and Iso read probability volumes and
+/// materials; the other nine (the second paper's names) channels and their transfer functions.
 enum class Fusion {
-  Composed,         ///< first paper Eq. 7
-  GradientOpacity,  ///< Eqs. 8-9: composed, opacity times the normalised |G| of D
-  ClassDecision,    ///< Eq. 6: the material whose probability rises fastest along the ray
-  PF_OPP,
-  PF_MPP,
-  PGF_OPP,
-  PGF_MPP,
-  MF_OPP,
-  MF_MPP,
-  SF_MPP,
-  CF_OPP,
-  CF_MPP,
-  Iso  ///< first paper Fig. 5: each material's surface p_k = iso, shaded, alpha_k, in depth order
+#define VF_FUSION_ENUMERATOR(ID, Enum, ...) Enum = VF_FUSION_##ID,
+  VF_FUSION_TABLE(VF_FUSION_ENUMERATOR)
+#undef VF_FUSION_ENUMERATOR
 };
-/// "composed", "gradient", "class", "PF-OPP", ... "CF-MPP".
+/// A row of the fusion table (kernels/common/fusion_table.h documents the columns).
+struct FusionInfo {
+  Fusion fusion;
+  const char* name;  ///< "composed", "gradient", "class", "PF-OPP", ... "CF-MPP", "iso"
+  int objects;       ///< VF_FO_MATERIALS or VF_FO_CHANNELS
+  int combine;       ///< VF_FC_NONE, VF_FC_OPP or VF_FC_MPP
+  int key;           ///< VF_FK_*: what max and proportional compare
+  unsigned reads;    ///< DecisionInputKind bits a user decision may read
+  int grads;         ///< VF_FG_NONE, VF_FG_LIT or VF_FG_ALWAYS
+  bool study_tf;     ///< the fused property goes through RenderSettings::study_tf
+};
+/// The row of f; throws Error for a value that is no row.
+const FusionInfo& fusion_info(Fusion f);
 const char* fusion_name(Fusion f);
 /// Parses a fusion name (case-insensitive, '-', '_' and '&' optional); throws Error.
 Fusion parse_fusion(const std::string& name);
+/// The table's names of the given objects (VF_FO_*; -1: all), "a, b, c or d".
+std::string fusion_names(int objects = -1);
 /// True for the modes that read probabilities and materials (the first paper's and Iso).
 bool is_material_mode(Fusion f);
 

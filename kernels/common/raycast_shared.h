@@ -5,6 +5,7 @@
 #ifndef VOXFUSE_RAYCAST_SHARED_H
 #define VOXFUSE_RAYCAST_SHARED_H
 
+#include "fusion_table.h" /* the VF_FUSION_* ids */
 #include "portable.h"
 
 #define VF_RC_MAX_PROPS 8            /* property volumes a ray reads (channels or probabilities) */
@@ -12,21 +13,6 @@
 #define VF_TF_SIZE 256               /* entries of each 1D transfer-function table */
 #define VF_TF_GLOBAL VF_RC_MAX_PROPS /* table slot of the study's own TF (PF-MPP, P&GF-MPP) */
 
-/* Per-sample pipelines: the first paper's three transfer functions, then the second
-   paper's nine fusion methods. Host and kernel (-D VF_FUSION=...) share these numbers. */
-#define VF_FUSION_COMPOSED 0
-#define VF_FUSION_GRADIENT 1
-#define VF_FUSION_CLASS 2
-#define VF_FUSION_PF_OPP 3
-#define VF_FUSION_PF_MPP 4
-#define VF_FUSION_PGF_OPP 5
-#define VF_FUSION_PGF_MPP 6
-#define VF_FUSION_MF_OPP 7
-#define VF_FUSION_MF_MPP 8
-#define VF_FUSION_SF_MPP 9
-#define VF_FUSION_CF_OPP 10
-#define VF_FUSION_CF_MPP 11
-#define VF_FUSION_ISO 12 /* iso-surfaces of the materials' probabilities (common/iso.h) */
 /* Decision functions (-D VF_DECISION=...). */
 #define VF_DECISION_MAX 0          /* OPP argmax; MPP one-hot of the argmax */
 #define VF_DECISION_PROPORTIONAL 1 /* MPP w_i = x_i / sum x (OPP: as max) */
