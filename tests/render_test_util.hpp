@@ -71,10 +71,24 @@ inline double max_diff(const Image& a, const Image& b) {
   return d;
 }
 
-// Device image against the reference image under the tolerance above; never a NaN.
+// Whether img shows nothing but the background: no ray's opacity reached depth_alpha (every
+// depth infinite) and every pixel is the same colour. A comparison of two such frames proves
+// nothing. (A single pixel is one colour; its depth tells.)
+inline bool blank(const Image& img) {
+  for (float z : img.depth)
+    if (std::isfinite(z)) return false;
+  for (size_t i = 4; i < img.rgba.size(); ++i)
+    if (!(img.rgba[i] == img.rgba[i % 4])) return false;
+  return true;
+}
+
+// Device image against the reference image under the tolerance above; never a NaN, and not
+// two blank frames (a comparison that cannot fail).
 inline void expect_close(const Image& dev, const Image& ref) {
   ASSERT_EQ(dev.width, ref.width);
   ASSERT_EQ(dev.height, ref.height);
+  ASSERT_FALSE(blank(dev) && blank(ref))
+      << "both images are one colour (background only): the comparison would pass vacuously";
   size_t bad = 0, worst = 0;
   double sum = 0, worst_d = 0;
   for (size_t i = 0; i < dev.rgba.size(); ++i) {

@@ -92,12 +92,18 @@ TEST(RenderPacket, MatchesOneRayKernelAndReference) {
 
 TEST(RenderPacket, TinyAndOddImagesMatch) {
   // Images smaller than one packet or one work group, and odd sizes: lanes outside the image
-  // march nothing and write nothing.
+  // march nothing and write nothing. The camera looks at the blob's centre (voxel 6, 7, 7),
+  // so that the rays of even the smallest images meet it (the orbit view's 1x1 and 3x2 rays
+  // missed it, and two background images compared proved nothing).
   const test::Blobs sc = test::blob_scene(1);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  const std::array<double, 3> blob = sc.grid.world(6, 7, 7);
   for (const auto& wh : {std::array<int, 2>{1, 1}, {3, 2}, {5, 17}, {65, 3}})
     for (int packet : {16, 8}) {
       RenderSettings st = one_volume();
+      st.camera.look_at = true;
+      st.camera.target = blob;
+      st.camera.eye = {blob[0] + 25, blob[1] - 35, blob[2] + 18};
       st.width = wh[0];
       st.height = wh[1];
       SCOPED_TRACE(std::to_string(wh[0]) + "x" + std::to_string(wh[1]) + " packet " +
