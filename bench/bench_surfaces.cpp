@@ -1,23 +1,75 @@
-// bench/surfaces: marching-cubes extraction (kernels/mc_*.cl) against its scalar reference on
-// the phantom's four tissues (132x119x155) and on a 256^3 sphere. Prints one JSON object.
-// Usage: bench_surfaces [--reps N] [--ref-reps N]
+// bench/surfaces: flying-edges marching cubes (kernels/flying_edges.cl) against its scalar
+// reference and the classic cell-by-cell reference on the phantom's four tissues
+// (132x119x155), a 256^3 sphere and SRI24's probability maps, and VTK's vtkFlyingEdges3D and
+// vtkMarchingCubes on the same SRI24 maps in the same run (bench/peers/vtk_surfaces.py).
+// The maps are `voxfuse classify` of SRI24's three channels within its tissue mask, written
+// once into the build tree (bench_data/sri24_probs beside bin/). Prints one JSON object on
+// stdout and a table of the SRI24 medians on stderr.
+// Usage: bench_surfaces [--reps N] [--ref-reps N] [--no-sri24] [--no-vtk]
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "bench_util.hpp"
 #include "voxfuse/device.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
+#include "voxfuse/study.hpp"
 #include "voxfuse/surfaces.hpp"
 
 using namespace voxfuse;
 
 namespace {
 
+namespace fs = std::filesystem;
+
 struct Case {
   std::string name;
   Grid grid;
   std::vector<float> values;
+  bool sri24 = false;
 };
+
+// SRI24's probability maps: classified once into the build tree (bench_data/sri24_probs beside
+// bin/) by the voxfuse beside this bench, then read. Empty when SRI24 is absent.
+std::string sri24_probs(const fs::path& bin) {
+  const fs::path data = fs::path(VOXFUSE_BENCH_DATA) / "sri24";
+  const fs::path out = bin.parent_path() / "bench_data" / "sri24_probs";
+  if (!fs::exists(data / "spgr.nii.gz")) {
+    std::fprintf(stderr, "bench_surfaces: %s not found, SRI24 cases skipped\n", data.c_str());
+    return "";
+  }
+  if (!fs::exists(out / "prob_1.nii.gz")) {
+    std::string cmd = "\"" + (bin / "voxfuse").string() + "\" -q classify";
+    for (const char* c : {"spgr", "erly", "late"}) cmd += " \"" + (data / c).string() + ".nii.gz\"";
+    cmd += " --mask \"" + (data / "tissues.nii.gz").string() + "\" -o \"" + out.string() + "\"";
+    std::fprintf(stderr, "bench_surfaces: classifying SRI24 into %s\n", out.c_str());
+    if (std::system((cmd + " > /dev/null").c_str()) != 0)
+      throw Error("bench_surfaces: classifying SRI24 failed: " + cmd);
+  }
+  return out.string();
+}
+
+// VTK on the same maps (the peer prints one JSON object); null when it cannot run.
+nlohmann::json run_vtk(const std::string& probs, int reps) {
+  const std::string cmd = "/usr/bin/python3 \"" VOXFUSE_SOURCE_DIR
+                          "/bench/peers/vtk_surfaces.py\" \"" +
+                          probs + "\" --reps " + std::to_string(reps);
+  std::string out;
+  if (FILE* f = popen(cmd.c_str(), "r")) {
+    char buf[4096];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) out.append(buf, n);
+    if (pclose(f) != 0) out.clear();
+  }
+  if (out.empty()) {
+    std::fprintf(stderr, "bench_surfaces: the VTK peer failed (%s)\n", cmd.c_str());
+    return nullptr;
+  }
+  return nlohmann::json::parse(out);
+}
 
 double cells_of(const Grid& g) {
   return double(g.dims[0] + 1) * double(g.dims[1] + 1) * double(g.dims[2] + 1);
@@ -45,13 +97,19 @@ void print_stats(const char* key, const bench::Stats& s, const char* tail) {
 
 int main(int argc, char** argv) {
   int reps = 5, ref_reps = 3;
+  bool no_sri24 = false, no_vtk = false;
   CLI::App app{
-      "Marching-cubes extraction on the device against its scalar reference (phantom "
-      "tissues, a 256^3 sphere); prints JSON.",
+      "Flying-edges marching cubes on the device against its scalar references (phantom "
+      "tissues, a 256^3 sphere, SRI24 probability maps) and VTK's vtkFlyingEdges3D and "
+      "vtkMarchingCubes on the SRI24 maps; prints JSON.",
       "bench_surfaces"};
-  bench::add_count(app, "--reps", reps, "Timed device extractions per case");
+  bench::add_count(app, "--reps", reps, "Timed device (and VTK) extractions per case");
   bench::add_count(app, "--ref-reps", ref_reps, "Timed reference extractions per case");
+  app.add_flag("--no-sri24", no_sri24, "Leave out the SRI24 probability maps");
+  app.add_flag("--no-vtk", no_vtk, "Leave out the VTK peer");
   if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
+  const std::string probs =
+      no_sri24 ? "" : sri24_probs(fs::canonical("/proc/self/exe").parent_path());
   // The scenes: the default phantom's tissues and a partial-volume sphere of radius 100.
   std::vector<Case> cases;
   const Phantom ph = make_phantom(PhantomParams{});
@@ -62,6 +120,13 @@ int main(int argc, char** argv) {
   sg.dims = {256, 256, 256};
   cases.push_back(
       {"sphere_256", sg, implicit_fractions(sg, sphere_distance({127.3, 127.6, 127.1}, 100))});
+  if (!probs.empty())
+    for (const std::string& path : probability_files(probs)) {
+      const Volume v = read_volume(path);
+      if (tissue_of(path) != "0")  // class 0: the background outside the mask
+        cases.push_back({"sri24_prob_" + tissue_of(path), v.grid, v.to_float(), true});
+    }
+  const nlohmann::json vtk = probs.empty() || no_vtk ? nlohmann::json() : run_vtk(probs, reps);
 
   auto device = Device::open();
   MarchingCubes mc(device);
@@ -69,22 +134,25 @@ int main(int argc, char** argv) {
               device->info().name.c_str(), device->info().driver_version.c_str());
   std::printf(
       "  \"iso\": 0.5,\n  \"units\": \"ms per extraction; Mcells/s over the padded grid\",\n");
+  if (!vtk.is_null()) std::printf("  \"vtk\": %s,\n", vtk.dump().c_str());
   std::printf("  \"cases\": [\n");
+  std::string table;
   for (size_t c = 0; c < cases.size(); ++c) {
     const Case& k = cases[c];
     size_t tris = 0, verts = 0;
-    // Host floats in, mesh out (upload and read-back included).
+    // Host floats in, mesh out (upload and read-back included): what VTK's Update() does.
     const auto dev = timed(reps, [&] {
       const Mesh m = mc.extract(k.grid, k.values);
       tris = m.triangle_count();
       verts = m.vertex_count();
     });
+    const auto st = mc.last_step_times();
     // Volume already on the device (as a classification leaves it): no upload.
     cl::Buffer buf = device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, k.values.size() * 4,
                                     "bench volume", const_cast<float*>(k.values.data()));
     const auto resident = timed(reps, [&] { mc.extract(k.grid, buf); });
-    const auto st = mc.last_step_times();
     const auto ref = timed(ref_reps, [&] { marching_cubes_reference(k.grid, k.values); });
+    const auto classic = timed(ref_reps, [&] { marching_cubes_classic(k.grid, k.values); });
     const double mcells = cells_of(k.grid) * 1e-6;
     std::printf("    {\n      \"name\": \"%s\",\n      \"grid\": [%lld, %lld, %lld],\n",
                 k.name.c_str(), (long long)k.grid.dims[0], (long long)k.grid.dims[1],
@@ -93,21 +161,41 @@ int main(int argc, char** argv) {
     print_stats("device_ms", dev, ",");
     print_stats("device_resident_ms", resident, ",");
     print_stats("reference_ms", ref, ",");
+    print_stats("classic_reference_ms", classic, ",");
     std::printf(
-        "      \"device_steps_ms\": {\"cells\": %.2f, \"scan\": %.2f, \"vertices\": %.2f, "
-        "\"triangles\": %.2f},\n",
-        st.cells, st.scan, st.vertices, st.triangles);
-    // Traffic model of the resident extraction (integer and table work, no float arithmetic
-    // to speak of): per cell the 4-byte value read, the inside flag and the case written and
-    // read back by the scan and the emit passes (8 B), plus the mesh written (float3
-    // position + normal per vertex, 3 indices per triangle).
-    const double bytes = cells_of(k.grid) * 8.0 + verts * 24.0 + tris * 12.0;
+        "      \"device_steps_ms\": {\"bits\": %.2f, \"counts\": %.2f, \"scan\": %.2f, "
+        "\"emit\": %.2f, \"read_back\": %.2f},\n",
+        st.bits, st.counts, st.scan, st.emit, st.read);
+    // VTK on the same map, when the peer ran.
+    double fe = 0, vmc = 0;
+    if (!vtk.is_null())
+      for (const auto& m : vtk["maps"])
+        if ("sri24_" + m["name"].get<std::string>() == k.name) {
+          fe = m["flying_edges"]["median_ms"].get<double>();
+          vmc = m["marching_cubes"]["median_ms"].get<double>();
+          std::printf("      \"vtk_flying_edges_ms\": %.2f,\n", fe);
+          std::printf("      \"vtk_marching_cubes_ms\": %.2f,\n", vmc);
+          std::printf("      \"vtk_flying_edges_over_device\": %.2f,\n", fe / (dev.median * 1e3));
+        }
+    // Traffic model of the resident extraction: per voxel the 4-byte value read once, plus
+    // the mesh written (float3 position + normal per vertex, 3 indices per triangle).
+    const double bytes = cells_of(k.grid) * 4.0 + verts * 24.0 + tris * 12.0;
     std::printf("      \"resident_GB_per_s\": %.2f,\n", bytes / resident.median * 1e-9);
     std::printf("      \"device_Mcells_per_s\": %.1f,\n", mcells / dev.median);
     std::printf("      \"reference_Mcells_per_s\": %.1f,\n", mcells / ref.median);
     std::printf("      \"speedup_vs_reference\": %.2f\n    }%s\n", ref.median / dev.median,
                 c + 1 < cases.size() ? "," : "");
+    char line[256];
+    std::snprintf(line, sizeof line, "%-18s %9zu %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f\n",
+                  k.name.c_str(), tris, dev.median * 1e3, resident.median * 1e3, ref.median * 1e3,
+                  classic.median * 1e3, fe, vmc);
+    table += line;
   }
   std::printf("  ]\n}\n");
+  std::fprintf(stderr, "bench_surfaces on %s: median ms per extraction (VTK 0: not run)\n",
+               device->info().name.c_str());
+  std::fprintf(stderr, "%-18s %9s %9s %9s %9s %9s %9s %9s\n", "case", "triangles", "device",
+               "resident", "reference", "classic", "vtkFE3D", "vtkMC");
+  std::fputs(table.c_str(), stderr);
   return 0;
 }

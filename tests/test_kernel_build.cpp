@@ -119,8 +119,8 @@ const char* kRangesMpp =
 
 }  // namespace
 
-// The fixed programs: slice colouring, the roofline probes, marching cubes (cells, scan,
-// triangles) and the ray caster's gradient precomputation.
+// The fixed programs: slice colouring, the roofline probes, marching cubes (flying-edges
+// rows, row scan) and the ray caster's gradient precomputation.
 TEST(KernelBuild, FixedProgramsHaveNoWarnings) {
   auto d = fresh_device();
   const size_t from = d->programs().builds().size();

@@ -1,5 +1,5 @@
-// Marching cubes (kernels/mc_*.cl) against its scalar reference and analytic truth: spheres,
-// tori and the phantom give closed, outward, accurate meshes; edge cases do not crash.
+// Marching cubes (kernels/flying_edges.cl) against its scalar reference and analytic truth:
+// spheres, tori and the phantom give closed, outward, accurate meshes; edge cases do not crash.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -280,10 +280,32 @@ TEST(Surfaces, CommandWritesClosedMeshesPerMaterialAndFailsInOneLine) {
     EXPECT_EQ(m.indices, ref.indices) << "class " << k;
     EXPECT_TRUE(mesh_stats(m).closed_manifold()) << "class " << k;
   }
-  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.obj"));
-  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.mtl"));
-  EXPECT_TRUE(std::filesystem::exists(dir + "/meshes/surfaces.glb"));
+  // PLY only by default; --formats adds the OBJ + MTL and the glTF binary.
+  EXPECT_FALSE(std::filesystem::exists(dir + "/meshes/surfaces.obj"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/meshes/surfaces.glb"));
   EXPECT_FALSE(std::filesystem::exists(dir + "/meshes/0.ply"));  // skipped
+  ASSERT_EQ(std::system((cli + dir + "/probs --skip 0 --formats ply,obj,gltf --out " + dir +
+                         "/all > /dev/null 2>&1")
+                            .c_str()),
+            0);
+  for (const char* f : {"1.ply", "surfaces.obj", "surfaces.mtl", "surfaces.glb"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/all/" + f)) << f;
+  ASSERT_EQ(std::system(
+                (cli + dir + "/probs --skip 0 --formats obj --out " + dir + "/obj > /dev/null 2>&1")
+                    .c_str()),
+            0);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/obj/surfaces.obj"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/obj/1.ply"));
+  // An unknown format: exit status 1 and one line naming it.
+  EXPECT_NE(std::system((cli + dir + "/probs --formats stl --out " + dir + "/stl > " + dir +
+                         "/fmt.txt 2>&1")
+                            .c_str()),
+            0);
+  std::ifstream fmt(dir + "/fmt.txt");
+  std::string fline, frest;
+  std::getline(fmt, fline);
+  EXPECT_NE(fline.find("stl"), std::string::npos) << fline;
+  EXPECT_FALSE(std::getline(fmt, frest)) << "more than one line: " << frest;
   // A folder without probabilities: exit status 1 and one line naming it.
   std::filesystem::create_directories(dir + "/none");
   EXPECT_NE(std::system((cli + dir + "/none > " + dir + "/err.txt 2>&1").c_str()), 0);
@@ -429,27 +451,27 @@ TEST(SurfacesSimplify, CommandWritesSimplifiedMeshesAndReportsThem) {
   EXPECT_NE(std::system((cli + dir + "/probs --simplify -1 > /dev/null 2>&1").c_str()), 0);
 }
 
-// Device faults (injected): the cell kernels (the driver's group) retry smaller and give the
-// same mesh; the block kernels need their compiled group and fail with a clear error.
+// Device faults (injected): the row kernels (groups of 64) retry smaller and give the same
+// mesh; the row scan needs its compiled group of 256 and fails with a clear error.
 TEST(DeviceFaults, RefusedGroupsRetryOrFailClearly) {
   const Grid g = cube_grid(20);
   const auto f = ramp(g, sphere_distance({9.3, 10.1, 9.7}, 6), 1);
   const Mesh want = marching_cubes_reference(g, f);
-  // Only launches above 64 items fail: mc_inside and mc_cells (the driver's choice counts as
-  // the device maximum) once each; the 64-item block kernels are not touched.
-  inject_launch_faults(2, 64, CL_OUT_OF_RESOURCES);
+  // Launches above 32 items fail twice: fe_bits and fe_counts once each, which rerun with
+  // groups of 32; the scan and fe_emit are not touched.
+  inject_launch_faults(2, 32, CL_OUT_OF_RESOURCES);
   const Mesh dev = mc().extract(g, f);
   EXPECT_EQ(injected_launch_faults(), 2);
   expect_same(dev, want);
-  // Everything above 32 items fails: the cell kernels shrink to groups of at most 8 and run,
-  // then mc_block_sums (compiled for 64) stops with a clear error.
-  inject_launch_faults(1000, 32, CL_INVALID_WORK_GROUP_SIZE);
+  // Everything above 128 items fails: the row kernels run as they are, then mc_scan_rows
+  // (compiled for 256) stops with a clear error.
+  inject_launch_faults(1000, 128, CL_INVALID_WORK_GROUP_SIZE);
   const std::string m = test::error_of([&] { mc().extract(g, f); });
   const int faults = injected_launch_faults();
   inject_launch_faults(0, 0, 0);
-  EXPECT_GE(faults, 3);
-  EXPECT_NE(m.find("kernel mc_block_sums"), std::string::npos) << m;
-  EXPECT_NE(m.find("refused the work group of 64 items that the kernel needs"), std::string::npos)
+  EXPECT_GE(faults, 1);
+  EXPECT_NE(m.find("kernel mc_scan_rows"), std::string::npos) << m;
+  EXPECT_NE(m.find("refused the work group of 256 items that the kernel needs"), std::string::npos)
       << m;
   EXPECT_NE(m.find("CL_INVALID_WORK_GROUP_SIZE"), std::string::npos) << m;
 }

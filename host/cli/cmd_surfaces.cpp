@@ -1,6 +1,7 @@
 // `voxfuse surfaces DIR`: marching cubes of every material's probability volume in DIR
 // (prob_<k>.nii.gz from the classification, else the phantom's fraction_<tissue>.nii.gz),
-// written as PLY per material plus one OBJ + MTL and one glTF binary holding them all.
+// written as binary PLY per material (the default), and on request (--formats) one OBJ + MTL
+// and one glTF binary holding them all.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -56,7 +57,7 @@ void add_surfaces(CLI::App& app, Globals& g) {
     std::string dir, out = "meshes", frame = "world";
     float iso = 0.5f, opacity = 0.5f;
     double simplify = 0;  ///< target error, mm; 0: no simplification
-    std::vector<std::string> skip = {"background"}, formats = {"ply", "obj", "glb"};
+    std::vector<std::string> skip = {"background"}, formats = {"ply"};
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("dir", o->dir, "Folder with prob_<k>.nii.gz or fraction_<tissue>.nii.gz")
@@ -68,9 +69,14 @@ void add_surfaces(CLI::App& app, Globals& g) {
   cmd->add_option("--skip", o->skip, "Materials to leave out")
       ->delimiter(',')
       ->capture_default_str();
-  cmd->add_option("--formats", o->formats, "Any of ply, obj, glb")
+  // Binary PLY by default: compact (24 bytes a vertex, 13 a triangle, floats kept exactly)
+  // and opened as it is by 3D Slicer, ParaView, MeshLab, Blender and VTK, one model per
+  // material; OBJ is text three times the size, glTF for web viewers.
+  cmd->add_option("--formats", o->formats,
+                  "Mesh formats, any of ply (binary, one file per material), obj (one OBJ + "
+                  "MTL), gltf or glb (one glTF 2.0 binary, .glb)")
       ->delimiter(',')
-      ->check(CLI::IsMember({"ply", "obj", "glb"}))
+      ->check(CLI::IsMember({"ply", "obj", "gltf", "glb"}))
       ->capture_default_str();
   cmd->add_option("--opacity", o->opacity, "Opacity of every surface in the MTL and glTF")
       ->check(in(limits::kSurfaceOpacity))
@@ -131,7 +137,8 @@ void add_surfaces(CLI::App& app, Globals& g) {
     for (size_t k = 0; k < meshes.size() && has("ply"); ++k)
       write_ply((fs::path(o->out) / (materials[k].name + ".ply")).string(), meshes[k]);
     if (has("obj")) write_obj((fs::path(o->out) / "surfaces.obj").string(), meshes, materials);
-    if (has("glb")) write_glb((fs::path(o->out) / "surfaces.glb").string(), meshes, materials);
+    if (has("glb") || has("gltf"))
+      write_glb((fs::path(o->out) / "surfaces.glb").string(), meshes, materials);
     progress.done();
 
     // The report: one line per material.

@@ -18,37 +18,54 @@ struct SurfaceOptions {
   float iso = 0.5f;  ///< inside: value >= iso
 };
 
-/// Marching cubes on the device: cell classification (kernels/mc_cells.cl), a prefix-sum
-/// compaction (kernels/mc_scan.cl) and vertex and triangle output (kernels/mc_triangles.cl).
-/// The mesh is indexed (one vertex per crossed grid edge), closed (the volume is padded with
-/// a value below iso), wound counter-clockwise seen from outside in world space (mirroring
-/// affines included), with normals from the value's gradient pointing out of the material.
-/// Its vertex and triangle order is deterministic and equal to marching_cubes_reference's.
+/// Marching cubes on the device, flying-edges style, one work item per x-row
+/// (kernels/flying_edges.cl): inside bits of every sample row, each cell row's vertex and
+/// triangle counts, a prefix sum over rows (kernels/mc_scan.cl), then each row's vertices and
+/// triangles written once at its offsets. The mesh is indexed (one vertex per crossed grid
+/// edge), closed (the volume is padded with a value below iso), wound counter-clockwise seen
+/// from outside in world space (mirroring affines included), with normals from the value's
+/// gradient pointing out of the material. Its vertex and triangle order is deterministic and
+/// equal to marching_cubes_reference's: rows in (y, z) order; within a row its x-edge, then
+/// y-edge, then z-edge vertices in x order, and its cells' triangles in x and table order.
 class MarchingCubes {
  public:
   explicit MarchingCubes(std::shared_ptr<Device> device);
-  /// values: grid.voxels() floats, x fastest.
+  /// values: grid.voxels() floats, x fastest, used in place (CL_MEM_USE_HOST_PTR). Non-finite
+  /// values count as outside (a warning counts them): the extraction reruns on a copy with
+  /// them just below iso and the finite minimum, so no vertex or normal is NaN.
   Mesh extract(const Grid& grid, const std::vector<float>& values,
                const SurfaceOptions& options = {});
-  /// The same from a device buffer of grid.voxels() floats (e.g. a classification's output).
+  /// The same from a device buffer of grid.voxels() floats (e.g. a classification's output),
+  /// taken as it is (finite values expected).
   Mesh extract(const Grid& grid, const cl::Buffer& values, const SurfaceOptions& options = {});
 
   /// Device time (ms, from profiling events) of each step of the last extract().
   struct StepTimes {
-    double cells = 0, scan = 0, vertices = 0, triangles = 0;  ///< scan: block sums + scan
-    ///< (cells: inside bits + cases)
+    double bits = 0, counts = 0, scan = 0, emit = 0;  ///< the kernels fe_bits .. fe_emit
+    double read = 0;                                  ///< host wall time reading the mesh back
   };
   const StepTimes& last_step_times() const { return times_; }
 
  private:
+  /// The pipeline; with nonfinite given, stops early (empty mesh, *nonfinite = true) when
+  /// the volume holds a NaN or inf.
+  Mesh run(const Grid& grid, const cl::Buffer& values, const SurfaceOptions& options,
+           bool* nonfinite);
   StepTimes times_;
   std::shared_ptr<Device> device_;
-  cl::Kernel inside_, cells_, block_sums_, scan_, vertices_, triangles_;
+  cl::Kernel bits_, counts_, scan_, emit_;
 };
 
 /// The scalar C++ reference of the device pipeline: the same shared functions, serially.
 Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values,
                               const SurfaceOptions& options = {});
+
+/// Classic cell-by-cell marching cubes (host/surfaces/mc_classic.cpp), serially: the same
+/// triangles and vertex positions as marching_cubes_reference, in cell order (each cell's
+/// owned x-, y-, z-edge vertices, then all triangles cell by cell). A check of the
+/// flying-edges pipeline that finds the same surface another way.
+Mesh marching_cubes_classic(const Grid& grid, const std::vector<float>& values,
+                            const SurfaceOptions& options = {});
 
 /// Measures of a mesh.
 struct MeshStats {

@@ -1,6 +1,7 @@
-/* Marching cubes, shared by the kernels (mc_cells.cl, mc_triangles.cl) and the scalar
-   reference (host/surfaces/mc_reference.cpp): the parameter struct, cell classification,
-   vertex placement with gradient normals, and the edge-to-vertex lookup of indexed meshes.
+/* Marching cubes, shared by the flying-edges pipeline (flying_edges.h: kernels/flying_edges.cl
+   and its scalar reference) and the classic cell-by-cell reference (host/surfaces/
+   mc_classic.cpp): the parameter struct, vertex placement with gradient normals, and the
+   classic reference's cell classification and edge-to-vertex lookup.
 
    The volume is padded by one sample of `outside` (below iso) on every side, so a material
    that touches the border still gives a closed surface. Cells are indexed on the padded
@@ -17,11 +18,12 @@ typedef struct {
   vf_int dims[4];     /* nx, ny, nz, unused: the samples */
   vf_int cells[4];    /* nx + 1, ny + 1, nz + 1, unused: cells of the padded grid */
   vf_uint cell_count; /* product of cells[0..2] */
-  vf_uint blocks;     /* work-group blocks of cells (the device's compaction unit) */
+  vf_uint rows;       /* cell rows cells[1] * cells[2] (flying_edges.h's unit of work) */
   float iso;          /* inside: value >= iso */
   float outside;      /* value of the padding samples, below iso */
   vf_int flip;        /* 1 when the affine mirrors (det < 0): wind triangles the other way */
-  vf_int unused[3];
+  vf_int row_words;   /* 32-bit words of inside bits per padded sample row (flying_edges.h) */
+  vf_int unused[2];
   float affine[12];        /* voxel index -> world (mm): the rows of the 3x4 part */
   float normal_matrix[12]; /* inverse transpose of the linear part, rows (4th column unused) */
 } McParams;
@@ -82,6 +84,34 @@ VF_FN void vf_mc_gradient(const VF_GLOBAL float* vol, const McParams* p, vf_int 
   g[2] = 0.5f * (vf_mc_sample(vol, p, x, y, z + 1) - vf_mc_sample(vol, p, x, y, z - 1));
 }
 
+/* The same at linear index i, every neighbour inside the volume (no bounds checks). */
+VF_FN void vf_mc_gradient_at(const VF_GLOBAL float* vol, long i, long sy, long sz, float* g) {
+  g[0] = 0.5f * (vol[i + 1] - vol[i - 1]);
+  g[1] = 0.5f * (vol[i + sy] - vol[i - sy]);
+  g[2] = 0.5f * (vol[i + sz] - vol[i - sz]);
+}
+
+/* Values v[0], v[1] and gradients g0, g1 at the ends a, b = a + unit(axis) of an edge. Where
+   every sample read lies inside the volume (most edges), plain loads at fixed strides. */
+VF_FN void vf_mc_edge_samples(const VF_GLOBAL float* vol, const McParams* p, const vf_int* a,
+                              const vf_int* b, vf_int axis, float* v, float* g0, float* g1) {
+  vf_int in = 1;
+  for (vf_int k = 0; k < 3; ++k) in = in && a[k] >= 1 && b[k] + 1 < p->dims[k];
+  if (in) {
+    const long sy = p->dims[0], sz = sy * p->dims[1];
+    const long i = a[0] + sy * a[1] + sz * a[2], j = i + (axis == 0 ? 1 : axis == 1 ? sy : sz);
+    v[0] = vol[i];
+    v[1] = vol[j];
+    vf_mc_gradient_at(vol, i, sy, sz, g0);
+    vf_mc_gradient_at(vol, j, sy, sz, g1);
+    return;
+  }
+  v[0] = vf_mc_sample(vol, p, a[0], a[1], a[2]);
+  v[1] = vf_mc_sample(vol, p, b[0], b[1], b[2]);
+  vf_mc_gradient(vol, p, a[0], a[1], a[2], g0);
+  vf_mc_gradient(vol, p, b[0], b[1], b[2], g1);
+}
+
 /* The vertex on the owned edge along axis of cell (X, Y, Z): world position by linear
    interpolation of the crossing, normal = -gradient (out of the material) in world space. */
 VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_int* cell,
@@ -89,14 +119,12 @@ VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_
   vf_int a[3] = {cell[0] - 1, cell[1] - 1, cell[2] - 1};
   vf_int b[3] = {a[0], a[1], a[2]};
   b[axis] += 1;
-  const float v0 = vf_mc_sample(vol, p, a[0], a[1], a[2]);
-  const float v1 = vf_mc_sample(vol, p, b[0], b[1], b[2]);
+  float v[2], g0[3], g1[3], n[3];
+  vf_mc_edge_samples(vol, p, a, b, axis, v, g0, g1);
+  const float v0 = v[0], v1 = v[1];
   const float t = (p->iso - v0) / (v1 - v0);
   float q[3] = {(float)a[0], (float)a[1], (float)a[2]};
   q[axis] += t;
-  float g0[3], g1[3], n[3];
-  vf_mc_gradient(vol, p, a[0], a[1], a[2], g0);
-  vf_mc_gradient(vol, p, b[0], b[1], b[2], g1);
   for (vf_int i = 0; i < 3; ++i) n[i] = -(g0[i] + t * (g1[i] - g0[i]));
   /* A flat gradient (rare: a plateau beside the crossing) falls back to the edge direction,
      from the inside end to the outside end. */
