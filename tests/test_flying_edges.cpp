@@ -11,6 +11,7 @@
 #include <string>
 #include <utility>
 
+#include "surface_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/surfaces.hpp"
@@ -19,17 +20,10 @@ using namespace voxfuse;
 
 namespace {
 
-// Declared tolerances, device vs reference: the same float formulas, possibly contracted into
-// FMAs by the kernel compiler (and native_sqrt for the normal's length): positions (mm) and
-// normals agree to float rounding. Reference vs classic: the same C++ formulas on the host,
-// so positions and normals are equal exactly (tolerance 0).
-constexpr test::Tolerance kPosTol{1e-4, 1e-5};
-constexpr test::Tolerance kNormalTol{1e-4, 0};
-
-MarchingCubes& mc() {
-  static MarchingCubes m(Device::open());
-  return m;
-}
+// Device vs reference: surface_test_util.hpp's declared tolerances. Reference vs classic:
+// the same C++ formulas on the host, so positions and normals are equal exactly.
+using test::expect_same;
+using test::mc;
 
 Grid grid_of(int nx, int ny, int nz) {
   Grid g;
@@ -63,19 +57,6 @@ std::vector<float> blob(const Grid& g, int seed) {
         f[g.index(x, y, z)] = static_cast<float>(std::clamp(base + u(rng) * (base > 0), 0.0, 1.0));
       }
   return f;
-}
-
-void expect_same(const Mesh& dev, const Mesh& ref) {
-  ASSERT_EQ(dev.vertex_count(), ref.vertex_count());
-  ASSERT_EQ(dev.indices, ref.indices) << "triangle lists differ";
-  for (size_t i = 0; i < ref.positions.size(); ++i) {
-    ASSERT_TRUE(kPosTol.ok(dev.positions[i], ref.positions[i]))
-        << "vertex " << i / 3 << " axis " << i % 3 << ": device " << dev.positions[i]
-        << " reference " << ref.positions[i];
-    ASSERT_TRUE(kNormalTol.ok(dev.normals[i], ref.normals[i]))
-        << "normal " << i / 3 << " axis " << i % 3 << ": device " << dev.normals[i] << " reference "
-        << ref.normals[i];
-  }
 }
 
 using Point = std::array<float, 3>;
@@ -148,9 +129,7 @@ TEST(FlyingEdges, SameSurfaceAsClassicMarchingCubes) {
     expect_same_surface(fe, marching_cubes_classic(g, f));
     expect_same(mc().extract(g, f), fe);
   }
-  PhantomParams pp;
-  pp.dims = {40, 36, 48};
-  const Phantom ph = make_phantom(pp);
+  const Phantom ph = test::small_phantom();
   for (int t = 1; t < kPhantomTissues; ++t) {
     SCOPED_TRACE(phantom_tissue_name(t));
     const auto f = ph.fractions[t].to_float();

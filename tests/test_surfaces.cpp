@@ -10,6 +10,7 @@
 #include <fstream>
 #include <random>
 
+#include "surface_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
@@ -20,15 +21,15 @@ using namespace voxfuse;
 
 namespace {
 
-// Declared tolerances. Device vs reference: the same float formulas, possibly contracted
-// into FMAs by the kernel compiler, so positions (mm) and normals agree to float rounding.
-constexpr test::Tolerance kPosTol{1e-4, 1e-5};
-constexpr test::Tolerance kNormalTol{1e-4, 0};
-// Against analytic truth: area and enclosed volume within 1%, vertices within 0.1 voxel of
-// the surface for a smooth probability (a ramp of the signed distance, as a classifier's
-// posterior is smooth). Box-filtered partial-volume fractions (the phantom's) are not linear
-// across the boundary, so linear interpolation errs by up to ~0.11 voxel there (measured
-// 0.106 on the sphere): those are held to 0.15 voxel.
+using test::expect_same;
+using test::mc;
+
+// Device vs reference: surface_test_util.hpp's declared tolerances. Against analytic truth: area
+// and enclosed volume within 1%, vertices within 0.1 voxel of the surface for a smooth probability
+// (a ramp of the signed distance, as a classifier's posterior is smooth). Box-filtered
+// partial-volume fractions (the phantom's) are not linear across the boundary, so linear
+// interpolation errs by up to ~0.11 voxel there (measured 0.106 on the sphere): those are held to
+// 0.15 voxel.
 constexpr double kAreaRel = 0.01, kVolumeRel = 0.01, kVertexVoxels = 0.1;
 constexpr double kFractionVertexVoxels = 0.15;
 constexpr double kPi = 3.14159265358979323846;
@@ -39,25 +40,6 @@ Grid cube_grid(int n, double spacing = 1.0) {
   g.spacing = {spacing, spacing, spacing};
   g.affine = affine_from_spacing(g.spacing);
   return g;
-}
-
-MarchingCubes& mc() {
-  static MarchingCubes m(Device::open());
-  return m;
-}
-
-// Device and reference give the same triangles (indices equal) and the same vertices.
-void expect_same(const Mesh& dev, const Mesh& ref) {
-  ASSERT_EQ(dev.vertex_count(), ref.vertex_count());
-  ASSERT_EQ(dev.indices, ref.indices) << "triangle sets differ";
-  for (size_t i = 0; i < ref.positions.size(); ++i) {
-    ASSERT_TRUE(kPosTol.ok(dev.positions[i], ref.positions[i]))
-        << "vertex " << i / 3 << " axis " << i % 3 << ": device " << dev.positions[i]
-        << " reference " << ref.positions[i];
-    ASSERT_TRUE(kNormalTol.ok(dev.normals[i], ref.normals[i]))
-        << "normal " << i / 3 << " axis " << i % 3 << ": device " << dev.normals[i] << " reference "
-        << ref.normals[i];
-  }
 }
 
 // The largest |signed distance| of a vertex (mm), and the smallest cosine between a vertex
@@ -224,9 +206,7 @@ TEST(Surfaces, IsoValueMovesTheSurface) {
 }
 
 TEST(Surfaces, PhantomTissuesGiveClosedMeshesMatchingReference) {
-  PhantomParams pp;
-  pp.dims = {40, 36, 48};
-  const Phantom ph = make_phantom(pp);
+  const Phantom ph = test::small_phantom();
   for (int t = 1; t < kPhantomTissues; ++t) {
     SCOPED_TRACE(phantom_tissue_name(t));
     const auto f = ph.fractions[t].to_float();
@@ -256,9 +236,7 @@ TEST(Surfaces, BadInputIsAnErrorNotACrash) {
 
 // A small phantom whose fractions are written as a classification would write them (prob_<k>).
 static Phantom write_phantom_probabilities(const std::string& probs) {
-  PhantomParams pp;
-  pp.dims = {40, 36, 48};
-  const Phantom ph = make_phantom(pp);
+  const Phantom ph = test::small_phantom();
   std::filesystem::create_directories(probs);
   for (int t = 0; t < kPhantomTissues; ++t)
     write_nifti(probs + "/prob_" + std::to_string(t) + ".nii.gz", ph.fractions[t]);

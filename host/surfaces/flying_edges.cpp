@@ -64,10 +64,7 @@ std::vector<float> finite_copy(const std::vector<float>& values, float iso) {
 
 Mesh MarchingCubes::extract(const Grid& grid, const std::vector<float>& values,
                             const SurfaceOptions& options) {
-  const McParams p = mc_detail::make_params(grid, options);  // checks the grid first
-  if (values.size() != static_cast<size_t>(grid.voxels()))
-    throw Error("surfaces: " + std::to_string(values.size()) + " values for a grid of " +
-                std::to_string(grid.voxels()) + " voxels");
+  const McParams p = mc_detail::make_params(grid, options, values.size());
   // The volume and the row buffers (inside bits, row counts and offsets), before allocating.
   const uint64_t n = values.size();
   const uint64_t bits = uint64_t(p.cells[1] + 1) * (p.cells[2] + 1) * p.row_words * 4;

@@ -11,10 +11,7 @@ namespace voxfuse {
 
 Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values,
                               const SurfaceOptions& options) {
-  const McParams p = mc_detail::make_params(grid, options);
-  if (values.size() != static_cast<size_t>(grid.voxels()))
-    throw Error("surfaces: " + std::to_string(values.size()) + " values for a grid of " +
-                std::to_string(grid.voxels()) + " voxels");
+  const McParams p = mc_detail::make_params(grid, options, values.size());
   const float* vol = values.data();
   const vf_int cy = p.cells[1], cz = p.cells[2], W = p.row_words;
 

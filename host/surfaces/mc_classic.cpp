@@ -13,10 +13,7 @@ namespace voxfuse {
 
 Mesh marching_cubes_classic(const Grid& grid, const std::vector<float>& values,
                             const SurfaceOptions& options) {
-  const McParams p = mc_detail::make_params(grid, options);
-  if (values.size() != static_cast<size_t>(grid.voxels()))
-    throw Error("surfaces: " + std::to_string(values.size()) + " values for a grid of " +
-                std::to_string(grid.voxels()) + " voxels");
+  const McParams p = mc_detail::make_params(grid, options, values.size());
   const float* vol = values.data();
 
   // Step 1: inside bits of the padded samples, then every cell's case.

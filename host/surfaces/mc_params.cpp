@@ -57,6 +57,14 @@ McParams make_params(const Grid& grid, const SurfaceOptions& options) {
   return p;
 }
 
+McParams make_params(const Grid& grid, const SurfaceOptions& options, size_t values) {
+  const McParams p = make_params(grid, options);  // the grid first
+  if (values != static_cast<size_t>(grid.voxels()))
+    throw Error("surfaces: " + std::to_string(values) + " values for a grid of " +
+                std::to_string(grid.voxels()) + " voxels");
+  return p;
+}
+
 void check_mesh_size(double vertices, double triangles) {
   if (vertices * 3 >= 4294967296.0 || triangles * 3 >= 4294967296.0)
     throw Error("surfaces: the surface is too large for 32-bit indices (" +

@@ -15,6 +15,9 @@ constexpr int kRowGroup = 64, kScanGroup = 256;
 /// non-finite iso, singular affine, grid too large for 32-bit vertex indices).
 McParams make_params(const Grid& grid, const SurfaceOptions& options);
 
+/// make_params, then Error unless there is one value per voxel of grid.
+McParams make_params(const Grid& grid, const SurfaceOptions& options, size_t values);
+
 /// Throws Error when a mesh of this many vertices and triangles cannot be indexed in 32 bits.
 void check_mesh_size(double vertices, double triangles);
 
