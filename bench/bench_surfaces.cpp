@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -51,6 +52,17 @@ std::string sri24_probs(const fs::path& bin) {
       throw Error("bench_surfaces: classifying SRI24 failed: " + cmd);
   }
   return out.string();
+}
+
+// The 1-minute load average (/proc/loadavg), recorded with the figures: VTK's threads slow
+// down more than PoCL's under load.
+double load_average() {
+  double l = -1;
+  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &l) != 1) l = -1;
+    std::fclose(f);
+  }
+  return l;
 }
 
 // VTK on the same maps (the peer prints one JSON object); null when it cannot run.
@@ -126,7 +138,10 @@ int main(int argc, char** argv) {
       if (tissue_of(path) != "0")  // class 0: the background outside the mask
         cases.push_back({"sri24_prob_" + tissue_of(path), v.grid, v.to_float(), true});
     }
-  const nlohmann::json vtk = probs.empty() || no_vtk ? nlohmann::json() : run_vtk(probs, reps);
+  // VTK runs before and after voxfuse's cases (the machine's load drifts): each map's VTK
+  // figure is the faster of the two medians, the comparison that favours VTK.
+  const bool with_vtk = !probs.empty() && !no_vtk;
+  const nlohmann::json vtk_before = with_vtk ? run_vtk(probs, reps) : nlohmann::json();
 
   auto device = Device::open();
   MarchingCubes mc(device);
@@ -134,9 +149,15 @@ int main(int argc, char** argv) {
               device->info().name.c_str(), device->info().driver_version.c_str());
   std::printf(
       "  \"iso\": 0.5,\n  \"units\": \"ms per extraction; Mcells/s over the padded grid\",\n");
-  if (!vtk.is_null()) std::printf("  \"vtk\": %s,\n", vtk.dump().c_str());
+  std::printf("  \"loadavg_start\": %.2f,\n", load_average());
   std::printf("  \"cases\": [\n");
-  std::string table;
+  std::map<std::string, double> device_ms;  // SRI24 maps: median of host floats to mesh
+  struct Row {
+    std::string name;
+    size_t triangles;
+    double device, resident, reference, classic;  // medians, ms
+  };
+  std::vector<Row> rows;
   for (size_t c = 0; c < cases.size(); ++c) {
     const Case& k = cases[c];
     size_t tris = 0, verts = 0;
@@ -166,17 +187,7 @@ int main(int argc, char** argv) {
         "      \"device_steps_ms\": {\"bits\": %.2f, \"counts\": %.2f, \"scan\": %.2f, "
         "\"emit\": %.2f, \"read_back\": %.2f},\n",
         st.bits, st.counts, st.scan, st.emit, st.read);
-    // VTK on the same map, when the peer ran.
-    double fe = 0, vmc = 0;
-    if (!vtk.is_null())
-      for (const auto& m : vtk["maps"])
-        if ("sri24_" + m["name"].get<std::string>() == k.name) {
-          fe = m["flying_edges"]["median_ms"].get<double>();
-          vmc = m["marching_cubes"]["median_ms"].get<double>();
-          std::printf("      \"vtk_flying_edges_ms\": %.2f,\n", fe);
-          std::printf("      \"vtk_marching_cubes_ms\": %.2f,\n", vmc);
-          std::printf("      \"vtk_flying_edges_over_device\": %.2f,\n", fe / (dev.median * 1e3));
-        }
+    if (k.sri24) device_ms[k.name] = dev.median * 1e3;
     // Traffic model of the resident extraction: per voxel the 4-byte value read once, plus
     // the mesh written (float3 position + normal per vertex, 3 indices per triangle).
     const double bytes = cells_of(k.grid) * 4.0 + verts * 24.0 + tris * 12.0;
@@ -185,17 +196,48 @@ int main(int argc, char** argv) {
     std::printf("      \"reference_Mcells_per_s\": %.1f,\n", mcells / ref.median);
     std::printf("      \"speedup_vs_reference\": %.2f\n    }%s\n", ref.median / dev.median,
                 c + 1 < cases.size() ? "," : "");
-    char line[256];
-    std::snprintf(line, sizeof line, "%-18s %9zu %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f\n",
-                  k.name.c_str(), tris, dev.median * 1e3, resident.median * 1e3, ref.median * 1e3,
-                  classic.median * 1e3, fe, vmc);
-    table += line;
+    rows.push_back({k.name, tris, dev.median * 1e3, resident.median * 1e3, ref.median * 1e3,
+                    classic.median * 1e3});
   }
-  std::printf("  ]\n}\n");
-  std::fprintf(stderr, "bench_surfaces on %s: median ms per extraction (VTK 0: not run)\n",
+  std::printf("  ],\n");
+
+  // VTK against the device on each SRI24 map.
+  const nlohmann::json vtk_after = with_vtk ? run_vtk(probs, reps) : nlohmann::json();
+  std::map<std::string, std::pair<double, double>> vtk_ms;  // case -> (flying edges, MC)
+  std::printf("  \"vtk_runs\": [%s, %s],\n", vtk_before.dump().c_str(), vtk_after.dump().c_str());
+  std::printf("  \"vs_vtk\": [");
+  const char* sep = "";
+  if (!vtk_before.is_null() && !vtk_after.is_null())
+    for (size_t i = 0; i < vtk_before["maps"].size(); ++i) {
+      const auto &a = vtk_before["maps"][i], &b = vtk_after["maps"][i];
+      const std::string name = "sri24_" + a["name"].get<std::string>();
+      auto best = [&](const char* f) {
+        return std::min(a[f]["median_ms"].get<double>(), b[f]["median_ms"].get<double>());
+      };
+      vtk_ms[name] = {best("flying_edges"), best("marching_cubes")};
+      if (!device_ms.count(name)) continue;
+      std::printf(
+          "%s\n    {\"case\": \"%s\", \"device_ms\": %.2f, \"vtk_flying_edges_ms\": %.2f, "
+          "\"vtk_marching_cubes_ms\": %.2f, \"vtk_flying_edges_over_device\": %.2f}",
+          sep, name.c_str(), device_ms[name], vtk_ms[name].first, vtk_ms[name].second,
+          vtk_ms[name].first / device_ms[name]);
+      sep = ",";
+    }
+  std::printf("\n  ],\n  \"loadavg_end\": %.2f\n}\n", load_average());
+
+  std::fprintf(stderr,
+               "bench_surfaces on %s: median ms per extraction (VTK: the faster of its runs "
+               "before and after; -: not run)\n",
                device->info().name.c_str());
   std::fprintf(stderr, "%-18s %9s %9s %9s %9s %9s %9s %9s\n", "case", "triangles", "device",
                "resident", "reference", "classic", "vtkFE3D", "vtkMC");
-  std::fputs(table.c_str(), stderr);
+  for (const Row& r : rows) {
+    std::fprintf(stderr, "%-18s %9zu %9.2f %9.2f %9.2f %9.2f", r.name.c_str(), r.triangles,
+                 r.device, r.resident, r.reference, r.classic);
+    if (vtk_ms.count(r.name))
+      std::fprintf(stderr, " %9.2f %9.2f\n", vtk_ms[r.name].first, vtk_ms[r.name].second);
+    else
+      std::fprintf(stderr, " %9s %9s\n", "-", "-");
+  }
   return 0;
 }

@@ -35,6 +35,6 @@ __kernel void fe_emit(__global const float* vol, __constant McParams* params,
   if (row >= p.rows) return;
   const int Y = (int)(row % (uint)p.cells[1]), Z = (int)(row / (uint)p.cells[1]);
   uint base[4], nb[5];
-  vf_fe_row_bases(offsets, &p, Y, Z, base, nb);
-  vf_fe_row_emit(vol, bits, &p, Y, Z, base, nb, positions, normals, indices);
+  if (vf_fe_row_bases(offsets, &p, Y, Z, base, nb))
+    vf_fe_row_emit(vol, bits, &p, Y, Z, base, nb, positions, normals, indices);
 }

@@ -22,8 +22,8 @@ Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values
       vf_fe_row_bits(vol, &p, Y, Z, &bits[(size_t(Y) + size_t(cy + 1) * Z) * W]);
 
   // Pass 2 and the scan: each cell row's counts, then its first vertex of each axis and
-  // first triangle (mc_scan_rows' layout).
-  std::vector<vf_uint> offsets(4 * size_t(p.rows));
+  // first triangle, and the totals after them (mc_scan_rows' layout).
+  std::vector<vf_uint> offsets(4 * (size_t(p.rows) + 1));
   double vertices = 0, triangles = 0;
   for (vf_uint r = 0; r < p.rows; ++r) {
     vf_uint c[4];
@@ -37,6 +37,8 @@ Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values
     triangles += c[3];
     mc_detail::check_mesh_size(vertices, triangles);
   }
+  offsets[4 * size_t(p.rows)] = static_cast<vf_uint>(vertices);
+  offsets[4 * size_t(p.rows) + 3] = static_cast<vf_uint>(triangles);
 
   // Pass 3: every row's vertices and triangles at its offsets.
   Mesh mesh;
@@ -46,7 +48,7 @@ Mesh marching_cubes_reference(const Grid& grid, const std::vector<float>& values
   mesh.indices.resize(size_t(triangles) * 3);
   for (vf_uint r = 0; r < p.rows; ++r) {
     vf_uint base[4], nb[5];
-    vf_fe_row_bases(offsets.data(), &p, vf_int(r % cy), vf_int(r / cy), base, nb);
+    if (!vf_fe_row_bases(offsets.data(), &p, vf_int(r % cy), vf_int(r / cy), base, nb)) continue;
     vf_fe_row_emit(vol, bits.data(), &p, vf_int(r % cy), vf_int(r / cy), base, nb,
                    mesh.positions.data(), mesh.normals.data(), mesh.indices.data());
   }

@@ -81,6 +81,15 @@ VF_FN void vf_fe_row_starts(const McParams* p, vf_int Y, vf_int Z, vf_uint* s) {
   s[3] = s[2] + W;
 }
 
+/* 1 when word w of all four rows and the first sample after it are outside: no cell of the
+   word touches the surface (most words: the rows beside and beyond the material). */
+VF_FN vf_int vf_fe_word_empty(const VF_GLOBAL vf_uint* bits, const vf_uint* s, vf_int W, vf_int w) {
+  vf_uint any = bits[s[0] + w] | bits[s[1] + w] | bits[s[2] + w] | bits[s[3] + w];
+  if (w + 1 < W)
+    any |= (bits[s[0] + w + 1] | bits[s[1] + w + 1] | bits[s[2] + w + 1] | bits[s[3] + w + 1]) & 1u;
+  return any == 0u;
+}
+
 VF_FN FeWord vf_fe_word(const VF_GLOBAL vf_uint* bits, const vf_uint* s, vf_int W, vf_int w) {
   FeWord f;
   f.a = bits[s[0] + w];
@@ -120,6 +129,7 @@ VF_FN void vf_fe_row_counts(const VF_GLOBAL vf_uint* bits, const McParams* p, vf
   vf_fe_row_starts(p, Y, Z, s);
   vf_uint nx = 0, ny = 0, nz = 0, nt = 0;
   for (vf_int w = 0; w < p->row_words; ++w) {
+    if (vf_fe_word_empty(bits, s, p->row_words, w)) continue;
     const FeWord f = vf_fe_word(bits, s, p->row_words, w);
     nx += vf_popcount(f.xa);
     ny += vf_popcount(f.ya);
@@ -133,22 +143,25 @@ VF_FN void vf_fe_row_counts(const VF_GLOBAL vf_uint* bits, const McParams* p, vf
   counts[3] = nt;
 }
 
-/* The bases fe_emit needs (offsets: 4 per row from mc_scan.cl): base = cell row (Y, Z)'s
-   first x-, y-, z-edge vertex and first triangle; nb = the first x-edge vertex of rows
-   (Y + 1, Z), (Y, Z + 1), (Y + 1, Z + 1), the first y-edge vertex of (Y, Z + 1) and the first
-   z-edge vertex of (Y + 1, Z). A neighbour beyond the cells is padding, its edges never
-   cross: the row's own offsets stand in. */
-VF_FN void vf_fe_row_bases(const VF_GLOBAL vf_uint* offsets, const McParams* p, vf_int Y, vf_int Z,
-                           vf_uint* base, vf_uint* nb) {
+/* The bases fe_emit needs (offsets: 4 per row and the totals after them, mc_scan.cl's
+   layout): base = cell row (Y, Z)'s first x-, y-, z-edge vertex and first triangle; nb = the
+   first x-edge vertex of rows (Y + 1, Z), (Y, Z + 1), (Y + 1, Z + 1), the first y-edge vertex
+   of (Y, Z + 1) and the first z-edge vertex of (Y + 1, Z). A neighbour beyond the cells is
+   padding, its edges never cross: the row's own offsets stand in. Returns 0 when the row has
+   neither vertices nor triangles (the next row starts where it does), so it can be skipped. */
+VF_FN vf_int vf_fe_row_bases(const VF_GLOBAL vf_uint* offsets, const McParams* p, vf_int Y,
+                             vf_int Z, vf_uint* base, vf_uint* nb) {
   const vf_uint cy = (vf_uint)p->cells[1], r = (vf_uint)Y + cy * (vf_uint)Z;
+  for (vf_int k = 0; k < 4; ++k) base[k] = offsets[4u * r + k];
+  if (offsets[4u * r + 4u] == base[0] && offsets[4u * r + 7u] == base[3]) return 0;
   const int up = Y + 1 < p->cells[1], out = Z + 1 < p->cells[2];
   const vf_uint rb = up ? r + 1u : r, rc = out ? r + cy : r, rd = up && out ? r + cy + 1u : r;
-  for (vf_int k = 0; k < 4; ++k) base[k] = offsets[4u * r + k];
   nb[0] = offsets[4u * rb];
   nb[1] = offsets[4u * rc];
   nb[2] = offsets[4u * rd];
   nb[3] = offsets[4u * rc + 1u];
   nb[4] = offsets[4u * rb + 2u];
+  return 1;
 }
 
 /* Pass 3, vertices: each crossing of axis' mask in word w in x order, from index *next. */
@@ -171,6 +184,17 @@ VF_FN void vf_fe_row_vertices(const VF_GLOBAL float* vol, const McParams* p, vf_
   }
 }
 
+/* Edge e of a cell (mc_tables.h's numbering) as one of the 8 edge rows the cells of a row
+   touch (x-edges of rows a, b, c, d; y-edges of (Y, Z), (Y, Z + 1); z-edges of (Y, Z),
+   (Y + 1, Z)), and whether it sits at X + 1 (the y- and z-edges with an odd index). */
+VF_MC_TABLE unsigned char vf_fe_edge_row[12] = {0, 1, 2, 3, 4, 4, 5, 5, 6, 6, 7, 7};
+VF_MC_TABLE unsigned char vf_fe_edge_next[12] = {0, 0, 0, 0, 0, 1, 0, 1, 0, 1, 0, 1};
+
+/* The vertex of edge e of the cell at bit i of the word: its edge row's first vertex of the
+   word plus the crossings of that row before the edge. */
+#define VF_FE_EDGE_VERTEX(e) \
+  (pre[vf_fe_edge_row[e]] + vf_popcount(masks[vf_fe_edge_row[e]] & upto[vf_fe_edge_next[e]]))
+
 /* Pass 3 of cell row (Y, Z): base = the row's first x-, y-, z-edge vertex and first triangle
    (from the scan); rb, rc, rd: the first x-edge vertex of cell rows (Y + 1, Z), (Y, Z + 1),
    (Y + 1, Z + 1), yc: the first y-edge vertex of (Y, Z + 1), zb: the first z-edge vertex of
@@ -187,8 +211,8 @@ VF_FN void vf_fe_row_emit(const VF_GLOBAL float* vol, const VF_GLOBAL vf_uint* b
      x-edges of rows a, b, c, d; y-edges of (Y, Z), (Y, Z + 1); z-edges of (Y, Z), (Y + 1, Z). */
   vf_uint pre[8] = {base[0], nb[0], nb[1], nb[2], base[1], nb[3], base[2], nb[4]};
   for (vf_int w = 0; w < W; ++w) {
+    if (vf_fe_word_empty(bits, s, W, w)) continue; /* nothing in this word */
     const FeWord f = vf_fe_word(bits, s, W, w);
-    if ((f.xa | f.ya | f.za | f.active) == 0u) continue; /* nothing in this word */
     vf_fe_row_vertices(vol, p, f.xa, 32 * w, Y, Z, 0, &vx, positions, normals);
     vf_fe_row_vertices(vol, p, f.ya, 32 * w, Y, Z, 1, &vy, positions, normals);
     vf_fe_row_vertices(vol, p, f.za, 32 * w, Y, Z, 2, &vz, positions, normals);
@@ -196,21 +220,14 @@ VF_FN void vf_fe_row_emit(const VF_GLOBAL float* vol, const VF_GLOBAL vf_uint* b
     const vf_int k1 = p->flip ? 2 : 1, k2 = 3 - k1; /* a mirroring affine swaps two corners */
     for (vf_uint m = f.active; m != 0u; m &= m - 1u) {
       const vf_int i = vf_ctz(m), cs = vf_fe_case(&f, i);
-      const vf_uint below = (1u << i) - 1u;
-      vf_uint e[12];
-      for (vf_int k = 0; k < 4; ++k) e[k] = pre[k] + vf_popcount(masks[k] & below);
-      /* y-edges at X (even) and X + 1 (odd), then z-edges likewise (mc_tables.h's order). */
-      for (vf_int k = 0; k < 4; ++k) {
-        const vf_uint at = pre[4 + k] + vf_popcount(masks[4 + k] & below);
-        e[4 + 2 * (k & 1) + 4 * (k >> 1)] = at;
-        e[5 + 2 * (k & 1) + 4 * (k >> 1)] = at + VF_FE_BIT(masks[4 + k], i);
-      }
+      /* Cells before this one (x-edges and the edges at X) or up to it (edges at X + 1). */
+      const vf_uint upto[2] = {(1u << i) - 1u, (2u << i) - 1u};
       for (vf_int t = 0; t < vf_mc_tri_count[cs]; ++t) {
         const VF_CONSTANT signed char* te = &vf_mc_tri_edges[cs][3 * t];
         const vf_uint o = 3u * tri++;
-        indices[o] = e[te[0]];
-        indices[o + 1] = e[te[k1]];
-        indices[o + 2] = e[te[k2]];
+        indices[o] = VF_FE_EDGE_VERTEX(te[0]);
+        indices[o + 1] = VF_FE_EDGE_VERTEX(te[k1]);
+        indices[o + 2] = VF_FE_EDGE_VERTEX(te[k2]);
       }
     }
     for (vf_int k = 0; k < 8; ++k) pre[k] += vf_popcount(masks[k]);
