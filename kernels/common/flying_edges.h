@@ -42,21 +42,13 @@ VF_FN vf_int vf_fe_row_bits(const VF_GLOBAL float* vol, const McParams* p, vf_in
   vf_int bad = 0;
   for (vf_int w = 0; w < W; ++w) {
     const vf_int x0 = 32 * w - 1; /* volume x of bit 0 */
+    /* The bits of this word inside the volume (bit 0 of word 0 and the tail are padding). */
+    const vf_int lo = x0 < 0 ? -x0 : 0, hi = nx - x0 < 32 ? nx - x0 : 32;
     vf_uint bits = 0u;
-    if (x0 >= 0 && x0 + 32 <= nx) {
-      for (vf_int i = 0; i < 32; ++i) {
-        const float v = row[x0 + i];
-        bits |= (v >= iso ? 1u : 0u) << i;
-        bad |= (vf_as_int(v) & 0x7f800000) == 0x7f800000;
-      }
-    } else {
-      for (vf_int i = 0; i < 32; ++i) {
-        const vf_int x = x0 + i;
-        if (x < 0 || x >= nx) continue;
-        const float v = row[x];
-        bits |= (v >= iso ? 1u : 0u) << i;
-        bad |= (vf_as_int(v) & 0x7f800000) == 0x7f800000;
-      }
+    for (vf_int i = lo; i < hi; ++i) {
+      const float v = row[x0 + i];
+      bits |= (v >= iso ? 1u : 0u) << i;
+      bad |= (vf_as_int(v) & 0x7f800000) == 0x7f800000;
     }
     out[w] = bits;
   }
