@@ -107,10 +107,10 @@ json Viewer::info() const {
                               {"colour", c.materials[k].colour},
                               {"opacity", c.materials[k].opacity}});
   std::vector<std::string> modes;
-  for (int f = int(Fusion::Composed); f <= int(Fusion::Iso); ++f) {
-    const bool material = is_material_mode(Fusion(f));
+  for (int id = 0; id < VF_FUSION_COUNT; ++id) {  // the fusion table's rows, in order
+    const bool material = is_material_mode(Fusion(id));
     if ((material && !c.prob_files.empty()) || (!material && !c.objects.empty()))
-      modes.push_back(fusion_name(Fusion(f)));
+      modes.push_back(fusion_name(Fusion(id)));
   }
   j["modes"] = modes;
   j["mode"] = fusion_name(c.fusion);
