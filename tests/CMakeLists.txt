@@ -32,5 +32,5 @@ endforeach()
 add_test(NAME browser.viewer
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_viewer.py
                  --voxfuse $<TARGET_FILE:voxfuse_cli> --out ${CMAKE_CURRENT_BINARY_DIR}/browser)
-set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500
                      LABELS "cpu;browser" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")

@@ -85,16 +85,16 @@ Server::Server(Viewer& viewer, ServeOptions options)
     }
   });
   s.Post("/api/frame", [this](const httplib::Request& req, httplib::Response& res) {
-    json view;
+    Scene scene;
     int preview = 1;
     long long seq = 0;
     std::string client;
     try {
-      view = view_of(req);
+      const json view = view_of(req);
       preview = int_param(req, "preview", 1, 1, 8);
       seq = int_param(req, "seq", 0, 0, 2147483647);
       client = req.get_param_value("client").substr(0, 64);
-      viewer_.apply(view);  // a bad view is the page's error (400), not the device's
+      viewer_.apply(view, &scene);  // a bad view is the page's error (400), not the device's
     } catch (const std::exception& e) {
       return json_error(res, 400, e.what());
     }
@@ -110,7 +110,7 @@ Server::Server(Viewer& viewer, ServeOptions options)
         std::lock_guard<std::mutex> lock(newest_mutex_);
         if (newest_[client] > seq) return void(res.status = 204);
       }
-      const Frame f = viewer_.frame(view, preview);
+      const Frame f = viewer_.frame(scene, preview);
       res.set_header("X-Voxfuse-Render-Ms", std::to_string(f.render_ms));
       res.set_header("X-Voxfuse-Encode-Ms", std::to_string(f.encode_ms));
       res.set_header("X-Voxfuse-Samples", std::to_string(f.samples));

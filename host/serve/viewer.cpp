@@ -136,7 +136,7 @@ json Viewer::info() const {
   return j;
 }
 
-json Viewer::apply(const json& view) const {
+json Viewer::apply(const json& view, Scene* parsed) const {
   require_object(view, "the view");
   json doc = doc_;
   json& cluster = doc["clusters"][0];
@@ -186,12 +186,12 @@ json Viewer::apply(const json& view) const {
              "size)");
     }
   }
-  parse_scene(doc.dump(), "view", "/");  // validates; its errors are the scene format's
+  Scene scene = parse_scene(doc.dump(), "view", "/");  // its errors are the scene format's
+  if (parsed) *parsed = std::move(scene);
   return doc;
 }
 
-Frame Viewer::frame(const json& view, int downscale) {
-  const Scene scene = parse_scene(apply(view).dump(), "view", "/");
+Frame Viewer::frame(const Scene& scene, int downscale) {
   std::lock_guard<std::mutex> lock(render_);
   Frame f;
   const auto t0 = std::chrono::steady_clock::now();

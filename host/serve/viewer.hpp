@@ -36,11 +36,13 @@ class Viewer {
   nlohmann::json info() const;
   /// The scene document with the page's view applied: camera, lights, shading and
   /// preferences (step, early termination, gradient, background) at the scene level, fusion
-  /// and materials on the first cluster, size on the output. No key may name a file. The
-  /// result has been parsed (throws Error with the parser's one-line message).
-  nlohmann::json apply(const nlohmann::json& view) const;
-  /// Renders the view at 1 / downscale of its size (step doubled when > 1), as PNG.
-  Frame frame(const nlohmann::json& view, int downscale);
+  /// and materials on the first cluster, size on the output. No key may name a file. Throws
+  /// Error with the scene parser's one-line message when the result does not parse; *parsed
+  /// (if given) gets the parsed scene.
+  nlohmann::json apply(const nlohmann::json& view, Scene* parsed = nullptr) const;
+  /// Renders a scene apply() made at 1 / downscale of its size (step doubled when > 1), as
+  /// PNG.
+  Frame frame(const Scene& scene, int downscale);
 
  private:
   std::shared_ptr<Device> device_;

@@ -111,14 +111,16 @@ def main():
                   "--disable-dev-shm-usage"):
             opts.add_argument(a)
         driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-        driver.set_script_timeout(60)
+        driver.set_script_timeout(300)
 
         def state():
             return driver.execute_script("return window.voxfuse")
 
-        def wait_full(after, what):
+        def wait_full(after, what, limit=60):
+            # The first frame builds the ray caster's programs (minutes on a loaded 2-core
+            # machine without a program cache), later ones only render.
             t = time.time()
-            while time.time() - t < 60:
+            while time.time() - t < limit:
                 s = state()
                 if s["fullFrames"] > after and s["lastPreview"] == 1:
                     time.sleep(0.3)  # let a follow-up request (if any) land
@@ -145,7 +147,7 @@ def main():
         assert "wrong or missing token" in driver.page_source
 
         driver.get(url)
-        s = wait_full(0, "loading")
+        s = wait_full(0, "loading", 400)
         first = shown()
         driver.save_screenshot(os.path.join(out, "viewer_loaded.png"))
         status = driver.find_element(By.ID, "status").text
@@ -172,13 +174,13 @@ def main():
         driver.execute_script(
             "const m = document.getElementById('mode'); m.value = 'MF-MPP';"
             "m.dispatchEvent(new Event('change'));")
-        s = wait_full(s["fullFrames"], "switching to MF-MPP")
+        s = wait_full(s["fullFrames"], "switching to MF-MPP", 400)
         fused = shown()
         assert fused != rotated, "the fusion method changed nothing"
         driver.execute_script(
             "const m = document.getElementById('mode'); m.value = 'composed';"
             "m.dispatchEvent(new Event('change'));")
-        s = wait_full(s["fullFrames"], "switching to composed")
+        s = wait_full(s["fullFrames"], "switching to composed", 400)
         composed = shown()
         # A material's opacity.
         names = driver.execute_script("return info.materials.map(m => m.name)")
