@@ -72,6 +72,7 @@ add_custom_command(
           -DOUT=${VOXFUSE_KERNEL_TABLE} -DFILES="${VOXFUSE_KERNEL_FILES}"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
   DEPENDS ${VOXFUSE_KERNEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
+          ${CMAKE_CURRENT_SOURCE_DIR}/cmake/raw_chunks.cmake
   COMMENT "Embedding OpenCL kernels")
 
 # --- The viewer's page (web/viewer.html), embedded like the kernels ---
@@ -82,6 +83,7 @@ add_custom_command(
           -DNAME=web/viewer.html -DNAMESPACE=voxfuse::serve -DSYMBOL=kViewerPage
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_file.cmake
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/viewer.html ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_file.cmake
+          ${CMAKE_CURRENT_SOURCE_DIR}/cmake/raw_chunks.cmake
   COMMENT "Embedding the viewer's page")
 # HTTP for `voxfuse serve`: cpp-httplib (Debian's libcpp-httplib-dev). Debian builds it as a
 # library with OpenSSL, zlib and Brotli support, and its pkg-config flags select the matching

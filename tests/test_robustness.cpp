@@ -239,8 +239,7 @@ TEST(Robustness, ARunsOutputsAreExactlyItsOwn) {
   ASSERT_TRUE(fs::exists(dir + "/cl/prob_5.nii.gz"));
   const CliRun second = cli(dir, "-q classify " + in + " --classes 2 -o cl");
   ASSERT_EQ(second.status, 0) << second.err;
-  EXPECT_NE(second.err.find("removed 3 map(s) of an earlier run"), std::string::npos)
-      << second.err;
+  EXPECT_NE(second.err.find("removed 3 map(s) of an earlier run"), std::string::npos) << second.err;
   for (int k = 3; k <= 5; ++k)
     EXPECT_FALSE(fs::exists(dir + "/cl/prob_" + std::to_string(k) + ".nii.gz"));
   std::ifstream rep(dir + "/cl/report.json");
