@@ -206,3 +206,24 @@ TEST(Serve, SavedSceneRendersAsTheViewerDrewIt) {
   EXPECT_LE(off, a.rgba.size() / 4 / 100) << off << " pixels differ";
   EXPECT_GT(lit, a.rgba.size() / 4 / 20) << "the frame is nearly blank";
 }
+
+// Two pages (tabs) at once: both are served, each its own frames.
+TEST(Serve, TwoClientsAtOnceAreBothServed) {
+  Running r(test::scratch_dir());
+  std::vector<int> status[2];
+  std::vector<std::thread> tabs;
+  for (int t = 0; t < 2; ++t)
+    tabs.emplace_back([&, t] {
+      auto c = r.client();
+      for (int f = 1; f <= 3; ++f) {
+        const json view = {{"camera", {{"azimuth", 30 * f + 90 * t}}}, {"size", {48, 48}}};
+        auto res = c.Post(with_token("/api/frame", "client=tab" + std::to_string(t) +
+                                                       "&seq=" + std::to_string(f)),
+                          view.dump(), "application/json");
+        status[t].push_back(res ? res->status : -1);
+      }
+    });
+  for (auto& t : tabs) t.join();
+  for (int t = 0; t < 2; ++t)
+    EXPECT_EQ(status[t], std::vector<int>({200, 200, 200})) << "tab " << t;
+}
