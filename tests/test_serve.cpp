@@ -227,3 +227,33 @@ TEST(Serve, TwoClientsAtOnceAreBothServed) {
   for (int t = 0; t < 2; ++t)
     EXPECT_EQ(status[t], std::vector<int>({200, 200, 200})) << "tab " << t;
 }
+
+// The command's refusals: one line, status 1, before serving anything.
+TEST(ServeCli, BadInvocationsAreOneLineErrors) {
+  Running r(test::scratch_dir());  // holds a port, for the "in use" case
+  const std::string dir = r.dir;
+  std::ofstream(dir + "/bad.json") << "{\"clusters\": [";
+  std::ofstream(dir + "/empty.json") << "{\"clusters\": [{\"fusion\": {\"method\": \"PFX\"}}]}";
+  struct Case {
+    std::string args, message;
+  };
+  const std::vector<Case> cases = {
+      {"--port 70000", "--port"},
+      {"--port nan", "--port"},
+      {dir + "/missing.nii.gz", "missing.nii.gz"},
+      {dir + "/bad.json", "bad.json: not JSON"},
+      {dir + "/empty.json", "unknown method \"PFX\""},
+      {dir + "/ph/unenhanced.nii.gz --port " + std::to_string(r.port), "cannot listen on"},
+  };
+  for (const auto& k : cases) {
+    const std::string err = dir + "/err.txt";
+    const int w = std::system(("timeout -k 5 120 " + std::string(VOXFUSE_CLI) + " -q serve " +
+                               k.args + " > /dev/null 2> " + err)
+                                  .c_str());
+    std::ifstream in(err);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_TRUE(WIFEXITED(w) && WEXITSTATUS(w) == 1) << k.args << ": " << text;
+    EXPECT_NE(text.find(k.message), std::string::npos) << k.args << ": " << text;
+    EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << k.args << ": " << text;
+  }
+}

@@ -62,6 +62,12 @@ Server::Server(Viewer& viewer, ServeOptions options)
     : viewer_(viewer), options_(std::move(options)), http_(std::make_unique<httplib::Server>()) {
   if (options_.token.empty()) options_.token = random_token();
   auto& s = *http_;
+  // SO_REUSEADDR only: httplib's default also sets SO_REUSEPORT, with which a second server
+  // on the same port would start and share the first one's connections instead of failing.
+  s.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, reinterpret_cast<void*>(&yes), sizeof(yes));
+  });
   s.set_payload_max_length(kMaxRequestBytes);
   s.set_read_timeout(5, 0);
   s.set_write_timeout(5, 0);  // a vanished client cannot hold a worker for long
