@@ -46,6 +46,11 @@ find_package(Threads REQUIRED)
 # Mesh simplification (voxfuse surfaces --simplify): meshoptimizer, as issue 5 names it;
 # Debian's libmeshoptimizer-dev ships the CMake package (target meshoptimizer::meshoptimizer).
 find_package(meshoptimizer CONFIG REQUIRED)
+# DICOM input through GDCM (Debian's libgdcm-dev): it parses classic and enhanced
+# multi-frame files and decodes the compressed transfer syntaxes (JPEG, JPEG-LS, JPEG 2000,
+# RLE) with its own codecs, so no further codec library is needed. Its config exports the
+# targets without namespace; gdcmMSFF brings gdcmDSED, gdcmDICT and gdcmCommon.
+find_package(GDCM 3.0 CONFIG REQUIRED)
 
 if(VOXFUSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
@@ -88,7 +93,7 @@ target_link_libraries(voxfuse
   PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
   PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads
           ${LIBDEFLATE_LIBRARY}
-          meshoptimizer::meshoptimizer)
+          meshoptimizer::meshoptimizer gdcmMSFF)
 
 # --- The command-line tool ---
 file(GLOB VOXFUSE_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/cli/*.cpp)

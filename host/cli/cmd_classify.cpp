@@ -51,7 +51,11 @@ void add_classify(CLI::App& app, Globals& g) {
   };
   auto p = std::make_shared<Opts>();
   auto& o = p->o;
-  cmd->add_option("files", p->files, "Aligned channels (NIfTI or raw)")->required();
+  cmd->add_option("files", p->files,
+                  "Aligned channels (NIfTI, raw, or a DICOM series: DIR, DICOMDIR or .dcm holding "
+                  "one series, or PATH#ID with ID as `voxfuse info PATH` lists it, a SeriesNumber "
+                  "or a SeriesInstanceUID)")
+      ->required();
   cmd->add_option("--mask", p->mask,
                   "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
   cmd->add_option("-o,--out", p->out, "Output folder")->capture_default_str();

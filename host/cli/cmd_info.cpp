@@ -1,14 +1,48 @@
-// `voxfuse info FILE...`: grid, type, value range of each file and whether they form a study.
+// `voxfuse info FILE...`: grid, type, value range of each file and whether they form a study;
+// for a DICOM folder, DICOMDIR or file (without #SERIES) the series found there.
 #include <cstdio>
 #include <optional>
 
 #include "cli/commands.hpp"
 #include "cli/option_checks.hpp"
+#include "voxfuse/dicom.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/study.hpp"
 
 namespace voxfuse::cli {
+
+namespace {
+
+// One block per series: the id to pick it by, what it is, its grid and its world frame.
+// Returns the series that cannot be read, for the exit status.
+std::vector<const DicomSeries*> list_series(const std::string& path,
+                                            const std::vector<DicomSeries>& all) {
+  std::vector<const DicomSeries*> refused;
+  std::printf("%s: %zu DICOM series (pick one as %s#ID)\n", path.c_str(), all.size(), path.c_str());
+  for (const auto& s : all) {
+    const auto& g = s.grid;
+    std::printf("  #%-8s %s, %s", s.id.c_str(), s.modality.empty() ? "?" : s.modality.c_str(),
+                s.description.empty() ? "(no description)" : s.description.c_str());
+    if (s.echo_time >= 0) std::printf(", TE %g ms", s.echo_time);
+    if (!s.image_type.empty()) std::printf(", %s", s.image_type.c_str());
+    std::printf("\n");
+    if (!s.problem.empty()) {
+      std::printf("      refused  %s\n", s.problem.c_str());
+      refused.push_back(&s);
+      continue;
+    }
+    std::printf("      grid     %lld x %lld x %lld, %g x %g x %g mm, %s\n", (long long)g.dims[0],
+                (long long)g.dims[1], (long long)g.dims[2], g.spacing[0], g.spacing[1],
+                g.spacing[2], s.orientation.c_str());
+    std::printf("      frame    %s\n", s.frame_of_reference.empty() ? "(no frame of reference)"
+                                                                    : s.frame_of_reference.c_str());
+    std::printf("      uid      %s\n", s.uid.c_str());
+  }
+  return refused;
+}
+
+}  // namespace
 
 void add_info(CLI::App& app, Globals&) {
   auto* cmd = app.add_subcommand("info", "Describe volumes and check they form an aligned study");
@@ -18,7 +52,10 @@ void add_info(CLI::App& app, Globals&) {
     double tolerance = 1e-3;
   };
   auto o = std::make_shared<Opts>();
-  cmd->add_option("files", o->files, "NIfTI (.nii, .nii.gz) or raw (.raw, .rawb[.gz]) volumes")
+  cmd->add_option("files", o->files,
+                  "NIfTI (.nii, .nii.gz) or raw (.raw, .rawb[.gz]) volumes, or DICOM: a folder, "
+                  "DICOMDIR or .dcm file lists its series; PATH#ID reads one (ID as listed, a "
+                  "SeriesNumber or a SeriesInstanceUID)")
       ->required();
   cmd->add_option("--raw", o->raw,
                   "Layout of raw files without a sidecar: DIMS:TYPE[:SPACING][:be]"
@@ -30,8 +67,19 @@ void add_info(CLI::App& app, Globals&) {
     std::optional<RawSpec> spec;
     if (!o->raw.empty()) spec = parse_raw_spec(o->raw);
     std::vector<Volume> vols;
+    std::vector<std::string> refused;
     for (const auto& f : o->files) {
-      Volume v = read_volume(f, spec);
+      // A DICOM input without #SERIES: its series, and the volume itself when only one.
+      std::optional<Volume> dicom;
+      if (!spec && is_dicom_input(f) && f.find('#') == std::string::npos) {
+        const auto all = scan_dicom({f});
+        for (const auto* s : list_series(f, all))
+          refused.push_back(dicom_series_name(*s) + ": " + s->problem);
+        if (all.size() > 1 || !all[0].problem.empty()) continue;
+        dicom = read_dicom_series(all[0]);
+        dicom->source = f;
+      }
+      Volume v = dicom ? std::move(*dicom) : read_volume(f, spec);
       const auto& g = v.grid;
       const auto r = v.range();
       const auto origin = g.world(0, 0, 0);
@@ -54,6 +102,11 @@ void add_info(CLI::App& app, Globals&) {
         std::printf("\n");
       }
       vols.push_back(std::move(v));
+    }
+    if (!refused.empty()) {
+      throw Error(refused[0] + (refused.size() > 1
+                                    ? " (and " + std::to_string(refused.size() - 1) + " more)"
+                                    : ""));
     }
     if (vols.size() < 2) return;
     try {

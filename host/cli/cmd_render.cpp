@@ -378,7 +378,8 @@ void add_render(CLI::App& app, Globals& g) {
       "render", "Ray-cast aligned channels or tissue probabilities into a PNG or EXR image");
   auto o = std::make_shared<RenderOptions>();
   cmd->add_option("channels", o->channels,
-                  "Channel volumes (NIfTI or raw), one grid; or one scene file (.json)");
+                  "Channel volumes (NIfTI, raw, or a DICOM series as DIR or PATH#ID, see `voxfuse "
+                  "info`), one grid; or one scene file (.json)");
   cmd->add_option("--probs", o->probs,
                   "Folder of probability volumes (prob_*.nii.gz or fraction_*.nii.gz)");
   cmd->add_option("--mode", o->mode,

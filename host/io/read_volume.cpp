@@ -1,7 +1,9 @@
-// read_volume: picks the reader from the file name (NIfTI, or raw with a spec or sidecar).
+// read_volume: picks the reader from the file name (NIfTI, DICOM, or raw with a spec or
+// sidecar).
 #include <filesystem>
 
 #include "io_util.hpp"
+#include "voxfuse/dicom.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 
@@ -25,8 +27,13 @@ bool is_raw_path(const std::string& path) {
 
 Volume read_volume(const std::string& path, const std::optional<RawSpec>& spec) {
   std::error_code ec;
+  if (is_nifti_path(path)) {
+    if (!std::filesystem::exists(path, ec)) throw Error(path + ": no such file");
+    return read_nifti(path);
+  }
+  // DICOM: a folder, DICOMDIR or DICOM file, optionally with "#SERIES" (a raw spec wins).
+  if (!spec && is_dicom_input(path)) return read_dicom(path);
   if (!std::filesystem::exists(path, ec)) throw Error(path + ": no such file");
-  if (is_nifti_path(path)) return read_nifti(path);
   // A raw file takes the given spec first, else its sidecar; an explicit spec also lets
   // any other extension be read as raw.
   if (spec) return read_raw(path, *spec);
@@ -35,7 +42,9 @@ Volume read_volume(const std::string& path, const std::optional<RawSpec>& spec) 
     throw Error(path + ": raw file without a layout: give DIMS:TYPE[:SPACING][:be] or a sidecar " +
                 path + ".json");
   }
-  throw Error(path + ": unknown file type (expected .nii, .nii.gz, .raw or .rawb, optionally .gz)");
+  throw Error(path +
+              ": unknown file type (expected .nii, .nii.gz, .raw or .rawb, optionally .gz, or "
+              "DICOM: a folder, DICOMDIR or .dcm file, optionally #SERIES)");
 }
 
 }  // namespace voxfuse

@@ -1,0 +1,216 @@
+// DICOM input against an independent reader: tests/dicom_fixtures.py reads every series of
+// the shared DICOM data with pydicom (Debian's python3-pydicom) and records dims, RAS affine
+// and scaled values; voxfuse must find the same series with the same geometry (1e-3 mm) and
+// values. The same script builds bad series from real slices (a missing slice, uneven
+// spacing, gantry tilt, mixed orientations, a non-image object, secondary captures without
+// geometry), which must be refused with one-line errors and a non-zero CLI exit status.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "test_util.hpp"
+#include "voxfuse/dicom.hpp"
+#include "voxfuse/io.hpp"
+
+using namespace voxfuse;
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// Runs the fixture script into dir; an empty json when Python or pydicom is missing.
+nlohmann::json make_fixtures(const std::string& data, const std::string& dir) {
+  if (std::system("/usr/bin/python3 -c 'import pydicom, numpy' > /dev/null 2>&1") != 0) return {};
+  const std::string script = std::string(VOXFUSE_SOURCE_DIR) + "/tests/dicom_fixtures.py";
+  const std::string cmd =
+      "/usr/bin/python3 " + script + " " + data + " " + dir + " > " + dir + "/log 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    ADD_FAILURE() << "dicom_fixtures.py failed:\n" << slurp(dir + "/log");
+    return {};
+  }
+  std::ifstream in(dir + "/manifest.json");
+  return nlohmann::json::parse(in);
+}
+
+struct Outcome {
+  int status;
+  std::string out, err;
+};
+Outcome run_cli(const std::string& dir, const std::string& args) {
+  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
+  Outcome r{test::run(std::string(VOXFUSE_CLI) + " " + args + " > " + out + " 2> " + err), "", ""};
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+const DicomSeries* find_series(const std::vector<DicomSeries>& all, const nlohmann::json& e) {
+  for (const auto& s : all) {
+    if (s.uid == e["uid"].get<std::string>() && s.image_type == e["image_type"] &&
+        std::fabs(s.echo_time - e["echo_time"].get<double>()) < 1e-6)
+      return &s;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+#define VOXFUSE_REQUIRE_FIXTURES(m)                                               \
+  VOXFUSE_REQUIRE_DATA("dicom");                                                  \
+  const std::string dir = test::scratch_dir();                                    \
+  const nlohmann::json m = make_fixtures(data_root + "/dicom", dir);              \
+  if (m.is_null()) {                                                              \
+    if (::testing::Test::HasFailure()) return;                                    \
+    GTEST_SKIP() << "/usr/bin/python3 with pydicom and numpy not found (Debian: " \
+                    "python3-pydicom)";                                           \
+  }
+
+TEST(DicomData, EverySeriesReadsAsPydicomReadsIt) {
+  VOXFUSE_REQUIRE_FIXTURES(m);
+  ASSERT_EQ(m["series"].size(), 13u) << "the data's 13 volumes (3 folders)";
+  std::map<std::string, std::vector<DicomSeries>> scans;
+  size_t listed = 0;
+  for (const std::string root : {"dcm_qa_ct/In", "dcm_qa_xa30i/In", "dcm_qa_xa30/In"}) {
+    scans[root] = scan_dicom({data_root + "/dicom/" + root});
+    listed += scans[root].size();
+  }
+  EXPECT_EQ(listed, m["series"].size()) << "voxfuse finds as many volumes as pydicom";
+  for (const auto& e : m["series"]) {
+    const std::string root = e["root"];
+    const DicomSeries* s = find_series(scans[root], e);
+    SCOPED_TRACE(root + " " + e["uid"].get<std::string>() + " " +
+                 e["image_type"].get<std::string>());
+    ASSERT_NE(s, nullptr) << "series not found by voxfuse";
+    ASSERT_TRUE(s->problem.empty()) << s->problem;
+    Volume v;
+    ASSERT_NO_THROW(v = read_dicom_series(*s));
+    for (int a = 0; a < 3; ++a) ASSERT_EQ(v.grid.dims[a], e["dims"][a].get<int64_t>()) << a;
+    // Affine within 1e-3 mm (a single slice has no measured step: its column is skipped).
+    double worst = 0;
+    for (int i = 0; i < 12; ++i) {
+      if (i % 4 == 2 && v.grid.dims[2] == 1) continue;
+      worst = std::max(worst, std::fabs(v.grid.affine[i] - e["affine"][i].get<double>()));
+    }
+    EXPECT_LE(worst, 1e-3) << "affine differs from pydicom's";
+    // Values: pydicom's stored * slope + intercept in float32 against voxfuse's value().
+    const std::string raw = slurp(dir + "/" + e["values"].get<std::string>());
+    ASSERT_EQ(int64_t(raw.size()), v.voxels() * 4);
+    int64_t mismatches = 0, first = -1;
+    for (int64_t i = 0; i < v.voxels(); ++i) {
+      float want;
+      std::memcpy(&want, raw.data() + 4 * i, 4);
+      if (!(std::fabs(v.value(i) - want) <= 1e-6f * std::fabs(want))) {
+        if (first < 0) first = i;
+        ++mismatches;
+      }
+    }
+    EXPECT_EQ(mismatches, 0) << "first at voxel " << first;
+    std::printf(
+        "[dicom] %s series %s: %lldx%lldx%lld, %s; max affine difference %.3g mm, %lld "
+        "voxel mismatches\n",
+        root.c_str(), s->id.c_str(), (long long)v.grid.dims[0], (long long)v.grid.dims[1],
+        (long long)v.grid.dims[2], s->orientation.c_str(), worst, (long long)mismatches);
+  }
+}
+
+TEST(DicomData, RefusalsAreOneLineErrorsAndTheCliExitsNonZero) {
+  VOXFUSE_REQUIRE_FIXTURES(m);
+  ASSERT_EQ(m["bad"].size(), 7u);
+  for (const auto& b : m["bad"]) {
+    const std::string path = b["path"], piece = b["error"];
+    SCOPED_TRACE(path);
+    const std::string msg = test::error_of([&] { read_volume(path); });
+    EXPECT_NE(msg.find(piece), std::string::npos) << msg;
+    EXPECT_NE(msg.find(path), std::string::npos) << "the message names the folder: " << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+    const Outcome r = run_cli(dir, "info '" + path + "'");
+    EXPECT_NE(r.status, 0) << r.out << r.err;
+    const std::string last = r.err.substr(r.err.rfind("voxfuse: error: ") + 1);
+    EXPECT_NE(r.err.find("voxfuse: error: "), std::string::npos) << r.err;
+    EXPECT_NE(last.find(piece), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << "one line: " << r.err;
+  }
+  // The untouched series the bad ones were made from reads: the checks are not too strict.
+  EXPECT_NO_THROW(read_volume(data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping"));
+}
+
+TEST(DicomData, InfoListsSeriesAndPathHashIdPicksOne) {
+  VOXFUSE_REQUIRE_DATA("dicom");
+  const std::string dir = test::scratch_dir();
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30/In";
+  // Enhanced multi-frame: series 8 holds two echoes, listed as 8.1 and 8.2.
+  const Outcome r = run_cli(dir, "info '" + exam + "'");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("6 DICOM series"), std::string::npos) << r.out;
+  for (const char* want :
+       {"#5 ", "#8.1 ", "#8.2 ", "#9 ", "#27 ", "#28 ", "MR, anat-T1w_acq-tfl", "TE 10 ms",
+        "TE 12.46 ms", "128 x 128 x 96, 2 x 2 x 2 mm, sagittal", "oblique",
+        "frame    1.3.12.2.1107.5.2.43.67093.2.20220711120427197.0.0.0"})
+    EXPECT_NE(r.out.find(want), std::string::npos) << want << " not in:\n" << r.out;
+  const std::string many = test::error_of([&] { read_volume(exam); });
+  EXPECT_NE(many.find("holds 6 volumes"), std::string::npos) << many;
+  EXPECT_NE(test::error_of([&] { read_volume(exam + "/8_gre_field_mapping"); }).find("8.1, 8.2"),
+            std::string::npos);
+  // By id, by SeriesNumber where it names one volume, and by SeriesInstanceUID.
+  const Volume e2 = read_volume(exam + "#8.2");
+  EXPECT_EQ(e2.grid.dims[2], 33);
+  const Volume t1 = read_volume(exam + "#5");
+  const auto all = scan_dicom({exam});
+  EXPECT_EQ(read_volume(exam + "#" + all[0].uid).bytes, t1.bytes);
+  EXPECT_NE(test::error_of([&] { read_volume(exam + "#77"); }).find("no series 77"),
+            std::string::npos);
+  // The two echoes share a grid but not their voxels.
+  const Volume e1 = read_volume(exam + "#8.1");
+  EXPECT_EQ(grid_difference(e1.grid, e2.grid), 0.0);
+  EXPECT_NE(e1.bytes, e2.bytes);
+  // The classic exam's perfusion folder also holds RGB secondary captures without geometry:
+  // skipped with a warning, the MR images read.
+  const Outcome asl =
+      run_cli(dir, "info '" + data_root + "/dicom/dcm_qa_xa30i/In/20001_asl_2d_tra'");
+  EXPECT_EQ(asl.status, 0) << asl.err;
+  EXPECT_NE(asl.err.find("12 image(s) without geometry skipped"), std::string::npos) << asl.err;
+  EXPECT_NE(asl.out.find("64 x 64 x 12"), std::string::npos) << asl.out;
+}
+
+TEST(DicomData, DicomdirReadsTheSeriesItNames) {
+  VOXFUSE_REQUIRE_DATA("dicom");
+  const std::string ct = data_root + "/dicom/dcm_qa_ct/In/Philips/S21570/S2010";
+  // Philips stores the file ids relative to the folder two levels up.
+  const Volume by_dir = read_volume(ct + "/DIRFILE");
+  const Volume folder = read_volume(ct);
+  EXPECT_EQ(by_dir.grid.dims, (std::array<int64_t, 3>{512, 512, 28}));
+  EXPECT_EQ(by_dir.bytes, folder.bytes);
+  EXPECT_EQ(grid_difference(by_dir.grid, folder.grid), 0.0);
+  // CT: Rescale Intercept -1024 kept as the volume's scaling; air about -1000 HU.
+  EXPECT_EQ(folder.scl_inter, -1024);
+  EXPECT_LT(folder.range()[0], -900);
+  // Axial, 5 mm slices, increasing superior: the affine's slice column points up (+S).
+  EXPECT_NEAR(folder.grid.spacing[2], 5.0, 1e-3);
+  EXPECT_GT(folder.grid.affine[10], 4.9);
+}
+
+TEST(Dicom, NotDicomIsAOneLineErrorNotACrash) {
+  const std::string dir = test::scratch_dir();
+  std::ofstream(dir + "/notes.txt") << "not an image\n";
+  std::ofstream(dir + "/broken.dcm") << std::string(128, '\0') << "DICM" << std::string(7, '\x02');
+  const std::string empty = test::error_of([&] { read_volume(dir + "/notes_only"); });
+  EXPECT_NE(empty.find("no such file"), std::string::npos) << empty;
+  const std::string broken = test::error_of([&] { read_volume(dir + "/broken.dcm"); });
+  EXPECT_NE(broken.find(dir + "/broken.dcm: not a readable DICOM file"), std::string::npos)
+      << broken;
+  // In a folder the broken file is skipped with a warning; no image series remains.
+  const std::string folder = test::error_of([&] { read_volume(dir); });
+  EXPECT_NE(folder.find("no image series"), std::string::npos) << folder;
+  EXPECT_EQ(folder.find('\n'), std::string::npos) << folder;
+}
