@@ -8,10 +8,11 @@ packages=(
   ocl-icd-opencl-dev opencl-clhpp-headers pocl-opencl-icd clinfo
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
   libgtest-dev zlib1g-dev libdeflate-dev fonts-dejavu-core libmeshoptimizer-dev
-  libgdcm-dev python3-nibabel python3-numpy python3-pydicom
+  libgdcm-dev python3-nibabel python3-numpy python3-pydicom dcm2niix libgdcm-tools
 )
 # DICOM input goes through GDCM (libgdcm-dev). The tests read files written by nibabel (an
-# independent NIfTI reader) and check DICOM geometry against pydicom, under /usr/bin/python3.
+# independent NIfTI reader), check DICOM geometry against pydicom (under /usr/bin/python3)
+# and dcm2niix, and decode compressed copies written by gdcmconv (libgdcm-tools).
 # Optional: Python peers and the benchmark suite's charts (bench/run_suite.sh: scikit-learn,
 # VTK under xvfb-run, matplotlib).
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then

@@ -2,7 +2,8 @@
 """Reads the shared DICOM data with pydicom (an independent reader) and writes tiny bad
 series made from it, for tests/test_dicom.cpp.
 
-Usage: dicom_fixtures.py DICOM_DATA_DIR OUT_DIR  ->  OUT_DIR/manifest.json, OUT_DIR/*.f32, bad/*
+Usage: dicom_fixtures.py DICOM_DATA_DIR OUT_DIR [PARTS]  ->  OUT_DIR/manifest.json, ...
+PARTS: comma-separated among series, bad, rescaled, dcm2niix, compressed (default: all).
 
 Each "series" entry: the data folder scanned, SeriesInstanceUID, echo time (-1 if none), image
 type, dims (columns, rows, slices), the 4x4 voxel-to-RAS affine and a float32 file of the
@@ -10,17 +11,24 @@ scaled values (x fastest). Grouping, sorting and geometry follow DICOM PS3.3 C.7
 voxel (i, j) lies at IPP + i * row_cosine * PixelSpacing[1] + j * col_cosine * PixelSpacing[0];
 slices are sorted by IPP . (row x col); LPS becomes RAS by negating x and y. Each "bad" entry:
 a folder or file and a piece of the error voxfuse must give.
+
+With dcm2niix on PATH (Debian's dcm2niix), "dcm2niix" lists its NIfTI conversion of each
+data folder (file, SeriesNumber, echo time in ms) for a second, fully independent
+geometry check; with gdcmconv (libgdcm-tools), "compressed" lists copies of the field map
+series in the lossless compressed transfer syntaxes (file meta checked by pydicom).
 """
 import copy
 import json
 import os
 import shutil
+import subprocess
 import sys
 
 import numpy as np
 import pydicom
 
 DATA, OUT = sys.argv[1], sys.argv[2]
+PARTS = sys.argv[3].split(",") if len(sys.argv) > 3 else ["series", "bad", "rescaled", "dcm2niix", "compressed"]
 os.makedirs(OUT, exist_ok=True)
 ROOTS = ["dcm_qa_ct/In", "dcm_qa_xa30i/In", "dcm_qa_xa30/In"]
 
@@ -83,7 +91,7 @@ def volume(frames):
 
 
 entries = []
-for root in ROOTS:
+for root in ROOTS if "series" in PARTS else []:
     groups = {}
     for dirpath, _, names in sorted(os.walk(os.path.join(DATA, root))):
         for n in sorted(names):
@@ -123,33 +131,82 @@ def moved(ds, offset):
     return ds
 
 
-write_series("missing_slice", src[:16] + src[17:], "missing slice(s)")
-write_series("uneven_spacing", src[:16] + [moved(d, 0.3 * step * normal) for d in src[16:]],
-             "uneven slice spacing")
-col = np.array(src[0].ImageOrientationPatient[3:], float)
-tan = np.tan(np.deg2rad(15))
-write_series("gantry_tilt", [moved(d, k * step * tan * col) for k, d in enumerate(src)],
-             "gantry tilt")
-rot = copy.deepcopy(src[5])
-c, s = np.cos(np.deg2rad(10)), np.sin(np.deg2rad(10))
-r, cl = np.array(rot.ImageOrientationPatient[:3], float), np.array(rot.ImageOrientationPatient[3:], float)
-rot.ImageOrientationPatient = [round(float(v), 6) for v in np.concatenate([c * r + s * cl, -s * r + c * cl])]
-write_series("mixed_orientation", src[:5] + [rot] + src[6:], "mixed orientations")
-sr = copy.deepcopy(src[0])
-for kw in ["PixelData", "Rows", "Columns", "BitsAllocated", "BitsStored", "HighBit",
-           "PixelRepresentation", "SamplesPerPixel", "PhotometricInterpretation"]:
-    if kw in sr:
-        delattr(sr, kw)
-sr.SOPClassUID = sr.file_meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.88.11"
-sr.Modality = "SR"
-write_series("non_image", [sr], "no image series")
-bad.append({"path": os.path.join(OUT, "bad", "non_image", "IM000.dcm"), "error": "not an image"})
-# Secondary captures without geometry alone: skipped with a warning, so nothing is left.
-sc_dir = os.path.join(DATA, "dcm_qa_xa30i/In/20001_asl_2d_tra")
-scs = [pydicom.dcmread(os.path.join(sc_dir, n)) for n in sorted(os.listdir(sc_dir))]
-write_series("secondary_capture_only",
-             [d for d in scs if d.SOPClassUID == "1.2.840.10008.5.1.4.1.1.7"][:3],
-             "no image series with geometry")
+def make_bad():
+    write_series("missing_slice", src[:16] + src[17:], "missing slice(s)")
+    write_series("uneven_spacing", src[:16] + [moved(d, 0.3 * step * normal) for d in src[16:]],
+                 "uneven slice spacing")
+    col = np.array(src[0].ImageOrientationPatient[3:], float)
+    tan = np.tan(np.deg2rad(15))
+    write_series("gantry_tilt", [moved(d, k * step * tan * col) for k, d in enumerate(src)],
+                 "gantry tilt")
+    rot = copy.deepcopy(src[5])
+    c, s = np.cos(np.deg2rad(10)), np.sin(np.deg2rad(10))
+    r, cl = np.array(rot.ImageOrientationPatient[:3], float), np.array(rot.ImageOrientationPatient[3:], float)
+    rot.ImageOrientationPatient = [round(float(v), 6) for v in np.concatenate([c * r + s * cl, -s * r + c * cl])]
+    write_series("mixed_orientation", src[:5] + [rot] + src[6:], "mixed orientations")
+    sr = copy.deepcopy(src[0])
+    for kw in ["PixelData", "Rows", "Columns", "BitsAllocated", "BitsStored", "HighBit",
+               "PixelRepresentation", "SamplesPerPixel", "PhotometricInterpretation"]:
+        if kw in sr:
+            delattr(sr, kw)
+    sr.SOPClassUID = sr.file_meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.88.11"
+    sr.Modality = "SR"
+    write_series("non_image", [sr], "no image series")
+    bad.append({"path": os.path.join(OUT, "bad", "non_image", "IM000.dcm"), "error": "not an image"})
+    # Secondary captures without geometry alone: skipped with a warning, so nothing is left.
+    sc_dir = os.path.join(DATA, "dcm_qa_xa30i/In/20001_asl_2d_tra")
+    scs = [pydicom.dcmread(os.path.join(sc_dir, n)) for n in sorted(os.listdir(sc_dir))]
+    write_series("secondary_capture_only",
+                 [d for d in scs if d.SOPClassUID == "1.2.840.10008.5.1.4.1.1.7"][:3],
+                 "no image series with geometry")
+
+
+if "bad" in PARTS:
+    make_bad()
+
+# --- Per-slice Rescale Slope / Intercept (slice k: slope 1 + k / 8, intercept k - 16), in
+# shuffled file order: voxfuse must sort and scale each slice, here into float32 ---
+rescaled = []
+if "rescaled" in PARTS:
+    d = os.path.join(OUT, "rescaled")
+    os.makedirs(d, exist_ok=True)
+    planes = []
+    for k, ds in enumerate(src):
+        ds = copy.deepcopy(ds)
+        ds.RescaleSlope, ds.RescaleIntercept = 1 + k / 8, k - 16
+        ds.save_as(os.path.join(d, "IM%03d.dcm" % ((k * 7) % len(src))))
+        planes.append(ds.pixel_array.astype(np.float64) * (1 + k / 8) + (k - 16))
+    np.stack(planes).astype(np.float32).tofile(os.path.join(OUT, "rescaled.f32"))
+    rescaled.append({"path": d, "values": "rescaled.f32"})
+
+# --- dcm2niix's conversion of every folder: its own sorting, flips and affine ---
+converted = []
+if "dcm2niix" in PARTS and shutil.which("dcm2niix"):
+    for k, root in enumerate(ROOTS):
+        d = os.path.join(OUT, "dcm2niix", str(k))
+        os.makedirs(d, exist_ok=True)
+        subprocess.run(["dcm2niix", "-z", "n", "-b", "y", "-ba", "n", "-f", "%s_%j", "-o", d,
+                        os.path.join(DATA, root)], check=True, stdout=subprocess.DEVNULL)
+        for n in sorted(os.listdir(d)):
+            if n.endswith(".json"):
+                meta = json.load(open(os.path.join(d, n)))
+                te = meta.get("EchoTime")
+                converted.append({"root": root, "nii": os.path.join(d, n[:-5] + ".nii"),
+                                  "series_number": str(meta.get("SeriesNumber", "")),
+                                  "echo_time": round(te * 1000, 6) if te is not None else -1.0})
+
+# --- Lossless compressed copies of the field map (GDCM encodes, voxfuse decodes) ---
+compressed = []
+if "compressed" in PARTS and shutil.which("gdcmconv"):
+    for flag in ["--jpeg", "--jpegls", "--j2k", "--rle"]:
+        d = os.path.join(OUT, "compressed", flag.strip("-"))
+        os.makedirs(d, exist_ok=True)
+        for n in sorted(os.listdir(SRC)):
+            subprocess.run(["gdcmconv", flag, os.path.join(SRC, n), os.path.join(d, n)], check=True)
+        ts = pydicom.dcmread(os.path.join(d, n), stop_before_pixels=True).file_meta.TransferSyntaxUID
+        compressed.append({"path": d, "transfer_syntax": str(ts), "name": ts.name,
+                           "compressed": bool(ts.is_compressed)})
 
 with open(os.path.join(OUT, "manifest.json"), "w") as f:
-    json.dump({"pydicom": pydicom.__version__, "series": entries, "bad": bad}, f, indent=1)
+    json.dump({"pydicom": pydicom.__version__, "series": entries, "bad": bad,
+               "dcm2niix": converted, "compressed": compressed, "rescaled": rescaled}, f, indent=1)

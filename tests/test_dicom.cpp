@@ -30,11 +30,12 @@ std::string slurp(const std::string& path) {
 }
 
 // Runs the fixture script into dir; an empty json when Python or pydicom is missing.
-nlohmann::json make_fixtures(const std::string& data, const std::string& dir) {
+nlohmann::json make_fixtures(const std::string& data, const std::string& dir,
+                             const std::string& parts) {
   if (std::system("/usr/bin/python3 -c 'import pydicom, numpy' > /dev/null 2>&1") != 0) return {};
   const std::string script = std::string(VOXFUSE_SOURCE_DIR) + "/tests/dicom_fixtures.py";
-  const std::string cmd =
-      "/usr/bin/python3 " + script + " " + data + " " + dir + " > " + dir + "/log 2>&1";
+  const std::string cmd = "/usr/bin/python3 " + script + " " + data + " " + dir + " " + parts +
+                          " > " + dir + "/log 2>&1";
   if (std::system(cmd.c_str()) != 0) {
     ADD_FAILURE() << "dicom_fixtures.py failed:\n" << slurp(dir + "/log");
     return {};
@@ -66,10 +67,10 @@ const DicomSeries* find_series(const std::vector<DicomSeries>& all, const nlohma
 
 }  // namespace
 
-#define VOXFUSE_REQUIRE_FIXTURES(m)                                               \
+#define VOXFUSE_REQUIRE_FIXTURES(m, parts)                                        \
   VOXFUSE_REQUIRE_DATA("dicom");                                                  \
   const std::string dir = test::scratch_dir();                                    \
-  const nlohmann::json m = make_fixtures(data_root + "/dicom", dir);              \
+  const nlohmann::json m = make_fixtures(data_root + "/dicom", dir, parts);       \
   if (m.is_null()) {                                                              \
     if (::testing::Test::HasFailure()) return;                                    \
     GTEST_SKIP() << "/usr/bin/python3 with pydicom and numpy not found (Debian: " \
@@ -77,7 +78,7 @@ const DicomSeries* find_series(const std::vector<DicomSeries>& all, const nlohma
   }
 
 TEST(DicomData, EverySeriesReadsAsPydicomReadsIt) {
-  VOXFUSE_REQUIRE_FIXTURES(m);
+  VOXFUSE_REQUIRE_FIXTURES(m, "series");
   ASSERT_EQ(m["series"].size(), 13u) << "the data's 13 volumes (3 folders)";
   std::map<std::string, std::vector<DicomSeries>> scans;
   size_t listed = 0;
@@ -125,7 +126,7 @@ TEST(DicomData, EverySeriesReadsAsPydicomReadsIt) {
 }
 
 TEST(DicomData, RefusalsAreOneLineErrorsAndTheCliExitsNonZero) {
-  VOXFUSE_REQUIRE_FIXTURES(m);
+  VOXFUSE_REQUIRE_FIXTURES(m, "bad");
   ASSERT_EQ(m["bad"].size(), 7u);
   for (const auto& b : m["bad"]) {
     const std::string path = b["path"], piece = b["error"];
@@ -143,6 +144,133 @@ TEST(DicomData, RefusalsAreOneLineErrorsAndTheCliExitsNonZero) {
   }
   // The untouched series the bad ones were made from reads: the checks are not too strict.
   EXPECT_NO_THROW(read_volume(data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping"));
+}
+
+// dcm2niix sorts, flips (rows bottom-up) and builds its affine its own way: its voxel (i,j,k)
+// must be voxfuse's voxel P (i,j,k) for a signed permutation P with offsets, at the same
+// world position and with the same value. Tolerances: dcm2niix takes the slice step of
+// classic files from the first two positions (written to 1e-3 or 1e-4 mm) and extrapolates,
+// so its far slices may drift by about 1e-4 mm per slice from the positions the files give
+// (voxfuse measures first to last); it stores scl_slope / scl_inter as float32, so scaled
+// values may differ by their float32 rounding times the int16 range.
+TEST(DicomData, EverySeriesMatchesDcm2niixThroughAVoxelPermutation) {
+  VOXFUSE_REQUIRE_FIXTURES(m, "dcm2niix");
+  if (m["dcm2niix"].empty()) GTEST_SKIP() << "dcm2niix not found (Debian: dcm2niix)";
+  size_t compared = 0;
+  for (const std::string root : {"dcm_qa_ct/In", "dcm_qa_xa30i/In", "dcm_qa_xa30/In"}) {
+    for (const DicomSeries& s : scan_dicom({data_root + "/dicom/" + root})) {
+      SCOPED_TRACE(root + " series " + s.id);
+      const Volume v = read_dicom_series(s);
+      std::vector<Volume> match;
+      for (const auto& e : m["dcm2niix"]) {
+        if (e["root"] != root || e["series_number"] != s.number ||
+            std::fabs(e["echo_time"].get<double>() - s.echo_time) > 1e-3)
+          continue;
+        Volume n;
+        try {
+          n = read_nifti(e["nii"].get<std::string>());
+        } catch (const Error&) {
+          continue;  // an RGB conversion of the secondary captures
+        }
+        if (n.voxels() == v.voxels()) match.push_back(std::move(n));
+      }
+      ASSERT_EQ(match.size(), 1u) << "dcm2niix conversions of this series";
+      const Volume& n = match[0];
+      // P = inverse(voxfuse affine) * dcm2niix affine, rounded to a signed permutation.
+      const Affine& a = v.grid.affine;
+      const double det = a[0] * (a[5] * a[10] - a[6] * a[9]) - a[1] * (a[4] * a[10] - a[6] * a[8]) +
+                         a[2] * (a[4] * a[9] - a[5] * a[8]);
+      double inv[3][3];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          const int r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
+          inv[r][c] = (a[4 * r1 + c1] * a[4 * r2 + c2] - a[4 * r1 + c2] * a[4 * r2 + c1]) / det;
+        }
+      const Affine& d = n.grid.affine;
+      int P[3][4];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) {
+          double x = 0;
+          for (int k = 0; k < 3; ++k) x += inv[r][k] * (d[4 * k + c] - (c == 3 ? a[4 * k + 3] : 0));
+          P[r][c] = int(std::lround(x));
+        }
+      // The same world positions: voxfuse's affine through P against dcm2niix's.
+      double worst = 0;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) {
+          if (c == 2 && v.grid.dims[2] == 1) continue;  // one slice: no measured step
+          double x = c == 3 ? a[4 * r + 3] : 0;
+          for (int k = 0; k < 3; ++k) x += a[4 * r + k] * P[k][c];
+          worst = std::max(worst, std::fabs(x - d[4 * r + c]));
+        }
+      const double tolerance = 1e-3 + 2e-4 * double(v.grid.dims[2] - 1);
+      EXPECT_LE(worst, tolerance) << "world positions differ from dcm2niix's";
+      int64_t mismatches = 0, outside = 0;
+      const auto& nd = n.grid.dims;
+      for (int64_t k = 0; k < nd[2]; ++k)
+        for (int64_t j = 0; j < nd[1]; ++j)
+          for (int64_t i = 0; i < nd[0]; ++i) {
+            int64_t q[3];
+            for (int r = 0; r < 3; ++r) q[r] = P[r][0] * i + P[r][1] * j + P[r][2] * k + P[r][3];
+            if (v.grid.dims[2] == 1) q[2] = 0;
+            bool in = true;
+            for (int r = 0; r < 3; ++r) in = in && q[r] >= 0 && q[r] < v.grid.dims[r];
+            if (!in) {
+              ++outside;
+              continue;
+            }
+            const float want = n.value(n.grid.index(i, j, k));
+            const float got = v.value(v.grid.index(q[0], q[1], q[2]));
+            const double tol = 1.2e-7 * (32768 * std::fabs(n.scl_slope) + std::fabs(n.scl_inter)) +
+                               1e-5 * std::max(1.0f, std::fabs(want));
+            mismatches += !(std::fabs(got - want) <= tol);
+          }
+      EXPECT_EQ(outside, 0);
+      EXPECT_EQ(mismatches, 0);
+      ++compared;
+      std::printf("[dcm2niix] %s series %s: max world difference %.3g mm, %lld voxel mismatches\n",
+                  root.c_str(), s.id.c_str(), worst, (long long)mismatches);
+    }
+  }
+  EXPECT_EQ(compared, 13u);
+}
+
+// Slices with their own Rescale Slope / Intercept, files in shuffled order: sorted by
+// position and scaled slice by slice into float32.
+TEST(DicomData, PerSliceRescaleIsAppliedIntoFloat) {
+  VOXFUSE_REQUIRE_FIXTURES(m, "rescaled");
+  ASSERT_EQ(m["rescaled"].size(), 1u);
+  const auto& e = m["rescaled"][0];
+  const Volume v = read_volume(e["path"].get<std::string>());
+  EXPECT_EQ(v.type, DataType::F32);
+  const std::string raw = slurp(dir + "/" + e["values"].get<std::string>());
+  ASSERT_EQ(int64_t(raw.size()), v.voxels() * 4);
+  int64_t mismatches = 0;
+  for (int64_t i = 0; i < v.voxels(); ++i) {
+    float want;
+    std::memcpy(&want, raw.data() + 4 * i, 4);
+    mismatches += !(std::fabs(v.value(i) - want) <= 1e-6f * std::fabs(want));
+  }
+  EXPECT_EQ(mismatches, 0);
+  const Volume plain = read_volume(data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping");
+  EXPECT_EQ(grid_difference(v.grid, plain.grid), 0.0);
+}
+
+// JPEG lossless, JPEG-LS, JPEG 2000 (lossless) and RLE copies (written by gdcmconv) decode to
+// the uncompressed series' voxels.
+TEST(DicomData, CompressedTransferSyntaxesDecodeToTheSameVoxels) {
+  VOXFUSE_REQUIRE_FIXTURES(m, "compressed");
+  if (m["compressed"].empty()) GTEST_SKIP() << "gdcmconv not found (Debian: libgdcm-tools)";
+  const Volume plain = read_volume(data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping");
+  ASSERT_EQ(m["compressed"].size(), 4u);
+  for (const auto& c : m["compressed"]) {
+    SCOPED_TRACE(c["name"].get<std::string>());
+    EXPECT_TRUE(c["compressed"].get<bool>()) << "pydicom reads the copy as compressed";
+    const Volume v = read_volume(c["path"].get<std::string>());
+    EXPECT_EQ(grid_difference(v.grid, plain.grid), 0.0);
+    EXPECT_EQ(v.type, plain.type);
+    EXPECT_TRUE(v.bytes == plain.bytes) << "decoded voxels differ";
+  }
 }
 
 TEST(DicomData, InfoListsSeriesAndPathHashIdPicksOne) {

@@ -33,36 +33,6 @@ std::string id_list(const std::vector<const DicomSeries*>& list) {
   return s;
 }
 
-// Stored value of element i of pixels as double (one dispatch per call: slices are small).
-double stored(const dicom_detail::Pixels& p, int64_t i) {
-  const uint8_t* b = p.bytes.data();
-  switch (p.type) {
-    case DataType::U8:
-      return b[i];
-    case DataType::I16: {
-      int16_t v;
-      std::memcpy(&v, b + 2 * i, 2);
-      return v;
-    }
-    case DataType::U16: {
-      uint16_t v;
-      std::memcpy(&v, b + 2 * i, 2);
-      return v;
-    }
-    case DataType::I32: {
-      int32_t v;
-      std::memcpy(&v, b + 4 * i, 4);
-      return v;
-    }
-    case DataType::F32: {
-      float v;
-      std::memcpy(&v, b + 4 * i, 4);
-      return v;
-    }
-  }
-  return 0;
-}
-
 }  // namespace
 
 bool is_dicom_input(const std::string& path) {
@@ -118,10 +88,16 @@ Volume read_dicom_series(const DicomSeries& s) {
       std::memcpy(dst, p.bytes.data() + size_t(sl.frame * plane) * es, size_t(plane) * es);
       continue;
     }
-    for (int64_t i = 0; i < plane; ++i) {
-      const float x = float(stored(p, sl.frame * plane + i) * sl.slope + sl.inter);
-      std::memcpy(dst + 4 * i, &x, 4);
-    }
+    // The slice as a volume of its own scaling: Volume's conversion does the arithmetic.
+    Volume one;
+    one.grid.dims = {g.dims[0], g.dims[1], 1};
+    one.type = p.type;
+    one.scl_slope = sl.slope, one.scl_inter = sl.inter;
+    const size_t ps = type_size(p.type);
+    const uint8_t* src = p.bytes.data() + size_t(sl.frame * plane) * ps;
+    one.bytes.assign(src, src + size_t(plane) * ps);
+    const std::vector<float> values = one.to_float();
+    std::memcpy(dst, values.data(), size_t(plane) * 4);
   }
   return v;
 }
