@@ -342,3 +342,52 @@ TEST(Dicom, NotDicomIsAOneLineErrorNotACrash) {
   EXPECT_NE(folder.find("no image series"), std::string::npos) << folder;
   EXPECT_EQ(folder.find('\n'), std::string::npos) << folder;
 }
+
+// classify and render take DICOM series like NIfTI files; the outputs carry the series' grid.
+TEST(DicomData, ClassifyAndRenderTakeSeries) {
+  VOXFUSE_REQUIRE_DATA("dicom");
+  const std::string dir = test::scratch_dir();
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30i/In";
+  const Outcome c = run_cli(dir, "-q classify '" + exam + "/9001_gre_field_mapping' '" + exam +
+                                     "#9002' -k 3 -o " + dir + "/cls");
+  ASSERT_EQ(c.status, 0) << c.err;
+  const Volume labels = read_volume(dir + "/cls/labels.nii.gz");
+  const Volume echo1 = read_volume(exam + "#9001");
+  EXPECT_LE(grid_difference(labels.grid, echo1.grid), 1e-4) << "labels on the series' grid";
+  const Outcome r = run_cli(dir, "-q render '" + data_root +
+                                     "/dicom/dcm_qa_xa30/In#5' --size 64 64 -o " + dir + "/t1.png");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const Image img = read_image(dir + "/t1.png");
+  EXPECT_EQ(img.width, 64);
+  float brightest = 0;
+  for (size_t i = 0; i < img.rgba.size(); i += 4) brightest = std::max(brightest, img.rgba[i]);
+  EXPECT_GT(brightest, 0.1f) << "the T1 shows up";
+}
+
+// A file cut anywhere (a copy interrupted, a download stopped) is a one-line error naming
+// it, never an abort inside GDCM (whose Debian build asserts on a short stream) and never a
+// volume read from a short pixel buffer.
+TEST(DicomData, TruncatedFilesAreOneLineErrors) {
+  VOXFUSE_REQUIRE_DATA("dicom");
+  const std::string dir = test::scratch_dir();
+  const std::string classic =
+      data_root +
+      "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping/"
+      "9001001_1.3.12.2.1107.5.2.43.67093.30000023011319484937100003448.dcm";
+  const std::string enhanced = data_root +
+                               "/dicom/dcm_qa_xa30/In/9_gre_field_mapping/"
+                               "0001_1.3.12.2.1107.5.2.43.67093.2022071112105958125005113.dcm";
+  for (const std::string& src : {classic, enhanced}) {
+    const std::string bytes = slurp(src);
+    ASSERT_GT(bytes.size(), 10000u);
+    for (size_t n : {size_t(132), size_t(140), size_t(200), size_t(500), size_t(1000), size_t(3000),
+                     size_t(10000), bytes.size() / 2, bytes.size() - 100, bytes.size() - 1}) {
+      const std::string cut = dir + "/cut_" + std::to_string(n) + ".dcm";
+      std::ofstream(cut, std::ios::binary).write(bytes.data(), std::streamsize(n));
+      SCOPED_TRACE(cut);
+      const std::string msg = test::error_of([&] { read_volume(cut); });
+      EXPECT_EQ(msg.rfind(cut + ": not a readable DICOM file", 0), 0u) << msg;
+      EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+    }
+  }
+}

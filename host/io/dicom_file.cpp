@@ -200,6 +200,7 @@ std::string sop_class_name(const std::string& uid) {
 
 FileInfo read_file_info(const std::string& path) {
   quiet_gdcm();
+  check_structure(path);
   gdcm::Reader reader;
   reader.SetFileName(path.c_str());
   bool ok = false;
@@ -257,6 +258,7 @@ FileInfo read_file_info(const std::string& path) {
 
 Pixels read_pixels(const std::string& path) {
   quiet_gdcm();
+  check_structure(path);
   gdcm::ImageReader reader;
   reader.SetFileName(path.c_str());
   try {

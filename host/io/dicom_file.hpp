@@ -41,7 +41,12 @@ struct FileInfo {
 /// set beginning in group 0008 (old files without the preamble).
 bool looks_like_dicom(const std::string& path);
 
-/// Reads a file's attributes (up to the pixel data). Throws Error "PATH: problem".
+/// Walks every element, item and fragment of the file: all inside it, sequences closed.
+/// Throws Error "PATH: not a readable DICOM file (...)". GDCM asserts on such files.
+void check_structure(const std::string& path);
+
+/// Reads a file's attributes (up to the pixel data), after check_structure. Throws Error
+/// "PATH: problem".
 FileInfo read_file_info(const std::string& path);
 
 /// Decoded pixels of every frame of `path` (GDCM decodes the compressed transfer syntaxes),
