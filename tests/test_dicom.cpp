@@ -391,3 +391,26 @@ TEST(DicomData, TruncatedFilesAreOneLineErrors) {
     }
   }
 }
+
+// A list of files, in any order, is one series like the folder holding them.
+TEST(DicomData, AFileListFormsItsSeries) {
+  VOXFUSE_REQUIRE_DATA("dicom");
+  const std::string dir = test::scratch_dir();
+  const std::string folder = data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping";
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(folder))
+    files.push_back(e.path().string());
+  std::sort(files.rbegin(), files.rend());  // reversed name order: position must decide
+  ASSERT_EQ(files.size(), 33u);
+  const auto list = scan_dicom(files);
+  ASSERT_EQ(list.size(), 1u);
+  const Volume a = read_dicom_series(list[0]), b = read_volume(folder);
+  EXPECT_EQ(a.bytes, b.bytes);
+  EXPECT_EQ(grid_difference(a.grid, b.grid), 0.0);
+  std::string args = "info";
+  for (size_t k = 0; k < 5; ++k) args += " '" + files[k] + "'";
+  const Outcome r = run_cli(dir, args);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("5 DICOM files: 1 DICOM series"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("64 x 64 x 5"), std::string::npos) << r.out;
+}

@@ -1,6 +1,7 @@
 // `voxfuse info FILE...`: grid, type, value range of each file and whether they form a study;
 // for a DICOM folder, DICOMDIR or file (without #SERIES) the series found there.
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 
 #include "cli/commands.hpp"
@@ -19,7 +20,10 @@ namespace {
 std::vector<const DicomSeries*> list_series(const std::string& path,
                                             const std::vector<DicomSeries>& all) {
   std::vector<const DicomSeries*> refused;
-  std::printf("%s: %zu DICOM series (pick one as %s#ID)\n", path.c_str(), all.size(), path.c_str());
+  std::error_code ec;
+  std::printf("%s: %zu DICOM series", path.c_str(), all.size());
+  if (std::filesystem::exists(path, ec)) std::printf(" (pick one as %s#ID)", path.c_str());
+  std::printf("\n");
   for (const auto& s : all) {
     const auto& g = s.grid;
     std::printf("  #%-8s %s, %s", s.id.c_str(), s.modality.empty() ? "?" : s.modality.c_str(),
@@ -68,11 +72,26 @@ void add_info(CLI::App& app, Globals&) {
     if (!o->raw.empty()) spec = parse_raw_spec(o->raw);
     std::vector<Volume> vols;
     std::vector<std::string> refused;
+    // DICOM files named one by one form one list (its series, as for a folder).
+    std::vector<std::vector<std::string>> inputs;
+    int dicom_list = -1;
     for (const auto& f : o->files) {
+      const bool listed = !spec && f.find('#') == std::string::npos && is_dicom_input(f);
+      std::error_code ec;
+      if (listed && std::filesystem::is_regular_file(f, ec)) {
+        if (dicom_list < 0) dicom_list = int(inputs.size()), inputs.emplace_back();
+        inputs[dicom_list].push_back(f);
+      } else {
+        inputs.push_back({f});
+      }
+    }
+    for (const auto& input : inputs) {
+      const std::string f =
+          input.size() == 1 ? input[0] : std::to_string(input.size()) + " DICOM files";
       // A DICOM input without #SERIES: its series, and the volume itself when only one.
       std::optional<Volume> dicom;
-      if (!spec && is_dicom_input(f) && f.find('#') == std::string::npos) {
-        const auto all = scan_dicom({f});
+      if (!spec && is_dicom_input(input[0]) && input[0].find('#') == std::string::npos) {
+        const auto all = scan_dicom(input);
         for (const auto* s : list_series(f, all))
           refused.push_back(dicom_series_name(*s) + ": " + s->problem);
         if (all.size() > 1 || !all[0].problem.empty()) continue;

@@ -18,6 +18,18 @@ namespace {
 constexpr uint32_t kUndefined = 0xffffffffu;
 constexpr int kMaxDepth = 32;
 
+bool valid_vr(const char vr[2]) {
+  return vr[0] >= 'A' && vr[0] <= 'Z' && vr[1] >= 'A' && vr[1] <= 'Z';
+}
+// VRs with a 2-byte reserved field and a 4-byte length in explicit VR encodings.
+bool long_vr(const char vr[2]) {
+  static const char* const kLong[] = {"OB", "OW", "OF", "OD", "OL", "OV", "SQ",
+                                      "UT", "UN", "UC", "UR", "SV", "UV"};
+  for (const char* v : kLong)
+    if (vr[0] == v[0] && vr[1] == v[1]) return true;
+  return false;
+}
+
 struct Walker {
   std::ifstream in;
   uint64_t size = 0;
@@ -85,11 +97,8 @@ struct Walker {
         char vr[2];
         read(at + 4, vr, 2);
         const std::string v(vr, 2);
-        if (!(vr[0] >= 'A' && vr[0] <= 'Z' && vr[1] >= 'A' && vr[1] <= 'Z'))
-          fail("an invalid value representation", at + 4);
-        const bool long_form = v == "OB" || v == "OW" || v == "OF" || v == "OD" || v == "OL" ||
-                               v == "OV" || v == "SQ" || v == "UT" || v == "UN" || v == "UC" ||
-                               v == "UR" || v == "SV" || v == "UV";
+        if (!valid_vr(vr)) fail("an invalid value representation", at + 4);
+        const bool long_form = long_vr(vr);
         sq = v == "SQ";
         ob = v == "OB" || v == "OW" || v == "UN";
         len = long_form ? u32(at + 8, big) : u16(at + 6, big);
@@ -158,8 +167,8 @@ void check_structure(const std::string& path) {
       const uint16_t e = w.u16(at + 2, false);
       char vr[2];
       w.read(at + 4, vr, 2);
-      const bool long_form =
-          (vr[0] == 'O' || vr[0] == 'U') && vr[1] != 'S' && vr[1] != 'L' && vr[1] != 'I';
+      if (!valid_vr(vr)) w.fail("an invalid value representation in the file meta", at + 4);
+      const bool long_form = long_vr(vr);
       const uint32_t len = long_form ? w.u32(at + 8, false) : w.u16(at + 6, false);
       const uint64_t value = at + (long_form ? 12 : 8);
       if (len == kUndefined || value + len > w.size) w.fail("truncated file meta", at);
@@ -179,7 +188,7 @@ void check_structure(const std::string& path) {
     // No preamble: a bare data set; explicit when bytes 4-5 look like a VR.
     char vr[2] = {};
     if (w.size >= 6) w.read(4, vr, 2);
-    w.explicit_vr = vr[0] >= 'A' && vr[0] <= 'Z' && vr[1] >= 'A' && vr[1] <= 'Z';
+    w.explicit_vr = valid_vr(vr);
   }
   if (at + 8 > w.size) w.fail("no data set", at);
   w.dataset(at, w.size, 0, false, w.explicit_vr, w.big_endian);
