@@ -60,7 +60,7 @@ struct Walker {
 
   // Items (FFFE,E000) up to the sequence delimiter (FFFE,E0DD); each holds a data set, or
   // for encapsulated pixel data a fragment.
-  uint64_t items(uint64_t at, int depth, bool fragments, bool big) {
+  uint64_t items(uint64_t at, int depth, bool fragments, bool expl, bool big) {
     if (depth > kMaxDepth) fail("sequences nested too deep", at);
     for (;;) {
       const uint16_t g = u16(at, big), e = u16(at + 2, big);
@@ -71,10 +71,10 @@ struct Walker {
       if (e != 0xe000) fail("unexpected delimiter in a sequence", at - 8);
       if (len == kUndefined) {
         if (fragments) fail("a pixel data fragment of undefined length", at - 8);
-        at = dataset(at, UINT64_MAX, depth + 1, true, explicit_vr, big);
+        at = dataset(at, UINT64_MAX, depth + 1, true, expl, big);
       } else {
         if (at + len > size) fail("an item runs past the end of the file", at - 8);
-        if (!fragments) dataset(at, at + len, depth + 1, false, explicit_vr, big);
+        if (!fragments) dataset(at, at + len, depth + 1, false, expl, big);
         at += len;
       }
     }
@@ -91,7 +91,7 @@ struct Walker {
         fail("unexpected delimiter", at);
       }
       uint32_t len;
-      bool sq = false, ob = false;
+      bool sq = false, ob = false, vr_un = false;
       uint64_t value;
       if (expl) {
         char vr[2];
@@ -101,6 +101,7 @@ struct Walker {
         const bool long_form = long_vr(vr);
         sq = v == "SQ";
         ob = v == "OB" || v == "OW" || v == "UN";
+        vr_un = v == "UN";
         len = long_form ? u32(at + 8, big) : u16(at + 6, big);
         value = at + (long_form ? 12 : 8);
       } else {
@@ -110,12 +111,12 @@ struct Walker {
       if (len == kUndefined) {
         // Explicit: a sequence, or encapsulated pixel data (fragments); implicit: a sequence.
         const bool pixels = g == 0x7fe0 && e == 0x0010 && ob;
-        at = items(value, depth + 1, pixels, big);
-        (void)sq;
+        // An undefined-length UN holds implicit VR data sets (PS3.5 6.2.2).
+        at = items(value, depth + 1, pixels, expl && !vr_un, big);
       } else {
         if (value + len > size || (!delimited && value + len > end))
           fail("element (" + hex(g) + "," + hex(e) + ") runs past the end of the file", at);
-        if (sq) items_defined(value, value + len, depth + 1, big);
+        if (sq) items_defined(value, value + len, depth + 1, expl, big);
         at = value + len;
       }
     }
@@ -123,7 +124,7 @@ struct Walker {
   }
 
   // A sequence of defined length: items until its end.
-  void items_defined(uint64_t at, uint64_t end, int depth, bool big) {
+  void items_defined(uint64_t at, uint64_t end, int depth, bool expl, bool big) {
     if (depth > kMaxDepth) fail("sequences nested too deep", at);
     while (at < end) {
       const uint16_t g = u16(at, big), e = u16(at + 2, big);
@@ -131,10 +132,10 @@ struct Walker {
       at += 8;
       if (g != 0xfffe || e != 0xe000) fail("no item in a sequence", at - 8);
       if (len == kUndefined) {
-        at = dataset(at, UINT64_MAX, depth + 1, true, explicit_vr, big);
+        at = dataset(at, UINT64_MAX, depth + 1, true, expl, big);
       } else {
         if (at + len > end) fail("an item runs past its sequence", at - 8);
-        dataset(at, at + len, depth + 1, false, explicit_vr, big);
+        dataset(at, at + len, depth + 1, false, expl, big);
         at += len;
       }
     }
