@@ -4,8 +4,7 @@
 // the compressed transfer syntaxes (JPEG baseline/lossless, JPEG-LS, JPEG 2000, RLE) itself.
 #include "dicom_file.hpp"
 
-#include <gdcmAttribute.h>
-#include <gdcmImageReader.h>
+#include <gdcmImage.h>
 #include <gdcmReader.h>
 #include <gdcmSequenceOfItems.h>
 #include <gdcmTrace.h>
@@ -73,6 +72,22 @@ double number(const gdcm::DataSet& ds, const Tag& t, double fallback) {
   return v.empty() ? fallback : v[0];
 }
 
+// A binary value (US, FD) read by hand: GDCM's Attribute<> asserts on a wrong length. The
+// data sets here are little endian (explicit big endian was retired in 2004).
+template <class T>
+bool binary(const gdcm::DataSet& ds, const Tag& t, T* out) {
+  if (!ds.FindDataElement(t)) return false;
+  const gdcm::ByteValue* bv = ds.GetDataElement(t).GetByteValue();
+  if (!bv || !bv->GetPointer() || bv->GetLength() < sizeof(T)) return false;
+  std::memcpy(out, bv->GetPointer(), sizeof(T));
+  return true;
+}
+
+int ushort(const gdcm::DataSet& ds, const Tag& t, int fallback) {
+  uint16_t v;
+  return binary(ds, t, &v) ? int(v) : fallback;
+}
+
 // The first item of sequence `seq` in ds, or nullptr.
 const gdcm::DataSet* item(const gdcm::DataSet& ds, const Tag& seq, size_t index = 1) {
   if (!ds.FindDataElement(seq)) return nullptr;
@@ -98,6 +113,7 @@ struct Groups {
 const Tag kIop(0x0020, 0x0037), kIpp(0x0020, 0x0032), kPixelSpacing(0x0028, 0x0030);
 const Tag kThickness(0x0018, 0x0050), kSpacingBetween(0x0018, 0x0088);
 const Tag kSlope(0x0028, 0x1053), kIntercept(0x0028, 0x1052), kImageType(0x0008, 0x0008);
+const Tag kRows(0x0028, 0x0010), kColumns(0x0028, 0x0011), kFrames(0x0028, 0x0008);
 
 // Geometry and scaling from one data set (a classic file's top level, or a group's item).
 void take_geometry(const gdcm::DataSet* orient, const gdcm::DataSet* pos,
@@ -137,9 +153,8 @@ void enhanced_frames(const gdcm::DataSet& ds, int nframes, const Frame& base,
       f.inter = number(*s, kIntercept, 0);
     }
     if (const gdcm::DataSet* e = g.find(echo_g, echo_t)) {
-      gdcm::Attribute<0x0018, 0x9082> te;
-      te.SetFromDataSet(*e);
-      f.echo_time = te.GetValue();
+      double te;
+      if (binary(*e, echo_t, &te) && std::isfinite(te)) f.echo_time = te;
     }
     // Frame Type lives in a modality's own frame-type group (MR, CT, ...).
     for (const Tag& t : {Tag(0x0018, 0x9226), Tag(0x0018, 0x9329), Tag(0x0040, 0x9092)}) {
@@ -221,20 +236,18 @@ FileInfo read_file_info(const std::string& path) {
     return info;
   }
   // Every object holding pixels has Rows and Columns; SR, presentation states, ... do not.
-  gdcm::Attribute<0x0028, 0x0010> rows;
-  gdcm::Attribute<0x0028, 0x0011> cols;
-  if (!ds.FindDataElement(rows.GetTag()) || !ds.FindDataElement(cols.GetTag())) {
+  const int rows = ushort(ds, kRows, 0), cols = ushort(ds, kColumns, 0);
+  if (!ds.FindDataElement(kRows) || !ds.FindDataElement(kColumns)) {
     info.kind = FileInfo::kNonImage;
     info.sop_class = sop;
     return info;
   }
-  rows.SetFromDataSet(ds);
-  cols.SetFromDataSet(ds);
+  if (rows < 1 || cols < 1) throw Error(path + ": Rows or Columns missing or 0");
   Frame base;
   base.file = path;
   base.sop_class = sop;
-  base.rows = rows.GetValue();
-  base.cols = cols.GetValue();
+  base.rows = rows;
+  base.cols = cols;
   base.series_uid = text(ds, Tag(0x0020, 0x000e));
   base.series_number = text(ds, Tag(0x0020, 0x0011));
   base.description = text(ds, Tag(0x0008, 0x103e));
@@ -246,7 +259,10 @@ FileInfo read_file_info(const std::string& path) {
   base.slope = number(ds, kSlope, 1);
   base.inter = number(ds, kIntercept, 0);
   if (base.slope == 0) base.slope = 1;  // a slope of 0 would erase the image: as NIfTI, 1
-  const int nframes = int(number(ds, Tag(0x0028, 0x0008), 1));
+  const double frames_value = number(ds, kFrames, 1);
+  if (!(frames_value >= 1 && frames_value <= 1e6))
+    throw Error(path + ": NumberOfFrames " + io_detail::num(frames_value) + " out of range");
+  const int nframes = int(frames_value);
   if (nframes > 1 || ds.FindDataElement(Tag(0x5200, 0x9230))) {
     enhanced_frames(ds, std::max(nframes, 1), base, info.frames);
   } else {
@@ -256,58 +272,92 @@ FileInfo read_file_info(const std::string& path) {
   return info;
 }
 
+// The pixel module read by hand and handed to a gdcm::Image, which decodes the transfer
+// syntax: gdcm::ImageReader would also interpret spacing, origin and direction itself and
+// asserts on unusual values there (found by fuzzing); voxfuse takes those from the headers.
 Pixels read_pixels(const std::string& path) {
   quiet_gdcm();
   check_structure(path);
-  gdcm::ImageReader reader;
+  gdcm::Reader reader;
   reader.SetFileName(path.c_str());
   try {
-    if (!reader.Read()) throw Error(path + ": GDCM cannot read the image");
-    const gdcm::Image& im = reader.GetImage();
-    const gdcm::PixelFormat& pf = im.GetPixelFormat();
-    const std::string ts =
-        gdcm::TransferSyntax::GetTSString(reader.GetFile().GetHeader().GetDataSetTransferSyntax());
-    if (pf.GetSamplesPerPixel() != 1)
-      throw Error(path + ": colour image (" + std::to_string(pf.GetSamplesPerPixel()) +
+    if (!reader.Read()) throw Error(path + ": GDCM cannot read the file");
+    const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+    const gdcm::TransferSyntax ts = reader.GetFile().GetHeader().GetDataSetTransferSyntax();
+    const Tag pixel_data(0x7fe0, 0x0010);
+    if (!ds.FindDataElement(pixel_data)) throw Error(path + ": no pixel data");
+    const int samples = ushort(ds, Tag(0x0028, 0x0002), 1);
+    const int allocated = ushort(ds, Tag(0x0028, 0x0100), 0);
+    const int stored = ushort(ds, Tag(0x0028, 0x0101), allocated);
+    const int high = ushort(ds, Tag(0x0028, 0x0102), stored - 1);
+    const int signed_rep = ushort(ds, Tag(0x0028, 0x0103), 0);
+    const std::string pi = text(ds, Tag(0x0028, 0x0004));
+    if (samples != 1)
+      throw Error(path + ": colour image (" + std::to_string(samples) +
                   " samples per pixel), not a scalar volume");
-    const auto pi = im.GetPhotometricInterpretation();
-    if (pi != gdcm::PhotometricInterpretation::MONOCHROME1 &&
-        pi != gdcm::PhotometricInterpretation::MONOCHROME2)
-      throw Error(path + ": photometric interpretation " + pi.GetString() +
+    if (pi != "MONOCHROME1" && pi != "MONOCHROME2")
+      throw Error(path + ": photometric interpretation " + (pi.empty() ? "missing" : pi) +
                   ", not a greyscale image");
+    if ((allocated != 8 && allocated != 16 && allocated != 32) || stored < 1 ||
+        stored > allocated || high != stored - 1 || signed_rep > 1)
+      throw Error(path + ": pixel layout not supported (BitsAllocated " +
+                  std::to_string(allocated) + ", BitsStored " + std::to_string(stored) +
+                  ", HighBit " + std::to_string(high) + ", PixelRepresentation " +
+                  std::to_string(signed_rep) + ")");
     Pixels p;
-    p.cols = im.GetDimension(0);
-    p.rows = im.GetDimension(1);
-    p.frames = im.GetNumberOfDimensions() > 2 ? im.GetDimension(2) : 1;
-    size_t bytes_per = 0;
-    switch (pf.GetScalarType()) {
-      case gdcm::PixelFormat::UINT8:
-        p.type = DataType::U8, bytes_per = 1;
-        break;
-      case gdcm::PixelFormat::UINT12:
-      case gdcm::PixelFormat::UINT16:
-        p.type = DataType::U16, bytes_per = 2;
-        break;
-      case gdcm::PixelFormat::INT12:
-      case gdcm::PixelFormat::INT16:
-        p.type = DataType::I16, bytes_per = 2;
-        break;
-      case gdcm::PixelFormat::INT32:
-        p.type = DataType::I32, bytes_per = 4;
-        break;
-      case gdcm::PixelFormat::FLOAT32:
-        p.type = DataType::F32, bytes_per = 4;
-        break;
-      default:
-        throw Error(path + ": pixel type " + pf.GetScalarTypeAsString() + " not supported");
-    }
-    const size_t want = size_t(p.cols * p.rows * p.frames) * bytes_per;
+    p.cols = ushort(ds, kColumns, 0);
+    p.rows = ushort(ds, kRows, 0);
+    p.frames = int64_t(number(ds, kFrames, 1));
+    if (p.cols < 1 || p.rows < 1 || p.frames < 1 || p.frames > 1000000)
+      throw Error(path + ": Rows, Columns or NumberOfFrames out of range");
+    if (allocated == 8 && signed_rep) throw Error(path + ": signed 8-bit pixels not supported");
+    p.type = allocated == 8    ? DataType::U8
+             : allocated == 16 ? (signed_rep ? DataType::I16 : DataType::U16)
+             : signed_rep      ? DataType::I32
+                               : throw Error(path + ": unsigned 32-bit pixels not supported");
+    const size_t want = size_t(p.cols * p.rows * p.frames) * size_t(allocated / 8);
+    gdcm::Image im;
+    im.SetNumberOfDimensions(3);
+    im.SetDimension(0, unsigned(p.cols));
+    im.SetDimension(1, unsigned(p.rows));
+    im.SetDimension(2, unsigned(p.frames));
+    im.SetPixelFormat(gdcm::PixelFormat(1, allocated, stored, high, signed_rep));
+    im.SetPhotometricInterpretation(
+        gdcm::PhotometricInterpretation(gdcm::PhotometricInterpretation::GetPIType(pi.c_str())));
+    im.SetTransferSyntax(ts);
+    const gdcm::DataElement& de = ds.GetDataElement(pixel_data);
+    // Uncompressed pixel data must hold every frame (GDCM would not say when it is short).
+    if (!ts.IsEncapsulated() && (!de.GetByteValue() || de.GetByteValue()->GetLength() < want))
+      throw Error(path + ": pixel data shorter than " + std::to_string(p.frames) + " frame(s) of " +
+                  std::to_string(p.cols) + "x" + std::to_string(p.rows));
+    im.SetDataElement(de);
     if (im.GetBufferLength() != want)
-      throw Error(path + ": decoded " + std::to_string(im.GetBufferLength()) +
-                  " bytes of pixels where " + std::to_string(want) + " were expected");
+      throw Error(path + ": " + std::to_string(im.GetBufferLength()) + " bytes of pixels where " +
+                  std::to_string(want) + " were expected");
     p.bytes.resize(want);
     if (!im.GetBuffer(reinterpret_cast<char*>(p.bytes.data())))
-      throw Error(path + ": GDCM cannot decode the pixel data (transfer syntax " + ts + ")");
+      throw Error(path + ": GDCM cannot decode the pixel data (transfer syntax " +
+                  gdcm::TransferSyntax::GetTSString(ts) + ")");
+    // Bits above BitsStored may hold overlays: masked off, sign-extended when signed.
+    if (stored < allocated) {
+      const int shift = allocated - stored;
+      for (int64_t i = 0; i < p.cols * p.rows * p.frames; ++i) {
+        if (allocated == 16) {
+          uint16_t u;
+          std::memcpy(&u, &p.bytes[2 * i], 2);
+          u = signed_rep ? uint16_t(int16_t(u << shift) >> shift)
+                         : uint16_t(u & (0xffffu >> shift));
+          std::memcpy(&p.bytes[2 * i], &u, 2);
+        } else if (allocated == 32) {
+          uint32_t u;
+          std::memcpy(&u, &p.bytes[4 * i], 4);
+          u = signed_rep ? uint32_t(int32_t(u << shift) >> shift) : (u & (0xffffffffu >> shift));
+          std::memcpy(&p.bytes[4 * i], &u, 4);
+        } else {
+          p.bytes[i] &= uint8_t(0xffu >> shift);
+        }
+      }
+    }
     return p;
   } catch (const Error&) {
     throw;
