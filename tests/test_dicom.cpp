@@ -414,3 +414,18 @@ TEST(DicomData, AFileListFormsItsSeries) {
   EXPECT_NE(r.out.find("5 DICOM files: 1 DICOM series"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("64 x 64 x 5"), std::string::npos) << r.out;
 }
+
+// The fuzz seeds, with inputs that once aborted inside GDCM: each reads or is a one-line
+// error (an abort would end this test binary).
+TEST(Dicom, FuzzSeedsReadOrFailCleanly) {
+  const std::string seeds = std::string(VOXFUSE_SOURCE_DIR) + "/tests/fuzz/seeds/fuzz_dicom";
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(seeds)) {
+    SCOPED_TRACE(e.path().string());
+    ++files;
+    const std::string msg = test::error_of([&] { read_volume(e.path().string()); });
+    EXPECT_EQ(msg.find("wrong exception type"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+  }
+  EXPECT_GE(files, 3);
+}

@@ -18,8 +18,16 @@ namespace {
 constexpr uint32_t kUndefined = 0xffffffffu;
 constexpr int kMaxDepth = 32;
 
+// The value representations of PS3.5 6.2: GDCM reads an unknown one as implicit VR, with a
+// length taken from the wrong bytes (an 800 MB allocation found by fuzzing).
 bool valid_vr(const char vr[2]) {
-  return vr[0] >= 'A' && vr[0] <= 'Z' && vr[1] >= 'A' && vr[1] <= 'Z';
+  static const char* const kVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL",
+                                     "IS", "LO", "LT", "OB", "OD", "OF", "OL", "OV", "OW",
+                                     "PN", "SH", "SL", "SQ", "SS", "ST", "SV", "TM", "UC",
+                                     "UI", "UL", "UN", "UR", "US", "UT", "UV"};
+  for (const char* v : kVrs)
+    if (vr[0] == v[0] && vr[1] == v[1]) return true;
+  return false;
 }
 // VRs with a 2-byte reserved field and a 4-byte length in explicit VR encodings.
 bool long_vr(const char vr[2]) {
