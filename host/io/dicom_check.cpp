@@ -176,7 +176,9 @@ void check_structure(const std::string& path) {
       const uint16_t e = w.u16(at + 2, false);
       char vr[2];
       w.read(at + 4, vr, 2);
-      if (!valid_vr(vr)) w.fail("an invalid value representation in the file meta", at + 4);
+      // The file meta holds no sequences; GDCM asserts on one there.
+      if (!valid_vr(vr) || (vr[0] == 'S' && vr[1] == 'Q'))
+        w.fail("an invalid value representation in the file meta", at + 4);
       const bool long_form = long_vr(vr);
       const uint32_t len = long_form ? w.u32(at + 8, false) : w.u16(at + 6, false);
       const uint64_t value = at + (long_form ? 12 : 8);
