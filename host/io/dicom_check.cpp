@@ -119,6 +119,9 @@ struct Walker {
       if (len == kUndefined) {
         // Explicit: a sequence, or encapsulated pixel data (fragments); implicit: a sequence.
         const bool pixels = g == 0x7fe0 && e == 0x0010 && ob;
+        // Only these may have an undefined length; GDCM asserts on any other VR.
+        if (expl && !sq && !vr_un && !pixels)
+          fail("element (" + hex(g) + "," + hex(e) + ") of undefined length", at);
         // An undefined-length UN holds implicit VR data sets (PS3.5 6.2.2).
         at = items(value, depth + 1, pixels, expl && !vr_un, big);
       } else {
