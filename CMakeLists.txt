@@ -2,8 +2,10 @@
 cmake_minimum_required(VERSION 3.21)
 project(voxfuse VERSION 0.1.0 LANGUAGES CXX)
 
-option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ON)
-option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ON)
+# Tests and benchmarks build only when voxfuse is the top-level project (or asked for).
+option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(VOXFUSE_SHARED "Build libvoxfuse as a shared library (OFF: static, position-independent)" ON)
 option(VOXFUSE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOXFUSE_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; scripts/fuzz.sh)" OFF)
 
@@ -14,6 +16,7 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 
+include(GNUInstallDirs)
 find_package(OpenCL REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
@@ -34,9 +37,6 @@ find_package(CLI11 CONFIG REQUIRED)
 find_path(NIFTI_INCLUDE_DIR nifti2_io.h PATH_SUFFIXES nifti REQUIRED)
 find_library(NIFTI2_LIBRARY nifti2 REQUIRED)
 find_library(ZNZ_LIBRARY znz REQUIRED)
-add_library(voxfuse_nifti INTERFACE)
-target_include_directories(voxfuse_nifti INTERFACE ${NIFTI_INCLUDE_DIR})
-target_link_libraries(voxfuse_nifti INTERFACE ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB m)
 # gzip output (NIfTI .nii.gz) through libdeflate, several times faster than zlib; Debian's
 # libdeflate-dev 1.14 ships no CMake package.
 find_path(LIBDEFLATE_INCLUDE_DIR libdeflate.h REQUIRED)
@@ -102,18 +102,35 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/classify/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
-add_library(voxfuse ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE} ${VOXFUSE_WEB_PAGE})
-# kernels/ is public for common/fusion_table.h, the one table of fusion methods that
-# voxfuse/render.hpp's Fusion is generated from.
-target_include_directories(voxfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                          ${CMAKE_CURRENT_SOURCE_DIR}/kernels
+if(VOXFUSE_SHARED)
+  set(_voxfuse_kind SHARED)
+else()
+  set(_voxfuse_kind STATIC)
+endif()
+add_library(voxfuse ${_voxfuse_kind} ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE} ${VOXFUSE_WEB_PAGE})
+add_library(voxfuse::voxfuse ALIAS voxfuse)
+# Position-independent either way, so that a static libvoxfuse links into a Python module.
+# Inline functions stay hidden in the shared library: its OpenCL C++ calls (built with
+# exceptions) are never replaced by a user's copies built without them.
+set_target_properties(voxfuse PROPERTIES POSITION_INDEPENDENT_CODE ON VISIBILITY_INLINES_HIDDEN ON
+                                         VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+# In the build tree kernels/ is public for common/fusion_table.h (voxfuse/render.hpp's Fusion
+# is generated from it); the install puts it under include/voxfuse/common/.
+target_include_directories(voxfuse PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                          $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/kernels>
+                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
                                    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
-                                           ${LIBDEFLATE_INCLUDE_DIR})
+                                           ${LIBDEFLATE_INCLUDE_DIR} ${NIFTI_INCLUDE_DIR})
 target_compile_definitions(voxfuse PUBLIC CL_TARGET_OPENCL_VERSION=120)
+# The library's own code (and the in-tree CLI, tests and benchmarks) uses the OpenCL C++
+# bindings with exceptions; voxfuse/cl.hpp leaves that choice to a user's code.
+add_library(voxfuse_cl_exceptions INTERFACE)
+target_compile_definitions(voxfuse_cl_exceptions INTERFACE CL_HPP_ENABLE_EXCEPTIONS)
 target_link_libraries(voxfuse
-  PUBLIC OpenCL::OpenCL nlohmann_json::nlohmann_json
-  PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO voxfuse_nifti ZLIB::ZLIB Threads::Threads
-          ${LIBDEFLATE_LIBRARY}
+  PUBLIC OpenCL::OpenCL
+  PRIVATE $<BUILD_INTERFACE:voxfuse_warnings> $<BUILD_INTERFACE:voxfuse_cl_exceptions>
+          nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO
+          ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB Threads::Threads ${LIBDEFLATE_LIBRARY} m
           meshoptimizer::meshoptimizer PkgConfig::HTTPLIB gdcmMSFF)
 
 # --- The command-line tool ---
@@ -122,7 +139,10 @@ add_executable(voxfuse_cli ${VOXFUSE_CLI_SOURCES})
 set_target_properties(voxfuse_cli PROPERTIES OUTPUT_NAME voxfuse
                                              RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_include_directories(voxfuse_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
-target_link_libraries(voxfuse_cli PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
+target_link_libraries(voxfuse_cli PRIVATE voxfuse voxfuse_warnings voxfuse_cl_exceptions CLI11::CLI11)
+set_target_properties(voxfuse_cli PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+include(cmake/install.cmake)
 
 if(VOXFUSE_BUILD_TESTS)
   enable_testing()

@@ -7,7 +7,7 @@ foreach(src IN LISTS VOXFUSE_BENCHES)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/kernels ${PROJECT_SOURCE_DIR}/host)
   target_compile_definitions(${name} PRIVATE VOXFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_compile_definitions(${name} PRIVATE VOXFUSE_BENCH_DATA="${VOXFUSE_BENCH_DATA}")
-  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
+  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings voxfuse_cl_exceptions CLI11::CLI11)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
   if(name STREQUAL "bench_serve")  # an HTTP client of the viewer
     target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)

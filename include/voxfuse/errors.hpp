@@ -40,8 +40,10 @@ class BuildError : public Error {
 /// Symbolic name of an OpenCL status code ("CL_INVALID_VALUE"); "CL_UNKNOWN_ERROR(-n)" else.
 std::string cl_error_name(int code);
 
+#ifdef CL_HPP_ENABLE_EXCEPTIONS
 /// Runs f and turns a cl::Error escaping it into a ClError that names the call and the code.
 /// context says what voxfuse was doing ("uploading volume", "kernel slices_colour").
+/// (Only where opencl.hpp throws, i.e. CL_HPP_ENABLE_EXCEPTIONS is defined.)
 template <class F>
 decltype(auto) cl_guard(const std::string& context, F&& f) {
   try {
@@ -50,6 +52,7 @@ decltype(auto) cl_guard(const std::string& context, F&& f) {
     throw ClError(e.what(), e.err(), context);
   }
 }
+#endif
 
 /// Prints a one-line warning on stderr ("voxfuse: warning: ...").
 void warn(const std::string& message);
