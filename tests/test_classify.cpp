@@ -11,6 +11,7 @@
 #include <random>
 
 #include "classify/em_internal.hpp"
+#include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/degrade.hpp"
@@ -615,7 +616,7 @@ TEST(DeviceFaults, RefusedWorkGroupsGiveTheSameClassification) {
 TEST(DeviceFaults, StudyLargerThanTheDeviceIsRefusedWithSizes) {
   auto d = Device::open();
   const Study st = blobs(2, 12.0, 9);
-  d->limit_memory(16 << 10, 0);  // pretend 16 KiB per allocation
+  limit_memory(*d, 16 << 10, 0);  // pretend 16 KiB per allocation
   ClassifyOptions o;
   o.classes = 3;
   const std::string m = test::error_of([&] { classify(*d, st, o); });

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
@@ -522,7 +523,7 @@ TEST(LaunchFaults, AdaptiveLaunchRebuildsWithHalfTheGroupOrStopsAtItsMinimum) {
 
 TEST(DeviceMemory, StageLargerThanTheDeviceIsRefusedWithSizesBeforeAllocating) {
   auto d = Device::open();
-  d->limit_memory(64ull << 20, 100ull << 20);  // 64 MiB per buffer, 100 MiB in all
+  limit_memory(*d, 64ull << 20, 100ull << 20);  // 64 MiB per buffer, 100 MiB in all
   EXPECT_EQ(d->info().max_alloc_bytes, 64ull << 20);
   std::string m = test::error_of([&] {
     d->require_memory("classify", {{"EM channel planes", 80ull << 20}});

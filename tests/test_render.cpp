@@ -8,6 +8,7 @@
 #include "common/raycast_shared.h"
 #include "render/raycast_setup.hpp"
 #include "render_test_util.hpp"
+#include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/render.hpp"
@@ -317,7 +318,7 @@ TEST(DeviceFaults, RefusedTilesShrinkAndKeepTheImage) {
 TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
   const test::Blobs sc = test::blob_scene(2);
   auto d = Device::open();
-  d->limit_memory(40000, 0);  // pretend 40000 bytes per allocation
+  limit_memory(*d, 40000, 0);  // pretend 40000 bytes per allocation
   const std::string m = test::error_of([&] { VolumeRenderer(d, sc.grid, sc.planar, 2); });
   EXPECT_NE(m.find("render: render property volumes needs 44352 bytes in one buffer"),
             std::string::npos)

@@ -11,6 +11,7 @@
 #include <random>
 
 #include "surface_test_util.hpp"
+#include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
@@ -459,7 +460,7 @@ TEST(DeviceFaults, VolumeLargerThanTheDeviceIsRefusedWithSizes) {
   const auto f = ramp(g, sphere_distance({9.3, 10.1, 9.7}, 6), 1);
   // A Device of its own: the one mc() shares keeps its real limits.
   auto d = Device::open();
-  d->limit_memory(0, 20000);  // pretend 20000 bytes of global memory
+  limit_memory(*d, 0, 20000);  // pretend 20000 bytes of global memory
   MarchingCubes small(d);
   const std::string msg = test::error_of([&] { small.extract(g, f); });
   EXPECT_NE(msg.find("surfaces: needs"), std::string::npos) << msg;

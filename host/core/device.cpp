@@ -3,6 +3,8 @@
 
 #include <unistd.h>
 
+#include "core/test_hooks.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -342,7 +344,7 @@ std::shared_ptr<Device> Device::open(const std::string& request) {
     d->programs_ = std::make_unique<ProgramCache>(d->context_, d->device_, d->info_);
     unsigned long long alloc = 0, global = 0;
     if (const char* env = std::getenv("VOXFUSE_FAULT_MEMORY"))
-      if (std::sscanf(env, "%llu:%llu", &alloc, &global) == 2) d->limit_memory(alloc, global);
+      if (std::sscanf(env, "%llu:%llu", &alloc, &global) == 2) limit_memory(*d, alloc, global);
     return d;
   });
 }
@@ -454,11 +456,6 @@ void Device::require_memory(const std::string& what,
     throw Error(what + ": needs " + mib(total) + " of device memory in " +
                 std::to_string(buffers.size()) + " buffers but " + info_.name + " has " +
                 mib(info_.global_mem_bytes));
-}
-
-void Device::limit_memory(uint64_t max_alloc_bytes, uint64_t global_mem_bytes) {
-  if (max_alloc_bytes) info_.max_alloc_bytes = max_alloc_bytes;
-  if (global_mem_bytes) info_.global_mem_bytes = global_mem_bytes;
 }
 
 std::string Device::describe() const {

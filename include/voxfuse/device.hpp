@@ -51,15 +51,7 @@ std::string pocl_cache_problem();
 
 class ProgramCache;
 
-/// Fault injection for tests (PoCL never refuses a work group): the next `count` launches
-/// through Device::launch / launch_adaptive whose work group holds more than `above` items
-/// fail with `code` (CL_OUT_OF_RESOURCES or CL_INVALID_WORK_GROUP_SIZE) before reaching the
-/// driver. A launch with the driver's choice of group counts as the device's maximum size.
-/// count 0 switches it off. $VOXFUSE_FAULT_LAUNCH="CODE:COUNT:ABOVE" (CODE as a number,
-/// e.g. -5:1000:1) sets the same at the first launch of a process, for CLI tests.
-void inject_launch_faults(int count, size_t above, int code);
-/// Launches the injected faults failed so far (for tests).
-int injected_launch_faults();
+struct DeviceTestAccess;  // the test hooks (host/core/test_hooks.hpp)
 
 /// A chosen device with its context, in-order queue and program cache.
 class Device {
@@ -102,14 +94,11 @@ class Device {
   /// the sizes in MiB and the device. buffers: (name, bytes).
   void require_memory(const std::string& what,
                       const std::vector<std::pair<std::string, uint64_t>>& buffers) const;
-  /// Test hook: pretends the device has these limits (0 keeps the real one). Also from
-  /// $VOXFUSE_FAULT_MEMORY="MAX_ALLOC_BYTES:GLOBAL_BYTES" at Device::open.
-  void limit_memory(uint64_t max_alloc_bytes, uint64_t global_mem_bytes);
-
   /// One line: "name (platform, driver X)".
   std::string describe() const;
 
  private:
+  friend struct DeviceTestAccess;
   Device() = default;
   DeviceInfo info_;
   cl::Device device_;
