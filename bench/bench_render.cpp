@@ -98,16 +98,6 @@ void ablations(VolumeRenderer& r, RenderSettings st, const std::string& name, co
   run_case(r, st, name, g, o, first);
 }
 
-// Planar floats of several volumes.
-std::vector<float> planar_of(const std::vector<Volume>& vols) {
-  std::vector<float> out;
-  for (const auto& v : vols) {
-    const auto f = v.to_float();
-    out.insert(out.end(), f.begin(), f.end());
-  }
-  return out;
-}
-
 // The single-volume scene shared with the VTK peer: T1 ramp 300..800, grey to warm white.
 TransferFunction t1_tf() {
   return {{{300, {0.0f, 0.0f, 0.0f, 0.0f}},
@@ -239,7 +229,7 @@ int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings b
                   o.save_dir.empty() ? "" : "sri24-t1");
     }
     if (!o.quick) {
-      VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);
+      VolumeRenderer r(device, sri.grid, planar_floats(sri.channels), 3);
       RenderSettings st = base;
       st.tfs = {t1_tf(),
                 {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},
@@ -255,7 +245,7 @@ int run_front(std::shared_ptr<Device> device, const Options& o, RenderSettings b
   }
   {
     const Phantom ph = make_phantom(PhantomParams{});
-    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
     RenderSettings st = small;
     st.materials = phantom_materials();
     for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
@@ -315,7 +305,7 @@ int main(int argc, char** argv) {
   // The kidney phantom's true fractions: the first paper's three transfer functions.
   if (o.only.empty() || o.only == "phantom") {
     const Phantom ph = make_phantom(PhantomParams{});
-    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
     RenderSettings st = base;
     st.materials = phantom_materials();
     for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
@@ -332,7 +322,7 @@ int main(int argc, char** argv) {
   // gradient, shaded composed) and SRI24's T1 (the channel's, PF-OPP).
   if (o.only.empty() || o.only == "gradients") {
     const Phantom ph = make_phantom(PhantomParams{});
-    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
     RenderSettings st = base;
     st.materials = phantom_materials();
     for (GradientMethod m : {GradientMethod::Sobel, GradientMethod::Central})
@@ -360,7 +350,7 @@ int main(int argc, char** argv) {
   // Buffers against 3D images (opt-in: --only sampling).
   if (o.only == "sampling") {
     const Phantom ph = make_phantom(PhantomParams{});
-    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
     RenderSettings st = base;
     st.materials = phantom_materials();
     for (Sampling sm : {Sampling::Buffers, Sampling::Images}) {
@@ -385,7 +375,7 @@ int main(int argc, char** argv) {
   // 512² and 1024², shaded, with and without empty-space skipping, and at one-voxel steps.
   if (o.only.empty() || o.only == "phantom-iso") {
     const Phantom ph = make_phantom(PhantomParams{});
-    VolumeRenderer r(device, ph.study.grid, planar_of(ph.fractions), kPhantomTissues);
+    VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
     RenderSettings st = base;
     st.fusion = Fusion::Iso;
     st.materials = phantom_surface_materials();
@@ -439,7 +429,7 @@ int main(int argc, char** argv) {
       }
     }
     if (!o.quick && (o.only.empty() || o.only == "sri24-3ch")) {
-      VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);
+      VolumeRenderer r(device, sri.grid, planar_floats(sri.channels), 3);
       RenderSettings st = base;
       st.tfs = {t1_tf(),
                 {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},
@@ -457,7 +447,7 @@ int main(int argc, char** argv) {
   if (std::filesystem::exists(dir + "/spgr.nii.gz") && o.only == "sri24-decision") {
     const Study sri =
         load_study({dir + "/spgr.nii.gz", dir + "/erly.nii.gz", dir + "/late.nii.gz"});
-    VolumeRenderer r(device, sri.grid, planar_of(sri.channels), 3);
+    VolumeRenderer r(device, sri.grid, planar_floats(sri.channels), 3);
     RenderSettings st = base;
     st.tfs = {t1_tf(),
               {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},

@@ -153,6 +153,27 @@ TEST(Volume, FromFloatAsRoundsAndClamps) {
   EXPECT_ERROR_HAS(Volume::from_float(g, {1, 2}), "2 values", "5 voxels");
 }
 
+TEST(Volume, PlanarFloatsPutsScaledVolumesBackToBack) {
+  Grid g;
+  g.dims = {3, 1, 1};
+  Volume a = Volume::from_float_as(g, {1, 2, 3}, DataType::U8);
+  a.scl_slope = 2, a.scl_inter = -1;
+  const Volume b = Volume::from_float_as(g, {-4, 5, 600}, DataType::I16);
+  const Volume c = Volume::from_float(g, {0.25f, 0.5f, 0.75f});
+  EXPECT_EQ(planar_floats({&a, &b, &c}),
+            (std::vector<float>{1, 3, 5, -4, 5, 600, 0.25f, 0.5f, 0.75f}));
+  const std::vector<Volume> all = {a, b, c};
+  EXPECT_EQ(planar_floats(all), planar_floats({&a, &b, &c}));
+  EXPECT_EQ(planar_floats(all, 1, 1), b.to_float());
+  EXPECT_EQ(planar_floats(all, 2), c.to_float());
+  EXPECT_TRUE(planar_floats(all, 3).empty());
+  Grid h;
+  h.dims = {2, 1, 1};
+  Volume d = Volume::from_float(h, {1, 2});
+  d.source = "small.nii";
+  EXPECT_ERROR_HAS(planar_floats({&a, &d}), "planar layout: small.nii has 2 voxels", "has 3");
+}
+
 TEST(Volume, GridWorldAndDifference) {
   Grid a;
   a.dims = {2, 2, 2};

@@ -315,12 +315,7 @@ TEST(RenderIso, PhantomSilhouettesMatchMarchingCubesAt512) {
   pp.dims = {66, 60, 78};
   const Phantom ph = make_phantom(pp);
   auto device = Device::open();
-  std::vector<float> planar;
-  for (const auto& f : ph.fractions) {
-    const auto v = f.to_float();
-    planar.insert(planar.end(), v.begin(), v.end());
-  }
-  VolumeRenderer r(device, ph.study.grid, planar, kPhantomTissues);
+  VolumeRenderer r(device, ph.study.grid, planar_floats(ph.fractions), kPhantomTissues);
   RenderSettings st = iso_settings(512);
   st.shading = false;
   st.background = {0, 0, 0, 0};

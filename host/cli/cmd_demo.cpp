@@ -26,16 +26,10 @@ const std::array<float, 3> kTissueColour[kPhantomTissues] = {
 
 // Channels first, then the tissue fractions, as planar floats for one upload.
 std::vector<float> planar_properties(const Phantom& ph) {
-  std::vector<float> planar;
-  for (const auto& c : ph.study.channels) {
-    auto f = c.to_float();
-    planar.insert(planar.end(), f.begin(), f.end());
-  }
-  for (const auto& fr : ph.fractions) {
-    auto f = fr.to_float();
-    planar.insert(planar.end(), f.begin(), f.end());
-  }
-  return planar;
+  std::vector<const Volume*> props;
+  for (const auto& c : ph.study.channels) props.push_back(&c);
+  for (const auto& fr : ph.fractions) props.push_back(&fr);
+  return planar_floats(props);
 }
 
 // Only property k coloured, grey, with a CT window in HU.

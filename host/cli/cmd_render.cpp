@@ -342,11 +342,7 @@ void run(const RenderOptions& o, const Globals& g) {
   const Study study = load_study(files);
   const size_t first = materials ? o.channels.size() : 0;
   const size_t count = materials ? probs.size() : o.channels.size();
-  std::vector<float> planar;
-  for (size_t k = first; k < first + count; ++k) {
-    const auto f = study.channels[k].to_float();
-    planar.insert(planar.end(), f.begin(), f.end());
-  }
+  const std::vector<float> planar = planar_floats(study.channels, first, count);
   if (materials) {
     st.materials = mats;
   } else {

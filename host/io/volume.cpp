@@ -199,6 +199,34 @@ std::vector<float> Volume::to_float() const {
   return out;
 }
 
+std::vector<float> planar_floats(const std::vector<const Volume*>& volumes) {
+  if (volumes.empty()) return {};
+  const int64_t n = volumes[0]->voxels();
+  const auto name = [](const Volume& v, size_t k) {
+    return v.source.empty() ? "volume " + std::to_string(k) : v.source;
+  };
+  for (size_t k = 1; k < volumes.size(); ++k)
+    if (volumes[k]->voxels() != n)
+      throw Error("planar layout: " + name(*volumes[k], k) + " has " +
+                  std::to_string(volumes[k]->voxels()) + " voxels, " + name(*volumes[0], 0) +
+                  " has " + std::to_string(n));
+  std::vector<float> out(size_t(n) * volumes.size(), 0.0f);
+  for (size_t k = 0; k < volumes.size(); ++k) {
+    double s, o;
+    effective_scaling(volumes[k]->scl_slope, volumes[k]->scl_inter, &s, &o);
+    float* dst = out.data() + k * size_t(n);
+    for_each_stored(*volumes[k], [&](int64_t i, double v) { dst[i] = float(v * s + o); });
+  }
+  return out;
+}
+
+std::vector<float> planar_floats(const std::vector<Volume>& volumes, size_t first, size_t count) {
+  std::vector<const Volume*> picked;
+  for (size_t k = first; k < volumes.size() && k - first < count; ++k)
+    picked.push_back(&volumes[k]);
+  return planar_floats(picked);
+}
+
 // Non-finite voxels are skipped; an empty or all-non-finite volume gives {0, 0}.
 std::array<float, 2> Volume::range() const {
   double s, o;

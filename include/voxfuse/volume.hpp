@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -71,6 +72,14 @@ struct Volume {
   /// A volume of type t holding values rounded and clamped to t's range (slope 1, inter 0).
   static Volume from_float_as(const Grid& grid, const std::vector<float>& values, DataType t);
 };
+
+/// The planar layout the renderers (VolumeRenderer, SliceRenderer) take for several properties:
+/// the volumes' scaled values as floats, one volume after the other (volume k's voxel i at
+/// k * voxels + i). Throws Error naming the volume when the voxel counts differ.
+std::vector<float> planar_floats(const std::vector<const Volume*>& volumes);
+/// planar_floats of volumes[first .. first + count) (count clipped to the end).
+std::vector<float> planar_floats(const std::vector<Volume>& volumes, size_t first = 0,
+                                 size_t count = size_t(-1));
 
 /// `values` itself when every value is finite; else a copy in `scratch` with each NaN or +-inf
 /// set to 0, after the one-line warning "WHAT: N non-finite voxel value(s) (NaN or inf) set
