@@ -375,6 +375,29 @@ TEST(Phantom, TissueNames) {
   EXPECT_STREQ(phantom_tissue_name(7), "unknown");
 }
 
+TEST(Phantom, MaterialsComeFromTheNamedTissues) {
+  const std::vector<Material> vol = phantom_materials(), surf = phantom_surface_materials();
+  ASSERT_EQ(vol.size(), size_t(kPhantomTissues));
+  ASSERT_EQ(surf.size(), size_t(kPhantomTissues));
+  for (int t = 0; t < kPhantomTissues; ++t) {
+    SCOPED_TRACE(phantom_tissue_name(t));
+    const Material* named = tissue_material(phantom_tissue_name(t));
+    ASSERT_NE(named, nullptr);
+    EXPECT_EQ(vol[t].colour, named->colour);
+    EXPECT_EQ(vol[t].opacity, named->opacity);
+    EXPECT_EQ(surf[t].colour, vol[t].colour);  // the same colours, other opacities
+  }
+  EXPECT_EQ(vol[Background].opacity, 0.0f);
+  EXPECT_EQ(vol[Fat].opacity, 0.0f);  // the first paper drops fat
+  EXPECT_LT(vol[Cortex].opacity, vol[Medulla].opacity);
+  EXPECT_LT(vol[Medulla].opacity, vol[Collecting].opacity);
+  EXPECT_EQ(surf[Cortex].opacity, 0.3f);
+  EXPECT_EQ(surf[Medulla].opacity, 0.5f);
+  EXPECT_EQ(surf[Collecting].opacity, 0.9f);
+  EXPECT_EQ(tissue_material("csf"), nullptr);
+  EXPECT_EQ(tissue_material("Cortex"), nullptr);  // names as the phantom spells them
+}
+
 TEST(Phantom, AnatomyAtLandmarks) {
   // Points of the canonical frame (see phantom_geometry.cpp).
   const phantom::Anatomy a;

@@ -17,6 +17,7 @@
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/phantom.hpp"
 #include "voxfuse/render.hpp"
 
 using namespace voxfuse;

@@ -1,14 +1,12 @@
 // The fusion methods' table on the host (voxfuse::Fusion's rows, tied to
 // kernels/common/fusion_table.h by static_asserts), names and parsing of fusion methods,
-// decision functions and the other options, 1D transfer-function evaluation, and the default
-// materials of the kidney phantom.
+// decision functions and the other options, and 1D transfer-function evaluation.
 #include <algorithm>
 #include <cctype>
 #include <string>
 #include <vector>
 
 #include "voxfuse/errors.hpp"
-#include "voxfuse/phantom.hpp"
 #include "voxfuse/render.hpp"
 
 namespace voxfuse {
@@ -167,25 +165,6 @@ std::array<float, 4> TransferFunction::eval(float v) const {
   std::array<float, 4> c{};
   for (int k = 0; k < 4; ++k) c[k] = lo->rgba[k] + t * (hi->rgba[k] - lo->rgba[k]);
   return c;
-}
-
-// Background and fat transparent (the paper drops fat too); the kidney's tissues coloured
-// as in the demo's slices, the collecting system most opaque.
-std::vector<Material> phantom_materials() {
-  std::vector<Material> m(kPhantomTissues);
-  m[Fat] = {{0.9f, 0.15f, 0.1f}, 0.0f};
-  m[Cortex] = {{0.1f, 0.8f, 0.2f}, 0.08f};
-  m[Medulla] = {{0.15f, 0.3f, 1.0f}, 0.15f};
-  m[Collecting] = {{1, 1, 1}, 0.6f};
-  return m;
-}
-
-std::vector<Material> phantom_surface_materials() {
-  std::vector<Material> m = phantom_materials();
-  m[Cortex].opacity = 0.3f;
-  m[Medulla].opacity = 0.5f;
-  m[Collecting].opacity = 0.9f;
-  return m;
 }
 
 }  // namespace voxfuse

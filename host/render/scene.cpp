@@ -14,7 +14,7 @@
 
 #include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
-#include "voxfuse/phantom.hpp"
+#include "voxfuse/material.hpp"
 #include "voxfuse/study.hpp"
 
 namespace voxfuse {
@@ -545,9 +545,7 @@ struct Reader {
   }
 
   Material default_material(const std::string& tissue, int k) const {
-    const auto ph = phantom_materials();
-    for (int i = 0; i < kPhantomTissues; ++i)
-      if (tissue == phantom_tissue_name(i)) return ph[i];
+    if (const Material* known = tissue_material(tissue)) return *known;
     const std::array<float, 3> palette[] = {{1, 0.3f, 0.2f}, {0.2f, 0.9f, 0.3f}, {0.3f, 0.5f, 1},
                                             {1, 0.9f, 0.3f}, {0.9f, 0.4f, 1},    {0.3f, 1, 1}};
     return {palette[k % 6], tissue == "background" ? 0.0f : 0.2f};
@@ -774,11 +772,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     } catch (const Error& e) {
       throw Error(scene.path + ": " + c.path + ": " + e.what());
     }
-    std::vector<float> planar;
-    for (const auto& ch : study.channels) {
-      const auto f = ch.to_float();
-      planar.insert(planar.end(), f.begin(), f.end());
-    }
+    const std::vector<float> planar = planar_floats(study.channels);
     std::vector<TransferFunction> tfs;
     if (!is_material_mode(c.fusion))
       for (size_t k = 0; k < c.objects.size(); ++k)

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "voxfuse/material.hpp"
 #include "voxfuse/study.hpp"
 #include "voxfuse/volume.hpp"
 
@@ -39,6 +40,14 @@ struct Phantom {
 };
 
 Phantom make_phantom(const PhantomParams& params);
+
+/// Materials for the phantom's five fractions, in tissue order (tissue_material of each
+/// tissue's name): background and fat transparent; cortex, medulla and collecting system
+/// coloured as in the demo.
+std::vector<Material> phantom_materials();
+/// The same colours with the iso-surface mode's opacities (per surface, not per mm): cortex
+/// 0.3, medulla 0.5, collecting system 0.9, so inner surfaces show through (Fig. 5).
+std::vector<Material> phantom_surface_materials();
 
 /// Writes unenhanced/nephrographic/excretory, labels, mask and fraction_<tissue> NIfTIs into
 /// dir (created); returns the paths written.

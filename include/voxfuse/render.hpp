@@ -13,6 +13,7 @@
 #include "voxfuse/decision.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/material.hpp"
 #include "voxfuse/volume.hpp"
 
 namespace voxfuse {
@@ -46,7 +47,7 @@ std::string fusion_names(int objects = -1);
 /// True for the modes that read probabilities and materials (the first paper's and Iso).
 bool is_material_mode(Fusion f);
 
-/// How OPP picks one input and MPP weights them (FUSION.md "Decision functions").
+/// How OPP picks one input and MPP weights them (docs/fusion.md "Decision functions").
 enum class Decision {
   MaxProperty,   ///< OPP argmax; MPP one-hot of the argmax
   Proportional,  ///< MPP w_i = x_i / sum x; OPP as MaxProperty
@@ -62,12 +63,6 @@ bool is_mpp(Fusion f);
 /// and CF p, m, a and the colour channels (the materials' opacity and colour, in CF those
 /// of the shaded colours). The first paper's modes and iso take no decision (0).
 unsigned decision_inputs(Fusion f);
-
-/// A material of the first paper: colour C_k and opacity alpha_k of one probability volume.
-struct Material {
-  std::array<float, 3> colour = {1, 1, 1};
-  float opacity = 0;  ///< 0: the volume is neither sampled nor part of the density
-};
 
 /// A 1D piecewise-linear colour + opacity transfer function over one channel's values.
 struct TransferFunction {
@@ -112,7 +107,7 @@ struct Light {
   std::array<float, 3> position = {0, 0, 0};
 };
 
-/// The shading function's model (FUSION.md "Shading functions"; the second paper's
+/// The shading function's model (docs/fusion.md "Shading functions"; the second paper's
 /// materials): emission + absorption (volume), Phong (surface), emission only (additive,
 /// nothing absorbed), hybrid (surface + volume: lit where |g| is large, emission inside).
 enum class ShadingModel { EmissionAbsorption, Phong, EmissionOnly, Hybrid };
@@ -135,7 +130,7 @@ enum class GradientMethod { Sobel, Central, Forward, Backward };
 const char* gradient_method_name(GradientMethod m);
 GradientMethod parse_gradient_method(const std::string& name);
 
-/// Phong's surface coefficients of one material (FUSION.md "Notation": a material m_i =
+/// Phong's surface coefficients of one material (docs/fusion.md "Notation": a material m_i =
 /// classify_i(v_i) carries its own k_a, k_d, k_s and shininess).
 struct Surface {
   float ka = 0.25f, kd = 0.75f, ks = 0.25f, shininess = 24;
@@ -228,12 +223,5 @@ void drop_transparent(std::vector<std::string>& volumes, std::vector<Material>& 
 /// The scalar C++ reference of raycast_render (same shared per-sample functions).
 Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
                        const RenderSettings& settings, RenderStats* stats = nullptr);
-
-/// Default materials for the kidney phantom's five fractions (background and fat
-/// transparent; cortex, medulla, collecting system coloured as in the demo).
-std::vector<Material> phantom_materials();
-/// The same colours with surface opacities for Fusion::Iso (per surface, not per mm):
-/// cortex 0.3, medulla 0.5, collecting system 0.9, so inner surfaces show through (Fig. 5).
-std::vector<Material> phantom_surface_materials();
 
 }  // namespace voxfuse
