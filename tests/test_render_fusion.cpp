@@ -1,4 +1,4 @@
-// The nine fusion methods (FUSION.md's table) on the device, each against a colour worked out
+// The nine fusion methods (docs/fusion.md's table) on the device, each against a colour worked out
 // by hand: three channels that are constant along an axis-aligned orthographic ray (they vary
 // only across it, in x, so that every channel has its own gradient), one composited pixel.
 // The expectations are plain arithmetic on the scene's numbers below, not the shared
@@ -42,14 +42,14 @@ Rgba study(double v) {
 }
 
 // Volumes of 5 x 4 x 5 voxels of 1 mm: the ray along +y crosses 4 mm, 4 reference lengths,
-// so a constant sample of opacity a leaves 1 - (1 - a)^4 (FUSION.md's step correction) and,
+// so a constant sample of opacity a leaves 1 - (1 - a)^4 (docs/fusion.md's step correction) and,
 // over a transparent background, its own straight colour.
 constexpr int kNx = 5, kNy = 4, kNz = 5;
 double through(double a) {
   return 1 - std::pow(1 - a, 4);
 }
 
-// Phong (FUSION.md) with N = +-x and V = -y. Samples constant along the ray have gradients
+// Phong (docs/fusion.md) with N = +-x and V = -y. Samples constant along the ray have gradients
 // across it, N.V = 0, so which way the normal turns is rounding noise: two lights mirrored
 // across the view plane, camera-frame directions (+-1, 0, 1), i.e. (+-1, -1, 0) / sqrt 2 in the
 // world, light either side alike. The one facing N gives N.L = 1 / sqrt 2, and with
@@ -167,7 +167,7 @@ TEST(RenderFusion, UnlitMethodsMatchHandComputedColours) {
                       0.5 * 0.1 + 0.3 * 0.3 + 0.2 * 1, 0.5 * 0.30 + 0.3 * 0.16 + 0.2 * 0.24};
   expect_pixel(r, with(st, Fusion::MF_MPP, prop), "MF-MPP proportional", mf_prop);
   expect_pixel(r, with(st, Fusion::MF_MPP, fixed), "MF-MPP fixed", mf_fixed);
-  // 7 SF-MPP: sum w shade(m_i); unlit, shade(m) = m, so it equals MF-MPP (FUSION.md).
+  // 7 SF-MPP: sum w shade(m_i); unlit, shade(m) = m, so it equals MF-MPP (docs/fusion.md).
   expect_pixel(r, with(st, Fusion::SF_MPP, prop), "SF-MPP proportional", mf_prop);
   expect_pixel(r, with(st, Fusion::SF_MPP, fixed), "SF-MPP fixed", mf_fixed);
   // 8 CF-OPP: c_i = m_i unlit; j = argmax of their alphas = 0.

@@ -1,4 +1,4 @@
-// User decision functions of the fusion methods (FUSION.md "Decision functions"): an
+// User decision functions of the fusion methods (docs/fusion.md "Decision functions"): an
 // expression over the sample's inputs, parsed and checked here, emitted as OpenCL C into the
 // ray caster's kernel and interpreted by the scalar reference; and a range table (the second
 // paper's Eqs. 6-7), rules of intervals with a default, passed to the kernel as parameters.

@@ -1,4 +1,4 @@
-/* The decision functions' shared pieces (FUSION.md "Decision functions"), used by
+/* The decision functions' shared pieces (docs/fusion.md "Decision functions"), used by
    kernels/raycast.cl and the scalar C++ reference alike:
    - the helpers that code emitted from a decision expression calls (host/render/
      decision_expr.cpp writes `VF_EXPR_OPP(P, G, A)` / `VF_EXPR_MPP(P, G, A, W)` over them,

@@ -1,5 +1,5 @@
 /* Per-sample transfer functions and fusion methods, shared by kernels/raycast.cl and the
-   reference (FUSION.md gives the semantics). The includer first defines the variant hooks
+   reference (docs/fusion.md gives the semantics). The includer first defines the variant hooks
      vf_decide_opp(p, s, x, a, c, n) -> index, vf_decide_mpp(p, s, x, a, c, n, w),
      vf_shade(p, m, k, g, s) (k: the material's VfSurface), vf_surfaces_on(p) -> per-slot
      surface coefficients in force

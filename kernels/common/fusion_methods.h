@@ -1,4 +1,4 @@
-/* The second paper's nine fusion methods (section 2; FUSION.md's table), one small function
+/* The second paper's nine fusion methods (section 2; docs/fusion.md's table), one small function
    each, over n channel slots with 1D transfer functions (tables 0..n-1, the study's own table
    VF_TF_GLOBAL) and one gradient volume per channel. Needs the hooks of fusion.h; each
    decision gets the sample (its properties s->v and magnitudes s->gmag), the method's own

@@ -1,5 +1,5 @@
 /* The per-sample pipelines, one row each: the first paper's three transfer functions over
-   tissue probabilities, the second paper's nine fusion methods over channels (FUSION.md's
+   tissue probabilities, the second paper's nine fusion methods over channels (docs/fusion.md's
    table) and the iso-surfaces. Pure preprocessor, included by the kernels (their -D VF_FUSION
    id and #error on an unknown one), the host (voxfuse::Fusion, names, checks: host/render/
    render_options.cpp, which static_asserts the rows) and the scalar reference.

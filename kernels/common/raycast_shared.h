@@ -350,7 +350,7 @@ VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS
 
 /* --- Compositing --- */
 /* Opacity of a segment of length_mm when alpha is the opacity of ref_mm of the material:
-   1 - (1 - alpha)^(length / ref) (the step correction of FUSION.md). */
+   1 - (1 - alpha)^(length / ref) (the step correction of docs/fusion.md). */
 VF_FN float vf_correct_alpha(float alpha, float length_ratio) {
   const float a = vf_clamp01(alpha);
   if (!(a > 0.0f)) return 0.0f; /* empty space: skip exp2 and log2 */

@@ -1,4 +1,4 @@
-/* Shading functions of a sample, shared by kernels/raycast.cl and the reference (FUSION.md
+/* Shading functions of a sample, shared by kernels/raycast.cl and the reference (docs/fusion.md
    "Shading functions"): Phong with directional lights (the default, vf_phong), Phong with
    point lights and / or light attenuation (vf_phong_lit), the hybrid surface + volume
    material (vf_hybrid), depth cueing (vf_depth_cue) and the additive compositing of
@@ -11,7 +11,7 @@
 
 #include "raycast_shared.h"
 
-/* Phong's surface coefficients of a material (FUSION.md "Notation": m_i carries k_a, k_d,
+/* Phong's surface coefficients of a material (docs/fusion.md "Notation": m_i carries k_a, k_d,
    k_s and the shininess). */
 typedef struct {
   float ka, kd, ks, shininess;
