@@ -17,7 +17,7 @@ foreach(src IN LISTS VOXFUSE_TESTS)
     VOXFUSE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
     VOXFUSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     VOXFUSE_CLI="$<TARGET_FILE:voxfuse_cli>")
-  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE voxfuse voxfuse_warnings voxfuse_cl_exceptions GTest::gtest_main)
   add_dependencies(${name} voxfuse_cli)
   if(name STREQUAL "test_serve")  # talks to the server through cpp-httplib's client
     target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
@@ -34,3 +34,23 @@ add_test(NAME browser.viewer
                  --voxfuse $<TARGET_FILE:voxfuse_cli> --out ${CMAKE_CURRENT_BINARY_DIR}/browser)
 set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500
                      LABELS "cpu;browser" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+
+# Consumers of an installed voxfuse: tests/consumer built against `cmake --install` into a
+# scratch prefix, once through find_package(voxfuse) and once through pkg-config.
+foreach(mode cmake pkgconfig)
+  add_test(NAME consumer.${mode}
+           COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_${mode} -DMODE=${mode}
+                   -DCXX=${CMAKE_CXX_COMPILER} -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+  set_tests_properties(consumer.${mode} PROPERTIES LABELS "cpu;install" TIMEOUT 300
+                       ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+endforeach()
+
+# Every relative link and cited file path of README.md, bench/README.md and docs/*.md
+# resolves (scripts/check_links.py; its --self-test feeds it known faults).
+add_test(NAME docs.links COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_links.py
+                                 ${PROJECT_SOURCE_DIR})
+add_test(NAME docs.links_selftest
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_links.py --self-test)
+set_tests_properties(docs.links docs.links_selftest PROPERTIES LABELS "cpu;docs" TIMEOUT 60)
