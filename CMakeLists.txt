@@ -101,7 +101,7 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/core/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/io/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/classify/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/host/slices/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
 if(VOXFUSE_SHARED)
   set(_voxfuse_kind SHARED)
 else()

@@ -106,8 +106,8 @@ VF_FN void vf_grads(__constant const RaycastParams* p, __global const float* pro
 #endif
 }
 /* Decisions. An expression arrives as the macros VF_EXPR_OPP / VF_EXPR_MPP in source the
-   host prepends (host/render/decision_expr.cpp), compiled without contraction into fma so
-   it does the float operations the reference does; a range table's rule and term counts
+   host prepends (host/render/decision/decision_expr.cpp), compiled without contraction into
+   fma so it does the float operations the reference does; a range table's rule and term counts
    arrive as -D VF_RANGE_RULES / VF_RANGE_TERMS, its intervals in the parameters. */
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
                            const float* a, const float* c, vf_int n) {

@@ -8,7 +8,7 @@
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes over the visible materials' probabilities; each unlit
    or Phong with the cluster's coefficients and directional lights, precomputed gradients,
-   buffers (host/render/raycast_packet.cpp decides).
+   buffers (host/render/raycast/raycast_packet.cpp decides).
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
@@ -40,8 +40,8 @@
 #endif
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
-/* The pipelines served (host/render/raycast_packet.cpp picks them); any other id is an error,
-   not a silent PF-OPP. */
+/* The pipelines served (host/render/raycast/raycast_packet.cpp picks them); any other id is an
+   error, not a silent PF-OPP. */
 #if !defined(VF_FUSION) || !(VF_FUSION == VF_FUSION_COMPOSED || VF_FUSION == VF_FUSION_GRADIENT || \
                              VF_FUSION == VF_FUSION_CLASS || VF_FUSION == VF_FUSION_PF_OPP ||      \
                              VF_FUSION == VF_FUSION_MF_OPP)
@@ -613,7 +613,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
 #else
-      /* vf_tf_lookup of the chosen slot j's table (host/render/raycast_packet.cpp's planar
+      /* vf_tf_lookup of the chosen slot j's table (host/render/raycast/raycast_packet.cpp's planar
          layout, 4 planes a slot): opacity first, colour only when some lane is visible. The
          OPP decision (max; proportional is max for OPP): PF on the values, MF on the
          materials' opacities; the first slot on a tie, as vf_argmax. */

@@ -11,7 +11,8 @@
 #include <random>
 
 #include "common/decision.h"
-#include "render/raycast_setup.hpp"
+#include "decision_eval_source.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/decision.hpp"
@@ -110,11 +111,11 @@ bool same(float a, float b) {
   return (std::isnan(a) && std::isnan(b)) || a == b;
 }
 
-// Runs kernels/decision_eval.cl with e's emitted code on `in` (7n floats per item).
+// Runs tests/kernels/decision_eval.cl with e's emitted code on `in` (7n floats per item).
 std::vector<float> device_eval(Device& device, const DecisionExpr& e,
                                const std::vector<float>& in) {
   const int n = e.inputs, count = int(in.size() / (7 * n));
-  const std::string src = emit_decision_opencl(e) + kernel_source("decision_eval.cl");
+  const std::string src = emit_decision_opencl(e) + test::decision_eval_source();
   cl::Program prog =
       device.programs().get_source("decision_eval.cl", src, "-D VF_N=" + std::to_string(n));
   cl::Kernel k(prog, "decision_eval");

@@ -10,7 +10,8 @@
 #include <vector>
 
 #include "classify/em_internal.hpp"
-#include "render/raycast_setup.hpp"
+#include "decision_eval_source.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
@@ -257,11 +258,11 @@ TEST(KernelBuild, DecisionRenderProgramsHaveNoWarnings) {
       from = expect_clean_builds(*d, from);
     }
   }
-  // kernels/decision_eval.cl, through which the decision tests run the emitted code.
+  // tests/kernels/decision_eval.cl, through which the decision tests run the emitted code.
   for (bool mpp : {false, true}) {
     const DecisionExpr e = parse_decision_expression(expression(kDecisionAll, mpp), 3, mpp);
     d->programs().get_source("decision_eval.cl",
-                             emit_decision_opencl(e) + kernel_source("decision_eval.cl"),
+                             emit_decision_opencl(e) + test::decision_eval_source(),
                              "-D VF_N=3");
   }
   expect_clean_builds(*d, from);

@@ -6,7 +6,7 @@
 #include <filesystem>
 
 #include "common/raycast_shared.h"
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "core/test_hooks.hpp"
 #include "test_util.hpp"

@@ -9,7 +9,7 @@
 #include <cstdlib>
 
 #include "common/raycast_shared.h"
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/phantom.hpp"

@@ -11,7 +11,7 @@
 
 #include "common/gradient.h"
 #include "common/shading.h"
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <limits>
 
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/render.hpp"

@@ -1,5 +1,5 @@
 /* Empty-space skipping: the volume is cut into bricks of p->brick voxels a side, each marked
-   occupied or empty for the current transfer functions (host/render/occupancy.cpp). A
+   occupied or empty for the current transfer functions (host/render/raycast/occupancy.cpp). A
    sample in an empty brick is exactly transparent, so a ray jumps to the brick's exit and
    resumes on the same sample grid: the image is the same as without skipping. */
 #ifndef VOXFUSE_OCCUPANCY_H

@@ -1,5 +1,5 @@
 /* Evaluates the decision expression the host prepends (VF_EXPR_OPP or VF_EXPR_MPP, from
-   host/render/decision_expr.cpp) on a batch of inputs, exactly as kernels/raycast.cl's
+   host/render/decision/decision_expr.cpp) on a batch of inputs, exactly as kernels/raycast.cl's
    decision hooks do, so tests can hold the emitted code against the reference's
    interpretation of the same tree. -D VF_N=n inputs.
    in: per item 7n floats (p_1..p_n, g_1..g_n, a_1..a_n, then rgba of each input);

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 
 namespace voxfuse::render_detail {
 

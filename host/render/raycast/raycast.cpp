@@ -6,7 +6,7 @@
 #include <cmath>
 #include <map>
 
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/memory.hpp"

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
 
