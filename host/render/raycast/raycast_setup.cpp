@@ -1,7 +1,7 @@
 // RenderSettings -> RaycastParams: camera basis, world/voxel transforms, materials and their
 // surface coefficients, lights, transfer-function tables and build options; shared by the
 // device path and the reference.
-#include "render/raycast_setup.hpp"
+#include "render/raycast/raycast_setup.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -321,12 +321,83 @@ void check_numbers(const RenderSettings& st) {
   }
 }
 
-}  // namespace
+// Validation: every check of the settings against the volumes that needs no table built,
+// in the order the settings are read (a transfer function, the surfaces and a decision are
+// checked as they are filled).
+float constant_opacity(const RenderSettings& st, int k) {
+  return st.constant_opacity.empty() ? -1.0f : st.constant_opacity[k];
+}
 
-Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
-  Setup s;
-  RaycastParams& p = s.params;
+bool is_lit(const RenderSettings& st) {
+  const ShadingModel model = st.shading ? st.model : ShadingModel::EmissionAbsorption;
+  return model == ShadingModel::Phong || model == ShadingModel::Hybrid;
+}
+
+void validate(int properties, const RenderSettings& st) {
   check_numbers(st);
+  const ShadingModel model = st.shading ? st.model : ShadingModel::EmissionAbsorption;
+  if (st.attenuation != std::array<float, 3>{1, 0, 0}) {
+    const auto& a = st.attenuation;
+    if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
+      throw Error("render: attenuation a, b, c must be >= 0 and not all 0");
+  }
+  if (!st.constant_opacity.empty() && st.constant_opacity.size() != size_t(properties))
+    throw Error("render: " + std::to_string(st.constant_opacity.size()) +
+                " constant opacities for " + std::to_string(properties) + " volumes");
+  for (float a : st.constant_opacity)
+    if (!(a <= 1)) throw Error("render: constant opacity must be at most 1");
+  check_surface(Surface{st.ka, st.kd, st.ks, st.shininess}, "shading");
+  const std::string K = std::to_string(properties);
+  const FusionInfo& method = fusion_info(st.fusion);
+  if (method.objects == VF_FO_MATERIALS) {
+    if (st.materials.size() != size_t(properties))
+      throw Error("render: " + std::to_string(st.materials.size()) + " materials for " + K +
+                  " probability volumes");
+    int visible = 0;
+    for (int k = 0; k < properties; ++k) {
+      const float c = constant_opacity(st, k);
+      if (!((c >= 0 ? c : st.materials[k].opacity) > 0)) continue;
+      if (visible == VF_RC_MAX_PROPS) throw Error("render: at most 8 visible materials");
+      ++visible;
+    }
+    if (visible == 0) throw Error("render: every material is transparent (opacity 0)");
+    // A surface has no inside to emit from: emission-only and hybrid are volume models.
+    if (st.fusion == Fusion::Iso && model != ShadingModel::Phong &&
+        model != ShadingModel::EmissionAbsorption)
+      throw Error("render: iso surfaces take Phong or emission-absorption shading");
+    return;
+  }
+  if (properties > VF_RC_MAX_PROPS) throw Error("render: at most 8 channels, got " + K);
+  if (st.tfs.size() != size_t(properties))
+    throw Error("render: " + std::to_string(st.tfs.size()) + " transfer functions for " + K +
+                " channels");
+  // The max and proportional decisions compare the channels' |g|: with the norm's one
+  // gradient they would always pick slot 0 (or weigh all alike). A fixed choice, an
+  // expression or a range table may still read the norm's |g| (g1 .. gn, all equal).
+  const bool compares_g =
+      st.decision == Decision::MaxProperty || st.decision == Decision::Proportional;
+  if (method.key == VF_FK_GRAD && st.gradient_of_norm && compares_g)
+    throw Error(std::string("render: P&GF fusion's ") + decision_name(st.decision) +
+                " decision compares per-channel gradient magnitudes; the gradient of the "
+                "norm (gradient_of_norm) gives every channel the same one");
+  if (st.decision == Decision::Fixed) {
+    if (st.fixed_index < 0 || st.fixed_index >= properties)
+      throw Error("render: fixed index " + std::to_string(st.fixed_index) + " outside 0.." +
+                  std::to_string(properties - 1));
+    if (!st.weights.empty()) {
+      if (st.weights.size() != size_t(properties))
+        throw Error("render: " + std::to_string(st.weights.size()) + " weights for " + K +
+                    " channels");
+      double sum = 0;
+      for (float w : st.weights) sum += std::max(0.0f, w);
+      if (!(sum > 0)) throw Error("render: the fixed weights sum to zero");
+    }
+  }
+}
+
+// Filling: the kernel's parameters, slots and tables from validated settings.
+void fill(const Grid& grid, int properties, const RenderSettings& st, Setup& s) {
+  RaycastParams& p = s.params;
   for (int a = 0; a < 3; ++a) p.dims[a] = static_cast<vf_int>(grid.dims[a]);
   p.width = st.width;
   p.height = st.height;
@@ -339,58 +410,38 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   p.depth_alpha = st.depth_alpha;
   p.class_slope = st.class_slope > 0 ? st.class_slope : 1.0f;
   const ShadingModel model = st.shading ? st.model : ShadingModel::EmissionAbsorption;
-  const bool lit = model == ShadingModel::Phong || model == ShadingModel::Hybrid;
+  const bool lit = is_lit(st);
   p.shade = lit ? 1.0f : 0.0f;
   p.shade_model = static_cast<vf_int>(model);
   if (model == ShadingModel::EmissionOnly) p.term_alpha = 2;  // nothing hides what lies behind
   if (model == ShadingModel::Hybrid) p.hybrid_inv_g = 1.0f / st.hybrid_gradient;
   if (st.attenuation != std::array<float, 3>{1, 0, 0}) {
-    const auto& a = st.attenuation;
-    if (!(a[0] >= 0 && a[1] >= 0 && a[2] >= 0 && a[0] + a[1] + a[2] > 0))
-      throw Error("render: attenuation a, b, c must be >= 0 and not all 0");
-    for (int k = 0; k < 3; ++k) p.atten[k] = a[k];
+    for (int k = 0; k < 3; ++k) p.atten[k] = st.attenuation[k];
     p.attenuate = 1;
   }
-  if (!st.constant_opacity.empty() && st.constant_opacity.size() != size_t(properties))
-    throw Error("render: " + std::to_string(st.constant_opacity.size()) +
-                " constant opacities for " + std::to_string(properties) + " volumes");
-  for (float a : st.constant_opacity)
-    if (!(a <= 1)) throw Error("render: constant opacity must be at most 1");
-  auto constant = [&](int k) {
-    return st.constant_opacity.empty() ? -1.0f : st.constant_opacity[k];
-  };
   p.grad_method = static_cast<vf_int>(st.gradient);
   p.grad_otf = st.gradient_on_the_fly ? 1 : 0;
-  check_surface(Surface{st.ka, st.kd, st.ks, st.shininess}, "shading");
   p.ka = st.ka, p.kd = st.kd, p.ks = st.ks, p.shininess = st.shininess;
   for (int k = 0; k < 4; ++k) p.background[k] = st.background[k];
   p.fusion = static_cast<vf_int>(st.fusion);
   p.decision = static_cast<vf_int>(st.decision);
   s.tf.assign(size_t(VF_RC_MAX_PROPS + 1) * VF_TF_SIZE * 4, 0.0f);
-  const std::string K = std::to_string(properties);
   const FusionInfo& method = fusion_info(st.fusion);
   // Gradient volumes: the row says whether the method reads them unlit too.
   const bool grads = method.grads == VF_FG_ALWAYS || (method.grads == VF_FG_LIT && lit);
   if (method.objects == VF_FO_MATERIALS) {
     // Materials: only the visible ones become slots (a transparent one is never sampled).
-    if (st.materials.size() != size_t(properties))
-      throw Error("render: " + std::to_string(st.materials.size()) + " materials for " + K +
-                  " probability volumes");
     for (int k = 0; k < properties; ++k) {
-      const float opacity = constant(k) >= 0 ? constant(k) : st.materials[k].opacity;
+      const float c = constant_opacity(st, k);
+      const float opacity = c >= 0 ? c : st.materials[k].opacity;
       if (!(opacity > 0)) continue;
-      if (s.slots == VF_RC_MAX_PROPS) throw Error("render: at most 8 visible materials");
       p.active[s.slots] = k;
-      for (int c = 0; c < 3; ++c)
-        p.material[s.slots][c] = st.grey_value ? 1.0f : st.materials[k].colour[c];
+      for (int ch = 0; ch < 3; ++ch)
+        p.material[s.slots][ch] = st.grey_value ? 1.0f : st.materials[k].colour[ch];
       p.material[s.slots][3] = std::min(1.0f, opacity);
       ++s.slots;
     }
-    if (s.slots == 0) throw Error("render: every material is transparent (opacity 0)");
     if (st.fusion == Fusion::Iso) {
-      // A surface has no inside to emit from: emission-only and hybrid are volume models.
-      if (model != ShadingModel::Phong && model != ShadingModel::EmissionAbsorption)
-        throw Error("render: iso surfaces take Phong or emission-absorption shading");
       // Surfaces read only the probabilities: normals come from p_k's own gradient.
       p.iso = st.iso;
       p.iso_steps = st.iso_steps;
@@ -401,43 +452,22 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     }
   } else {
     // Channels: every one is a slot with its own transfer function.
-    if (properties > VF_RC_MAX_PROPS) throw Error("render: at most 8 channels, got " + K);
-    if (st.tfs.size() != size_t(properties))
-      throw Error("render: " + std::to_string(st.tfs.size()) + " transfer functions for " + K +
-                  " channels");
     s.slots = properties;
     for (int k = 0; k < properties; ++k) {
       p.active[k] = k;
       fill_table(st.tfs[k], k, "transfer function " + std::to_string(k), s, st.grey_value,
-                 constant(k));
+                 constant_opacity(st, k));
     }
     if (method.study_tf)
       fill_table(st.study_tf, VF_TF_GLOBAL, "the study transfer function", s, st.grey_value);
-    const bool pgf = method.key == VF_FK_GRAD;
-    // The max and proportional decisions compare the channels' |g|: with the norm's one
-    // gradient they would always pick slot 0 (or weigh all alike). A fixed choice, an
-    // expression or a range table may still read the norm's |g| (g1 .. gn, all equal).
-    const bool compares_g =
-        st.decision == Decision::MaxProperty || st.decision == Decision::Proportional;
-    if (pgf && st.gradient_of_norm && compares_g)
-      throw Error(std::string("render: P&GF fusion's ") + decision_name(st.decision) +
-                  " decision compares per-channel gradient magnitudes; the gradient of the "
-                  "norm (gradient_of_norm) gives every channel the same one");
     // Per component: one gradient per channel; of the norm: one, shared by every slot.
     p.grad_field = st.gradient_of_norm ? VF_GFIELD_NORM : VF_GFIELD_CHANNELS;
     s.grads = grads ? (st.gradient_of_norm ? 1 : properties) : 0;
     if (st.decision == Decision::Fixed) {
-      if (st.fixed_index < 0 || st.fixed_index >= properties)
-        throw Error("render: fixed index " + std::to_string(st.fixed_index) + " outside 0.." +
-                    std::to_string(properties - 1));
       p.decision_index = st.fixed_index;
       if (!st.weights.empty()) {
-        if (st.weights.size() != size_t(properties))
-          throw Error("render: " + std::to_string(st.weights.size()) + " weights for " + K +
-                      " channels");
         double sum = 0;
         for (float w : st.weights) sum += std::max(0.0f, w);
-        if (!(sum > 0)) throw Error("render: the fixed weights sum to zero");
         for (int k = 0; k < properties; ++k)
           p.weight[k] = static_cast<float>(std::max(0.0f, st.weights[k]) / sum);
       } else {
@@ -447,12 +477,17 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   }
   p.props = s.slots;
   set_surfaces(st, properties, lit, s);
+}
+
+// The program's build options: the pipeline's -D values; only what differs from the default
+// pipeline is named, so its program keeps its key.
+void build_options(Setup& s) {
+  const RaycastParams& p = s.params;
   s.options = "-D VF_NPROPS=" + std::to_string(s.slots) +
               " -D VF_NGRAD=" + std::to_string(s.grads) +
               " -D VF_FUSION=" + std::to_string(p.fusion) +
               " -D VF_DECISION=" + std::to_string(p.decision) +
               " -D VF_SHADING=" + std::to_string(p.shade_model);
-  // Only what differs from the default pipeline is named, so its program keeps its key.
   if (p.point_lights) s.options += " -D VF_POINT_LIGHTS=1";
   if (p.attenuate) s.options += " -D VF_ATTEN=1";
   if (p.depth_cueing) s.options += " -D VF_DEPTH_CUE=1";
@@ -466,7 +501,16 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
     if (p.grad_otf) s.options += " -D VF_GRAD_OTF=1";
   }
   s.otf = s.grads > 0 && p.grad_otf;
-  set_decision(st, properties, s);
+}
+
+}  // namespace
+
+Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
+  validate(properties, st);
+  Setup s;
+  fill(grid, properties, st, s);
+  build_options(s);
+  set_decision(st, properties, s);  // checks and fills the decision, adds its options
   return s;
 }
 
