@@ -144,6 +144,9 @@ set_target_properties(voxfuse_cli PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_I
 
 include(cmake/install.cmake)
 
+if(VOXFUSE_BUILD_TESTS OR VOXFUSE_BUILD_BENCH)
+  add_subdirectory(bench/roofline)  # the roofline probes, for bench_roofline and its test
+endif()
 if(VOXFUSE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -12,6 +12,9 @@ foreach(src IN LISTS VOXFUSE_BENCHES)
   if(name STREQUAL "bench_serve")  # an HTTP client of the viewer
     target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
   endif()
+  if(name STREQUAL "bench_roofline")
+    target_link_libraries(${name} PRIVATE voxfuse_roofline)
+  endif()
 endforeach()
 
 # Every bench's command line: --help prints the usage without measuring, a bad value or an

@@ -22,6 +22,9 @@ foreach(src IN LISTS VOXFUSE_TESTS)
   if(name STREQUAL "test_serve")  # talks to the server through cpp-httplib's client
     target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
   endif()
+  if(name STREQUAL "test_roofline" OR name STREQUAL "test_kernel_build")
+    target_link_libraries(${name} PRIVATE voxfuse_roofline)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}."
                        PROPERTIES LABELS "cpu" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
 endforeach()

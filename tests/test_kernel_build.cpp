@@ -19,7 +19,7 @@
 #include "voxfuse/device.hpp"
 #include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
-#include "voxfuse/roofline.hpp"
+#include "roofline.hpp"
 #include "voxfuse/slices.hpp"
 #include "voxfuse/study.hpp"
 #include "voxfuse/surfaces.hpp"

@@ -1,13 +1,13 @@
-// Roofline probes (kernels/roofline.cl) against their scalar references and closed forms.
+// Roofline probes (bench/roofline/roofline.cl) against their scalar references and closed forms.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
-#include "common/roofline_shared.h"
+#include "roofline_shared.h"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
-#include "voxfuse/roofline.hpp"
+#include "roofline.hpp"
 
 using namespace voxfuse;
 

@@ -1,6 +1,6 @@
 // Roofline probes: this device's memory bandwidth (a STREAM triad) and arithmetic peak (an
 // FMA loop with independent chains), for the benchmark suite's roofline chart.
-#include "common/roofline_shared.h"
+#include "roofline_shared.h"
 
 // The float16 calls below draw clang's -Wpsabi warning on CPUs without AVX-512 (such vectors
 // pass in memory there); the whole program is compiled for one target, so no call crosses

@@ -1,18 +1,47 @@
-// Roofline probes on the device (kernels/roofline.cl) and their scalar references.
-#include "voxfuse/roofline.hpp"
+// Roofline probes on the device (roofline.cl, embedded with bench/roofline/CMakeLists.txt) and
+// their scalar references.
+#include "roofline.hpp"
 
 #include <chrono>
 #include <cmath>
+#include <sstream>
 #include <string>
 
-#include "common/roofline_shared.h"
+#include "roofline_shared.h"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/program_cache.hpp"
 
 namespace voxfuse {
+namespace roofline_detail {
+extern const char* const kKernel;        // roofline.cl
+extern const char* const kSharedHeader;  // roofline_shared.h
+}  // namespace roofline_detail
+
 namespace {
 
 double wall_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// roofline.cl as one source: roofline_shared.h from this folder (embedded beside it), the
+// library's kernels/common/ headers from its embedded kernels.
+std::string expanded(const char* text, const char* name) {
+  std::istringstream in(text);
+  std::string out = std::string("#line 1 \"") + name + "\"\n", line;
+  const std::string include = "#include \"";
+  for (int number = 1; std::getline(in, line); ++number) {
+    if (line.rfind(include, 0) != 0) {
+      out += line + "\n";
+      continue;
+    }
+    const std::string file = line.substr(include.size(), line.find('"', include.size()) -
+                                                             include.size());
+    out += file == "roofline_shared.h"
+               ? expanded(roofline_detail::kSharedHeader, "roofline_shared.h")
+               : kernel_source(file);
+    out += "#line " + std::to_string(number + 1) + " \"" + name + "\"\n";
+  }
+  return out;
 }
 
 }  // namespace
@@ -22,8 +51,12 @@ double roofline_fma_flops_per_item_iteration() {
 }
 
 RooflineProbes::RooflineProbes(std::shared_ptr<Device> device) : device_(std::move(device)) {
-  triad_ = device_->kernel("roofline.cl", "roofline_triad");
-  fma_ = device_->kernel("roofline.cl", "roofline_fma");
+  cl::Program program = device_->programs().get_source(
+      "roofline.cl", expanded(roofline_detail::kKernel, "roofline.cl"));
+  cl_guard("creating the roofline kernels", [&] {
+    triad_ = cl::Kernel(program, "roofline_triad");
+    fma_ = cl::Kernel(program, "roofline_fma");
+  });
 }
 
 void RooflineProbes::set_triad_inputs(const std::vector<float>& b, const std::vector<float>& c) {

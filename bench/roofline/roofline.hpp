@@ -1,4 +1,4 @@
-// Roofline probes (kernels/roofline.cl): a STREAM triad for the device's memory bandwidth and
+// Roofline probes (bench/roofline/roofline.cl): a STREAM triad for the device's memory bandwidth and
 // an FMA loop for its arithmetic peak, with scalar references. The benchmark suite places
 // every kernel's achieved GB/s and GFLOP/s against these two limits.
 #pragma once

@@ -1,5 +1,5 @@
-/* The roofline probes' arithmetic, shared by kernels/roofline.cl and its scalar reference
-   (host/core/roofline.cpp): the starting value of each FMA chain and one chain's step. */
+/* The roofline probes' arithmetic, shared by roofline.cl and its scalar reference
+   (roofline.cpp): the starting value of each FMA chain and one chain's step. */
 #ifndef VOXFUSE_ROOFLINE_SHARED_H
 #define VOXFUSE_ROOFLINE_SHARED_H
 
