@@ -15,7 +15,7 @@
 #include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
-#include "voxfuse/phantom.hpp"
+#include "voxfuse/material.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/scene.hpp"
@@ -138,7 +138,7 @@ void run_scene(const RenderOptions& o, const Globals& g) {
   progress.done();
 }
 
-// Materials: --material NAME=r,g,b,a wins, then the phantom's tissues (surface opacities for
+// Materials: --material NAME=r,g,b,a wins, then the named tissues' (surface opacities for
 // the iso-surface mode, so its surfaces are not as faint as volume opacities), then a palette.
 std::vector<Material> pick_materials(const std::vector<std::string>& files,
                                      const std::vector<std::string>& given, bool surfaces) {
@@ -166,9 +166,7 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
   for (size_t k = 0; k < files.size(); ++k) {
     const std::string t = tissue_of(files[k]);
     Material m = default_material(t, int(k));
-    if (surfaces)
-      for (int i = 0; i < kPhantomTissues; ++i)
-        if (t == phantom_tissue_name(i)) m = phantom_surface_materials()[i];
+    if (const Material* s = surfaces ? tissue_material(t, true) : nullptr) m = *s;
     out.push_back(named.count(t) ? named[t] : m);
   }
   return out;
