@@ -39,8 +39,13 @@ set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500
                      LABELS "cpu;browser" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
 
 # Consumers of an installed voxfuse: tests/consumer built against `cmake --install` into a
-# scratch prefix, once through find_package(voxfuse) and once through pkg-config.
-foreach(mode cmake pkgconfig)
+# scratch prefix, once through find_package(voxfuse) and once through pkg-config. Not under
+# the sanitizers: a plain consumer cannot link a library built with them.
+set(_consumer_modes cmake pkgconfig)
+if(VOXFUSE_SANITIZE)
+  set(_consumer_modes "")
+endif()
+foreach(mode IN LISTS _consumer_modes)
   add_test(NAME consumer.${mode}
            COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_${mode} -DMODE=${mode}
