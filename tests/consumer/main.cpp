@@ -44,10 +44,12 @@ int main(int argc, char** argv) {
     st.fusion = voxfuse::Fusion::Composed;
     st.materials = voxfuse::phantom_materials();
     const voxfuse::Image image = renderer.render(st);
-    double alpha = 0;
-    for (size_t i = 3; i < image.rgba.size(); i += 4) alpha += image.rgba[i];
-    if (image.width != 48 || image.height != 48 || !(alpha > 1.0))
-      return fail("the phantom rendered blank (" + std::to_string(alpha) + " total alpha)");
+    // On the opaque black background, the kidney's pixels are the coloured ones.
+    int coloured = 0;
+    for (size_t i = 0; i + 3 < image.rgba.size(); i += 4)
+      coloured += image.rgba[i] + image.rgba[i + 1] + image.rgba[i + 2] > 0.05f;
+    if (image.width != 48 || image.height != 48 || coloured < 48)
+      return fail("the phantom rendered blank (" + std::to_string(coloured) + " coloured pixels)");
     voxfuse::write_image(argv[1], image);
 
     try {
@@ -57,8 +59,8 @@ int main(int argc, char** argv) {
       if (std::string(e.what()).find("no-such-file") == std::string::npos)
         return fail(std::string("the error does not name the file: ") + e.what());
     }
-    std::printf("consumer: %s, %dx%d image, total alpha %.1f, on %s\n", argv[1], image.width,
-                image.height, alpha, device->describe().c_str());
+    std::printf("consumer: %s, %dx%d image, %d coloured pixels, on %s\n", argv[1], image.width,
+                image.height, coloured, device->describe().c_str());
     return 0;
   } catch (const std::exception& e) {
     return fail(e.what());
