@@ -171,7 +171,8 @@ TEST(Volume, PlanarFloatsPutsScaledVolumesBackToBack) {
   h.dims = {2, 1, 1};
   Volume d = Volume::from_float(h, {1, 2});
   d.source = "small.nii";
-  EXPECT_ERROR_HAS(planar_floats({&a, &d}), "planar layout: small.nii has 2 voxels", "has 3");
+  const std::vector<const Volume*> mixed = {&a, &d};
+  EXPECT_ERROR_HAS(planar_floats(mixed), "planar layout: small.nii has 2 voxels", "has 3");
 }
 
 TEST(Volume, GridWorldAndDifference) {
