@@ -22,6 +22,9 @@ foreach(src IN LISTS VOXFUSE_TESTS)
   if(name STREQUAL "test_serve")  # talks to the server through cpp-httplib's client
     target_link_libraries(${name} PRIVATE PkgConfig::HTTPLIB)
   endif()
+  if(name STREQUAL "test_io")  # writes gzip files of its own through zlib
+    target_link_libraries(${name} PRIVATE ZLIB::ZLIB)
+  endif()
   if(name STREQUAL "test_roofline" OR name STREQUAL "test_kernel_build")
     target_link_libraries(${name} PRIVATE voxfuse_roofline)
   endif()
