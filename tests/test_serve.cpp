@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -256,4 +257,115 @@ TEST(ServeCli, BadInvocationsAreOneLineErrors) {
     EXPECT_NE(text.find(k.message), std::string::npos) << k.args << ": " << text;
     EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << k.args << ": " << text;
   }
+}
+
+// The linked slices are the volumes' voxels: sizes per axis, grey = the channel through its
+// 1st..99th percentile window (recomputed here), rows from the top at the largest index; the
+// label overlay tints exactly the voxels not labelled background.
+TEST(ServeSlices, SlicesAreTheVolumesVoxels) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  auto info = c.Get(with_token("/api/slices"));
+  ASSERT_EQ(info->status, 200) << info->body;
+  const json j = json::parse(info->body);
+  EXPECT_EQ(j["dims"], json({40, 36, 44}));
+  ASSERT_EQ(j["channels"].size(), 3u);
+  ASSERT_EQ(j["materials"].size(), 5u);
+
+  const Volume ch = read_volume(r.dir + "/ph/unenhanced.nii.gz");
+  std::vector<float> v = ch.to_float(), sorted = v;
+  std::sort(sorted.begin(), sorted.end());
+  const float lo = sorted[size_t(0.01 * (sorted.size() - 1))];
+  const float hi = sorted[size_t(0.99 * (sorted.size() - 1))];
+  ASSERT_GT(hi, lo);
+  const int64_t nx = 40, ny = 36, nz = 44, z = 21;
+  const std::array<std::array<int64_t, 2>, 3> size = {{{ny, nz}, {nx, nz}, {nx, ny}}};
+  for (int axis = 0; axis < 3; ++axis) {
+    auto s = c.Get(with_token("/api/slice", "axis=" + std::to_string(axis) + "&index=10&channel=0"));
+    ASSERT_EQ(s->status, 200) << s->body;
+    const Image img = decode(s->body, r.dir + "/slice.png");
+    EXPECT_EQ(img.width, size[axis][0]) << axis;
+    EXPECT_EQ(img.height, size[axis][1]) << axis;
+  }
+  auto plain = c.Get(with_token("/api/slice", "axis=2&index=21&channel=0"));
+  auto tinted = c.Get(with_token("/api/slice", "axis=2&index=21&channel=0&overlay=labels"));
+  ASSERT_EQ(plain->status, 200);
+  ASSERT_EQ(tinted->status, 200);
+  const Image a = decode(plain->body, r.dir + "/a.png"), b = decode(tinted->body, r.dir + "/b.png");
+  const Volume labels = read_volume(r.dir + "/ph/labels.nii.gz");
+  const std::vector<float> lab = labels.to_float();
+  int tinted_px = 0, tissue_px = 0;
+  for (int64_t row = 0; row < ny; ++row)
+    for (int64_t x = 0; x < nx; ++x) {
+      const int64_t y = ny - 1 - row, i = x + nx * (y + ny * z);
+      const float want = std::clamp((v[i] - lo) / (hi - lo), 0.0f, 1.0f);
+      const size_t p = size_t(row * nx + x) * 4;
+      ASSERT_NEAR(a.rgba[p], want, 1.0 / 255 + 1e-6) << x << "," << y;
+      const bool differs = std::abs(a.rgba[p] - b.rgba[p]) + std::abs(a.rgba[p + 1] - b.rgba[p + 1]) +
+                               std::abs(a.rgba[p + 2] - b.rgba[p + 2]) > 1.5 / 255;
+      tinted_px += differs;
+      tissue_px += lab[i] > 0;
+    }
+  // The overlay follows the fractions' argmax, which may differ from the phantom's own
+  // labels at partial-volume voxels: most tissue voxels are tinted, and some are.
+  EXPECT_GT(tissue_px, 50);
+  EXPECT_GT(tinted_px, tissue_px / 2);
+  EXPECT_LT(tinted_px, nx * ny);
+}
+
+// A click picks the first opaque voxel along its ray (the renderer's depth), a click off the
+// volume picks nothing, and the picked voxel projects back onto the clicked pixel.
+TEST(ServeSlices, PickFindsTheFirstOpaquePointAndProjectsBack) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const json view = {{"fusion", {{"method", "composed"}}},
+                     {"size", {96, 80}},
+                     {"camera", {{"azimuth", 30}, {"elevation", 20}, {"zoom", 1.0}}}};
+  auto p = c.Post(with_token("/api/pick", "x=48&y=40"), view.dump(), "application/json");
+  ASSERT_EQ(p->status, 200) << p->body;
+  const json hit = json::parse(p->body);
+  ASSERT_TRUE(hit["hit"].get<bool>()) << hit.dump();
+  EXPECT_GT(hit["depth_mm"].get<double>(), 0.0);
+  ASSERT_FALSE(hit["label"].is_null());
+  EXPECT_NE(hit["label"].get<std::string>(), "background") << hit.dump();
+  ASSERT_EQ(hit["values"].size(), 3u);
+  const auto vox = hit["voxel"].get<std::array<int64_t, 3>>();
+  // The voxel's probe with the same view: its centre projects within a voxel of the click
+  // (a voxel is 1.5-1.8 mm; about 2 px at this zoom).
+  auto q = c.Post(with_token("/api/probe", "i=" + std::to_string(vox[0]) + "&j=" +
+                                               std::to_string(vox[1]) + "&k=" + std::to_string(vox[2])),
+                  view.dump(), "application/json");
+  ASSERT_EQ(q->status, 200) << q->body;
+  const json pr = json::parse(q->body);
+  ASSERT_TRUE(pr["pixel"].is_array()) << pr.dump();
+  EXPECT_NEAR(pr["pixel"][0].get<double>(), 48.0, 3.0);
+  EXPECT_NEAR(pr["pixel"][1].get<double>(), 40.0, 3.0);
+  EXPECT_EQ(pr["values"], hit["values"]);
+
+  auto miss = c.Post(with_token("/api/pick", "x=0&y=0"), view.dump(), "application/json");
+  ASSERT_EQ(miss->status, 200) << miss->body;
+  EXPECT_FALSE(json::parse(miss->body)["hit"].get<bool>());
+}
+
+TEST(ServeSlices, BadSliceRequestsAreAnswered400) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"axis=3", "axis=3"},
+      {"axis=2&index=44", "index 44 outside 0..43"},
+      {"channel=3", "channel 3"},
+      {"overlay=glow", "overlay=glow"},
+      {"overlay=probability&material=5", "probability 5"}};
+  for (const auto& [query, message] : cases) {
+    auto s = c.Get(with_token("/api/slice", query));
+    ASSERT_TRUE(s);
+    EXPECT_EQ(s->status, 400) << query;
+    EXPECT_NE(s->body.find(message), std::string::npos) << query << ": " << s->body;
+  }
+  auto far = c.Post(with_token("/api/pick", "x=200&y=10"), R"({"size": [96, 80]})", "application/json");
+  EXPECT_EQ(far->status, 400);
+  EXPECT_NE(far->body.find("outside the 96x80 frame"), std::string::npos) << far->body;
+  auto out = c.Post(with_token("/api/probe", "i=40&j=0&k=0"), "{}", "application/json");
+  EXPECT_EQ(out->status, 400);
+  EXPECT_NE(out->body.find("outside the grid"), std::string::npos) << out->body;
 }

@@ -323,6 +323,14 @@ void check_numbers(const RenderSettings& st) {
 
 }  // namespace
 
+RaycastParams camera_params(const Grid& grid, const RenderSettings& st) {
+  RaycastParams p{};
+  p.width = st.width;
+  p.height = st.height;
+  set_camera(grid, st, p);
+  return p;
+}
+
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   Setup s;
   RaycastParams& p = s.params;

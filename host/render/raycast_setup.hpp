@@ -29,6 +29,11 @@ struct Setup {
 /// Throws Error with one line naming the bad setting.
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& settings);
 
+/// The camera fields of RaycastParams (eye, forward, right, up, ortho; lights) that
+/// settings give on grid: with vf_camera_ray, the world ray through a pixel (the viewer's
+/// picking). Throws Error as make_setup does on a bad camera or light.
+RaycastParams camera_params(const Grid& grid, const RenderSettings& settings);
+
 /// Per-brick value ranges of every property volume, for empty-space skipping: bricks of
 /// `brick` voxels a side, each range over the brick and an apron (what trilinear samples
 /// inside the brick can read, with a voxel to spare on the lower side).

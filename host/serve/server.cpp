@@ -126,6 +126,76 @@ Server::Server(Viewer& viewer, ServeOptions options)
       json_error(res, 500, e.what());
     }
   });
+  // The linked slices: their grid, a slice as PNG, a pick in the 3D view, a voxel's values.
+  s.Get("/api/slices", [this](const httplib::Request&, httplib::Response& res) {
+    try {
+      res.set_content(viewer_.slices_info().dump(), "application/json");
+    } catch (const std::exception& e) {
+      json_error(res, 500, e.what());
+    }
+  });
+  s.Get("/api/slice", [this](const httplib::Request& req, httplib::Response& res) {
+    try {
+      const int axis = int_param(req, "axis", 2, 0, 2);
+      const int index = int_param(req, "index", 0, 0, 1 << 30);
+      const int channel = int_param(req, "channel", 0, 0, 1 << 10);
+      SliceOverlay o;
+      const std::string kind = req.has_param("overlay") ? req.get_param_value("overlay") : "none";
+      if (kind == "labels") {
+        o.kind = SliceOverlay::Labels;
+      } else if (kind == "probability") {
+        o.kind = SliceOverlay::Probability;
+        o.material = int_param(req, "material", 0, 0, 1 << 10);
+      } else if (kind != "none") {
+        throw Error("request: overlay=" + kind.substr(0, 40) +
+                    " (expected none, labels or probability)");
+      }
+      o.opacity = int_param(req, "opacity", 45, 0, 100) / 100.0f;
+      const std::vector<unsigned char> png = viewer_.slice_png(axis, index, channel, o);
+      res.set_header("Cache-Control", "no-store");
+      res.set_content(std::string(png.begin(), png.end()), "image/png");
+    } catch (const Error& e) {
+      json_error(res, 400, e.what());
+    } catch (const std::exception& e) {
+      json_error(res, 500, e.what());
+    }
+  });
+  s.Post("/api/pick", [this](const httplib::Request& req, httplib::Response& res) {
+    Scene scene;
+    int x = 0, y = 0;
+    try {
+      viewer_.apply(view_of(req), &scene);
+      x = int_param(req, "x", 0, 0, kMaxSide - 1);
+      y = int_param(req, "y", 0, 0, kMaxSide - 1);
+    } catch (const std::exception& e) {
+      return json_error(res, 400, e.what());
+    }
+    try {
+      res.set_content(viewer_.pick(scene, x, y).dump(), "application/json");
+    } catch (const Error& e) {
+      json_error(res, 400, e.what());
+    } catch (const std::exception& e) {
+      json_error(res, 500, e.what());
+    }
+  });
+  s.Post("/api/probe", [this](const httplib::Request& req, httplib::Response& res) {
+    Scene scene;
+    std::array<int64_t, 3> v{};
+    try {
+      viewer_.apply(view_of(req), &scene);
+      v = {int_param(req, "i", 0, 0, 1 << 30), int_param(req, "j", 0, 0, 1 << 30),
+           int_param(req, "k", 0, 0, 1 << 30)};
+    } catch (const std::exception& e) {
+      return json_error(res, 400, e.what());
+    }
+    try {
+      res.set_content(viewer_.probe(scene, v).dump(), "application/json");
+    } catch (const Error& e) {
+      json_error(res, 400, e.what());
+    } catch (const std::exception& e) {
+      json_error(res, 500, e.what());
+    }
+  });
   s.Post("/api/scene", [this](const httplib::Request& req, httplib::Response& res) {
     try {
       res.set_content(viewer_.apply(view_of(req)).dump(2) + "\n", "application/json");

@@ -5,7 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 
+#include "render/raycast_setup.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/render.hpp"
@@ -191,14 +193,18 @@ json Viewer::apply(const json& view, Scene* parsed) const {
   return doc;
 }
 
-Frame Viewer::frame(const Scene& scene, int downscale) {
-  std::lock_guard<std::mutex> lock(render_);
-  Frame f;
-  const auto t0 = std::chrono::steady_clock::now();
+void Viewer::prepare(const Scene& scene) {
   if (!renderer_ || !renderer_->update(scene)) {
     renderer_.reset();  // its device buffers go before the new ones are made
     renderer_ = std::make_unique<SceneRenderer>(device_, scene);
   }
+}
+
+Frame Viewer::frame(const Scene& scene, int downscale) {
+  std::lock_guard<std::mutex> lock(render_);
+  Frame f;
+  const auto t0 = std::chrono::steady_clock::now();
+  prepare(scene);
   SceneRenderOptions o;
   o.downscale = std::clamp(downscale, 1, 8);
   const Image img = renderer_->render(o);
@@ -210,6 +216,97 @@ Frame Viewer::frame(const Scene& scene, int downscale) {
   f.width = img.width;
   f.height = img.height;
   return f;
+}
+
+Slicer& Viewer::slicer() {
+  if (!slicer_) slicer_ = std::make_unique<Slicer>(parsed_.clusters[0]);
+  return *slicer_;
+}
+
+Grid Viewer::slicer_grid() {
+  std::lock_guard<std::mutex> lock(slices_);
+  return slicer().grid();
+}
+
+json Viewer::slices_info() {
+  std::lock_guard<std::mutex> lock(slices_);
+  return slicer().info();
+}
+
+std::vector<unsigned char> Viewer::slice_png(int axis, int64_t index, int channel,
+                                             const SliceOverlay& overlay) {
+  std::lock_guard<std::mutex> lock(slices_);
+  return encode_png(slicer().slice(axis, index, channel, overlay), 1);
+}
+
+namespace {
+
+using V3 = std::array<double, 3>;
+V3 load3(const float* v) {
+  return {v[0], v[1], v[2]};
+}
+double dot3(const V3& a, const V3& b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+// Pixel (x, y) (centre coordinates, row 0 on top) of world point w under the camera of p,
+// the inverse of vf_camera_ray; nothing behind a perspective camera.
+std::optional<std::array<double, 2>> project(const RaycastParams& p, const V3& w) {
+  const V3 eye = load3(p.eye), f = load3(p.forward), r = load3(p.right), u = load3(p.up);
+  const V3 d = {w[0] - eye[0], w[1] - eye[1], w[2] - eye[2]};
+  const double s = p.ortho ? 1.0 : dot3(d, f);
+  if (!(s > 0)) return std::nullopt;
+  const double uu = dot3(d, r) / (s * dot3(r, r)), vv = dot3(d, u) / (s * dot3(u, u));
+  return std::array<double, 2>{(uu + 1) / 2 * p.width - 0.5, (1 - vv) / 2 * p.height - 0.5};
+}
+
+}  // namespace
+
+json Viewer::pick(const Scene& scene, int x, int y) {
+  RaycastParams cam;
+  float depth = 0;
+  {
+    std::lock_guard<std::mutex> lock(render_);
+    prepare(scene);
+    const Image img = renderer_->render({});
+    if (x < 0 || y < 0 || x >= img.width || y >= img.height)
+      throw Error("pick: pixel (" + std::to_string(x) + ", " + std::to_string(y) +
+                  ") outside the " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                  " frame");
+    depth = img.depth.empty() ? HUGE_VALF : img.depth[size_t(y) * img.width + x];
+    cam = render_detail::camera_params(slicer_grid(), renderer_->settings(0, {}));
+  }
+  json j = {{"hit", false}};
+  if (!std::isfinite(depth)) return j;
+  VfVec3 o, d;
+  vf_camera_ray(&cam, x, y, &o, &d);
+  const V3 w = {o.x + depth * d.x, o.y + depth * d.y, o.z + depth * d.z};
+  std::lock_guard<std::mutex> lock(slices_);
+  const auto v = slicer().voxel_of(w);
+  if (!v) return j;
+  j = slicer().probe(*v);
+  j["hit"] = true;
+  j["depth_mm"] = depth;
+  j["point"] = w;
+  return j;
+}
+
+json Viewer::probe(const Scene& scene, const std::array<int64_t, 3>& voxel) {
+  json j;
+  {
+    std::lock_guard<std::mutex> lock(slices_);
+    j = slicer().probe(voxel);
+  }
+  RenderSettings st;
+  {
+    std::lock_guard<std::mutex> lock(render_);
+    prepare(scene);
+    st = renderer_->settings(0, {});
+  }
+  const RaycastParams cam = render_detail::camera_params(slicer_grid(), st);
+  const auto px = project(cam, j["world"].get<V3>());
+  j["pixel"] = px ? json(*px) : json(nullptr);
+  return j;
 }
 
 }  // namespace voxfuse::serve

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "serve/slicer.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/scene.hpp"
 
@@ -44,6 +45,20 @@ class Viewer {
   /// PNG.
   Frame frame(const Scene& scene, int downscale);
 
+  /// The linked slices' grid, channels and materials (reads the volumes on first use).
+  nlohmann::json slices_info();
+  /// A slice of the first cluster (see Slicer::slice) as PNG.
+  std::vector<unsigned char> slice_png(int axis, int64_t index, int channel,
+                                       const SliceOverlay& overlay);
+  /// The first opaque point under pixel (x, y) of `scene`'s full-size frame: where the
+  /// accumulated opacity first passes the depth threshold (the renderer's depth), as
+  /// {"hit": true, "depth_mm", "point" (world), and the voxel's probe} or {"hit": false}
+  /// where the ray meets nothing opaque or leaves the grid. Renders that frame.
+  nlohmann::json pick(const Scene& scene, int x, int y);
+  /// The probe of a voxel, with "pixel": where its centre lies in `scene`'s full-size
+  /// frame (null behind the camera).
+  nlohmann::json probe(const Scene& scene, const std::array<int64_t, 3>& voxel);
+
  private:
   std::shared_ptr<Device> device_;
   nlohmann::json doc_;
@@ -51,6 +66,12 @@ class Viewer {
   Scene parsed_;
   std::mutex render_;
   std::unique_ptr<SceneRenderer> renderer_;
+  std::mutex slices_;
+  std::unique_ptr<Slicer> slicer_;
+
+  Slicer& slicer();                  // under slices_
+  Grid slicer_grid();                // takes slices_
+  void prepare(const Scene& scene);  // under render_: renderer_ takes scene's settings
 };
 
 /// Makes every file path of a scene document absolute against `base_dir` (objects' files and

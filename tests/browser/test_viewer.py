@@ -107,7 +107,7 @@ def main():
         assert url.startswith("http://127.0.0.1:"), url
         opts = webdriver.ChromeOptions()
         opts.binary_location = CHROMIUM
-        for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1000,700",
+        for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,1000",
                   "--disable-dev-shm-usage"):
             opts.add_argument(a)
         driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
@@ -193,6 +193,36 @@ def main():
         assert opaque != composed, "the material's opacity changed nothing"
         driver.save_screenshot(os.path.join(out, "viewer_composed.png"))
 
+        # Linked slices: drawn through the middle voxel at load; a click in the 3D view picks
+        # the first opaque point and moves them there; a click in a slice moves the cursor
+        # within that slice's plane.
+        def wait_until(cond, what, limit=60):
+            t = time.time()
+            while not cond():
+                assert time.time() - t < limit, what + ": " + driver.find_element(By.ID, "error").text
+                time.sleep(0.1)
+
+        wait_until(lambda: state()["slicesDrawn"] >= 3, "the slices were not drawn")
+        before = state()["cursor"]
+        drawn = state()["slicesDrawn"]
+        ActionChains(driver).move_to_element(stage).click().perform()
+        wait_until(lambda: state()["picks"] >= 1, "the click picked nothing")
+        picked = state()["lastPick"]
+        assert picked["hit"], picked
+        assert picked["label"] not in (None, "background"), picked
+        wait_until(lambda: state()["slicesDrawn"] >= drawn + 3, "the slices did not follow the pick")
+        assert state()["cursor"] == picked["voxel"] != before, (state()["cursor"], picked, before)
+        readout = driver.find_element(By.ID, "readout").text
+        assert "voxel (" in readout and "label " in readout, readout
+        assert driver.find_element(By.ID, "marker").is_displayed(), "no 3D cursor after the pick"
+        drawn = state()["slicesDrawn"]
+        axial = driver.find_element(By.ID, "slice-2")
+        ActionChains(driver).move_to_element_with_offset(axial, -25, -25).click().perform()
+        wait_until(lambda: state()["slicesDrawn"] >= drawn + 3, "a click in a slice moved nothing")
+        moved = state()["cursor"]
+        assert moved[2] == picked["voxel"][2] and moved[:2] != picked["voxel"][:2], (moved, picked)
+        driver.save_screenshot(os.path.join(out, "viewer_slices.png"))
+
         # Save the scene; the CLI renders it like the viewer.
         driver.execute_script("window.voxfuse.savedScene = null; saveScene();")
         t = time.time()
@@ -212,9 +242,10 @@ def main():
         off = sum(1 for p in range(0, len(a), 4)
                   if max(abs(a[p + i] - b[p + i]) for i in range(4)) > 1)
         assert off <= (len(a) // 4) // 100, "%d of %d pixels differ" % (off, len(a) // 4)
-        print("viewer: ok (%s; %d frames, %d full; saved scene within 1/255 on %d of %d pixels)"
+        print("viewer: ok (%s; %d frames, %d full; picked voxel %s; saved scene within 1/255 on "
+              "%d of %d pixels)"
               % (driver.find_element(By.ID, "status").text, state()["frames"],
-                 state()["fullFrames"], len(a) // 4 - off, len(a) // 4))
+                 state()["fullFrames"], picked["voxel"], len(a) // 4 - off, len(a) // 4))
     finally:
         if driver:
             driver.quit()
