@@ -369,3 +369,52 @@ TEST(ServeSlices, BadSliceRequestsAreAnswered400) {
   EXPECT_EQ(out->status, 400);
   EXPECT_NE(out->body.find("outside the grid"), std::string::npos) << out->body;
 }
+
+// A channel's histogram counts every voxel over its range, with the transfer function it
+// renders with now; a view's inline transfer function (a ParaView preset) changes the frame,
+// and one naming a file is refused.
+TEST(ServeTransferFunctions, HistogramAndInlineTransferFunction) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  auto h = c.Get(with_token("/api/histogram", "object=1&bins=64"));
+  ASSERT_EQ(h->status, 200) << h->body;
+  const json j = json::parse(h->body);
+  ASSERT_EQ(j["counts"].size(), 64u);
+  int64_t total = 0;
+  for (const auto& n : j["counts"]) total += n.get<int64_t>();
+  EXPECT_EQ(total, 40 * 36 * 44);
+  const std::vector<float> v = read_volume(r.dir + "/ph/nephrographic.nii.gz").to_float();
+  EXPECT_FLOAT_EQ(j["min"].get<float>(), *std::min_element(v.begin(), v.end()));
+  EXPECT_FLOAT_EQ(j["max"].get<float>(), *std::max_element(v.begin(), v.end()));
+  ASSERT_EQ(j["points"].size(), 2u);  // the default ramp: median to p99, opacity 0 to 0.2
+  EXPECT_FLOAT_EQ(j["points"][1][4].get<float>(), 0.2f);
+  EXPECT_EQ(c.Get(with_token("/api/histogram", "object=3"))->status, 400);
+
+  json view = {{"fusion", {{"method", "MF-MPP"}, {"decision", "proportional"}}}, {"size", {64, 64}}};
+  auto plain = c.Post(with_token("/api/frame"), view.dump(), "application/json");
+  const float lo = j["min"].get<float>(), hi = j["max"].get<float>();
+  view["objects"] = json::array(
+      {nullptr, {{"tf", {{"RGBPoints", {lo, 1, 0, 0, hi, 1, 1, 0}},
+                         {"Points", {lo, 0.0, 0.5, 0, hi, 0.9, 0.5, 0}}}}}});
+  auto tinted = c.Post(with_token("/api/frame"), view.dump(), "application/json");
+  ASSERT_EQ(plain->status, 200) << plain->body;
+  ASSERT_EQ(tinted->status, 200) << tinted->body;
+  EXPECT_NE(plain->body, tinted->body);
+  const Image a = decode(plain->body, r.dir + "/p.png"), b = decode(tinted->body, r.dir + "/t.png");
+  double red_a = 0, red_b = 0;
+  for (size_t i = 0; i < a.rgba.size(); i += 4) red_a += a.rgba[i], red_b += b.rgba[i];
+  EXPECT_GT(red_b, red_a * 1.2) << "an opaque red-to-yellow channel did not redden the frame";
+  // The saved scene carries it.
+  auto s = c.Post(with_token("/api/scene"), view.dump(), "application/json");
+  ASSERT_EQ(s->status, 200) << s->body;
+  EXPECT_TRUE(json::parse(s->body)["clusters"][0]["objects"][1]["tf"].contains("RGBPoints"));
+
+  for (const auto& [bad, message] : std::vector<std::pair<json, std::string>>{
+           {{{"objects", {{{"tf", "/etc/passwd"}}}}}, "file names are not accepted"},
+           {{{"objects", {nullptr, nullptr, nullptr, nullptr}}}, "at most 3 entries"},
+           {{{"objects", {{{"file", "x.nii"}}}}}, "objects[0].file: not settable"}}) {
+    auto f = c.Post(with_token("/api/frame"), bad.dump(), "application/json");
+    EXPECT_EQ(f->status, 400) << bad.dump();
+    EXPECT_NE(f->body.find(message), std::string::npos) << f->body;
+  }
+}

@@ -134,6 +134,17 @@ Server::Server(Viewer& viewer, ServeOptions options)
       json_error(res, 500, e.what());
     }
   });
+  s.Get("/api/histogram", [this](const httplib::Request& req, httplib::Response& res) {
+    try {
+      const int object = int_param(req, "object", 0, 0, 1 << 10);
+      const int bins = int_param(req, "bins", 128, 8, 4096);
+      res.set_content(viewer_.histogram(object, bins).dump(), "application/json");
+    } catch (const Error& e) {
+      json_error(res, 400, e.what());
+    } catch (const std::exception& e) {
+      json_error(res, 500, e.what());
+    }
+  });
   s.Get("/api/slice", [this](const httplib::Request& req, httplib::Response& res) {
     try {
       const int axis = int_param(req, "axis", 2, 0, 2);

@@ -30,6 +30,8 @@ class Slicer {
   explicit Slicer(const SceneCluster& cluster);
 
   const Grid& grid() const { return grid_; }
+  /// Channel c's values (x fastest).
+  const std::vector<float>& channel(int c) const { return channels_.at(c); }
   /// Grid, channel names, materials (name, colour) for the page.
   nlohmann::json info() const;
   /// Slice `index` across `axis` (0: x / sagittal, 1: y / coronal, 2: z / axial) of channel

@@ -176,6 +176,26 @@ json Viewer::apply(const json& view, Scene* parsed) const {
             refuse("materials." + m.key() + "." + f.key(), "not settable from the page");
       }
       merge(cluster["materials"], v);
+    } else if (k == "objects") {
+      // One entry per object of the first cluster (null: unchanged): an inline transfer
+      // function and / or a constant opacity.
+      const size_t n = cluster.contains("objects") ? cluster["objects"].size() : 0;
+      if (!v.is_array() || v.size() > n)
+        refuse(k, "expected a list of at most " + std::to_string(n) + " entries (one per object)");
+      for (size_t i = 0; i < v.size(); ++i) {
+        if (v[i].is_null()) continue;
+        const std::string at = "objects[" + std::to_string(i) + "]";
+        require_object(v[i], at);
+        for (auto f = v[i].begin(); f != v[i].end(); ++f)
+          if (f.key() != "tf" && f.key() != "constant_opacity")
+            refuse(at + "." + f.key(), "not settable from the page");
+        if (v[i].contains("tf") && !v[i]["tf"].is_object())
+          refuse(at + ".tf",
+                 "expected an inline transfer function (file names are not accepted "
+                 "from the page)");
+        for (auto f = v[i].begin(); f != v[i].end(); ++f)
+          cluster["objects"][i][f.key()] = f.value();
+      }
     } else if (k == "size") {
       if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
           !v[1].is_number_integer() || v[0].get<int64_t>() < 1 || v[1].get<int64_t>() < 1 ||
@@ -185,7 +205,7 @@ json Viewer::apply(const json& view, Scene* parsed) const {
     } else {
       refuse(k,
              "unknown key (expected camera, lights, shading, preferences, fusion, materials, "
-             "size)");
+             "objects, size)");
     }
   }
   Scene scene = parse_scene(doc.dump(), "view", "/");  // its errors are the scene format's
@@ -226,6 +246,32 @@ Slicer& Viewer::slicer() {
 Grid Viewer::slicer_grid() {
   std::lock_guard<std::mutex> lock(slices_);
   return slicer().grid();
+}
+
+json Viewer::histogram(int object, int bins) {
+  const SceneCluster& c = parsed_.clusters[0];
+  if (object < 0 || object >= static_cast<int>(c.objects.size()))
+    throw Error("histogram: object " + std::to_string(object) + " (the cluster has " +
+                std::to_string(c.objects.size()) + ")");
+  std::lock_guard<std::mutex> lock(slices_);
+  const std::vector<float>& v = slicer().channel(object);
+  float lo = HUGE_VALF, hi = -HUGE_VALF;
+  for (float x : v)
+    if (std::isfinite(x)) lo = std::min(lo, x), hi = std::max(hi, x);
+  if (!(hi >= lo)) lo = 0, hi = 1;
+  if (hi == lo) hi = lo + 1;
+  std::vector<int64_t> counts(bins, 0);
+  const double scale = bins / (double(hi) - lo);
+  for (float x : v)
+    if (std::isfinite(x))
+      ++counts[std::min<int64_t>(bins - 1, static_cast<int64_t>((x - lo) * scale))];
+  const SceneObject& o = c.objects[object];
+  const TransferFunction tf = o.tf ? *o.tf : default_transfer_function(read_volume(o.file), object);
+  json points = json::array();
+  for (const auto& p : tf.points)
+    points.push_back({p.value, p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]});
+  return {{"object", object}, {"name", o.name},   {"min", lo},
+          {"max", hi},        {"counts", counts}, {"points", points}};
 }
 
 json Viewer::slices_info() {

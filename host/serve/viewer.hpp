@@ -45,6 +45,10 @@ class Viewer {
   /// PNG.
   Frame frame(const Scene& scene, int downscale);
 
+  /// Channel `object`'s histogram (`bins` bins over its finite range) and the transfer
+  /// function it renders with now (the scene's, or the default ramp) as points.
+  nlohmann::json histogram(int object, int bins);
+
   /// The linked slices' grid, channels and materials (reads the volumes on first use).
   nlohmann::json slices_info();
   /// A slice of the first cluster (see Slicer::slice) as PNG.

@@ -177,6 +177,23 @@ def main():
         s = wait_full(s["fullFrames"], "switching to MF-MPP", 400)
         fused = shown()
         assert fused != rotated, "the fusion method changed nothing"
+        # The transfer-function editor: a point added high on the curve of the first channel
+        # (a click on its histogram) makes it more opaque; a ParaView preset recolours it.
+        t = time.time()
+        while (state().get("histograms") or 0) < 3:
+            assert time.time() - t < 60, "no histograms: " + driver.find_element(By.ID, "error").text
+            time.sleep(0.1)
+        tf_canvas = driver.find_element(By.ID, "tf-canvas")
+        ActionChains(driver).move_to_element_with_offset(tf_canvas, 30, -45).click().perform()
+        s = wait_full(s["fullFrames"], "editing the transfer function", 400)
+        edited = shown()
+        assert edited != fused, "the transfer function edit changed nothing"
+        driver.execute_script(
+            "const m = document.getElementById('tf-preset'); m.value = 'Cool to Warm';"
+            "m.dispatchEvent(new Event('change'));")
+        s = wait_full(s["fullFrames"], "choosing a preset", 400)
+        assert shown() != edited, "the preset changed nothing"
+        driver.save_screenshot(os.path.join(out, "viewer_tf.png"))
         driver.execute_script(
             "const m = document.getElementById('mode'); m.value = 'composed';"
             "m.dispatchEvent(new Event('change'));")
