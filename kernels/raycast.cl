@@ -62,6 +62,15 @@ VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfSurface k, 
 VF_FN vf_int vf_surfaces_on(__constant const RaycastParams* p) {
   return VF_SURFACES;
 }
+#if !defined(VF_DECISION) || VF_DECISION < VF_DECISION_MAX || VF_DECISION > VF_DECISION_RANGES
+#error "VF_DECISION: not a decision id (common/raycast_shared.h VF_DECISION_*)"
+#endif
+#if VF_DECISION == VF_DECISION_EXPR && !defined(VF_EXPR_OPP) && !defined(VF_EXPR_MPP)
+#error "VF_DECISION: an expression decision without its generated VF_EXPR_OPP or VF_EXPR_MPP"
+#endif
+/* So the last branch of each function below is the max decision (and proportional, which
+   is max for OPP), or an expression of the other kind of method, whose variant never calls
+   that function. */
 VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s, const float* x,
                            const float* a, const float* c, vf_int n);
 VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, const float* x,
@@ -119,7 +128,7 @@ VF_FN vf_int vf_decide_opp(__constant const RaycastParams* p, const VfSample* s,
 #elif VF_DECISION == VF_DECISION_RANGES
   return (vf_int)
       p->range_out[vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS)][0];
-#else
+#else /* max, proportional; an MPP expression's variant does not call this */
   return vf_argmax(x, n);
 #endif
 }
@@ -136,7 +145,7 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
 #elif VF_DECISION == VF_DECISION_RANGES
   const vf_int r = vf_range_row(p, s->v, s->gmag, a, c, VF_RANGE_RULES, VF_RANGE_TERMS);
   for (vf_int i = 0; i < n; ++i) w[i] = p->range_out[r][i];
-#else
+#else /* max; an OPP expression's variant does not call this */
   vf_onehot(vf_argmax(x, n), n, w);
 #endif
 }

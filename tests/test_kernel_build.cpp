@@ -268,7 +268,8 @@ TEST(KernelBuild, DecisionRenderProgramsHaveNoWarnings) {
 }
 
 // An id that is no row of common/fusion_table.h, or one the packet kernel does not serve,
-// stops the build at the kernel's #error instead of rendering another method.
+// or no decision, stops the build at the kernel's #error instead of rendering another
+// method or decision.
 TEST(KernelBuild, UnknownFusionIdIsABuildError) {
   Device& d = *fresh_device();
   auto build_log = [&](const char* file, const char* kernel, const std::string& options) {
@@ -291,6 +292,18 @@ TEST(KernelBuild, UnknownFusionIdIsABuildError) {
   const std::string log =
       build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_CF_MPP));
   EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << log;
+  // A decision id that is none, or an expression decision without its generated source.
+  for (const char* decision : {" -D VF_DECISION=5", " -D VF_DECISION=-1"}) {
+    const std::string log = build_log(
+        "raycast.cl", "raycast_render",
+        std::string(" -D VF_FUSION=3 -D VF_NPROPS=1 -D VF_NGRAD=0 -D VF_SHADING=0") + decision);
+    EXPECT_NE(log.find("VF_DECISION: not a decision id"), std::string::npos) << decision << log;
+  }
+  EXPECT_NE(build_log("raycast.cl", "raycast_render",
+                      " -D VF_FUSION=3 -D VF_NPROPS=1 -D VF_NGRAD=0 -D VF_SHADING=0 -D "
+                      "VF_DECISION=3")
+                .find("an expression decision without"),
+            std::string::npos);
   // The same options with a row's id build.
   EXPECT_EQ(build_log("raycast.cl", "raycast_render", " -D VF_FUSION=3" + rest), "(built)");
   EXPECT_EQ(
