@@ -505,6 +505,14 @@ void build_options(Setup& s) {
 
 }  // namespace
 
+RaycastParams camera_params(const Grid& grid, const RenderSettings& st) {
+  RaycastParams p{};
+  p.width = st.width;
+  p.height = st.height;
+  set_camera(grid, st, p);
+  return p;
+}
+
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {
   validate(properties, st);
   Setup s;
