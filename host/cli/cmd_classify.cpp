@@ -7,6 +7,7 @@
 #include "cli/option_checks.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/study.hpp"
 
@@ -45,17 +46,34 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off";
+                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
+                      grid, interpolation = "trilinear";
+    bool same_frame = false;
+    std::vector<std::string> transforms;
     int init_channel = 0;
     ClassifyOptions o;
   };
   auto p = std::make_shared<Opts>();
   auto& o = p->o;
   cmd->add_option("files", p->files,
-                  "Aligned channels (NIfTI, raw, or a DICOM series: DIR, DICOMDIR or .dcm holding "
-                  "one series, or PATH#ID with ID as `voxfuse info PATH` lists it, a SeriesNumber "
-                  "or a SeriesInstanceUID)")
+                  "Channels (NIfTI, raw, or a DICOM series: DIR, DICOMDIR or .dcm holding one "
+                  "series, or PATH#ID with ID as `voxfuse info PATH` lists it, a SeriesNumber or "
+                  "a SeriesInstanceUID), on one grid or each on its own in one world frame")
       ->required();
+  cmd->add_option("--grid", p->grid,
+                  "Reference grid of volumes on their own grids: a channel (file, name or "
+                  "1-based number), mask, finest, or mm=X (X mm voxels over the default's box); "
+                  "default: the finest channel covering the mask");
+  cmd->add_option("--interpolation", p->interpolation,
+                  "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
+      ->capture_default_str();
+  cmd->add_option("--transform", p->transforms,
+                  "VOLUME=FILE: compose a registration tool's affine into that volume's "
+                  "voxel-to-world (ITK/ANTs .txt/.tfm/.mat, a 4x4 world matrix, or an FSL FLIRT "
+                  ".mat as VOLUME=FILE,REFERENCE_IMAGE); repeatable");
+  cmd->add_flag("--same-frame", p->same_frame,
+                "The volumes share one world frame whatever their DICOM frames of reference or "
+                "NIfTI xform codes say");
   cmd->add_option("--mask", p->mask,
                   "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
   cmd->add_option("-o,--out", p->out, "Output folder")->capture_default_str();
@@ -161,11 +179,21 @@ void add_classify(CLI::App& app, Globals& g) {
     if (!p->means.empty()) o.init_means = parse_means(p->means);
     StudyOptions so;
     if (!p->raw.empty()) so.raw_spec = parse_raw_spec(p->raw);
+    const Interpolation method = parse_interpolation(p->interpolation);
+    GridOptions go;
+    go.same_frame = p->same_frame;
+    for (const std::string& t : p->transforms) go.transforms.push_back(parse_volume_transform(t));
     Progress progress("classify", 4, g.quiet);
     progress.step("reading " + std::to_string(p->files.size()) + " channels");
-    const Study study = load_study(p->files, p->mask, so);
-    progress.step("opening the OpenCL device");
+    Study study = load_study_on_grids(p->files, p->mask, so, go);
+    const bool resampling = on_own_grids(study) || !p->grid.empty();
+    progress.step(resampling ? "opening the OpenCL device, resampling onto the reference grid"
+                             : "opening the OpenCL device");
     auto device = Device::open(g.device);
+    if (resampling) {
+      const Grid ref = reference_grid(study, p->grid);
+      study = resample_study(*device, study, ref, method);
+    }
     progress.step("EM on " + device->info().name);
     const Classification c = classify(*device, study, o);
     progress.step("writing results");

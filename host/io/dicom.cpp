@@ -102,7 +102,7 @@ Volume read_dicom_series(const DicomSeries& s) {
   return v;
 }
 
-Volume read_dicom(const std::string& spec) {
+Volume read_dicom(const std::string& spec, std::string* frame_of_reference) {
   const auto [path, selector] = split_selector(spec);
   const std::vector<DicomSeries> all = scan_dicom({path});
   std::vector<const DicomSeries*> pick;
@@ -127,6 +127,7 @@ Volume read_dicom(const std::string& spec) {
                 "#ID (voxfuse info lists the ids; a SeriesNumber or SeriesInstanceUID works too)");
   Volume v = read_dicom_series(*pick[0]);
   v.source = spec;
+  if (frame_of_reference) *frame_of_reference = pick[0]->frame_of_reference;
   return v;
 }
 

@@ -30,7 +30,18 @@ std::string stem_of(const std::string& path) {
 
 }  // namespace
 
+// A study on its volumes' own grids (grids.hpp) has no single-grid view: refused, never read
+// out of bounds.
+void require_one_grid(const Study& s) {
+  for (const Volume& c : s.channels)
+    if (c.grid.dims != s.grid.dims)
+      throw Error(label(c) + ": lies on its own grid; resample the study onto one grid first");
+  if (s.mask && s.mask->grid.dims != s.grid.dims)
+    throw Error(label(*s.mask) + ": lies on its own grid; resample the study onto one grid first");
+}
+
 std::vector<float> Study::interleaved() const {
+  require_one_grid(*this);
   const size_t n = channels.size();
   const int64_t voxels = grid.voxels();
   std::vector<float> x(size_t(voxels) * n);
@@ -44,6 +55,7 @@ std::vector<float> Study::interleaved() const {
 
 // 1 inside (non-zero, not NaN), 0 outside; no mask means every voxel is inside.
 std::vector<uint8_t> Study::mask_bytes() const {
+  require_one_grid(*this);
   if (!mask) return std::vector<uint8_t>(size_t(grid.voxels()), 1);
   const std::vector<float> m = mask->to_float();
   std::vector<uint8_t> out(m.size());

@@ -49,8 +49,9 @@ std::vector<DicomSeries> scan_dicom(const std::vector<std::string>& paths);
 Volume read_dicom_series(const DicomSeries& series);
 
 /// Reads "PATH" (exactly one series there) or "PATH#SELECTOR" (a series id as `voxfuse info`
-/// lists it, e.g. 5 or 8.2, a SeriesNumber or a SeriesInstanceUID). Throws Error.
-Volume read_dicom(const std::string& spec);
+/// lists it, e.g. 5 or 8.2, a SeriesNumber or a SeriesInstanceUID), and its
+/// FrameOfReferenceUID into frame_of_reference when given. Throws Error.
+Volume read_dicom(const std::string& spec, std::string* frame_of_reference = nullptr);
 
 /// A one-line name for messages: "PATH series 8.2 (gre_field_mapping)".
 std::string dicom_series_name(const DicomSeries& series);

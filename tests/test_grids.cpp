@@ -1,0 +1,356 @@
+// Tests for studies on their own grids: the world-frame and overlap checks and their
+// messages, identical grids staying one grid, naming volumes, real DICOM series of one exam.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "test_util.hpp"
+#include "voxfuse/affine.hpp"
+#include "voxfuse/classify.hpp"
+#include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
+#include "voxfuse/io.hpp"
+
+using namespace voxfuse;
+using voxfuse::test::error_of;
+
+namespace {
+
+Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
+  Grid g;
+  g.dims = dims;
+  g.spacing = spacing;
+  g.affine = affine_from_spacing(spacing);
+  return g;
+}
+
+Volume ramp(const Grid& g, float base, const std::string& source = "") {
+  std::vector<float> v(size_t(g.voxels()));
+  for (size_t i = 0; i < v.size(); ++i) v[i] = base + float(i);
+  Volume vol = Volume::from_float_as(g, v, DataType::U8);
+  vol.source = source;
+  return vol;
+}
+
+// Grid g turned by `deg` degrees about z and moved by t (mm).
+Grid turned(Grid g, double deg, std::array<double, 3> t) {
+  const double c = std::cos(deg * M_PI / 180), s = std::sin(deg * M_PI / 180);
+  const Affine rot = {c, -s, 0, t[0], s, c, 0, t[1], 0, 0, 1, t[2], 0, 0, 0, 1};
+  g.affine = affine_multiply(rot, g.affine);
+  return g;
+}
+
+}  // namespace
+
+TEST(Grids, SameFrameAndOverlapAccepted) {
+  const Grid g = grid_of({4, 3, 2}, {1, 1, 1});
+  const Volume a = ramp(g, 0, "a.nii");
+  const Volume b = ramp(turned(grid_of({3, 3, 3}, {0.5, 0.5, 0.5}), 30, {1, 0, 0}), 0, "b.nii");
+  // make_study keeps refusing other grids.
+  EXPECT_NE(error_of([&] {
+              make_study({a, b}, {});
+            }).find("b.nii: not aligned with a.nii"),
+            std::string::npos);
+  const Study s = make_study_on_grids({a, b}, {}, std::nullopt, {});
+  EXPECT_TRUE(on_own_grids(s));
+  EXPECT_EQ(s.names, (std::vector<std::string>{"a", "b"}));
+  EXPECT_EQ(s.grid.dims, g.dims);            // channel 0's grid
+  EXPECT_EQ(s.channels[1].grid.dims[0], 3);  // b keeps its own
+  EXPECT_NE(error_of([&] { s.interleaved(); }).find("b.nii: lies on its own grid"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { s.mask_bytes(); }).find("own grid"), std::string::npos);
+  // Identical grids are make_study's study.
+  const Volume c = ramp(g, 5, "c.nii");
+  const Study same = make_study_on_grids({a, c}, {}, std::nullopt, {});
+  EXPECT_FALSE(on_own_grids(same));
+  EXPECT_EQ(same.interleaved(), make_study({a, c}, {}).interleaved());
+}
+
+TEST(Grids, OtherFrameOrNoOverlapRefused) {
+  const Grid g = grid_of({4, 3, 2}, {1, 1, 1});
+  const Volume a = ramp(g, 0, "a.nii");
+  Volume mni = ramp(grid_of({2, 2, 2}, {1, 1, 1}), 0, "mni.nii");
+  mni.grid.sform_code = 4;
+  EXPECT_EQ(error_of([&] {
+              make_study_on_grids({a, mni}, {}, std::nullopt, {});
+            }),
+            "mni.nii: not in the world frame of a.nii (MNI vs scanner); --same-frame if they "
+            "are");
+  Volume unknown = mni;
+  unknown.source = "u.nii";
+  unknown.grid.sform_code = unknown.grid.qform_code = 0;
+  EXPECT_NE(error_of([&] {
+              make_study_on_grids({a, unknown}, {}, std::nullopt, {});
+            }).find("(unknown vs scanner)"),
+            std::string::npos);
+  GridOptions vouched;
+  vouched.same_frame = true;
+  EXPECT_NO_THROW(make_study_on_grids({a, mni}, {}, std::nullopt, vouched));
+  // DICOM frames of reference are compared as UIDs when both are known.
+  Volume d1 = ramp(g, 0, "d1"), d2 = ramp(grid_of({2, 2, 1}, {1, 1, 1}), 0, "d2");
+  EXPECT_EQ(error_of([&] {
+              make_study_on_grids({d1, d2}, {}, std::nullopt, {}, {"1.2.3", "1.2.4"});
+            }),
+            "d2: not in the world frame of d1 (frame of reference 1.2.4 vs frame of reference "
+            "1.2.3); --same-frame if they are");
+  EXPECT_NO_THROW(make_study_on_grids({d1, d2}, {}, std::nullopt, {}, {"1.2.3", "1.2.3"}));
+  EXPECT_NO_THROW(make_study_on_grids({d1, d2}, {}, std::nullopt, {}, {"1.2.3", ""}));
+  // Far away: no overlap; a mask on its own grid is checked the same way.
+  const Volume far = ramp(turned(g, 0, {0, 0, 50}), 0, "far.nii");
+  EXPECT_EQ(error_of([&] {
+              make_study_on_grids({a, far}, {}, std::nullopt, {});
+            }),
+            "far.nii: does not overlap a.nii in the world (boxes -0.5,-0.5,49.5 to 3.5,2.5,51.5 "
+            "and -0.5,-0.5,-0.5 to 3.5,2.5,1.5 mm)");
+  Volume far_mask = far;
+  far_mask.source = "m.nii";
+  EXPECT_NE(
+      error_of([&] { make_study_on_grids({a}, {}, far_mask, {}); }).find("m.nii: does not overlap"),
+      std::string::npos);
+  // A singular affine, and bytes that do not fill the grid.
+  Volume flat = ramp(grid_of({2, 2, 2}, {1, 1, 1}), 0, "flat.nii");
+  flat.grid.affine[10] = 0;
+  EXPECT_NE(error_of([&] {
+              make_study_on_grids({a, flat}, {}, std::nullopt, {});
+            }).find("flat.nii: its voxel-to-world affine"),
+            std::string::npos);
+  Volume short_one = ramp(grid_of({2, 2, 2}, {1, 1, 1}), 0, "short.nii");
+  short_one.bytes.resize(3);
+  EXPECT_NE(error_of([&] {
+              make_study_on_grids({a, short_one}, {}, std::nullopt, {});
+            }).find("short.nii: holds 3 bytes"),
+            std::string::npos);
+}
+
+TEST(Grids, FindVolumeByFileNameOrNumber) {
+  const Grid g = grid_of({2, 2, 2}, {1, 1, 1});
+  const Study s = make_study({ramp(g, 0, "dir/t1.nii"), ramp(g, 0, "dir/t2.nii")}, {"t1", "t2"},
+                             ramp(g, 0, "m.nii"));
+  EXPECT_EQ(find_volume(s, "dir/t2.nii", "--grid"), 1);
+  EXPECT_EQ(find_volume(s, "t1", "--grid"), 0);
+  EXPECT_EQ(find_volume(s, "2", "--grid"), 1);
+  EXPECT_EQ(find_volume(s, "mask", "--grid"), -1);
+  EXPECT_EQ(error_of([&] { find_volume(s, "3", "--grid"); }),
+            "--grid: no volume \"3\" in the study (t1, t2, a 1-based number, or mask)");
+}
+
+// The sagittal 3D T1 and an oblique field map of one exam share a frame of reference: one
+// study on their own grids, which make_study refuses; a series of another exam does not join.
+TEST(GridsData, DicomSeriesOfOneExamJoinAnotherExamRefused) {
+  VOXFUSE_REQUIRE_DATA("dicom/dcm_qa_xa30/In");
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30/In";
+  const Study s = load_study_on_grids({exam + "#5", exam + "#9"}, "", {}, {});
+  EXPECT_TRUE(on_own_grids(s));
+  EXPECT_NE(s.channels[0].grid.dims, s.channels[1].grid.dims);
+  EXPECT_NE(error_of([&] {
+              load_study({exam + "#5", exam + "#9"});
+            }).find("not aligned"),
+            std::string::npos);
+  const std::string other = data_root + "/dicom/dcm_qa_xa30i/In#9001";
+  const std::string msg = error_of([&] { load_study_on_grids({exam + "#5", other}, "", {}, {}); });
+  EXPECT_NE(msg.find(other + ": not in the world frame of " + exam + "#5 (frame of reference "),
+            std::string::npos)
+      << msg;
+  GridOptions vouched;
+  vouched.same_frame = true;
+  EXPECT_NO_THROW(load_study_on_grids({exam + "#5", other}, "", {}, vouched));
+}
+
+namespace {
+
+// Two channels of an analytic head-like object in world space (mm): a ball of radius 19 with
+// a core of radius 11 and a small offset ball, edges smoothed over a few mm (partial volume).
+std::array<float, 2> object(const std::array<double, 3>& w) {
+  auto inside = [](double r, double radius) { return 1 / (1 + std::exp((r - radius) / 1.0)); };
+  const double r = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  const double rs = std::sqrt((w[0] - 9) * (w[0] - 9) + (w[1] + 4) * (w[1] + 4) + w[2] * w[2]);
+  const double core = inside(r, 11), spot = inside(rs, 5) * (1 - core), rest = 1 - core - spot;
+  return {float(100 * rest + 220 * core + 340 * spot), float(300 * rest + 120 * core + 210 * spot)};
+}
+
+// A grid of `dims` voxels of `mm` centred on the world origin, turned by deg about z then x.
+Grid centred(std::array<int64_t, 3> dims, std::array<double, 3> mm, double deg) {
+  Grid g;
+  g.dims = dims;
+  g.spacing = mm;
+  const double a = deg * M_PI / 180, c = std::cos(a), s = std::sin(a);
+  const Affine rz = {c, -s, 0, 0, s, c, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  const Affine rx = {1, 0, 0, 0, 0, c, -s, 0, 0, s, c, 0, 0, 0, 0, 1};
+  Affine scale = affine_from_spacing(mm);
+  for (int i = 0; i < 3; ++i) scale[i * 4 + 3] = -mm[i] * double(dims[i] - 1) / 2;
+  g.affine = affine_multiply(rx, affine_multiply(rz, scale));
+  return g;
+}
+
+Volume sample(const Grid& g, int channel, const std::string& name) {
+  std::vector<float> v(size_t(g.voxels()));
+  for (int64_t z = 0; z < g.dims[2]; ++z)
+    for (int64_t y = 0; y < g.dims[1]; ++y)
+      for (int64_t x = 0; x < g.dims[0]; ++x)
+        v[size_t(g.index(x, y, z))] = object(g.world(double(x), double(y), double(z)))[channel];
+  Volume vol = Volume::from_float(g, v);
+  vol.source = name;
+  return vol;
+}
+
+Volume ball_mask(const Grid& g, double radius) {
+  std::vector<float> v(size_t(g.voxels()));
+  for (int64_t z = 0; z < g.dims[2]; ++z)
+    for (int64_t y = 0; y < g.dims[1]; ++y)
+      for (int64_t x = 0; x < g.dims[0]; ++x) {
+        const auto w = g.world(double(x), double(y), double(z));
+        v[size_t(g.index(x, y, z))] = w[0] * w[0] + w[1] * w[1] + w[2] * w[2] < radius * radius;
+      }
+  Volume m = Volume::from_float_as(g, v, DataType::U8);
+  m.source = "mask";
+  return m;
+}
+
+// Mean over classes of the Dice of labels a and b (same class numbers).
+double mean_dice(const Volume& a, const Volume& b, int classes) {
+  double sum = 0;
+  for (int k = 1; k <= classes; ++k) {
+    int64_t na = 0, nb = 0, both = 0;
+    for (size_t i = 0; i < a.bytes.size(); ++i) {
+      na += a.bytes[i] == k, nb += b.bytes[i] == k, both += a.bytes[i] == k && b.bytes[i] == k;
+    }
+    sum += na + nb ? 2.0 * double(both) / double(na + nb) : 1.0;
+  }
+  return sum / classes;
+}
+
+}  // namespace
+
+// The same object sampled on a turned, finer grid for its second channel: classified on the
+// first channel's grid it matches the study sampled on that grid alone.
+TEST(GridsClassify, RotatedRescaledChannelsMatchSingleGridWithinDice099) {
+  const Grid ref = centred({44, 44, 44}, {1, 1, 1}, 0);
+  const Grid fine = centred({64, 64, 56}, {0.8, 0.8, 0.9}, 20);
+  const Grid coarse = centred({40, 40, 36}, {1.2, 1.2, 1.3}, -12);
+  const Volume mask = ball_mask(ref, 20);
+  const Study single = make_study({sample(ref, 0, "a"), sample(ref, 1, "b")}, {}, mask);
+  auto device = Device::open();
+  ClassifyOptions o;
+  o.classes = 3;
+  const Classification want = classify(*device, single, o);
+  for (const Grid& other : {fine, coarse}) {
+    const Study own =
+        make_study_on_grids({sample(ref, 0, "a"), sample(other, 1, "b")}, {}, mask, {});
+    ASSERT_TRUE(on_own_grids(own));
+    const Grid g = reference_grid(own, "1");
+    EXPECT_EQ(g.affine, ref.affine);
+    for (Interpolation m : {Interpolation::Trilinear, Interpolation::Sinc}) {
+      const Study on_ref = resample_study(*device, own, g, m);
+      EXPECT_FALSE(on_own_grids(on_ref));
+      const Classification got = classify(*device, on_ref, o);
+      EXPECT_EQ(got.labels.grid.affine, ref.affine) << "outputs carry the reference affine";
+      const double dice = mean_dice(got.labels, want.labels, 3);
+      EXPECT_GE(dice, 0.99) << "spacing " << other.spacing[0] << ", interpolation " << int(m);
+      std::printf("[ dice     ] second channel at %.1f mm, %s: %.4f\n", other.spacing[0],
+                  m == Interpolation::Sinc ? "sinc" : "trilinear", dice);
+    }
+  }
+}
+
+TEST(GridsClassify, DefaultGridIsFinestCoveringMaskAndMmCubes) {
+  const Grid ref = centred({44, 44, 44}, {1, 1, 1}, 0);
+  const Grid fine = centred({64, 64, 56}, {0.8, 0.8, 0.9}, 20);
+  const Grid small = centred({10, 10, 10}, {0.5, 0.5, 0.5}, 0);  // finest, covers little
+  const Volume mask = ball_mask(ref, 20);
+  const Study s = make_study_on_grids(
+      {sample(ref, 0, "a"), sample(fine, 1, "b"), sample(small, 1, "c")}, {}, mask, {});
+  EXPECT_EQ(reference_grid(s, "").affine, fine.affine);
+  EXPECT_EQ(reference_grid(s, "finest").affine, small.affine);
+  EXPECT_EQ(reference_grid(s, "mask").dims, ref.dims);
+  const Grid cubes = reference_grid(s, "mm=2");
+  EXPECT_EQ(cubes.dims, (std::array<int64_t, 3>{26, 26, 26}));  // ceil(64*0.8/2), ceil(56*0.9/2)
+  // Same corner, same axes as the default's grid.
+  const auto c0 = cubes.world(-0.5, -0.5, -0.5), f0 = fine.world(-0.5, -0.5, -0.5);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(c0[a], f0[a], 1e-9);
+  EXPECT_NEAR(cubes.affine[0], fine.affine[0] / 0.8 * 2, 1e-12);
+  EXPECT_EQ(error_of([&] { reference_grid(s, "mm=0"); }),
+            "--grid: \"mm=0\": mm= takes a voxel size from 0.05 to 100 mm");
+  EXPECT_NE(error_of([&] { reference_grid(s, "t9"); }).find("--grid: no volume \"t9\""),
+            std::string::npos);
+  // Without a mask, every reference voxel outside a channel is left out.
+  const Study nomask =
+      make_study_on_grids({sample(ref, 0, "a"), sample(small, 1, "c")}, {}, std::nullopt, {});
+  auto device = Device::open();
+  const Study r = resample_study(*device, nomask, ref);
+  ASSERT_TRUE(r.mask.has_value());
+  const auto inside = r.mask_bytes();
+  const int64_t n = std::count(inside.begin(), inside.end(), 1);
+  EXPECT_GT(n, 0);
+  EXPECT_LE(n, 6 * 6 * 6);  // the small grid's 5 mm box holds at most 6^3 reference voxels
+}
+
+namespace {
+
+struct Outcome {
+  int status;
+  std::string out, err;
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+Outcome run_cli(const std::string& dir, const std::string& args) {
+  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
+  Outcome r{test::run(std::string(VOXFUSE_CLI) + " " + args + " > " + out + " 2> " + err), "", ""};
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+}  // namespace
+
+// The sagittal T1 resampled onto the oblique field map's grid: labels carry that grid's
+// affine. Series of two exams are one line of refusal, and nothing is written.
+TEST(GridsData, ClassifyDicomSeriesOnTheFieldMapGrid) {
+  VOXFUSE_REQUIRE_DATA("dicom/dcm_qa_xa30/In");
+  const std::string dir = test::scratch_dir();
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30/In";
+  const Outcome c = run_cli(
+      dir, "-q classify '" + exam + "#5' '" + exam + "#9' --grid 2 -k 3 -o " + dir + "/cls");
+  ASSERT_EQ(c.status, 0) << c.err;
+  const Volume labels = read_volume(dir + "/cls/labels.nii.gz");
+  const Volume fmap = read_volume(exam + "#9");
+  EXPECT_LE(grid_difference(labels.grid, fmap.grid), 1e-4) << "labels on the field map's grid";
+  const std::string other = data_root + "/dicom/dcm_qa_xa30i/In#9001";
+  const Outcome r =
+      run_cli(dir, "-q classify '" + exam + "#5' '" + other + "' -k 2 -o " + dir + "/no");
+  EXPECT_NE(r.status, 0);
+  // One error line (after any warning about skipped secondary captures).
+  const size_t at = r.err.find("voxfuse: error: ");
+  ASSERT_NE(at, std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("not in the world frame of", at), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin() + long(at), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/no"));
+}
+
+TEST(GridsCli, TransformAndGridOptionsRefuseBadValues) {
+  const std::string dir = test::scratch_dir();
+  const Grid g = centred({12, 12, 12}, {1, 1, 1}, 0);
+  write_nifti(dir + "/a.nii", sample(g, 0, "a"));
+  write_nifti(dir + "/b.nii", sample(centred({10, 10, 10}, {1.3, 1.3, 1.3}, 30), 1, "b"));
+  for (const auto& [args, piece] : std::vector<std::pair<std::string, std::string>>{
+           {"--transform b=" + dir + "/none.txt", dir + "/none.txt: cannot open"},
+           {"--transform b", "is not VOLUME=FILE"},
+           {"--transform c=" + dir + "/a.nii", "no volume \"c\""},
+           {"--grid mm=x", "mm= takes a voxel size"},
+           {"--interpolation cubic", "(trilinear or sinc)"}}) {
+    const Outcome r = run_cli(dir, "-q classify " + dir + "/a.nii " + dir + "/b.nii -k 2 " + args +
+                                       " -o " + dir + "/out");
+    EXPECT_NE(r.status, 0) << args;
+    EXPECT_NE(r.err.find(piece), std::string::npos) << args << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/out"));
+  }
+}
