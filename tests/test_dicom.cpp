@@ -146,6 +146,64 @@ TEST(DicomData, RefusalsAreOneLineErrorsAndTheCliExitsNonZero) {
   EXPECT_NO_THROW(read_volume(data_root + "/dicom/dcm_qa_xa30i/In/9001_gre_field_mapping"));
 }
 
+// dcm2niix's volume n against voxfuse's v: n's voxel (i,j,k) is v's voxel P (i,j,k) for a
+// signed permutation P with offsets; the largest world difference through P (mm) and the
+// voxels whose values differ or fall outside v.
+struct PermutationMatch {
+  double worst = 0;
+  int64_t mismatches = 0, outside = 0;
+};
+PermutationMatch match_through_permutation(const Volume& v, const Volume& n) {
+  // P = inverse(voxfuse affine) * dcm2niix affine, rounded to a signed permutation.
+  const Affine& a = v.grid.affine;
+  const double det = a[0] * (a[5] * a[10] - a[6] * a[9]) - a[1] * (a[4] * a[10] - a[6] * a[8]) +
+                     a[2] * (a[4] * a[9] - a[5] * a[8]);
+  double inv[3][3];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      const int r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
+      inv[r][c] = (a[4 * r1 + c1] * a[4 * r2 + c2] - a[4 * r1 + c2] * a[4 * r2 + c1]) / det;
+    }
+  const Affine& d = n.grid.affine;
+  int P[3][4];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) {
+      double x = 0;
+      for (int k = 0; k < 3; ++k) x += inv[r][k] * (d[4 * k + c] - (c == 3 ? a[4 * k + 3] : 0));
+      P[r][c] = int(std::lround(x));
+    }
+  // The same world positions: voxfuse's affine through P against dcm2niix's.
+  double worst = 0;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) {
+      if (c == 2 && v.grid.dims[2] == 1) continue;  // one slice: no measured step
+      double x = c == 3 ? a[4 * r + 3] : 0;
+      for (int k = 0; k < 3; ++k) x += a[4 * r + k] * P[k][c];
+      worst = std::max(worst, std::fabs(x - d[4 * r + c]));
+    }
+  int64_t mismatches = 0, outside = 0;
+  const auto& nd = n.grid.dims;
+  for (int64_t k = 0; k < nd[2]; ++k)
+    for (int64_t j = 0; j < nd[1]; ++j)
+      for (int64_t i = 0; i < nd[0]; ++i) {
+        int64_t q[3];
+        for (int r = 0; r < 3; ++r) q[r] = P[r][0] * i + P[r][1] * j + P[r][2] * k + P[r][3];
+        if (v.grid.dims[2] == 1) q[2] = 0;
+        bool in = true;
+        for (int r = 0; r < 3; ++r) in = in && q[r] >= 0 && q[r] < v.grid.dims[r];
+        if (!in) {
+          ++outside;
+          continue;
+        }
+        const float want = n.value(n.grid.index(i, j, k));
+        const float got = v.value(v.grid.index(q[0], q[1], q[2]));
+        const double tol = 1.2e-7 * (32768 * std::fabs(n.scl_slope) + std::fabs(n.scl_inter)) +
+                           1e-5 * std::max(1.0f, std::fabs(want));
+        mismatches += !(std::fabs(got - want) <= tol);
+      }
+  return {worst, mismatches, outside};
+}
+
 // dcm2niix sorts, flips (rows bottom-up) and builds its affine its own way: its voxel (i,j,k)
 // must be voxfuse's voxel P (i,j,k) for a signed permutation P with offsets, at the same
 // world position and with the same value. Tolerances: dcm2niix takes the slice step of
@@ -176,55 +234,9 @@ TEST(DicomData, EverySeriesMatchesDcm2niixThroughAVoxelPermutation) {
       }
       ASSERT_EQ(match.size(), 1u) << "dcm2niix conversions of this series";
       const Volume& n = match[0];
-      // P = inverse(voxfuse affine) * dcm2niix affine, rounded to a signed permutation.
-      const Affine& a = v.grid.affine;
-      const double det = a[0] * (a[5] * a[10] - a[6] * a[9]) - a[1] * (a[4] * a[10] - a[6] * a[8]) +
-                         a[2] * (a[4] * a[9] - a[5] * a[8]);
-      double inv[3][3];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) {
-          const int r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
-          inv[r][c] = (a[4 * r1 + c1] * a[4 * r2 + c2] - a[4 * r1 + c2] * a[4 * r2 + c1]) / det;
-        }
-      const Affine& d = n.grid.affine;
-      int P[3][4];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 4; ++c) {
-          double x = 0;
-          for (int k = 0; k < 3; ++k) x += inv[r][k] * (d[4 * k + c] - (c == 3 ? a[4 * k + 3] : 0));
-          P[r][c] = int(std::lround(x));
-        }
-      // The same world positions: voxfuse's affine through P against dcm2niix's.
-      double worst = 0;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 4; ++c) {
-          if (c == 2 && v.grid.dims[2] == 1) continue;  // one slice: no measured step
-          double x = c == 3 ? a[4 * r + 3] : 0;
-          for (int k = 0; k < 3; ++k) x += a[4 * r + k] * P[k][c];
-          worst = std::max(worst, std::fabs(x - d[4 * r + c]));
-        }
+      const auto [worst, mismatches, outside] = match_through_permutation(v, n);
       const double tolerance = 1e-3 + 2e-4 * double(v.grid.dims[2] - 1);
       EXPECT_LE(worst, tolerance) << "world positions differ from dcm2niix's";
-      int64_t mismatches = 0, outside = 0;
-      const auto& nd = n.grid.dims;
-      for (int64_t k = 0; k < nd[2]; ++k)
-        for (int64_t j = 0; j < nd[1]; ++j)
-          for (int64_t i = 0; i < nd[0]; ++i) {
-            int64_t q[3];
-            for (int r = 0; r < 3; ++r) q[r] = P[r][0] * i + P[r][1] * j + P[r][2] * k + P[r][3];
-            if (v.grid.dims[2] == 1) q[2] = 0;
-            bool in = true;
-            for (int r = 0; r < 3; ++r) in = in && q[r] >= 0 && q[r] < v.grid.dims[r];
-            if (!in) {
-              ++outside;
-              continue;
-            }
-            const float want = n.value(n.grid.index(i, j, k));
-            const float got = v.value(v.grid.index(q[0], q[1], q[2]));
-            const double tol = 1.2e-7 * (32768 * std::fabs(n.scl_slope) + std::fabs(n.scl_inter)) +
-                               1e-5 * std::max(1.0f, std::fabs(want));
-            mismatches += !(std::fabs(got - want) <= tol);
-          }
       EXPECT_EQ(outside, 0);
       EXPECT_EQ(mismatches, 0);
       ++compared;
@@ -233,6 +245,41 @@ TEST(DicomData, EverySeriesMatchesDcm2niixThroughAVoxelPermutation) {
     }
   }
   EXPECT_EQ(compared, 13u);
+}
+
+// `voxfuse convert` writes each series of an exam as NIfTI with voxfuse's geometry and
+// voxels, which lines up with dcm2niix's conversion as above.
+TEST(DicomData, ConvertWritesSeriesAsNiftiLikeDcm2niix) {
+  VOXFUSE_REQUIRE_FIXTURES(m, "dcm2niix");
+  if (m["dcm2niix"].empty()) GTEST_SKIP() << "dcm2niix not found (Debian: dcm2niix)";
+  const std::string root = "dcm_qa_xa30/In", exam = data_root + "/dicom/" + root;
+  size_t compared = 0;
+  for (const DicomSeries& s : scan_dicom({exam})) {
+    SCOPED_TRACE("series " + s.id);
+    const std::string out = dir + "/series_" + s.id + ".nii.gz";
+    const Outcome r = run_cli(dir, "-q convert '" + exam + "#" + s.id + "' -o " + out);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const Volume c = read_nifti(out), v = read_dicom_series(s);
+    EXPECT_LE(grid_difference(c.grid, v.grid), 1e-4);
+    EXPECT_EQ(c.type, v.type);
+    EXPECT_TRUE(c.bytes == v.bytes) << "voxels differ";
+    for (const auto& e : m["dcm2niix"]) {
+      if (e["root"] != root || e["series_number"] != s.number ||
+          std::fabs(e["echo_time"].get<double>() - s.echo_time) > 1e-3)
+        continue;
+      const Volume n = read_nifti(e["nii"].get<std::string>());
+      if (n.voxels() != c.voxels()) continue;
+      const auto [worst, mismatches, outside] = match_through_permutation(c, n);
+      EXPECT_LE(worst, 1e-3 + 2e-4 * double(c.grid.dims[2] - 1));
+      EXPECT_EQ(mismatches + outside, 0);
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 6u) << "every volume of the exam";
+  const Outcome bad = run_cli(dir, "-q convert '" + exam + "#5' -o " + dir + "/t1.png");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.err.find("t1.png: convert writes .nii or .nii.gz"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/t1.png"));
 }
 
 // Slices with their own Rescale Slope / Intercept, files in shuffled order: sorted by

@@ -20,5 +20,6 @@ void add_classify(CLI::App& app, Globals& g);
 void add_surfaces(CLI::App& app, Globals& g);
 void add_render(CLI::App& app, Globals& g);
 void add_serve(CLI::App& app, Globals& g);
+void add_convert(CLI::App& app, Globals& g);
 
 }  // namespace voxfuse::cli

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   voxfuse::cli::add_surfaces(app, g);
   voxfuse::cli::add_render(app, g);
   voxfuse::cli::add_serve(app, g);
+  voxfuse::cli::add_convert(app, g);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
