@@ -1,6 +1,7 @@
 // bench/resample: resampling an SRI24-sized volume (240x240x155, 1 mm; the real spgr when
 // ../shared/data/sri24 exists) onto a turned, finer grid with the device kernel
-// (kernels/resample.cl) against its scalar reference, both interpolations. Prints JSON.
+// (kernels/resample.cl; the whole call with upload and read-back, and the kernel alone)
+// against its scalar reference, both interpolations. Prints JSON.
 // Usage: bench_resample [--reps N] [--ref-reps N]
 #include <cmath>
 #include <cstdio>
@@ -64,24 +65,27 @@ int main(int argc, char** argv) {
   int idx = 0;
   for (Interpolation m : {Interpolation::Trilinear, Interpolation::Sinc}) {
     resample(*device, src, ref, m);  // warm-up: build and first launch
-    std::vector<double> dt, rt;
+    std::vector<double> dt, kt, rt;
     for (int i = 0; i < reps; ++i) {
       const double t0 = bench::now_s();
-      resample(*device, src, ref, m);  // includes upload and read-back
+      const Resampled r = resample(*device, src, ref, m);  // includes upload and read-back
       dt.push_back(bench::now_s() - t0);
+      kt.push_back(r.kernel_ms * 1e-3);
     }
     for (int i = 0; i < ref_reps; ++i) {
       const double t0 = bench::now_s();
       resample_reference(src, ref, m);
       rt.push_back(bench::now_s() - t0);
     }
-    const auto d = bench::stats(dt), r = bench::stats(rt);
+    const auto d = bench::stats(dt), k = bench::stats(kt), r = bench::stats(rt);
     std::printf(
         "  \"%s\": {\"device_ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, "
+        "\"kernel_ms\": {\"min\": %.1f, \"median\": %.1f}, "
         "\"reference_ms\": {\"min\": %.1f, \"median\": %.1f, \"n\": %d}, "
         "\"Mvoxels_per_s\": %.1f, \"speedup_vs_reference\": %.2f}%s\n",
-        names[idx], d.min * 1e3, d.median * 1e3, d.n, r.min * 1e3, r.median * 1e3, r.n,
-        double(ref.voxels()) / d.median * 1e-6, r.median / d.median, idx == 0 ? "," : "");
+        names[idx], d.min * 1e3, d.median * 1e3, d.n, k.min * 1e3, k.median * 1e3, r.min * 1e3,
+        r.median * 1e3, r.n, double(ref.voxels()) / d.median * 1e-6, r.median / d.median,
+        idx == 0 ? "," : "");
     ++idx;
   }
   std::printf("}\n");

@@ -96,11 +96,15 @@ Resampled resample(Device& device, const Volume& source, const Grid& reference,
     k.setArg(3, valid);
     // Rows of 32 work items: PoCL vectorises a work group along x.
     const size_t row = 32, gx = (size_t(p.ref_dims[0]) + row - 1) / row * row;
+    cl::Event done;
     device.launch(k, cl::NDRange(gx, p.ref_dims[1], p.ref_dims[2]), cl::NDRange(row, 1, 1),
-                  "kernel resample");
+                  "kernel resample", &done);
     auto& q = device.queue();
     q.enqueueReadBuffer(out, CL_TRUE, 0, n * 4, r.values.bytes.data());
     q.enqueueReadBuffer(valid, CL_TRUE, 0, n, r.valid.data());
+    r.kernel_ms = double(done.getProfilingInfo<CL_PROFILING_COMMAND_END>() -
+                         done.getProfilingInfo<CL_PROFILING_COMMAND_START>()) *
+                  1e-6;
   });
   return r;
 }

@@ -24,6 +24,7 @@ Interpolation parse_interpolation(const std::string& name);
 struct Resampled {
   Volume values;               ///< F32 on the reference grid (its affine and codes)
   std::vector<uint8_t> valid;  ///< one per reference voxel
+  double kernel_ms = 0;        ///< the device kernel's own time (0 for the reference)
 };
 
 /// The 3x4 matrix (row-major) taking reference voxel indices to source voxel indices:
