@@ -6,6 +6,7 @@ option(VOXFUSE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ON)
 option(VOXFUSE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOXFUSE_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; scripts/fuzz.sh)" OFF)
+option(VOXFUSE_PYTHON "Build the Python package voxfuse (python/, needs pybind11)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -124,6 +125,11 @@ set_target_properties(voxfuse_cli PROPERTIES OUTPUT_NAME voxfuse
 target_include_directories(voxfuse_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
 target_link_libraries(voxfuse_cli PRIVATE voxfuse voxfuse_warnings CLI11::CLI11)
 
+# The Python module is left out of sanitizer builds: an instrumented extension does not load
+# into an uninstrumented interpreter.
+if(VOXFUSE_PYTHON AND NOT VOXFUSE_SANITIZE AND NOT VOXFUSE_FUZZ)
+  add_subdirectory(python)
+endif()
 if(VOXFUSE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

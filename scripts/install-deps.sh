@@ -9,10 +9,14 @@ packages=(
   libopenimageio-dev openimageio-tools libcli11-dev libnifti2-dev nlohmann-json3-dev
   libgtest-dev zlib1g-dev libdeflate-dev fonts-dejavu-core libmeshoptimizer-dev libcpp-httplib-dev
   libgdcm-dev python3-nibabel python3-numpy python3-pydicom dcm2niix libgdcm-tools
+  pybind11-dev python3-pybind11 python3-dev python3-venv python3-pytest python3-matplotlib
 )
 # DICOM input goes through GDCM (libgdcm-dev). The tests read files written by nibabel (an
 # independent NIfTI reader), check DICOM geometry against pydicom (under /usr/bin/python3)
 # and dcm2niix, and decode compressed copies written by gdcmconv (libgdcm-tools).
+# The Python package (python/, pyproject.toml) builds with pybind11 for Debian's python3
+# (python3-dev); its tests run under pytest, `pip install .` into a venv (python3-venv), and
+# its example saves pictures with matplotlib.
 # Optional: Python peers and the benchmark suite's charts (bench/run_suite.sh: scikit-learn,
 # VTK under xvfb-run, matplotlib).
 if [[ "${VOXFUSE_WITH_PYTHON:-0}" == 1 ]]; then

@@ -34,3 +34,23 @@ add_test(NAME browser.viewer
                  --voxfuse $<TARGET_FILE:voxfuse_cli> --out ${CMAKE_CURRENT_BINARY_DIR}/browser)
 set_tests_properties(browser.viewer PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500
                      LABELS "cpu;browser" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+
+# The Python package (python/): each tests/python/test_*.py through pytest, against the
+# module in the build tree and compared with the command; and `pip install .` into a fresh
+# venv (label "pip"; skipped without PyPI; the first run builds the library once more).
+if(TARGET voxfuse_python)
+  file(GLOB VOXFUSE_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(src IN LISTS VOXFUSE_PY_TESTS)
+    get_filename_component(name ${src} NAME_WE)
+    add_test(NAME python.${name}
+             COMMAND ${VOXFUSE_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/run_pytest.py ${src})
+    set_tests_properties(python.${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
+      LABELS "cpu;python"
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;VOXFUSE_CLI=$<TARGET_FILE:voxfuse_cli>;VOXFUSE_DATA_DIR=${VOXFUSE_DATA_DIR};VOXFUSE_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp/python;VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+  endforeach()
+  add_test(NAME python.pip_install
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/python/pip_install.sh ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/pip)
+  set_tests_properties(python.pip_install PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 3600
+    LABELS "python;pip" ENVIRONMENT "VOXFUSE_DEVICE=${VOXFUSE_TEST_DEVICE}")
+endif()
