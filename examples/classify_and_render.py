@@ -55,7 +55,7 @@ def main():
 
     truth_path = os.path.join(args.data, "tissues.nii.gz")
     if os.path.exists(truth_path):
-        truth = np.asanyarray(nib.load(truth_path).dataobj)
+        truth = np.asanyarray(nib.load(truth_path).dataobj).reshape(c.labels.shape)
         # Classes are ordered by their first channel's mean: T1 is darkest in CSF, then GM, WM.
         for k, tissue in enumerate(("CSF", "GM", "WM"), 1):
             a, b = c.labels == k, truth == k
@@ -66,15 +66,15 @@ def main():
     nib.save(probs, os.path.join(args.out, "probabilities.nii.gz"))
 
     scene = voxfuse.Scene(probabilities=c)
-    classes = scene.render(size=(512, 512), azimuth=30, elevation=15,
+    classes = scene.render(size=(512, 512), azimuth=30, elevation=15, zoom=1.6,
                            materials=[(0.2, 0.4, 1.0, 0.05), (0.9, 0.3, 0.2, 0.02),
                                       (1.0, 1.0, 0.9, 0.15)])
-    t1 = voxfuse.render(channels=images[0], size=(512, 512), azimuth=30, elevation=15)
+    t1 = voxfuse.render(channels=images[0], size=(512, 512), azimuth=30, elevation=15, zoom=1.6)
     plt.imsave(os.path.join(args.out, "render.png"), classes.to_uint8())
     plt.imsave(os.path.join(args.out, "t1_render.png"), t1.to_uint8())
 
     z = c.labels.shape[2] // 2
-    t1_slice = np.asanyarray(images[0].dataobj)[..., z].squeeze()
+    t1_slice = np.asanyarray(images[0].dataobj).reshape(c.labels.shape)[..., z]
     fig, ax = plt.subplots(1, 4, figsize=(16, 4.4))
     ax[0].imshow(t1_slice.T, cmap="gray", origin="lower")
     ax[0].set_title(f"T1, slice {z}")
@@ -87,7 +87,7 @@ def main():
     for a in ax:
         a.axis("off")
     fig.suptitle("SRI24 atlas (Rohlfing et al. 2010, CC BY-SA 3.0) classified by voxfuse")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(os.path.join(args.out, "overview.png"), dpi=80)
     print(f"wrote {args.out}/labels.nii.gz, probabilities.nii.gz, render.png, t1_render.png, "
           "overview.png")

@@ -8,9 +8,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-dist}
 python=${PYTHON:-/usr/bin/python3}
-args=(-C build-dir=build-wheel/{wheel_tag})
+args=(--config-settings=build-dir=build-wheel/{wheel_tag})
 if command -v ccache >/dev/null; then
-  args+=(-C cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  args+=(--config-settings=cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache)
 fi
 if ! "$python" -m pip --version >/dev/null 2>&1; then
   # Debian's interpreter has no pip of its own: build from a throw-away venv.

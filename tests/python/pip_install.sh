@@ -18,8 +18,8 @@ if ! "${pip[@]}" download --no-deps -q -d "$work/probe" scikit-build-core >"$wor
   echo "SKIP: PyPI is not reachable (pip download scikit-build-core failed: $(tail -1 "$work/probe.log"))"
   exit 77
 fi
-args=(-C "build-dir=$work/build")
-if command -v ccache >/dev/null; then args+=(-C cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache); fi
+args=(--config-settings="build-dir=$work/build")
+if command -v ccache >/dev/null; then args+=(--config-settings=cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache); fi
 export CMAKE_BUILD_PARALLEL_LEVEL=${CMAKE_BUILD_PARALLEL_LEVEL:-2}
 "${pip[@]}" install "${args[@]}" "$src"
 cd "$work"
