@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-dist}
 python=${PYTHON:-/usr/bin/python3}
-args=(--config-settings=build-dir=build-wheel/{wheel_tag})
+args=(--config-settings=build-dir=build-wheel)
 if command -v ccache >/dev/null; then
   args+=(--config-settings=cmake.define.CMAKE_CXX_COMPILER_LAUNCHER=ccache)
 fi

@@ -17,12 +17,12 @@ the GIL released.
 from ._voxfuse import Device, Error  # noqa: F401  (the public names)
 from . import _voxfuse
 from ._classify import Classification, Model, classify  # noqa: F401
-from ._render import Rendering, Scene, render  # noqa: F401
+from ._render import Rendering, Scene, SceneFile, render  # noqa: F401
 from ._surfaces import Mesh, surfaces  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["Device", "Error", "devices", "classify", "Classification", "Model", "render",
-           "Scene", "Rendering", "surfaces", "Mesh"]
+           "Scene", "SceneFile", "Rendering", "surfaces", "Mesh"]
 
 
 def devices():

@@ -69,7 +69,6 @@ class Scene:
                  spacing=None, device=None):
         if (channels is None) == (probabilities is None):
             raise _voxfuse.Error("render: give channels or probabilities (one of them)")
-        self._file = None
         if channels is not None:
             items, default_names = channel_list(channels), None
             default_names = [name_of(x, i) for i, x in enumerate(items)]
@@ -85,39 +84,23 @@ class Scene:
         self.names = list(names) if names is not None else default_names
         self._core = _voxfuse.Renderer(vols, self.names, probabilities is not None, device)
 
-    @classmethod
-    def from_file(cls, path, device=None):
-        """A scene file (JSON: clusters of objects, fusion, cameras, see docs/scene.md);
-        relative paths in it are resolved against its folder."""
-        path = os.fspath(path)
-        try:
-            with open(path, encoding="utf-8") as f:
-                text = f.read()
-        except OSError as e:
-            raise _voxfuse.Error(f"{path}: cannot read: {e.strerror}") from None
-        self = cls.__new__(cls)
-        self._core = None
-        self.names = []
-        self._file = _voxfuse.SceneFile(text, path, os.path.dirname(os.path.abspath(path)),
-                                        device)
-        return self
+    @staticmethod
+    def from_file(path, device=None):
+        """A scene file (JSON: clusters of objects, fusion, cameras; docs/scenes.md), its
+        relative paths resolved against its folder: a SceneFile."""
+        return SceneFile(path, device)
 
     def render(self, *, size=(512, 512), mode=None, decision="max", weights=(), index=0,
                materials=None, tfs=None, azimuth=30.0, elevation=15.0, fov=30.0, zoom=1.0,
                distance=0.0, ortho=False, step=0.5, iso=0.5, shading=True,
                shading_model="phong", gradient="sobel", gradient_on_the_fly=False,
                gradient_norm=False, sampling="auto", grey=False, depth_cue=0.0,
-               early_termination=True, background=(0.0, 0.0, 0.0, 1.0), frame=0, frames=1,
-               downscale=1):
+               early_termination=True, background=(0.0, 0.0, 0.0, 1.0)):
         """Renders one picture; the settings are `voxfuse render`'s (same defaults).
 
         materials: (r, g, b, alpha) per probability volume; tfs: per channel a list of
-        [value, r, g, b, a] points, JSON text or a file. A scene file takes only frame,
-        frames (a turntable position) and downscale (a preview).
+        [value, r, g, b, a] points, JSON text or a file.
         """
-        if self._file is not None:
-            img = self._file.render(frame, frames, downscale)
-            return Rendering(img, self._file.stats)
         settings = dict(size=tuple(size), mode=mode, decision=decision,
                         weights=[float(w) for w in weights], index=index,
                         materials=None if materials is None else [list(m) for m in materials],
@@ -130,6 +113,33 @@ class Scene:
                         sampling=sampling, grey=grey, depth_cue=depth_cue,
                         early_termination=early_termination, background=list(background))
         img = self._core.render(settings)
+        return Rendering(img, self._core.stats)
+
+
+class SceneFile:
+    """A scene file read, checked and uploaded once (voxfuse.Scene.from_file)."""
+
+    def __init__(self, path, device=None):
+        path = os.fspath(path)
+        try:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+        except OSError as e:
+            raise _voxfuse.Error(f"{path}: cannot read: {e.strerror}") from None
+        self.path = path
+        self._core = _voxfuse.SceneFile(text, path, os.path.dirname(os.path.abspath(path)),
+                                        device)
+
+    @property
+    def output(self):
+        """The scene's output file (resolved against its folder), or ""."""
+        return self._core.output
+
+    def render(self, frame=0, frames=1, downscale=1):
+        """The scene's picture; frame of frames: a turntable position (the azimuth advanced
+        by 360 * frame / frames degrees); downscale 2 or 4: a preview at that fraction of the
+        size with a doubled step."""
+        img = self._core.render(frame, frames, downscale)
         return Rendering(img, self._core.stats)
 
 

@@ -65,7 +65,11 @@ def test_scene_file(phantom, scratch):
     scene = voxfuse.Scene.from_file(path)
     r = scene.render()
     assert r.rgba.shape == (30, 40, 4) and r.rgba[..., 3].max() > 0
+    assert isinstance(scene, voxfuse.SceneFile)
     assert scene.render(downscale=2).rgba.shape == (15, 20, 4)
+    assert not np.array_equal(scene.render(frame=1, frames=4).rgba, r.rgba)
+    with pytest.raises(voxfuse.Error, match=r"^frame: 4 is not in \[0, 3\]"):
+        scene.render(frame=4, frames=4)
 
 
 def test_render_errors(phantom, scratch):
