@@ -1,6 +1,7 @@
 """Fixtures of the Python package's tests: the command (VOXFUSE_CLI) to compare with, the
 shared data folder, scratch folders in the build tree, and one small phantom study."""
 import os
+import shutil
 import subprocess
 import tempfile
 
@@ -27,8 +28,11 @@ def cli():
 
 @pytest.fixture
 def scratch():
+    """A fresh folder under VOXFUSE_TEST_TMP, removed after the test."""
     os.makedirs(TMP, exist_ok=True)
-    return tempfile.mkdtemp(prefix="py_", dir=TMP)
+    folder = tempfile.mkdtemp(prefix="py_", dir=TMP)
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
@@ -37,10 +41,12 @@ def phantom():
     if not os.access(CLI, os.X_OK):
         pytest.skip(f"the command {CLI} is not built")
     os.makedirs(TMP, exist_ok=True)
-    out = os.path.join(tempfile.mkdtemp(prefix="py_phantom_", dir=TMP), "ph")
+    folder = tempfile.mkdtemp(prefix="py_phantom_", dir=TMP)
+    out = os.path.join(folder, "ph")
     status, _, err = run_cli("phantom", "--dims", 40, 36, 48, "--noise", 20, "-o", out)
     assert status == 0, err
-    return out
+    yield out
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def phantom_channels(folder):

@@ -144,3 +144,21 @@ def test_option_errors_are_voxfuse_errors(phantom):
         voxfuse.classify(files, init_channel=5)
     with pytest.raises(TypeError):
         voxfuse.classify(files, no_such_option=1)
+
+
+def test_threads_share_one_device(phantom):
+    files = phantom_channels(phantom)
+    alone = voxfuse.classify(files, classes=3, init="kmeans")
+    out = [None, None]
+
+    def work(i):
+        out[i] = voxfuse.classify(files, classes=3, init="kmeans")
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for c in out:
+        np.testing.assert_array_equal(c.labels, alone.labels)
+        np.testing.assert_array_equal(c.probabilities, alone.probabilities)
