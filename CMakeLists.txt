@@ -8,6 +8,7 @@ option(VOXFUSE_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(VOXFUSE_SHARED "Build libvoxfuse as a shared library (OFF: static, position-independent)" ON)
 option(VOXFUSE_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOXFUSE_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang; scripts/fuzz.sh)" OFF)
+option(VOXFUSE_PYTHON "Build the Python package voxfuse (python/, needs pybind11)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -146,6 +147,11 @@ include(cmake/install.cmake)
 
 if(VOXFUSE_BUILD_TESTS OR VOXFUSE_BUILD_BENCH)
   add_subdirectory(bench/roofline)  # the roofline probes, for bench_roofline and its test
+endif()
+# The Python module is left out of sanitizer builds: an instrumented extension does not load
+# into an uninstrumented interpreter.
+if(VOXFUSE_PYTHON AND NOT VOXFUSE_SANITIZE AND NOT VOXFUSE_FUZZ)
+  add_subdirectory(python)
 endif()
 if(VOXFUSE_BUILD_TESTS)
   enable_testing()
