@@ -11,13 +11,20 @@
    plane has a guard of VF_EM_ROW_ALIGN floats at either end.
    Compile-time: VF_N channels, VF_K classes, VF_DIAG, VF_WEIGHTING, VF_ROWS_C / VF_ROWS_S
    (bit r set: stencil row r has a centre / side neighbour, see EmParams), VF_W vector width
-   (8 or 16), VF_GROUP work-group size. */
+   (8 or 16), VF_GROUP work-group size, VF_OUTLIER (0: none; L + 1: the last class is the
+   outlier class of common/em_outlier.h on channel L). */
 #define VF_CAT_(a, b) a##b
 #define VF_CAT(a, b) VF_CAT_(a, b)
 #define vf_real VF_CAT(float, VF_W)
 #define vf_load(p) VF_CAT(vload, VF_W)(0, p)
 #define vf_store(v, p) VF_CAT(vstore, VF_W)(v, 0, p)
+#include "common/em_outlier.h"
 #include "common/em_shared.h"
+
+#ifndef VF_OUTLIER
+#define VF_OUTLIER 0
+#endif
+#define VF_TISSUES (VF_K - (VF_OUTLIER ? 1 : 0))
 
 #if VF_DIAG
 #define VF_SECOND VF_N
@@ -117,7 +124,11 @@ __kernel __attribute__((reqd_work_group_size(VF_GROUP, 1, 1))) void em_estep(
     if (any(m != 0.0f)) {
       vf_real xi[VF_N], lr[VF_K];
       VF_UNROLL for (int c = 0; c < VF_N; ++c) xi[c] = vf_load(x + c * plane + b);
-      vf_em_log_joint(xi, cls, VF_N, VF_K, VF_DIAG, VF_WEIGHTING != VF_WEIGHT_PRIOR, lr);
+      vf_em_log_joint(xi, cls, VF_N, VF_TISSUES, VF_DIAG, VF_WEIGHTING != VF_WEIGHT_PRIOR, lr);
+#if VF_OUTLIER
+      lr[VF_K - 1] = vf_em_outlier_log(xi, cls + VF_K - 1, VF_OUTLIER - 1,
+                                       VF_WEIGHTING != VF_WEIGHT_PRIOR);
+#endif
 #if VF_WEIGHTING != VF_WEIGHT_NONE
       /* W_ik from the window: the x + 1 neighbours by a permute of the side sums. */
       vf_real w[VF_K];

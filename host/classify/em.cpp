@@ -99,8 +99,10 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
            em::BiasField* bias = nullptr) {
   Fit f;
   *model = start;
-  if (!*em_device || (*em_device)->classes() != model->K)
-    *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
+  if (!*em_device || (*em_device)->classes() != model->K ||
+      (*em_device)->outlier() != model->outlier)
+    *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood,
+                                                model->outlier);
   std::vector<int> reseeded;
   bool first = true;
   for (int it = 1; it <= o.max_iterations; ++it) {
@@ -117,13 +119,16 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
       break;
     }
     if (it == o.max_iterations) break;
-    *model = em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
-                       &reseeded, &f.warnings);
+    *model = model->outlier >= 0
+                 ? em::outlier_mstep((*em_device)->statistics(), *model, o.covariance,
+                                     o.covariance_floor, o.outliers, &reseeded, &f.warnings)
+                 : em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
+                             &reseeded, &f.warnings);
     first = false;
     const bool remade = model->K != (*em_device)->classes();
     if (remade) {
-      *em_device =
-          std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood);
+      *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance,
+                                                  o.neighbourhood, model->outlier);
       first = true;
     }
     if (bias) {
@@ -198,6 +203,42 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   }
 }
 
+// A tissue class that is itself atypical (em::atypical_class: a tumour a tissue class
+// took whole) joins the outlier class: its posteriors are added to the outlier's, the class
+// is removed and the labels are taken again. Returns whether one was.
+bool merge_atypical(em::Model* m, std::vector<float>* post, std::vector<uint8_t>* labels,
+                    const OutlierOptions& oo, Classification* out) {
+  if (m->outlier < 0) return false;
+  em::Model t = *m;
+  t.K -= 1;
+  t.mean.pop_back();
+  t.cov.pop_back();
+  t.weight.pop_back();
+  const int a = em::atypical_class(t, m->outlier, em::outlier_distance(m->n, oo.tail));
+  if (a < 0) return false;
+  const int K = m->K, N = K - 1;
+  std::vector<float> p(labels->size() * N);
+  for (size_t v = 0; v < labels->size(); ++v) {
+    const float* src = &(*post)[v * K];
+    float* dst = &p[v * N];
+    for (int k = 0, j = 0; k < K; ++k)
+      if (k != a) dst[j++] = src[k];
+    dst[N - 1] += src[a];
+    (*labels)[v] = uint8_t(1 + std::max_element(dst, dst + N) - dst);
+  }
+  *post = std::move(p);
+  m->weight.back() += m->weight[a];
+  m->mean.erase(m->mean.begin() + a);
+  m->cov.erase(m->cov.begin() + a);
+  m->weight.erase(m->weight.begin() + a);
+  m->K = N;
+  out->outlier.merged_class = true;
+  out->warnings.push_back("outliers: a tissue class atypical on the lesion channel (its mean " +
+                          std::string("beyond the outlier distance of the heaviest class) ") +
+                          "joined the lesion class");
+  return true;
+}
+
 }  // namespace
 
 Classification classify(Device& device, const Study& study, const ClassifyOptions& options) {
@@ -211,6 +252,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   require("classify: init subsample", double(o.init_subsample), kInitSubsample);
   require("classify: init restarts", o.init_restarts, kInitRestarts);
   require("classify: bias order", o.bias_order, kBiasOrder);
+  require("classify: outlier tail", o.outliers.tail, kOutlierTail);
+  require("classify: outlier margin", o.outliers.margin, kOutlierMargin);
   for (const auto& m : o.init_means)
     for (double v : m) require("classify: init means", v, Range{-3.4e38, 3.4e38});
   Classification out;
@@ -267,7 +310,30 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     }
     out.options.covariance = o.covariance;
   }
-  const std::vector<em::Start> starts = em::starts(d, K, o, &out.warnings);
+  // The outlier class: on the given lesion channel, else the one named so; with a given K it
+  // is one of the K classes (K - 1 tissues), with --classes auto one more than ICL's K.
+  int lesion = -1;
+  if (o.outliers.mode != OutlierMode::Off) {
+    lesion = o.outliers.channel >= 0 ? o.outliers.channel : em::lesion_channel(study.names);
+    if (lesion >= d.n)
+      throw Error("classify: --lesion-channel " + std::to_string(lesion + 1) + " of " +
+                  std::to_string(d.n) + " channels");
+    if (lesion < 0 && o.outliers.mode == OutlierMode::On)
+      throw Error("classify: --outliers on needs --lesion-channel (no channel is named FLAIR, "
+                  "T2F or T2)");
+    const int tissues = o.classes > 0 ? K - 1 : K;
+    if (lesion >= 0 && tissues < 2) {
+      if (o.outliers.mode == OutlierMode::On)
+        throw Error("classify: --outliers on needs at least 3 classes (2 tissues and the "
+                    "outlier class)");
+      lesion = -1;
+    }
+  }
+  const int Kt = lesion >= 0 && o.classes > 0 ? K - 1 : K;
+  if (!o.init_means.empty() && Kt != K)
+    throw Error("classify: --init-means with the outlier class needs " + std::to_string(Kt) +
+                " tissue means");
+  const std::vector<em::Start> starts = em::starts(d, Kt, o, &out.warnings);
   out.seconds["initialise"] = since(t);
 
   // EM from each start, to a looser tolerance when there are several; the highest final
@@ -281,7 +347,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   const double race = starts.size() > 1 ? std::max(o.tolerance, kRaceTolerance) : o.tolerance;
   for (size_t i = 0; i < starts.size(); ++i) {
     Fit f = run_em(device, d, starts[i].model, o, race, &em_device, &model);
-    const bool whole = model.K == K;
+    const bool whole = model.K == Kt;
     Classification::StartFit sf{starts[i].name,          starts[i].channel, starts[i].entropy,
                                 f.log_likelihood.back(), f.iterations,      false};
     out.starts.push_back(sf);
@@ -314,6 +380,44 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     won.iterations += raced;
   }
   if (o.bias != BiasMode::Off) fit_bias(device, study, d, o, &won, &model, &em_device, &out);
+  if (lesion >= 0) {
+    // EM goes on from the tissue fit with the outlier class; kept when it holds enough of
+    // the mask, else the study has no atypical tissue and is fitted without it (K classes).
+    out.outlier.tried = true;
+    out.outlier.channel = lesion;
+    Fit f = run_em(device, d, em::with_outlier(model, lesion, o.covariance, o.outliers), o,
+                   o.tolerance, &em_device, &model);
+    out.outlier.fraction = model.outlier >= 0 ? model.weight.back() : 0;
+    em::Model tissues = model;
+    if (model.outlier >= 0) {
+      tissues.K -= 1;
+      tissues.weight.pop_back();
+      tissues.mean.pop_back();
+      tissues.cov.pop_back();
+    }
+    const bool atypical =
+        model.outlier >= 0 &&
+        em::atypical_class(tissues, lesion, em::outlier_distance(d.n, o.outliers.tail)) >= 0;
+    if (model.outlier < 0 || (out.outlier.fraction < o.outliers.min_fraction && !atypical)) {
+      ClassifyOptions plain = options;
+      plain.outliers.mode = OutlierMode::Off;
+      Classification c = classify(device, study, plain);
+      c.options.outliers = options.outliers;
+      c.outlier = out.outlier;
+      c.warnings.insert(c.warnings.begin(),
+                        "outliers: the outlier class held " +
+                            std::to_string(out.outlier.fraction) + " of the mask (below " +
+                            std::to_string(o.outliers.min_fraction) + "): no atypical tissue");
+      c.seconds["total"] = since(t0);
+      return c;
+    }
+    out.outlier.kept = true;
+    won.iterations += f.iterations;
+    won.log_likelihood.insert(won.log_likelihood.end(), f.log_likelihood.begin(),
+                              f.log_likelihood.end());
+    won.converged = f.converged;
+    for (auto& w : f.warnings) won.warnings.push_back(w);
+  }
   out.starts[best].chosen = true;
   out.init_channel = starts[best].channel;
   out.log_likelihood = won.log_likelihood;
@@ -327,11 +431,13 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   std::vector<float> post;
   std::vector<uint8_t> lab;
   em_device->results(&post, &lab);
+  const bool merged = merge_atypical(&model, &post, &lab, o.outliers, &out);
   const int Kf = model.K;
   std::vector<int> order(Kf);
   std::iota(order.begin(), order.end(), 0);
+  const int sorted_classes = model.outlier >= 0 ? Kf - 1 : Kf;  // the outlier class stays last
   if (o.init_means.empty())
-    std::stable_sort(order.begin(), order.end(),
+    std::stable_sort(order.begin(), order.begin() + sorted_classes,
                      [&](int a, int b) { return model.mean[a][0] < model.mean[b][0]; });
   std::vector<int> rank(Kf);
   for (int k = 0; k < Kf; ++k) rank[order[k]] = k;
@@ -353,10 +459,16 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   }
   if (o.storage != ProbabilityType::F32) {
     const float scale = o.storage == ProbabilityType::U8 ? 255.0f : 65535.0f;
-    const std::vector<uint16_t> q = em_device->quantised(scale);
+    const std::vector<uint16_t> q =
+        merged ? em::quantise(post, Kf, scale) : em_device->quantised(scale);
     out.quantised.assign(static_cast<size_t>(G) * Kf, 0);
     for (int64_t v = 0; v < d.voxels; ++v)
       for (int k = 0; k < Kf; ++k) out.quantised[rank[k] * G + d.grid_index[v]] = q[v * Kf + k];
+  }
+  if (model.outlier >= 0) {
+    for (int k = 0; k < Kf; ++k)
+      out.class_names.push_back(k == Kf - 1 ? "lesion" : "class " + std::to_string(k + 1));
+    out.outlier.voxels = std::count(labels.begin(), labels.end(), uint8_t(Kf));
   }
   out.labels.grid = study.grid;
   out.labels.type = DataType::U8;

@@ -43,8 +43,8 @@ int vector_width(Device& d) {
 }  // namespace
 
 DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
-                   const NeighbourhoodOptions& nb)
-    : device_(device), d_(d), K_(K), cov_(cov), nb_(nb) {
+                   const NeighbourhoodOptions& nb, int outlier)
+    : device_(device), d_(d), K_(K), cov_(cov), nb_(nb), outlier_(outlier) {
   if (K < 1 || K > VF_EM_MAX_CLASSES)
     throw Error("classify: " + std::to_string(K) + " classes asked for (1 to " +
                 std::to_string(VF_EM_MAX_CLASSES) + " supported)");
@@ -127,7 +127,8 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   // device flush the rare product that still underflows instead of taking a slow path.
   estep_options_ =
       "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
-      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W);
+      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W) +
+      " -DVF_OUTLIER=" + std::to_string(outlier + 1);
   weighted_options_ = w == VF_WEIGHT_NONE ? ""
                                           : " -DVF_WEIGHTING=" + std::to_string(w) +
                                                 " -DVF_ROWS_C=" + std::to_string(rows_c) +
@@ -161,7 +162,8 @@ void DeviceEm::set_group(size_t group) {
 }
 
 double DeviceEm::estep(const Model& m, bool use_neighbours) {
-  if (m.K != K_) throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
+  if (m.K != K_ || m.outlier != outlier_)
+    throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
   const std::vector<EmClass> cls = device_classes(m, cov_);
   const bool weighted = use_neighbours && nb_.weighting != Weighting::None;
   const int n = d_.n, S = stats_per_class(n, cov_), columns = K_ * S + 1;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "common/em_bias.h"
+#include "common/em_outlier.h"
 #include "common/em_shared.h"
 #include "voxfuse/classify.hpp"
 
@@ -39,6 +40,10 @@ struct Model {
   std::vector<std::vector<double>> mean;  ///< K x n
   std::vector<std::vector<double>> cov;   ///< K x (n*n)
   std::vector<double> weight;             ///< K
+  /// The last class is the outlier class on this channel (common/em_outlier.h); -1: none.
+  /// Its terms: tau, slope a and log lambda (set_outlier_terms).
+  int outlier = -1;
+  double outlier_tau = 0, outlier_slope = 1, outlier_log_lambda = 0;
 };
 
 /// Sufficient statistics per class: sum r, sum r x (n), sum r x x^T (n*n, full).
@@ -155,11 +160,37 @@ std::vector<double> reference_bias_terms(const Data& d, const Model& m, Covarian
                                          const std::vector<double>& post, const BiasField& f);
 Data reference_bias_apply(const Data& raw, const BiasField& f);
 
+// --- The outlier class (em_outlier.cpp, common/em_outlier.h) ---
+
+/// The lesion-sensitive channel by name: the first named FLAIR, else T2F, else T2; -1: none.
+int lesion_channel(const std::vector<std::string>& names);
+/// tau, slope and lambda of m's outlier class from its tissue classes.
+void set_outlier_terms(Model* m, Covariance cov, const OutlierOptions& o);
+/// kappa: the Mahalanobis distance whose chi-square tail (n degrees of freedom) is `tail`.
+double outlier_distance(int n, double tail);
+/// A tissue class that is itself atypical: the class brightest on `channel`, when its mean
+/// lies more than kappa standard deviations of the heaviest class above that class's; -1: none.
+int atypical_class(const Model& m, int channel, double kappa);
+/// The tissue model with an outlier class on `channel` appended (weight o.start_weight).
+Model with_outlier(const Model& tissues, int channel, Covariance cov, const OutlierOptions& o);
+/// M-step of a model with an outlier class: the tissue classes from their (typicality-
+/// weighted) statistics, weights over all classes, the outlier class's weight and terms.
+Model outlier_mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
+                    const OutlierOptions& o, std::vector<int>* reseeded,
+                    std::vector<std::string>* warnings);
+/// Largest-remainder quantisation of posteriors (voxels x K) to `scale` on the host, as
+/// em_labels does on the device.
+std::vector<uint16_t> quantise(const std::vector<float>& post, int K, float scale);
+/// Reference of vf_em_outlier_log in double.
+double reference_outlier_log(const float* x, const Model& m, bool with_beta);
+
 /// The E-step and statistics on the device: data uploaded once, posteriors stay there.
 /// Posteriors live in K planes of a padded box (see kernels/em_estep.cl).
 class DeviceEm {
  public:
-  DeviceEm(Device& device, const Data& d, int K, Covariance cov, const NeighbourhoodOptions& nb);
+  /// outlier: the lesion channel when the last class is the outlier class, else -1.
+  DeviceEm(Device& device, const Data& d, int K, Covariance cov, const NeighbourhoodOptions& nb,
+           int outlier = -1);
   /// One E-step with model m (use_neighbours false for the first one) followed by the
   /// reduction of its M-step statistics. Returns the (penalised) log-likelihood.
   double estep(const Model& m, bool use_neighbours);
@@ -170,6 +201,7 @@ class DeviceEm {
   /// Largest-remainder quantisation to `scale` (255 or 65535) per voxel, on the device.
   std::vector<uint16_t> quantised(float scale);
   int classes() const { return K_; }
+  int outlier() const { return outlier_; }
   /// The bias field (kernels/em_bias.cl): em_bias_terms' block sums (blocks x 2n) at model m
   /// and the latest posteriors; the channels recomputed from the uncorrected ones.
   std::vector<double> bias_terms(const Model& m, const BiasField& f);
@@ -184,6 +216,7 @@ class DeviceEm {
   int K_;
   Covariance cov_;
   NeighbourhoodOptions nb_;
+  int outlier_ = -1;
   size_t guard_ = 0, plane_ = 0, rows_ = 0;  ///< box layout (see EmParams)
   size_t group_ = 32, groups_ = 0;           ///< work groups of em_estep (one row per item)
   Stats stats_last_{0, 0};

@@ -185,6 +185,12 @@ std::vector<EmClass> device_classes(const Model& m, Covariance cov) {
     e.log_beta = static_cast<float>(std::log(std::max(m.weight[k], 1e-300)));
     out[k] = e;
   }
+  if (m.outlier >= 0) {  // the outlier class's terms (common/em_outlier.h)
+    EmClass& o = out.back();
+    o.mean[m.outlier] = static_cast<float>(m.outlier_tau);
+    o.chol_inv[VF_OUTLIER_DIAG(m.outlier)] = static_cast<float>(m.outlier_slope);
+    o.log_norm = static_cast<float>(m.outlier_log_lambda);
+  }
   return out;
 }
 

@@ -38,6 +38,18 @@ const char* bias_name(BiasMode b) {
   return "off";
 }
 
+const char* outlier_name(OutlierMode m) {
+  switch (m) {
+    case OutlierMode::On:
+      return "on";
+    case OutlierMode::Auto:
+      return "auto";
+    case OutlierMode::Off:
+      break;
+  }
+  return "off";
+}
+
 const char* covariance_name(Covariance c) {
   switch (c) {
     case Covariance::Full:
@@ -184,9 +196,20 @@ std::string classification_report(const Classification& c) {
                   {"init", init_name(o.init)},
                   {"init_restarts", o.init_restarts},
                   {"bias", bias_name(o.bias)},
-                  {"bias_order", o.bias_order}};
+                  {"bias_order", o.bias_order},
+                  {"outliers", outlier_name(o.outliers.mode)},
+                  {"outlier_tail", o.outliers.tail},
+                  {"outlier_margin", o.outliers.margin}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
+  if (!c.class_names.empty()) j["class_names"] = c.class_names;
+  if (c.outlier.tried)
+    j["outlier"] = {{"kept", c.outlier.kept},
+                    {"channel", c.outlier.channel + 1},
+                    {"fraction", c.outlier.fraction},
+                    {"merged_atypical_class", c.outlier.merged_class},
+                    {"voxels", c.outlier.voxels},
+                    {"class", c.outlier.kept ? nlohmann::json(c.classes) : nlohmann::json()}};
   j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
   for (const auto& s : c.starts) {
     nlohmann::json e = {{"start", s.name},
@@ -265,7 +288,7 @@ std::vector<std::string> write_classification(Device& device, const Classificati
   files.push_back(dir + "/labels.nii.gz");
   write_nifti(files.back(), c.labels);
   files.push_back(dir + "/classes.png");
-  write_image(files.back(), classes_picture(device, c, names));
+  write_image(files.back(), classes_picture(device, c, names.empty() ? c.class_names : names));
   files.push_back(dir + "/report.json");
   write_atomically(files.back(), [&](const std::string& tmp) {
     std::ofstream f(tmp);

@@ -23,7 +23,10 @@ double reference_estep(const Data& d, const Model& m, Covariance cov,
     log_weight[k] = weighted && nb.weighting == Weighting::Prior ? 0.0 : std::log(m.weight[k]);
   for (int64_t v = 0; v < d.voxels; ++v) {
     const float* x = &d.x[v * n];
-    for (int k = 0; k < K; ++k) lr[k] = log_gaussian(x, m.mean[k], f[k], n) + log_weight[k];
+    for (int k = 0; k < K; ++k)
+      lr[k] = (m.outlier >= 0 && k == K - 1 ? reference_outlier_log(x, m, false)
+                                             : log_gaussian(x, m.mean[k], f[k], n)) +
+              log_weight[k];
     if (weighted) {
       // W_ik: weighted mean of the neighbours' previous posteriors over in-mask neighbours.
       std::fill(w.begin(), w.end(), 0.0);

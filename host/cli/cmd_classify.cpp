@@ -45,8 +45,9 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off";
-    int init_channel = 0;
+                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
+                      outliers = "off";
+    int init_channel = 0, lesion_channel = 0;
     ClassifyOptions o;
   };
   auto p = std::make_shared<Opts>();
@@ -120,6 +121,24 @@ void add_classify(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_flag("--write-corrected", o.corrected_channels,
                 "Write the bias-corrected channels (corrected_<c>.nii.gz) when a field is kept");
+  cmd->add_option("--outliers", p->outliers,
+                  "Outlier (lesion) class: off, on, or auto (on when a channel is named FLAIR, "
+                  "T2F or T2); kept when it holds enough of the mask")
+      ->capture_default_str();
+  cmd->add_option("--lesion-channel", p->lesion_channel,
+                  "The channel (1-based) lesions are bright on; 0: by the channels' names")
+      ->check(in(limits::kInitChannel))
+      ->capture_default_str();
+  cmd->add_option("--outlier-tail", o.outliers.tail,
+                  "Chi-square tail probability of the Mahalanobis distance from the tissue "
+                  "classes beyond which the outlier class wins")
+      ->check(in(limits::kOutlierTail))
+      ->capture_default_str();
+  cmd->add_option("--outlier-margin", o.outliers.margin,
+                  "How far above the brightest tissue class (in its standard deviations) on the "
+                  "lesion channel a voxel becomes a lesion candidate")
+      ->check(in(limits::kOutlierMargin))
+      ->capture_default_str();
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
       ->capture_default_str();
   cmd->add_option("--raw", p->raw,
@@ -156,6 +175,12 @@ void add_classify(CLI::App& app, Globals& g) {
     if (p->bias != "off" && p->bias != "on" && p->bias != "auto")
       throw Error("--bias: \"" + p->bias + "\" (off, on or auto)");
     o.bias = p->bias == "on" ? BiasMode::On : p->bias == "auto" ? BiasMode::Auto : BiasMode::Off;
+    if (p->outliers != "off" && p->outliers != "on" && p->outliers != "auto")
+      throw Error("--outliers: \"" + p->outliers + "\" (off, on or auto)");
+    o.outliers.mode = p->outliers == "on"     ? OutlierMode::On
+                      : p->outliers == "auto" ? OutlierMode::Auto
+                                              : OutlierMode::Off;
+    o.outliers.channel = p->lesion_channel - 1;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

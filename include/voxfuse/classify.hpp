@@ -35,6 +35,25 @@ const char* init_name(Init i);
 enum class BiasMode { Off, On, Auto };
 const char* bias_name(BiasMode b);
 
+/// The outlier (atypical-tissue) class (kernels/common/em_outlier.h): On adds it on the
+/// lesion channel (OutlierOptions::channel, else the channel named FLAIR, T2F or T2); Auto
+/// adds it only when a channel is so named; either keeps it only when it holds at least
+/// OutlierOptions::min_fraction of the mask.
+enum class OutlierMode { Off, On, Auto };
+const char* outlier_name(OutlierMode m);
+
+struct OutlierOptions {
+  OutlierMode mode = OutlierMode::Off;
+  int channel = -1;            ///< lesion channel (0-based); -1: by the channels' names
+  /// kappa, the Mahalanobis distance where atypical starts to win, as the chi-square tail
+  /// probability of the channel count (0.015: kappa = 3.5 for 4 channels, 2.9 for 2)
+  double tail = 0.015;
+  double sharpness = 4.0;      ///< slope of the brighter-than-tissue sigmoid, per tissue sd
+  double margin = 1.5;         ///< the sigmoid's midpoint above tau, in that class's sd
+  double start_weight = 0.01;  ///< beta_O of the first outlier E-step
+  double min_fraction = 5e-4;  ///< a smaller outlier class is dropped (no atypical tissue)
+};
+
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
 ProbabilityType parse_probability_type(const std::string& s);
@@ -70,6 +89,7 @@ struct ClassifyOptions {
   int bias_order = 3;  ///< polynomial degree of the log field (1 to 4)
   bool corrected_channels =
       false;  ///< keep the bias-corrected channels (Classification::corrected)
+  OutlierOptions outliers;
   /// Progress per iteration (iteration, log-likelihood); may be empty.
   std::function<void(int, double)> on_iteration;
 };
@@ -127,6 +147,18 @@ struct Classification {
   /// With ClassifyOptions::corrected_channels and a kept field: every channel, the fitted
   /// ones multiplied by their correction field (float32, on the study's grid).
   std::vector<Volume> corrected;
+  /// The outlier class: tried (a lesion channel was found or given), kept, its channel
+  /// (0-based), its share of the mask's posteriors and its voxels (labels).
+  struct OutlierFit {
+    bool tried = false, kept = false;
+    bool merged_class = false;  ///< an atypical tissue class joined it
+    int channel = -1;
+    double fraction = 0;
+    int64_t voxels = 0;
+  };
+  OutlierFit outlier;
+  /// One name per class when a class has a role ("lesion" for the outlier class); else empty.
+  std::vector<std::string> class_names;
   std::map<std::string, double> seconds;  ///< time per stage
   std::string device;
   ClassifyOptions options;

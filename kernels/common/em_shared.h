@@ -24,11 +24,13 @@
 #ifndef vf_real
 #define vf_real float
 #endif
-/* max that also takes vectors (portable.h's vf_max is scalar). */
+/* max and min that also take vectors (portable.h's vf_max is scalar). */
 #ifdef __OPENCL_VERSION__
 #define vf_em_max fmax
+#define vf_em_min fmin
 #else
 #define vf_em_max std::fmax
+#define vf_em_min std::fmin
 #endif
 
 /* One class on the device: mean, packed lower-triangular L^-1 (row r holds r + 1 entries),
