@@ -1,7 +1,8 @@
 // bench/classify: speed and accuracy of the neighbourhood-weighted mixture.
 //   bench_classify speed     ms per EM iteration (E-step + statistics + host M-step) and
 //                            Mvoxel/s on SRI24 (n=3, K=3) and a synthetic 256^3 study (n=3, K=4),
-//                            plain, weighted, and weighted with the bias field's step (the
+//                            plain, weighted, weighted with the bias field's step and weighted
+//                            with the outlier class on the last channel (the
 //                            model's figures are the E-step's), with achieved GB/s and GFLOP/s from
 //                            a model of the kernels' traffic and arithmetic. In the same run
 //                            (unless
@@ -101,13 +102,15 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
       "%s    {\"study\": \"%s\", \"voxels\": %lld, \"channels\": %d, \"classes\": %d, \"runs\": "
       "[\n",
       first ? "" : ",\n", name, (long long)d.voxels, d.n, K);
-  // Plain, weighted, and weighted with the bias field's step after each M-step (--bias).
-  const Weighting ws[] = {Weighting::None, Weighting::Prior, Weighting::Prior};
-  for (int wi = 0; wi < 3; ++wi) {
+  // Plain, weighted, weighted with the bias field's step after each M-step (--bias), and
+  // weighted with the outlier class on the last channel (--outliers: K tissues + 1).
+  const Weighting ws[] = {Weighting::None, Weighting::Prior, Weighting::Prior, Weighting::Prior};
+  for (int wi = 0; wi < 4; ++wi) {
     NeighbourhoodOptions nb;
     nb.weighting = ws[wi];
-    em::DeviceEm em_dev(dev, d, K, o.covariance, nb);
-    em::Model m = m0;
+    const int outlier = wi == 3 ? d.n - 1 : -1;
+    em::Model m = outlier >= 0 ? em::with_outlier(m0, outlier, o.covariance, o.outliers) : m0;
+    em::DeviceEm em_dev(dev, d, m.K, o.covariance, nb, outlier);
     const std::vector<int> biased = wi == 2 ? em::bias_channels(d) : std::vector<int>{};
     em::BiasField field;
     if (!biased.empty()) field = em::bias_field(d, o.bias_order, biased);
@@ -115,7 +118,10 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
     for (int it = 0; it < 12; ++it) {
       const double t0 = bench::now_s();
       em_dev.estep(m, it > 0);
-      m = em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor, nullptr, nullptr);
+      m = outlier >= 0 ? em::outlier_mstep(em_dev.statistics(), m, o.covariance,
+                                           o.covariance_floor, o.outliers, nullptr, nullptr)
+                       : em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
+                                   nullptr, nullptr);
       if (!biased.empty()) {
         em::bias_step(&field, em_dev.bias_terms(m, field), d.n);
         em_dev.apply_bias(field);
@@ -124,15 +130,17 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
     }
     const auto s = bench::stats(t);
     double bytes = 0, flops = 0;
-    cost_model(d.n, K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
+    cost_model(d.n, m.K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
     const double vps = d.voxels / s.median;
     std::printf(
-        "      {\"weighting\": \"%s\", \"bias_channels\": %zu, \"ms_per_iteration\": {\"min\": "
+        "      {\"weighting\": \"%s\", \"bias_channels\": %zu, \"outlier_class\": %s, "
+        "\"ms_per_iteration\": {\"min\": "
         "%.2f, \"median\": %.2f, \"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, "
         "\"GFLOP_per_s\": %.2f, \"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": "
         "%.0f}%s\n",
-        weighting_name(nb.weighting), biased.size(), s.min * 1e3, s.median * 1e3, s.n, vps * 1e-6,
-        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi < 2 ? "," : "");
+        weighting_name(nb.weighting), biased.size(), outlier >= 0 ? "true" : "false", s.min * 1e3,
+        s.median * 1e3, s.n, vps * 1e-6,
+        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi < 3 ? "," : "");
   }
   std::printf("    ]}");
 }

@@ -46,7 +46,7 @@ void add_classify(CLI::App& app, Globals& g) {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
                       weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
-                      outliers = "off";
+                      outliers = "auto";
     int init_channel = 0, lesion_channel = 0;
     ClassifyOptions o;
   };

@@ -43,7 +43,7 @@ enum class OutlierMode { Off, On, Auto };
 const char* outlier_name(OutlierMode m);
 
 struct OutlierOptions {
-  OutlierMode mode = OutlierMode::Off;
+  OutlierMode mode = OutlierMode::Auto;
   int channel = -1;            ///< lesion channel (0-based); -1: by the channels' names
   /// kappa, the Mahalanobis distance where atypical starts to win, as the chi-square tail
   /// probability of the channel count (0.015: kappa = 3.5 for 4 channels, 2.9 for 2)
