@@ -118,8 +118,8 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
     for (int it = 0; it < 12; ++it) {
       const double t0 = bench::now_s();
       em_dev.estep(m, it > 0);
-      m = outlier >= 0 ? em::outlier_mstep(em_dev.statistics(), m, o.covariance,
-                                           o.covariance_floor, o.outliers, nullptr, nullptr)
+      m = outlier >= 0 ? em::outlier_mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
+                                           o.outliers, nullptr, nullptr)
                        : em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
                                    nullptr, nullptr);
       if (!biased.empty()) {
@@ -139,8 +139,8 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
         "\"GFLOP_per_s\": %.2f, \"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": "
         "%.0f}%s\n",
         weighting_name(nb.weighting), biased.size(), outlier >= 0 ? "true" : "false", s.min * 1e3,
-        s.median * 1e3, s.n, vps * 1e-6,
-        vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops, wi < 3 ? "," : "");
+        s.median * 1e3, s.n, vps * 1e-6, vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops,
+        wi < 3 ? "," : "");
   }
   std::printf("    ]}");
 }

@@ -126,8 +126,8 @@ __kernel __attribute__((reqd_work_group_size(VF_GROUP, 1, 1))) void em_estep(
       VF_UNROLL for (int c = 0; c < VF_N; ++c) xi[c] = vf_load(x + c * plane + b);
       vf_em_log_joint(xi, cls, VF_N, VF_TISSUES, VF_DIAG, VF_WEIGHTING != VF_WEIGHT_PRIOR, lr);
 #if VF_OUTLIER
-      lr[VF_K - 1] = vf_em_outlier_log(xi, cls + VF_K - 1, VF_OUTLIER - 1,
-                                       VF_WEIGHTING != VF_WEIGHT_PRIOR);
+      lr[VF_K - 1] =
+          vf_em_outlier_log(xi, cls + VF_K - 1, VF_OUTLIER - 1, VF_WEIGHTING != VF_WEIGHT_PRIOR);
 #endif
 #if VF_WEIGHTING != VF_WEIGHT_NONE
       /* W_ik from the window: the x + 1 neighbours by a permute of the side sums. */

@@ -225,8 +225,7 @@ TEST(OutliersRealData, MsPatientLesionClass) {
   VOXFUSE_REQUIRE_DATA("open_ms_patient26");
   const std::string b = data_root + "/open_ms_patient26/",
                     n = "_N4_noneck_reduced_winsor_regtoFLAIR_brain_N4_regtoMNI.nii.gz";
-  const Study st =
-      load_study({b + "T1" + n, b + "T2" + n, b + "FLAIR" + n, b + "T1POST" + n}, "");
+  const Study st = load_study({b + "T1" + n, b + "T2" + n, b + "FLAIR" + n, b + "T1POST" + n}, "");
   ClassifyOptions o;
   o.classes = 4;
   o.outliers.mode = OutlierMode::Auto;

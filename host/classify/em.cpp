@@ -268,7 +268,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   const em::Data d = em::prepare(study, &out.warnings);
   {
     const uint64_t M = uint64_t(d.voxels), B = uint64_t(d.box_voxels()),
-                   K = uint64_t(o.classes > 0 ? o.classes : o.auto_max);
+                   K = uint64_t(o.classes > 0 ? o.classes : o.auto_max + 1);
     const uint64_t quantised = o.storage == ProbabilityType::F32 ? 0 : 2 * K * N;
     require_memory("classify", M * (4 * K + 1) + N * (4 * K + 5) + quantised + B * 4 * (n + 1),
                    B * (4 * n + 4 + 8 * K) + M * 4, &device);
@@ -319,13 +319,20 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       throw Error("classify: --lesion-channel " + std::to_string(lesion + 1) + " of " +
                   std::to_string(d.n) + " channels");
     if (lesion < 0 && o.outliers.mode == OutlierMode::On)
-      throw Error("classify: --outliers on needs --lesion-channel (no channel is named FLAIR, "
-                  "T2F or T2)");
+      throw Error(
+          "classify: --outliers on needs --lesion-channel (no channel is named FLAIR, "
+          "T2F or T2)");
     const int tissues = o.classes > 0 ? K - 1 : K;
+    if (lesion >= 0 && o.classes == 0 && K + 1 > VF_EM_MAX_CLASSES) {
+      out.warnings.push_back("outliers: no outlier class on top of " + std::to_string(K) +
+                             " classes (at most " + std::to_string(VF_EM_MAX_CLASSES) + ")");
+      lesion = -1;
+    }
     if (lesion >= 0 && tissues < 2) {
       if (o.outliers.mode == OutlierMode::On)
-        throw Error("classify: --outliers on needs at least 3 classes (2 tissues and the "
-                    "outlier class)");
+        throw Error(
+            "classify: --outliers on needs at least 3 classes (2 tissues and the "
+            "outlier class)");
       lesion = -1;
     }
   }
@@ -405,9 +412,9 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       c.options.outliers = options.outliers;
       c.outlier = out.outlier;
       c.warnings.insert(c.warnings.begin(),
-                        "outliers: the outlier class held " +
-                            std::to_string(out.outlier.fraction) + " of the mask (below " +
-                            std::to_string(o.outliers.min_fraction) + "): no atypical tissue");
+                        "outliers: the outlier class held " + std::to_string(out.outlier.fraction) +
+                            " of the mask (below " + std::to_string(o.outliers.min_fraction) +
+                            "): no atypical tissue");
       c.seconds["total"] = since(t0);
       return c;
     }

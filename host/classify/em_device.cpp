@@ -125,10 +125,10 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
     }
   // Denormals may be flushed: the posteriors avoid them (vf_em_normalise), and this lets the
   // device flush the rare product that still underflows instead of taking a slow path.
-  estep_options_ =
-      "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) + " -DVF_K=" + std::to_string(K) +
-      " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") + " -DVF_W=" + std::to_string(W) +
-      " -DVF_OUTLIER=" + std::to_string(outlier + 1);
+  estep_options_ = "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) +
+                   " -DVF_K=" + std::to_string(K) +
+                   " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") +
+                   " -DVF_W=" + std::to_string(W) + " -DVF_OUTLIER=" + std::to_string(outlier + 1);
   weighted_options_ = w == VF_WEIGHT_NONE ? ""
                                           : " -DVF_WEIGHTING=" + std::to_string(w) +
                                                 " -DVF_ROWS_C=" + std::to_string(rows_c) +

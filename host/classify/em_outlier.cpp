@@ -61,8 +61,8 @@ double outlier_distance(int n, double tail) {
 
 int lesion_channel(const std::vector<std::string>& names) {
   // A word, not a substring: "T1_regtoFLAIR" is a T1 registered to a FLAIR.
-  for (const auto& keys : {std::vector<std::string>{"flair", "t2f", "t2flair"},
-                           std::vector<std::string>{"t2", "t2w"}})
+  for (const auto& keys :
+       {std::vector<std::string>{"flair", "t2f", "t2flair"}, std::vector<std::string>{"t2", "t2w"}})
     for (size_t c = 0; c < names.size(); ++c)
       for (const auto& w : words(names[c]))
         if (std::find(keys.begin(), keys.end(), w) != keys.end()) return static_cast<int>(c);

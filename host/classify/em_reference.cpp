@@ -25,7 +25,7 @@ double reference_estep(const Data& d, const Model& m, Covariance cov,
     const float* x = &d.x[v * n];
     for (int k = 0; k < K; ++k)
       lr[k] = (m.outlier >= 0 && k == K - 1 ? reference_outlier_log(x, m, false)
-                                             : log_gaussian(x, m.mean[k], f[k], n)) +
+                                            : log_gaussian(x, m.mean[k], f[k], n)) +
               log_weight[k];
     if (weighted) {
       // W_ik: weighted mean of the neighbours' previous posteriors over in-mask neighbours.

@@ -44,7 +44,7 @@ const char* outlier_name(OutlierMode m);
 
 struct OutlierOptions {
   OutlierMode mode = OutlierMode::Auto;
-  int channel = -1;            ///< lesion channel (0-based); -1: by the channels' names
+  int channel = -1;  ///< lesion channel (0-based); -1: by the channels' names
   /// kappa, the Mahalanobis distance where atypical starts to win, as the chi-square tail
   /// probability of the channel count (0.015: kappa = 3.5 for 4 channels, 2.9 for 2)
   double tail = 0.015;
