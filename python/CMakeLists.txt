@@ -23,7 +23,7 @@ set_target_properties(voxfuse_python PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${VOXFUSE_PYTHON_DIR}/voxfuse)
 # core/limits.hpp: the same option ranges (and messages) as the command's.
 target_include_directories(voxfuse_python PRIVATE ${PROJECT_SOURCE_DIR}/host)
-target_link_libraries(voxfuse_python PRIVATE voxfuse voxfuse_warnings)
+target_link_libraries(voxfuse_python PRIVATE voxfuse voxfuse_warnings voxfuse_cl_exceptions)
 
 # The package's Python files beside the module, copied whenever they change.
 file(GLOB VOXFUSE_PY_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/voxfuse/*.py)
