@@ -1,8 +1,8 @@
 // bench/roofline: this device's limits for the roofline chart, measured by
 // bench/roofline/roofline.cl: memory bandwidth from a STREAM triad (a = b + s c, 12 bytes per
 // float, arrays well past the last-level cache) and arithmetic peak from an FMA loop (8
-// independent float16 chains per work item, 256 flops per item-iteration). Each figure is the best of --reps runs (the
-// machine's limit, least disturbed by other load); the median is printed too.
+// independent float16 chains per work item, 256 flops per item-iteration). Each figure is the best
+// of --reps runs (the machine's limit, least disturbed by other load); the median is printed too.
 // Usage: bench_roofline [--reps N] [--mfloats M] [--quick]   Prints one JSON object.
 #include <cstdio>
 #include <string>

@@ -13,13 +13,13 @@
 #include "decision_eval_source.hpp"
 #include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
+#include "roofline.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/decision.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/program_cache.hpp"
 #include "voxfuse/render.hpp"
-#include "roofline.hpp"
 #include "voxfuse/slices.hpp"
 #include "voxfuse/study.hpp"
 #include "voxfuse/surfaces.hpp"
@@ -262,8 +262,7 @@ TEST(KernelBuild, DecisionRenderProgramsHaveNoWarnings) {
   for (bool mpp : {false, true}) {
     const DecisionExpr e = parse_decision_expression(expression(kDecisionAll, mpp), 3, mpp);
     d->programs().get_source("decision_eval.cl",
-                             emit_decision_opencl(e) + test::decision_eval_source(),
-                             "-D VF_N=3");
+                             emit_decision_opencl(e) + test::decision_eval_source(), "-D VF_N=3");
   }
   expect_clean_builds(*d, from);
 }

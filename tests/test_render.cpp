@@ -6,9 +6,9 @@
 #include <filesystem>
 
 #include "common/raycast_shared.h"
+#include "core/test_hooks.hpp"
 #include "render/raycast/raycast_setup.hpp"
 #include "render_test_util.hpp"
-#include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/render.hpp"

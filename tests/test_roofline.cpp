@@ -4,10 +4,10 @@
 #include <cmath>
 #include <random>
 
+#include "roofline.hpp"
 #include "roofline_shared.h"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
-#include "roofline.hpp"
 
 using namespace voxfuse;
 

@@ -281,7 +281,8 @@ TEST(ServeSlices, SlicesAreTheVolumesVoxels) {
   const int64_t nx = 40, ny = 36, nz = 44, z = 21;
   const std::array<std::array<int64_t, 2>, 3> size = {{{ny, nz}, {nx, nz}, {nx, ny}}};
   for (int axis = 0; axis < 3; ++axis) {
-    auto s = c.Get(with_token("/api/slice", "axis=" + std::to_string(axis) + "&index=10&channel=0"));
+    auto s =
+        c.Get(with_token("/api/slice", "axis=" + std::to_string(axis) + "&index=10&channel=0"));
     ASSERT_EQ(s->status, 200) << s->body;
     const Image img = decode(s->body, r.dir + "/slice.png");
     EXPECT_EQ(img.width, size[axis][0]) << axis;
@@ -301,8 +302,10 @@ TEST(ServeSlices, SlicesAreTheVolumesVoxels) {
       const float want = std::clamp((v[i] - lo) / (hi - lo), 0.0f, 1.0f);
       const size_t p = size_t(row * nx + x) * 4;
       ASSERT_NEAR(a.rgba[p], want, 1.0 / 255 + 1e-6) << x << "," << y;
-      const bool differs = std::abs(a.rgba[p] - b.rgba[p]) + std::abs(a.rgba[p + 1] - b.rgba[p + 1]) +
-                               std::abs(a.rgba[p + 2] - b.rgba[p + 2]) > 1.5 / 255;
+      const bool differs = std::abs(a.rgba[p] - b.rgba[p]) +
+                               std::abs(a.rgba[p + 1] - b.rgba[p + 1]) +
+                               std::abs(a.rgba[p + 2] - b.rgba[p + 2]) >
+                           1.5 / 255;
       tinted_px += differs;
       tissue_px += lab[i] > 0;
     }
@@ -332,9 +335,10 @@ TEST(ServeSlices, PickFindsTheFirstOpaquePointAndProjectsBack) {
   const auto vox = hit["voxel"].get<std::array<int64_t, 3>>();
   // The voxel's probe with the same view: its centre projects within a voxel of the click
   // (a voxel is 1.5-1.8 mm; about 2 px at this zoom).
-  auto q = c.Post(with_token("/api/probe", "i=" + std::to_string(vox[0]) + "&j=" +
-                                               std::to_string(vox[1]) + "&k=" + std::to_string(vox[2])),
-                  view.dump(), "application/json");
+  auto q = c.Post(
+      with_token("/api/probe", "i=" + std::to_string(vox[0]) + "&j=" + std::to_string(vox[1]) +
+                                   "&k=" + std::to_string(vox[2])),
+      view.dump(), "application/json");
   ASSERT_EQ(q->status, 200) << q->body;
   const json pr = json::parse(q->body);
   ASSERT_TRUE(pr["pixel"].is_array()) << pr.dump();
@@ -362,7 +366,8 @@ TEST(ServeSlices, BadSliceRequestsAreAnswered400) {
     EXPECT_EQ(s->status, 400) << query;
     EXPECT_NE(s->body.find(message), std::string::npos) << query << ": " << s->body;
   }
-  auto far = c.Post(with_token("/api/pick", "x=200&y=10"), R"({"size": [96, 80]})", "application/json");
+  auto far =
+      c.Post(with_token("/api/pick", "x=200&y=10"), R"({"size": [96, 80]})", "application/json");
   EXPECT_EQ(far->status, 400);
   EXPECT_NE(far->body.find("outside the 96x80 frame"), std::string::npos) << far->body;
   auto out = c.Post(with_token("/api/probe", "i=40&j=0&k=0"), "{}", "application/json");
@@ -390,12 +395,14 @@ TEST(ServeTransferFunctions, HistogramAndInlineTransferFunction) {
   EXPECT_FLOAT_EQ(j["points"][1][4].get<float>(), 0.2f);
   EXPECT_EQ(c.Get(with_token("/api/histogram", "object=3"))->status, 400);
 
-  json view = {{"fusion", {{"method", "MF-MPP"}, {"decision", "proportional"}}}, {"size", {64, 64}}};
+  json view = {{"fusion", {{"method", "MF-MPP"}, {"decision", "proportional"}}},
+               {"size", {64, 64}}};
   auto plain = c.Post(with_token("/api/frame"), view.dump(), "application/json");
   const float lo = j["min"].get<float>(), hi = j["max"].get<float>();
-  view["objects"] = json::array(
-      {nullptr, {{"tf", {{"RGBPoints", {lo, 1, 0, 0, hi, 1, 1, 0}},
-                         {"Points", {lo, 0.0, 0.5, 0, hi, 0.9, 0.5, 0}}}}}});
+  view["objects"] = json::array({nullptr,
+                                 {{"tf",
+                                   {{"RGBPoints", {lo, 1, 0, 0, hi, 1, 1, 0}},
+                                    {"Points", {lo, 0.0, 0.5, 0, hi, 0.9, 0.5, 0}}}}}});
   auto tinted = c.Post(with_token("/api/frame"), view.dump(), "application/json");
   ASSERT_EQ(plain->status, 200) << plain->body;
   ASSERT_EQ(tinted->status, 200) << tinted->body;

@@ -10,8 +10,8 @@
 #include <fstream>
 #include <random>
 
-#include "surface_test_util.hpp"
 #include "core/test_hooks.hpp"
+#include "surface_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"

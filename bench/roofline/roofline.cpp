@@ -34,8 +34,8 @@ std::string expanded(const char* text, const char* name) {
       out += line + "\n";
       continue;
     }
-    const std::string file = line.substr(include.size(), line.find('"', include.size()) -
-                                                             include.size());
+    const std::string file =
+        line.substr(include.size(), line.find('"', include.size()) - include.size());
     out += file == "roofline_shared.h"
                ? expanded(roofline_detail::kSharedHeader, "roofline_shared.h")
                : kernel_source(file);

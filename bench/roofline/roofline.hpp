@@ -1,6 +1,6 @@
-// Roofline probes (bench/roofline/roofline.cl): a STREAM triad for the device's memory bandwidth and
-// an FMA loop for its arithmetic peak, with scalar references. The benchmark suite places
-// every kernel's achieved GB/s and GFLOP/s against these two limits.
+// Roofline probes (bench/roofline/roofline.cl): a STREAM triad for the device's memory bandwidth
+// and an FMA loop for its arithmetic peak, with scalar references. The benchmark suite places every
+// kernel's achieved GB/s and GFLOP/s against these two limits.
 #pragma once
 
 #include <cstdint>

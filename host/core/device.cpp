@@ -3,8 +3,6 @@
 
 #include <unistd.h>
 
-#include "core/test_hooks.hpp"
-
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -14,6 +12,7 @@
 #include <sstream>
 #include <system_error>
 
+#include "core/test_hooks.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/program_cache.hpp"
 

@@ -45,8 +45,8 @@ constexpr Range kInitSubsample{100, 1e9, false, false, "voxels", true};
 constexpr Range kInitRestarts{1, 100, false, false, "", true};
 constexpr Range kInitChannel{0, 8, false, false, "", true};  ///< 1-based; 0: the best
 constexpr Range kBiasOrder{1, 4, false, false, "", true};    ///< VF_BIAS_MAX_ORDER
-constexpr Range kOutlierTail{1e-9, 0.5};  ///< chi-square tail of kappa
-constexpr Range kOutlierMargin{-3, 5};    ///< in the brightest tissue class's sd
+constexpr Range kOutlierTail{1e-9, 0.5};                     ///< chi-square tail of kappa
+constexpr Range kOutlierMargin{-3, 5};                       ///< in the brightest tissue class's sd
 
 // --- surfaces ---
 constexpr Range kSurfaceIso{0, 1, true, true};  ///< of a probability

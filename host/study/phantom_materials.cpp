@@ -20,8 +20,12 @@ std::vector<Material> materials(bool surface) {
 
 }  // namespace
 
-std::vector<Material> phantom_materials() { return materials(false); }
+std::vector<Material> phantom_materials() {
+  return materials(false);
+}
 
-std::vector<Material> phantom_surface_materials() { return materials(true); }
+std::vector<Material> phantom_surface_materials() {
+  return materials(true);
+}
 
 }  // namespace voxfuse

@@ -24,7 +24,7 @@ typedef struct {
   float m[12];        /* ref voxel -> source voxel, row-major 3x4 */
   vf_int src_dims[4]; /* x, y, z, unused */
   vf_int ref_dims[4];
-  vf_int method;      /* VF_RESAMPLE_* */
+  vf_int method; /* VF_RESAMPLE_* */
   vf_int pad[3];
 } ResampleParams;
 

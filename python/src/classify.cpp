@@ -1,9 +1,10 @@
 // voxfuse._voxfuse.classify: the options from a Python dict (checked against the same ranges
 // as the command's), the study from volumes, and the classification as a Python object whose
 // arrays are views of the library's buffers.
+#include "voxfuse/classify.hpp"
+
 #include "bindings.hpp"
 #include "core/limits.hpp"
-#include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/study.hpp"
 
@@ -21,7 +22,9 @@ double number(const py::dict& d, const char* key, const limits::Range& r) {
   return v;
 }
 
-std::string text(const py::dict& d, const char* key) { return d[key].cast<std::string>(); }
+std::string text(const py::dict& d, const char* key) {
+  return d[key].cast<std::string>();
+}
 
 // The keyword options voxfuse.classify passes on (every key present, Python's defaults).
 ClassifyOptions options_of(const py::dict& d, int channels) {
@@ -46,15 +49,15 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
   if (cov != "full" && cov != "diag" && cov != "tied" && cov != "auto")
     throw Error("covariance: \"" + cov + "\" (full, diag, tied or auto)");
   o.covariance_auto = cov == "auto";
-  o.covariance = cov == "full" ? Covariance::Full : cov == "tied" ? Covariance::Tied
-                                                                  : Covariance::Diagonal;
+  o.covariance = cov == "full"   ? Covariance::Full
+                 : cov == "tied" ? Covariance::Tied
+                                 : Covariance::Diagonal;
   o.neighbourhood.weighting = parse_weighting(text(d, "weighting"));
   o.neighbourhood.strength = number(d, "strength", limits::kStrength);
   o.neighbourhood.connectivity = d["connectivity"].cast<int>();
   if (o.neighbourhood.connectivity != 6 && o.neighbourhood.connectivity != 18 &&
       o.neighbourhood.connectivity != 26)
-    throw Error("connectivity: " + std::to_string(o.neighbourhood.connectivity) +
-                " (6, 18 or 26)");
+    throw Error("connectivity: " + std::to_string(o.neighbourhood.connectivity) + " (6, 18 or 26)");
   o.neighbourhood.include_self = d["include_self"].cast<bool>();
   o.neighbourhood.distance_weighted = d["distance_weighted"].cast<bool>();
   o.max_iterations = static_cast<int>(number(d, "max_iterations", limits::kMaxIterations));
@@ -92,19 +95,20 @@ std::shared_ptr<PyClassification> run(const std::vector<std::shared_ptr<PyVolume
   ClassifyOptions o = options_of(opts, static_cast<int>(channels.size()));
   auto out = std::make_shared<PyClassification>();
   out->device = device_of(device);
-  Released(out->device).run(
-      [&](const Tick& tick) {
-        // The volumes are the ones voxfuse.classify made for this call: taken, not copied.
-        std::vector<Volume> vols;
-        for (const auto& c : channels) vols.push_back(std::move(c->volume));
-        std::optional<Volume> m;
-        if (mask) m = std::move(mask->volume);
-        const Study study = make_study(std::move(vols), names, std::move(m));
-        o.on_iteration = [&](int it, double ll) { tick(it, ll); };
-        out->c = classify(*out->device->device, study, o);
-        out->c.options.on_iteration = nullptr;  // it refers to this frame
-      },
-      progress);
+  Released(out->device)
+      .run(
+          [&](const Tick& tick) {
+            // The volumes are the ones voxfuse.classify made for this call: taken, not copied.
+            std::vector<Volume> vols;
+            for (const auto& c : channels) vols.push_back(std::move(c->volume));
+            std::optional<Volume> m;
+            if (mask) m = std::move(mask->volume);
+            const Study study = make_study(std::move(vols), names, std::move(m));
+            o.on_iteration = [&](int it, double ll) { tick(it, ll); };
+            out->c = classify(*out->device->device, study, o);
+            out->c.options.on_iteration = nullptr;  // it refers to this frame
+          },
+          progress);
   return out;
 }
 
@@ -149,8 +153,7 @@ void bind_classify(py::module_& m) {
                                if (c.quantised.empty()) return py::none();
                                const auto& d = c.grid.dims;
                                const py::ssize_t s = sizeof(uint16_t);
-                               return view(py::dtype::of<uint16_t>(),
-                                           {d[0], d[1], d[2], c.classes},
+                               return view(py::dtype::of<uint16_t>(), {d[0], d[1], d[2], c.classes},
                                            {s, s * d[0], s * d[0] * d[1], s * c.grid.voxels()},
                                            c.quantised.data(), self);
                              })
@@ -178,13 +181,14 @@ void bind_classify(py::module_& m) {
       .def_property_readonly("warnings", [](const PyClassification& p) { return p.c.warnings; })
       .def_property_readonly("seconds", [](const PyClassification& p) { return p.c.seconds; })
       .def_property_readonly("device", [](const PyClassification& p) { return p.c.device; })
-      .def("write", [](PyClassification& p, const std::string& dir,
-                       const std::vector<std::string>& names) {
-        std::vector<std::string> files;
-        Released(p.device).run(
-            [&](const Tick&) { files = write_classification(*p.device->device, p.c, dir, names); });
-        return files;
-      });
+      .def("write",
+           [](PyClassification& p, const std::string& dir, const std::vector<std::string>& names) {
+             std::vector<std::string> files;
+             Released(p.device).run([&](const Tick&) {
+               files = write_classification(*p.device->device, p.c, dir, names);
+             });
+             return files;
+           });
   m.def("classify", &run, py::arg("channels"), py::arg("names"), py::arg("mask"),
         py::arg("options"), py::arg("device"), py::arg("progress"));
 }

@@ -119,11 +119,16 @@ py::array view(const py::dtype& dtype, std::vector<py::ssize_t> shape,
 
 py::dtype dtype_of(DataType t) {
   switch (t) {
-    case DataType::U8: return py::dtype::of<uint8_t>();
-    case DataType::I16: return py::dtype::of<int16_t>();
-    case DataType::U16: return py::dtype::of<uint16_t>();
-    case DataType::I32: return py::dtype::of<int32_t>();
-    case DataType::F32: return py::dtype::of<float>();
+    case DataType::U8:
+      return py::dtype::of<uint8_t>();
+    case DataType::I16:
+      return py::dtype::of<int16_t>();
+    case DataType::U16:
+      return py::dtype::of<uint16_t>();
+    case DataType::I32:
+      return py::dtype::of<int32_t>();
+    case DataType::F32:
+      return py::dtype::of<float>();
   }
   return py::dtype::of<float>();
 }
@@ -161,18 +166,17 @@ void Released::run(const std::function<void(const Tick&)>& f, const py::object& 
 void bind_core(py::module_& m) {
   // voxfuse.Error is both a ValueError (bad input, the most common case) and a RuntimeError
   // (a device that fails), so either except clause catches it.
-  static py::exception<Error> error(m, "Error",
-                                    py::make_tuple(py::handle(PyExc_ValueError),
-                                                   py::handle(PyExc_RuntimeError)));
+  static py::exception<Error> error(
+      m, "Error", py::make_tuple(py::handle(PyExc_ValueError), py::handle(PyExc_RuntimeError)));
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const Error& e) {
       PyErr_SetString(error.ptr(), first_line(e.what()).c_str());
     } catch (const cl::Error& e) {
-      PyErr_SetString(error.ptr(), (std::string("OpenCL call ") + e.what() + " failed: " +
-                                    cl_error_name(e.err()))
-                                       .c_str());
+      PyErr_SetString(
+          error.ptr(),
+          (std::string("OpenCL call ") + e.what() + " failed: " + cl_error_name(e.err())).c_str());
     }
   });
 
@@ -186,33 +190,34 @@ void bind_core(py::module_& m) {
     for (const auto& d : all) out.append(info_dict(d));
     return out;
   });
-  m.def("chosen_device_index", [](const std::string& request) {
-    return select_device_index(request, list_devices());
-  });
+  m.def("chosen_device_index",
+        [](const std::string& request) { return select_device_index(request, list_devices()); });
 
   py::class_<PyDevice, std::shared_ptr<PyDevice>>(m, "Device")
       .def(py::init(&open_device), py::arg("request") = "")
       .def_property_readonly("info", [](const PyDevice& d) { return info_dict(d.device->info()); })
       .def_property_readonly("name", [](const PyDevice& d) { return d.device->info().name; })
       .def("describe", [](const PyDevice& d) { return d.device->describe(); })
-      .def("__repr__", [](const PyDevice& d) {
-        return "voxfuse.Device(\"" + d.device->info().name + "\")";
-      });
+      .def("__repr__",
+           [](const PyDevice& d) { return "voxfuse.Device(\"" + d.device->info().name + "\")"; });
 
   py::class_<PyVolume, std::shared_ptr<PyVolume>>(m, "Volume")
-      .def_property_readonly("array", [](py::object self) {
-        return volume_view(self.cast<PyVolume&>().volume, self);
-      })
-      .def_property_readonly("affine", [](const PyVolume& v) {
-        return std::vector<double>(v.volume.grid.affine.begin(), v.volume.grid.affine.end());
-      })
+      .def_property_readonly(
+          "array", [](py::object self) { return volume_view(self.cast<PyVolume&>().volume, self); })
+      .def_property_readonly("affine",
+                             [](const PyVolume& v) {
+                               return std::vector<double>(v.volume.grid.affine.begin(),
+                                                          v.volume.grid.affine.end());
+                             })
       .def_property_readonly("spacing", [](const PyVolume& v) { return v.volume.grid.spacing; })
-      .def_property_readonly("xform_codes", [](const PyVolume& v) {
-        return std::make_pair(v.volume.grid.sform_code, v.volume.grid.qform_code);
-      })
-      .def_property_readonly("scaling", [](const PyVolume& v) {
-        return std::make_pair(v.volume.scl_slope, v.volume.scl_inter);
-      })
+      .def_property_readonly("xform_codes",
+                             [](const PyVolume& v) {
+                               return std::make_pair(v.volume.grid.sform_code,
+                                                     v.volume.grid.qform_code);
+                             })
+      .def_property_readonly(
+          "scaling",
+          [](const PyVolume& v) { return std::make_pair(v.volume.scl_slope, v.volume.scl_inter); })
       .def_property_readonly("source", [](const PyVolume& v) { return v.volume.source; })
       .def_property_readonly("non_finite", [](const PyVolume& v) { return v.volume.non_finite(); })
       .def("to_float", [](const PyVolume& v) {

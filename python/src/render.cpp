@@ -1,10 +1,11 @@
 // voxfuse._voxfuse.Renderer and SceneFile: ray casting of volumes uploaded once (channels
 // with transfer functions, or probabilities with materials) or of a scene file, into RGBA and
 // depth arrays that are views of the library's image.
+#include "voxfuse/render.hpp"
+
 #include "bindings.hpp"
 #include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
-#include "voxfuse/render.hpp"
 #include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
@@ -92,13 +93,13 @@ RenderSettings settings_of(const PyRenderer& r, const py::dict& d) {
   limits::require("size", size.second, limits::kImageSide);
   st.width = static_cast<int>(size.first);
   st.height = static_cast<int>(size.second);
-  const std::string mode =
-      d["mode"].is_none() ? (r.probabilities ? "composed" : "PF-OPP") : d["mode"].cast<std::string>();
+  const std::string mode = d["mode"].is_none() ? (r.probabilities ? "composed" : "PF-OPP")
+                                               : d["mode"].cast<std::string>();
   st.fusion = parse_fusion(mode);
   if (is_material_mode(st.fusion) != r.probabilities)
     throw Error(std::string("mode ") + fusion_name(st.fusion) + " needs " +
-                (r.probabilities ? "channel volumes" : "probabilities") +
-                "; this scene holds " + (r.probabilities ? "probabilities" : "channels"));
+                (r.probabilities ? "channel volumes" : "probabilities") + "; this scene holds " +
+                (r.probabilities ? "probabilities" : "channels"));
   set_decision(d["decision"].cast<std::string>(), st, r.probabilities ? 0 : n);
   st.camera.azimuth_deg = real(d, "azimuth", limits::kAzimuth);
   st.camera.elevation_deg = real(d, "elevation", limits::kElevation);
@@ -172,8 +173,8 @@ py::object image_array(py::object self, bool depth) {
 }
 
 std::shared_ptr<PyRenderer> make_renderer(const std::vector<std::shared_ptr<PyVolume>>& volumes,
-                                          const std::vector<std::string>& names,
-                                          bool probabilities, const py::object& device) {
+                                          const std::vector<std::string>& names, bool probabilities,
+                                          const py::object& device) {
   auto r = std::make_shared<PyRenderer>();
   r->device = device_of(device);
   r->probabilities = probabilities;
@@ -217,8 +218,8 @@ void bind_render(py::module_& m) {
     return out;
   };
   py::class_<PyRenderer, std::shared_ptr<PyRenderer>>(m, "Renderer")
-      .def(py::init(&make_renderer), py::arg("volumes"), py::arg("names"),
-           py::arg("probabilities"), py::arg("device"))
+      .def(py::init(&make_renderer), py::arg("volumes"), py::arg("names"), py::arg("probabilities"),
+           py::arg("device"))
       .def("render",
            [](PyRenderer& r, const py::dict& settings) {
              const RenderSettings st = settings_of(r, settings);

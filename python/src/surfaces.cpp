@@ -1,11 +1,12 @@
 // voxfuse._voxfuse.surfaces: marching cubes of each volume on the device (optionally
 // simplified), as meshes whose vertex, normal and face arrays are views of the library's.
+#include "voxfuse/surfaces.hpp"
+
 #include "bindings.hpp"
 #include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/mesh.hpp"
 #include "voxfuse/study.hpp"
-#include "voxfuse/surfaces.hpp"
 
 namespace voxfuse::py_bind {
 namespace {
@@ -30,8 +31,9 @@ py::object mesh_array(py::object self, int which) {
 }
 
 std::vector<std::shared_ptr<PyMesh>> extract(const std::vector<std::shared_ptr<PyVolume>>& volumes,
-                                             double iso, double simplify_mm, const std::string& frame,
-                                             const py::object& device, const py::object& progress) {
+                                             double iso, double simplify_mm,
+                                             const std::string& frame, const py::object& device,
+                                             const py::object& progress) {
   limits::require("iso", iso, limits::kSurfaceIso);
   limits::require("simplify", simplify_mm, limits::kSimplify);
   if (frame != "world" && frame != "scaled")

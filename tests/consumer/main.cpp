@@ -3,7 +3,6 @@
 // code without exceptions (voxfuse's headers leave CL_HPP_ENABLE_EXCEPTIONS alone).
 #include <cstdio>
 #include <string>
-
 #include <voxfuse/device.hpp>
 #include <voxfuse/errors.hpp>
 #include <voxfuse/io.hpp>

@@ -1,8 +1,6 @@
 // Scene files (the second paper's scene -> clusters -> objects hierarchy): JSON parsed and
 // validated into plain structs with JSON-path errors, camera / lights / preferences / shading
 // inherited down the levels (defaults: scene_defaults.cpp; rendering: scene_render.cpp).
-#include "voxfuse/scene.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -14,6 +12,7 @@
 
 #include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
 namespace voxfuse {
