@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "grid_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/affine.hpp"
 #include "voxfuse/classify.hpp"
@@ -18,24 +19,10 @@
 
 using namespace voxfuse;
 using voxfuse::test::error_of;
+using voxfuse::test::grid_of;
+using voxfuse::test::ramp;
 
 namespace {
-
-Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = spacing;
-  g.affine = affine_from_spacing(spacing);
-  return g;
-}
-
-Volume ramp(const Grid& g, float base, const std::string& source = "") {
-  std::vector<float> v(size_t(g.voxels()));
-  for (size_t i = 0; i < v.size(); ++i) v[i] = base + float(i);
-  Volume vol = Volume::from_float_as(g, v, DataType::U8);
-  vol.source = source;
-  return vol;
-}
 
 // Grid g turned by `deg` degrees about z and moved by t (mm).
 Grid turned(Grid g, double deg, std::array<double, 3> t) {

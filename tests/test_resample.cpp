@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "grid_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/affine.hpp"
 #include "voxfuse/device.hpp"
@@ -13,6 +14,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::error_of;
+using voxfuse::test::grid_of;
 using voxfuse::test::Tolerance;
 
 namespace {
@@ -25,14 +27,6 @@ constexpr double kValidityFlipFraction = 1e-3;
 std::shared_ptr<Device> device() {
   static std::shared_ptr<Device> d = Device::open();
   return d;
-}
-
-Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = spacing;
-  g.affine = affine_from_spacing(spacing);
-  return g;
 }
 
 // g turned by deg about the axis (1, 1, 1) / sqrt(3) through the world point c, then moved by t.

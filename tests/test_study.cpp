@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "grid_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
@@ -11,28 +12,11 @@
 
 using namespace voxfuse;
 using voxfuse::test::error_of;
+using voxfuse::test::grid_of;
+using voxfuse::test::ramp;
 using voxfuse::test::scratch_dir;
 
-namespace {
-
-Grid grid_of(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = spacing;
-  g.affine = affine_from_spacing(spacing);
-  return g;
-}
-
-// A u8 volume with values base + i on grid g.
-Volume ramp(const Grid& g, float base, const std::string& source = "") {
-  std::vector<float> v(size_t(g.voxels()));
-  for (size_t i = 0; i < v.size(); ++i) v[i] = base + float(i);
-  Volume vol = Volume::from_float_as(g, v, DataType::U8);
-  vol.source = source;
-  return vol;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 TEST(Study, InterleavedIsVoxelMajorAndScaled) {
   const Grid g = grid_of({3, 2, 1}, {1, 1, 1});
