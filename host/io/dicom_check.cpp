@@ -175,6 +175,9 @@ void check_structure(const std::string& path) {
     // File meta (group 0002): always explicit VR little endian; it names the syntax.
     at = 132;
     std::string syntax;
+    // A file with the preamble starts with its file meta; GDCM reads one that does not in
+    // another way than the walk below (a declared length allocated, found by fuzzing).
+    if (at + 8 > w.size || w.u16(at, false) != 0x0002) w.fail("no file meta information", at);
     while (at + 8 <= w.size && w.u16(at, false) == 0x0002) {
       const uint16_t e = w.u16(at + 2, false);
       char vr[2];
