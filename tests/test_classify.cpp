@@ -355,6 +355,7 @@ TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   st.channels[0] = Volume::from_float(st.grid, flat);
   ClassifyOptions o;
   o.classes = 3;
+  o.partial_volume = PartialVolumeMode::Off;  // the outputs are then the chosen start's fit
   const Classification c = classify(*device(), st, o);
   ASSERT_EQ(c.starts.size(), 3u);
   EXPECT_EQ(c.starts[0].name, "k-means++");

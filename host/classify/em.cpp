@@ -79,6 +79,8 @@ constexpr double kRaceTolerance = 1e-4;
 // How much likelier (nats per voxel) another start's fit must be to replace the
 // best-separating channel's.
 constexpr double kKeepMargin = 0.05;
+// The share of each pure class's weight its mixel classes start with.
+constexpr double kMixStart = 0.1;
 
 struct Fit {
   em::Model model;
@@ -100,9 +102,11 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
   Fit f;
   *model = start;
   if (!*em_device || (*em_device)->classes() != model->K ||
-      (*em_device)->outlier() != model->outlier)
+      (*em_device)->outlier() != model->outlier) {
     *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood,
                                                 model->outlier);
+    if (bias) (*em_device)->apply_bias(*bias);
+  }
   std::vector<int> reseeded;
   bool first = true;
   for (int it = 1; it <= o.max_iterations; ++it) {
@@ -144,9 +148,10 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
 // log-likelihood by more than BIC's penalty for its coefficients (its Jacobian adds nothing:
 // see common/em_bias.h); otherwise the channels are restored and EM goes back to the fit
 // without it. *won and *model end as the kept fit.
+// *kept_field takes the field when it is kept, for the stages after it.
 void fit_bias(Device& device, const Study& study, const em::Data& d, const ClassifyOptions& o,
               Fit* won, em::Model* model, std::unique_ptr<em::DeviceEm>* em_device,
-              Classification* out) {
+              Classification* out, std::unique_ptr<em::BiasField>* kept_field) {
   auto& b = out->bias;
   b.channels = em::bias_channels(d);
   if (b.channels.empty()) {
@@ -176,6 +181,7 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
                              f.log_likelihood.end());
   won->converged = f.converged;
   for (auto& w : f.warnings) won->warnings.push_back(w);
+  if (b.kept) *kept_field = std::make_unique<em::BiasField>(field);
   if (!b.kept || !o.corrected_channels) return;
   // The corrected channels on the whole grid, the field held at its value on the mask's
   // bounding box outside it (the polynomial is not extrapolated).
@@ -268,7 +274,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   const em::Data d = em::prepare(study, &out.warnings);
   {
     const uint64_t M = uint64_t(d.voxels), B = uint64_t(d.box_voxels()),
-                   K = uint64_t(o.classes > 0 ? o.classes : o.auto_max + 1);
+                   K = uint64_t(2 * (o.classes > 0 ? o.classes : o.auto_max + 1));
     const uint64_t quantised = o.storage == ProbabilityType::F32 ? 0 : 2 * K * N;
     require_memory("classify", M * (4 * K + 1) + N * (4 * K + 5) + quantised + B * 4 * (n + 1),
                    B * (4 * n + 4 + 8 * K) + M * 4, &device);
@@ -386,22 +392,50 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model);
     won.iterations += raced;
   }
-  if (o.bias != BiasMode::Off) fit_bias(device, study, d, o, &won, &model, &em_device, &out);
+  // A kept bias field goes on being fitted in the stages after it (each makes a new device
+  // EM, which starts from the uncorrected channels).
+  std::unique_ptr<em::BiasField> field;
+  if (o.bias != BiasMode::Off)
+    fit_bias(device, study, d, o, &won, &model, &em_device, &out, &field);
+  std::vector<Classification::MixelFit> mixels;
+  if (o.partial_volume != PartialVolumeMode::Off && Kt >= 2) {
+    // EM goes on from the tissue fit with a mixel class between each pair of neighbouring
+    // classes that Auto keeps (at most 16 classes in all).
+    const std::vector<double> noise = em::noise_variance(d);
+    std::vector<std::array<int, 2>> pairs;
+    for (const auto& p : em::neighbouring_pairs(model, o.covariance)) {
+      Classification::MixelFit m{p, em::noise_separation(model, p[0], p[1], noise), false, 0};
+      m.kept = o.partial_volume == PartialVolumeMode::On ||
+               (lesion < 0 && m.separation >= kMixSeparation);
+      if (m.kept) pairs.push_back(p);
+      mixels.push_back(m);
+    }
+    const int total = Kt + int(pairs.size()) + (lesion >= 0 ? 1 : 0);
+    if (total > VF_EM_MAX_CLASSES) {
+      out.warnings.push_back("partial volume: no mixel classes on top of " + std::to_string(Kt) +
+                             " classes (at most " + std::to_string(VF_EM_MAX_CLASSES) + " in all)");
+      for (auto& m : mixels) m.kept = false;
+    } else if (!pairs.empty()) {
+      em::Model start = em::with_mixes(model, pairs, kMixStart);
+      start.mix_noise = noise;
+      em::set_mix_terms(&start, o.covariance_floor);
+      Fit f = run_em(device, d, start, o, o.tolerance, &em_device, &model, field.get());
+      won.iterations += f.iterations;
+      won.log_likelihood.insert(won.log_likelihood.end(), f.log_likelihood.begin(),
+                                f.log_likelihood.end());
+      won.converged = f.converged;
+      for (auto& w : f.warnings) won.warnings.push_back(w);
+    }
+  }
   if (lesion >= 0) {
     // EM goes on from the tissue fit with the outlier class; kept when it holds enough of
     // the mask, else the study has no atypical tissue and is fitted without it (K classes).
     out.outlier.tried = true;
     out.outlier.channel = lesion;
     Fit f = run_em(device, d, em::with_outlier(model, lesion, o.covariance, o.outliers), o,
-                   o.tolerance, &em_device, &model);
+                   o.tolerance, &em_device, &model, field.get());
     out.outlier.fraction = model.outlier >= 0 ? model.weight.back() : 0;
-    em::Model tissues = model;
-    if (model.outlier >= 0) {
-      tissues.K -= 1;
-      tissues.weight.pop_back();
-      tissues.mean.pop_back();
-      tissues.cov.pop_back();
-    }
+    const em::Model tissues = em::pure_classes(model);
     const bool atypical =
         model.outlier >= 0 &&
         em::atypical_class(tissues, lesion, em::outlier_distance(d.n, o.outliers.tail)) >= 0;
@@ -438,6 +472,13 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   std::vector<float> post;
   std::vector<uint8_t> lab;
   em_device->results(&post, &lab);
+  for (size_t i = 0; i < model.mix.size(); ++i)
+    for (auto& m : mixels)
+      if (m.classes == model.mix[i]) m.weight = model.weight[model.pure() + i];
+  if (model.mix.empty())
+    for (auto& m : mixels) m.kept = false;  // dropped with a removed class
+  const bool folded = !model.mix.empty();
+  em::fold_mixes(&model, &post, &lab);
   const bool merged = merge_atypical(&model, &post, &lab, o.outliers, &out);
   const int Kf = model.K;
   std::vector<int> order(Kf);
@@ -456,6 +497,13 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   }
   out.classes = Kf;
   out.model = to_input_units(sorted, d);
+  // (Not when a tissue class joined the outlier class: its pairs name a class gone.)
+  if (merged) mixels.clear();
+  for (auto& m : mixels) {
+    m.classes = {std::min(rank[m.classes[0]], rank[m.classes[1]]),
+                 std::max(rank[m.classes[0]], rank[m.classes[1]])};
+    out.partial_volume.push_back(m);
+  }
   const int64_t G = study.grid.voxels();
   out.probabilities.assign(static_cast<size_t>(G) * Kf, 0.0f);
   std::vector<uint8_t> labels(G, 0);
@@ -467,7 +515,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   if (o.storage != ProbabilityType::F32) {
     const float scale = o.storage == ProbabilityType::U8 ? 255.0f : 65535.0f;
     const std::vector<uint16_t> q =
-        merged ? em::quantise(post, Kf, scale) : em_device->quantised(scale);
+        merged || folded ? em::quantise(post, Kf, scale) : em_device->quantised(scale);
     out.quantised.assign(static_cast<size_t>(G) * Kf, 0);
     for (int64_t v = 0; v < d.voxels; ++v)
       for (int k = 0; k < Kf; ++k) out.quantised[rank[k] * G + d.grid_index[v]] = q[v * Kf + k];

@@ -44,6 +44,14 @@ struct Model {
   /// Its terms: tau, slope a and log lambda (set_outlier_terms).
   int outlier = -1;
   double outlier_tau = 0, outlier_slope = 1, outlier_log_lambda = 0;
+  /// Partial-volume (mixel) classes: class pure() + i holds equal parts of the pure classes
+  /// mix[i]; its mean and covariance follow theirs (em_partial_volume.cpp), only its weight
+  /// is its own. They come after the pure classes and before the outlier class.
+  std::vector<std::array<int, 2>> mix;
+  /// The voxel noise variance per channel (noise_variance), which a mixel keeps whole.
+  std::vector<double> mix_noise;
+  /// The pure tissue classes: the first pure() classes.
+  int pure() const { return K - static_cast<int>(mix.size()) - (outlier >= 0 ? 1 : 0); }
 };
 
 /// Sufficient statistics per class: sum r, sum r x (n), sum r x x^T (n*n, full).
@@ -57,6 +65,32 @@ struct Stats {
 /// re-seeded by splitting the largest class, once; if it empties again it is removed.
 Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
             std::vector<int>* reseeded, std::vector<std::string>* warnings);
+
+// --- Partial-volume classes (em_partial_volume.cpp) ---
+
+/// The pairs of neighbouring pure classes of m: the edges of the minimum spanning tree of
+/// the pure classes under the Bhattacharyya distance (K - 1 pairs; for tissues ordered along
+/// one contrast, each class and the next).
+std::vector<std::array<int, 2>> neighbouring_pairs(const Model& m, Covariance cov);
+/// m (pure classes, then possibly the outlier class) with one mixel class per pair inserted
+/// before the outlier class, each starting at weight `start` taken from its two classes.
+Model with_mixes(const Model& m, const std::vector<std::array<int, 2>>& pairs, double start);
+/// A mixel's mean and covariance from its pure classes: x = (x_a + x_b) / 2 with independent
+/// x_a, x_b gives mean (mu_a + mu_b) / 2 and covariance (Sigma_a + Sigma_b) / 4, but a
+/// mixel's voxel noise does not average out: half the noise variance (m.mix_noise) is added
+/// back, and the floor.
+void set_mix_terms(Model* m, double floor);
+/// The noise variance of each channel of d, robustly from the differences of neighbouring
+/// mask voxels along x, y and z: (median |difference| / 0.6745)^2 / 2, in d's units.
+std::vector<double> noise_variance(const Data& d);
+/// How many noise standard deviations apart classes a and b are: the Mahalanobis distance of
+/// their means under the diagonal noise variance. A mixel sits half of it from each.
+double noise_separation(const Model& m, int a, int b, const std::vector<double>& noise);
+/// Folds the mixel classes into their pure classes (half of each mixel's posterior and weight
+/// to each) and retakes the labels: post (voxels x K) becomes voxels x (K - mixes).
+void fold_mixes(Model* m, std::vector<float>* post, std::vector<uint8_t>* labels);
+/// The pure classes of m alone (no mixel, no outlier class).
+Model pure_classes(const Model& m);
 
 /// A covariance's Cholesky factor L (Sigma = L L^T) as L^-1 (n*n, lower) and the Gaussian's
 /// log normalising constant -n/2 log 2 pi - sum log L_rr. Diagonal: only the diagonal is used.

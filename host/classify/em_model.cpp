@@ -77,12 +77,14 @@ void split_into(Model& m, int big, int target) {
 
 // Tied: every class takes the pooled within-class covariance sum_k N_k Sigma_k / N (the
 // classes' own covariances before their floor), floored once.
+// Mixel classes take no part: their covariance follows the pure classes' (set_mix_terms).
 void pool_covariances(const Stats& s, Model* m, double floor) {
-  const int n = s.n, K = s.K;
+  const int n = s.n, K = s.K, P = m->pure(), X = static_cast<int>(m->mix.size());
+  auto mixel = [&](int k) { return k >= P && k < P + X; };
   std::vector<double> pooled(n * n, 0.0);
   double total = 0;
   for (int k = 0; k < K; ++k) {
-    if (empty_class(s.r[k], n)) continue;
+    if (empty_class(s.r[k], n) || mixel(k)) continue;
     total += s.r[k];
     for (int r = 0; r < n; ++r)
       for (int c = 0; c < n; ++c)
@@ -94,7 +96,7 @@ void pool_covariances(const Stats& s, Model* m, double floor) {
       pooled[r * n + c] = pooled[r * n + c] / total + (r == c ? floor : 0.0);
   for (int r = 0; r < n; ++r) pooled[r * n + r] = std::max(pooled[r * n + r], floor);
   for (int k = 0; k < K; ++k)
-    if (!empty_class(s.r[k], n)) m->cov[k] = pooled;
+    if (!empty_class(s.r[k], n) && !mixel(k)) m->cov[k] = pooled;
 }
 
 }  // namespace
@@ -105,8 +107,14 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
   double total = 0;
   for (int k = 0; k < K; ++k) total += s.r[k];
   Model m = previous;
+  // Mixel classes (em_partial_volume.cpp) keep only their weight, never emptied.
+  const int P = m.pure(), X = static_cast<int>(m.mix.size());
   std::vector<int> empty;
   for (int k = 0; k < K; ++k) {
+    if (k >= P && k < P + X) {
+      m.weight[k] = std::max(s.r[k] / total, 1e-9);
+      continue;
+    }
     if (empty_class(s.r[k], n)) {
       empty.push_back(k);
       continue;
@@ -124,6 +132,7 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
       }
   }
   if (cov == Covariance::Tied) pool_covariances(s, &m, floor);
+  set_mix_terms(&m, floor);
   if (empty.empty()) return m;
   // Re-seed each empty class once by splitting the heaviest class; remove it the second time.
   std::vector<int> remove;
@@ -137,7 +146,7 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
     }
     int big = -1;
     for (int j = 0; j < K; ++j)
-      if (std::find(empty.begin(), empty.end(), j) == empty.end() &&
+      if (std::find(empty.begin(), empty.end(), j) == empty.end() && !(j >= P && j < P + X) &&
           (big < 0 || m.weight[j] > m.weight[big]))
         big = j;
     if (big < 0) {
@@ -158,6 +167,12 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
                                     [&](int a, int b) { return s.r[a] < s.r[b]; });
     remove.erase(fullest);
   }
+  // A pure class removed takes the mixel classes with it (their pairs no longer hold).
+  if (!remove.empty() && X > 0) {
+    for (int i = 0; i < X; ++i) remove.push_back(P + i);
+    m.mix.clear();
+    if (warnings) warnings->push_back("partial-volume classes dropped with the removed class");
+  }
   std::sort(remove.rbegin(), remove.rend());
   for (int k : remove) {
     m.mean.erase(m.mean.begin() + k);
@@ -165,6 +180,7 @@ Model mstep(const Stats& s, const Model& previous, Covariance cov, double floor,
     m.weight.erase(m.weight.begin() + k);
     --m.K;
   }
+  set_mix_terms(&m, floor);
   double wsum = 0;
   for (double w : m.weight) wsum += w;
   for (double& w : m.weight) w /= wsum;

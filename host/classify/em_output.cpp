@@ -38,6 +38,18 @@ const char* bias_name(BiasMode b) {
   return "off";
 }
 
+const char* partial_volume_name(PartialVolumeMode m) {
+  switch (m) {
+    case PartialVolumeMode::On:
+      return "on";
+    case PartialVolumeMode::Auto:
+      return "auto";
+    case PartialVolumeMode::Off:
+      break;
+  }
+  return "off";
+}
+
 const char* outlier_name(OutlierMode m) {
   switch (m) {
     case OutlierMode::On:
@@ -199,7 +211,8 @@ std::string classification_report(const Classification& c) {
                   {"bias_order", o.bias_order},
                   {"outliers", outlier_name(o.outliers.mode)},
                   {"outlier_tail", o.outliers.tail},
-                  {"outlier_margin", o.outliers.margin}};
+                  {"outlier_margin", o.outliers.margin},
+                  {"partial_volume", partial_volume_name(o.partial_volume)}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   if (!c.class_names.empty()) j["class_names"] = c.class_names;
@@ -210,6 +223,11 @@ std::string classification_report(const Classification& c) {
                     {"merged_atypical_class", c.outlier.merged_class},
                     {"voxels", c.outlier.voxels},
                     {"class", c.outlier.kept ? nlohmann::json(c.classes) : nlohmann::json()}};
+  for (const auto& m : c.partial_volume)
+    j["partial_volume"].push_back({{"classes", {m.classes[0] + 1, m.classes[1] + 1}},
+                                   {"noise_separation", m.separation},
+                                   {"kept", m.kept},
+                                   {"weight", m.weight}});
   j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
   for (const auto& s : c.starts) {
     nlohmann::json e = {{"start", s.name},

@@ -47,7 +47,7 @@ void add_classify(CLI::App& app, Globals& g) {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
                       weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
-                      grid, interpolation = "trilinear", outliers = "auto";
+                      grid, interpolation = "trilinear", outliers = "auto", partial_volume = "auto";
     bool same_frame = false;
     std::vector<std::string> transforms;
     int init_channel = 0, lesion_channel = 0;
@@ -156,6 +156,11 @@ void add_classify(CLI::App& app, Globals& g) {
                   "lesion channel a voxel becomes a lesion candidate")
       ->check(in(limits::kOutlierMargin))
       ->capture_default_str();
+  cmd->add_option("--partial-volume", p->partial_volume,
+                  "Partial-volume classes: on (a mixel class of equal parts between each pair "
+                  "of neighbouring classes, folded back into them in the outputs), off, or auto "
+                  "(only between classes 4 noise sd apart, and not with an outlier class)")
+      ->capture_default_str();
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
       ->capture_default_str();
   cmd->add_option("--raw", p->raw,
@@ -198,6 +203,11 @@ void add_classify(CLI::App& app, Globals& g) {
                       : p->outliers == "auto" ? OutlierMode::Auto
                                               : OutlierMode::Off;
     o.outliers.channel = p->lesion_channel - 1;
+    if (p->partial_volume != "off" && p->partial_volume != "on" && p->partial_volume != "auto")
+      throw Error("--partial-volume: \"" + p->partial_volume + "\" (off, on or auto)");
+    o.partial_volume = p->partial_volume == "on"     ? PartialVolumeMode::On
+                       : p->partial_volume == "auto" ? PartialVolumeMode::Auto
+                                                     : PartialVolumeMode::Off;
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

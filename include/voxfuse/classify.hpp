@@ -2,6 +2,7 @@
 // mixture fitted by EM (the first paper's section 3, Eq. 1), on an OpenCL device.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -41,6 +42,16 @@ const char* bias_name(BiasMode b);
 /// OutlierOptions::min_fraction of the mask.
 enum class OutlierMode { Off, On, Auto };
 const char* outlier_name(OutlierMode m);
+
+/// Partial-volume (mixel) classes between neighbouring tissue classes: On for every pair;
+/// Auto only for pairs whose means lie at least kMixSeparation
+/// noise standard deviations apart (a mixel between them can be told from both), and none
+/// when an outlier class is tried.
+enum class PartialVolumeMode { Off, On, Auto };
+const char* partial_volume_name(PartialVolumeMode m);
+/// Auto's rule: a mixel's mean must lie at least 2 noise standard deviations from each of its
+/// two classes' means.
+constexpr double kMixSeparation = 4.0;
 
 struct OutlierOptions {
   OutlierMode mode = OutlierMode::Auto;
@@ -90,6 +101,9 @@ struct ClassifyOptions {
   bool corrected_channels =
       false;  ///< keep the bias-corrected channels (Classification::corrected)
   OutlierOptions outliers;
+  /// Partial-volume classes (host/classify/em_partial_volume.cpp): one mixel class of equal
+  /// parts per pair of neighbouring tissue classes, folded back into them in the outputs.
+  PartialVolumeMode partial_volume = PartialVolumeMode::Auto;
   /// Progress per iteration (iteration, log-likelihood); may be empty.
   std::function<void(int, double)> on_iteration;
 };
@@ -157,6 +171,16 @@ struct Classification {
     int64_t voxels = 0;
   };
   OutlierFit outlier;
+  /// The partial-volume classes: the neighbouring pairs of classes (0-based, in the output's
+  /// order), how far apart they are in noise, whether a mixel class was fitted, and its
+  /// weight before it was folded into them (half to each).
+  struct MixelFit {
+    std::array<int, 2> classes = {0, 0};
+    double separation = 0;  ///< noise standard deviations between the two classes' means
+    bool kept = false;      ///< fitted (else the pair was too close for Auto)
+    double weight = 0;
+  };
+  std::vector<MixelFit> partial_volume;
   /// One name per class when a class has a role ("lesion" for the outlier class); else empty.
   std::vector<std::string> class_names;
   std::map<std::string, double> seconds;  ///< time per stage
