@@ -98,7 +98,7 @@ struct Fit {
 // same posteriors, and the channels are corrected before the next E-step.
 Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
            double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model,
-           em::BiasField* bias = nullptr) {
+           em::BiasField* bias = nullptr, int offset = 0) {
   Fit f;
   *model = start;
   if (!*em_device || (*em_device)->classes() != model->K ||
@@ -115,7 +115,7 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
       throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));
     f.log_likelihood.push_back(ll);
     f.iterations = it;
-    if (o.on_iteration) o.on_iteration(it, ll);
+    if (o.on_iteration) o.on_iteration(offset + it, ll);
     const size_t L = f.log_likelihood.size();
     // Converged only once the neighbourhood term is in play (the first E-step has none).
     if (L >= 3 && std::fabs(ll - f.log_likelihood[L - 2]) <= tolerance * std::fabs(ll)) {
@@ -161,7 +161,7 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   }
   em::BiasField field = em::bias_field(d, o.bias_order, b.channels);
   const em::Model before = *model;
-  Fit f = run_em(device, d, before, o, o.tolerance, em_device, model, &field);
+  Fit f = run_em(device, d, before, o, o.tolerance, em_device, model, &field, won->iterations);
   b.iterations = f.iterations;
   b.gain = f.log_likelihood.back() - won->log_likelihood.back();
   b.penalty = 0.5 * field.params.terms * double(b.channels.size()) * std::log(double(d.voxels));
@@ -174,7 +174,8 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   if (!b.kept) {
     std::fill(std::begin(field.params.coef), std::end(field.params.coef), 0.0f);
     (*em_device)->apply_bias(field);
-    f = run_em(device, d, before, o, o.tolerance, em_device, model);
+    f = run_em(device, d, before, o, o.tolerance, em_device, model, nullptr,
+               won->iterations + b.iterations);
   }
   won->iterations += b.iterations + (b.kept ? 0 : f.iterations);
   won->log_likelihood.insert(won->log_likelihood.end(), f.log_likelihood.begin(),
@@ -389,7 +390,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   }
   if (starts.size() > 1) {
     const int raced = won.iterations;
-    won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model);
+    won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model, nullptr, raced);
     won.iterations += raced;
   }
   // A kept bias field goes on being fitted in the stages after it (each makes a new device
@@ -419,7 +420,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       em::Model start = em::with_mixes(model, pairs, kMixStart);
       start.mix_noise = noise;
       em::set_mix_terms(&start, o.covariance_floor);
-      Fit f = run_em(device, d, start, o, o.tolerance, &em_device, &model, field.get());
+      Fit f =
+          run_em(device, d, start, o, o.tolerance, &em_device, &model, field.get(), won.iterations);
       won.iterations += f.iterations;
       won.log_likelihood.insert(won.log_likelihood.end(), f.log_likelihood.begin(),
                                 f.log_likelihood.end());
@@ -433,7 +435,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     out.outlier.tried = true;
     out.outlier.channel = lesion;
     Fit f = run_em(device, d, em::with_outlier(model, lesion, o.covariance, o.outliers), o,
-                   o.tolerance, &em_device, &model, field.get());
+                   o.tolerance, &em_device, &model, field.get(), won.iterations);
     out.outlier.fraction = model.outlier >= 0 ? model.weight.back() : 0;
     const em::Model tissues = em::pure_classes(model);
     const bool atypical =

@@ -104,7 +104,9 @@ struct ClassifyOptions {
   /// Partial-volume classes (host/classify/em_partial_volume.cpp): one mixel class of equal
   /// parts per pair of neighbouring tissue classes, folded back into them in the outputs.
   PartialVolumeMode partial_volume = PartialVolumeMode::Auto;
-  /// Progress per iteration (iteration, log-likelihood); may be empty.
+  /// Progress per iteration (iteration, log-likelihood); may be empty. Each stage after the
+  /// first (refinement, bias field, mixel and outlier classes) counts on from the fit it
+  /// continues, so the last call carries Classification::iterations.
   std::function<void(int, double)> on_iteration;
 };
 
