@@ -464,6 +464,17 @@ TEST(DicomData, AFileListFormsItsSeries) {
 
 // The fuzz seeds, with inputs that once aborted inside GDCM: each reads or is a one-line
 // error (an abort would end this test binary).
+// fuzz_dicom's out-of-memory input: DICM at byte 128, but the first element is (F702,00FF), not
+// the file meta group. GDCM read it another way than the structure check and allocated a
+// declared value length; the check now refuses it before GDCM reads it.
+TEST(Dicom, PreambleWithoutFileMetaGroupIsRefused) {
+  const std::string f =
+      std::string(VOXFUSE_SOURCE_DIR) + "/tests/fuzz/seeds/fuzz_dicom/no_meta_group_oom.dcm";
+  const std::string msg = test::error_of([&] { read_volume(f); });
+  EXPECT_NE(msg.find("no file meta information at byte 132"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("no_meta_group_oom.dcm"), std::string::npos) << msg;
+}
+
 TEST(Dicom, FuzzSeedsReadOrFailCleanly) {
   const std::string seeds = std::string(VOXFUSE_SOURCE_DIR) + "/tests/fuzz/seeds/fuzz_dicom";
   int files = 0;
