@@ -49,90 +49,7 @@
 #endif
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 
-#define VF_CAT2(a, b) a##b
-#define VF_CAT(a, b) VF_CAT2(a, b)
-typedef VF_CAT(float, VF_PACKET) vfloat;
-typedef VF_CAT(int, VF_PACKET) vint;
-#define vf_cvt_f VF_CAT(convert_float, VF_PACKET)
-#define vf_cvt_i VF_CAT(convert_int, VF_PACKET) /* rounds toward zero, as a C cast does */
-#define vf_as_f VF_CAT(as_float, VF_PACKET)
-#define vf_as_i VF_CAT(as_int, VF_PACKET)
-#if VF_PACKET == 16
-#define VF_TILE_W 4
-#define VF_TILE_H 4
-#define VF_LANES(F, i)                                                                      \
-  F(i.s0), F(i.s1), F(i.s2), F(i.s3), F(i.s4), F(i.s5), F(i.s6), F(i.s7), F(i.s8), F(i.s9), \
-      F(i.sa), F(i.sb), F(i.sc), F(i.sd), F(i.se), F(i.sf)
-#elif VF_PACKET == 8
-#define VF_TILE_W 4
-#define VF_TILE_H 2
-#define VF_LANES(F, i) F(i.s0), F(i.s1), F(i.s2), F(i.s3), F(i.s4), F(i.s5), F(i.s6), F(i.s7)
-#else
-#error "VF_PACKET: 16 or 8 rays per work item"
-#endif
-/* Lane-wise access for the per-ray setup, the gradient fetch and the output. */
-typedef union {
-  vfloat v;
-  float s[VF_PACKET];
-} VfLanesF;
-typedef union {
-  vint v;
-  int s[VF_PACKET];
-} VfLanesI;
-
-/* Whether some lane of a mask (0 or -1 per lane) is set: halving ORs. PoCL's any() tests
-   the lanes one by one, a branch each, and took a tenth of the loop. */
-VF_FN int vfp_any(vint m) {
-#if VF_PACKET == 16
-  const int8 h = m.lo | m.hi;
-#else
-  const int8 h = m;
-#endif
-  const int4 q = h.lo | h.hi;
-  const int2 d = q.lo | q.hi;
-  return (d.x | d.y) != 0;
-}
-
-/* --- Lane-wise versions of portable.h's helpers, with the same operations --- */
-VF_FN vfloat vfp_min(vfloat a, vfloat b) {
-  return select(b, a, a < b);
-}
-VF_FN vfloat vfp_max(vfloat a, vfloat b) {
-  return select(b, a, a > b);
-}
-VF_FN vfloat vfp_clamp01(vfloat v) {
-  return vfp_min(vfp_max(v, (vfloat)0.0f), (vfloat)1.0f);
-}
-VF_FN vfloat vfp_floor(vfloat x) {
-  const vfloat t = vf_cvt_f(vf_cvt_i(x));
-  return select(t, t - 1.0f, t > x);
-}
-VF_FN vfloat vfp_log2(vfloat x) {
-  const vint bits = vf_as_i(x);
-  const vfloat e = vf_cvt_f(((bits >> 23) & 255) - 127);
-  const vfloat m = vf_as_f((bits & 0x007fffff) | 0x3f800000) - 1.0f;
-  const vfloat p =
-      1.4426932f +
-      m * (-0.72116221f +
-           m * (0.47770163f +
-                m * (-0.33923252f + m * (0.21556228f + m * (-0.096044578f + m * 0.020483472f)))));
-  return e + m * p;
-}
-VF_FN vfloat vfp_exp2(vfloat y) {
-  y = vfp_max(y, (vfloat)-126.0f);
-  const vfloat fi = vfp_floor(y), f = y - fi;
-  const vfloat p =
-      0.9999999f +
-      f * (0.69315462f +
-           f * (0.24014079f + f * (0.055863258f + f * (0.0089462249f + f * 0.0018951086f))));
-  return p * vf_as_f((vf_cvt_i(fi) + 127) << 23);
-}
-/* vf_correct_alpha lane-wise. */
-VF_FN vfloat vfp_correct_alpha(vfloat alpha, vfloat length_ratio) {
-  const vfloat a = vfp_clamp01(alpha);
-  const vfloat c = 1.0f - vfp_exp2(length_ratio * vfp_log2(1.0f - a));
-  return select(select(c, (vfloat)1.0f, a >= 1.0f), (vfloat)0.0f, ~(a > 0.0f));
-}
+#include "common/lanes.h"
 
 /* --- Gathers: per lane at that lane's index. LLVM turns a vector built from loads into
    vgatherdps, which was slower here than loads of pairs into private memory and shuffles. */
@@ -223,7 +140,7 @@ VF_FN void vfp_phong(__constant const RaycastParams* p, vfloat* r, vfloat* g, vf
     const int e0 = (int)s;
     vfloat pw;
     if ((float)e0 != s || e0 < 0 || e0 > 1024) {
-      pw = select((vfloat)0.0f, vfp_exp2(s * vfp_log2(nh)), nh > 0.0f);
+      pw = select((vfloat)0.0f, vfp_fast_exp2(s * vfp_fast_log2(nh)), nh > 0.0f);
     } else {
       vfloat base = nh;
       pw = (vfloat)1.0f;
@@ -303,34 +220,6 @@ VF_FN void vfp_gradients(const __global float* grads, vint vol, long nvox, vint 
   *gz = (vfloat)(r0.s26ae, r1.s26ae);
   *gm = (vfloat)(r0.s37bf, r1.s37bf);
 #endif
-}
-
-/* vf_clip_range lane-wise on one axis: narrows [tn, tf] to the slab lo..hi; a lane running
-   parallel to it keeps its range and is marked `out` when it lies outside. */
-VF_FN void vfp_clip_axis(float lo, float hi, vfloat o, vfloat d, vfloat* tn, vfloat* tf,
-                         vint* out) {
-  const vint par = fabs(d) < 1e-12f;
-  *out |= par & ((o < lo) | (o > hi));
-  const vfloat inv = 1.0f / d;
-  const vfloat ta = (lo - o) * inv, tb = (hi - o) * inv;
-  const vint swap = ta > tb;
-  *tn = select(vfp_max(*tn, select(ta, tb, swap)), *tn, par);
-  *tf = select(vfp_min(*tf, select(tb, ta, swap)), *tf, par);
-}
-VF_FN vint vfp_clip_range(const float* lo, const float* hi, vfloat ox, vfloat oy, vfloat oz,
-                          vfloat dx, vfloat dy, vfloat dz, vfloat* t0, vfloat* t1) {
-  vfloat tn = 0.0f, tf = 3.0e38f;
-  vint out = 0;
-  vfp_clip_axis(lo[0], hi[0], ox, dx, &tn, &tf, &out);
-  vfp_clip_axis(lo[1], hi[1], oy, dy, &tn, &tf, &out);
-  vfp_clip_axis(lo[2], hi[2], oz, dz, &tn, &tf, &out);
-  *t0 = tn;
-  *t1 = tf;
-  return ~out & (tn < tf);
-}
-/* 1 / d, 0 on an axis the ray runs parallel to (vf_inverse_dir). */
-VF_FN vfloat vfp_inverse(vfloat d) {
-  return select(1.0f / d, (vfloat)0.0f, fabs(d) < 1e-12f);
 }
 
 /* The packet's rays, lane k at pixel (tx + k % VF_TILE_W, ty + k / VF_TILE_W): vf_ray_setup

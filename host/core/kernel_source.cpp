@@ -31,10 +31,15 @@ std::string dir_of(const std::string& path) {
   return slash == std::string::npos ? "" : path.substr(0, slash + 1);
 }
 
+// A file that starts with this comment is expanded at every #include of it (a header
+// instantiated once per lane width, common/lane_ops.h); any other file once.
+constexpr const char* kEveryInclusion = "/* voxfuse: expanded at every inclusion */";
+
 // Expands #include "x" relative to the including file, then to kernels/; each file once.
 void expand(const std::string& path, std::set<std::string>& seen, std::ostringstream& out) {
-  if (!seen.insert(path).second) return;
-  std::istringstream in(raw_text(path));
+  const std::string text = raw_text(path);
+  if (!seen.insert(path).second && text.rfind(kEveryInclusion, 0) != 0) return;
+  std::istringstream in(text);
   std::string line;
   int number = 0;
   out << "#line 1 \"" << path << "\"\n";

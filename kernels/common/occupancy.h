@@ -21,9 +21,7 @@ VF_FN long vf_brick_index(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
 
 /* Per-ray reciprocals of the direction (voxel space), 0 on an axis the ray runs parallel to. */
 VF_FN VfVec3 vf_inverse_dir(VfVec3 d) {
-  return vf_vec3(vf_fabs(d.x) < 1e-12f ? 0.0f : 1.0f / d.x,
-                 vf_fabs(d.y) < 1e-12f ? 0.0f : 1.0f / d.y,
-                 vf_fabs(d.z) < 1e-12f ? 0.0f : 1.0f / d.z);
+  return vf_vec3(vf_inverse(d.x), vf_inverse(d.y), vf_inverse(d.z));
 }
 
 /* Ray parameter where o + t d leaves the brick holding pos (voxel space); inv is
@@ -48,7 +46,7 @@ VF_FN vf_int vf_occupied_segments(VF_CONSTANT const RaycastParams* p, VfVec3 o, 
                                   float dt, vf_int steps, vf_int* first, vf_int* last) {
   float lo[3], hi[3], a, b;
   for (vf_int k = 0; k < 3; ++k) lo[k] = p->occ_lo[k], hi[k] = p->occ_hi[k];
-  if (!vf_clip_range(lo, hi, o, d, &a, &b)) return 0;
+  if (!vf_clip_range(lo, hi, o.x, o.y, o.z, d.x, d.y, d.z, &a, &b)) return 0;
   *first = (vf_int)vf_max(vf_floor((a - t0) / dt - 0.5f), 0.0f);
   *last = (vf_int)vf_min(vf_floor((b - t0) / dt + 0.5f) + 2.0f, (float)steps);
   return *first < *last;

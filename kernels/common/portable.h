@@ -51,50 +51,30 @@ inline float vf_as_float(int32_t i) {
 }
 #endif
 
-/* Plain compare-and-select: fmin/fmax are library calls with NaN rules on both compilers
-   (PLT calls in the C++ reference), which showed up at the top of the ray caster's profile. */
-VF_FN float vf_min(float a, float b) {
-  return a < b ? a : b;
-}
-VF_FN float vf_max(float a, float b) {
-  return a > b ? a : b;
-}
-
-/* floor for |x| < 2^31 (voxel, brick and table coordinates): truncate, then step down for
-   negative non-integers. Branch-free on both compilers; PoCL's floor was a library sequence
-   with three range branches, called several times per ray-casting sample. */
-VF_FN float vf_floor(float x) {
-  const float t = (float)(vf_int)x;
-  return t > x ? t - 1.0f : t;
-}
-
-VF_FN float vf_clamp01(float v) {
-  return vf_min(vf_max(v, 0.0f), 1.0f);
-}
-
-/* log2 and exp2 from the float's bits and a least-squares polynomial (|error| < 6e-6 for
-   log2 of normal x, < 3e-7 relative for exp2 on [-126, 0]): both compilers' exp2/log2 are
-   library calls, and they took ~40% of an unshaded sample on PoCL. Same code both sides. */
-VF_FN float vf_fast_log2(float x) {
-  const vf_int bits = vf_as_int(x);
-  const float e = (float)(((bits >> 23) & 255) - 127);
-  const float m = vf_as_float((bits & 0x007fffff) | 0x3f800000) - 1.0f; /* [0, 1) */
-  const float p =
-      1.4426932f +
-      m * (-0.72116221f +
-           m * (0.47770163f +
-                m * (-0.33923252f + m * (0.21556228f + m * (-0.096044578f + m * 0.020483472f)))));
-  return e + m * p; /* log2(1 + m) = m p(m) */
-}
-VF_FN float vf_fast_exp2(float y) {
-  y = vf_max(y, -126.0f);
-  const float fi = vf_floor(y), f = y - fi; /* f in [0, 1) */
-  const float p =
-      0.9999999f +
-      f * (0.69315462f +
-           f * (0.24014079f + f * (0.055863258f + f * (0.0089462249f + f * 0.0018951086f))));
-  return p * vf_as_float(((vf_int)fi + 127) << 23);
-}
+/* The one-lane instance of the lane-generic helpers (common/lane_ops.h): vf_min, vf_max,
+   vf_clamp01, vf_floor, vf_fast_log2, vf_fast_exp2, vf_correct_alpha, vf_inverse,
+   vf_clip_axis, vf_clip_range. */
+#define VF_LF float
+#define VF_LI vf_int
+#define VF_L(name) vf_##name
+#define VF_LSEL(a, b, m) ((m) ? (b) : (a))
+#define VF_LNOT(m) (!(m))
+#define VF_LANY(m) (m)
+#define VF_LCVT_F(x) ((float)(x))
+#define VF_LCVT_I(x) ((vf_int)(x))
+#define VF_LAS_F(x) vf_as_float(x)
+#define VF_LAS_I(x) vf_as_int(x)
+#include "lane_ops.h"
+#undef VF_LF
+#undef VF_LI
+#undef VF_L
+#undef VF_LSEL
+#undef VF_LNOT
+#undef VF_LANY
+#undef VF_LCVT_F
+#undef VF_LCVT_I
+#undef VF_LAS_F
+#undef VF_LAS_I
 
 /* x^y for x >= 0: PoCL's pow is a slow library call on the CPU. */
 VF_FN float vf_powf(float x, float y) {

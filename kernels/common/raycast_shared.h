@@ -150,38 +150,14 @@ VF_FN void vf_camera_ray(VF_CONSTANT const RaycastParams* p, vf_int px, vf_int p
   *dir = vf_scale(d, 1.0f / vf_length(d));
 }
 
-/* --- Clipping: the ray o + t*d (voxel space, t in mm) against the box lo..hi, t >= 0.
-   Returns 0 when the ray misses. */
-VF_FN vf_int vf_clip_range(const float* lo, const float* hi, VfVec3 o, VfVec3 d, float* t0,
-                           float* t1) {
-  const float oo[3] = {o.x, o.y, o.z}, dd[3] = {d.x, d.y, d.z};
-  float tn = 0.0f, tf = 3.0e38f;
-  for (vf_int a = 0; a < 3; ++a) {
-    if (vf_fabs(dd[a]) < 1e-12f) {
-      if (oo[a] < lo[a] || oo[a] > hi[a]) return 0; /* parallel to the slab and outside it */
-      continue;
-    }
-    const float inv = 1.0f / dd[a];
-    float ta = (lo[a] - oo[a]) * inv, tb = (hi[a] - oo[a]) * inv;
-    if (ta > tb) {
-      const float s = ta;
-      ta = tb;
-      tb = s;
-    }
-    tn = vf_max(tn, ta);
-    tf = vf_min(tf, tb);
-  }
-  *t0 = tn;
-  *t1 = tf;
-  return tn < tf;
-}
+/* --- Clipping (vf_clip_range: common/lane_ops.h). */
 /* The box of voxel centres +-0.5. */
 VF_FN vf_int vf_clip_box(VF_CONSTANT const RaycastParams* p, VfVec3 o, VfVec3 d, float* t0,
                          float* t1) {
   const float lo[3] = {-0.5f, -0.5f, -0.5f};
   const float hi[3] = {(float)p->dims[0] - 0.5f, (float)p->dims[1] - 0.5f,
                        (float)p->dims[2] - 0.5f};
-  return vf_clip_range(lo, hi, o, d, t0, t1);
+  return vf_clip_range(lo, hi, o.x, o.y, o.z, d.x, d.y, d.z, t0, t1);
 }
 
 /* --- Trilinear sampling: the 8 corner offsets and weights at a voxel position, computed
@@ -349,14 +325,7 @@ VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS
 #endif
 
 /* --- Compositing --- */
-/* Opacity of a segment of length_mm when alpha is the opacity of ref_mm of the material:
-   1 - (1 - alpha)^(length / ref) (the step correction of docs/fusion.md). */
-VF_FN float vf_correct_alpha(float alpha, float length_ratio) {
-  const float a = vf_clamp01(alpha);
-  if (!(a > 0.0f)) return 0.0f; /* empty space: skip exp2 and log2 */
-  if (a >= 1.0f) return 1.0f;
-  return 1.0f - vf_fast_exp2(length_ratio * vf_fast_log2(1.0f - a));
-}
+/* The step correction of an opacity: vf_correct_alpha (common/lane_ops.h). */
 
 /* Front to back: C += (1 - A) a C_s, A += (1 - A) a, with C premultiplied. */
 VF_FN void vf_composite(VfRgba* acc, VfRgba s, float alpha) {
