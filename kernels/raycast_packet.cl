@@ -12,8 +12,9 @@
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
-   identical). Phong differs by rounding (half vectors per ray, gradient blends in another
-   order, rsqrt; 3.6e-7 at most on SRI24 T1). Lanes whose ray has ended ride along masked.
+   identical). Phong is the one-ray kernel's code (common/phong_ops.h); lit images
+   differ by the rounding of the gradient blends, taken in another order. Lanes whose ray
+   has ended ride along masked.
      -D VF_PACKET=16|8   rays per work item
      -D VF_SHADING=id    VF_SHADE_EA or VF_SHADE_PHONG
      -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables;
@@ -119,45 +120,13 @@ typedef struct {
   vfloat hx[VF_RC_MAX_LIGHTS], hy[VF_RC_MAX_LIGHTS], hz[VF_RC_MAX_LIGHTS];
 } VfPacket;
 
-/* Phong (shading.h's vf_phong) lane-wise with the cluster's coefficients. */
-VF_FN void vfp_phong(__constant const RaycastParams* p, vfloat* r, vfloat* g, vfloat* b, vfloat gx,
-                     vfloat gy, vfloat gz, const VfPacket* q) {
-  const vfloat len2 = gx * gx + gy * gy + gz * gz, inv = native_rsqrt(len2);
-  const vint flat = ~(native_sqrt(len2) > 1e-20f); /* a zero gradient faces the viewer */
-  vfloat nx = select(gx * inv, q->vx, flat), ny = select(gy * inv, q->vy, flat),
-         nz = select(gz * inv, q->vz, flat);
-  const vint back = nx * q->vx + ny * q->vy + nz * q->vz < 0.0f;
-  nx = select(nx, -nx, back);
-  ny = select(ny, -ny, back);
-  nz = select(nz, -nz, back);
-  vfloat cr = p->ka * *r, cg = p->ka * *g, cb = p->ka * *b;
-  for (int l = 0; l < p->lights; ++l) {
-    const float Lx = p->light_dir[l][0], Ly = p->light_dir[l][1], Lz = p->light_dir[l][2];
-    const vfloat diff = p->kd * vfp_max(nx * Lx + ny * Ly + nz * Lz, (vfloat)0.0f);
-    const vfloat nh = vfp_max(nx * q->hx[l] + ny * q->hy[l] + nz * q->hz[l], (vfloat)0.0f);
-    /* vf_pow_shininess: repeated squaring for a whole shininess up to 1024 */
-    const float s = p->shininess;
-    const int e0 = (int)s;
-    vfloat pw;
-    if ((float)e0 != s || e0 < 0 || e0 > 1024) {
-      pw = select((vfloat)0.0f, vfp_fast_exp2(s * vfp_fast_log2(nh)), nh > 0.0f);
-    } else {
-      vfloat base = nh;
-      pw = (vfloat)1.0f;
-      for (int e = e0; e > 0; e >>= 1) {
-        if (e & 1) pw *= base;
-        base *= base;
-      }
-    }
-    const vfloat spec = p->ks * pw;
-    cr += p->light_col[l][0] * (diff * *r + spec);
-    cg += p->light_col[l][1] * (diff * *g + spec);
-    cb += p->light_col[l][2] * (diff * *b + spec);
-  }
-  *r = vfp_clamp01(cr);
-  *g = vfp_clamp01(cg);
-  *b = vfp_clamp01(cb);
-}
+/* Phong with the cluster's coefficients: vfp_phong_core, the code vf_phong runs. */
+/* The lane macros, the code over them, their end: in this order. */
+/* clang-format off */
+#include "common/lane_packet.h"
+#include "common/phong_ops.h"
+#include "common/lane_end.h"
+/* clang-format on */
 
 /* The gradient (gx, gy, gz) of every lane, trilinear from the float4 volume with vf_lerp4's
    blends (y and z first, on both x corners at once): a row's two corners are one 32-byte
@@ -559,7 +528,8 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */
-        vfp_phong(p, &cr, &cg, &cb, gx, gy, gz, &q);
+        vfp_phong_core(p, p->ka, p->kd, p->ks, p->shininess, &cr, &cg, &cb, gx, gy, gz, q.vx, q.vy,
+                       q.vz, q.hx, q.hy, q.hz);
 #endif
       }
       /* vf_composite on the lanes that sampled */

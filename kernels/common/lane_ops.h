@@ -2,7 +2,7 @@
 /* Lane-generic per-sample helpers, written once for every traversal: included by portable.h
    with one lane (float, the one-ray kernels and the C++ references: vf_min, vf_floor, ...)
    and by lanes.h with VF_PACKET lanes (floatN, the packet kernel: vfp_min, vfp_floor, ...).
-   The including file defines, before each inclusion:
+   Each inclusion sits between lane_one.h or lane_packet.h, which define, and lane_end.h:
      VF_LF, VF_LI        the lane types of floats and of masks / ints
      VF_L(name)          the instance's name of a helper
      VF_LSEL(a, b, m)    per lane m ? b : a (m a comparison's result)

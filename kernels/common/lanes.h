@@ -52,26 +52,11 @@ VF_FN int vfp_any(vint m) {
   return (d.x | d.y) != 0;
 }
 
-#define VF_LF vfloat
-#define VF_LI vint
-#define VF_L(name) vfp_##name
-#define VF_LSEL(a, b, m) select(a, b, m)
-#define VF_LNOT(m) (~(m))
-#define VF_LANY(m) vfp_any(m)
-#define VF_LCVT_F(x) vf_cvt_f(x)
-#define VF_LCVT_I(x) vf_cvt_i(x)
-#define VF_LAS_F(x) vf_as_f(x)
-#define VF_LAS_I(x) vf_as_i(x)
+/* The lane macros, the code over them, their end: in this order. */
+/* clang-format off */
+#include "lane_packet.h"
 #include "lane_ops.h"
-#undef VF_LF
-#undef VF_LI
-#undef VF_L
-#undef VF_LSEL
-#undef VF_LNOT
-#undef VF_LANY
-#undef VF_LCVT_F
-#undef VF_LCVT_I
-#undef VF_LAS_F
-#undef VF_LAS_I
+#include "lane_end.h"
+/* clang-format on */
 
 #endif

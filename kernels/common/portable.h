@@ -16,6 +16,7 @@ typedef uint vf_uint;
 #define vf_log log
 #define vf_exp exp
 #define vf_sqrt native_sqrt
+#define vf_rsqrt native_rsqrt
 #define vf_fabs fabs
 #define vf_exp2 native_exp2
 #define vf_log2 native_log2
@@ -34,6 +35,7 @@ typedef uint32_t vf_uint;
 #define vf_log std::log
 #define vf_exp std::exp
 #define vf_sqrt std::sqrt
+#define vf_rsqrt(x) (1.0f / std::sqrt(x))
 #define vf_fabs std::fabs
 #define vf_exp2 std::exp2
 #define vf_log2 std::log2
@@ -54,27 +56,12 @@ inline float vf_as_float(int32_t i) {
 /* The one-lane instance of the lane-generic helpers (common/lane_ops.h): vf_min, vf_max,
    vf_clamp01, vf_floor, vf_fast_log2, vf_fast_exp2, vf_correct_alpha, vf_inverse,
    vf_clip_axis, vf_clip_range. */
-#define VF_LF float
-#define VF_LI vf_int
-#define VF_L(name) vf_##name
-#define VF_LSEL(a, b, m) ((m) ? (b) : (a))
-#define VF_LNOT(m) (!(m))
-#define VF_LANY(m) (m)
-#define VF_LCVT_F(x) ((float)(x))
-#define VF_LCVT_I(x) ((vf_int)(x))
-#define VF_LAS_F(x) vf_as_float(x)
-#define VF_LAS_I(x) vf_as_int(x)
+/* The lane macros, the code over them, their end: in this order. */
+/* clang-format off */
+#include "lane_one.h"
 #include "lane_ops.h"
-#undef VF_LF
-#undef VF_LI
-#undef VF_L
-#undef VF_LSEL
-#undef VF_LNOT
-#undef VF_LANY
-#undef VF_LCVT_F
-#undef VF_LCVT_I
-#undef VF_LAS_F
-#undef VF_LAS_I
+#include "lane_end.h"
+/* clang-format on */
 
 /* x^y for x >= 0: PoCL's pow is a slow library call on the CPU. */
 VF_FN float vf_powf(float x, float y) {

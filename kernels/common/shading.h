@@ -65,28 +65,39 @@ VF_FN float vf_pow_shininess(float x, float s) {
   return r;
 }
 
-/* k_a c + sum_lights I_l (k_d c max(N.L, 0) + k_s max(N.H, 0)^shininess) with the
-   coefficients k; opacity kept. A zero gradient (homogeneous interior) gets N = V, i.e. it is
-   lit as if facing the eye. */
+/* vf_phong_core: Phong with directional lights, written once for one lane and for packets. */
+/* The lane macros, the code over them, their end: in this order. */
+/* clang-format off */
+#include "lane_one.h"
+#include "phong_ops.h"
+#include "lane_end.h"
+/* clang-format on */
+
+/* Each light's unit half vector H = (L + V) / |L + V| (0 where L = -V), as the packet kernel
+   takes them once per ray. */
+VF_FN void vf_half_vectors(VF_CONSTANT const RaycastParams* p, VfVec3 view, float* hx, float* hy,
+                           float* hz) {
+  for (vf_int l = 0; l < p->lights; ++l) {
+    const VfVec3 h = vf_add(vf_load3(p->light_dir[l]), view);
+    const float hl = vf_length(h);
+    const vf_int some = hl > 1e-20f;
+    const float inv = 1.0f / hl;
+    hx[l] = some ? h.x * inv : 0.0f;
+    hy[l] = some ? h.y * inv : 0.0f;
+    hz[l] = some ? h.z * inv : 0.0f;
+  }
+}
+
+/* Phong (vf_phong_core) of material m with the coefficients k; opacity kept. */
 VF_FN VfRgba vf_phong(VF_CONSTANT const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
                       VfVec3 view) {
   if (!(m.a > 0.0f)) return m; /* an invisible sample needs no light */
-  const float len = vf_length(g);
-  VfVec3 n = len > 1e-20f ? vf_scale(g, 1.0f / len) : view;
-  if (vf_dot(n, view) < 0.0f) n = vf_scale(n, -1.0f);
-  float r = k.ka * m.r, gg = k.ka * m.g, b = k.ka * m.b;
-  for (vf_int l = 0; l < p->lights; ++l) {
-    const VfVec3 L = vf_load3(p->light_dir[l]);
-    const float diff = k.kd * vf_max(vf_dot(n, L), 0.0f);
-    const VfVec3 h = vf_add(L, view);
-    const float hl = vf_length(h);
-    const float nh = hl > 1e-20f ? vf_max(vf_dot(n, h) / hl, 0.0f) : 0.0f;
-    const float spec = k.ks * vf_pow_shininess(nh, k.shininess);
-    r += p->light_col[l][0] * (diff * m.r + spec);
-    gg += p->light_col[l][1] * (diff * m.g + spec);
-    b += p->light_col[l][2] * (diff * m.b + spec);
-  }
-  return vf_rgba(vf_clamp01(r), vf_clamp01(gg), vf_clamp01(b), m.a);
+  float hx[VF_RC_MAX_LIGHTS], hy[VF_RC_MAX_LIGHTS], hz[VF_RC_MAX_LIGHTS];
+  vf_half_vectors(p, view, hx, hy, hz);
+  float r = m.r, gg = m.g, b = m.b;
+  vf_phong_core(p, k.ka, k.kd, k.ks, k.shininess, &r, &gg, &b, g.x, g.y, g.z, view.x, view.y,
+                view.z, hx, hy, hz);
+  return vf_rgba(r, gg, b, m.a);
 }
 
 /* att(d) = 1 / (a + b d + c d^2), never above 1 / a's floor of 1e-6. */
