@@ -9,6 +9,7 @@
 #include <cmath>
 #include <vector>
 
+#include "grid_test_util.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/volume.hpp"
@@ -18,14 +19,6 @@ namespace voxfuse::test {
 // Declared device-vs-reference tolerance: 2/255 per channel on at least 99% of the pixels
 // (an OPP decision or argmax on a near tie may flip a few), and 0.5/255 on average.
 constexpr double kPixelTol = 2.0 / 255, kMeanTol = 0.5 / 255, kPixelShare = 0.99;
-
-inline Grid make_grid(std::array<int64_t, 3> dims, std::array<double, 3> spacing) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = spacing;
-  g.affine = affine_from_spacing(spacing);
-  return g;
-}
 
 // The small oblique view the ray-caster tests render: width x height pixels, the orbit camera
 // at azimuth 35 and elevation 20 degrees, everything else the defaults.
@@ -47,7 +40,7 @@ struct Blobs {
   int K;
 };
 inline Blobs blob_scene(int K, double radius = 5.5) {
-  Blobs s{make_grid({22, 18, 14}, {0.9, 1.1, 1.6}), {}, K};
+  Blobs s{grid_of({22, 18, 14}, {0.9, 1.1, 1.6}), {}, K};
   const double c = std::cos(0.3), sn = std::sin(0.3);
   s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.6, 1, 0, 0, 0, 1};
   s.planar.resize(s.grid.voxels() * K);

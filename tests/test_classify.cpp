@@ -11,6 +11,7 @@
 #include <random>
 
 #include "classify/em_internal.hpp"
+#include "classify_test_util.hpp"
 #include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
@@ -519,12 +520,8 @@ TEST(RealData, Icbm152AgreesWithItsTissueMaps) {
 // test was written).
 TEST(RealData, NoisySri24ThreeChannelsHoldAgainstT1Alone) {
   VOXFUSE_REQUIRE_DATA("sri24");
-  const std::string base = data_root + "/sri24/";
-  Study three = load_study({base + "spgr.nii.gz", base + "erly.nii.gz", base + "late.nii.gz"});
-  const Volume truth = read_nifti(base + "tissues.nii.gz");
-  std::vector<float> mask(three.grid.voxels());
-  for (int64_t i = 0; i < three.grid.voxels(); ++i) mask[i] = truth.value(i) > 0;
-  three.mask = Volume::from_float_as(three.grid, mask, DataType::U8);
+  Volume truth;
+  const Study three = test::sri24_with_mask(data_root, &truth);
   Degradation g;
   g.noise_pct = 9;
   g.bias_pct = 30;

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "classify/em_internal.hpp"
+#include "classify_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/io.hpp"
@@ -190,12 +191,8 @@ TEST(PartialVolume, AutoLeavesOutAMixelTheNoiseHides) {
 // written (mean Dice 0.921; 0.874 without mixel classes).
 TEST(RealData, Sri24WithPartialVolume) {
   VOXFUSE_REQUIRE_DATA("sri24");
-  const std::string base = data_root + "/sri24/";
-  Study st = load_study({base + "spgr.nii.gz", base + "erly.nii.gz", base + "late.nii.gz"});
-  const Volume truth = read_nifti(base + "tissues.nii.gz");
-  std::vector<float> mask(st.grid.voxels());
-  for (int64_t i = 0; i < st.grid.voxels(); ++i) mask[i] = truth.value(i) > 0;
-  st.mask = Volume::from_float_as(st.grid, mask, DataType::U8);
+  Volume truth;
+  const Study st = test::sri24_with_mask(data_root, &truth);
   ClassifyOptions o;
   o.classes = 3;
   const Classification c = classify(*device(), st, o);

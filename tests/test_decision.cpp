@@ -23,7 +23,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::expect_close;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
@@ -137,7 +137,7 @@ struct Blobs {
   std::vector<float> planar;
 };
 Blobs blobs() {
-  Blobs s{make_grid({20, 18, 14}, {1.0, 1.2, 1.5}), {}};
+  Blobs s{grid_of({20, 18, 14}, {1.0, 1.2, 1.5}), {}};
   s.planar.resize(s.grid.voxels() * 3);
   for (int k = 0; k < 3; ++k)
     for (int z = 0; z < 14; ++z)
@@ -427,7 +427,7 @@ TEST(Decision, RangeTablesParseWithJsonPathErrors) {
 }
 
 TEST(Decision, RangeRowTakesTheFirstMatchingRule) {
-  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const Grid g = grid_of({4, 4, 4}, {1, 1, 1});
   RenderSettings st = blob_settings();
   st.fusion = Fusion::PGF_OPP;
   st.decision = Decision::Ranges;
@@ -452,7 +452,7 @@ TEST(Decision, RangeRowTakesTheFirstMatchingRule) {
 }
 
 TEST(Decision, SetupRefusesMismatchedDecisions) {
-  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const Grid g = grid_of({4, 4, 4}, {1, 1, 1});
   RenderSettings st = blob_settings();
   st.fusion = Fusion::PF_OPP;
   st.decision = Decision::Expression;

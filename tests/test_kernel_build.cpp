@@ -86,7 +86,7 @@ RenderSettings channel_view() {
 
 // A study of n channels of uniform noise on a small grid, for the EM programs.
 Study small_study(int n) {
-  const Grid g = test::make_grid({12, 10, 9}, {1.0, 1.1, 1.4});
+  const Grid g = test::grid_of({12, 10, 9}, {1.0, 1.1, 1.4});
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(0, 1);
   std::vector<Volume> vols;
@@ -125,7 +125,7 @@ const char* kRangesMpp =
 TEST(KernelBuild, FixedProgramsHaveNoWarnings) {
   auto d = fresh_device();
   const size_t from = d->programs().builds().size();
-  const Grid g = test::make_grid({8, 8, 8}, {1, 1, 1});
+  const Grid g = test::grid_of({8, 8, 8}, {1, 1, 1});
   SliceRenderer slices(d, g, std::vector<float>(512, 0.5f), 1);
   RooflineProbes roofline(d);
   MarchingCubes mc(d);

@@ -15,7 +15,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::expect_close;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::small_view;
 
 namespace {
@@ -35,7 +35,7 @@ float centre_alpha(const Image& img) {
 
 TEST(Render, HomogeneousSlabMatchesBeerLambert) {
   // One material everywhere, alpha per ref_mm; the centre ray crosses ny * sy = 20 * 1.5 mm.
-  const Grid g = make_grid({6, 20, 6}, {1.0, 1.5, 1.0});
+  const Grid g = grid_of({6, 20, 6}, {1.0, 1.5, 1.0});
   const std::vector<float> ones(g.voxels(), 1.0f);
   RenderSettings st;
   st.width = st.height = 9;
@@ -59,7 +59,7 @@ TEST(Render, HomogeneousSlabMatchesBeerLambert) {
 
 TEST(Render, SphereSilhouetteAndDepthAreRight) {
   // p = 1 inside radius R with a one-voxel ramp; opaque material; orthographic 0.5 mm pixels.
-  const Grid g = make_grid({40, 40, 40}, {1, 1, 1});
+  const Grid g = grid_of({40, 40, 40}, {1, 1, 1});
   const double R = 12;
   std::vector<float> p(g.voxels());
   for (int z = 0; z < 40; ++z)
@@ -91,7 +91,7 @@ TEST(Render, SphereSilhouetteAndDepthAreRight) {
 }
 
 TEST(Render, TrilinearSamplingOfLinearFieldIsExact) {
-  Grid g = make_grid({7, 5, 4}, {1, 1, 1});
+  Grid g = grid_of({7, 5, 4}, {1, 1, 1});
   std::vector<float> f(g.voxels());
   for (int z = 0; z < 4; ++z)
     for (int y = 0; y < 5; ++y)
@@ -111,7 +111,7 @@ TEST(Render, TrilinearSamplingOfLinearFieldIsExact) {
 }
 
 TEST(Render, SobelOfLinearFieldIsItsWorldGradient) {
-  const Grid g = make_grid({9, 8, 7}, {0.5, 2.0, 1.25});
+  const Grid g = grid_of({9, 8, 7}, {0.5, 2.0, 1.25});
   std::vector<float> f(g.voxels());
   for (int z = 0; z < 7; ++z)
     for (int y = 0; y < 8; ++y)
@@ -185,7 +185,7 @@ TEST(Render, TransferTableFollowsPiecewiseLinearFunction) {
   EXPECT_FLOAT_EQ(tf.eval(40)[1], 0.5f);
   EXPECT_FLOAT_EQ(tf.eval(-500)[3], 0.0f);
   EXPECT_FLOAT_EQ(tf.eval(170)[3], 0.6f);
-  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const Grid g = grid_of({4, 4, 4}, {1, 1, 1});
   RenderSettings st;
   st.fusion = Fusion::PF_OPP;
   st.tfs = {tf};
@@ -201,7 +201,7 @@ TEST(Render, TransferTableFollowsPiecewiseLinearFunction) {
 }
 
 TEST(Render, BadSettingsAreOneLineErrors) {
-  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const Grid g = grid_of({4, 4, 4}, {1, 1, 1});
   const std::vector<float> p(g.voxels() * 2, 0.5f);
   RenderSettings st;
   st.materials = {{{1, 1, 1}, 0.5f}};
@@ -388,7 +388,7 @@ TEST(RenderSetup, DropTransparentMaterials) {
 // P&GF decides by the channels' |g|; the gradient of the norm gives every slot the same one,
 // so the decision could only pick slot 0: the setup refuses the pair, naming both.
 TEST(RenderSetup, PgfRefusesTheGradientOfTheNorm) {
-  const Grid g = make_grid({6, 5, 4}, {1, 1, 1});
+  const Grid g = grid_of({6, 5, 4}, {1, 1, 1});
   RenderSettings st;
   st.tfs.assign(2, {{{0, {1, 1, 1, 0}}, {1, {1, 1, 1, 1}}}});
   st.study_tf = st.tfs[0];

@@ -76,7 +76,7 @@ Surface mix(const double w[3]) {
 
 // The three channels, planar.
 std::vector<float> channels() {
-  const Grid g = test::make_grid({kNx, kNy, kNz}, {1, 1, 1});
+  const Grid g = test::grid_of({kNx, kNy, kNz}, {1, 1, 1});
   std::vector<float> planar(size_t(g.voxels()) * 3);
   for (int k = 0; k < 3; ++k)
     for (int z = 0; z < kNz; ++z)
@@ -133,7 +133,7 @@ RenderSettings with(RenderSettings st, Fusion f, Decision d) {
 }  // namespace
 
 TEST(RenderFusion, UnlitMethodsMatchHandComputedColours) {
-  VolumeRenderer r(Device::open(), test::make_grid({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
+  VolumeRenderer r(Device::open(), test::grid_of({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
   const RenderSettings st = view();
   const Decision max = Decision::MaxProperty, prop = Decision::Proportional,
                  fixed = Decision::Fixed;
@@ -191,7 +191,7 @@ TEST(RenderFusion, LitMethodsMatchHandComputedColours) {
   // Phong with per-material surfaces k_i: where a method shades decides which coefficients
   // meet which colour, so MF-MPP (shade the mix with the mixed k) and SF-MPP (mix the shaded
   // colours) differ, and CF-MPP mixes shaded colours premultiplied.
-  VolumeRenderer r(Device::open(), test::make_grid({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
+  VolumeRenderer r(Device::open(), test::grid_of({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
   RenderSettings st = view();
   st.shading = true;
   st.model = ShadingModel::Phong;
@@ -235,7 +235,7 @@ TEST(RenderFusion, LitMethodsMatchHandComputedColours) {
 TEST(RenderFusion, ColourFusionDecidesOnShadedColours) {
   // One expression, red1 > 0.9 ? 1 : 3, under MF-OPP and CF-OPP: MF reads the material's red
   // (C_0's 1), CF the shaded colour's, lit(m_0, k_0).r = 0.2 + 0.6 / sqrt 2 + 0.4 N.H = 0.777.
-  VolumeRenderer r(Device::open(), test::make_grid({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
+  VolumeRenderer r(Device::open(), test::grid_of({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
   RenderSettings st = view();
   st.shading = true;
   st.lights = {Light{{1, 0, 1}}, Light{{-1, 0, 1}}};

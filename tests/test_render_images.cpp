@@ -22,7 +22,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::error_of;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::small_view;
 
 namespace {

@@ -18,7 +18,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::expect_close;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::small_view;
 
 namespace {
@@ -36,7 +36,7 @@ struct Scene {
   int K;
 };
 Scene balls_scene(int K) {
-  Scene s{make_grid({26, 22, 18}, {0.9, 1.1, 1.4}), {}, K};
+  Scene s{grid_of({26, 22, 18}, {0.9, 1.1, 1.4}), {}, K};
   const double c = std::cos(0.3), sn = std::sin(0.3);
   s.grid.affine = {0.9 * c, -1.1 * sn, 0, -4, 0.9 * sn, 1.1 * c, 0, 2, 0, 0, 1.4, 1, 0, 0, 0, 1};
   s.planar.resize(s.grid.voxels() * K);
@@ -212,7 +212,7 @@ TEST(RenderIso, PointLightsAttenuationAndDepthCueMatchTheReference) {
 TEST(RenderIso, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
   // Two small balls in a larger grid, so most bricks hold no surface (a solid ball's inside
   // holds none either).
-  Scene sc{make_grid({64, 56, 48}, {1, 1, 1}), {}, 3};
+  Scene sc{grid_of({64, 56, 48}, {1, 1, 1}), {}, 3};
   sc.planar.resize(sc.grid.voxels() * 3);
   for (int k = 0; k < 3; ++k)
     for (int z = 0; z < 48; ++z)
@@ -236,7 +236,7 @@ TEST(RenderIso, EmptySpaceSkippingKeepsTheImageAndSkipsSamples) {
 TEST(RenderIso, NestedSurfacesCompositeInDepthOrderWhateverTheSlotOrder) {
   // Outer ball (red, alpha 0.5) around an inner ball (blue, opaque); the centre ray meets the
   // outer surface, then the inner one: (0.5 red + 0.5 blue), depth at the outer surface.
-  const Grid g = make_grid({48, 48, 48}, {1, 1, 1});
+  const Grid g = grid_of({48, 48, 48}, {1, 1, 1});
   const double Ro = 16, Ri = 8;
   std::vector<float> outer(g.voxels()), inner(g.voxels());
   for (int z = 0; z < 48; ++z)
@@ -277,7 +277,7 @@ TEST(RenderIso, NestedSurfacesCompositeInDepthOrderWhateverTheSlotOrder) {
 }
 
 TEST(RenderIso, SphereSilhouetteMatchesMarchingCubesAt512) {
-  const Grid g = make_grid({48, 44, 40}, {0.8, 0.9, 1.2});
+  const Grid g = grid_of({48, 44, 40}, {0.8, 0.9, 1.2});
   std::vector<float> p(g.voxels());
   for (int z = 0; z < 40; ++z)
     for (int y = 0; y < 44; ++y)
@@ -359,7 +359,7 @@ TEST(RenderIso, NamesAndBadSettings) {
   EXPECT_EQ(parse_fusion("iso-surface"), Fusion::Iso);
   EXPECT_STREQ(fusion_name(Fusion::Iso), "iso");
   EXPECT_TRUE(is_material_mode(Fusion::Iso));
-  const Grid g = make_grid({4, 4, 4}, {1, 1, 1});
+  const Grid g = grid_of({4, 4, 4}, {1, 1, 1});
   const std::vector<float> p(g.voxels(), 0.5f);
   RenderSettings st = iso_settings(8);
   st.materials = {{{1, 1, 1}, 0.5f}};

@@ -152,7 +152,7 @@ TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
   // Small blobs in a larger grid, so rays skip empty bricks between them (after a skip the
   // sample before counts as p = 0); volumes 0 and 1 equal, so dp/dt ties and the first
   // material must win, as in vf_argmax.
-  test::Blobs sc{test::make_grid({48, 40, 32}, {1, 1, 1.2}), {}, 3};
+  test::Blobs sc{test::grid_of({48, 40, 32}, {1, 1, 1.2}), {}, 3};
   const int64_t G = sc.grid.voxels();
   sc.planar.assign(G * 3, 0.0f);
   for (int z = 0; z < 32; ++z)
@@ -296,7 +296,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.gradient_of_norm = true;
   expect_one_ray(multi, s, "the gradient of the norm");
   // A volume one voxel thick along an axis has no x (or y, z) pair.
-  const Grid flat = test::make_grid({12, 10, 1}, {1, 1, 1});
+  const Grid flat = test::grid_of({12, 10, 1}, {1, 1, 1});
   VolumeRenderer thin(device, flat, std::vector<float>(flat.voxels(), 0.7f), 1);
   expect_one_ray(thin, one_volume(), "one-voxel axis");
 }

@@ -19,7 +19,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::expect_close;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
@@ -51,7 +51,7 @@ const float* centre(const Image& img) {
 // A 6 x 20 x 6 slab of `value` seen orthographically along +y from 60 mm: the centre ray
 // crosses 20 * 1.5 = 30 mm; its first sample (step 0.5 voxel) lies 45.375 mm from the eye.
 struct Slab {
-  Grid grid = make_grid({6, 20, 6}, {1.0, 1.5, 1.0});
+  Grid grid = grid_of({6, 20, 6}, {1.0, 1.5, 1.0});
   std::vector<float> v;
   explicit Slab(float value) : v(grid.voxels(), value) {}
 };
@@ -258,7 +258,7 @@ TEST(RenderShading, GradientMethodsMatchReferenceAndOnTheFlyMatchesPrecomputed) 
 TEST(RenderShading, DifferencesOfALinearFieldAreExactPerVoxelAndOnTheFly) {
   // f = x + 3y - 2z (index units) on an anisotropic grid: every method gives the world
   // gradient (2, 1.5, -1.6) inside, per voxel and at any sample position one voxel in.
-  const Grid g = make_grid({9, 8, 7}, {0.5, 2.0, 1.25});
+  const Grid g = grid_of({9, 8, 7}, {0.5, 2.0, 1.25});
   std::vector<float> f(g.voxels() * 3);
   for (int z = 0; z < 7; ++z)
     for (int y = 0; y < 8; ++y)

@@ -14,7 +14,7 @@
 
 using namespace voxfuse;
 using voxfuse::test::expect_close;
-using voxfuse::test::make_grid;
+using voxfuse::test::grid_of;
 using voxfuse::test::max_diff;
 using voxfuse::test::small_view;
 
@@ -106,7 +106,7 @@ TEST(RenderSurfaces, HighlightsFollowEachMaterialsCoefficientsOnASlab) {
   // 5 <= x < 10, channel 1 alone beyond. Columns 2, 7 and 12 have zero gradients (N = V);
   // with one light 45 degrees to the right, N.L = cos 45 and N.H = cos 22.5, so an opaque
   // grey c = 0.5 gives ka c + kd c N.L + ks (N.H)^n.
-  const Grid g = make_grid({16, 20, 16}, {1, 1, 1});
+  const Grid g = grid_of({16, 20, 16}, {1, 1, 1});
   std::vector<float> v(g.voxels() * 2);
   for (int z = 0; z < 16; ++z)
     for (int y = 0; y < 20; ++y)
