@@ -12,7 +12,9 @@
    Compile-time: VF_N channels, VF_K classes, VF_DIAG, VF_WEIGHTING, VF_ROWS_C / VF_ROWS_S
    (bit r set: stencil row r has a centre / side neighbour, see EmParams), VF_W vector width
    (8 or 16), VF_GROUP work-group size, VF_OUTLIER (0: none; L + 1: the last class is the
-   outlier class of common/em_outlier.h on channel L). */
+   outlier class of common/em_outlier.h on channel L), VF_WEIGHT_ONLY (bit k set: class k is
+   a mixel class, whose moments the M-step does not use: only its sum r is reduced, so its
+   accumulators fold away at compile time; its other columns come back 0). */
 #define VF_CAT_(a, b) a##b
 #define VF_CAT(a, b) VF_CAT_(a, b)
 #define vf_real VF_CAT(float, VF_W)
@@ -23,6 +25,9 @@
 
 #ifndef VF_OUTLIER
 #define VF_OUTLIER 0
+#endif
+#ifndef VF_WEIGHT_ONLY
+#define VF_WEIGHT_ONLY 0
 #endif
 #define VF_TISSUES (VF_K - (VF_OUTLIER ? 1 : 0))
 
@@ -149,6 +154,7 @@ __kernel __attribute__((reqd_work_group_size(VF_GROUP, 1, 1))) void em_estep(
         vf_store(r, post + k * plane + b);
         vf_real* a = acc + k * VF_STATS;
         a[0] += r;
+        if (VF_WEIGHT_ONLY & (1 << k)) continue;
         VF_UNROLL for (int c = 0; c < VF_N; ++c) a[1 + c] += r * xi[c];
         int s = 1 + VF_N;
         VF_UNROLL for (int i = 0; i < VF_N; ++i) {

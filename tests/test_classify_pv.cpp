@@ -172,6 +172,47 @@ TEST(PartialVolume, PhantomWithPartialVolumeIsClassifiedBetter) {
     EXPECT_NEAR(on.probabilities[i] + on.probabilities[G + i], 1.0f, 1e-5f);
 }
 
+// em_estep with a mixel class sums only its weight (its moments follow the pure classes'):
+// r of every class and the pure classes' moments match the double reference; the mixel's
+// moments come back 0. A second DeviceEm on the first one's planes gives the same fit.
+TEST(PartialVolume, DeviceSumsOnlyTheMixelWeight) {
+  constexpr test::Tolerance kStats{1e-2, 2e-5};  // float sums against double, 64000 voxels
+  Volume truth;
+  const Study st = pv_phantom(2.0, &truth);
+  const em::Data d = em::prepare(st, nullptr);
+  em::Model pure;
+  pure.n = d.n;
+  pure.K = 2;
+  pure.mean = {{-0.8, -0.8}, {0.9, 0.9}};
+  pure.cov = {{0.1, 0.0, 0.0, 0.1}, {0.1, 0.0, 0.0, 0.1}};
+  pure.weight = {0.7, 0.3};
+  em::Model m = em::with_mixes(pure, {{{0, 1}}}, 0.1);
+  m.mix_noise = {0.01, 0.01};
+  em::set_mix_terms(&m, 1e-3);
+  NeighbourhoodOptions nb;
+  em::DeviceEm dev(*device(), d, m.K, Covariance::Diagonal, nb, -1, 1);
+  std::vector<double> ref1(d.box_voxels() * m.K, 0.0), ref2(ref1);
+  em::reference_estep(d, m, Covariance::Diagonal, nb, false, ref1, &ref1);
+  dev.estep(m, false);
+  em::reference_estep(d, m, Covariance::Diagonal, nb, true, ref1, &ref2);
+  const double ll = dev.estep(m, true);
+  const em::Stats a = dev.statistics(), b = em::reference_stats(d, m.K, ref2, true);
+  const int n = d.n;
+  for (int k = 0; k < m.K; ++k) {
+    EXPECT_TRUE(kStats.ok(a.r[k], b.r[k])) << "sum r, class " << k;
+    for (int c = 0; c < n; ++c) {
+      const double rx = k < 2 ? b.rx[k * n + c] : 0.0;
+      const double rxx = k < 2 ? b.rxx[(k * n + c) * n + c] : 0.0;
+      EXPECT_TRUE(kStats.ok(a.rx[k * n + c], rx)) << "class " << k << " channel " << c;
+      EXPECT_TRUE(kStats.ok(a.rxx[(k * n + c) * n + c], rxx)) << "class " << k;
+    }
+  }
+  EXPECT_GT(std::fabs(b.rx[2 * n]), 1.0) << "the mixel has moments the kernel leaves out";
+  em::DeviceEm again(*device(), d, m.K, Covariance::Diagonal, nb, -1, 1, dev.planes());
+  again.estep(m, false);
+  EXPECT_EQ(again.estep(m, true), ll);
+}
+
 TEST(PartialVolume, AutoLeavesOutAMixelTheNoiseHides) {
   Volume truth;
   // Tissue means 60 apart, noise sd 25: a mixel 30 from each is not 2 sd away.

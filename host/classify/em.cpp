@@ -101,10 +101,12 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
            em::BiasField* bias = nullptr, int offset = 0) {
   Fit f;
   *model = start;
+  const int mixes = static_cast<int>(model->mix.size());
   if (!*em_device || (*em_device)->classes() != model->K ||
-      (*em_device)->outlier() != model->outlier) {
+      (*em_device)->outlier() != model->outlier || (*em_device)->mixes() != mixes) {
     *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance, o.neighbourhood,
-                                                model->outlier);
+                                                model->outlier, mixes,
+                                                *em_device ? (*em_device)->planes() : nullptr);
     if (bias) (*em_device)->apply_bias(*bias);
   }
   std::vector<int> reseeded;
@@ -131,8 +133,9 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
     first = false;
     const bool remade = model->K != (*em_device)->classes();
     if (remade) {
-      *em_device = std::make_unique<em::DeviceEm>(device, d, model->K, o.covariance,
-                                                  o.neighbourhood, model->outlier);
+      *em_device = std::make_unique<em::DeviceEm>(
+          device, d, model->K, o.covariance, o.neighbourhood, model->outlier,
+          static_cast<int>(model->mix.size()), (*em_device)->planes());
       first = true;
     }
     if (bias) {

@@ -282,8 +282,8 @@ std::vector<double> DeviceEm::bias_terms(const Model& m, const BiasField& f) {
     q.enqueueWriteBuffer(bias_mean_, CL_FALSE, 0, mean.size() * 4, mean.data());
     q.enqueueWriteBuffer(bias_precision_, CL_FALSE, 0, precision.size() * 4, precision.data());
     cl::Kernel& k = bias_terms_;
-    k.setArg(0, x_);
-    k.setArg(1, mask_);
+    k.setArg(0, planes_->x);
+    k.setArg(1, planes_->mask);
     k.setArg(2, post_[current_]);
     k.setArg(3, bias_mean_);
     k.setArg(4, bias_precision_);
@@ -303,14 +303,15 @@ std::vector<double> DeviceEm::bias_terms(const Model& m, const BiasField& f) {
 void DeviceEm::apply_bias(const BiasField& f) {
   upload_bias(f);
   cl_guard("applying the bias field (kernel em_bias_apply)", [&] {
-    if (raw_.get() == nullptr) {  // the uncorrected channels, kept from the first field on
-      raw_ = device_.buffer(CL_MEM_READ_ONLY, plane_ * d_.n * 4, "EM uncorrected channel planes");
-      device_.queue().enqueueCopyBuffer(x_, raw_, 0, 0, plane_ * d_.n * 4);
+    if (planes_->raw.get() == nullptr) {  // the uncorrected channels, kept from the first field on
+      planes_->raw =
+          device_.buffer(CL_MEM_READ_ONLY, plane_ * d_.n * 4, "EM uncorrected channel planes");
+      device_.queue().enqueueCopyBuffer(planes_->x, planes_->raw, 0, 0, plane_ * d_.n * 4);
     }
     cl::Kernel& k = bias_apply_;
-    k.setArg(0, raw_);
-    k.setArg(1, x_);
-    k.setArg(2, span_);
+    k.setArg(0, planes_->raw);
+    k.setArg(1, planes_->x);
+    k.setArg(2, planes_->span);
     k.setArg(3, static_cast<cl_int>(rows_));
     k.setArg(4, static_cast<cl_int>(plane_));
     k.setArg(5, static_cast<cl_int>(guard_));

@@ -34,17 +34,63 @@ int stats_per_class(int n, Covariance cov) {
   return 1 + n + (cov == Covariance::Diagonal ? n : n * (n + 1) / 2);
 }
 
+// Bit k set: class k is a mixel class, whose statistics em_estep sums as r only.
+unsigned weight_only_bits(int K, int outlier, int mixes) {
+  const int first = K - mixes - (outlier >= 0 ? 1 : 0);
+  unsigned bits = 0;
+  for (int k = first; k < first + mixes; ++k) bits |= 1u << k;
+  return bits;
+}
+
 // Vector width: 16 floats where the device prefers wide vectors (AVX-512 CPUs), else 8.
 int vector_width(Device& d) {
   const auto w = d.device().getInfo<CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT>();
   return w >= 16 ? 16 : 8;
 }
 
+// The study's planes in the box layout of DeviceEm (plane floats per plane, guard floats
+// before each, rows rows).
+std::shared_ptr<EmPlanes> make_planes(Device& device, const Data& d, size_t plane, size_t guard,
+                                      size_t rows) {
+  const int n = d.n;
+  auto out = std::make_shared<EmPlanes>();
+  // The normalised channels and the mask, scattered into their planes.
+  std::vector<float> planes(plane * (n + 1), 0.0f);
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const size_t b = guard + static_cast<size_t>(d.box_index[v]);
+    for (int c = 0; c < n; ++c) planes[c * plane + b] = d.x[v * n + c];
+    planes[n * plane + b] = 1.0f;
+  }
+  // Each row's span [first, end) of vectors holding mask voxels, so rows skip their empty
+  // ends (most of the box around a brain) without reading the mask there.
+  const int W = vector_width(device);
+  std::vector<cl_int2> span(rows, cl_int2{{0, 0}});
+  for (int64_t v = 0; v < d.voxels; ++v) {
+    const int64_t i = d.box_index[v], r = i / d.box_dims[0];
+    const cl_int x = static_cast<cl_int>(i % d.box_dims[0]);
+    cl_int2& s = span[r];
+    const cl_int lo = x / W * W, hi = (x / W + 1) * W;
+    if (s.s[0] == s.s[1]) s = cl_int2{{lo, hi}};
+    s.s[0] = std::min(s.s[0], lo);
+    s.s[1] = std::max(s.s[1], hi);
+  }
+  out->span = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, rows * sizeof(cl_int2),
+                            "EM row spans", span.data());
+  out->x = device.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, plane * n * 4,
+                         "EM channel planes", planes.data());
+  out->mask = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane * 4, "EM mask plane",
+                            planes.data() + n * plane);
+  out->voxel = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, d.box_index.size() * 4,
+                             "EM voxel indices", const_cast<int32_t*>(d.box_index.data()));
+  return out;
+}
+
 }  // namespace
 
 DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
-                   const NeighbourhoodOptions& nb, int outlier)
-    : device_(device), d_(d), K_(K), cov_(cov), nb_(nb), outlier_(outlier) {
+                   const NeighbourhoodOptions& nb, int outlier, int mixes,
+                   std::shared_ptr<EmPlanes> planes)
+    : device_(device), d_(d), K_(K), cov_(cov), nb_(nb), outlier_(outlier), mixes_(mixes) {
   if (K < 1 || K > VF_EM_MAX_CLASSES)
     throw Error("classify: " + std::to_string(K) + " classes asked for (1 to " +
                 std::to_string(VF_EM_MAX_CLASSES) + " supported)");
@@ -64,34 +110,15 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
                                      {"EM voxel indices", uint64_t(d.box_index.size()) * 4},
                                      {"EM row spans", uint64_t(rows_) * sizeof(cl_int2)}});
 
-  // The normalised channels and the mask, scattered into their planes.
-  std::vector<float> planes(plane_ * (n + 1), 0.0f);
-  for (int64_t v = 0; v < d.voxels; ++v) {
-    const size_t b = guard_ + static_cast<size_t>(d.box_index[v]);
-    for (int c = 0; c < n; ++c) planes[c * plane_ + b] = d.x[v * n + c];
-    planes[n * plane_ + b] = 1.0f;
+  if (planes) {
+    planes_ = std::move(planes);
+    if (planes_->raw.get() != nullptr)  // no field until one is applied again
+      cl_guard("restoring the uncorrected channels", [&] {
+        device.queue().enqueueCopyBuffer(planes_->raw, planes_->x, 0, 0, plane_ * n * 4);
+      });
+  } else {
+    planes_ = make_planes(device, d, plane_, guard_, rows_);
   }
-  // Each row's span [first, end) of vectors holding mask voxels, so rows skip their empty
-  // ends (most of the box around a brain) without reading the mask there.
-  const int W = vector_width(device);
-  std::vector<cl_int2> span(rows_, cl_int2{{0, 0}});
-  for (int64_t v = 0; v < d.voxels; ++v) {
-    const int64_t i = d.box_index[v], r = i / d.box_dims[0];
-    const cl_int x = static_cast<cl_int>(i % d.box_dims[0]);
-    cl_int2& s = span[r];
-    const cl_int lo = x / W * W, hi = (x / W + 1) * W;
-    if (s.s[0] == s.s[1]) s = cl_int2{{lo, hi}};
-    s.s[0] = std::min(s.s[0], lo);
-    s.s[1] = std::max(s.s[1], hi);
-  }
-  span_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, rows_ * sizeof(cl_int2),
-                        "EM row spans", span.data());
-  x_ = device.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, plane_ * n * 4, "EM channel planes",
-                     planes.data());
-  mask_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane_ * 4, "EM mask plane",
-                        planes.data() + n * plane_);
-  voxel_ = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, d.box_index.size() * 4,
-                         "EM voxel indices", const_cast<int32_t*>(d.box_index.data()));
   for (auto& p : post_) p = device.buffer(CL_MEM_READ_WRITE, plane_ * K * 4, "EM posterior planes");
   classes_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmClass) * K, "EM class parameters");
   params_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmParams), "EM parameters");
@@ -123,12 +150,14 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
       if (!(rows_s & (1 << r)) || p.side[r] != stencil.weight[j])
         throw Error("classify: internal: neighbourhood not symmetric in x");
     }
+  const int W = vector_width(device);
   // Denormals may be flushed: the posteriors avoid them (vf_em_normalise), and this lets the
   // device flush the rare product that still underflows instead of taking a slow path.
   estep_options_ = "-cl-denorms-are-zero -DVF_N=" + std::to_string(n) +
                    " -DVF_K=" + std::to_string(K) +
                    " -DVF_DIAG=" + (cov == Covariance::Diagonal ? "1" : "0") +
-                   " -DVF_W=" + std::to_string(W) + " -DVF_OUTLIER=" + std::to_string(outlier + 1);
+                   " -DVF_W=" + std::to_string(W) + " -DVF_OUTLIER=" + std::to_string(outlier + 1) +
+                   " -DVF_WEIGHT_ONLY=" + std::to_string(weight_only_bits(K, outlier, mixes));
   weighted_options_ = w == VF_WEIGHT_NONE ? ""
                                           : " -DVF_WEIGHTING=" + std::to_string(w) +
                                                 " -DVF_ROWS_C=" + std::to_string(rows_c) +
@@ -162,7 +191,7 @@ void DeviceEm::set_group(size_t group) {
 }
 
 double DeviceEm::estep(const Model& m, bool use_neighbours) {
-  if (m.K != K_ || m.outlier != outlier_)
+  if (m.K != K_ || m.outlier != outlier_ || static_cast<int>(m.mix.size()) != mixes_)
     throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
   const std::vector<EmClass> cls = device_classes(m, cov_);
   const bool weighted = use_neighbours && nb_.weighting != Weighting::None;
@@ -175,9 +204,9 @@ double DeviceEm::estep(const Model& m, bool use_neighbours) {
     device_.launch_adaptive(group_, "kernel em_estep", [&](size_t g) {
       if (g != group_) set_group(g);
       cl::Kernel& k = weighted ? estep_weighted_ : estep_plain_;
-      k.setArg(0, x_);
-      k.setArg(1, mask_);
-      k.setArg(2, span_);
+      k.setArg(0, planes_->x);
+      k.setArg(1, planes_->mask);
+      k.setArg(2, planes_->span);
       k.setArg(3, post_[current_]);
       k.setArg(4, post_[1 - current_]);
       k.setArg(5, classes_);
@@ -218,7 +247,7 @@ Stats DeviceEm::statistics() {
 
 void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quantised) {
   const size_t N = static_cast<size_t>(d_.voxels);
-  labels_.setArg(0, voxel_);
+  labels_.setArg(0, planes_->voxel);
   labels_.setArg(1, post_[current_]);
   labels_.setArg(2, static_cast<cl_int>(N));
   labels_.setArg(3, static_cast<cl_int>(plane_));

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -220,11 +221,24 @@ double reference_outlier_log(const float* x, const Model& m, bool with_beta);
 
 /// The E-step and statistics on the device: data uploaded once, posteriors stay there.
 /// Posteriors live in K planes of a padded box (see kernels/em_estep.cl).
+/// The study on the device in DeviceEm's padded box: the channels (as the bias field, if
+/// any, last corrected them), the mask, the row spans and the voxel indices, and the
+/// uncorrected channels once a bias field is applied. They do not depend on the classes, so
+/// each stage of one fit takes them over from the last (DeviceEm::planes).
+struct EmPlanes {
+  cl::Buffer x, mask, span, voxel, raw;
+};
+
 class DeviceEm {
  public:
   /// outlier: the lesion channel when the last class is the outlier class, else -1.
+  /// mixes: the classes K - mixes - (outlier ? 1 : 0) ... that are mixel classes, whose
+  /// statistics are their sum r only (their moments follow the pure classes': mstep).
+  /// planes: those of an earlier DeviceEm on the same d (the channels are restored from the
+  /// uncorrected ones until a bias field is applied again), else made from d.
   DeviceEm(Device& device, const Data& d, int K, Covariance cov, const NeighbourhoodOptions& nb,
-           int outlier = -1);
+           int outlier = -1, int mixes = 0, std::shared_ptr<EmPlanes> planes = nullptr);
+  std::shared_ptr<EmPlanes> planes() const { return planes_; }
   /// One E-step with model m (use_neighbours false for the first one) followed by the
   /// reduction of its M-step statistics. Returns the (penalised) log-likelihood.
   double estep(const Model& m, bool use_neighbours);
@@ -236,6 +250,7 @@ class DeviceEm {
   std::vector<uint16_t> quantised(float scale);
   int classes() const { return K_; }
   int outlier() const { return outlier_; }
+  int mixes() const { return mixes_; }
   /// The bias field (kernels/em_bias.cl): em_bias_terms' block sums (blocks x 2n) at model m
   /// and the latest posteriors; the channels recomputed from the uncorrected ones.
   std::vector<double> bias_terms(const Model& m, const BiasField& f);
@@ -250,14 +265,15 @@ class DeviceEm {
   int K_;
   Covariance cov_;
   NeighbourhoodOptions nb_;
-  int outlier_ = -1;
+  int outlier_ = -1, mixes_ = 0;
   size_t guard_ = 0, plane_ = 0, rows_ = 0;  ///< box layout (see EmParams)
   size_t group_ = 32, groups_ = 0;           ///< work groups of em_estep (one row per item)
   Stats stats_last_{0, 0};
-  cl::Buffer x_, mask_, span_, voxel_, post_[2], classes_, params_, partial_;
+  std::shared_ptr<EmPlanes> planes_;
+  cl::Buffer post_[2], classes_, params_, partial_;
   int current_ = 0;  ///< which post_ set holds the latest posteriors
   cl::Kernel estep_plain_, estep_weighted_, labels_;
-  cl::Buffer raw_, bias_, bias_mean_, bias_precision_, bias_sums_;  ///< made by the bias field
+  cl::Buffer bias_, bias_mean_, bias_precision_, bias_sums_;  ///< made by the bias field
   cl::Kernel bias_terms_, bias_apply_;
   void upload_bias(const BiasField& f);
   std::string estep_options_, weighted_options_;  ///< em_estep's -D options but VF_GROUP

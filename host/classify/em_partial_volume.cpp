@@ -14,6 +14,9 @@ namespace voxfuse::em {
 
 namespace {
 
+// Voxels noise_variance samples (every stride-th masked voxel, three axes each).
+constexpr int64_t kNoiseSample = 200000;
+
 // Bhattacharyya distance between classes a and b of m.
 double bhattacharyya(const Model& m, int a, int b, Covariance cov) {
   const int n = m.n;
@@ -148,8 +151,11 @@ std::vector<double> noise_variance(const Data& d) {
   std::vector<int32_t> at(B, -1);
   for (int64_t v = 0; v < d.voxels; ++v) at[d.box_index[v]] = int32_t(v);
   const int64_t step[3] = {1, d.box_dims[0], d.box_dims[0] * d.box_dims[1]};
+  // Every stride-th voxel: about kNoiseSample pairs per axis fix the median to well under 1 %.
+  const int64_t stride = std::max<int64_t>(1, d.voxels / kNoiseSample);
   std::vector<std::vector<float>> diff(n);
-  for (int64_t v = 0; v < d.voxels; ++v)
+  for (auto& e : diff) e.reserve(3 * (d.voxels / stride + 1));
+  for (int64_t v = 0; v < d.voxels; v += stride)
     for (int a = 0; a < 3; ++a) {
       const int64_t b = d.box_index[v] + step[a];
       if (b >= B || at[b] < 0) continue;

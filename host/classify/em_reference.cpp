@@ -47,12 +47,12 @@ double reference_estep(const Data& d, const Model& m, Covariance cov,
     }
     const double mx = *std::max_element(lr.begin(), lr.end());
     double sum = 0;
-    for (int k = 0; k < K; ++k) sum += std::exp(lr[k] - mx);
+    for (int k = 0; k < K; ++k) sum += lr[k] = std::exp(lr[k] - mx);
     ll += mx + std::log(sum);
     if (post)
       for (int k = 0; k < K; ++k)
         (*post)[(d.box_index.empty() ? v : d.box_index[v]) * static_cast<int64_t>(K) + k] =
-            std::exp(lr[k] - mx) / sum;
+            lr[k] / sum;
   }
   return ll;
 }
