@@ -468,3 +468,74 @@ TEST(BadInput, NonFiniteChannelVoxelsAreEmptySpace) {
   for (float v : none.rgba) ASSERT_EQ(v, 0.0f) << "nothing but the transparent background";
   EXPECT_EQ(render_reference(sc.grid, all, 2, st).rgba, none.rgba);
 }
+
+namespace {
+
+// A ball of probability 1 (radius 6 voxels) in a corner of a 64^3 grid of zeros.
+std::vector<float> corner_ball(const Grid& g) {
+  std::vector<float> p(g.voxels(), 0.0f);
+  for (int z = 0; z < 64; ++z)
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const double r = std::hypot(x - 12.0, y - 14.0, z - 44.0);
+        p[g.index(x, y, z)] = float(std::clamp(6.0 - r, 0.0, 1.0));
+      }
+  return p;
+}
+
+// The box of the pixels whose opacity passes 0.05: x0, y0, x1, y1 (x1 < x0 when none).
+std::array<int, 4> silhouette(const Image& img) {
+  std::array<int, 4> b = {img.width, img.height, -1, -1};
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      if (img.rgba[(size_t(y) * img.width + x) * 4 + 3] > 0.05f)
+        b = {std::min(b[0], x), std::min(b[1], y), std::max(b[2], x), std::max(b[3], y)};
+  return b;
+}
+
+}  // namespace
+
+// The fitted camera frames the occupied bricks: a small ball in a corner of a large grid
+// fills the frame, centred, where fitting the whole grid shows it small and off-centre; the
+// reference fits it alike.
+TEST(RenderCamera, FitsTheOccupiedRegion) {
+  const Grid g = grid_of({64, 64, 64}, {1.0, 1.0, 1.0});
+  const std::vector<float> p = corner_ball(g);
+  auto device = Device::open();
+  VolumeRenderer r(device, g, p, 1);
+  RenderSettings st;
+  st.width = st.height = 128;
+  st.background = {0, 0, 0, 0};
+  st.materials = {{{1, 0.8f, 0.6f}, 1.0f}};
+  const auto sphere = r.occupied_sphere(st);
+  ASSERT_TRUE(sphere.has_value());
+  // The ball's centre (12, 14, 44) within a brick's width; its radius (6) within the brick
+  // corners' reach (the occupied bricks span at most 8 + 3 voxels beyond it on each side).
+  const double want[3] = {12, 14, 44};
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR((*sphere)[a], want[a], render_detail::kBrick);
+  EXPECT_GE((*sphere)[3], 6.0);
+  EXPECT_LE((*sphere)[3], std::sqrt(3.0) * (6 + render_detail::kBrick + 3));
+  const auto fitted = silhouette(r.render(st));
+  st.camera.fit = CameraFit::Grid;
+  const auto whole = silhouette(r.render(st));
+  const int wf = fitted[2] - fitted[0], ww = whole[2] - whole[0];
+  std::printf("[ fit ] ball %d px wide fitted to the occupied bricks, %d px fitting the grid\n", wf,
+              ww);
+  // The fit reaches the occupied bricks' corners (the bricks with their apron: a 24-voxel
+  // cube around the 13-voxel ball), against the grid's 110-voxel diagonal.
+  EXPECT_GT(wf, 28);
+  EXPECT_LT(ww, 20);
+  EXPECT_GT(wf, 2 * ww);
+  EXPECT_NEAR((fitted[0] + fitted[2]) / 2.0, 63.5, 20);
+  EXPECT_NEAR((fitted[1] + fitted[3]) / 2.0, 63.5, 20);
+  EXPECT_GT(std::fabs((whole[0] + whole[2]) / 2.0 - 63.5), 15) << "off-centre in the grid";
+  // A given sphere frames what it says; the reference fits the occupied region as the
+  // device.
+  st.camera.fit = CameraFit::Sphere;
+  st.camera.fit_sphere = *sphere;
+  EXPECT_EQ(silhouette(r.render(st)), fitted);
+  st.camera.fit = CameraFit::Occupied;
+  st.width = 48;
+  st.height = 40;
+  expect_close(r.render(st), render_reference(g, p, 1, st));
+}

@@ -128,9 +128,11 @@ std::vector<uint8_t> alpha_mask(const Image& img) {
   return m;
 }
 
+// The whole grid fitted, so make_setup's camera (which rasterises the meshes) is the render's.
 RenderSettings iso_settings(int size) {
   RenderSettings st = small_view(size, size);
   st.fusion = Fusion::Iso;
+  st.camera.fit = CameraFit::Grid;
   return st;
 }
 

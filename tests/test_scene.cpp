@@ -281,7 +281,6 @@ TEST(Scene, TwoClustersCompositeInDepthOrder) {
   }
   EXPECT_LT(worst, 0.25) << differ << " values differ";
   // Looking along +y: ball a (y = 6) is in front of ball b (y = 14); x grows to the right.
-  // The view fits the volume's bounding sphere, so voxel x maps to column 20 + (x - 9.5) * k.
   bool red = false, green = false, red_over_overlap = false;
   for (int x = 0; x < 40; ++x) {
     const auto p = px(ab, x, 20);
@@ -296,6 +295,49 @@ TEST(Scene, TwoClustersCompositeInDepthOrder) {
   EXPECT_TRUE(red_over_overlap) << "centre pixel " << mid[0] << "," << mid[1] << "," << mid[2];
   // Depth: the nearest first hit.
   EXPECT_LT(ab.depth[20 * 40 + 20], std::numeric_limits<float>::infinity());
+}
+
+// Clusters composited into the whole frame look through one camera: both frame the union of
+// their occupied regions (each ball's bricks). A scene's fit parses as grid, occupied or a
+// box, and bad ones are refused with their path.
+TEST(Scene, ClustersSharingTheFrameFitTheUnionOfTheirRegions) {
+  const Files f;
+  auto device = Device::open();
+  SceneRenderer r(device, f.parse(two_clusters(false)));
+  const RenderSettings a = r.settings(0, {}), b = r.settings(1, {});
+  ASSERT_EQ(a.camera.fit, CameraFit::Sphere);
+  ASSERT_EQ(b.camera.fit, CameraFit::Sphere);
+  EXPECT_EQ(a.camera.fit_sphere, b.camera.fit_sphere);
+  // Both balls (1 mm voxels, identity affine: world = voxel) lie inside the shared sphere.
+  const auto& u = a.camera.fit_sphere;
+  for (const auto& [c, rad] :
+       {std::pair<std::array<double, 3>, double>{{8, 6, 10}, 4.5}, {{12, 14, 10}, 4.5}})
+    EXPECT_LE(std::hypot(c[0] - u[0], c[1] - u[1], c[2] - u[2]) + rad, u[3] + 1e-9);
+  EXPECT_EQ(r.occupied_sphere(0), r.occupied_sphere(1));
+
+  const std::string one = R"({"name": "a", "objects": [{"file": "a.nii.gz"}],
+      "fusion": {"method": "PF-OPP"}})";
+  auto with_camera = [&](const std::string& cam) {
+    return R"({"camera": )" + cam + R"(, "clusters": [)" + one + "]}";
+  };
+  EXPECT_EQ(f.parse(with_camera(R"({"fit": "grid"})")).clusters[0].view.camera.fit,
+            CameraFit::Grid);
+  EXPECT_EQ(f.parse(with_camera("{}")).clusters[0].view.camera.fit, CameraFit::Occupied);
+  const Camera sphere = f.parse(with_camera(R"({"fit": {"centre": [1, 2, 3], "radius": 9}})"))
+                            .clusters[0]
+                            .view.camera;
+  EXPECT_EQ(sphere.fit, CameraFit::Sphere);
+  EXPECT_EQ(sphere.fit_sphere, (std::array<double, 4>{1, 2, 3, 9}));
+  EXPECT_NE(f.error(with_camera(R"({"fit": "tight"})")).find("scene.json: camera.fit: \"tight\""),
+            std::string::npos);
+  EXPECT_NE(f.error(with_camera(R"({"fit": {"centre": [1, 2, 3], "radius": 0}})"))
+                .find("camera.fit.radius:"),
+            std::string::npos);
+  EXPECT_NE(f.error(with_camera(R"({"fit": {"centre": [1, 2, 3]}})"))
+                .find("camera.fit: a sphere needs both centre and radius"),
+            std::string::npos);
+  EXPECT_NE(f.error(with_camera(R"({"fit": [1, 2, 3]})")).find("camera.fit: expected a string"),
+            std::string::npos);
 }
 
 TEST(Scene, ClusterWithItsOwnCameraRendersIntoItsViewport) {

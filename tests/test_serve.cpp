@@ -189,6 +189,16 @@ TEST(Serve, SavedSceneRendersAsTheViewerDrewIt) {
   ASSERT_EQ(s->status, 200) << s->body;
   const json scene = json::parse(s->body);
   EXPECT_FALSE(scene.contains("output") && scene["output"].contains("file"));
+  // The camera frames the opening frame's occupied region, pinned: another material's
+  // opacity changes the picture, not the box the saved scene carries.
+  ASSERT_TRUE(scene["camera"].contains("fit")) << scene["camera"].dump();
+  ASSERT_TRUE(scene["camera"]["fit"].is_object());
+  EXPECT_GT(scene["camera"]["fit"].value("radius", 0.0), 0.0);
+  json other = view;
+  other["materials"] = {{"cortex", {{"opacity", 0.0}}}};
+  auto s2 = c.Post(with_token("/api/scene"), other.dump(), "application/json");
+  ASSERT_EQ(s2->status, 200) << s2->body;
+  EXPECT_EQ(json::parse(s2->body)["camera"]["fit"], scene["camera"]["fit"]);
   std::ofstream(r.dir + "/saved.json") << s->body;
   const std::string cmd = std::string(VOXFUSE_CLI) + " -q render " + r.dir + "/saved.json -o " +
                           r.dir + "/cli.png > " + r.dir + "/render.log 2>&1";

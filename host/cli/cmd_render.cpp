@@ -35,7 +35,7 @@ struct RenderOptions {
   double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
-  std::string shading = "phong", gradient = "sobel", sampling = "auto";
+  std::string shading = "phong", gradient = "sobel", sampling = "auto", fit = "occupied";
   bool gradient_otf = false, gradient_norm = false, grey = false;
   float depth_cue = 0;
   std::vector<float> attenuation, point_light;
@@ -292,6 +292,7 @@ void run(const RenderOptions& o, const Globals& g) {
   st.camera.fov_deg = o.fov;
   st.camera.zoom = o.zoom;
   st.camera.orthographic = o.ortho;
+  st.camera.fit = o.fit == "grid" ? CameraFit::Grid : CameraFit::Occupied;
   st.step_vox = o.step;
   st.iso = o.iso;
   st.shading = !o.no_shading;
@@ -413,6 +414,11 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--zoom", o->zoom, "Magnification of the fitted view")
       ->check(in(limits::kZoom))
       ->capture_default_str();
+  cmd->add_option("--fit", o->fit,
+                  "What the fitted view frames: occupied (where some sample may be visible) or "
+                  "grid (the whole voxel grid)")
+      ->check(CLI::IsMember({"occupied", "grid"}))
+      ->capture_default_str();
   cmd->add_option("--step", o->step, "Sample spacing in voxels")
       ->check(in(limits::kStep))
       ->capture_default_str();
@@ -467,7 +473,7 @@ void add_render(CLI::App& app, Globals& g) {
           "--zoom",          "--step",        "--ortho",     "--no-shading",
           "--no-early",      "--shading",     "--grey",      "--depth-cue",
           "--attenuation",   "--point-light", "--gradient",  "--gradient-on-the-fly",
-          "--gradient-norm", "--sampling"})
+          "--gradient-norm", "--sampling",    "--fit"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

@@ -65,6 +65,7 @@ constexpr Range kRenderIso{0, 1, true, true};
 constexpr Range kDepthCue{0, 1};
 constexpr Range kAttenuation{0, 1e6};
 constexpr Range kPosition{-1e7, 1e7, false, false, "mm"};  ///< eye, target, point lights
+constexpr Range kFitRadius{0, 1e7, true, false, "mm"};     ///< a camera's fitted sphere
 constexpr Range kDirection{-1e7, 1e7};                     ///< light directions, up vectors
 constexpr Range kUnit{0, 1};                               ///< colours, opacities, weights' parts
 constexpr Range kCoefficient{0, 1000};                     ///< ka, kd, ks

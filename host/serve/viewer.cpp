@@ -96,6 +96,20 @@ Viewer::Viewer(std::shared_ptr<Device> device, json scene, std::string name)
     : device_(std::move(device)), doc_(std::move(scene)), name_(std::move(name)) {
   parsed_ = parse_scene(doc_.dump(), name_, "/");
   if (parsed_.clusters.empty()) throw Error(name_ + ": the scene has no cluster");
+  // An occupied-region camera is pinned to the region of the opening frame, so the view
+  // stays put while the page changes materials or transfer functions, and the page's pan
+  // and picking fit the same sphere; saved scenes carry it.
+  if (parsed_.clusters[0].view.camera.fit == CameraFit::Occupied) {
+    prepare(parsed_);
+    if (const auto f = renderer_->occupied_sphere(0)) {
+      const json fit = {{"centre", {(*f)[0], (*f)[1], (*f)[2]}}, {"radius", (*f)[3]}};
+      doc_["camera"]["fit"] = fit;
+      for (auto& c : doc_["clusters"])
+        if (c.is_object() && c.contains("camera") && c["camera"].is_object())
+          c["camera"]["fit"] = fit;
+      parsed_ = parse_scene(doc_.dump(), name_, "/");
+    }
+  }
 }
 
 json Viewer::info() const {
@@ -119,15 +133,22 @@ json Viewer::info() const {
   j["decisions"] = {"max", "proportional", "fixed", "expression"};
   j["shading_models"] = {"phong", "emission-absorption", "emission", "hybrid"};
   j["gradients"] = {"sobel", "central", "forward", "backward"};
-  // The bounding sphere of the first volume's grid, as the renderer fits its camera.
+  // The sphere the camera fits (the pinned one, else the first volume's grid's bounding
+  // sphere), as the renderer fits it.
   const std::string first = c.objects.empty() ? c.prob_files[0] : c.objects[0].file;
   const Grid g = read_volume(first).grid;
-  const auto centre = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  std::array<double, 3> centre =
+      g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
   double r = 0;
   for (int k = 0; k < 8; ++k) {
     const auto w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
                            k & 4 ? g.dims[2] - 0.5 : -0.5);
     r = std::max(r, std::hypot(w[0] - centre[0], w[1] - centre[1], w[2] - centre[2]));
+  }
+  if (c.view.camera.fit == CameraFit::Sphere) {
+    const auto& f = c.view.camera.fit_sphere;
+    centre = {f[0], f[1], f[2]};
+    r = f[3];
   }
   j["centre"] = centre;
   j["radius"] = r;
@@ -149,6 +170,12 @@ json Viewer::apply(const json& view, Scene* parsed) const {
       require_object(v, k);
       if (k == "camera") {
         doc["camera"] = v;  // the page's camera replaces the scene's and the clusters'
+        const json& fit =
+            doc_["clusters"][0].contains("camera") && doc_["clusters"][0]["camera"].contains("fit")
+                ? doc_["clusters"][0]["camera"]["fit"]
+            : doc_.contains("camera") ? doc_["camera"].value("fit", json())
+                                      : json();
+        if (!v.contains("fit") && !fit.is_null()) doc["camera"]["fit"] = fit;
         for (auto& c : doc["clusters"]) c.erase("camera");
       } else {
         merge(doc["shading"], v);

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -84,17 +85,27 @@ TransferFunction parse_transfer_function(const std::string& json_text, const std
 /// The same from a file.
 TransferFunction read_transfer_function(const std::string& path);
 
-/// Orbit camera around the volume centre (azimuth about world +z, 0 = looking along +y),
-/// or eye / look-at / up when `look_at` is set; perspective or orthographic.
+/// What a fitted camera frames (a sphere, so that orbiting keeps the scale): the region some
+/// sample of the frame may be visible in (the bricks of empty-space skipping that are
+/// occupied under its materials or transfer functions: the sphere about their box's centre
+/// through their farthest corner; the whole grid when none is occupied), the whole voxel
+/// grid (its bounding sphere), or a given sphere.
+enum class CameraFit { Occupied, Grid, Sphere };
+
+/// Orbit camera around the centre of the fitted region (azimuth about world +z, 0 = looking
+/// along +y), or eye / look-at / up when `look_at` is set; perspective or orthographic.
 struct Camera {
   double azimuth_deg = 0, elevation_deg = 0;
-  double distance_mm = 0;  ///< 0: fit the volume's bounding sphere into the view
-  double fov_deg = 30;     ///< vertical field of view (perspective)
+  /// 0: the distance at which the fitted region's bounding sphere fills the view
+  double distance_mm = 0;
+  double fov_deg = 30;  ///< vertical field of view (perspective)
   bool orthographic = false;
   double ortho_height_mm = 0;  ///< visible height (orthographic); 0: fit the volume
   double zoom = 1;             ///< > 1 magnifies a fitted view (distance or height / zoom)
   bool look_at = false;
   std::array<double, 3> eye = {0, 0, 0}, target = {0, 0, 0}, up = {0, 0, 1};
+  CameraFit fit = CameraFit::Occupied;
+  std::array<double, 4> fit_sphere = {0, 0, 0, 1};  ///< CameraFit::Sphere: centre (mm), radius
 };
 
 /// A directional light, direction toward the light in the camera frame (x right, y up, z
@@ -162,7 +173,7 @@ struct RenderSettings {
   std::array<float, 3> attenuation = {1, 0, 0};
   /// Depth cueing: the colour blends toward the background by depth_cue * clamp((depth -
   /// near) / (far - near), 0, 1), depth along the view direction. 0: off; near = far = 0:
-  /// the volume's bounding sphere.
+  /// the camera's fitted region's bounding sphere.
   float depth_cue = 0;
   double cue_near_mm = 0, cue_far_mm = 0;
   bool grey_value = false;  ///< value shading: grey (v, v, v) for the colour table's colour
@@ -208,6 +219,10 @@ class VolumeRenderer {
   ~VolumeRenderer();
   Image render(const RenderSettings& settings);
   const RenderStats& last_stats() const { return stats_; }
+  /// The sphere (centre in world mm, radius) a CameraFit::Occupied camera frames under these
+  /// settings, or none when no brick is occupied (it then frames the grid).
+  std::optional<std::array<double, 4>> occupied_sphere(const RenderSettings& settings) const;
+  const Grid& grid() const;
 
  private:
   struct Impl;

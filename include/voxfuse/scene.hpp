@@ -150,6 +150,10 @@ class SceneRenderer {
   /// The settings cluster i renders with under `options` (its size is its viewport's or
   /// the image's).
   RenderSettings settings(size_t cluster, const SceneRenderOptions& options) const;
+  /// The sphere cluster i's CameraFit::Occupied camera frames (VolumeRenderer::
+  /// occupied_sphere; the clusters that share the whole frame frame the smallest sphere
+  /// around theirs, so that they stay aligned).
+  std::optional<std::array<double, 4>> occupied_sphere(size_t cluster) const;
 
  private:
   struct Impl;

@@ -107,6 +107,10 @@ RenderSettings settings_of(const PyRenderer& r, const py::dict& d) {
   st.camera.zoom = real(d, "zoom", limits::kZoom);
   const double distance = d["distance"].cast<double>();  // 0: fit the volume into the view
   if (distance != 0) st.camera.distance_mm = real(d, "distance", limits::kDistance);
+  const std::string fit = d["fit"].cast<std::string>();
+  if (fit != "occupied" && fit != "grid")
+    throw Error("fit: \"" + fit + "\" (expected occupied or grid)");
+  st.camera.fit = fit == "grid" ? CameraFit::Grid : CameraFit::Occupied;
   st.camera.orthographic = d["ortho"].cast<bool>();
   st.step_vox = real(d, "step", limits::kStep);
   st.iso = real(d, "iso", limits::kRenderIso);

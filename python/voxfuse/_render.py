@@ -92,7 +92,7 @@ class Scene:
 
     def render(self, *, size=(512, 512), mode=None, decision="max", weights=(), index=0,
                materials=None, tfs=None, azimuth=30.0, elevation=15.0, fov=30.0, zoom=1.0,
-               distance=0.0, ortho=False, step=0.5, iso=0.5, shading=True,
+               distance=0.0, fit="occupied", ortho=False, step=0.5, iso=0.5, shading=True,
                shading_model="phong", gradient="sobel", gradient_on_the_fly=False,
                gradient_norm=False, sampling="auto", grey=False, depth_cue=0.0,
                early_termination=True, background=(0.0, 0.0, 0.0, 1.0)):
@@ -107,7 +107,8 @@ class Scene:
                         tfs=None if tfs is None else [t if isinstance(t, str) else
                                                       [list(p) for p in t] for t in tfs],
                         azimuth=azimuth, elevation=elevation, fov=fov, zoom=zoom,
-                        distance=distance, ortho=ortho, step=step, iso=iso, shading=shading,
+                        distance=distance, fit=fit, ortho=ortho, step=step, iso=iso,
+                        shading=shading,
                         shading_model=shading_model, gradient=gradient,
                         gradient_on_the_fly=gradient_on_the_fly, gradient_norm=gradient_norm,
                         sampling=sampling, grey=grey, depth_cue=depth_cue,

@@ -16,7 +16,6 @@
 namespace voxfuse {
 
 using render_detail::Setup;
-constexpr int kBrick = 8;  // empty-space skipping brick edge, voxels
 
 struct VolumeRenderer::Impl {
   std::shared_ptr<Device> device;
@@ -79,7 +78,7 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
          " voxel values are NaN or inf: they are empty space");
   m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
                              "render property volumes", const_cast<float*>(values.data()));
-  m.ranges = render_detail::brick_ranges(grid, values.data(), properties, kBrick);
+  m.ranges = render_detail::brick_ranges(grid, values.data(), properties, render_detail::kBrick);
 }
 
 const cl::Buffer& VolumeRenderer::Impl::values(bool materials) {
@@ -248,6 +247,17 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s) {
 
 }  // namespace render_detail
 
+std::optional<std::array<double, 4>> VolumeRenderer::occupied_sphere(
+    const RenderSettings& settings) const {
+  Setup s = render_detail::make_setup(impl_->grid, impl_->properties, settings);
+  const std::vector<uint8_t> occ = render_detail::occupancy(impl_->ranges, s);
+  return render_detail::occupied_sphere(impl_->grid, impl_->ranges, occ, s.params);
+}
+
+const Grid& VolumeRenderer::grid() const {
+  return impl_->grid;
+}
+
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
@@ -271,6 +281,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   std::vector<int> counts(npx);
   // Occupancy of the bricks under this frame's materials or transfer functions.
   std::vector<uint8_t> occ = render_detail::occupancy(m.ranges, s);
+  render_detail::fit_occupied(m.grid, settings, m.ranges, occ, s);
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);

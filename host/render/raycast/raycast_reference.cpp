@@ -129,6 +129,14 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
       render_detail::device_values(planar, is_material_mode(settings.fusion));
   const std::vector<float>& values = uploaded.empty() ? planar : uploaded;
   RaycastParams& p = su.params;
+  if (settings.camera.fit == CameraFit::Occupied) {  // the device's fit (its brick occupancy)
+    const auto ranges =
+        render_detail::brick_ranges(grid, values.data(), properties, render_detail::kBrick);
+    const int brick = p.brick;
+    const std::vector<uint8_t> occ = render_detail::occupancy(ranges, su);
+    render_detail::fit_occupied(grid, settings, ranges, occ, su);
+    p.brick = brick;
+  }
   struct ExprScope {  // the hooks read the expression through t_expr for this call
     const DecisionExpr* saved = t_expr;
     explicit ExprScope(const DecisionExpr* e) { t_expr = e; }

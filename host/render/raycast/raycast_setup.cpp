@@ -43,23 +43,24 @@ void put(float* dst, V3 v, double w = 0) {
   dst[3] = static_cast<float>(w);
 }
 
-// The voxel box's centre and the radius of its bounding sphere, in world mm.
-void bounding_sphere(const Grid& g, V3* centre, double* radius) {
-  *centre = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
-  *radius = 0;
-  for (int c = 0; c < 8; ++c) {
-    const V3 w = g.world(c & 1 ? g.dims[0] - 0.5 : -0.5, c & 2 ? g.dims[1] - 0.5 : -0.5,
-                         c & 4 ? g.dims[2] - 0.5 : -0.5);
-    *radius = std::max(*radius, std::sqrt(dot(sub(w, *centre), sub(w, *centre))));
+// The bounding sphere of the voxel grid: centre and radius in world mm.
+std::array<double, 4> grid_sphere(const Grid& g) {
+  const V3 c = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  double r = 0;
+  for (int k = 0; k < 8; ++k) {
+    const V3 w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
+                         k & 4 ? g.dims[2] - 0.5 : -0.5);
+    r = std::max(r, std::sqrt(dot(sub(w, c), sub(w, c))));
   }
+  return {c[0], c[1], c[2], r};
 }
 
-// Camera basis: eye, forward, and right / up scaled to half the image plane.
-void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
+// Camera basis: eye, forward, and right / up scaled to half the image plane, fitted to the
+// sphere f (centre, radius).
+void set_camera(const RenderSettings& s, const std::array<double, 4>& f, RaycastParams& p) {
   const Camera& cam = s.camera;
-  V3 c;
-  double r;
-  bounding_sphere(g, &c, &r);
+  const V3 c = {f[0], f[1], f[2]};
+  const double r = f[3];
   const double aspect = double(s.width) / s.height;
   const double half_v = std::tan(cam.fov_deg * M_PI / 360.0);
   V3 eye, fwd, up_hint = cam.up;
@@ -107,7 +108,8 @@ void set_camera(const Grid& g, const RenderSettings& s, RaycastParams& p) {
     }
     for (int k = 0; k < 3; ++k) p.light_col[l][k] = s.lights[l].colour[k];
   }
-  // Depth cueing over [near, far] along the view direction; by default the bounding sphere.
+  // Depth cueing over [near, far] along the view direction; by default the fitted region's
+  // bounding sphere.
   if (s.depth_cue > 0) {
     const double cd = dot(sub(c, eye), fwd);
     const bool fit = !(s.cue_far_mm > s.cue_near_mm);
@@ -402,7 +404,7 @@ void fill(const Grid& grid, int properties, const RenderSettings& st, Setup& s) 
   p.width = st.width;
   p.height = st.height;
   set_transforms(grid, p);
-  set_camera(grid, st, p);
+  set_camera(st, st.camera.fit == CameraFit::Sphere ? st.camera.fit_sphere : grid_sphere(grid), p);
   p.step_vox = st.step_vox;
   const auto& sp = grid.spacing;
   p.ref_mm = static_cast<float>(st.ref_mm > 0 ? st.ref_mm : std::min({sp[0], sp[1], sp[2]}));
@@ -509,8 +511,39 @@ RaycastParams camera_params(const Grid& grid, const RenderSettings& st) {
   RaycastParams p{};
   p.width = st.width;
   p.height = st.height;
-  set_camera(grid, st, p);
+  set_camera(st, st.camera.fit == CameraFit::Sphere ? st.camera.fit_sphere : grid_sphere(grid), p);
   return p;
+}
+
+std::optional<std::array<double, 4>> occupied_sphere(const Grid& g, const BrickRanges& r,
+                                                     const std::vector<uint8_t>& occ,
+                                                     const RaycastParams& p) {
+  for (int a = 0; a < 3; ++a)
+    if (!(p.occ_lo[a] < p.occ_hi[a])) return std::nullopt;
+  const V3 c = g.world((p.occ_lo[0] + p.occ_hi[0]) / 2.0, (p.occ_lo[1] + p.occ_hi[1]) / 2.0,
+                       (p.occ_lo[2] + p.occ_hi[2]) / 2.0);
+  // Each occupied brick's corners, clipped to the occupied box as occupancy() clips it.
+  auto edge = [&](int a, int b) {
+    return std::clamp(double(b) * r.brick, double(p.occ_lo[a]), double(p.occ_hi[a]));
+  };
+  double radius = 0;
+  for (int z = 0; z < r.bdims[2]; ++z)
+    for (int y = 0; y < r.bdims[1]; ++y)
+      for (int x = 0; x < r.bdims[0]; ++x) {
+        if (!occ[x + size_t(r.bdims[0]) * (y + size_t(r.bdims[1]) * z)]) continue;
+        for (int k = 0; k < 8; ++k) {
+          const V3 w =
+              g.world(edge(0, x + (k & 1)), edge(1, y + (k >> 1 & 1)), edge(2, z + (k >> 2 & 1)));
+          radius = std::max(radius, std::sqrt(dot(sub(w, c), sub(w, c))));
+        }
+      }
+  return std::array<double, 4>{c[0], c[1], c[2], radius};
+}
+
+void fit_occupied(const Grid& grid, const RenderSettings& st, const BrickRanges& ranges,
+                  const std::vector<uint8_t>& occ, Setup& s) {
+  if (st.camera.fit != CameraFit::Occupied) return;
+  if (const auto f = occupied_sphere(grid, ranges, occ, s.params)) set_camera(st, *f, s.params);
 }
 
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,12 +32,15 @@ Setup make_setup(const Grid& grid, int properties, const RenderSettings& setting
 
 /// The camera fields of RaycastParams (eye, forward, right, up, ortho; lights) that
 /// settings give on grid: with vf_camera_ray, the world ray through a pixel (the viewer's
-/// picking). Throws Error as make_setup does on a bad camera or light.
+/// picking). A CameraFit::Occupied camera is fitted to the whole grid here (the occupancy
+/// is the renderer's): the viewer pins its sphere. Throws Error as make_setup does on a bad
+/// camera or light.
 RaycastParams camera_params(const Grid& grid, const RenderSettings& settings);
 
 /// Per-brick value ranges of every property volume, for empty-space skipping: bricks of
 /// `brick` voxels a side, each range over the brick and an apron (what trilinear samples
 /// inside the brick can read, with a voxel to spare on the lower side).
+constexpr int kBrick = 8;  ///< empty-space skipping brick edge, voxels
 struct BrickRanges {
   int brick = 0, props = 0;
   std::array<int, 3> bdims = {0, 0, 0};
@@ -47,6 +51,18 @@ BrickRanges brick_ranges(const Grid& grid, const float* planar, int props, int b
 /// 1 for each brick where some sample may be visible under the setup's materials or
 /// transfer functions, else 0; sets the setup's brick fields.
 std::vector<uint8_t> occupancy(const BrickRanges& ranges, Setup& setup);
+
+/// The sphere (centre in world mm, radius) about the centre of the occupied box that
+/// occupancy() left in p, through the farthest corner of an occupied brick; none when no
+/// brick is occupied.
+std::optional<std::array<double, 4>> occupied_sphere(const Grid& grid, const BrickRanges& ranges,
+                                                     const std::vector<uint8_t>& occ,
+                                                     const RaycastParams& p);
+
+/// Under CameraFit::Occupied, fits the camera (and depth cueing's default range) of s to the
+/// occupied sphere of occ, when a brick is occupied; make_setup fitted the whole grid.
+void fit_occupied(const Grid& grid, const RenderSettings& settings, const BrickRanges& ranges,
+                  const std::vector<uint8_t>& occ, Setup& s);
 
 /// Host versions of kernels/raycast_prep.cl (the reference and tests use them).
 std::vector<float> density_reference(const RaycastParams& p, const std::vector<float>& planar);

@@ -131,7 +131,7 @@ struct Reader {
   void camera(const json& j, const std::string& path, Camera& c) const {
     keys(j, path,
          {"azimuth", "elevation", "distance", "fov", "orthographic", "ortho_height", "zoom", "eye",
-          "target", "up"});
+          "target", "up", "fit"});
     const bool orbit = j.contains("azimuth") || j.contains("elevation") || j.contains("distance");
     const bool look = j.contains("eye") || j.contains("target");
     if (orbit && look) fail(path, "give azimuth / elevation / distance or eye / target, not both");
@@ -162,6 +162,25 @@ struct Reader {
     vec3("eye", c.eye);
     vec3("target", c.target);
     vec3("up", c.up);
+    if (j.contains("fit")) {
+      const std::string p = key(path, "fit");
+      const json& f = j["fit"];
+      if (f.is_string()) {
+        const std::string name = f.get<std::string>();
+        if (name != "occupied" && name != "grid")
+          fail(p, "\"" + name + "\" (expected occupied, grid or {\"centre\", \"radius\"})");
+        c.fit = name == "grid" ? CameraFit::Grid : CameraFit::Occupied;
+      } else {
+        expect(f.is_object(), f, p, "a string or an object");
+        keys(f, p, {"centre", "radius"});
+        if (!f.contains("centre") || !f.contains("radius"))
+          fail(p, "a sphere needs both centre and radius");
+        const auto centre = numbers(f["centre"], key(p, "centre"), 3, 0, limits::kPosition);
+        const double radius = ranged(f["radius"], key(p, "radius"), limits::kFitRadius);
+        c.fit = CameraFit::Sphere;
+        c.fit_sphere = {centre[0], centre[1], centre[2], radius};
+      }
+    }
   }
   std::vector<Light> lights(const json& j, const std::string& path) const {
     expect(j.is_array(), j, path, "an array of lights");

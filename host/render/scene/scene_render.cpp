@@ -200,7 +200,49 @@ bool SceneRenderer::update(const Scene& scene) {
 SceneRenderer::~SceneRenderer() = default;
 
 RenderSettings SceneRenderer::settings(size_t i, const SceneRenderOptions& o) const {
-  return frame_settings(impl_->base.at(i), o);
+  RenderSettings st = frame_settings(impl_->base.at(i), o);
+  const Impl& m = *impl_;
+  if (st.camera.fit != CameraFit::Occupied || m.scene.clusters[i].viewport) return st;
+  // Clusters composited into the whole frame must look through one camera.
+  size_t shared = 0;
+  for (size_t j = 0; j < m.scene.clusters.size(); ++j)
+    shared += !m.scene.clusters[j].viewport && m.base[j].camera.fit == CameraFit::Occupied;
+  if (shared < 2) return st;
+  if (const auto f = occupied_sphere(i)) {
+    st.camera.fit = CameraFit::Sphere;
+    st.camera.fit_sphere = *f;
+  } else {
+    st.camera.fit = CameraFit::Grid;
+  }
+  return st;
+}
+
+std::optional<std::array<double, 4>> SceneRenderer::occupied_sphere(size_t i) const {
+  const Impl& m = *impl_;
+  const auto own = [&](size_t j) { return m.renderers.at(j)->occupied_sphere(m.base.at(j)); };
+  if (m.scene.clusters.at(i).viewport) return own(i);
+  // The smallest sphere around the spheres of the clusters that share the frame.
+  std::optional<std::array<double, 4>> out;
+  for (size_t j = 0; j < m.scene.clusters.size(); ++j) {
+    if (m.scene.clusters[j].viewport || m.base[j].camera.fit != CameraFit::Occupied) continue;
+    const auto b = own(j);
+    if (!b) continue;
+    if (!out) {
+      out = b;
+      continue;
+    }
+    auto& a = *out;
+    const double d = std::hypot((*b)[0] - a[0], (*b)[1] - a[1], (*b)[2] - a[2]);
+    if (d + (*b)[3] <= a[3]) continue;  // b lies inside a
+    if (d + a[3] <= (*b)[3]) {          // a inside b
+      a = *b;
+      continue;
+    }
+    const double r = (d + a[3] + (*b)[3]) / 2, t = (r - a[3]) / d;
+    for (int k = 0; k < 3; ++k) a[k] += ((*b)[k] - a[k]) * t;
+    a[3] = r;
+  }
+  return out;
 }
 
 RenderSettings frame_settings(RenderSettings st, const SceneRenderOptions& o) {
