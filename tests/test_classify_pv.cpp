@@ -12,6 +12,7 @@
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/phantom.hpp"
 
 using namespace voxfuse;
 
@@ -246,3 +247,57 @@ TEST(RealData, Sri24WithPartialVolume) {
 }
 
 }  // namespace
+
+namespace {
+
+double tissue_dice(const Classification& c, const Phantom& ph, int tissue) {
+  // The class whose mean is nearest the tissue's true HU means (classes are unnamed).
+  int best = 0;
+  double cost = 1e300;
+  for (int k = 0; k < c.classes; ++k) {
+    double e = 0;
+    for (int ch = 0; ch < c.channels; ++ch)
+      e += std::pow(c.model[k].mean[ch] - ph.means[tissue][ch], 2);
+    if (e < cost) cost = e, best = k;
+  }
+  int64_t both = 0, a = 0, b = 0;
+  for (size_t i = 0; i < c.labels.bytes.size(); ++i) {
+    const bool x = c.labels.bytes[i] == best + 1, y = ph.labels.bytes[i] == tissue;
+    both += x && y;
+    a += x;
+    b += y;
+  }
+  return a + b > 0 ? 2.0 * double(both) / double(a + b) : 0.0;
+}
+
+}  // namespace
+
+// The kidney phantom (its mask holds fat and kidney, the tissues' means given): the mixel
+// between fat and medulla, which lie next to each other in value but not in space, takes the
+// medulla over (its share falls from 0.11 to 0.04 at the demo's size). Auto then fits the
+// study without mixels: the medulla keeps its Dice.
+TEST(PartialVolume, AMixelThatTakesATissueOverIsDropped) {
+  const Phantom ph = make_phantom(PhantomParams{});  // the demo's (smaller ones blur the medulla)
+  ClassifyOptions o;
+  o.classes = kPhantomTissues - 1;
+  for (int t = 1; t < kPhantomTissues; ++t)
+    o.init_means.push_back({ph.means[t][0], ph.means[t][1], ph.means[t][2]});
+  o.partial_volume = PartialVolumeMode::Off;
+  const Classification off = classify(*device(), ph.study, o);
+  o.partial_volume = PartialVolumeMode::On;
+  const Classification on = classify(*device(), ph.study, o);
+  o.partial_volume = PartialVolumeMode::Auto;
+  const Classification automatic = classify(*device(), ph.study, o);
+  const int medulla = 3;  // fat 1, cortex 2, medulla 3, collecting 4
+  const double d_off = tissue_dice(off, ph, medulla), d_on = tissue_dice(on, ph, medulla),
+               d_auto = tissue_dice(automatic, ph, medulla);
+  std::printf("kidney phantom medulla dice: %.3f off, %.3f on, %.3f auto\n", d_off, d_on, d_auto);
+  EXPECT_GT(d_off, 0.6);
+  EXPECT_LT(d_on, d_off - 0.2) << "the mixels take the medulla over";
+  EXPECT_NEAR(d_auto, d_off, 0.02);
+  bool warned = false;
+  for (const auto& w : automatic.warnings)
+    warned = warned || w.find("took class") != std::string::npos;
+  EXPECT_TRUE(warned);
+  for (const auto& m : automatic.partial_volume) EXPECT_FALSE(m.kept);
+}

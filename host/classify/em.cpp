@@ -81,6 +81,27 @@ constexpr double kRaceTolerance = 1e-4;
 constexpr double kKeepMargin = 0.05;
 // The share of each pure class's weight its mixel classes start with.
 constexpr double kMixStart = 0.1;
+// The least share of its tissue-fit weight a class keeps through the mixel stage (pure plus
+// half of its mixels): SRI24's CSF keeps 0.7 (its border voxels go to the mixels), where a
+// mixel that takes a tissue over leaves it far less (0.37 for the kidney phantom's medulla).
+constexpr double kMixKeep = 0.5;
+
+// A tissue's share after the mixel stage: its pure weight plus half of each of its mixels'.
+double folded_weight(const em::Model& m, int k) {
+  double w = m.weight[k];
+  for (size_t i = 0; i < m.mix.size(); ++i)
+    if (m.mix[i][0] == k || m.mix[i][1] == k) w += 0.5 * m.weight[m.pure() + i];
+  return w;
+}
+
+// The first tissue class that lost more than half its share of the tissue fit (`before`) to
+// the mixel classes of `after`, or -1.
+int mixels_took_over(const em::Model& before, const em::Model& after) {
+  if (after.mix.empty() || after.pure() != before.K) return -1;
+  for (int k = 0; k < before.K; ++k)
+    if (folded_weight(after, k) < kMixKeep * before.weight[k]) return k;
+  return -1;
+}
 
 struct Fit {
   em::Model model;
@@ -420,6 +441,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
                              " classes (at most " + std::to_string(VF_EM_MAX_CLASSES) + " in all)");
       for (auto& m : mixels) m.kept = false;
     } else if (!pairs.empty()) {
+      const em::Model tissues = model;
       em::Model start = em::with_mixes(model, pairs, kMixStart);
       start.mix_noise = noise;
       em::set_mix_terms(&start, o.covariance_floor);
@@ -430,6 +452,23 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
                                 f.log_likelihood.end());
       won.converged = f.converged;
       for (auto& w : f.warnings) won.warnings.push_back(w);
+      // Mixels are there for the border voxels: where one took a tissue over instead (a class
+      // that a mixel pairs lost more than half its share, pure plus half of its mixels, to
+      // them), the study is fitted without mixels.
+      const int taken = mixels_took_over(tissues, model);
+      if (taken >= 0 && o.partial_volume == PartialVolumeMode::Auto) {
+        out.warnings.push_back(
+            "partial volume: the mixel classes took class " + std::to_string(taken + 1) +
+            " over (its share fell from " + std::to_string(tissues.weight[taken]) + " to " +
+            std::to_string(folded_weight(model, taken)) + "): fitted without them");
+        for (auto& m : mixels) m.kept = false;
+        Fit g = run_em(device, d, tissues, o, o.tolerance, &em_device, &model, field.get(),
+                       won.iterations);
+        won.iterations += g.iterations;
+        won.log_likelihood.insert(won.log_likelihood.end(), g.log_likelihood.begin(),
+                                  g.log_likelihood.end());
+        won.converged = g.converged;
+      }
     }
   }
   if (lesion >= 0) {
