@@ -298,6 +298,9 @@ int main(int argc, char** argv) {
   base.width = base.height = o.size;
   base.camera.azimuth_deg = 30;
   base.camera.elevation_deg = 15;
+  // Framed as VTK's peer frames it (its camera fits the volume's bounds) and as the recorded
+  // figures were: the whole grid, not the occupied region.
+  base.camera.fit = CameraFit::Grid;
   if (o.front) return run_front(device, o, base);
   std::printf("  \"cases\": [\n");
   bool first = true;

@@ -750,3 +750,35 @@ TEST(Scene, SurfacesInheritFieldByFieldAndReachTheRenderer) {
   EXPECT_FLOAT_EQ(st.surfaces[0].ka, 0);
   EXPECT_FLOAT_EQ(st.surfaces[0].kd, 0.75f);
 }
+
+// Nested tissues (a core, a shell around it, an outer shell): the palette's opacities grade
+// from the outermost (0.02) to the innermost (0.3), whatever the files' order; a named or
+// user-set material keeps its own.
+TEST(SceneDefaults, OpacitiesGradeByDepth) {
+  const Grid g = ball({10, 10, 10}, 1).grid;
+  const int64_t G = g.voxels();
+  std::vector<float> planar(3 * G, 0.0f);
+  for (int z = 0; z < 20; ++z)
+    for (int y = 0; y < 20; ++y)
+      for (int x = 0; x < 20; ++x) {
+        const double r = std::hypot(x - 9.5, y - 9.5, z - 9.5);
+        const int k = r < 3 ? 2 : r < 6 ? 0 : r < 9 ? 1 : -1;  // core 2, shell 0, outer 1
+        if (k >= 0) planar[k * G + g.index(x, y, z)] = 1.0f;
+      }
+  std::vector<Material> mats = {default_material("1", 0), default_material("2", 1),
+                                default_material("3", 2)};
+  grade_opacities_by_depth(g, planar.data(), 3, {true, true, true}, &mats);
+  EXPECT_FLOAT_EQ(mats[1].opacity, 0.02f);  // outermost
+  EXPECT_NEAR(mats[0].opacity, 0.02 * std::sqrt(15.0), 1e-6);
+  EXPECT_FLOAT_EQ(mats[2].opacity, 0.3f);  // innermost
+  // Only the graded ones change; one graded material alone keeps its opacity.
+  std::vector<Material> some = {default_material("1", 0), {{1, 1, 1}, 0.7f},
+                                default_material("3", 2)};
+  grade_opacities_by_depth(g, planar.data(), 3, {true, false, true}, &some);
+  EXPECT_FLOAT_EQ(some[1].opacity, 0.7f);
+  EXPECT_FLOAT_EQ(some[0].opacity, 0.02f);
+  EXPECT_FLOAT_EQ(some[2].opacity, 0.3f);
+  std::vector<Material> one = {default_material("1", 0), {{1, 1, 1}, 0.7f}};
+  grade_opacities_by_depth(g, planar.data(), 2, {true, false}, &one);
+  EXPECT_FLOAT_EQ(one[0].opacity, default_material("1", 0).opacity);
+}

@@ -72,7 +72,6 @@ RenderStats render_probabilities(std::shared_ptr<Device> device, const Phantom& 
   st.width = st.height = 448;
   st.camera.azimuth_deg = 35;
   st.camera.elevation_deg = 20;
-  st.camera.zoom = 1.4;  // the kidney, not the whole field of view
   st.background = {0.08f, 0.08f, 0.08f, 1};
   write_image(png, renderer.render(st));
   return renderer.last_stats();

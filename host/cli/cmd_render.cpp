@@ -32,7 +32,9 @@ struct RenderOptions {
   std::vector<int> size = {512, 512};
   std::vector<float> weights;
   int index = 0;
-  double azimuth = 30, elevation = 15, fov = 30, zoom = 1;
+  // The first view: anterior, from the subject's right and a little above (world is RAS+,
+  // so superior is up), the orbit's 0 looking along +y from behind.
+  double azimuth = 150, elevation = 20, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
   std::string shading = "phong", gradient = "sobel", sampling = "auto", fit = "occupied";
@@ -141,7 +143,8 @@ void run_scene(const RenderOptions& o, const Globals& g) {
 // Materials: --material NAME=r,g,b,a wins, then the named tissues' (surface opacities for
 // the iso-surface mode, so its surfaces are not as faint as volume opacities), then a palette.
 std::vector<Material> pick_materials(const std::vector<std::string>& files,
-                                     const std::vector<std::string>& given, bool surfaces) {
+                                     const std::vector<std::string>& given, bool surfaces,
+                                     std::vector<bool>* graded) {
   std::map<std::string, Material> named;
   for (const auto& g : given) {
     Material m;
@@ -163,11 +166,15 @@ std::vector<Material> pick_materials(const std::vector<std::string>& files,
       throw Error("--material " + name + ": no probability volume of that name (" + list + ")");
     }
   std::vector<Material> out;
+  graded->clear();
   for (size_t k = 0; k < files.size(); ++k) {
     const std::string t = tissue_of(files[k]);
     Material m = default_material(t, int(k));
     if (const Material* s = surfaces ? tissue_material(t, true) : nullptr) m = *s;
     out.push_back(named.count(t) ? named[t] : m);
+    // The palette's materials (no name of the tissue table, none given) in the volume modes
+    // get their opacity from their depth once the volumes are read.
+    graded->push_back(!surfaces && !named.count(t) && !tissue_material(t) && t != "background");
   }
   return out;
 }
@@ -326,11 +333,21 @@ void run(const RenderOptions& o, const Globals& g) {
   std::vector<std::string> probs;
   if (!o.probs.empty()) probs = probability_files(o.probs);
   std::vector<Material> mats;
+  std::vector<bool> graded;
   std::vector<std::string> known, names;  // --surface's volume names, all and those rendered
   if (materials) {
     for (const auto& f : probs) known.push_back(tissue_of(f));
-    mats = pick_materials(probs, o.materials, st.fusion == Fusion::Iso);
-    drop_transparent(probs, mats);  // a transparent material is neither read nor uploaded
+    mats = pick_materials(probs, o.materials, st.fusion == Fusion::Iso, &graded);
+    // A transparent material is neither read nor uploaded (the palette's are never
+    // transparent, so `graded` follows the kept ones).
+    std::vector<bool> kept;
+    for (size_t k = 0; k < mats.size(); ++k)
+      if (mats[k].opacity > 0) kept.push_back(graded[k]);
+    drop_transparent(probs, mats);
+    if (kept.size() == mats.size())
+      graded = kept;
+    else
+      graded.assign(mats.size(), false);
     for (const auto& f : probs) names.push_back(tissue_of(f));
   } else {
     for (const auto& f : o.channels) known.push_back(channel_name(f));
@@ -343,6 +360,7 @@ void run(const RenderOptions& o, const Globals& g) {
   const size_t count = materials ? probs.size() : o.channels.size();
   const std::vector<float> planar = planar_floats(study.channels, first, count);
   if (materials) {
+    grade_opacities_by_depth(study.grid, planar.data(), int(count), graded, &mats);
     st.materials = mats;
   } else {
     if (!o.tf_files.empty() && o.tf_files.size() != count)

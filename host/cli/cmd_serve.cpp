@@ -49,7 +49,7 @@ json phantom_scene(Device& device, const std::string& work, Progress& progress) 
     doc["clusters"][0]["materials"][std::to_string(k + 1)] = {{"colour", m.colour},
                                                               {"opacity", m.opacity}};
   }
-  doc["camera"] = {{"azimuth", 35}, {"elevation", 20}, {"zoom", 1.4}};
+  doc["camera"] = {{"azimuth", 35}, {"elevation", 20}};
   doc["preferences"] = {{"background", {0.08, 0.08, 0.08, 1}}};
   return doc;
 }

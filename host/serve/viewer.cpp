@@ -10,7 +10,10 @@
 #include "render/raycast/raycast_setup.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/material.hpp"
 #include "voxfuse/render.hpp"
+#include "voxfuse/scene.hpp"
+#include "voxfuse/study.hpp"
 
 namespace voxfuse::serve {
 namespace {
@@ -86,7 +89,32 @@ json channels_scene(const std::vector<std::string>& channels, const std::string&
     o["name"] = fs::path(c).filename().string();
     cluster["objects"].push_back(o);
   }
-  if (!probs.empty()) cluster["probabilities"] = fs::absolute(probs).lexically_normal().string();
+  if (!probs.empty()) {
+    cluster["probabilities"] = fs::absolute(probs).lexically_normal().string();
+    // The palette's materials graded by depth, as `voxfuse render --probs` grades them, and
+    // written out so the page's panel and saved scenes hold them.
+    const std::vector<std::string> files = probability_files(probs);
+    std::vector<Material> mats;
+    std::vector<bool> graded;
+    std::vector<float> planar;
+    Grid g;
+    bool same = true;  // else rendering refuses the volumes, saying why
+    for (size_t k = 0; k < files.size() && same; ++k) {
+      const Volume v = read_volume(files[k]);
+      if (k == 0) g = v.grid;
+      same = v.grid.dims == g.dims;
+      const std::vector<float> f = v.to_float();
+      planar.insert(planar.end(), f.begin(), f.end());
+      const std::string t = tissue_of(files[k]);
+      mats.push_back(default_material(t, int(k)));
+      graded.push_back(!tissue_material(t) && t != "background");
+    }
+    if (same) grade_opacities_by_depth(g, planar.data(), int(files.size()), graded, &mats);
+    for (size_t k = 0; k < files.size() && same; ++k)
+      if (graded[k])
+        cluster["materials"][tissue_of(files[k])] = {{"colour", mats[k].colour},
+                                                     {"opacity", mats[k].opacity}};
+  }
   cluster["fusion"] = {{"method", probs.empty() ? "MF-MPP" : "composed"}};
   if (probs.empty()) cluster["fusion"]["decision"] = "proportional";
   return {{"clusters", json::array({cluster})}};

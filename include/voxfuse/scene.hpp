@@ -111,6 +111,14 @@ Scene read_scene(const std::string& path);
 /// The default material of a tissue: the phantom's colours for its tissue names, else
 /// palette colour k at opacity 0.2 ("background" transparent).
 Material default_material(const std::string& tissue, int k);
+/// Grades the opacity of the materials marked in `graded` (palette defaults) by how deep
+/// their probability lies in the study, so the inner classes show through the outer ones:
+/// each volume's probability-weighted mean distance (voxels, 6-connected) from outside the
+/// region where the probabilities sum to at least 0.5 orders them, the outermost at opacity
+/// 0.02 and the innermost at 0.3, geometric between. `planar` holds the `count` probability
+/// volumes of mats on grid g. Fewer than two graded materials are left as they are.
+void grade_opacities_by_depth(const Grid& g, const float* planar, int count,
+                              const std::vector<bool>& graded, std::vector<Material>* mats);
 /// A default channel TF: transparent below the median non-zero value, rising to opacity
 /// 0.2 at the 99th percentile, in hue k.
 TransferFunction default_transfer_function(const Volume& v, int k);

@@ -91,7 +91,7 @@ class Scene:
         return SceneFile(path, device)
 
     def render(self, *, size=(512, 512), mode=None, decision="max", weights=(), index=0,
-               materials=None, tfs=None, azimuth=30.0, elevation=15.0, fov=30.0, zoom=1.0,
+               materials=None, tfs=None, azimuth=150.0, elevation=20.0, fov=30.0, zoom=1.0,
                distance=0.0, fit="occupied", ortho=False, step=0.5, iso=0.5, shading=True,
                shading_model="phong", gradient="sobel", gradient_on_the_fly=False,
                gradient_norm=False, sampling="auto", grey=False, depth_cue=0.0,

@@ -26,6 +26,64 @@ Material default_material(const std::string& tissue, int k) {
   return {palette[k % 6], tissue == "background" ? 0.0f : 0.2f};
 }
 
+void grade_opacities_by_depth(const Grid& g, const float* planar, int count,
+                              const std::vector<bool>& graded, std::vector<Material>* mats) {
+  std::vector<int> which;
+  for (int k = 0; k < count; ++k)
+    if (graded[k]) which.push_back(k);
+  if (which.size() < 2) return;
+  const int64_t G = g.voxels(), nx = g.dims[0], ny = g.dims[1], nz = g.dims[2];
+  // Distance from outside the region (sum of probabilities >= 0.5), breadth first.
+  std::vector<int32_t> depth(G, -1);
+  std::vector<int64_t> front, next;
+  for (int64_t i = 0; i < G; ++i) {
+    float sum = 0;
+    for (int k = 0; k < count; ++k) sum += std::isfinite(planar[k * G + i]) ? planar[k * G + i] : 0;
+    if (sum < 0.5f) {
+      depth[i] = 0;
+      front.push_back(i);
+    }
+  }
+  // The grid's faces count as outside too.
+  for (int64_t z = 0; z < nz; ++z)
+    for (int64_t y = 0; y < ny; ++y)
+      for (int64_t x = 0; x < nx; ++x) {
+        const int64_t i = x + nx * (y + ny * z);
+        if (depth[i] < 0 &&
+            (x == 0 || y == 0 || z == 0 || x == nx - 1 || y == ny - 1 || z == nz - 1)) {
+          depth[i] = 1;
+          next.push_back(i);
+        }
+      }
+  const int64_t step[3] = {1, nx, nx * ny};
+  for (int32_t d = 1; !front.empty() || !next.empty(); ++d) {
+    for (int64_t i : front) {
+      const int64_t c[3] = {i % nx, i / nx % ny, i / (nx * ny)}, n[3] = {nx, ny, nz};
+      for (int a = 0; a < 3; ++a)
+        for (int s = -1; s <= 1; s += 2) {
+          if (c[a] + s < 0 || c[a] + s >= n[a]) continue;
+          const int64_t j = i + s * step[a];
+          if (depth[j] < 0) depth[j] = d, next.push_back(j);
+        }
+    }
+    front.swap(next);
+    next.clear();
+  }
+  std::vector<std::pair<double, int>> mean;  // mean depth, material
+  for (int k : which) {
+    double sum = 0, w = 0;
+    for (int64_t i = 0; i < G; ++i) {
+      const float p = planar[k * G + i];
+      if (std::isfinite(p) && p > 0) sum += double(p) * depth[i], w += p;
+    }
+    mean.emplace_back(w > 0 ? sum / w : 0.0, k);
+  }
+  std::stable_sort(mean.begin(), mean.end());  // outermost first
+  const double n = double(mean.size() - 1);
+  for (size_t r = 0; r < mean.size(); ++r)
+    (*mats)[mean[r].second].opacity = float(0.02 * std::pow(15.0, double(r) / n));
+}
+
 TransferFunction default_transfer_function(const Volume& v, int k) {
   std::vector<float> f = v.to_float();
   // Zeros (background) and non-finite voxels (NaN breaks the sort's ordering) are left out.
