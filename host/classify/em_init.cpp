@@ -302,18 +302,36 @@ Model means_start(const Data& s, const ClassifyOptions& o, const Data& d) {
   return model_from_centres(s, c, o.covariance_floor);
 }
 
+// The k-means objective: the sum of squared distances to the nearest centre.
+double inertia(const Data& s, const std::vector<std::vector<double>>& c) {
+  double sum = 0;
+  for (int64_t v = 0; v < s.voxels; ++v)
+    sum += dist2(&s.x[v * s.n], c[nearest(&s.x[v * s.n], c, s.n)], s.n);
+  return sum;
+}
+
 // k-means++ restarts (seeded one after the other from one generator: cheap, and the same
 // starts for a seed as ever) and (K > 1, with_quantile) the first-channel quantile start, each
 // refined by a short plain EM side by side on the host's cores; the best log-likelihood wins
-// (the first of equals, as in order).
+// (the first of equals, as in order). In the race of every start (Init::Best, where the full
+// EM follows), only the restart of least inertia is refined.
 Model kmeans_start(const Data& s, int K, const ClassifyOptions& o, bool with_quantile,
                    std::vector<std::string>* warnings) {
-  const int restarts = std::max(1, o.init_restarts);
-  const int candidates = restarts + (K > 1 && with_quantile ? 1 : 0);
+  const int drawn = std::max(1, o.init_restarts);
   std::mt19937_64 rng(o.seed);
-  std::vector<std::vector<std::vector<double>>> centres(restarts);
-  std::vector<int> distinct(restarts, K);
-  for (int r = 0; r < restarts; ++r) centres[r] = kmeans(s, K, rng, &distinct[r]);
+  std::vector<std::vector<std::vector<double>>> centres(drawn);
+  std::vector<int> distinct(drawn, K);
+  for (int r = 0; r < drawn; ++r) centres[r] = kmeans(s, K, rng, &distinct[r]);
+  int most_distinct = *std::max_element(distinct.begin(), distinct.end());
+  if (o.init == Init::Best && drawn > 1) {
+    std::vector<double> e(drawn);
+    parallel_for(drawn, [&](int r) { e[r] = inertia(s, centres[r]); });
+    const int least = int(std::min_element(e.begin(), e.end()) - e.begin());
+    centres = {centres[least]};
+    distinct = {distinct[least]};
+  }
+  const int restarts = static_cast<int>(centres.size());
+  const int candidates = restarts + (K > 1 && with_quantile ? 1 : 0);
   std::vector<Model> fitted(candidates);
   std::vector<double> ll(candidates, -std::numeric_limits<double>::infinity());
   std::mt19937_64 unused(o.seed);  // the quantile start draws nothing
@@ -324,11 +342,8 @@ Model kmeans_start(const Data& s, int K, const ClassifyOptions& o, bool with_qua
   });
   Model best;
   double best_ll = -std::numeric_limits<double>::infinity();
-  int most_distinct = 0;
-  for (int c = 0; c < candidates; ++c) {
-    if (c < restarts) most_distinct = std::max(most_distinct, distinct[c]);
+  for (int c = 0; c < candidates; ++c)
     if (fitted[c].K == K && ll[c] > best_ll) best_ll = ll[c], best = fitted[c];
-  }
   if (best.K == 0) best = fitted[0];  // keep something even if every start lost a class
   if (most_distinct < K && warnings)
     warnings->push_back("the data hold only " + std::to_string(most_distinct) +
