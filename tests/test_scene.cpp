@@ -772,8 +772,8 @@ TEST(SceneDefaults, OpacitiesGradeByDepth) {
   EXPECT_NEAR(mats[0].opacity, 0.02 * std::sqrt(15.0), 1e-6);
   EXPECT_FLOAT_EQ(mats[2].opacity, 0.3f);  // innermost
   // Only the graded ones change; one graded material alone keeps its opacity.
-  std::vector<Material> some = {default_material("1", 0), {{1, 1, 1}, 0.7f},
-                                default_material("3", 2)};
+  std::vector<Material> some = {
+      default_material("1", 0), {{1, 1, 1}, 0.7f}, default_material("3", 2)};
   grade_opacities_by_depth(g, planar.data(), 3, {true, false, true}, &some);
   EXPECT_FLOAT_EQ(some[1].opacity, 0.7f);
   EXPECT_FLOAT_EQ(some[0].opacity, 0.02f);
