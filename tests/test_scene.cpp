@@ -10,7 +10,9 @@
 
 #include "test_util.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/material.hpp"
 #include "voxfuse/scene.hpp"
+#include "voxfuse/study.hpp"
 
 using namespace voxfuse;
 namespace fs = std::filesystem;
@@ -781,4 +783,29 @@ TEST(SceneDefaults, OpacitiesGradeByDepth) {
   std::vector<Material> one = {default_material("1", 0), {{1, 1, 1}, 0.7f}};
   grade_opacities_by_depth(g, planar.data(), 2, {true, false}, &one);
   EXPECT_FLOAT_EQ(one[0].opacity, default_material("1", 0).opacity);
+}
+
+// A classification's outlier class is named "lesion" by its folder's report, and gets its
+// own material (not a depth-graded palette one); the other maps keep their class numbers.
+TEST(SceneDefaults, TheOutlierClassIsTheLesionMaterial) {
+  const std::string dir = test::scratch_dir();
+  for (int k = 1; k <= 3; ++k)
+    write_nifti(dir + "/prob_" + std::to_string(k) + ".nii.gz", ball({10, 10, 10}, 2.0 * k));
+  std::ofstream(dir + "/report.json")
+      << R"({"outputs": {"probabilities": ["prob_1.nii.gz", "prob_2.nii.gz", "prob_3.nii.gz"]},
+             "class_names": ["class 1", "class 2", "lesion"]})";
+  const std::vector<std::string> files = probability_files(dir);
+  ASSERT_EQ(files.size(), 3u);
+  EXPECT_EQ(tissue_of(files[0]), "1");
+  EXPECT_EQ(tissue_of(files[1]), "2");
+  EXPECT_EQ(tissue_of(files[2]), "lesion");
+  ASSERT_NE(tissue_material("lesion"), nullptr);
+  EXPECT_GT(tissue_material("lesion")->opacity, 0.3f);
+  // A scene on the folder: the lesion's material is the table's, the others the palette's.
+  const Scene s = parse_scene(
+      R"({"clusters": [{"probabilities": ")" + dir + R"(", "fusion": {"method": "composed"}}]})",
+      "scene.json", "/");
+  ASSERT_EQ(s.clusters[0].materials.size(), 3u);
+  EXPECT_EQ(s.clusters[0].materials[2].opacity, tissue_material("lesion")->opacity);
+  EXPECT_EQ(s.clusters[0].materials[0].opacity, default_material("1", 0).opacity);
 }

@@ -59,6 +59,24 @@ std::string suffix_of(const std::string& file, const std::string& prefix) {
 }  // namespace
 
 std::string tissue_of(const std::string& path) {
+  // A class with a role in its classification's report ("lesion", the outlier class) is
+  // named by it.
+  const fs::path report = fs::path(path).parent_path() / "report.json";
+  std::error_code ec;
+  if (fs::is_regular_file(report, ec)) {
+    std::ifstream in(report);
+    const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+    if (!j.is_discarded() && j.is_object() && j.contains("outputs") && j.contains("class_names")) {
+      const auto& files = j["outputs"].value("probabilities", nlohmann::json());
+      const auto& names = j["class_names"];
+      const std::string file = fs::path(path).filename().string();
+      for (size_t k = 0;
+           files.is_array() && names.is_array() && k < files.size() && k < names.size(); ++k)
+        if (files[k].is_string() && files[k].get<std::string>() == file && names[k].is_string() &&
+            names[k].get<std::string>() == "lesion")
+          return "lesion";
+    }
+  }
   std::string n = fs::path(path).filename().string();
   n = n.substr(0, n.find(".nii"));
   const auto us = n.find('_');

@@ -15,7 +15,8 @@ struct Material {
 
 /// The default material of a tissue known by name: the kidney's "background" and "fat"
 /// (transparent; the first paper drops fat too), "cortex", "medulla" and "collecting" (the
-/// collecting system, most opaque), coloured as in the demo's slices. nullptr for any other
+/// collecting system, most opaque), coloured as in the demo's slices, and a classification's
+/// "lesion" (its outlier class: amber, opacity 0.5, surface 0.9). nullptr for any other
 /// name. `surface` gives the opacities for the iso-surface mode instead (per surface, not per
 /// mm: cortex 0.3, medulla 0.5, collecting system 0.9, so inner surfaces show through).
 const Material* tissue_material(const std::string& tissue, bool surface = false);

@@ -44,7 +44,8 @@ Study make_study(std::vector<Volume> channels, std::vector<std::string> names,
 /// one, prob_<k> (or probability_<k>) by class number, else the phantom's fraction_<tissue>
 /// in label order. Throws Error when there are none.
 std::vector<std::string> probability_files(const std::string& dir);
-/// The tissue a probability file holds: its stem after the prefix ("fraction_cortex").
+/// The tissue a probability file holds: "lesion" for the outlier class of a classification
+/// whose report names it so, else its stem after the prefix ("fraction_cortex", "prob_2").
 std::string tissue_of(const std::string& path);
 
 }  // namespace voxfuse
