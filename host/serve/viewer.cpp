@@ -165,19 +165,11 @@ json Viewer::info() const {
   // sphere), as the renderer fits it.
   const std::string first = c.objects.empty() ? c.prob_files[0] : c.objects[0].file;
   const Grid g = read_volume(first).grid;
-  std::array<double, 3> centre =
-      g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
-  double r = 0;
-  for (int k = 0; k < 8; ++k) {
-    const auto w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
-                           k & 4 ? g.dims[2] - 0.5 : -0.5);
-    r = std::max(r, std::hypot(w[0] - centre[0], w[1] - centre[1], w[2] - centre[2]));
-  }
-  if (c.view.camera.fit == CameraFit::Sphere) {
-    const auto& f = c.view.camera.fit_sphere;
-    centre = {f[0], f[1], f[2]};
-    r = f[3];
-  }
+  const std::array<double, 4> f = c.view.camera.fit == CameraFit::Sphere
+                                      ? c.view.camera.fit_sphere
+                                      : render_detail::grid_sphere(g);
+  const std::array<double, 3> centre = {f[0], f[1], f[2]};
+  const double r = f[3];
   j["centre"] = centre;
   j["radius"] = r;
   j["camera"] = {{"azimuth", c.view.camera.azimuth_deg},

@@ -43,18 +43,6 @@ void put(float* dst, V3 v, double w = 0) {
   dst[3] = static_cast<float>(w);
 }
 
-// The bounding sphere of the voxel grid: centre and radius in world mm.
-std::array<double, 4> grid_sphere(const Grid& g) {
-  const V3 c = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
-  double r = 0;
-  for (int k = 0; k < 8; ++k) {
-    const V3 w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
-                         k & 4 ? g.dims[2] - 0.5 : -0.5);
-    r = std::max(r, std::sqrt(dot(sub(w, c), sub(w, c))));
-  }
-  return {c[0], c[1], c[2], r};
-}
-
 // Camera basis: eye, forward, and right / up scaled to half the image plane, fitted to the
 // sphere f (centre, radius).
 void set_camera(const RenderSettings& s, const std::array<double, 4>& f, RaycastParams& p) {
@@ -506,6 +494,17 @@ void build_options(Setup& s) {
 }
 
 }  // namespace
+
+std::array<double, 4> grid_sphere(const Grid& g) {
+  const V3 c = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  double r = 0;
+  for (int k = 0; k < 8; ++k) {
+    const V3 w = g.world(k & 1 ? g.dims[0] - 0.5 : -0.5, k & 2 ? g.dims[1] - 0.5 : -0.5,
+                         k & 4 ? g.dims[2] - 0.5 : -0.5);
+    r = std::max(r, std::sqrt(dot(sub(w, c), sub(w, c))));
+  }
+  return {c[0], c[1], c[2], r};
+}
 
 RaycastParams camera_params(const Grid& grid, const RenderSettings& st) {
   RaycastParams p{};

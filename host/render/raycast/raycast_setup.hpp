@@ -52,6 +52,10 @@ BrickRanges brick_ranges(const Grid& grid, const float* planar, int props, int b
 /// transfer functions, else 0; sets the setup's brick fields.
 std::vector<uint8_t> occupancy(const BrickRanges& ranges, Setup& setup);
 
+/// The bounding sphere of the voxel grid (centre in world mm, radius): what a
+/// CameraFit::Grid camera frames.
+std::array<double, 4> grid_sphere(const Grid& grid);
+
 /// The sphere (centre in world mm, radius) about the centre of the occupied box that
 /// occupancy() left in p, through the farthest corner of an occupied brick; none when no
 /// brick is occupied.
