@@ -1,7 +1,9 @@
-// bench/serve: the viewer's frames over HTTP on SRI24's three channels (MF-MPP, proportional)
+// bench/serve: the viewer's frames over HTTP on SRI24's three channels (PF-OPP, the page's
+// first mode, and MF-MPP proportional)
 // and the kidney phantom's fractions (composed): per frame of an orbit, the request's round
-// trip (client to PNG received, on 127.0.0.1), the server's render and PNG encoding times,
-// for previews (1/2 size, doubled step) and full 512^2 frames; beside them, in the same run,
+// trip (client to image received, on 127.0.0.1), the server's render and encoding times and
+// the bytes sent, for previews (1/4 and 1/2 size, doubled step, JPEG) and full 512^2 frames
+// (PNG); beside them, in the same run,
 // the same scene rendered by SceneRenderer directly (what `voxfuse render` does), so the
 // full frame's overhead reads as a ratio. The page adds its decode and paint (not measured
 // here; shown on the page as "request to paint").
@@ -36,6 +38,11 @@ json stats_json(const std::vector<double>& v) {
   return {{"min", s.min}, {"median", s.median}, {"n", s.n}};
 }
 
+// What the server sends by default: JPEG previews, PNG full frames.
+std::string r_format(int preview) {
+  return preview > 1 ? "jpeg" : "png";
+}
+
 json run_case(std::shared_ptr<Device> dev, const std::string& name, const json& scene,
               const json& fusion, int frames) {
   serve::Viewer viewer(dev, scene, name);
@@ -47,8 +54,9 @@ json run_case(std::shared_ptr<Device> dev, const std::string& name, const json& 
   httplib::Client c("127.0.0.1", port);
   c.set_read_timeout(120, 0);
   json out = {{"case", name}};
-  for (int preview : {2, 1}) {
-    std::vector<double> trip, render, encode;
+  for (int preview : {4, 2, 1}) {
+    std::vector<double> trip, render, encode, kib;
+    std::string kernel;
     for (int f = -2; f < frames; ++f) {  // two warm-up frames (programs, first upload)
       const json view = {{"camera", {{"azimuth", 10.0 * f}, {"elevation", 15}}},
                          {"fusion", fusion},
@@ -63,10 +71,13 @@ json run_case(std::shared_ptr<Device> dev, const std::string& name, const json& 
       trip.push_back(dt * 1e3);
       render.push_back(std::stod(r->get_header_value("X-Voxfuse-Render-Ms")));
       encode.push_back(std::stod(r->get_header_value("X-Voxfuse-Encode-Ms")));
+      kib.push_back(r->body.size() / 1024.0);
+      kernel = r->get_header_value("X-Voxfuse-Kernel");
     }
-    out[preview == 1 ? "full_512" : "preview_256"] = {{"round_trip_ms", stats_json(trip)},
-                                                      {"render_ms", stats_json(render)},
-                                                      {"encode_ms", stats_json(encode)}};
+    const std::string key = preview == 1 ? "full_512" : "preview_" + std::to_string(512 / preview);
+    out[key] = {{"format", r_format(preview)},       {"kernel", kernel},
+                {"round_trip_ms", stats_json(trip)}, {"render_ms", stats_json(render)},
+                {"encode_ms", stats_json(encode)},   {"kib", stats_json(kib)}};
   }
   server.stop();
   t.join();
@@ -100,12 +111,16 @@ int main(int argc, char** argv) {
     auto dev = Device::open();
     json out = {{"bench", "serve"}, {"device", dev->info().name}};
     const std::string sri = data_dir() + "/sri24/";
-    if (fs::exists(sri + "late.nii.gz"))
+    if (fs::exists(sri + "late.nii.gz")) {
+      const json sri_scene = serve::channels_scene(
+          {sri + "spgr.nii.gz", sri + "erly.nii.gz", sri + "late.nii.gz"}, "");
+      // The page's first mode (PF-OPP, ray packets on CPUs), and MF-MPP (one ray per item).
       out["cases"].push_back(
-          run_case(dev, "sri24_MF-MPP",
-                   serve::channels_scene(
-                       {sri + "spgr.nii.gz", sri + "erly.nii.gz", sri + "late.nii.gz"}, ""),
-                   {{"method", "MF-MPP"}, {"decision", "proportional"}}, frames));
+          run_case(dev, "sri24_PF-OPP", sri_scene, {{"method", "PF-OPP"}}, frames));
+      out["cases"].push_back(run_case(dev, "sri24_MF-MPP", sri_scene,
+                                      {{"method", "MF-MPP"}, {"decision", "proportional"}},
+                                      frames));
+    }
     const std::string ph = (fs::temp_directory_path() / "voxfuse_bench_serve").string();
     const Phantom p = make_phantom(PhantomParams{});
     write_phantom(p, ph);

@@ -1,16 +1,24 @@
 // voxfuse serve: the viewer's HTTP API on a small phantom (channels and tissue fractions):
 // the token, frames of every mode, bad requests answered 400 with their message, the
 // newest-request rule, and the saved scene rendered by `voxfuse render` as the viewer drew it.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "core/test_hooks.hpp"
 #include "serve/server.hpp"
 #include "serve/viewer.hpp"
 #include "test_util.hpp"
@@ -109,9 +117,9 @@ TEST(Serve, FramesOfEveryMode) {
     auto f = c.Post(with_token("/api/frame", "preview=2"), view.dump(), "application/json");
     ASSERT_TRUE(f);
     ASSERT_EQ(f->status, 200) << m << ": " << f->body;
-    EXPECT_EQ(f->get_header_value("Content-Type"), "image/png");
+    EXPECT_EQ(f->get_header_value("Content-Type"), "image/jpeg");  // a preview
     EXPECT_GT(std::stod(f->get_header_value("X-Voxfuse-Render-Ms")), 0.0);
-    const Image img = decode(f->body, r.dir + "/frame.png");
+    const Image img = decode(f->body, r.dir + "/frame.jpg");
     EXPECT_EQ(img.width, 48) << m;
     EXPECT_EQ(img.height, 40) << m;
     double lit = 0;
@@ -142,6 +150,7 @@ TEST(Serve, BadRequestsAreAnswered400WithTheirMessage) {
        "column"},
       {"{}", "preview=abc", "request: preview=abc"},
       {"{}", "preview=0", "request: preview=0"},
+      {"{}", "format=gif", "request: format=gif (expected png or jpeg)"},
       {std::string(70000, ' '), "", ""},  // beyond the request bound: refused by the server
   };
   for (const auto& k : cases) {
@@ -159,6 +168,46 @@ TEST(Serve, BadRequestsAreAnswered400WithTheirMessage) {
   // Still serving.
   auto ok = post(R"({"size": [32, 32]})");
   EXPECT_EQ(ok->status, 200);
+}
+
+// Previews travel as JPEG, full frames as PNG, either on request; the JPEG is the PNG's
+// picture over black within JPEG's loss.
+TEST(Serve, PreviewsComeAsJpegAndFullFramesAsPng) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const std::string view = R"({"size": [128, 112]})";
+  auto get = [&](const std::string& query, const std::string& mime, const std::string& name) {
+    auto f = c.Post(with_token("/api/frame", query), view, "application/json");
+    EXPECT_TRUE(f && f->status == 200) << query;
+    if (!f || f->status != 200) return Image{};
+    EXPECT_EQ(f->get_header_value("Content-Type"), mime) << query;
+    const bool jpeg = mime == "image/jpeg";
+    EXPECT_EQ(uint8_t(f->body[0]), jpeg ? 0xFF : 0x89) << query;  // the formats' magic bytes
+    EXPECT_EQ(uint8_t(f->body[1]), jpeg ? 0xD8 : 'P') << query;
+    return decode(f->body, r.dir + "/" + name);
+  };
+  const Image preview_jpeg = get("preview=2", "image/jpeg", "p.jpg");
+  const Image preview_png = get("preview=2&format=png", "image/png", "p.png");
+  const Image full_png = get("", "image/png", "f.png");
+  const Image full_jpeg = get("format=jpeg", "image/jpeg", "f.jpg");
+  ASSERT_EQ(preview_jpeg.width, 64);
+  ASSERT_EQ(full_png.width, 128);
+  ASSERT_EQ(full_jpeg.width, 128);
+  auto compare = [](const Image& jpeg, const Image& png) {
+    ASSERT_EQ(jpeg.rgba.size(), png.rgba.size());
+    double sum = 0, lit = 0;
+    size_t n = 0;
+    for (size_t i = 0; i < png.rgba.size(); i += 4)
+      for (int k = 0; k < 3; ++k, ++n) {
+        const double over_black = png.rgba[i + k] * png.rgba[i + 3];
+        sum += std::abs(jpeg.rgba[i + k] - over_black);
+        lit += over_black;
+      }
+    EXPECT_GT(lit / n, 0.01) << "a blank frame";
+    EXPECT_LT(sum / n, 3.0 / 255) << "mean difference of the JPEG from the PNG over black";
+  };
+  compare(preview_jpeg, preview_png);
+  compare(full_jpeg, full_png);
 }
 
 // A request older than the newest of its client is dropped (204), another client's is not.
@@ -237,6 +286,116 @@ TEST(Serve, TwoClientsAtOnceAreBothServed) {
   for (auto& t : tabs) t.join();
   for (int t = 0; t < 2; ++t)
     EXPECT_EQ(status[t], std::vector<int>({200, 200, 200})) << "tab " << t;
+}
+
+// Clients that stall, vanish or never read do not stop another client's frames: one that
+// asked for a 1536^2 PNG with a 4 KiB receive buffer and reads nothing (its answer is being
+// written), three sockets that sent half a request, and one that sent a request and closed;
+// while they are all open, a second client's frames and info come back, and afterwards the
+// server still serves.
+TEST(Serve, SlowAndVanishedClientsDoNotBlockTheOthers) {
+  Running r(test::scratch_dir());
+  auto connect_raw = [&](int rcvbuf) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) return -1;
+    if (rcvbuf > 0) setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof(rcvbuf));
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(r.port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0) {
+      ::close(fd);
+      return -1;
+    }
+    return fd;
+  };
+  auto send_all = [](int fd, const std::string& s) {
+    return ::send(fd, s.data(), s.size(), MSG_NOSIGNAL) == ssize_t(s.size());
+  };
+  auto frame_request = [](const std::string& body) {
+    return "POST " + with_token("/api/frame", "format=png") +
+           " HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: " +
+           std::to_string(body.size()) + "\r\n\r\n" + body;
+  };
+  // The reader that never reads: wait until its answer starts arriving (rendered, written).
+  const int reads_nothing = connect_raw(4096);
+  ASSERT_GE(reads_nothing, 0);
+  ASSERT_TRUE(send_all(reads_nothing, frame_request(R"({"size": [1536, 1536]})")));
+  int queued = 0;
+  for (int t = 0; t < 1200 && queued == 0; ++t) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ioctl(reads_nothing, FIONREAD, &queued);
+  }
+  ASSERT_GT(queued, 0) << "the large frame never came";
+  std::vector<int> stalled;
+  for (int k = 0; k < 3; ++k) {
+    const int fd = connect_raw(0);
+    ASSERT_GE(fd, 0);
+    ASSERT_TRUE(send_all(fd, "POST " + with_token("/api/frame") + " HTTP/1.1\r\nHost: x\r\n"));
+    stalled.push_back(fd);
+  }
+  const int vanished = connect_raw(0);
+  ASSERT_GE(vanished, 0);
+  ASSERT_TRUE(send_all(vanished, frame_request(R"({"size": [256, 256]})")));
+  ::close(vanished);
+
+  auto c = r.client();
+  for (int f = 0; f < 3; ++f) {
+    const json view = {{"camera", {{"azimuth", 40 * f}}}, {"size", {64, 64}}};
+    auto res = c.Post(with_token("/api/frame"), view.dump(), "application/json");
+    ASSERT_TRUE(res) << "frame " << f;
+    EXPECT_EQ(res->status, 200) << "frame " << f;
+  }
+  auto info = c.Get(with_token("/api/info"));
+  ASSERT_TRUE(info);
+  EXPECT_EQ(info->status, 200);
+  // The stalled clients are still connected: the other one was answered meanwhile, not after
+  // the server's read timeout closed them.
+  for (int fd : stalled) {
+    char b;
+    const ssize_t got = ::recv(fd, &b, 1, MSG_DONTWAIT);
+    EXPECT_TRUE(got < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))
+        << "a stalled client was answered or closed (recv " << got << ")";
+  }
+  for (int fd : stalled) ::close(fd);
+  ::close(reads_nothing);
+  auto after = c.Post(with_token("/api/frame"), R"({"size": [32, 32]})", "application/json");
+  ASSERT_TRUE(after);
+  EXPECT_EQ(after->status, 200);
+}
+
+// A device error while rendering (here an allocation failure the device reports on every
+// launch) is answered 500 with the device's message, which the page shows; the server
+// keeps serving and the next frame, once the device works again, is drawn.
+TEST(Serve, ADeviceErrorIsAnsweredAndTheServerKeepsServing) {
+  Running r(test::scratch_dir());
+  auto c = r.client();
+  const std::string view = R"({"size": [48, 40]})";
+  ASSERT_EQ(c.Post(with_token("/api/frame"), view, "application/json")->status, 200);
+  struct Off {
+    ~Off() { inject_launch_faults(0, 0, 0); }
+  } off;
+  inject_launch_faults(1000000, 0, CL_MEM_OBJECT_ALLOCATION_FAILURE);
+  auto bad = c.Post(with_token("/api/frame", "preview=2"),
+                    R"({"size": [48, 40], "camera": {"azimuth": 33}})", "application/json");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 500) << bad->body;
+  const json err = json::parse(bad->body, nullptr, false);
+  ASSERT_TRUE(err.is_object() && err.contains("error")) << bad->body;
+  EXPECT_NE(err["error"].get<std::string>().find("CL_MEM_OBJECT_ALLOCATION_FAILURE"),
+            std::string::npos)
+      << err["error"];
+  EXPECT_GT(injected_launch_faults(), 0);
+  inject_launch_faults(0, 0, 0);
+  auto info = c.Get(with_token("/api/info"));
+  ASSERT_TRUE(info);
+  EXPECT_EQ(info->status, 200);
+  auto good = c.Post(with_token("/api/frame"), R"({"size": [48, 40], "camera": {"azimuth": 66}})",
+                     "application/json");
+  ASSERT_TRUE(good);
+  EXPECT_EQ(good->status, 200) << good->body;
+  const Image img = decode(good->body, r.dir + "/after.png");
+  EXPECT_EQ(img.width, 48);
 }
 
 // The command's refusals: one line, status 1, before serving anything.
@@ -324,6 +483,71 @@ TEST(ServeSlices, SlicesAreTheVolumesVoxels) {
   EXPECT_GT(tissue_px, 50);
   EXPECT_GT(tinted_px, tissue_px / 2);
   EXPECT_LT(tinted_px, nx * ny);
+}
+
+// Slices follow the anatomy, not the storage order: on an LPS grid (as BraTS stores it) and
+// on an LAS one (as FSL and SRI24 do), with three markers at known world positions — one
+// right (+x), one anterior (+y), one superior (+z) of the centre — the sagittal slice has
+// anterior to the right and superior up, the coronal and axial ones the subject's right to
+// the right and superior or anterior up, exactly where a RAS grid shows them.
+TEST(ServeSlices, SlicesAreOrientedByTheAffine) {
+  const std::string dir = test::scratch_dir();
+  const int64_t n = 21;
+  for (const std::string code : {"RAS", "LPS", "LAS", "ASR"}) {
+    Grid g;
+    g.dims = {n, n, n};
+    g.spacing = {1, 1, 1};
+    // Voxel axis v points along world axis world_of[v] with sign sign_of[v].
+    int world_of[3] = {0, 1, 2};
+    double sign_of[3] = {1, 1, 1};
+    for (int v = 0; v < 3; ++v) {
+      const char ch = code[v];
+      world_of[v] = (ch == 'R' || ch == 'L') ? 0 : (ch == 'A' || ch == 'P') ? 1 : 2;
+      sign_of[v] = (ch == 'L' || ch == 'P' || ch == 'I') ? -1 : 1;
+    }
+    g.affine = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
+    for (int v = 0; v < 3; ++v) {
+      g.affine[4 * world_of[v] + v] = sign_of[v];
+      g.affine[4 * world_of[v] + 3] = -sign_of[v] * (n - 1) / 2.0;  // centre voxel at 0
+    }
+    // A dim volume with markers 6 mm right, 6 mm anterior and 6 mm superior of the centre.
+    std::vector<float> val(size_t(n * n * n), 0.1f);
+    const double marks[3][3] = {{6, 0, 0}, {0, 6, 0}, {0, 0, 6}};
+    for (int m = 0; m < 3; ++m) {
+      int64_t at[3];
+      for (int v = 0; v < 3; ++v)
+        at[v] = int64_t(std::llround(marks[m][world_of[v]] * sign_of[v] + (n - 1) / 2.0));
+      val[size_t(g.index(at[0], at[1], at[2]))] = 2.0f;
+    }
+    const std::string file = dir + "/" + code + ".nii.gz";
+    write_nifti(file, Volume::from_float(g, val));
+    serve::Viewer viewer(Device::open(), serve::channels_scene({file}, ""), code);
+    const json planes = viewer.slices_info()["planes"];
+    ASSERT_EQ(planes.size(), 3u) << code;
+    // In each plane through the centre, the markers it contains sit where a RAS grid puts
+    // them: (columns to the right, rows up) in mm from the centre pixel.
+    struct Expect {
+      int plane, mark, right, up;
+    };
+    const Expect expect[] = {{0, 1, 6, 0}, {0, 2, 0, 6}, {1, 0, 6, 0},
+                             {1, 2, 0, 6}, {2, 0, 6, 0}, {2, 1, 0, 6}};
+    for (const Expect& e : expect) {
+      SCOPED_TRACE(code + " plane " + std::to_string(e.plane) + " mark " + std::to_string(e.mark));
+      const int axis = planes[e.plane]["axis"];
+      EXPECT_EQ(world_of[axis], e.plane) << "the plane's voxel axis";
+      const std::vector<unsigned char> png = viewer.slice_png(e.plane, (n - 1) / 2, 0, {});
+      const Image img =
+          decode(std::string(png.begin(), png.end()), dir + "/" + code + "_slice.png");
+      ASSERT_EQ(img.width, n);
+      ASSERT_EQ(img.height, n);
+      const int c = int((n - 1) / 2 + e.right), r = int((n - 1) / 2 - e.up);
+      // The window is 0.1..1.1 (a flat 1st..99th percentile): markers white, the rest black.
+      EXPECT_GT(img.rgba[(size_t(r) * n + c) * 4], 0.9f)
+          << "no marker at column " << c << ", row " << r;
+      const int c2 = int((n - 1) / 2 - e.right), r2 = int((n - 1) / 2 + e.up);
+      EXPECT_LT(img.rgba[(size_t(r2) * n + c2) * 4], 0.1f) << "a marker mirrored";
+    }
+  }
 }
 
 // A click picks the first opaque voxel along its ray (the renderer's depth), a click off the

@@ -32,9 +32,9 @@ struct RenderOptions {
   std::vector<int> size = {512, 512};
   std::vector<float> weights;
   int index = 0;
-  // The first view: anterior, from the subject's right and a little above (world is RAS+,
-  // so superior is up), the orbit's 0 looking along +y from behind.
-  double azimuth = 150, elevation = 20, fov = 30, zoom = 1;
+  // The first view (world is RAS+, so superior is up; the orbit's 0 looks along +y from
+  // behind).
+  double azimuth = kFirstViewAzimuth, elevation = kFirstViewElevation, fov = 30, zoom = 1;
   float step = 0.5f, iso = 0.5f;
   bool ortho = false, no_shading = false, no_early = false;
   std::string shading = "phong", gradient = "sobel", sampling = "auto", fit = "occupied";

@@ -125,6 +125,32 @@ std::vector<unsigned char> encode_png(const Image& image, int compression) {
   return bytes;
 }
 
+std::vector<unsigned char> encode_jpeg(const Image& image, int quality) {
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgba.size() != size_t(image.width) * size_t(image.height) * 4)
+    throw Error("encode_jpeg: image size " + std::to_string(image.width) + "x" +
+                std::to_string(image.height) + " with " + std::to_string(image.rgba.size()) +
+                " RGBA values");
+  // JPEG has no alpha: the straight colour goes over black (what a page draws it on).
+  const size_t n = size_t(image.width) * size_t(image.height);
+  std::vector<float> rgb(3 * n);
+  for (size_t i = 0; i < n; ++i) {
+    const float a0 = image.rgba[4 * i + 3];
+    const float a = a0 > 0.0f ? std::min(a0, 1.0f) : 0.0f;  // NaN: 0
+    for (int c = 0; c < 3; ++c) rgb[3 * i + c] = image.rgba[4 * i + c] * a;
+  }
+  const std::vector<uint8_t> px = quantize<uint8_t>(rgb);
+  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("Compression", "jpeg:" + std::to_string(std::clamp(quality, 1, 100)));
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput vec(bytes);
+  auto out = OIIO::ImageOutput::create("frame.jpg", &vec);
+  if (!out || !out->open("frame.jpg", spec) ||
+      !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
+    throw Error(std::string("encode_jpeg: ") + (out ? out->geterror() : OIIO::geterror()));
+  return bytes;
+}
+
 // Reads any file OpenImageIO can open into straight RGBA floats (and depth from a Z channel).
 Image read_image(const std::string& path) {
   OIIO::ImageSpec config;

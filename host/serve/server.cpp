@@ -48,6 +48,15 @@ int int_param(const httplib::Request& req, const char* key, int fallback, int lo
   return v;
 }
 
+// ?format=png|jpeg; by default previews travel as JPEG and full frames as PNG.
+FrameFormat frame_format(const httplib::Request& req, int preview) {
+  if (!req.has_param("format")) return preview > 1 ? FrameFormat::Jpeg : FrameFormat::Png;
+  const std::string f = req.get_param_value("format");
+  if (f == "png") return FrameFormat::Png;
+  if (f == "jpeg" || f == "jpg") return FrameFormat::Jpeg;
+  throw Error("request: format=" + f.substr(0, 40) + " (expected png or jpeg)");
+}
+
 }  // namespace
 
 std::string random_token() {
@@ -68,6 +77,9 @@ Server::Server(Viewer& viewer, ServeOptions options)
     int yes = 1;
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, reinterpret_cast<void*>(&yes), sizeof(yes));
   });
+  // No Nagle: httplib writes a response's headers and body apart, and the body would wait
+  // for the browser's delayed ACK of the headers (40 ms a frame on Linux).
+  s.set_tcp_nodelay(true);
   s.set_payload_max_length(kMaxRequestBytes);
   s.set_read_timeout(5, 0);
   s.set_write_timeout(5, 0);  // a vanished client cannot hold a worker for long
@@ -93,11 +105,13 @@ Server::Server(Viewer& viewer, ServeOptions options)
   s.Post("/api/frame", [this](const httplib::Request& req, httplib::Response& res) {
     Scene scene;
     int preview = 1;
+    FrameFormat format = FrameFormat::Png;
     long long seq = 0;
     std::string client;
     try {
       const json view = view_of(req);
       preview = int_param(req, "preview", 1, 1, 8);
+      format = frame_format(req, preview);
       seq = int_param(req, "seq", 0, 0, 2147483647);
       client = req.get_param_value("client").substr(0, 64);
       viewer_.apply(view, &scene);  // a bad view is the page's error (400), not the device's
@@ -116,12 +130,13 @@ Server::Server(Viewer& viewer, ServeOptions options)
         std::lock_guard<std::mutex> lock(newest_mutex_);
         if (newest_[client] > seq) return void(res.status = 204);
       }
-      const Frame f = viewer_.frame(scene, preview);
+      const Frame f = viewer_.frame(scene, preview, format);
       res.set_header("X-Voxfuse-Render-Ms", std::to_string(f.render_ms));
       res.set_header("X-Voxfuse-Encode-Ms", std::to_string(f.encode_ms));
       res.set_header("X-Voxfuse-Samples", std::to_string(f.samples));
+      res.set_header("X-Voxfuse-Kernel", f.packet ? "raycast_packet" : "raycast_render");
       res.set_header("Cache-Control", "no-store");
-      res.set_content(std::string(f.png.begin(), f.png.end()), "image/png");
+      res.set_content(std::string(f.bytes.begin(), f.bytes.end()), f.mime);
     } catch (const std::exception& e) {
       json_error(res, 500, e.what());
     }

@@ -28,8 +28,9 @@ std::string random_token();
 /// Routes (every one needs ?token=TOKEN, else 403):
 ///   GET  /                 the page
 ///   GET  /api/info         Viewer::info() as JSON
-///   POST /api/frame        body: the view (JSON); ?preview=1|2|4&client=ID&seq=N
-///                          -> image/png, or 204 when a newer request of the client came
+///   POST /api/frame        body: the view (JSON); ?preview=1..8&format=png|jpeg&client=ID&seq=N
+///                          -> the image (by default JPEG for a preview, PNG for a full
+///                          frame), or 204 when a newer request of the client came
 ///                          in meanwhile; 400 {"error": ...} on a bad view, 500 on a
 ///                          device error (the server keeps serving)
 ///   POST /api/scene        body: the view -> the scene file voxfuse render reads

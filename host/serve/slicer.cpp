@@ -52,6 +52,41 @@ std::array<double, 12> invert_affine(const Affine& a) {
 
 }  // namespace
 
+std::array<SlicePlane, 3> slice_planes(const Affine& a) {
+  // cosine[v][w]: voxel axis v's direction against world axis w.
+  double cosine[3][3];
+  for (int v = 0; v < 3; ++v) {
+    const double d[3] = {a[v], a[4 + v], a[8 + v]};
+    const double n = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int w = 0; w < 3; ++w) cosine[v][w] = n > 0 ? d[w] / n : (v == w ? 1.0 : 0.0);
+  }
+  std::array<int, 3> world_of = {0, 1, 2}, best = world_of;
+  double best_sum = -1;
+  do {
+    double sum = 0;
+    for (int v = 0; v < 3; ++v) sum += std::abs(cosine[v][world_of[v]]);
+    if (sum > best_sum + 1e-12) best_sum = sum, best = world_of;
+  } while (std::next_permutation(world_of.begin(), world_of.end()));
+  int voxel_of[3];
+  bool positive[3];
+  for (int v = 0; v < 3; ++v) voxel_of[best[v]] = v, positive[best[v]] = cosine[v][best[v]] >= 0;
+  // Per plane (normal world x, y, z): the world axes of its columns (to the right) and rows
+  // (up).
+  static const char* names[3] = {"sagittal", "coronal", "axial"};
+  static const int columns[3] = {1, 0, 0}, rows[3] = {2, 2, 1};
+  std::array<SlicePlane, 3> planes;
+  for (int w = 0; w < 3; ++w) {
+    SlicePlane& p = planes[w];
+    p.name = names[w];
+    p.axis = voxel_of[w];
+    p.column_axis = voxel_of[columns[w]];
+    p.column_flip = !positive[columns[w]];
+    p.row_axis = voxel_of[rows[w]];
+    p.row_flip = positive[rows[w]];  // row 0 at the top: the largest world coordinate
+  }
+  return planes;
+}
+
 Slicer::Slicer(const SceneCluster& cluster) {
   bool have_grid = false;
   auto take = [&](const std::string& file) {
@@ -79,6 +114,7 @@ Slicer::Slicer(const SceneCluster& cluster) {
   }
   if (!have_grid) throw Error(cluster.path + ": no volume to slice");
   world_to_voxel_ = invert_affine(grid_.affine);
+  planes_ = slice_planes(grid_.affine);
   if (!probs_.empty()) {
     labels_.assign(grid_.voxels(), -1);
     for (int64_t i = 0; i < grid_.voxels(); ++i) {
@@ -94,17 +130,25 @@ json Slicer::info() const {
   j["dims"] = grid_.dims;
   j["spacing"] = grid_.spacing;
   j["channels"] = channel_names_;
+  j["planes"] = json::array();
+  for (const SlicePlane& p : planes_)
+    j["planes"].push_back({{"name", p.name},
+                           {"axis", p.axis},
+                           {"columns", {{"axis", p.column_axis}, {"flip", p.column_flip}}},
+                           {"rows", {{"axis", p.row_axis}, {"flip", p.row_flip}}}});
   j["materials"] = json::array();
   for (size_t k = 0; k < material_names_.size(); ++k)
     j["materials"].push_back({{"name", material_names_[k]}, {"colour", colours_[k]}});
   return j;
 }
 
-Image Slicer::slice(int axis, int64_t index, int channel, const SliceOverlay& overlay) const {
-  if (axis < 0 || axis > 2) throw Error("slice: axis " + std::to_string(axis) + " (0, 1 or 2)");
-  if (index < 0 || index >= grid_.dims[axis])
+Image Slicer::slice(int plane, int64_t index, int channel, const SliceOverlay& overlay) const {
+  if (plane < 0 || plane > 2)
+    throw Error("slice: axis " + std::to_string(plane) + " (0 sagittal, 1 coronal or 2 axial)");
+  const SlicePlane& p = planes_[plane];
+  if (index < 0 || index >= grid_.dims[p.axis])
     throw Error("slice: index " + std::to_string(index) + " outside 0.." +
-                std::to_string(grid_.dims[axis] - 1) + " along axis " + std::to_string(axis));
+                std::to_string(grid_.dims[p.axis] - 1) + " across the " + p.name + " plane");
   const int nch = static_cast<int>(channels_.size());
   if (nch > 0 && (channel < 0 || channel >= nch))
     throw Error("slice: channel " + std::to_string(channel) + " (0 to " + std::to_string(nch - 1) +
@@ -115,10 +159,9 @@ Image Slicer::slice(int axis, int64_t index, int channel, const SliceOverlay& ov
                 std::to_string(probs_.size()) + " materials)");
   if (overlay.kind == SliceOverlay::Labels && probs_.empty())
     throw Error("slice: labels need probabilities (serve --probs DIR)");
-  const int u = axis == 0 ? 1 : 0, v = axis == 2 ? 1 : 2;  // columns along u, rows along v
   Image img;
-  img.width = static_cast<int>(grid_.dims[u]);
-  img.height = static_cast<int>(grid_.dims[v]);
+  img.width = static_cast<int>(grid_.dims[p.column_axis]);
+  img.height = static_cast<int>(grid_.dims[p.row_axis]);
   img.rgba.assign(size_t(img.width) * img.height * 4, 0.0f);
   const std::vector<float>& grey = nch > 0 ? channels_[channel] : probs_[0];
   const std::array<float, 2> win = nch > 0 ? windows_[channel] : std::array<float, 2>{0, 1};
@@ -126,9 +169,9 @@ Image Slicer::slice(int axis, int64_t index, int channel, const SliceOverlay& ov
   for (int r = 0; r < img.height; ++r)
     for (int c = 0; c < img.width; ++c) {
       std::array<int64_t, 3> at;
-      at[axis] = index;
-      at[u] = c;
-      at[v] = img.height - 1 - r;
+      at[p.axis] = index;
+      at[p.column_axis] = p.column_flip ? img.width - 1 - c : c;
+      at[p.row_axis] = p.row_flip ? img.height - 1 - r : r;
       const int64_t i = grid_.index(at[0], at[1], at[2]);
       const float g = std::isfinite(grey[i])
                           ? std::clamp((grey[i] - win[0]) / (win[1] - win[0]), 0.0f, 1.0f)

@@ -22,6 +22,23 @@ struct SliceOverlay {
   float opacity = 0.45f;  ///< of the label colour (Labels) or of colour * p (Probability)
 };
 
+/// How one anatomical plane is cut from the voxel grid: the voxel axis across it, and the
+/// voxel axes its columns and rows run along. A pixel (c, r) is voxel index `flip ? n-1-c : c`
+/// along the column axis and `flip ? n-1-r : r` along the row axis.
+struct SlicePlane {
+  std::string name;  ///< sagittal, coronal, axial
+  int axis = 0;      ///< voxel axis nearest the plane's normal (world x, y, z)
+  int column_axis = 1, row_axis = 2;
+  bool column_flip = false, row_flip = true;
+};
+
+/// The planes of a grid, from its affine: each voxel axis is matched to the world axis it
+/// points along most (the permutation with the largest summed cosines), and each plane is
+/// shown as a RAS volume's would be — sagittal with anterior to the right and superior up,
+/// coronal and axial with the subject's right to the right (neurological convention),
+/// superior or anterior up — whatever the grid's storage order (LAS, LPS, oblique).
+std::array<SlicePlane, 3> slice_planes(const Affine& affine);
+
 class Slicer {
  public:
   /// Reads the cluster's channel and probability volumes (they must share one grid; throws
@@ -34,12 +51,11 @@ class Slicer {
   const std::vector<float>& channel(int c) const { return channels_.at(c); }
   /// Grid, channel names, materials (name, colour) for the page.
   nlohmann::json info() const;
-  /// Slice `index` across `axis` (0: x / sagittal, 1: y / coronal, 2: z / axial) of channel
-  /// `channel`, windowed to its in-volume 1st..99th percentile. The image's columns run
-  /// along the lower remaining axis, its rows along the upper one from the top down (row 0 at
-  /// the largest index), so a RAS volume's axial slice has anterior at the top. Throws Error
-  /// on an axis, index, channel or material out of range.
-  Image slice(int axis, int64_t index, int channel, const SliceOverlay& overlay) const;
+  const std::array<SlicePlane, 3>& planes() const { return planes_; }
+  /// Slice `index` (along the plane's voxel axis) of `plane` (0: sagittal, 1: coronal, 2:
+  /// axial; see slice_planes) of channel `channel`, windowed to its in-volume 1st..99th
+  /// percentile. Throws Error on a plane, index, channel or material out of range.
+  Image slice(int plane, int64_t index, int channel, const SliceOverlay& overlay) const;
   /// The values at voxel (i, j, k): channels, probabilities, label (the most probable
   /// material, or none without probabilities) and the voxel's world position.
   nlohmann::json probe(const std::array<int64_t, 3>& voxel) const;
@@ -48,6 +64,7 @@ class Slicer {
 
  private:
   Grid grid_;
+  std::array<SlicePlane, 3> planes_;
   std::array<double, 12> world_to_voxel_{};  ///< rows 0..2 of the inverse affine
   std::vector<std::string> channel_names_, material_names_;
   std::vector<std::array<float, 3>> colours_;

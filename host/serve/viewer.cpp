@@ -115,9 +115,10 @@ json channels_scene(const std::vector<std::string>& channels, const std::string&
         cluster["materials"][tissue_of(files[k])] = {{"colour", mats[k].colour},
                                                      {"opacity", mats[k].opacity}};
   }
-  cluster["fusion"] = {{"method", probs.empty() ? "MF-MPP" : "composed"}};
-  if (probs.empty()) cluster["fusion"]["decision"] = "proportional";
-  return {{"clusters", json::array({cluster})}};
+  // The modes `voxfuse render` starts in: PF-OPP on channels, composed on probabilities.
+  cluster["fusion"] = {{"method", probs.empty() ? "PF-OPP" : "composed"}};
+  return {{"camera", {{"azimuth", kFirstViewAzimuth}, {"elevation", kFirstViewElevation}}},
+          {"clusters", json::array({cluster})}};
 }
 
 Viewer::Viewer(std::shared_ptr<Device> device, json scene, std::string name)
@@ -267,7 +268,7 @@ void Viewer::prepare(const Scene& scene) {
   }
 }
 
-Frame Viewer::frame(const Scene& scene, int downscale) {
+Frame Viewer::frame(const Scene& scene, int downscale, FrameFormat format) {
   std::lock_guard<std::mutex> lock(render_);
   Frame f;
   const auto t0 = std::chrono::steady_clock::now();
@@ -277,8 +278,11 @@ Frame Viewer::frame(const Scene& scene, int downscale) {
   const Image img = renderer_->render(o);
   f.render_ms = since_ms(t0);
   f.samples = renderer_->last_stats().samples;
+  f.packet = renderer_->last_stats().packet;
   const auto t1 = std::chrono::steady_clock::now();
-  f.png = encode_png(img, 1);
+  const bool jpeg = format == FrameFormat::Jpeg;
+  f.bytes = jpeg ? encode_jpeg(img, 85) : encode_png(img, 1);
+  f.mime = jpeg ? "image/jpeg" : "image/png";
   f.encode_ms = since_ms(t1);
   f.width = img.width;
   f.height = img.height;
@@ -326,10 +330,10 @@ json Viewer::slices_info() {
   return slicer().info();
 }
 
-std::vector<unsigned char> Viewer::slice_png(int axis, int64_t index, int channel,
+std::vector<unsigned char> Viewer::slice_png(int plane, int64_t index, int channel,
                                              const SliceOverlay& overlay) {
   std::lock_guard<std::mutex> lock(slices_);
-  return encode_png(slicer().slice(axis, index, channel, overlay), 1);
+  return encode_png(slicer().slice(plane, index, channel, overlay), 1);
 }
 
 namespace {

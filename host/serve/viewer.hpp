@@ -20,11 +20,17 @@ constexpr int kMaxSide = 2048;                ///< pixels per image side
 constexpr size_t kMaxExpression = 2000;       ///< characters of a decision expression
 constexpr size_t kMaxRequestBytes = 1 << 16;  ///< body of a request
 
+/// How a frame travels: PNG (lossless, as the CLI writes it) or JPEG (a fifth of the bytes,
+/// for previews while the camera moves).
+enum class FrameFormat { Png, Jpeg };
+
 struct Frame {
-  std::vector<unsigned char> png;
+  std::vector<unsigned char> bytes;  ///< the encoded image
+  std::string mime;                  ///< image/png or image/jpeg
   int width = 0, height = 0;
   double render_ms = 0, encode_ms = 0;
   long long samples = 0;
+  int packet = 0;  ///< rays per work item of the packet kernel (0: one ray per item)
 };
 
 class Viewer {
@@ -41,9 +47,9 @@ class Viewer {
   /// Error with the scene parser's one-line message when the result does not parse; *parsed
   /// (if given) gets the parsed scene.
   nlohmann::json apply(const nlohmann::json& view, Scene* parsed = nullptr) const;
-  /// Renders a scene apply() made at 1 / downscale of its size (step doubled when > 1), as
-  /// PNG.
-  Frame frame(const Scene& scene, int downscale);
+  /// Renders a scene apply() made at 1 / downscale of its size (step doubled when > 1),
+  /// encoded as `format`.
+  Frame frame(const Scene& scene, int downscale, FrameFormat format = FrameFormat::Png);
 
   /// Channel `object`'s histogram (`bins` bins over its finite range) and the transfer
   /// function it renders with now (the scene's, or the default ramp) as points.
@@ -52,7 +58,7 @@ class Viewer {
   /// The linked slices' grid, channels and materials (reads the volumes on first use).
   nlohmann::json slices_info();
   /// A slice of the first cluster (see Slicer::slice) as PNG.
-  std::vector<unsigned char> slice_png(int axis, int64_t index, int channel,
+  std::vector<unsigned char> slice_png(int plane, int64_t index, int channel,
                                        const SliceOverlay& overlay);
   /// The first opaque point under pixel (x, y) of `scene`'s full-size frame: where the
   /// accumulated opacity first passes the depth threshold (the renderer's depth), as
@@ -83,7 +89,8 @@ class Viewer {
 nlohmann::json absolute_paths(nlohmann::json scene, const std::string& base_dir);
 
 /// The scene of `voxfuse serve CHANNELS... [--probs DIR]`: one cluster of the channels (and
-/// the probabilities), in MF-MPP (or composed, with probabilities).
+/// the probabilities), in PF-OPP (or composed, with probabilities), as `voxfuse render`
+/// starts.
 nlohmann::json channels_scene(const std::vector<std::string>& channels, const std::string& probs);
 
 }  // namespace voxfuse::serve

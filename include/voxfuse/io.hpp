@@ -65,6 +65,9 @@ struct Image {
 void write_image(const std::string& path, const Image& image);
 /// The same image as write_image's 8-bit PNG, in memory (zlib level `compression`, 0-9).
 std::vector<unsigned char> encode_png(const Image& image, int compression = 1);
+/// The image as baseline JPEG in memory (`quality` 1-100), its straight colour composited
+/// over black (JPEG has no alpha).
+std::vector<unsigned char> encode_jpeg(const Image& image, int quality = 85);
 /// Reads an image into RGBA float (for tests and references).
 Image read_image(const std::string& path);
 

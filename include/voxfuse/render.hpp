@@ -92,6 +92,10 @@ TransferFunction read_transfer_function(const std::string& path);
 /// grid (its bounding sphere), or a given sphere.
 enum class CameraFit { Occupied, Grid, Sphere };
 
+/// The first view of channels given without a scene file (`voxfuse render`, `voxfuse
+/// serve`): anterior, from the subject's right and a little above (superior up).
+constexpr double kFirstViewAzimuth = 150, kFirstViewElevation = 20;
+
 /// Orbit camera around the centre of the fitted region (azimuth about world +z, 0 = looking
 /// along +y), or eye / look-at / up when `look_at` is set; perspective or orthographic.
 struct Camera {

@@ -131,6 +131,12 @@ def main():
             raise AssertionError("no full frame after " + what + ": " +
                                  driver.find_element(By.ID, "error").text)
 
+        def wait_until(cond, what, limit=60):
+            t = time.time()
+            while not cond():
+                assert time.time() - t < limit, what + ": " + driver.find_element(By.ID, "error").text
+                time.sleep(0.1)
+
         def shown():
             # The PNG the page shows, as bytes.
             data = driver.execute_async_script(
@@ -160,6 +166,7 @@ def main():
             .move_by_offset(60, 20).release().perform()
         s = wait_full(s["fullFrames"], "dragging")
         assert s["frames"] > frames + 1, "a drag drew no preview: %s" % s
+        assert s["jpegPreviews"] > 0, "the previews did not come as JPEG: %s" % s
         rotated = shown()
         assert rotated != first, "the drag did not change the picture"
         driver.save_screenshot(os.path.join(out, "viewer_rotated.png"))
@@ -194,6 +201,26 @@ def main():
         s = wait_full(s["fullFrames"], "choosing a preset", 400)
         assert shown() != edited, "the preset changed nothing"
         driver.save_screenshot(os.path.join(out, "viewer_tf.png"))
+        # A decision expression: the page starts it valid; one with a syntax error is the
+        # server's 400, its message shown on the page; fixed, the frame comes again.
+        driver.execute_script(
+            "const m = document.getElementById('decision'); m.value = 'expression';"
+            "m.dispatchEvent(new Event('change'));")
+        s = wait_full(s["fullFrames"], "choosing an expression decision", 400)
+        good = driver.execute_script("return document.getElementById('expression').value")
+        assert good, "the page gave no starting expression"
+        errors = s["errors"]
+        driver.execute_script(
+            "const e = document.getElementById('expression'); e.value = arguments[0] + ' +';"
+            "e.dispatchEvent(new Event('change'));", good)
+        wait_until(lambda: state()["errors"] > errors, "a bad expression showed no error", 120)
+        message = driver.find_element(By.ID, "error").text
+        assert "column" in message, "the expression's error lacks its column: " + message
+        driver.execute_script(
+            "const e = document.getElementById('expression'); e.value = arguments[0];"
+            "e.dispatchEvent(new Event('change'));", good)
+        s = wait_full(s["fullFrames"], "fixing the expression", 400)
+        assert driver.find_element(By.ID, "error").text == "", "the error stayed after the fix"
         driver.execute_script(
             "const m = document.getElementById('mode'); m.value = 'composed';"
             "m.dispatchEvent(new Event('change'));")
@@ -213,12 +240,6 @@ def main():
         # Linked slices: drawn through the middle voxel at load; a click in the 3D view picks
         # the first opaque point and moves them there; a click in a slice moves the cursor
         # within that slice's plane.
-        def wait_until(cond, what, limit=60):
-            t = time.time()
-            while not cond():
-                assert time.time() - t < limit, what + ": " + driver.find_element(By.ID, "error").text
-                time.sleep(0.1)
-
         wait_until(lambda: state()["slicesDrawn"] >= 3, "the slices were not drawn")
         before = state()["cursor"]
         drawn = state()["slicesDrawn"]
