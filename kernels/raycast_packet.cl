@@ -4,7 +4,9 @@
    item as scalar code (it cannot vectorise a divergent ray loop across work items); a GPU
    runs that kernel, and so does every pipeline this one does not serve.
    It serves channels through their 1D transfer functions under the max OPP decision (PF-OPP
-   and MF-OPP with a gradient per channel; with one channel CF-OPP, the same then): the
+   and MF-OPP with a gradient per channel; CF-OPP, which is MF-OPP with the cluster's
+   surface), the MPP methods PF-MPP, P&GF-MPP, MF-MPP, SF-MPP and CF-MPP under the max,
+   proportional or fixed decision and P&GF-OPP under max (common/packet_mix.h): the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes over the visible materials' probabilities; each unlit
    or Phong with the cluster's coefficients and directional lights, precomputed gradients,
@@ -18,6 +20,9 @@
      -D VF_PACKET=16|8   rays per work item
      -D VF_SHADING=id    VF_SHADE_EA or VF_SHADE_PHONG
      -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables;
+                         VF_FUSION_PF_MPP, _PGF_MPP, _PGF_OPP, _MF_MPP, _SF_MPP or
+                         _CF_MPP with -D VF_DECISION=id (max, proportional, fixed): their
+                         mixes;
                          VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or
                          VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
                          gradient
@@ -45,8 +50,11 @@
    error, not a silent PF-OPP. */
 #if !defined(VF_FUSION) || !(VF_FUSION == VF_FUSION_COMPOSED || VF_FUSION == VF_FUSION_GRADIENT || \
                              VF_FUSION == VF_FUSION_CLASS || VF_FUSION == VF_FUSION_PF_OPP ||      \
-                             VF_FUSION == VF_FUSION_MF_OPP)
-#error "VF_FUSION: the packet kernel serves composed, gradient, class, PF-OPP and MF-OPP"
+                             VF_FUSION == VF_FUSION_MF_OPP || VF_FUSION == VF_FUSION_PF_MPP ||     \
+                             VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_SF_MPP ||     \
+                             VF_FUSION == VF_FUSION_CF_MPP || VF_FUSION == VF_FUSION_PGF_OPP ||    \
+                             VF_FUSION == VF_FUSION_PGF_MPP)
+#error "VF_FUSION: the packet kernel serves the material modes and the channel methods"
 #endif
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 
@@ -396,6 +404,8 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
   return t;
 }
 
+#include "common/packet_mix.h"
+
 __kernel void raycast_packet(__global const float* props, __global const float* grads,
                              __global const float* tf, __global const uchar* occ,
                              __constant RaycastParams* p, __global float4* out,
@@ -470,6 +480,12 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
+#elif VF_CHANNEL_MIX
+      /* the MPP methods (common/packet_mix.h), shading included */
+      vfloat cr, cg, cb, a;
+      vfp_mix(p, tf, grads, &c, &q, &cur, &cr, &cg, &cb, &a);
+      const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
+      {
 #else
       /* vf_tf_lookup of the chosen slot j's table (host/render/raycast/raycast_packet.cpp's planar
          layout, 4 planes a slot): opacity first, colour only when some lane is visible. The
@@ -515,7 +531,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         cg = g0 + f * (g1 - g0);
         cb = b0 + f * (b1 - b0);
 #endif
-#if VF_SHADING == VF_SHADE_PHONG
+#if VF_SHADING == VF_SHADE_PHONG && !VF_CHANNEL_MIX
 #if VF_FUSION != VF_FUSION_GRADIENT /* the gradient-weighted opacity has it already */
 #if !VF_MATERIALS
         vfloat gx, gy, gz, gm;

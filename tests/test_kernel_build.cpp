@@ -290,8 +290,13 @@ TEST(KernelBuild, UnknownFusionIdIsABuildError) {
   }
   const std::string packet = "-D VF_PACKET=16 -D VF_SHADING=0 -D VF_NPROPS=3 -D VF_FUSION=";
   const std::string log =
-      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_CF_MPP));
+      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_ISO));
   EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << log;
+  // An MPP method with a decision the packet kernel does not take (an expression).
+  const std::string expr_log = build_log("raycast_packet.cl", "raycast_packet",
+                                         packet + std::to_string(VF_FUSION_MF_MPP) +
+                                             " -D VF_DECISION=" + std::to_string(VF_DECISION_EXPR));
+  EXPECT_NE(expr_log.find("the packet kernel's MPP methods take"), std::string::npos) << expr_log;
   // A decision id that is none, or an expression decision without its generated source.
   for (const char* decision : {" -D VF_DECISION=5", " -D VF_DECISION=-1"}) {
     const std::string log = build_log(
@@ -306,7 +311,9 @@ TEST(KernelBuild, UnknownFusionIdIsABuildError) {
             std::string::npos);
   // The same options with a row's id build.
   EXPECT_EQ(build_log("raycast.cl", "raycast_render", " -D VF_FUSION=3" + rest), "(built)");
-  EXPECT_EQ(
-      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_MF_OPP)),
-      "(built)");
+  for (int f : {VF_FUSION_MF_OPP, VF_FUSION_PF_MPP, VF_FUSION_PGF_OPP, VF_FUSION_PGF_MPP,
+                VF_FUSION_MF_MPP, VF_FUSION_SF_MPP, VF_FUSION_CF_MPP})
+    EXPECT_EQ(build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(f)),
+              "(built)")
+        << f;
 }

@@ -144,17 +144,19 @@ TEST(RenderFusion, UnlitMethodsMatchHandComputedColours) {
   EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PF_OPP, max), "PF-OPP max", m1))
       << "the packet kernel serves unlit PF-OPP";
   // 2 PF-MPP: v' = sum w v, then the study's table.
-  expect_pixel(r, with(st, Fusion::PF_MPP, prop), "PF-MPP proportional",
-               study((0.5 * 0.5 + 0.8 * 0.8 + 0.3 * 0.3) / 1.6));
-  expect_pixel(r, with(st, Fusion::PF_MPP, fixed), "PF-MPP fixed",
-               study(0.5 * 0.5 + 0.3 * 0.8 + 0.2 * 0.3));
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PF_MPP, prop), "PF-MPP proportional",
+                           study((0.5 * 0.5 + 0.8 * 0.8 + 0.3 * 0.3) / 1.6)))
+      << "the packet kernel serves unlit PF-MPP";
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PF_MPP, fixed), "PF-MPP fixed",
+                           study(0.5 * 0.5 + 0.3 * 0.8 + 0.2 * 0.3)));
   // 3 P&GF-OPP: j = argmax |g| = 2, m_2.
-  expect_pixel(r, with(st, Fusion::PGF_OPP, max), "P&GF-OPP max", m2);
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PGF_OPP, max), "P&GF-OPP max", m2))
+      << "the packet kernel serves unlit P&GF-OPP";
   // 4 P&GF-MPP: v' = sum w v with the weights of |g|.
-  expect_pixel(r, with(st, Fusion::PGF_MPP, prop), "P&GF-MPP proportional",
-               study((0.05 * 0.5 + 0.02 * 0.8 + 0.1 * 0.3) / 0.17));
-  expect_pixel(r, with(st, Fusion::PGF_MPP, fixed), "P&GF-MPP fixed",
-               study(0.5 * 0.5 + 0.3 * 0.8 + 0.2 * 0.3));
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PGF_MPP, prop), "P&GF-MPP proportional",
+                           study((0.05 * 0.5 + 0.02 * 0.8 + 0.1 * 0.3) / 0.17)));
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::PGF_MPP, fixed), "P&GF-MPP fixed",
+                           study(0.5 * 0.5 + 0.3 * 0.8 + 0.2 * 0.3)));
   // 5 MF-OPP: j = argmax alpha = 0, m_0.
   EXPECT_TRUE(expect_pixel(r, with(st, Fusion::MF_OPP, max), "MF-OPP max", m0))
       << "the packet kernel serves unlit MF-OPP";
@@ -165,20 +167,24 @@ TEST(RenderFusion, UnlitMethodsMatchHandComputedColours) {
                      (0.30 * 0.30 + 0.16 * 0.16 + 0.24 * 0.24) / 0.70};
   const Rgba mf_fixed{0.5 * 1 + 0.3 * 0.1 + 0.2 * 0.2, 0.5 * 0.2 + 0.3 * 1 + 0.2 * 0.3,
                       0.5 * 0.1 + 0.3 * 0.3 + 0.2 * 1, 0.5 * 0.30 + 0.3 * 0.16 + 0.2 * 0.24};
-  expect_pixel(r, with(st, Fusion::MF_MPP, prop), "MF-MPP proportional", mf_prop);
-  expect_pixel(r, with(st, Fusion::MF_MPP, fixed), "MF-MPP fixed", mf_fixed);
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::MF_MPP, prop), "MF-MPP proportional", mf_prop))
+      << "the packet kernel serves unlit MF-MPP";
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::MF_MPP, fixed), "MF-MPP fixed", mf_fixed));
+  // Max: the one-hot of argmax alpha = 0, m_0.
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::MF_MPP, max), "MF-MPP max", m0));
   // 7 SF-MPP: sum w shade(m_i); unlit, shade(m) = m, so it equals MF-MPP (docs/fusion.md).
-  expect_pixel(r, with(st, Fusion::SF_MPP, prop), "SF-MPP proportional", mf_prop);
-  expect_pixel(r, with(st, Fusion::SF_MPP, fixed), "SF-MPP fixed", mf_fixed);
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::SF_MPP, prop), "SF-MPP proportional", mf_prop));
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::SF_MPP, fixed), "SF-MPP fixed", mf_fixed));
   // 8 CF-OPP: c_i = m_i unlit; j = argmax of their alphas = 0.
-  expect_pixel(r, with(st, Fusion::CF_OPP, max), "CF-OPP max", m0);
+  EXPECT_TRUE(expect_pixel(r, with(st, Fusion::CF_OPP, max), "CF-OPP max", m0))
+      << "the packet kernel serves CF-OPP as MF-OPP";
   // 9 CF-MPP: premultiplied, alpha = sum w_i alpha_i, C = sum w_i alpha_i c_i / alpha. With
   // w_i = alpha_i / 0.70 the products w_i alpha_i are alpha_i^2 / 0.70 (0.09, 0.0256, 0.0576).
   const double sq = 0.09 + 0.0256 + 0.0576;
-  expect_pixel(
+  EXPECT_TRUE(expect_pixel(
       r, with(st, Fusion::CF_MPP, prop), "CF-MPP proportional",
       {(0.09 * 1 + 0.0256 * 0.1 + 0.0576 * 0.2) / sq, (0.09 * 0.2 + 0.0256 * 1 + 0.0576 * 0.3) / sq,
-       (0.09 * 0.1 + 0.0256 * 0.3 + 0.0576 * 1) / sq, sq / 0.70});
+       (0.09 * 0.1 + 0.0256 * 0.3 + 0.0576 * 1) / sq, sq / 0.70}));
   // Fixed: w_i alpha_i = 0.15, 0.048, 0.048.
   const double wa = 0.15 + 0.048 + 0.048;
   expect_pixel(
@@ -230,6 +236,61 @@ TEST(RenderFusion, LitMethodsMatchHandComputedColours) {
   // for another): MF-MPP and SF-MPP here by the blue of k_2's weaker diffuse term.
   EXPECT_GT(std::fabs(lit(mixed, mix(wa)).b - (wa[0] * c0.b + wa[1] * c1.b + wa[2] * c2.b)),
             100 * kTol);
+}
+
+// The same scene lit with the cluster's one surface (no per-slot coefficients): the frames
+// the 16-ray packet kernel serves on CPUs, every method, each against the same
+// hand-computed colours (and the one-ray kernel's, which expect_pixel checks as well).
+TEST(RenderFusion, LitMethodsOnRayPacketsMatchHandComputedColours) {
+  VolumeRenderer r(Device::open(), test::grid_of({kNx, kNy, kNz}, {1, 1, 1}), channels(), 3);
+  RenderSettings st = view();
+  st.shading = true;
+  st.model = ShadingModel::Phong;
+  st.lights = {Light{{1, 0, 1}}, Light{{-1, 0, 1}}};
+  // Bright enough that lit full-strength channels clamp (1 * (0.5 + 0.8 / sqrt 2) + spec > 1),
+  // so mixing lit colours (SF) and lighting the mix (MF) differ.
+  const Surface kc{0.5f, 0.8f, 0.4f, 1};
+  st.ka = kc.ka, st.kd = kc.kd, st.ks = kc.ks, st.shininess = kc.shininess;
+  const Decision max = Decision::MaxProperty, prop = Decision::Proportional,
+                 fixed = Decision::Fixed;
+  const double wa[3] = {0.30 / 0.70, 0.16 / 0.70, 0.24 / 0.70};
+  const double wf[3] = {0.5, 0.3, 0.2};
+  const Rgba c0 = lit(m0, kc), c1 = lit(m1, kc), c2 = lit(m2, kc);
+  auto served = [&](Fusion f, Decision d, const std::string& what, Rgba want) {
+    EXPECT_TRUE(expect_pixel(r, with(st, f, d), what, want)) << what << ": not on ray packets";
+  };
+  served(Fusion::PF_OPP, max, "PF-OPP", c1);
+  served(Fusion::PF_MPP, prop, "PF-MPP proportional",
+         lit(study((0.5 * 0.5 + 0.8 * 0.8 + 0.3 * 0.3) / 1.6), kc));
+  const double wg[3] = {0.05 / 0.17, 0.02 / 0.17, 0.1 / 0.17};
+  served(Fusion::PGF_OPP, max, "P&GF-OPP", c2);
+  served(Fusion::PGF_MPP, prop, "P&GF-MPP proportional",
+         lit(study(wg[0] * 0.5 + wg[1] * 0.8 + wg[2] * 0.3), kc));
+  served(Fusion::MF_OPP, max, "MF-OPP", c0);
+  const Rgba mixed{(0.30 * 1 + 0.16 * 0.1 + 0.24 * 0.2) / 0.70,
+                   (0.30 * 0.2 + 0.16 * 1 + 0.24 * 0.3) / 0.70,
+                   (0.30 * 0.1 + 0.16 * 0.3 + 0.24 * 1) / 0.70,
+                   (0.30 * 0.30 + 0.16 * 0.16 + 0.24 * 0.24) / 0.70};
+  served(Fusion::MF_MPP, prop, "MF-MPP proportional", lit(mixed, kc));
+  served(Fusion::MF_MPP, max, "MF-MPP max", c0);
+  auto sum3 = [](const double w[3], Rgba a, Rgba b, Rgba c, double alpha) {
+    return Rgba{w[0] * a.r + w[1] * b.r + w[2] * c.r, w[0] * a.g + w[1] * b.g + w[2] * c.g,
+                w[0] * a.b + w[1] * b.b + w[2] * c.b, alpha};
+  };
+  served(Fusion::SF_MPP, prop, "SF-MPP proportional", sum3(wa, c0, c1, c2, mixed.a));
+  served(Fusion::SF_MPP, fixed, "SF-MPP fixed",
+         sum3(wf, c0, c1, c2, 0.5 * 0.30 + 0.3 * 0.16 + 0.2 * 0.24));
+  served(Fusion::CF_OPP, max, "CF-OPP", c0);
+  const double p0 = wa[0] * 0.30, p1 = wa[1] * 0.16, p2 = wa[2] * 0.24, sum = p0 + p1 + p2;
+  served(Fusion::CF_MPP, prop, "CF-MPP proportional",
+         {(p0 * c0.r + p1 * c1.r + p2 * c2.r) / sum, (p0 * c0.g + p1 * c1.g + p2 * c2.g) / sum,
+          (p0 * c0.b + p1 * c1.b + p2 * c2.b) / sum, sum});
+  // With one surface, lighting a mix (MF) and mixing lit colours (SF) differ only where the
+  // lit colours clamp: here by far more than the tolerance.
+  EXPECT_GT(std::fabs(lit(mixed, kc).r - sum3(wa, c0, c1, c2, 0).r) +
+                std::fabs(lit(mixed, kc).g - sum3(wa, c0, c1, c2, 0).g) +
+                std::fabs(lit(mixed, kc).b - sum3(wa, c0, c1, c2, 0).b),
+            10 * kTol);
 }
 
 TEST(RenderFusion, ColourFusionDecidesOnShadedColours) {

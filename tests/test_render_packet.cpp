@@ -207,6 +207,35 @@ TEST(RenderPacket, ThreeChannelOppMatchesOneRayKernelAndReference) {
         }
 }
 
+TEST(RenderPacket, ThreeChannelMppMatchesOneRayKernelAndReference) {
+  // The MPP methods (common/packet_mix.h), CF-OPP and P&GF-OPP, under max, proportional and
+  // fixed weights, unlit and lit by each channel's gradient (MF-MPP, PF-MPP and P&GF-MPP:
+  // the mixed one).
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  for (Fusion f : {Fusion::PF_MPP, Fusion::PGF_MPP, Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_MPP,
+                   Fusion::CF_OPP, Fusion::PGF_OPP})
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
+      for (bool shade : {true, false}) {
+        const bool opp = f == Fusion::CF_OPP || f == Fusion::PGF_OPP;
+        if (opp && d == Decision::Fixed) continue;  // an index: one ray
+        RenderSettings st = small_view(37, 29);
+        st.fusion = f;
+        st.decision = d;
+        st.weights = {0.5f, 0.2f, 0.3f};
+        st.shading = shade;
+        for (int k = 0; k < 3; ++k)
+          st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                             {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                             {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+        st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+        SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " shading " +
+                     std::to_string(shade));
+        expect_packet_matches(r, sc, st, 16);
+      }
+}
+
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
   // With one slot MF-OPP and CF-OPP reduce to PF-OPP, and proportional to max.
   const test::Blobs sc = test::blob_scene(1);
@@ -279,15 +308,25 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);
   expect_one_ray(one, s, "expression");
-  // Three channels: only PF-OPP and MF-OPP under max / proportional, a gradient per channel.
+  // Three channels: every method on packets under max / proportional (MPP: fixed weights
+  // too), a gradient per channel, the cluster's one surface.
   s = one_volume();
   s.tfs = {s.tfs[0], s.tfs[0], s.tfs[0]};
   s.study_tf = s.tfs[0];
-  for (Fusion f : {Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_MPP, Fusion::SF_MPP,
-                   Fusion::CF_OPP, Fusion::CF_MPP}) {
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
+                   Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
     s.fusion = f;
-    expect_one_ray(multi, s, fusion_name(f));
+    s.packet = 16;
+    multi.render(s);
+    EXPECT_EQ(multi.last_stats().packet, 16) << fusion_name(f) << " on packets";
   }
+  s.fusion = Fusion::MF_MPP;
+  s.surfaces = {Surface{0.1f, 0.6f, 0.3f, 8}, Surface{}, Surface{}};
+  expect_one_ray(multi, s, "per-slot surfaces");
+  s.surfaces.clear();
+  s.decision = Decision::Expression;
+  s.expression = parse_decision_expression("a1, a2, a3", 3, true, decision_inputs(Fusion::MF_MPP));
+  expect_one_ray(multi, s, "an MPP expression");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::Fixed;
   s.fixed_index = 1;

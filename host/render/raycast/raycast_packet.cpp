@@ -14,18 +14,30 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                 size_t nvox, bool nan_channels) {
   const RaycastParams& p = s.params;
   // Channels through their tables under the max OPP decision (proportional is max for OPP):
-  // PF-OPP and MF-OPP, each channel with its own gradient; with one channel CF-OPP, which is
-  // the same then, and any gradient. Or a first-paper mode over the visible materials.
+  // PF-OPP, MF-OPP and CF-OPP, each channel with its own gradient (with one channel, any
+  // gradient); the multiple-property mixes; or a first-paper mode over the visible materials.
   const bool opp =
       s.source.empty() && (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
+  // CF-OPP is MF-OPP with the cluster's surface (shading keeps opacity, so the shaded
+  // opacities decide as the materials' do).
   const bool table =
       opp && ((s.slots == 1 && (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
                                 p.fusion == VF_FUSION_CF_OPP)) ||
-              ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP) &&
+              ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+                p.fusion == VF_FUSION_CF_OPP) &&
                (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
+  // The MPP methods (common/packet_mix.h) under max, proportional or fixed weights, and
+  // P&GF-OPP under max or proportional, each channel with its own gradient.
+  const bool mpp = p.fusion == VF_FUSION_PF_MPP || p.fusion == VF_FUSION_PGF_MPP ||
+                   p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP ||
+                   p.fusion == VF_FUSION_CF_MPP;
+  const bool mix = s.source.empty() &&
+                   ((mpp && (opp || p.decision == VF_DECISION_FIXED)) ||
+                    (p.fusion == VF_FUSION_PGF_OPP && opp)) &&
+                   (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS);
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
-  const bool fits = ((table && !nan_channels) || materials) && !images && !s.otf &&
+  const bool fits = (((table || mix) && !nan_channels) || materials) && !images && !s.otf &&
                     nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
                     !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
@@ -37,20 +49,30 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 std::string packet_options(const Setup& s, int packet) {
   std::string o = "-D VF_PACKET=" + std::to_string(packet) +
                   " -D VF_SHADING=" + std::to_string(s.params.shade_model);
-  // With one slot the table methods are one pipeline: PF-OPP's.
-  const int fusion =
-      s.params.fusion <= VF_FUSION_CLASS || s.slots > 1 ? s.params.fusion : VF_FUSION_PF_OPP;
-  o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots);
+  // With one slot the OPP table methods are one pipeline, PF-OPP's; with more, CF-OPP is
+  // MF-OPP's (packet_rays).
+  const int f = s.params.fusion;
+  const bool opp_table = f == VF_FUSION_PF_OPP || f == VF_FUSION_MF_OPP || f == VF_FUSION_CF_OPP;
+  const int fusion = !opp_table              ? f
+                     : s.slots == 1          ? VF_FUSION_PF_OPP
+                     : f == VF_FUSION_CF_OPP ? VF_FUSION_MF_OPP
+                                             : f;
+  o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots) +
+       " -D VF_DECISION=" + std::to_string(s.params.decision);
   return o;
 }
 
 std::vector<float> packet_table(const Setup& s) {
+  // The slots' tables, then the study's own (PF-MPP's) as planar slot `slots`.
   const int slots = std::max(1, s.slots);
-  std::vector<float> planar(size_t(slots) * 4 * VF_TF_SIZE);
-  for (int k = 0; k < slots; ++k)
+  std::vector<float> planar(size_t(slots + 1) * 4 * VF_TF_SIZE);
+  for (int k = 0; k <= slots; ++k) {
+    const int from = k < slots ? k : VF_TF_GLOBAL;
     for (int e = 0; e < VF_TF_SIZE; ++e)
       for (int c = 0; c < 4; ++c)
-        planar[(size_t(k) * 4 + c) * VF_TF_SIZE + e] = s.tf[(size_t(k) * VF_TF_SIZE + e) * 4 + c];
+        planar[(size_t(k) * 4 + c) * VF_TF_SIZE + e] =
+            s.tf[(size_t(from) * VF_TF_SIZE + e) * 4 + c];
+  }
   return planar;
 }
 

@@ -81,8 +81,9 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: channels through their tables under the max (or proportional) OPP
-/// decision — PF-OPP and MF-OPP with a gradient per channel, and with one channel CF-OPP —
-/// or a first-paper mode (composed, gradient-weighted, class decision) over the visible
+/// decision — PF-OPP, MF-OPP and CF-OPP (MF-OPP with the cluster's surface) with a gradient
+/// per channel; PF-MPP, MF-MPP, SF-MPP and CF-MPP under the max, proportional or fixed
+/// decision (common/packet_mix.h) — or a first-paper mode (composed, gradient-weighted, class decision) over the visible
 /// materials,
 /// emission + absorption or Phong with the cluster's coefficients and directional lights,
 /// precomputed gradients, buffers, every axis longer than one voxel and 32-bit voxel
@@ -91,11 +92,12 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 /// has no empty-sample test.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox, bool nan_channels = false);
-/// The packet kernel's build options: rays per work item, shading model, pipeline and slot
-/// count.
+/// The packet kernel's build options: rays per work item, shading model, pipeline, slot
+/// count and decision.
 std::string packet_options(const Setup& s, int packet);
 /// The slots' tables planar, the packet kernel's layout: per slot VF_TF_SIZE reds, then
-/// greens, blues and opacities, so an entry and the next are adjacent per channel.
+/// greens, blues and opacities, so an entry and the next are adjacent per channel; the
+/// study's table (PF-MPP's) follows the last slot.
 std::vector<float> packet_table(const Setup& s);
 /// The property values as the device holds them when some are NaN or +-inf: those become
 /// NaN in channels (a sample touching one is empty space, vf_sample_void) and 0 in

@@ -1,0 +1,199 @@
+/* The packet kernel's multiple-property methods (kernels/raycast_packet.cl, after its gathers,
+   gradients and Phong): common/fusion_methods.h's rows lane-wise, with the cluster's surface
+   coefficients (the packet kernel serves no per-slot surfaces) and the max, proportional or
+   fixed decision:
+     PF-MPP  v = sum w v_k through the study's table (planar slot VF_NPROPS), lit with
+             g = sum w g_k                                   (w from the values)
+     P&GF-MPP the same with w from the gradient magnitudes |g_k|
+     P&GF-OPP j = argmax |g_k|, channel j's own table at v_j, lit with g_j
+   (P&GF read every channel's gradient at every sample, as the one-ray kernel does)
+     MF-MPP  m = sum w m_k, colour and opacity, lit with g = sum w g_k
+     SF-MPP  sum w shade(m_k, g_k), colour and opacity mixed separately
+     CF-MPP  alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
+   (MF, SF, CF: w from the materials' opacities a_k = tf_k(v_k).a; shading keeps opacity, so
+   CF's shaded opacities are these.) CF-OPP is MF-OPP here, for the same reason, and runs
+   the table pipeline. Each sum runs over the slots in order from 0, as the one-ray kernel's;
+   a slot no visible lane weighs is not fetched (its terms are 0). */
+#ifndef VOXFUSE_PACKET_MIX_H
+#define VOXFUSE_PACKET_MIX_H
+
+#define VF_PGF (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_PGF_MPP)
+#define VF_CHANNEL_MIX                                               \
+  (VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_MF_MPP || \
+   VF_FUSION == VF_FUSION_SF_MPP || VF_FUSION == VF_FUSION_CF_MPP || VF_PGF)
+
+#if VF_CHANNEL_MIX
+#ifndef VF_DECISION
+#define VF_DECISION VF_DECISION_MAX
+#endif
+#if VF_DECISION != VF_DECISION_MAX && VF_DECISION != VF_DECISION_PROPORTIONAL && \
+    VF_DECISION != VF_DECISION_FIXED
+#error "VF_DECISION: the packet kernel's MPP methods take max, proportional or fixed"
+#endif
+#if VF_FUSION == VF_FUSION_PGF_OPP && VF_DECISION == VF_DECISION_FIXED
+#error "VF_DECISION: the packet kernel's P&GF-OPP takes max or proportional"
+#endif
+
+/* vf_decide_mpp lane-wise: one-hot of the argmax (the first on a tie, as vf_argmax);
+   proportional, x / sum x over positive x (the argmax's one-hot when none is); fixed. */
+VF_FN void vfp_weights(__constant const RaycastParams* p, const vfloat* x, vfloat* w) {
+#if VF_DECISION == VF_DECISION_FIXED
+  for (int k = 0; k < VF_NPROPS; ++k) w[k] = p->weight[k];
+#else
+  vint j = 0;
+  vfloat best = x[0];
+  for (int k = 1; k < VF_NPROPS; ++k) {
+    const vint up = x[k] > best;
+    j = select(j, (vint)k, up);
+    best = select(best, x[k], up);
+  }
+  for (int k = 0; k < VF_NPROPS; ++k) w[k] = select((vfloat)0.0f, (vfloat)1.0f, j == k);
+#if VF_DECISION == VF_DECISION_PROPORTIONAL
+  vfloat sum = 0.0f;
+  for (int k = 0; k < VF_NPROPS; ++k) sum += vfp_max(x[k], (vfloat)0.0f);
+  const vint some = sum > 0.0f;
+  for (int k = 0; k < VF_NPROPS; ++k) w[k] = select(w[k], vfp_max(x[k], (vfloat)0.0f) / sum, some);
+#endif
+#endif
+}
+
+/* Colour (r, g, b) of table entry e (lanes' own, within the planar table) at fraction f. */
+VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, vfloat* g,
+                         vfloat* b) {
+  vfloat r0, r1, g0, g1, b0, b1;
+  vfp_gather2(tf, e, &r0, &r1);
+  vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
+  vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
+  *r = r0 + f * (r1 - r0);
+  *g = g0 + f * (g1 - g0);
+  *b = b0 + f * (b1 - b0);
+}
+
+#if VF_SHADING == VF_SHADE_PHONG
+/* Phong of (r, g, b) with the gradient (gx, gy, gz), on the lanes whose opacity a is
+   positive (vf_phong leaves an invisible sample's colour as it is). */
+VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, vfloat a, vfloat gx,
+                   vfloat gy, vfloat gz, vfloat* r, vfloat* g, vfloat* b) {
+  vfloat lr = *r, lg = *g, lb = *b;
+  vfp_phong_core(p, p->ka, p->kd, p->ks, p->shininess, &lr, &lg, &lb, gx, gy, gz, q->vx, q->vy,
+                 q->vz, q->hx, q->hy, q->hz);
+  const vint on = a > 0.0f;
+  *r = select(*r, lr, on);
+  *g = select(*g, lg, on);
+  *b = select(*b, lb, on);
+}
+#endif
+
+/* The sample's straight colour (r, g, b) and opacity a of every lane that takes one. */
+VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
+                   const __global float* grads, const VfConsts* c, const VfPacket* q,
+                   const VfTaken* t, vfloat* r, vfloat* g, vfloat* b, vfloat* a) {
+  vfloat w[VF_NPROPS], x[VF_NPROPS];
+  *r = 0.0f, *g = 0.0f, *b = 0.0f, *a = 0.0f;
+#if VF_PGF /* every channel's gradient, its magnitude deciding */
+  vfloat gxs[VF_NPROPS], gys[VF_NPROPS], gzs[VF_NPROPS];
+  for (int k = 0; k < VF_NPROPS; ++k)
+    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &gxs[k],
+                  &gys[k], &gzs[k], &x[k], t->take);
+#endif
+#if VF_FUSION == VF_FUSION_PGF_MPP
+  vfp_weights(p, x, w);
+#endif
+#if VF_FUSION == VF_FUSION_PGF_OPP
+  /* j = argmax |g_k| (the first on a tie; proportional is max for OPP): its value, table
+     and gradient */
+  vint j = 0;
+  vfloat best = x[0], v = t->v[0], vlo = p->tf_range[0][0], vscale = p->tf_range[0][1];
+  vfloat gx = gxs[0], gy = gys[0], gz = gzs[0];
+  for (int k = 1; k < VF_NPROPS; ++k) {
+    const vint on = x[k] > best;
+    best = select(best, x[k], on);
+    j = select(j, (vint)k, on);
+    v = select(v, t->v[k], on);
+    vlo = select(vlo, (vfloat)p->tf_range[k][0], on);
+    vscale = select(vscale, (vfloat)p->tf_range[k][1], on);
+    gx = select(gx, gxs[k], on), gy = select(gy, gys[k], on), gz = select(gz, gzs[k], on);
+  }
+  vint e;
+  vfloat f;
+  vfp_tf_alpha_at(tf, j, v, vlo, vscale, &e, &f, a);
+  const vint vis = t->take & (*a > 0.0f);
+  if (!vfp_any(vis)) return;
+  vfp_tf_colour(tf, e + j * (4 * VF_TF_SIZE), f, r, g, b);
+#if VF_SHADING == VF_SHADE_PHONG
+  vfp_lit(p, q, *a, gx, gy, gz, r, g, b);
+#endif
+#elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
+#if VF_FUSION == VF_FUSION_PF_MPP
+  for (int k = 0; k < VF_NPROPS; ++k) x[k] = t->v[k];
+  vfp_weights(p, x, w);
+#endif
+  vfloat v = 0.0f;
+  for (int k = 0; k < VF_NPROPS; ++k) v += w[k] * t->v[k];
+  vint e;
+  vfloat f;
+  vfp_tf_alpha_at(tf, (vint)VF_NPROPS, v, (vfloat)p->tf_range[VF_TF_GLOBAL][0],
+                  (vfloat)p->tf_range[VF_TF_GLOBAL][1], &e, &f, a);
+  const vint vis = t->take & (*a > 0.0f);
+  if (!vfp_any(vis)) return;
+  vfp_tf_colour(tf, e + VF_NPROPS * (4 * VF_TF_SIZE), f, r, g, b);
+#else
+  vint e[VF_NPROPS];
+  vfloat f[VF_NPROPS];
+  for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, t->v[k], &e[k], &f[k], &x[k]);
+  vfp_weights(p, x, w);
+  for (int k = 0; k < VF_NPROPS; ++k) *a += w[k] * x[k];
+  const vint vis = t->take & (*a > 0.0f);
+  if (!vfp_any(vis)) return;
+#if VF_FUSION == VF_FUSION_CF_MPP
+  vfloat wa_sum = 0.0f;
+#endif
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    if (!vfp_any(vis & (w[k] != 0.0f))) continue;
+    vfloat mr, mg, mb;
+    vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &mr, &mg, &mb);
+#if VF_SHADING == VF_SHADE_PHONG && VF_FUSION != VF_FUSION_MF_MPP /* SF, CF: shade each */
+    vfloat gx, gy, gz, gm;
+    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &gx, &gy, &gz,
+                  &gm, vis);
+    vfp_lit(p, q, x[k], gx, gy, gz, &mr, &mg, &mb);
+#endif
+#if VF_FUSION == VF_FUSION_CF_MPP /* premultiplied */
+    const vfloat wk = w[k] * x[k];
+    wa_sum += wk;
+#else
+    const vfloat wk = w[k];
+#endif
+    *r += wk * mr;
+    *g += wk * mg;
+    *b += wk * mb;
+  }
+#if VF_FUSION == VF_FUSION_CF_MPP
+  const vfloat inv = select((vfloat)0.0f, 1.0f / wa_sum, wa_sum > 0.0f);
+  *r *= inv, *g *= inv, *b *= inv;
+#endif
+#endif
+#if VF_SHADING == VF_SHADE_PHONG &&                                    \
+    (VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_PF_MPP || \
+     VF_FUSION == VF_FUSION_PGF_MPP)
+  /* the mix lit with the mixed gradient */
+  vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f;
+  for (int k = 0; k < VF_NPROPS; ++k) {
+#if VF_PGF
+    const vfloat kx = gxs[k], ky = gys[k], kz = gzs[k];
+#else
+    if (!vfp_any(vis & (w[k] != 0.0f))) continue;
+    vfloat kx, ky, kz, km;
+    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &kx, &ky, &kz,
+                  &km, vis);
+#endif
+    gx += kx * w[k];
+    gy += ky * w[k];
+    gz += kz * w[k];
+  }
+  vfp_lit(p, q, *a, gx, gy, gz, r, g, b);
+#endif
+}
+#endif
+
+#endif
