@@ -341,3 +341,43 @@ TEST(GridsCli, TransformAndGridOptionsRefuseBadValues) {
     EXPECT_FALSE(std::filesystem::exists(dir + "/out"));
   }
 }
+
+// `voxfuse info` on volumes of other grids: whether they form a study on their own grids
+// (one world frame, overlapping boxes), and why not.
+TEST(GridsCli, InfoSaysWhetherOwnGridsFormAStudy) {
+  const std::string dir = test::scratch_dir();
+  const Grid g = centred({12, 12, 12}, {1, 1, 1}, 0);
+  write_nifti(dir + "/a.nii", sample(g, 0, "a"));
+  write_nifti(dir + "/b.nii", sample(centred({10, 10, 10}, {1.3, 1.3, 1.3}, 30), 1, "b"));
+  Grid mni = centred({10, 10, 10}, {1.3, 1.3, 1.3}, 0);
+  mni.sform_code = mni.qform_code = 4;
+  write_nifti(dir + "/mni.nii", sample(mni, 1, "mni"));
+  Grid far = g;
+  far.affine[3] += 500;  // 500 mm to the right
+  write_nifti(dir + "/far.nii", sample(far, 1, "far"));
+  const Outcome own = run_cli(dir, "info " + dir + "/a.nii " + dir + "/b.nii");
+  ASSERT_EQ(own.status, 0) << own.err;
+  EXPECT_NE(own.out.find("aligned study: no: "), std::string::npos) << own.out;
+  EXPECT_NE(own.out.find("own grids: yes, 2 volumes in one world frame (scanner)"),
+            std::string::npos)
+      << own.out;
+  const Outcome other = run_cli(dir, "info " + dir + "/a.nii " + dir + "/mni.nii");
+  ASSERT_EQ(other.status, 0) << other.err;
+  EXPECT_NE(other.out.find("own grids: no: " + dir + "/mni.nii: not in the world frame of " + dir +
+                           "/a.nii (MNI vs scanner); --same-frame if they are"),
+            std::string::npos)
+      << other.out;
+  const Outcome told = run_cli(dir, "info " + dir + "/a.nii " + dir + "/mni.nii --same-frame");
+  EXPECT_NE(told.out.find("own grids: yes, 2 volumes in one world frame (--same-frame)"),
+            std::string::npos)
+      << told.out;
+  const Outcome apart = run_cli(dir, "info " + dir + "/a.nii " + dir + "/far.nii");
+  EXPECT_NE(apart.out.find("own grids: no: " + dir + "/far.nii: does not overlap"),
+            std::string::npos)
+      << apart.out;
+  // One grid: the aligned verdict alone.
+  write_nifti(dir + "/c.nii", sample(g, 1, "c"));
+  const Outcome one = run_cli(dir, "info " + dir + "/a.nii " + dir + "/c.nii");
+  EXPECT_NE(one.out.find("aligned study: yes, 2 channels on one grid"), std::string::npos);
+  EXPECT_EQ(one.out.find("own grids"), std::string::npos) << one.out;
+}

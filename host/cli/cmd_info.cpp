@@ -8,6 +8,7 @@
 #include "cli/option_checks.hpp"
 #include "voxfuse/dicom.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/study.hpp"
 
@@ -54,6 +55,7 @@ void add_info(CLI::App& app, Globals&) {
     std::vector<std::string> files;
     std::string raw;
     double tolerance = 1e-3;
+    bool same_frame = false;
   };
   auto o = std::make_shared<Opts>();
   cmd->add_option("files", o->files,
@@ -67,10 +69,13 @@ void add_info(CLI::App& app, Globals&) {
   cmd->add_option("--tolerance", o->tolerance, "Alignment tolerance in mm")
       ->check(in(limits::kAlignTolerance))
       ->capture_default_str();
+  cmd->add_flag("--same-frame", o->same_frame,
+                "Volumes on other grids are in one world frame whatever their codes say");
   cmd->callback([o] {
     std::optional<RawSpec> spec;
     if (!o->raw.empty()) spec = parse_raw_spec(o->raw);
     std::vector<Volume> vols;
+    std::vector<std::string> frames;  // a DICOM series' FrameOfReferenceUID, else ""
     std::vector<std::string> refused;
     // DICOM files named one by one form one list (its series, as for a folder).
     std::vector<std::vector<std::string>> inputs;
@@ -90,12 +95,17 @@ void add_info(CLI::App& app, Globals&) {
           input.size() == 1 ? input[0] : std::to_string(input.size()) + " DICOM files";
       // A DICOM input without #SERIES: its series, and the volume itself when only one.
       std::optional<Volume> dicom;
+      std::string frame;
       if (!spec && is_dicom_input(input[0]) && input[0].find('#') == std::string::npos) {
         const auto all = scan_dicom(input);
         for (const auto* s : list_series(f, all))
           refused.push_back(dicom_series_name(*s) + ": " + s->problem);
         if (all.size() > 1 || !all[0].problem.empty()) continue;
         dicom = read_dicom_series(all[0]);
+        dicom->source = f;
+        frame = all[0].frame_of_reference;
+      } else if (!spec && input.size() == 1 && is_dicom_input(f)) {  // PATH#SERIES
+        dicom = read_dicom(f, &frame);
         dicom->source = f;
       }
       Volume v = dicom ? std::move(*dicom) : read_volume(f, spec);
@@ -121,6 +131,7 @@ void add_info(CLI::App& app, Globals&) {
         std::printf("\n");
       }
       vols.push_back(std::move(v));
+      frames.push_back(frame);
     }
     if (!refused.empty()) {
       throw Error(refused[0] + (refused.size() > 1
@@ -133,6 +144,18 @@ void add_info(CLI::App& app, Globals&) {
       std::printf("aligned study: yes, %zu channels on one grid\n", vols.size());
     } catch (const Error& e) {
       std::printf("aligned study: no: %s\n", e.what());
+      // Not one grid: a study on their own grids needs one world frame and overlap.
+      try {
+        for (size_t k = 1; k < vols.size(); ++k)
+          check_same_world(vols[0], frames[0], vols[k], frames[k], o->same_frame);
+        const std::string w = o->same_frame ? "" : world_frame(vols[0], frames[0]);
+        std::printf(
+            "own grids: yes, %zu volumes in one world frame%s whose boxes overlap: `voxfuse "
+            "classify` takes them (on one reference grid, --grid); rendering needs one grid\n",
+            vols.size(), w.empty() ? " (--same-frame)" : (" (" + w + ")").c_str());
+      } catch (const Error& e2) {
+        std::printf("own grids: no: %s\n", e2.what());
+      }
     }
   });
 }
