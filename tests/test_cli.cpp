@@ -14,29 +14,14 @@
 #include <thread>
 #include <vector>
 
+#include "cli_test_util.hpp"
 #include "test_util.hpp"
 
 namespace {
 
-struct Outcome {
-  int status;  // std::system's wait status
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-// Runs the CLI with the arguments (a shell word list), stdout and stderr captured apart.
-Outcome run_cli(const std::string& dir, const std::string& args) {
-  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
-  Outcome r{voxfuse::test::run(std::string(VOXFUSE_CLI) + " " + args + " > " + out + " 2> " + err),
-            "", ""};
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
+using Outcome = voxfuse::test::CliOutcome;
+using voxfuse::test::run_cli;
+using voxfuse::test::slurp;
 
 int exit_code(int status) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;

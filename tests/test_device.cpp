@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "cli_test_util.hpp"
 #include "core/test_hooks.hpp"
 #include "test_util.hpp"
 #include "voxfuse/device.hpp"
@@ -35,21 +36,10 @@ void expect_program_runs(Device& d, cl::Program p) {
   for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], float(i) + 1) << "element " << i;
 }
 
-struct CliOutcome {
-  int code;  // exit status, -1 when killed by a signal
-  std::string out, err;
-};
-
-// Runs `ENV... voxfuse ARGS` through the shell with stdout and stderr captured apart in dir.
+using voxfuse::test::CliOutcome;
+// `ENV... voxfuse ARGS`, stdout and stderr apart.
 CliOutcome run_cli(const std::string& dir, const std::string& env, const std::string& args) {
-  const std::string out = dir + "/cli_out.txt", err = dir + "/cli_err.txt";
-  const int status =
-      std::system((env + " " + VOXFUSE_CLI + " " + args + " > " + out + " 2> " + err).c_str());
-  auto slurp = [](const std::string& path) {
-    std::ifstream in(path);
-    return std::string((std::istreambuf_iterator<char>(in)), {});
-  };
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+  return voxfuse::test::run_cli(dir, args, env);
 }
 
 size_t line_count(const std::string& text) {

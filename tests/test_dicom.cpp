@@ -16,6 +16,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "cli_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/dicom.hpp"
 #include "voxfuse/io.hpp"
@@ -24,10 +25,7 @@ using namespace voxfuse;
 
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
+using voxfuse::test::slurp;
 
 // Runs the fixture script into dir; an empty json when Python or pydicom is missing.
 nlohmann::json make_fixtures(const std::string& data, const std::string& dir,
@@ -44,17 +42,8 @@ nlohmann::json make_fixtures(const std::string& data, const std::string& dir,
   return nlohmann::json::parse(in);
 }
 
-struct Outcome {
-  int status;
-  std::string out, err;
-};
-Outcome run_cli(const std::string& dir, const std::string& args) {
-  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
-  Outcome r{test::run(std::string(VOXFUSE_CLI) + " " + args + " > " + out + " 2> " + err), "", ""};
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
+using Outcome = voxfuse::test::CliOutcome;
+using voxfuse::test::run_cli;
 
 const DicomSeries* find_series(const std::vector<DicomSeries>& all, const nlohmann::json& e) {
   for (const auto& s : all) {

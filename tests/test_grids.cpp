@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "cli_test_util.hpp"
 #include "grid_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/affine.hpp"
@@ -278,23 +279,8 @@ TEST(GridsClassify, DefaultGridIsFinestCoveringMaskAndMmCubes) {
 
 namespace {
 
-struct Outcome {
-  int status;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-Outcome run_cli(const std::string& dir, const std::string& args) {
-  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
-  Outcome r{test::run(std::string(VOXFUSE_CLI) + " " + args + " > " + out + " 2> " + err), "", ""};
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
+using Outcome = voxfuse::test::CliOutcome;
+using voxfuse::test::run_cli;
 
 }  // namespace
 
