@@ -90,33 +90,45 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
                    const VfTaken* t, vfloat* r, vfloat* g, vfloat* b, vfloat* a) {
   vfloat w[VF_NPROPS], x[VF_NPROPS];
   *r = 0.0f, *g = 0.0f, *b = 0.0f, *a = 0.0f;
+#if VF_FUSION == VF_FUSION_PGF_OPP
+  /* The result is channel j's material: where every channel's is transparent, so is the
+     sample, whatever |g| decides, and no gradient is read. */
+  vint ek[VF_NPROPS], some = 0;
+  vfloat fk[VF_NPROPS], ak[VF_NPROPS];
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    vfp_tf_alpha(p, tf, k, t->v[k], &ek[k], &fk[k], &ak[k]);
+    some |= ak[k] > 0.0f;
+  }
+  const vint need = t->take & some;
+  if (!vfp_any(need)) return;
+#elif VF_PGF
+  const vint need = t->take;
+#endif
 #if VF_PGF /* every channel's gradient, its magnitude deciding */
   vfloat gxs[VF_NPROPS], gys[VF_NPROPS], gzs[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k)
     vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &gxs[k],
-                  &gys[k], &gzs[k], &x[k], t->take);
+                  &gys[k], &gzs[k], &x[k], need);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_MPP
   vfp_weights(p, x, w);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_OPP
-  /* j = argmax |g_k| (the first on a tie; proportional is max for OPP): its value, table
-     and gradient */
-  vint j = 0;
-  vfloat best = x[0], v = t->v[0], vlo = p->tf_range[0][0], vscale = p->tf_range[0][1];
+  /* j = argmax |g_k| (the first on a tie; proportional is max for OPP): its material and
+     gradient (lanes outside `need` keep j = 0, transparent) */
+  vint j = 0, e = ek[0];
+  vfloat best = x[0], f = fk[0];
+  *a = ak[0];
   vfloat gx = gxs[0], gy = gys[0], gz = gzs[0];
   for (int k = 1; k < VF_NPROPS; ++k) {
     const vint on = x[k] > best;
     best = select(best, x[k], on);
     j = select(j, (vint)k, on);
-    v = select(v, t->v[k], on);
-    vlo = select(vlo, (vfloat)p->tf_range[k][0], on);
-    vscale = select(vscale, (vfloat)p->tf_range[k][1], on);
+    e = select(e, ek[k], on);
+    f = select(f, fk[k], on);
+    *a = select(*a, ak[k], on);
     gx = select(gx, gxs[k], on), gy = select(gy, gys[k], on), gz = select(gz, gzs[k], on);
   }
-  vint e;
-  vfloat f;
-  vfp_tf_alpha_at(tf, j, v, vlo, vscale, &e, &f, a);
   const vint vis = t->take & (*a > 0.0f);
   if (!vfp_any(vis)) return;
   vfp_tf_colour(tf, e + j * (4 * VF_TF_SIZE), f, r, g, b);
