@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import shutil
 import statistics
 import subprocess
@@ -23,23 +22,11 @@ import sys
 import tempfile
 import time
 
-
-def skip(why):
-    print("SKIP: " + why + " (install with VOXFUSE_WITH_BROWSER=1 scripts/install-deps.sh)")
-    sys.exit(77)
-
-
-try:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    from selenium.webdriver.common.by import By
-except ImportError:
-    skip("python3-selenium is not installed")
-
-CHROMIUM = shutil.which("chromium")
-DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
-if not CHROMIUM or not os.path.exists(DRIVER):
-    skip("chromium or chromium-driver is not installed")
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests",
+                                "browser"))
+from headless import chrome, served_url  # noqa: E402 (skips without Chromium or Selenium)
+from selenium.webdriver.common.by import By  # noqa: E402
 
 # Synthetic drag on the 3D view: mousedown, a mousemove every 16 ms for `ms`, mouseup.
 DRAG_JS = """
@@ -102,23 +89,10 @@ def main():
     server = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     driver = None
     try:
-        url = None
-        t0 = time.time()
-        while time.time() - t0 < 120 and not url:
-            line = server.stdout.readline()
-            if not line:
-                break
-            m = re.search(r"open (http://\S+)", line)
-            url = m.group(1) if m else None
+        url = served_url(server, 120)
         if not url:
             raise RuntimeError("the server printed no URL: " + server.stderr.read())
-        opts = webdriver.ChromeOptions()
-        opts.binary_location = CHROMIUM
-        for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,1000",
-                  "--disable-dev-shm-usage"):
-            opts.add_argument(a)
-        driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-        driver.set_script_timeout(600)
+        driver = chrome(600)
         driver.get(url)
 
         def state():

@@ -104,33 +104,45 @@ void write_image(const std::string& path, const Image& image) {
   write_atomically(path, [&](const std::string& tmp) { write_oiio(path, tmp, image, fmt); });
 }
 
-std::vector<unsigned char> encode_png(const Image& image, int compression) {
+namespace {
+
+// The checks both encoders make of the image they are given.
+void check_rgba(const char* what, const Image& image) {
   if (image.width <= 0 || image.height <= 0 ||
       image.rgba.size() != size_t(image.width) * size_t(image.height) * 4)
-    throw Error("encode_png: image size " + std::to_string(image.width) + "x" +
+    throw Error(std::string(what) + ": image size " + std::to_string(image.width) + "x" +
                 std::to_string(image.height) + " with " + std::to_string(image.rgba.size()) +
                 " RGBA values");
+}
+
+// 8-bit pixels under `spec` encoded into memory by the format `name` ("frame.png") names.
+std::vector<unsigned char> encode_in_memory(const char* what, const char* name,
+                                            const OIIO::ImageSpec& spec,
+                                            const std::vector<uint8_t>& px) {
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput vec(bytes);
+  auto out = OIIO::ImageOutput::create(name, &vec);
+  if (!out || !out->open(name, spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()) ||
+      !out->close())
+    throw Error(std::string(what) + ": " + (out ? out->geterror() : OIIO::geterror()));
+  return bytes;
+}
+
+}  // namespace
+
+std::vector<unsigned char> encode_png(const Image& image, int compression) {
+  check_rgba("encode_png", image);
   OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
   spec.channelnames = {"R", "G", "B", "A"};
   spec.alpha_channel = 3;
   spec.attribute("oiio:UnassociatedAlpha", 1);
   spec.attribute("png:compressionLevel", std::clamp(compression, 0, 9));
-  const std::vector<uint8_t> px = quantize<uint8_t>(image.rgba);  // as write_image's PNG
-  std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput vec(bytes);
-  auto out = OIIO::ImageOutput::create("frame.png", &vec);
-  if (!out || !out->open("frame.png", spec) ||
-      !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
-    throw Error(std::string("encode_png: ") + (out ? out->geterror() : OIIO::geterror()));
-  return bytes;
+  // as write_image's PNG
+  return encode_in_memory("encode_png", "frame.png", spec, quantize<uint8_t>(image.rgba));
 }
 
 std::vector<unsigned char> encode_jpeg(const Image& image, int quality) {
-  if (image.width <= 0 || image.height <= 0 ||
-      image.rgba.size() != size_t(image.width) * size_t(image.height) * 4)
-    throw Error("encode_jpeg: image size " + std::to_string(image.width) + "x" +
-                std::to_string(image.height) + " with " + std::to_string(image.rgba.size()) +
-                " RGBA values");
+  check_rgba("encode_jpeg", image);
   // JPEG has no alpha: the straight colour goes over black (what a page draws it on).
   const size_t n = size_t(image.width) * size_t(image.height);
   std::vector<float> rgb(3 * n);
@@ -139,16 +151,9 @@ std::vector<unsigned char> encode_jpeg(const Image& image, int quality) {
     const float a = a0 > 0.0f ? std::min(a0, 1.0f) : 0.0f;  // NaN: 0
     for (int c = 0; c < 3; ++c) rgb[3 * i + c] = image.rgba[4 * i + c] * a;
   }
-  const std::vector<uint8_t> px = quantize<uint8_t>(rgb);
   OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
   spec.attribute("Compression", "jpeg:" + std::to_string(std::clamp(quality, 1, 100)));
-  std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput vec(bytes);
-  auto out = OIIO::ImageOutput::create("frame.jpg", &vec);
-  if (!out || !out->open("frame.jpg", spec) ||
-      !out->write_image(OIIO::TypeDesc::UINT8, px.data()) || !out->close())
-    throw Error(std::string("encode_jpeg: ") + (out ? out->geterror() : OIIO::geterror()));
-  return bytes;
+  return encode_in_memory("encode_jpeg", "frame.jpg", spec, quantize<uint8_t>(rgb));
 }
 
 // Reads any file OpenImageIO can open into straight RGBA floats (and depth from a Z channel).

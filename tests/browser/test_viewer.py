@@ -20,24 +20,11 @@ import sys
 import time
 import zlib
 
-
-def skip(why):
-    print("SKIP: " + why + " (install with VOXFUSE_WITH_BROWSER=1 scripts/install-deps.sh)")
-    sys.exit(77)
-
-
-try:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    from selenium.webdriver.common.action_chains import ActionChains
-    from selenium.webdriver.common.by import By
-except ImportError:
-    skip("python3-selenium is not installed")
-
-CHROMIUM = shutil.which("chromium")
-DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
-if not CHROMIUM or not os.path.exists(DRIVER):
-    skip("chromium or chromium-driver is not installed")
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from headless import chrome, served_url  # noqa: E402 (skips without Chromium or Selenium)
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
 
 
 def read_png(data):
@@ -93,25 +80,10 @@ def main():
         ["--probs", ph, "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     driver = None
     try:
-        url = None
-        t0 = time.time()
-        while time.time() - t0 < 60:
-            line = server.stdout.readline()
-            if not line:
-                break
-            m = re.search(r"open (http://\S+)", line)
-            if m:
-                url = m.group(1)
-                break
+        url = served_url(server, 60)
         assert url, "the server printed no URL: " + server.stderr.read()
         assert url.startswith("http://127.0.0.1:"), url
-        opts = webdriver.ChromeOptions()
-        opts.binary_location = CHROMIUM
-        for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,1000",
-                  "--disable-dev-shm-usage"):
-            opts.add_argument(a)
-        driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-        driver.set_script_timeout(300)
+        driver = chrome(300)
 
         def state():
             return driver.execute_script("return window.voxfuse")
