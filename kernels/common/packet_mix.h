@@ -1,19 +1,20 @@
-/* The packet kernel's multiple-property methods (kernels/raycast_packet.cl, after its gathers,
-   gradients and Phong): common/fusion_methods.h's rows lane-wise, with the cluster's surface
-   coefficients (the packet kernel serves no per-slot surfaces) and the max, proportional or
-   fixed decision:
-     PF-MPP  v = sum w v_k through the study's table (planar slot VF_NPROPS), lit with
-             g = sum w g_k                                   (w from the values)
-     P&GF-MPP the same with w from the gradient magnitudes |g_k|
-     P&GF-OPP j = argmax |g_k|, channel j's own table at v_j, lit with g_j
-   (P&GF read every channel's gradient at every sample, as the one-ray kernel does)
-     MF-MPP  m = sum w m_k, colour and opacity, lit with g = sum w g_k
-     SF-MPP  sum w shade(m_k, g_k), colour and opacity mixed separately
-     CF-MPP  alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
-   (MF, SF, CF: w from the materials' opacities a_k = tf_k(v_k).a; shading keeps opacity, so
-   CF's shaded opacities are these.) CF-OPP is MF-OPP here, for the same reason, and runs
-   the table pipeline. Each sum runs over the slots in order from 0, as the one-ray kernel's;
-   a slot no visible lane weighs is not fetched (its terms are 0). */
+/* The packet kernel's channel methods beyond PF-OPP and MF-OPP (kernels/raycast_packet.cl,
+   after its gathers, gradients and Phong): common/fusion_methods.h's rows lane-wise, with the
+   cluster's surface coefficients (the packet kernel serves no per-slot surfaces) and the max,
+   proportional or fixed decision (P&GF-OPP: max or proportional):
+     PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), lit with
+               g = sum w g_k; w from the values
+     P&GF-MPP  the same with w from the gradient magnitudes |g_k|
+     P&GF-OPP  j = argmax |g_k|: channel j's own table at v_j, lit with g_j
+     MF-MPP    m = sum w m_k, colour and opacity, lit with g = sum w g_k
+     SF-MPP    sum w shade(m_k, g_k), colour and opacity mixed separately
+     CF-MPP    alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
+   MF, SF and CF weigh the materials' opacities a_k = tf_k(v_k).a (shading keeps opacity, so
+   CF's shaded opacities are these; CF-OPP is MF-OPP for the same reason and runs the table
+   pipeline). P&GF read every channel's gradient at every sample, as the one-ray kernel does
+   (P&GF-OPP not where every channel is transparent). Each sum runs over the slots in order
+   from 0, as the one-ray kernel's; a slot no visible lane weighs is not fetched (its terms
+   are 0). */
 #ifndef VOXFUSE_PACKET_MIX_H
 #define VOXFUSE_PACKET_MIX_H
 
