@@ -367,3 +367,42 @@ TEST(GridsCli, InfoSaysWhetherOwnGridsFormAStudy) {
   EXPECT_NE(one.out.find("aligned study: yes, 2 channels on one grid"), std::string::npos);
   EXPECT_EQ(one.out.find("own grids"), std::string::npos) << one.out;
 }
+
+// `voxfuse render` of channels on their own grids in one world frame: resampled onto the
+// reference grid, the picture is the one of the same channels sampled on one grid (within
+// the resampling's blur); another frame is one line of refusal and no image.
+TEST(GridsCli, RenderResamplesOwnGridsOntoTheReferenceGrid) {
+  const std::string dir = test::scratch_dir();
+  const Grid g = centred({40, 40, 40}, {1, 1, 1}, 0);
+  write_nifti(dir + "/a.nii", sample(g, 0, "a"));
+  write_nifti(dir + "/b_same.nii", sample(g, 1, "b"));
+  // Turned and coarser, and reaching past a's box (so a's grid holds no voxel outside it).
+  const Grid turned = centred({60, 60, 60}, {1.2, 1.2, 1.2}, 20);
+  write_nifti(dir + "/b_own.nii", sample(turned, 1, "b"));
+  Grid mni = turned;
+  mni.sform_code = mni.qform_code = 4;
+  write_nifti(dir + "/b_mni.nii", sample(mni, 1, "b"));
+  const std::string view = " --size 96 96 --mode MF-OPP --fit grid --grid a";
+  const Outcome one = run_cli(
+      dir, "-q render " + dir + "/a.nii " + dir + "/b_same.nii" + view + " -o " + dir + "/one.png");
+  ASSERT_EQ(one.status, 0) << one.err;
+  const Outcome own = run_cli(
+      dir, "render " + dir + "/a.nii " + dir + "/b_own.nii" + view + " -o " + dir + "/own.png");
+  ASSERT_EQ(own.status, 0) << own.err;
+  EXPECT_NE(own.err.find("resampled onto a 40x40x40 reference grid"), std::string::npos) << own.err;
+  const Image a = read_image(dir + "/one.png"), b = read_image(dir + "/own.png");
+  ASSERT_EQ(a.rgba.size(), b.rgba.size());
+  double diff = 0, lit = 0;
+  for (size_t i = 0; i < a.rgba.size(); ++i) {
+    diff += std::fabs(a.rgba[i] - b.rgba[i]);
+    lit += a.rgba[i];
+  }
+  EXPECT_GT(lit / a.rgba.size(), 0.02) << "a blank picture";
+  EXPECT_LT(diff / a.rgba.size(), 2.0 / 255) << "mean difference from the one-grid picture";
+  const Outcome other = run_cli(dir, "-q render " + dir + "/a.nii " + dir + "/b_mni.nii" + view +
+                                         " -o " + dir + "/other.png");
+  EXPECT_NE(other.status, 0);
+  EXPECT_NE(other.err.find("not in the world frame of"), std::string::npos) << other.err;
+  EXPECT_EQ(std::count(other.err.begin(), other.err.end(), '\n'), 1) << other.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/other.png"));
+}

@@ -15,9 +15,11 @@
 #include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/material.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/render.hpp"
+#include "voxfuse/resample.hpp"
 #include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
@@ -39,6 +41,9 @@ struct RenderOptions {
   bool ortho = false, no_shading = false, no_early = false;
   std::string shading = "phong", gradient = "sobel", sampling = "auto", fit = "occupied";
   bool gradient_otf = false, gradient_norm = false, grey = false;
+  // Volumes on their own grids: resampled onto one reference grid before rendering.
+  std::string grid, interpolation = "trilinear";
+  bool same_frame = false;
   float depth_cue = 0;
   std::vector<float> attenuation, point_light;
   int turntable = 0;         // frames around the azimuth; 0: one image
@@ -355,7 +360,19 @@ void run(const RenderOptions& o, const Globals& g) {
   }
   st.surfaces = pick_surfaces(names, known, o.surfaces, st);
   files.insert(files.end(), probs.begin(), probs.end());
-  const Study study = load_study(files);
+  // Volumes on other grids in one world frame (as classify takes them) are resampled onto
+  // one reference grid: the ray caster samples one grid.
+  GridOptions grids;
+  grids.same_frame = o.same_frame;
+  Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
+  if (on_own_grids(study) || !o.grid.empty()) {
+    const Interpolation method = parse_interpolation(o.interpolation);
+    study = resample_study(*device, study, reference_grid(study, o.grid), method);
+    if (!g.quiet)
+      std::fprintf(stderr, "voxfuse render: resampled onto a %lldx%lldx%lld reference grid\n",
+                   (long long)study.grid.dims[0], (long long)study.grid.dims[1],
+                   (long long)study.grid.dims[2]);
+  }
   const size_t first = materials ? o.channels.size() : 0;
   const size_t count = materials ? probs.size() : o.channels.size();
   const std::vector<float> planar = planar_floats(study.channels, first, count);
@@ -432,6 +449,16 @@ void add_render(CLI::App& app, Globals& g) {
   cmd->add_option("--zoom", o->zoom, "Magnification of the fitted view")
       ->check(in(limits::kZoom))
       ->capture_default_str();
+  cmd->add_option("--grid", o->grid,
+                  "Channels (and probabilities) on their own grids in one world frame are "
+                  "resampled onto this reference grid: a volume (file, name or 1-based number), "
+                  "finest, or mm=X; default: the finest one");
+  cmd->add_option("--interpolation", o->interpolation,
+                  "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
+      ->capture_default_str();
+  cmd->add_flag("--same-frame", o->same_frame,
+                "The volumes share one world frame whatever their DICOM frames of reference or "
+                "NIfTI xform codes say");
   cmd->add_option("--fit", o->fit,
                   "What the fitted view frames: occupied (where some sample may be visible) or "
                   "grid (the whole voxel grid)")
@@ -491,7 +518,8 @@ void add_render(CLI::App& app, Globals& g) {
           "--zoom",          "--step",        "--ortho",     "--no-shading",
           "--no-early",      "--shading",     "--grey",      "--depth-cue",
           "--attenuation",   "--point-light", "--gradient",  "--gradient-on-the-fly",
-          "--gradient-norm", "--sampling",    "--fit"})
+          "--gradient-norm", "--sampling",    "--fit",       "--grid",
+          "--interpolation", "--same-frame"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });
