@@ -109,7 +109,12 @@ struct NumericOption {
 // The numeric options of `voxfuse SUB --help`: "--step FLOAT", "--dims [INT,INT,INT]",
 // "--size INT=[512,512] x 2", "--seed UINT".
 std::vector<NumericOption> numeric_options(const std::string& sub) {
-  const CliRun r = cli(VOXFUSE_TEST_TMP, sub + " --help");
+  // Its own folder: CTest runs the subcommands' instances side by side, and a shared
+  // stdout.txt was read empty once while another instance truncated it.
+  const std::string dir =
+      std::string(VOXFUSE_TEST_TMP) + "/help_" + sub + "_" + std::to_string(getpid());
+  fs::create_directories(dir);
+  const CliRun r = cli(dir, sub + " --help");
   std::vector<NumericOption> out;
   const std::regex line(
       R"(^\s+(?:-\w,)?(--[\w-]+)\s+(\[?)((?:UINT|INT|FLOAT)(?:,(?:UINT|INT|FLOAT))*)\]?(.*)$)");
