@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
+#include "cli/grid_options.hpp"
 #include "cli/option_checks.hpp"
 #include "voxfuse/classify.hpp"
 #include "voxfuse/errors.hpp"
@@ -64,16 +65,12 @@ void add_classify(CLI::App& app, Globals& g) {
                   "Reference grid of volumes on their own grids: a channel (file, name or "
                   "1-based number), mask, finest, or mm=X (X mm voxels over the default's box); "
                   "default: the finest channel covering the mask");
-  cmd->add_option("--interpolation", p->interpolation,
-                  "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
-      ->capture_default_str();
+  add_interpolation_option(cmd, p->interpolation);
   cmd->add_option("--transform", p->transforms,
                   "VOLUME=FILE: compose a registration tool's affine into that volume's "
                   "voxel-to-world (ITK/ANTs .txt/.tfm/.mat, a 4x4 world matrix, or an FSL FLIRT "
                   ".mat as VOLUME=FILE,REFERENCE_IMAGE); repeatable");
-  cmd->add_flag("--same-frame", p->same_frame,
-                "The volumes share one world frame whatever their DICOM frames of reference or "
-                "NIfTI xform codes say");
+  add_same_frame_flag(cmd, p->same_frame);
   cmd->add_option("--mask", p->mask,
                   "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");
   cmd->add_option("-o,--out", p->out, "Output folder")->capture_default_str();

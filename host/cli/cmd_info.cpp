@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "cli/commands.hpp"
+#include "cli/grid_options.hpp"
 #include "cli/option_checks.hpp"
 #include "voxfuse/dicom.hpp"
 #include "voxfuse/errors.hpp"
@@ -69,8 +70,7 @@ void add_info(CLI::App& app, Globals&) {
   cmd->add_option("--tolerance", o->tolerance, "Alignment tolerance in mm")
       ->check(in(limits::kAlignTolerance))
       ->capture_default_str();
-  cmd->add_flag("--same-frame", o->same_frame,
-                "Volumes on other grids are in one world frame whatever their codes say");
+  add_same_frame_flag(cmd, o->same_frame);
   cmd->callback([o] {
     std::optional<RawSpec> spec;
     if (!o->raw.empty()) spec = parse_raw_spec(o->raw);

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
+#include "cli/grid_options.hpp"
 #include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
@@ -453,12 +454,8 @@ void add_render(CLI::App& app, Globals& g) {
                   "Channels (and probabilities) on their own grids in one world frame are "
                   "resampled onto this reference grid: a volume (file, name or 1-based number), "
                   "finest, or mm=X; default: the finest one");
-  cmd->add_option("--interpolation", o->interpolation,
-                  "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
-      ->capture_default_str();
-  cmd->add_flag("--same-frame", o->same_frame,
-                "The volumes share one world frame whatever their DICOM frames of reference or "
-                "NIfTI xform codes say");
+  add_interpolation_option(cmd, o->interpolation);
+  add_same_frame_flag(cmd, o->same_frame);
   cmd->add_option("--fit", o->fit,
                   "What the fitted view frames: occupied (where some sample may be visible) or "
                   "grid (the whole voxel grid)")
