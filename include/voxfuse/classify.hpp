@@ -71,7 +71,10 @@ ProbabilityType parse_probability_type(const std::string& s);
 
 struct NeighbourhoodOptions {
   Weighting weighting = Weighting::Prior;
-  double strength = 0.5;          ///< s: exponent (paper), prior mix (prior) or Potts beta
+  /// s: exponent (paper), prior mix (prior) or Potts beta. 0.97 for the default prior: the
+  /// neighbours' vote, with 3 % of the global weights left so no class is ever locked out
+  /// (chosen on the whole development set, docs/classification.md).
+  double strength = 0.97;
   int connectivity = 26;          ///< 6, 18 or 26
   bool include_self = false;      ///< count the voxel's own previous posterior in W
   bool distance_weighted = true;  ///< weight neighbours by 1 / physical distance

@@ -81,7 +81,7 @@ class Classification:
 
 
 def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="prior",
-             strength=0.5, connectivity=26, include_self=False, distance_weighted=True,
+             strength=0.97, connectivity=26, include_self=False, distance_weighted=True,
              max_iterations=100, tolerance=1e-5, seed=1, init="best", init_channel=None,
              init_subsample=60000, init_restarts=4, init_means=None, bias="off", bias_order=3,
              corrected_channels=False, prob_type="f32", auto_range=(2, 8), affine=None,
