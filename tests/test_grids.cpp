@@ -406,3 +406,73 @@ TEST(GridsCli, RenderResamplesOwnGridsOntoTheReferenceGrid) {
   EXPECT_EQ(std::count(other.err.begin(), other.err.end(), '\n'), 1) << other.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/other.png"));
 }
+
+namespace {
+
+// Where a picture shows something: max(r, g, b) above 0.1 per pixel.
+std::vector<bool> silhouette(const Image& img) {
+  std::vector<bool> on(size_t(img.width) * img.height);
+  for (size_t p = 0; p < on.size(); ++p)
+    on[p] = std::max({img.rgba[4 * p], img.rgba[4 * p + 1], img.rgba[4 * p + 2]}) > 0.1f;
+  return on;
+}
+
+// How far apart two silhouettes' left and right edges are, row by row, over the rows of b
+// (the smaller volume's picture) but its first and last two: the median in pixels.
+double median_edge_offset(const std::vector<bool>& a, const std::vector<bool>& b, int w, int h) {
+  int first = h, last = -1;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (b[size_t(y) * w + x]) first = std::min(first, y), last = std::max(last, y);
+  std::vector<double> off;
+  for (int y = first + 2; y <= last - 2; ++y) {
+    int al = w, ar = -1, bl = w, br = -1;
+    for (int x = 0; x < w; ++x) {
+      if (a[size_t(y) * w + x]) al = std::min(al, x), ar = std::max(ar, x);
+      if (b[size_t(y) * w + x]) bl = std::min(bl, x), br = std::max(br, x);
+    }
+    if (ar < 0 || br < 0) continue;
+    off.push_back(std::abs(al - bl));
+    off.push_back(std::abs(ar - br));
+  }
+  if (off.size() < 20) return 1e9;  // too few rows to judge
+  std::nth_element(off.begin(), off.begin() + off.size() / 2, off.end());
+  return off[off.size() / 2];
+}
+
+}  // namespace
+
+// One MR exam's sagittal 3D T1 (2 mm, PIR) and its oblique field map (3.4 mm, 3.5 degrees from
+// axial) share a frame of reference: rendered in one frame, seen from behind, the head's
+// outline in the field map's slab is where the T1's is. A 10 mm shift of the field map (a
+// --transform) moves it off, so the check can fail.
+TEST(GridsData, SagittalT1AndObliqueFieldMapLineUpInOneFrame) {
+  VOXFUSE_REQUIRE_DATA("dicom/dcm_qa_xa30/In");
+  const std::string dir = test::scratch_dir();
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30/In";
+  std::ofstream(dir + "/shift.txt") << "1 0 0 10\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
+  const std::string view =
+      " --grid 1 --mode PF-OPP --decision fixed --fit grid --ortho --size 256 256 --azimuth 0 "
+      "--elevation 0 --no-shading";
+  auto render = [&](int index, const std::string& extra, const std::string& name) {
+    const Outcome r =
+        run_cli(dir, "-q render '" + exam + "#5' '" + exam + "#8.1'" + view + " --index " +
+                         std::to_string(index) + extra + " -o " + dir + "/" + name);
+    EXPECT_EQ(r.status, 0) << r.err;
+    return read_image(dir + "/" + name);
+  };
+  const Image t1 = render(0, "", "t1.png"), fmap = render(1, "", "fmap.png"),
+              moved = render(1, " --transform 2=" + dir + "/shift.txt", "moved.png");
+  ASSERT_EQ(t1.rgba.size(), fmap.rgba.size());
+  ASSERT_EQ(t1.rgba.size(), moved.rgba.size());
+  const std::vector<bool> a = silhouette(t1), b = silhouette(fmap), c = silhouette(moved);
+  const auto count = [](const std::vector<bool>& m) {
+    return std::count(m.begin(), m.end(), true);
+  };
+  ASSERT_GT(count(a), 5000) << "the T1 shows up";
+  ASSERT_GT(count(b), 3000) << "the field map shows up";
+  EXPECT_GT(count(a), count(b)) << "the field map's slab is part of the head";
+  // Measured: 1 pixel (the pixel is about 1.6 mm) aligned, 5 pixels shifted.
+  EXPECT_LE(median_edge_offset(a, b, t1.width, t1.height), 1.5);
+  EXPECT_GE(median_edge_offset(a, c, t1.width, t1.height), 3.0);
+}

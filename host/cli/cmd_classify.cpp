@@ -66,10 +66,7 @@ void add_classify(CLI::App& app, Globals& g) {
                   "1-based number), mask, finest, or mm=X (X mm voxels over the default's box); "
                   "default: the finest channel covering the mask");
   add_interpolation_option(cmd, p->interpolation);
-  cmd->add_option("--transform", p->transforms,
-                  "VOLUME=FILE: compose a registration tool's affine into that volume's "
-                  "voxel-to-world (ITK/ANTs .txt/.tfm/.mat, a 4x4 world matrix, or an FSL FLIRT "
-                  ".mat as VOLUME=FILE,REFERENCE_IMAGE); repeatable");
+  add_transform_option(cmd, p->transforms);
   add_same_frame_flag(cmd, p->same_frame);
   cmd->add_option("--mask", p->mask,
                   "Mask volume (non-zero = inside); default: voxels where any channel is non-zero");

@@ -44,6 +44,7 @@ struct RenderOptions {
   bool gradient_otf = false, gradient_norm = false, grey = false;
   // Volumes on their own grids: resampled onto one reference grid before rendering.
   std::string grid, interpolation = "trilinear";
+  std::vector<std::string> transforms;  // --transform VOLUME=FILE
   bool same_frame = false;
   float depth_cue = 0;
   std::vector<float> attenuation, point_light;
@@ -365,6 +366,7 @@ void run(const RenderOptions& o, const Globals& g) {
   // one reference grid: the ray caster samples one grid.
   GridOptions grids;
   grids.same_frame = o.same_frame;
+  for (const std::string& t : o.transforms) grids.transforms.push_back(parse_volume_transform(t));
   Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
   if (on_own_grids(study) || !o.grid.empty()) {
     const Interpolation method = parse_interpolation(o.interpolation);
@@ -455,6 +457,7 @@ void add_render(CLI::App& app, Globals& g) {
                   "resampled onto this reference grid: a volume (file, name or 1-based number), "
                   "finest, or mm=X; default: the finest one");
   add_interpolation_option(cmd, o->interpolation);
+  add_transform_option(cmd, o->transforms);
   add_same_frame_flag(cmd, o->same_frame);
   cmd->add_option("--fit", o->fit,
                   "What the fitted view frames: occupied (where some sample may be visible) or "
@@ -516,7 +519,7 @@ void add_render(CLI::App& app, Globals& g) {
           "--no-early",      "--shading",     "--grey",      "--depth-cue",
           "--attenuation",   "--point-light", "--gradient",  "--gradient-on-the-fly",
           "--gradient-norm", "--sampling",    "--fit",       "--grid",
-          "--interpolation", "--same-frame"})
+          "--interpolation", "--same-frame",  "--transform"})
       if (cmd->get_option(name)->count() > 0) o->channel_only_given.push_back(name);
     run(*o, g);
   });

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
 
 namespace voxfuse::cli {
 
@@ -12,6 +13,15 @@ inline void add_interpolation_option(CLI::App* cmd, std::string& interpolation) 
   cmd->add_option("--interpolation", interpolation,
                   "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
       ->capture_default_str();
+}
+
+/// --transform VOLUME=FILE (repeatable): a registration tool's affine composed into a volume's
+/// voxel-to-world before the study is put together.
+inline void add_transform_option(CLI::App* cmd, std::vector<std::string>& transforms) {
+  cmd->add_option("--transform", transforms,
+                  "VOLUME=FILE: compose a registration tool's affine into that volume's "
+                  "voxel-to-world (ITK/ANTs .txt/.tfm/.mat, a 4x4 world matrix, or an FSL FLIRT "
+                  ".mat as VOLUME=FILE,REFERENCE_IMAGE); repeatable");
 }
 
 /// --same-frame: the volumes share one world frame whatever their headers say.
