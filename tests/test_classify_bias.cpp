@@ -187,6 +187,29 @@ TEST(BiasField, CentredBasisAndStepOnlyOnItsChannels) {
   }
 }
 
+// A shared field steps once on the channels' summed gradients and curvatures and gives every
+// channel the same coefficients; on two copies of one channel that is each copy's own step.
+TEST(BiasField, SharedStepIsThePerChannelStepOnCopies) {
+  Study st = tissues(2, 6.0, strong);
+  st.channels[1] = st.channels[0];
+  const em::Data d = em::prepare(st, nullptr);
+  em::BiasField each = em::bias_field(d, 2, {0, 1}), shared = each;
+  shared.shared = true;
+  ClassifyOptions o;
+  const em::Model m = em::initialise(d, 3, o, nullptr);
+  em::DeviceEm dev(*device(), d, 3, Covariance::Diagonal, NeighbourhoodOptions{});
+  dev.estep(m, false);
+  const std::vector<double> terms = dev.bias_terms(m, each);
+  EXPECT_GT(em::bias_step(&each, terms, d.n), 0.0);
+  EXPECT_GT(em::bias_step(&shared, terms, d.n), 0.0);
+  for (int t = 0; t < each.params.terms; ++t) {
+    const float a = each.params.coef[t], b = shared.params.coef[t];
+    EXPECT_EQ(shared.params.coef[VF_BIAS_MAX_TERMS + t], b) << "term " << t;
+    EXPECT_NEAR(b, a, 1e-5 + 1e-4 * std::fabs(a)) << "term " << t;
+    EXPECT_NEAR(each.params.coef[VF_BIAS_MAX_TERMS + t], a, 1e-5 + 1e-4 * std::fabs(a));
+  }
+}
+
 // A strong smooth field: without correction the tissues bleed into each other; with the
 // field fitted in EM the labels come back, and the correction undoes the field up to a
 // constant factor.
@@ -284,8 +307,12 @@ TEST(BiasCli, OptionsReportAndCorrectedChannels) {
   nlohmann::json r;
   std::ifstream(dir + "/out/report.json") >> r;
   EXPECT_EQ(r["options"]["bias"], "on");
+  EXPECT_EQ(r["options"]["bias_field"], "shared");
   EXPECT_TRUE(r["bias_field"]["kept"].get<bool>());
+  EXPECT_TRUE(r["bias_field"]["shared"].get<bool>());
   ASSERT_EQ(r["bias_field"]["channels"].size(), 2u);
+  EXPECT_EQ(r["bias_field"]["channels"][0]["coefficients"],
+            r["bias_field"]["channels"][1]["coefficients"]);
   EXPECT_LT(r["bias_field"]["channels"][0]["multiplier_min"].get<double>(), 0.95);
   EXPECT_EQ(r["outputs"]["corrected"].size(), 2u);
   for (const char* f : {"corrected_1.nii.gz", "corrected_2.nii.gz"}) {
@@ -293,6 +320,19 @@ TEST(BiasCli, OptionsReportAndCorrectedChannels) {
     const Volume v = read_volume(dir + "/out/" + f);
     EXPECT_EQ(v.grid.dims, st.grid.dims);
   }
+  // One field per channel: each its own coefficients (the two channels' tissues differ).
+  const auto each =
+      cli(dir, "-q classify " + a + " " + b + " -k 4 --bias on --bias-field per-channel -o each");
+  ASSERT_EQ(each.status, 0) << each.err;
+  nlohmann::json e;
+  std::ifstream(dir + "/each/report.json") >> e;
+  EXPECT_EQ(e["options"]["bias_field"], "per-channel");
+  EXPECT_FALSE(e["bias_field"]["shared"].get<bool>());
+  EXPECT_NE(e["bias_field"]["channels"][0]["coefficients"],
+            e["bias_field"]["channels"][1]["coefficients"]);
+  const auto wrong = cli(dir, "classify " + a + " --bias on --bias-field both -o out");
+  EXPECT_NE(wrong.status, 0);
+  EXPECT_NE(wrong.err.find("--bias-field"), std::string::npos) << wrong.err;
   // A later run without a field removes the corrected channels it does not write.
   const auto again = cli(dir, "-q classify " + a + " " + b + " -k 4 -o out");
   ASSERT_EQ(again.status, 0) << again.err;

@@ -184,11 +184,13 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
     return;
   }
   em::BiasField field = em::bias_field(d, o.bias_order, b.channels);
+  field.shared = b.shared = o.bias_shared;
   const em::Model before = *model;
   Fit f = run_em(device, d, before, o, o.tolerance, em_device, model, &field, won->iterations);
   b.iterations = f.iterations;
   b.gain = f.log_likelihood.back() - won->log_likelihood.back();
-  b.penalty = 0.5 * field.params.terms * double(b.channels.size()) * std::log(double(d.voxels));
+  b.penalty = 0.5 * field.params.terms * double(b.shared ? 1 : b.channels.size()) *
+              std::log(double(d.voxels));
   b.kept = o.bias == BiasMode::On || b.gain > b.penalty;
   for (int c : b.channels) {
     const float* coef = &field.params.coef[c * VF_BIAS_MAX_TERMS];

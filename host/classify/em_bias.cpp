@@ -134,12 +134,18 @@ double bias_step(BiasField* f, const std::vector<double>& terms, int n) {
   const int T = f->params.terms;
   const int64_t B = f->block_count();
   double largest = 0;
+  const bool shared = f->shared;
   for (int c : f->channels) {
+    if (shared && c != f->channels[0]) break;  // one step for all of them
     // Normal equations of the Gauss-Newton step: (sum_b h_b phi_b phi_b^T) d = -sum_b g_b phi_b,
     // with a ridge of 1e-6 of the mean curvature for a well-posed solve.
     std::vector<double> A(T * T, 0.0), rhs(T, 0.0);
     for (int64_t b = 0; b < B; ++b) {
-      const double g = terms[b * 2 * n + c], h = terms[b * 2 * n + n + c];
+      double g = terms[b * 2 * n + c], h = terms[b * 2 * n + n + c];
+      if (shared) {  // the field's u is every channel's: its derivatives add up
+        g = h = 0;
+        for (int e : f->channels) g += terms[b * 2 * n + e], h += terms[b * 2 * n + n + e];
+      }
       if (h <= 0) continue;
       const double* phi = &f->block_phi[b * T];
       for (int i = 0; i < T; ++i) {
@@ -164,8 +170,11 @@ double bias_step(BiasField* f, const std::vector<double>& terms, int n) {
       most = std::max(most, std::fabs(du));
     }
     const double scale = most > 0.25 ? 0.25 / most : 1.0;
-    for (int t = 0; t < T; ++t)
-      f->params.coef[c * VF_BIAS_MAX_TERMS + t] += static_cast<float>(scale * rhs[t]);
+    for (int e : f->channels) {
+      if (!shared && e != c) continue;
+      for (int t = 0; t < T; ++t)
+        f->params.coef[e * VF_BIAS_MAX_TERMS + t] += static_cast<float>(scale * rhs[t]);
+    }
     largest = std::max(largest, scale * most);
   }
   return largest;

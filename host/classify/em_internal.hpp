@@ -170,6 +170,7 @@ Model reference_fit(const Data& d, Model m, Covariance cov, double floor, int it
 struct BiasField {
   EmBias params{};
   std::vector<int> channels;
+  bool shared = false;  ///< one field for every channel of `channels` (the same coefficients)
   std::array<int, 3> blocks = {0, 0, 0};
   std::vector<double> block_phi;  ///< blocks x params.terms
   int64_t block_count() const { return int64_t(blocks[0]) * blocks[1] * blocks[2]; }
@@ -179,8 +180,9 @@ struct BiasField {
 std::vector<int> bias_channels(const Data& d);
 /// The basis of a field of the given order (1 to VF_BIAS_MAX_ORDER) on d's box, coefficients 0.
 BiasField bias_field(const Data& d, int order, const std::vector<int>& channels);
-/// One Gauss-Newton step of the coefficients from em_bias_terms' block sums (blocks x 2n).
-/// Returns the largest change of any channel's log field at a block.
+/// One Gauss-Newton step of the coefficients from em_bias_terms' block sums (blocks x 2n); a
+/// shared field steps once on the channels' sums. Returns the largest change of any
+/// channel's log field at a block.
 double bias_step(BiasField* f, const std::vector<double>& terms, int n);
 /// Class means (K x n) and precisions (K x n x n) as em_bias_terms reads them.
 void bias_class_terms(const Model& m, Covariance cov, std::vector<float>* mean,

@@ -209,6 +209,7 @@ std::string classification_report(const Classification& c) {
                   {"init_restarts", o.init_restarts},
                   {"bias", bias_name(o.bias)},
                   {"bias_order", o.bias_order},
+                  {"bias_field", o.bias_shared ? "shared" : "per-channel"},
                   {"outliers", outlier_name(o.outliers.mode)},
                   {"outlier_tail", o.outliers.tail},
                   {"outlier_margin", o.outliers.margin},
@@ -239,6 +240,7 @@ std::string classification_report(const Classification& c) {
   }
   if (o.bias != BiasMode::Off) {
     nlohmann::json b = {{"kept", c.bias.kept},
+                        {"shared", c.bias.shared},
                         {"log_likelihood_gain", c.bias.gain},
                         {"penalty", c.bias.penalty},
                         {"iterations", c.bias.iterations},

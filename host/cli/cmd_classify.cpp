@@ -48,7 +48,8 @@ void add_classify(CLI::App& app, Globals& g) {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
                       weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
-                      grid, interpolation = "trilinear", outliers = "auto", partial_volume = "auto";
+                      bias_field = "shared", grid, interpolation = "trilinear", outliers = "auto",
+                      partial_volume = "auto";
     bool same_frame = false;
     std::vector<std::string> transforms;
     int init_channel = 0, lesion_channel = 0;
@@ -127,6 +128,11 @@ void add_classify(CLI::App& app, Globals& g) {
          "Bias field inside EM: off, on (a smooth multiplicative field per channel "
          "of intensities, at most 1 % of them below 0) or auto (fitted, kept when BIC says so)")
       ->capture_default_str();
+  cmd->add_option("--bias-field", p->bias_field,
+                  "shared (one field for every channel of intensities: the receive coil's, "
+                  "common to the sequences of one session) or per-channel")
+      ->check(CLI::IsMember({"shared", "per-channel"}))
+      ->capture_default_str();
   cmd->add_option("--bias-order", o.bias_order, "Polynomial degree of the log bias field")
       ->check(in(limits::kBiasOrder))
       ->capture_default_str();
@@ -191,6 +197,7 @@ void add_classify(CLI::App& app, Globals& g) {
     if (p->bias != "off" && p->bias != "on" && p->bias != "auto")
       throw Error("--bias: \"" + p->bias + "\" (off, on or auto)");
     o.bias = p->bias == "on" ? BiasMode::On : p->bias == "auto" ? BiasMode::Auto : BiasMode::Off;
+    o.bias_shared = p->bias_field == "shared";
     if (p->outliers != "off" && p->outliers != "on" && p->outliers != "auto")
       throw Error("--outliers: \"" + p->outliers + "\" (off, on or auto)");
     o.outliers.mode = p->outliers == "on"     ? OutlierMode::On

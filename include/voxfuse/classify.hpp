@@ -101,6 +101,9 @@ struct ClassifyOptions {
   ProbabilityType storage = ProbabilityType::F32;
   BiasMode bias = BiasMode::Off;
   int bias_order = 3;  ///< polynomial degree of the log field (1 to 4)
+  /// One field for every channel of intensities (the receive coil's sensitivity, which the
+  /// sequences of one session share); false: a field of its own for each channel.
+  bool bias_shared = true;
   bool corrected_channels =
       false;  ///< keep the bias-corrected channels (Classification::corrected)
   OutlierOptions outliers;
@@ -156,6 +159,7 @@ struct Classification {
   /// per fitted channel the coefficients and the multiplier's range over the mask.
   struct BiasFit {
     std::vector<int> channels;
+    bool shared = false;  ///< one field for all of them (ClassifyOptions::bias_shared)
     bool kept = false;
     double gain = 0, penalty = 0;
     int iterations = 0;

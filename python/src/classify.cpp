@@ -83,6 +83,10 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
     throw Error("bias: \"" + bias + "\" (off, on or auto)");
   o.bias = bias == "on" ? BiasMode::On : bias == "auto" ? BiasMode::Auto : BiasMode::Off;
   o.bias_order = static_cast<int>(number(d, "bias_order", limits::kBiasOrder));
+  const std::string field = text(d, "bias_field");
+  if (field != "shared" && field != "per-channel")
+    throw Error("bias_field: \"" + field + "\" (shared or per-channel)");
+  o.bias_shared = field == "shared";
   o.corrected_channels = d["corrected_channels"].cast<bool>();
   o.storage = parse_probability_type(text(d, "prob_type"));
   return o;

@@ -84,6 +84,7 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
              strength=0.97, connectivity=26, include_self=False, distance_weighted=True,
              max_iterations=100, tolerance=1e-5, seed=1, init="best", init_channel=None,
              init_subsample=60000, init_restarts=4, init_means=None, bias="off", bias_order=3,
+             bias_field="shared",
              corrected_channels=False, prob_type="f32", auto_range=(2, 8), affine=None,
              spacing=None, nonfinite="error", names=None, device=None, progress=None):
     """Classifies aligned channels into `classes` tissue probabilities (neighbourhood-weighted
@@ -122,7 +123,7 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
                    init_channel=init_channel,
                    init_means=None if init_means is None else np.asarray(
                        init_means, dtype=np.float64).tolist(),
-                   bias=bias, bias_order=bias_order, corrected_channels=corrected_channels,
+                   bias=bias, bias_order=bias_order, bias_field=bias_field, corrected_channels=corrected_channels,
                    prob_type=prob_type)
     core = _voxfuse.classify(vols, list(names), m, options, device, progress)
     for w in core.warnings:
