@@ -476,3 +476,66 @@ TEST(GridsData, SagittalT1AndObliqueFieldMapLineUpInOneFrame) {
   EXPECT_LE(median_edge_offset(a, b, t1.width, t1.height), 1.5);
   EXPECT_GE(median_edge_offset(a, c, t1.width, t1.height), 3.0);
 }
+
+// A scene's cluster takes objects on their own grids as `voxfuse render` does: resampled onto
+// the reference grid ("grids"), an object's "transform" composed in first; a volume in
+// another world frame is refused naming the scene and the cluster, unless "same_frame".
+TEST(GridsScene, ObjectsOnTheirOwnGridsMeetOnTheReferenceGrid) {
+  const std::string dir = test::scratch_dir();
+  const Grid g = centred({40, 40, 40}, {1, 1, 1}, 0);
+  write_nifti(dir + "/a.nii", sample(g, 0, "a"));
+  write_nifti(dir + "/b_same.nii", sample(g, 1, "b"));
+  const Grid turned = centred({60, 60, 60}, {1.2, 1.2, 1.2}, 20);
+  write_nifti(dir + "/b_own.nii", sample(turned, 1, "b"));
+  Grid mni = turned;
+  mni.sform_code = mni.qform_code = 4;
+  write_nifti(dir + "/b_mni.nii", sample(mni, 1, "b"));
+  // b_own moved 6 mm along x in its world, and the matrix that brings it back.
+  Volume moved = sample(turned, 1, "b");
+  moved.grid.affine[3] += 6;
+  write_nifti(dir + "/b_moved.nii", moved);
+  std::ofstream(dir + "/back.txt") << "1 0 0 -6\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
+  auto scene = [&](const std::string& name, const std::string& b, const std::string& extra,
+                   const std::string& object_extra = "") {
+    std::ofstream(dir + "/" + name + ".json")
+        << R"({"output": {"size": [96, 96]}, "camera": {"fit": "grid"}, "clusters": [{)"
+        << R"("objects": [{"file": "a.nii"}, {"file": ")" << b << "\"" << object_extra << "}], "
+        << R"("fusion": {"method": "MF-OPP"})" << extra << "}]}";
+    return run_cli(dir, "-q render " + dir + "/" + name + ".json -o " + dir + "/" + name + ".png");
+  };
+  const Outcome one = scene("one", "b_same.nii", "");
+  ASSERT_EQ(one.status, 0) << one.err;
+  const Outcome own = scene("own", "b_own.nii", R"(, "grids": {"reference": 1})");
+  ASSERT_EQ(own.status, 0) << own.err;
+  const Outcome back = scene("back", "b_moved.nii", "", R"(, "transform": "back.txt")");
+  ASSERT_EQ(back.status, 0) << back.err;
+  const Image a = read_image(dir + "/one.png");
+  auto mean_difference = [&](const std::string& name) {
+    const Image b = read_image(dir + "/" + name + ".png");
+    EXPECT_EQ(a.rgba.size(), b.rgba.size());
+    double diff = 0;
+    for (size_t i = 0; i < a.rgba.size() && i < b.rgba.size(); ++i)
+      diff += std::fabs(a.rgba[i] - b.rgba[i]);
+    return diff / double(a.rgba.size());
+  };
+  double lit = 0;
+  for (float v : a.rgba) lit += v;
+  EXPECT_GT(lit / a.rgba.size(), 0.02) << "a blank picture";
+  EXPECT_LT(mean_difference("own"), 2.0 / 255) << "own grid against one grid";
+  EXPECT_LT(mean_difference("back"), 2.0 / 255) << "moved and brought back by its transform";
+  // Without the transform the moved channel sits 6 mm off: the pictures differ.
+  const Outcome off = scene("off", "b_moved.nii", "");
+  ASSERT_EQ(off.status, 0) << off.err;
+  EXPECT_GT(mean_difference("off"), 2.0 * mean_difference("back"));
+  const Outcome other = scene("other", "b_mni.nii", "");
+  EXPECT_NE(other.status, 0);
+  EXPECT_NE(other.err.find("other.json: clusters[0]: "), std::string::npos) << other.err;
+  EXPECT_NE(other.err.find("not in the world frame of"), std::string::npos) << other.err;
+  EXPECT_EQ(std::count(other.err.begin(), other.err.end(), '\n'), 1) << other.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/other.png"));
+  const Outcome vouched = scene("vouched", "b_mni.nii", R"(, "grids": {"same_frame": true})");
+  EXPECT_EQ(vouched.status, 0) << vouched.err;
+  const Outcome bad = scene("bad", "b_own.nii", R"(, "grids": {"interpolation": "cubic"})");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.err.find("clusters[0].grids.interpolation"), std::string::npos) << bad.err;
+}

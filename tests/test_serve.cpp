@@ -550,6 +550,57 @@ TEST(ServeSlices, SlicesAreOrientedByTheAffine) {
   }
 }
 
+// Channels on their own grids in one world frame are sliced on the reference grid the
+// renderer uses (the finest): a ball sampled on a turned, coarser grid shows where the same
+// ball sampled on the reference grid does.
+TEST(ServeSlices, ChannelsOnTheirOwnGridsAreSlicedOnTheReferenceGrid) {
+  const std::string dir = test::scratch_dir();
+  auto grid = [](int64_t n, double mm, double deg) {
+    Grid g;
+    g.dims = {n, n, n};
+    g.spacing = {mm, mm, mm};
+    const double a = deg * M_PI / 180, c = std::cos(a), s = std::sin(a), h = mm * (n - 1) / 2.0;
+    g.affine = {c * mm, -s * mm, 0,  -h * (c - s), s * mm, c * mm, 0, -h * (s + c),
+                0,      0,       mm, -h,           0,      0,      0, 1};
+    return g;
+  };
+  auto ball = [](const Grid& g) {  // radius 6 mm about (3, -2, 1) mm, soft edge
+    std::vector<float> v(size_t(g.voxels()));
+    for (int64_t z = 0; z < g.dims[2]; ++z)
+      for (int64_t y = 0; y < g.dims[1]; ++y)
+        for (int64_t x = 0; x < g.dims[0]; ++x) {
+          const auto w = g.world(double(x), double(y), double(z));
+          const double r = std::sqrt((w[0] - 3) * (w[0] - 3) + (w[1] + 2) * (w[1] + 2) +
+                                     (w[2] - 1) * (w[2] - 1));
+          v[size_t(g.index(x, y, z))] = float(0.1 + 1 / (1 + std::exp((r - 6) / 0.8)));
+        }
+    return Volume::from_float(g, v);
+  };
+  const Grid ref = grid(25, 1.0, 0), turned = grid(24, 1.5, 20);
+  write_nifti(dir + "/a.nii", ball(ref));
+  write_nifti(dir + "/b_same.nii", ball(ref));
+  write_nifti(dir + "/b_own.nii", ball(turned));
+  serve::Viewer same(Device::open(),
+                     serve::channels_scene({dir + "/a.nii", dir + "/b_same.nii"}, ""), "same");
+  serve::Viewer own(Device::open(), serve::channels_scene({dir + "/a.nii", dir + "/b_own.nii"}, ""),
+                    "own");
+  EXPECT_EQ(own.slices_info()["dims"], same.slices_info()["dims"]) << "the reference grid";
+  for (int plane = 0; plane < 3; ++plane) {
+    SCOPED_TRACE("plane " + std::to_string(plane));
+    const auto a = same.slice_png(plane, 12, 1, {}), b = own.slice_png(plane, 12, 1, {});
+    const Image ia = decode(std::string(a.begin(), a.end()), dir + "/a.png"),
+                ib = decode(std::string(b.begin(), b.end()), dir + "/b.png");
+    ASSERT_EQ(ia.rgba.size(), ib.rgba.size());
+    double diff = 0, lit = 0;
+    for (size_t i = 0; i < ia.rgba.size(); i += 4) {
+      diff += std::fabs(ia.rgba[i] - ib.rgba[i]);
+      lit += ia.rgba[i] > 0.5f;
+    }
+    EXPECT_GT(lit, 40) << "the ball shows in the slice";
+    EXPECT_LT(diff / double(ia.rgba.size() / 4), 0.05) << "mean difference of the grey levels";
+  }
+}
+
 // A click picks the first opaque voxel along its ray (the renderer's depth), a click off the
 // volume picks nothing, and the picked voxel projects back onto the clicked pixel.
 TEST(ServeSlices, PickFindsTheFirstOpaquePointAndProjectsBack) {

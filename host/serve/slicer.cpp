@@ -87,32 +87,32 @@ std::array<SlicePlane, 3> slice_planes(const Affine& a) {
   return planes;
 }
 
-Slicer::Slicer(const SceneCluster& cluster) {
-  bool have_grid = false;
-  auto take = [&](const std::string& file) {
-    Volume v = read_volume(file);
-    if (!have_grid) {
-      grid_ = v.grid;
-      have_grid = true;
-    } else {
-      std::string what;
-      if (grid_difference(grid_, v.grid, &what) > 1e-3)
-        throw Error(file + ": not on the grid of the cluster's first volume (" + what + ")");
-    }
-    return v.to_float();
-  };
-  for (const auto& o : cluster.objects) {
-    channels_.push_back(take(o.file));
-    channel_names_.push_back(o.name);
+Slicer::Slicer(const SceneCluster& cluster, Device& device) {
+  // The objects (channels) and the probabilities on one grid: the objects' study's, as the
+  // renderer's (on their own grids: resampled onto the cluster's reference grid), the
+  // probabilities onto it.
+  std::vector<std::string> objects, probs = cluster.prob_files;
+  for (const auto& o : cluster.objects) objects.push_back(o.file);
+  if (objects.empty() && probs.empty()) throw Error(cluster.path + ": no volume to slice");
+  std::vector<Volume> vols;
+  if (!objects.empty()) vols = cluster_study(device, cluster, objects).channels;
+  if (!probs.empty()) {
+    const Grid onto = vols.empty() ? Grid{} : vols[0].grid;
+    for (Volume& v : cluster_study(device, cluster, probs, vols.empty() ? nullptr : &onto).channels)
+      vols.push_back(std::move(v));
+  }
+  grid_ = vols[0].grid;
+  for (size_t k = 0; k < cluster.objects.size(); ++k) {
+    channels_.push_back(vols[k].to_float());
+    channel_names_.push_back(cluster.objects[k].name);
     windows_.push_back(window_of(channels_.back()));
   }
   for (size_t k = 0; k < cluster.prob_files.size(); ++k) {
-    probs_.push_back(take(cluster.prob_files[k]));
+    probs_.push_back(vols[objects.size() + k].to_float());
     material_names_.push_back(tissue_of(cluster.prob_files[k]));
     colours_.push_back(k < cluster.materials.size() ? cluster.materials[k].colour
                                                     : std::array<float, 3>{1, 1, 1});
   }
-  if (!have_grid) throw Error(cluster.path + ": no volume to slice");
   world_to_voxel_ = invert_affine(grid_.affine);
   planes_ = slice_planes(grid_.affine);
   if (!probs_.empty()) {

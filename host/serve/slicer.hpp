@@ -41,10 +41,11 @@ std::array<SlicePlane, 3> slice_planes(const Affine& affine);
 
 class Slicer {
  public:
-  /// Reads the cluster's channel and probability volumes (they must share one grid; throws
-  /// Error naming the file that does not). A cluster of probabilities only shows the labels
-  /// over the density-free grey of the first probability.
-  explicit Slicer(const SceneCluster& cluster);
+  /// Reads the cluster's channel and probability volumes onto one grid (cluster_study: on
+  /// their own grids in one world frame, resampled on `device` onto the cluster's reference
+  /// grid; throws Error naming the file that does not fit). A cluster of probabilities only
+  /// shows the labels over the density-free grey of the first probability.
+  Slicer(const SceneCluster& cluster, Device& device);
 
   const Grid& grid() const { return grid_; }
   /// Channel c's values (x fastest).

@@ -290,7 +290,7 @@ Frame Viewer::frame(const Scene& scene, int downscale, FrameFormat format) {
 }
 
 Slicer& Viewer::slicer() {
-  if (!slicer_) slicer_ = std::make_unique<Slicer>(parsed_.clusters[0]);
+  if (!slicer_) slicer_ = std::make_unique<Slicer>(parsed_.clusters[0], *device_);
   return *slicer_;
 }
 

@@ -59,7 +59,10 @@ struct SceneObject {
   std::string name;
   std::string file;                    ///< resolved against the scene file's folder
   std::optional<TransferFunction> tf;  ///< absent: a ramp from the volume's median to p99
-  float constant_opacity = -1;         ///< >= 0: the TF's opacity fixed at this where > 0
+  /// A registration tool's affine composed into the volume's voxel-to-world (as
+  /// --transform does; docs/inputs-outputs.md), and a FLIRT .mat's reference image; empty: none.
+  std::string transform, transform_reference;
+  float constant_opacity = -1;  ///< >= 0: the TF's opacity fixed at this where > 0
   /// Its material's surface coefficients: the object's "surface" block over the cluster's
   /// shading ka, kd, ks, shininess (field by field).
   Surface surface;
@@ -90,6 +93,11 @@ struct SceneCluster {
   SceneView view;
   bool own_camera = false;           ///< the cluster sets a camera block itself
   std::optional<Viewport> viewport;  ///< its own rectangle of the output image
+  /// Objects on their own grids in one world frame are resampled onto one reference grid
+  /// (reference_grid's spec: an object's file, name or 1-based number, finest or mm=X;
+  /// empty: the finest), with this interpolation; same_frame as --same-frame.
+  std::string grid, interpolation = "trilinear";
+  bool same_frame = false;
 };
 
 struct Scene {
@@ -133,6 +141,13 @@ Image composite_by_depth(const std::vector<const Image*>& layers,
                          const std::array<float, 4>& background);
 
 /// How a scene is rendered this time.
+/// The cluster's volumes `files` (its objects' or probability files) as one study on one
+/// grid: on one grid as they are; on their own grids in one world frame (the objects'
+/// transforms composed in first), resampled on the device onto the cluster's reference grid
+/// (`grids.reference`; default the finest volume), or onto `onto` when given. Throws Error.
+Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
+                    const Grid* onto = nullptr);
+
 struct SceneRenderOptions {
   int frame = 0, frames = 1;  ///< turntable position (frames = 1: the scene's cameras)
   int downscale = 1;          ///< preview: size / downscale, step * 2 when > 1

@@ -127,6 +127,49 @@ struct Reader {
     return p.string();
   }
 
+  // A volume as the commands take it: a file, a DICOM series folder (or DICOMDIR), or
+  // PATH#ID picking one series of PATH (`voxfuse info PATH` lists them).
+  std::string volume_file(const json& j, const std::string& path) const {
+    const std::string name = string(j, path);
+    const size_t hash = name.rfind('#');
+    const std::string at = hash == std::string::npos ? name : name.substr(0, hash);
+    fs::path p(at);
+    if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
+    if (!fs::exists(p)) fail(path, "no such file \"" + at + "\"");
+    return p.string() + (hash == std::string::npos ? "" : name.substr(hash));
+  }
+
+  // "transform": a file, or {"file": ..., "reference": ...} (an FSL FLIRT .mat's -ref image).
+  void transform(const json& j, const std::string& path, SceneObject& o) const {
+    if (j.is_string()) {
+      o.transform = file(j, path);
+      return;
+    }
+    expect(j.is_object(), j, path, "a transform file or {\"file\", \"reference\"}");
+    keys(j, path, {"file", "reference"});
+    if (!j.contains("file")) fail(path, "missing key \"file\"");
+    o.transform = file(j["file"], key(path, "file"));
+    if (j.contains("reference"))
+      o.transform_reference = file(j["reference"], key(path, "reference"));
+  }
+
+  // "grids": how objects on their own grids meet on one reference grid.
+  void grids(const json& j, const std::string& path, SceneCluster& c) const {
+    keys(j, path, {"reference", "interpolation", "same_frame"});
+    if (j.contains("reference")) {
+      const json& r = j["reference"];
+      c.grid = r.is_number_integer() ? std::to_string(r.get<int64_t>())
+                                     : string(r, key(path, "reference"));
+    }
+    if (j.contains("interpolation")) {
+      const std::string ip = key(path, "interpolation");
+      c.interpolation = string(j["interpolation"], ip);
+      if (c.interpolation != "trilinear" && c.interpolation != "sinc")
+        fail(ip, "unknown interpolation \"" + c.interpolation + "\" (expected trilinear or sinc)");
+    }
+    if (j.contains("same_frame")) c.same_frame = boolean(j["same_frame"], key(path, "same_frame"));
+  }
+
   // ---- the inheritable blocks: each starts from the parent's value ----
   void camera(const json& j, const std::string& path, Camera& c) const {
     keys(j, path,
@@ -351,7 +394,7 @@ struct Reader {
   SceneCluster cluster(const json& j, const std::string& path, const SceneView& parent) const {
     keys(j, path,
          {"name", "objects", "probabilities", "materials", "fusion", "camera", "lights",
-          "preferences", "shading", "viewport"});
+          "preferences", "shading", "viewport", "grids"});
     SceneCluster c;
     c.path = path;
     if (j.contains("name")) c.name = string(j["name"], key(path, "name"));
@@ -363,10 +406,11 @@ struct Reader {
       expect(o.is_array(), o, op, "an array of objects");
       for (size_t i = 0; i < o.size(); ++i) {
         const std::string p = at(op, i);
-        keys(o[i], p, {"name", "file", "tf", "constant_opacity", "surface"});
+        keys(o[i], p, {"name", "file", "tf", "constant_opacity", "surface", "transform"});
         SceneObject ob;
         if (!o[i].contains("file")) fail(p, "missing key \"file\"");
-        ob.file = file(o[i]["file"], key(p, "file"));
+        ob.file = volume_file(o[i]["file"], key(p, "file"));
+        if (o[i].contains("transform")) transform(o[i]["transform"], key(p, "transform"), ob);
         ob.name = o[i].contains("name") ? string(o[i]["name"], key(p, "name"))
                                         : fs::path(ob.file).filename().string();
         if (o[i].contains("tf")) ob.tf = tf(o[i]["tf"], key(p, "tf"));
@@ -417,6 +461,7 @@ struct Reader {
           c.materials[k].opacity = float(ranged(v["opacity"], key(p, "opacity"), limits::kUnit));
       }
     }
+    if (j.contains("grids")) grids(j["grids"], key(path, "grids"), c);
     if (!j.contains("fusion")) fail(path, "missing key \"fusion\"");
     fusion(j["fusion"], key(path, "fusion"), c);
     pgf_gradients(j, path, c);

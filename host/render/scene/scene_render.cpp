@@ -9,6 +9,8 @@
 #include <vector>
 
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
+#include "voxfuse/resample.hpp"
 #include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
@@ -72,6 +74,25 @@ Image composite_by_depth(const std::vector<const Image*>& layers, const std::arr
   return out;
 }
 
+// As `voxfuse render` does with channel files.
+Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
+                    const Grid* onto) {
+  GridOptions grids;
+  grids.same_frame = c.same_frame;
+  for (size_t i = 0; i < files.size(); ++i)  // an object's transform, where it is among files
+    for (const SceneObject& o : c.objects)
+      if (o.file == files[i] && !o.transform.empty()) {
+        grids.transforms.push_back(
+            VolumeTransform{std::to_string(i + 1), o.transform, o.transform_reference});
+        break;
+      }
+  Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
+  if (onto || on_own_grids(study) || !c.grid.empty())
+    study = resample_study(device, study, onto ? *onto : reference_grid(study, c.grid),
+                           parse_interpolation(c.interpolation));
+  return study;
+}
+
 struct SceneRenderer::Impl {
   Scene scene;
   std::vector<std::unique_ptr<VolumeRenderer>> renderers;
@@ -99,7 +120,9 @@ std::string volume_key(const SceneCluster& c) {
   std::vector<Material> mats;
   std::string key = is_material_mode(c.fusion) ? "materials" : "channels";
   for (const auto& f : cluster_files(c, &mats)) key += "\n" + f;
-  return key;
+  if (!is_material_mode(c.fusion))
+    for (const auto& o : c.objects) key += "\n" + o.transform + "," + o.transform_reference;
+  return key + "\n" + c.grid + "\n" + c.interpolation + (c.same_frame ? "\nsame frame" : "");
 }
 
 // A cluster's render settings at its full size.
@@ -169,7 +192,7 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
     const std::vector<std::string> files = cluster_files(c, &mats);
     Study study;
     try {
-      study = load_study(files);
+      study = cluster_study(*device, c, files);
     } catch (const Error& e) {
       throw Error(scene.path + ": " + c.path + ": " + e.what());
     }
