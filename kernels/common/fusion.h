@@ -21,25 +21,8 @@ VF_FN VfSurface vf_surface_mix(VF_CONSTANT const RaycastParams* p, const float* 
   return vf_mix_surface(p, vf_surfaces_on(p), w, n);
 }
 
-/* --- Decision functions on n inputs x (properties, |g|, opacities) --- */
-VF_FN vf_int vf_argmax(const float* x, vf_int n) {
-  vf_int j = 0;
-  for (vf_int i = 1; i < n; ++i) j = x[i] > x[j] ? i : j;
-  return j;
-}
-VF_FN void vf_onehot(vf_int j, vf_int n, float* w) {
-  for (vf_int i = 0; i < n; ++i) w[i] = i == j ? 1.0f : 0.0f;
-}
-/* w_i = x_i / sum x over positive inputs; all weight on the argmax when none is positive. */
-VF_FN void vf_proportional(const float* x, vf_int n, float* w) {
-  float sum = 0.0f;
-  for (vf_int i = 0; i < n; ++i) sum += vf_max(x[i], 0.0f);
-  if (!(sum > 0.0f)) {
-    vf_onehot(vf_argmax(x, n), n, w);
-    return;
-  }
-  for (vf_int i = 0; i < n; ++i) w[i] = vf_max(x[i], 0.0f) / sum;
-}
+/* --- Decision functions on n inputs x (properties, |g|, opacities): vf_argmax, vf_onehot and
+   vf_proportional are common/lane_ops.h's, one lane wide --- */
 
 /* --- 1D transfer functions: table `slot` of VF_TF_SIZE rgba entries over tf_range --- */
 VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* tf,

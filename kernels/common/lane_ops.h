@@ -96,3 +96,31 @@ VF_FN VF_LI VF_L(clip_range)(const float* lo, const float* hi, VF_LF ox, VF_LF o
   *t1 = tf;
   return VF_LNOT(out) & (tn < tf);
 }
+
+/* --- Decision weights over n inputs x (properties, |g|, opacities): the one-ray kernel's
+   and the references' max and proportional decisions (common/fusion.h), and the packet
+   kernel's (common/packet_mix.h) --- */
+/* The index of the largest input, the first on a tie (a NaN never wins). */
+VF_FN VF_LI VF_L(argmax)(const VF_LF* x, vf_int n) {
+  VF_LI j = 0;
+  VF_LF best = x[0];
+  for (vf_int i = 1; i < n; ++i) {
+    const VF_LI up = x[i] > best;
+    j = VF_LSEL(j, (VF_LI)i, up);
+    best = VF_LSEL(best, x[i], up);
+  }
+  return j;
+}
+/* w = the one-hot of index j. */
+VF_FN void VF_L(onehot)(VF_LI j, vf_int n, VF_LF* w) {
+  for (vf_int i = 0; i < n; ++i) w[i] = VF_LSEL((VF_LF)0.0f, (VF_LF)1.0f, j == i);
+}
+/* w_i = x_i / sum x over positive inputs; all weight on the argmax when none is positive. */
+VF_FN void VF_L(proportional)(const VF_LF* x, vf_int n, VF_LF* w) {
+  VF_L(onehot)(VF_L(argmax)(x, n), n, w);
+  VF_LF sum = 0.0f;
+  for (vf_int i = 0; i < n; ++i) sum += VF_L(max)(x[i], (VF_LF)0.0f);
+  const VF_LI some = sum > 0.0f;
+  if (!VF_LANY(some)) return;
+  for (vf_int i = 0; i < n; ++i) w[i] = VF_LSEL(w[i], VF_L(max)(x[i], (VF_LF)0.0f) / sum, some);
+}

@@ -35,26 +35,16 @@
 #error "VF_DECISION: the packet kernel's P&GF-OPP takes max or proportional"
 #endif
 
-/* vf_decide_mpp lane-wise: one-hot of the argmax (the first on a tie, as vf_argmax);
-   proportional, x / sum x over positive x (the argmax's one-hot when none is); fixed. */
+/* vf_decide_mpp lane-wise (common/lane_ops.h's vfp_onehot, vfp_argmax and vfp_proportional,
+   the one-ray kernel's code): one-hot of the argmax (the first on a tie); proportional,
+   x / sum x over positive x (the argmax's one-hot when none is); fixed. */
 VF_FN void vfp_weights(__constant const RaycastParams* p, const vfloat* x, vfloat* w) {
 #if VF_DECISION == VF_DECISION_FIXED
   for (int k = 0; k < VF_NPROPS; ++k) w[k] = p->weight[k];
+#elif VF_DECISION == VF_DECISION_PROPORTIONAL
+  vfp_proportional(x, VF_NPROPS, w);
 #else
-  vint j = 0;
-  vfloat best = x[0];
-  for (int k = 1; k < VF_NPROPS; ++k) {
-    const vint up = x[k] > best;
-    j = select(j, (vint)k, up);
-    best = select(best, x[k], up);
-  }
-  for (int k = 0; k < VF_NPROPS; ++k) w[k] = select((vfloat)0.0f, (vfloat)1.0f, j == k);
-#if VF_DECISION == VF_DECISION_PROPORTIONAL
-  vfloat sum = 0.0f;
-  for (int k = 0; k < VF_NPROPS; ++k) sum += vfp_max(x[k], (vfloat)0.0f);
-  const vint some = sum > 0.0f;
-  for (int k = 0; k < VF_NPROPS; ++k) w[k] = select(w[k], vfp_max(x[k], (vfloat)0.0f) / sum, some);
-#endif
+  vfp_onehot(vfp_argmax(x, VF_NPROPS), VF_NPROPS, w);
 #endif
 }
 
