@@ -368,20 +368,31 @@ TEST(GridsCli, InfoSaysWhetherOwnGridsFormAStudy) {
   EXPECT_EQ(one.out.find("own grids"), std::string::npos) << one.out;
 }
 
-// `voxfuse render` of channels on their own grids in one world frame: resampled onto the
-// reference grid, the picture is the one of the same channels sampled on one grid (within
-// the resampling's blur); another frame is one line of refusal and no image.
-TEST(GridsCli, RenderResamplesOwnGridsOntoTheReferenceGrid) {
-  const std::string dir = test::scratch_dir();
+namespace {
+
+// The rendering tests' channels in dir: a (channel 0) and b_same (channel 1) on a 40^3 1 mm
+// grid, b_own (channel 1) on a turned, coarser grid reaching past a's box (so a's grid holds
+// no voxel outside it), b_mni the same in MNI space. Returns b_own's grid.
+Grid write_render_fixtures(const std::string& dir) {
   const Grid g = centred({40, 40, 40}, {1, 1, 1}, 0);
   write_nifti(dir + "/a.nii", sample(g, 0, "a"));
   write_nifti(dir + "/b_same.nii", sample(g, 1, "b"));
-  // Turned and coarser, and reaching past a's box (so a's grid holds no voxel outside it).
   const Grid turned = centred({60, 60, 60}, {1.2, 1.2, 1.2}, 20);
   write_nifti(dir + "/b_own.nii", sample(turned, 1, "b"));
   Grid mni = turned;
   mni.sform_code = mni.qform_code = 4;
   write_nifti(dir + "/b_mni.nii", sample(mni, 1, "b"));
+  return turned;
+}
+
+}  // namespace
+
+// `voxfuse render` of channels on their own grids in one world frame: resampled onto the
+// reference grid, the picture is the one of the same channels sampled on one grid (within
+// the resampling's blur); another frame is one line of refusal and no image.
+TEST(GridsCli, RenderResamplesOwnGridsOntoTheReferenceGrid) {
+  const std::string dir = test::scratch_dir();
+  write_render_fixtures(dir);
   const std::string view = " --size 96 96 --mode MF-OPP --fit grid --grid a";
   const Outcome one = run_cli(
       dir, "-q render " + dir + "/a.nii " + dir + "/b_same.nii" + view + " -o " + dir + "/one.png");
@@ -482,14 +493,7 @@ TEST(GridsData, SagittalT1AndObliqueFieldMapLineUpInOneFrame) {
 // another world frame is refused naming the scene and the cluster, unless "same_frame".
 TEST(GridsScene, ObjectsOnTheirOwnGridsMeetOnTheReferenceGrid) {
   const std::string dir = test::scratch_dir();
-  const Grid g = centred({40, 40, 40}, {1, 1, 1}, 0);
-  write_nifti(dir + "/a.nii", sample(g, 0, "a"));
-  write_nifti(dir + "/b_same.nii", sample(g, 1, "b"));
-  const Grid turned = centred({60, 60, 60}, {1.2, 1.2, 1.2}, 20);
-  write_nifti(dir + "/b_own.nii", sample(turned, 1, "b"));
-  Grid mni = turned;
-  mni.sform_code = mni.qform_code = 4;
-  write_nifti(dir + "/b_mni.nii", sample(mni, 1, "b"));
+  const Grid turned = write_render_fixtures(dir);
   // b_own moved 6 mm along x in its world, and the matrix that brings it back.
   Volume moved = sample(turned, 1, "b");
   moved.grid.affine[3] += 6;

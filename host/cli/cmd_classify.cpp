@@ -130,7 +130,7 @@ void add_classify(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--bias-field", p->bias_field,
                   "shared (one field for every channel of intensities: the receive coil's, "
-                  "common to the sequences of one session) or per-channel")
+                  "common to the sequences of one exam) or per-channel")
       ->check(CLI::IsMember({"shared", "per-channel"}))
       ->capture_default_str();
   cmd->add_option("--bias-order", o.bias_order, "Polynomial degree of the log bias field")

@@ -102,7 +102,7 @@ struct ClassifyOptions {
   BiasMode bias = BiasMode::Off;
   int bias_order = 3;  ///< polynomial degree of the log field (1 to 4)
   /// One field for every channel of intensities (the receive coil's sensitivity, which the
-  /// sequences of one session share); false: a field of its own for each channel.
+  /// sequences of one exam share); false: a field of its own for each channel.
   bool bias_shared = true;
   bool corrected_channels =
       false;  ///< keep the bias-corrected channels (Classification::corrected)
