@@ -543,3 +543,34 @@ TEST(GridsScene, ObjectsOnTheirOwnGridsMeetOnTheReferenceGrid) {
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.err.find("clusters[0].grids.interpolation"), std::string::npos) << bad.err;
 }
+
+// A scene's objects may name DICOM series (PATH#ID) on their own grids, as the commands take
+// them; a file whose own name holds '#' is still that file.
+TEST(GridsData, SceneObjectsNameDicomSeriesOnTheirOwnGrids) {
+  VOXFUSE_REQUIRE_DATA("dicom/dcm_qa_xa30/In");
+  const std::string dir = test::scratch_dir();
+  const std::string exam = data_root + "/dicom/dcm_qa_xa30/In";
+  std::ofstream(dir + "/exam.json")
+      << R"({"output": {"size": [64, 64]}, "clusters": [{"objects": [{"file": ")" << exam
+      << R"(#5"}, {"file": ")" << exam << R"(#8.1"}], "grids": {"reference": 1}, )"
+      << R"("fusion": {"method": "MF-OPP"}}]})";
+  const Outcome r = run_cli(dir, "-q render " + dir + "/exam.json -o " + dir + "/exam.png");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const Image img = read_image(dir + "/exam.png");
+  double lit = 0;
+  for (size_t i = 0; i < img.rgba.size(); i += 4) lit += img.rgba[i] > 0.1f;
+  EXPECT_GT(lit, 200) << "the head shows up";
+  const Grid g = centred({8, 8, 8}, {1, 1, 1}, 0);
+  write_nifti(dir + "/run#1.nii", sample(g, 0, "a"));
+  std::ofstream(dir + "/hash.json")
+      << R"({"output": {"size": [32, 32]}, "clusters": [{"objects": [{"file": "run#1.nii"}], )"
+      << R"("fusion": {"method": "PF-OPP"}}]})";
+  const Outcome h = run_cli(dir, "-q render " + dir + "/hash.json -o " + dir + "/hash.png");
+  EXPECT_EQ(h.status, 0) << h.err;
+  std::ofstream(dir + "/missing.json")
+      << R"({"clusters": [{"objects": [{"file": "nope#3"}], "fusion": {"method": "PF-OPP"}}]})";
+  const Outcome m = run_cli(dir, "-q render " + dir + "/missing.json -o " + dir + "/m.png");
+  EXPECT_NE(m.status, 0);
+  EXPECT_NE(m.err.find("clusters[0].objects[0].file: no such file \"nope\""), std::string::npos)
+      << m.err;
+}

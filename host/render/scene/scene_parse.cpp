@@ -131,12 +131,16 @@ struct Reader {
   // PATH#ID picking one series of PATH (`voxfuse info PATH` lists them).
   std::string volume_file(const json& j, const std::string& path) const {
     const std::string name = string(j, path);
+    auto resolved = [&](const std::string& f) {
+      fs::path p(f);
+      if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
+      return p;
+    };
+    if (fs::exists(resolved(name))) return resolved(name).string();  // a '#' of its own name
     const size_t hash = name.rfind('#');
     const std::string at = hash == std::string::npos ? name : name.substr(0, hash);
-    fs::path p(at);
-    if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
-    if (!fs::exists(p)) fail(path, "no such file \"" + at + "\"");
-    return p.string() + (hash == std::string::npos ? "" : name.substr(hash));
+    if (!fs::exists(resolved(at))) fail(path, "no such file \"" + at + "\"");
+    return resolved(at).string() + name.substr(at.size());
   }
 
   // "transform": a file, or {"file": ..., "reference": ...} (an FSL FLIRT .mat's -ref image).
