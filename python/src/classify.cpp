@@ -87,6 +87,25 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
   if (field != "shared" && field != "per-channel")
     throw Error("bias_field: \"" + field + "\" (shared or per-channel)");
   o.bias_shared = field == "shared";
+  const std::string outliers = text(d, "outliers");
+  if (outliers != "off" && outliers != "on" && outliers != "auto")
+    throw Error("outliers: \"" + outliers + "\" (off, on or auto)");
+  o.outliers.mode = outliers == "on"     ? OutlierMode::On
+                    : outliers == "auto" ? OutlierMode::Auto
+                                         : OutlierMode::Off;
+  if (!d["lesion_channel"].is_none()) {
+    const int c = d["lesion_channel"].cast<int>();
+    if (c < 0 || c >= channels)
+      throw Error("lesion_channel: " + std::to_string(c) + " is not a channel index (0 to " +
+                  std::to_string(channels - 1) + ")");
+    o.outliers.channel = c;
+  }
+  const std::string pv = text(d, "partial_volume");
+  if (pv != "off" && pv != "on" && pv != "auto")
+    throw Error("partial_volume: \"" + pv + "\" (off, on or auto)");
+  o.partial_volume = pv == "on"     ? PartialVolumeMode::On
+                     : pv == "auto" ? PartialVolumeMode::Auto
+                                    : PartialVolumeMode::Off;
   o.corrected_channels = d["corrected_channels"].cast<bool>();
   o.storage = parse_probability_type(text(d, "prob_type"));
   return o;

@@ -84,7 +84,7 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
              strength=0.97, connectivity=26, include_self=False, distance_weighted=True,
              max_iterations=100, tolerance=1e-5, seed=1, init="best", init_channel=None,
              init_subsample=60000, init_restarts=4, init_means=None, bias="off", bias_order=3,
-             bias_field="shared",
+             bias_field="shared", outliers="auto", lesion_channel=None, partial_volume="auto",
              corrected_channels=False, prob_type="f32", auto_range=(2, 8), affine=None,
              spacing=None, nonfinite="error", names=None, device=None, progress=None):
     """Classifies aligned channels into `classes` tissue probabilities (neighbourhood-weighted
@@ -93,7 +93,8 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
     channels: one volume or a list (arrays [x, y, z], nibabel images, file names), or a 4-D
     array with channels on its last axis. mask: a volume (non-zero inside); None: voxels
     where any channel is non-zero. classes: 1..16 or "auto" (smallest ICL over auto_range).
-    The other options are the command's (`voxfuse classify --help`), init_channel 0-based.
+    The other options are the command's (`voxfuse classify --help`), init_channel and
+    lesion_channel 0-based.
     affine / spacing place plain arrays (default: identity, 1 mm). nonfinite: "error" refuses
     NaN / inf voxels, "exclude" leaves them out of the mask (with a warning) as the command
     does. progress(iteration, log_likelihood) is called after every E-step; an exception it
@@ -123,7 +124,9 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
                    init_channel=init_channel,
                    init_means=None if init_means is None else np.asarray(
                        init_means, dtype=np.float64).tolist(),
-                   bias=bias, bias_order=bias_order, bias_field=bias_field, corrected_channels=corrected_channels,
+                   bias=bias, bias_order=bias_order, bias_field=bias_field,
+                   corrected_channels=corrected_channels, outliers=outliers,
+                   lesion_channel=lesion_channel, partial_volume=partial_volume,
                    prob_type=prob_type)
     core = _voxfuse.classify(vols, list(names), m, options, device, progress)
     for w in core.warnings:

@@ -144,6 +144,23 @@ def test_option_errors_are_voxfuse_errors(phantom):
         voxfuse.classify(files, init_channel=5)
     with pytest.raises(TypeError):
         voxfuse.classify(files, no_such_option=1)
+    with pytest.raises(RuntimeError, match="partial_volume"):
+        voxfuse.classify(files, partial_volume="sometimes")
+    with pytest.raises(RuntimeError, match="lesion_channel: 3"):
+        voxfuse.classify(files, outliers="on", lesion_channel=3)
+
+
+def test_outlier_and_partial_volume_options_equal_cli(cli, phantom, scratch):
+    files = phantom_channels(phantom)
+    mask = os.path.join(phantom, "mask.nii.gz")
+    labels, probs, report = cli_classify(cli, files, scratch, "--classes", 4, "--mask", mask,
+                                         "--outliers", "on", "--lesion-channel", 3,
+                                         "--partial-volume", "off")
+    c = voxfuse.classify(files, mask=mask, classes=4, outliers="on", lesion_channel=2,
+                         partial_volume="off")
+    assert_same(c, labels, probs, report)
+    assert c.report["options"]["partial_volume"] == "off"
+    assert "outlier" in c.report
 
 
 def test_threads_share_one_device(phantom):
