@@ -62,6 +62,27 @@ const char* outlier_name(OutlierMode m) {
   return "off";
 }
 
+namespace {
+// The mode named "off", "on" or "auto".
+template <typename Mode>
+Mode parse_mode(const std::string& s, const std::string& what) {
+  if (s == "off") return Mode::Off;
+  if (s == "on") return Mode::On;
+  if (s == "auto") return Mode::Auto;
+  throw Error(what + ": \"" + s + "\" (off, on or auto)");
+}
+}  // namespace
+
+BiasMode parse_bias_mode(const std::string& s, const std::string& what) {
+  return parse_mode<BiasMode>(s, what);
+}
+OutlierMode parse_outlier_mode(const std::string& s, const std::string& what) {
+  return parse_mode<OutlierMode>(s, what);
+}
+PartialVolumeMode parse_partial_volume_mode(const std::string& s, const std::string& what) {
+  return parse_mode<PartialVolumeMode>(s, what);
+}
+
 const char* covariance_name(Covariance c) {
   switch (c) {
     case Covariance::Full:

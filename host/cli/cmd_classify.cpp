@@ -194,21 +194,11 @@ void add_classify(CLI::App& app, Globals& g) {
       throw Error("--init: \"" + p->init + "\" (best, channel or kmeans)");
     o.init = p->init == "best" ? Init::Best : p->init == "channel" ? Init::Channel : Init::KMeans;
     o.init_channel = p->init_channel - 1;
-    if (p->bias != "off" && p->bias != "on" && p->bias != "auto")
-      throw Error("--bias: \"" + p->bias + "\" (off, on or auto)");
-    o.bias = p->bias == "on" ? BiasMode::On : p->bias == "auto" ? BiasMode::Auto : BiasMode::Off;
+    o.bias = parse_bias_mode(p->bias, "--bias");
     o.bias_shared = p->bias_field == "shared";
-    if (p->outliers != "off" && p->outliers != "on" && p->outliers != "auto")
-      throw Error("--outliers: \"" + p->outliers + "\" (off, on or auto)");
-    o.outliers.mode = p->outliers == "on"     ? OutlierMode::On
-                      : p->outliers == "auto" ? OutlierMode::Auto
-                                              : OutlierMode::Off;
+    o.outliers.mode = parse_outlier_mode(p->outliers, "--outliers");
     o.outliers.channel = p->lesion_channel - 1;
-    if (p->partial_volume != "off" && p->partial_volume != "on" && p->partial_volume != "auto")
-      throw Error("--partial-volume: \"" + p->partial_volume + "\" (off, on or auto)");
-    o.partial_volume = p->partial_volume == "on"     ? PartialVolumeMode::On
-                       : p->partial_volume == "auto" ? PartialVolumeMode::Auto
-                                                     : PartialVolumeMode::Off;
+    o.partial_volume = parse_partial_volume_mode(p->partial_volume, "--partial-volume");
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

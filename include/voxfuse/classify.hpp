@@ -67,6 +67,10 @@ struct OutlierOptions {
 
 const char* weighting_name(Weighting w);
 Weighting parse_weighting(const std::string& s);
+/// "off", "on" or "auto"; otherwise Error `<what>: "<s>" (off, on or auto)`.
+BiasMode parse_bias_mode(const std::string& s, const std::string& what);
+OutlierMode parse_outlier_mode(const std::string& s, const std::string& what);
+PartialVolumeMode parse_partial_volume_mode(const std::string& s, const std::string& what);
 ProbabilityType parse_probability_type(const std::string& s);
 
 struct NeighbourhoodOptions {

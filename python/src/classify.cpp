@@ -78,21 +78,13 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
   }
   if (!d["init_means"].is_none())
     o.init_means = d["init_means"].cast<std::vector<std::vector<double>>>();
-  const std::string bias = text(d, "bias");
-  if (bias != "off" && bias != "on" && bias != "auto")
-    throw Error("bias: \"" + bias + "\" (off, on or auto)");
-  o.bias = bias == "on" ? BiasMode::On : bias == "auto" ? BiasMode::Auto : BiasMode::Off;
+  o.bias = parse_bias_mode(text(d, "bias"), "bias");
   o.bias_order = static_cast<int>(number(d, "bias_order", limits::kBiasOrder));
   const std::string field = text(d, "bias_field");
   if (field != "shared" && field != "per-channel")
     throw Error("bias_field: \"" + field + "\" (shared or per-channel)");
   o.bias_shared = field == "shared";
-  const std::string outliers = text(d, "outliers");
-  if (outliers != "off" && outliers != "on" && outliers != "auto")
-    throw Error("outliers: \"" + outliers + "\" (off, on or auto)");
-  o.outliers.mode = outliers == "on"     ? OutlierMode::On
-                    : outliers == "auto" ? OutlierMode::Auto
-                                         : OutlierMode::Off;
+  o.outliers.mode = parse_outlier_mode(text(d, "outliers"), "outliers");
   if (!d["lesion_channel"].is_none()) {
     const int c = d["lesion_channel"].cast<int>();
     if (c < 0 || c >= channels)
@@ -100,12 +92,7 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
                   std::to_string(channels - 1) + ")");
     o.outliers.channel = c;
   }
-  const std::string pv = text(d, "partial_volume");
-  if (pv != "off" && pv != "on" && pv != "auto")
-    throw Error("partial_volume: \"" + pv + "\" (off, on or auto)");
-  o.partial_volume = pv == "on"     ? PartialVolumeMode::On
-                     : pv == "auto" ? PartialVolumeMode::Auto
-                                    : PartialVolumeMode::Off;
+  o.partial_volume = parse_partial_volume_mode(text(d, "partial_volume"), "partial_volume");
   o.corrected_channels = d["corrected_channels"].cast<bool>();
   o.storage = parse_probability_type(text(d, "prob_type"));
   return o;
