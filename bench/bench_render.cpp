@@ -11,6 +11,11 @@
 // max-property on SRI24's three channels (not part of the default run). `--only sampling`
 // times trilinear samples from buffers against 3D images (Sampling::Images) on the phantom
 // (composed, shaded) and SRI24 T1 (PF-OPP, shaded); not part of the default run either.
+// `--only own-grids` times SRI24's three channels on their own grids against one grid, per
+// method: "sri24-one-grid", then the second and third channels on a grid two voxels larger
+// on every side (the same samples, through the own-grid path: its cost alone), then on a
+// grid turned 20 degrees with 1.2x coarser voxels (resampled once, before timing); the
+// ratios to the one-grid frame go to stderr. Not part of the default run.
 // Prints one JSON object.
 // Usage: bench_render [--reps N] [--size W] [--quick] [--main-only] [--data DIR] [--only CASE]
 //        bench_render --front [--reps N] [--quick] [--save-dir DIR] [--method-size W]
@@ -25,6 +30,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <string>
 
 #include "bench_util.hpp"
@@ -32,6 +38,7 @@
 #include "voxfuse/io.hpp"
 #include "voxfuse/phantom.hpp"
 #include "voxfuse/render.hpp"
+#include "voxfuse/resample.hpp"
 #include "voxfuse/study.hpp"
 
 using namespace voxfuse;
@@ -48,10 +55,11 @@ struct Options {
   std::string only;  ///< run only the cases of this name
 };
 
-// Times `reps` frames after one warm-up (program build and first launch) and prints a case.
-void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, const Grid& g,
-              const Options& o, bool& first) {
-  if (!o.only.empty() && o.only != name) return;
+// Times `reps` frames after one warm-up (program build and first launch), prints a case and
+// returns its median ms (0 when the case is not run).
+double run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, const Grid& g,
+                const Options& o, bool& first) {
+  if (!o.only.empty() && o.only != name) return 0;
   const double w0 = bench::now_s();
   r.render(st);  // warm-up: the program (usually from the disk cache) and any precomputation
   const double first_ms = (bench::now_s() - w0) * 1e3;
@@ -85,6 +93,7 @@ void run_case(VolumeRenderer& r, RenderSettings st, const std::string& name, con
       msamples / (s.median * 1e-3));
   std::fflush(stdout);
   first = false;
+  return s.median;
 }
 
 // The same case without early termination, then without empty-space skipping.
@@ -103,6 +112,49 @@ TransferFunction t1_tf() {
   return {{{300, {0.0f, 0.0f, 0.0f, 0.0f}},
            {550, {0.8f, 0.5f, 0.3f, 0.05f}},
            {800, {1.0f, 1.0f, 0.9f, 0.3f}}}};
+}
+
+// g with `pad` more voxels on every side (zeros there), the same voxels inside.
+Volume padded(const Volume& v, int pad) {
+  Grid g = v.grid;
+  for (int a = 0; a < 3; ++a) {
+    g.dims[a] += 2 * pad;
+    for (int r = 0; r < 3; ++r) g.affine[4 * r + 3] -= pad * g.affine[4 * r + a];
+  }
+  const std::vector<float> f = v.to_float();
+  std::vector<float> out(size_t(g.voxels()), 0.0f);
+  for (int64_t z = 0; z < v.grid.dims[2]; ++z)
+    for (int64_t y = 0; y < v.grid.dims[1]; ++y)
+      for (int64_t x = 0; x < v.grid.dims[0]; ++x)
+        out[size_t(g.index(x + pad, y + pad, z + pad))] = f[size_t(v.grid.index(x, y, z))];
+  Volume p = Volume::from_float(g, out);
+  p.source = v.source;
+  return p;
+}
+
+// A grid over g's box turned by deg about the world z axis through g's centre, voxels
+// `scale` times g's.
+Grid turned_grid(const Grid& g, double deg, double scale) {
+  const auto c = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);
+  const double a = deg * M_PI / 180, cs = std::cos(a), sn = std::sin(a);
+  const double rot[3][3] = {{cs, -sn, 0}, {sn, cs, 0}, {0, 0, 1}};
+  Grid t = g;
+  for (int k = 0; k < 3; ++k) {
+    t.dims[k] = int64_t(std::ceil(double(g.dims[k]) / scale));
+    t.spacing[k] = g.spacing[k] * scale;
+  }
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) {
+      double v = 0;
+      for (int m = 0; m < 3; ++m) v += rot[r][m] * g.affine[4 * m + k];
+      t.affine[4 * r + k] = v * scale;
+    }
+  for (int r = 0; r < 3; ++r) {
+    double off = c[r];
+    for (int k = 0; k < 3; ++k) off -= t.affine[4 * r + k] * (t.dims[k] - 1) / 2.0;
+    t.affine[4 * r + 3] = off;
+  }
+  return t;
 }
 
 // --- The speed/accuracy front (--front) ---
@@ -279,9 +331,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--only", o.only,
                  "Run only this case: phantom, gradients, phantom-iso, sri24-t1, sri24-3ch, or "
-                 "the opt-in sampling, packets, sri24-decision")
+                 "the opt-in sampling, packets, sri24-decision, own-grids")
       ->check(CLI::IsMember({"phantom", "gradients", "phantom-iso", "sri24-t1", "sri24-3ch",
-                             "sampling", "packets", "sri24-decision"}));
+                             "sampling", "packets", "sri24-decision", "own-grids"}));
   app.add_flag("--front", o.front, "The speed/accuracy front instead of the speed cases");
   app.add_option("--save-dir", o.save_dir,
                  "Front: write the SRI24 T1 reference and step-2 images as PNG here")
@@ -443,6 +495,51 @@ int main(int argc, char** argv) {
         run_case(r, st, "sri24-3ch", sri.grid, o, first);
       }
     }
+  }
+  // SRI24's three channels on their own grids against one grid, per method (--only own-grids).
+  if (std::filesystem::exists(dir + "/spgr.nii.gz") && o.only == "own-grids") {
+    const Study sri =
+        load_study({dir + "/spgr.nii.gz", dir + "/erly.nii.gz", dir + "/late.nii.gz"});
+    const Grid turned = turned_grid(sri.grid, 20, 1.2);
+    const std::vector<Volume> layouts[] = {
+        sri.channels,
+        {sri.channels[0], padded(sri.channels[1], 2), padded(sri.channels[2], 2)},
+        {sri.channels[0], resample(*device, sri.channels[1], turned).values,
+         resample(*device, sri.channels[2], turned).values}};
+    const char* names[] = {"sri24-one-grid", "sri24-own-grids-padded", "sri24-own-grids-turned"};
+    RenderSettings st = base;
+    st.tfs = {t1_tf(),
+              {{{500, {0, 0, 0, 0}}, {900, {0.3f, 0.9f, 0.4f, 0.15f}}}},
+              {{{400, {0, 0, 0, 0}}, {900, {0.3f, 0.5f, 1.0f, 0.15f}}}}};
+    st.study_tf = t1_tf();
+    Options all = o;
+    all.only.clear();
+    std::vector<std::unique_ptr<VolumeRenderer>> renderers;
+    for (int l = 0; l < 3; ++l) {
+      const double t0 = bench::now_s();
+      renderers.push_back(std::make_unique<VolumeRenderer>(device, sri.grid, layouts[l]));
+      std::fprintf(stderr, "own-grids: %-24s renderer built in %.0f ms (upload, brick ranges)\n",
+                   names[l], (bench::now_s() - t0) * 1e3);
+    }
+    // Per method the one-grid frame before and after the two own-grid ones (the ratios to
+    // their mean), packets and, for two methods, the one-ray kernel (what a GPU runs, and the
+    // pipelines packets do not serve).
+    for (int f = int(Fusion::PF_OPP); f <= int(Fusion::CF_MPP); ++f)
+      for (int packet : {-1, 0}) {
+        st.fusion = Fusion(f);
+        st.packet = packet;
+        if (packet == 0 && st.fusion != Fusion::PF_OPP && st.fusion != Fusion::SF_MPP) continue;
+        double ms[3];
+        for (int l = 0; l < 3; ++l)
+          ms[l] = run_case(*renderers[l], st, names[l], sri.grid, all, first);
+        const double one =
+            0.5 * (ms[0] + run_case(*renderers[0], st, names[0], sri.grid, all, first));
+        for (int l = 1; l < 3; ++l)
+          std::fprintf(stderr,
+                       "own-grids: %-24s %-8s %s %.1f ms, %.2fx the one-grid frame (%.1f)\n",
+                       names[l], fusion_name(st.fusion), packet ? "packets" : "one ray", ms[l],
+                       ms[l] / one, one);
+      }
   }
   // SRI24's three channels under the user decisions: max-property, an expression that
   // computes the same choice, another expression and a range table, per method, so the

@@ -14,6 +14,8 @@
      -D VF_IMAGES=0|1   trilinear samples from buffers, or from 3D images (the property and
                         gradient volumes as extra arguments, common/raycast_shared.h); not
                         with VF_FUSION_ISO or VF_GRAD_OTF, which read the buffers directly
+     -D VF_OWN_GRIDS=0|1 the channels on one grid, or each on its own (p->own_*: the rays
+                        march the reference grid; the nine methods, buffers only)
    VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
    (common/iso.h) instead of the volume. */
 #ifndef VF_POINT_LIGHTS
@@ -54,6 +56,9 @@
 #endif
 #if VF_IMAGES && (VF_FUSION == VF_FUSION_ISO || VF_GRAD_OTF)
 #error "VF_IMAGES: the iso mode and gradients on the fly sample the buffers"
+#endif
+#if VF_OWN_GRIDS && (VF_IMAGES || VF_FUSION <= VF_FUSION_CLASS || VF_FUSION == VF_FUSION_ISO)
+#error "VF_OWN_GRIDS: the nine methods over channels, sampled from buffers"
 #endif
 
 /* Variant hooks of common/fusion.h, declared here and resolved at build time below. */
@@ -108,7 +113,7 @@ VF_FN void vf_grads(__constant const RaycastParams* p, __global const float* pro
 #if VF_GRAD_OTF
   vf_otf_grads(p, props, nvox, VF_GRAD_METHOD, VF_GRAD_FIELD, ngrad, s);
 #else
-  vf_gather_grads(grads, l, nvox, ngrad, s);
+  vf_gather_grads(p, grads, l, nvox, ngrad, s);
 #endif
 #if VF_GRAD_FIELD == VF_GFIELD_NORM
   vf_spread_grads(s, VF_NPROPS);
@@ -254,7 +259,7 @@ VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float*
     }
   }
   const VfLerp l = vf_lerp_at(p, pos);
-#if VF_GRAD_OTF
+#if VF_GRAD_OTF || VF_OWN_GRIDS
   s->vpos = pos;
 #endif
 #if VF_NEED_POS

@@ -26,7 +26,9 @@
                          VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or
                          VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
                          gradient
-     -D VF_NPROPS=n      slots sampled */
+     -D VF_NPROPS=n      slots sampled
+     -D VF_OWN_GRIDS=0|1 the channels on one grid, or each on its own (p->own_*), as
+                         raycast_render's */
 #ifndef VF_PACKET
 #define VF_PACKET 16
 #endif
@@ -57,6 +59,9 @@
 #error "VF_FUSION: the packet kernel serves the material modes and the channel methods"
 #endif
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
+#if VF_OWN_GRIDS && VF_MATERIALS
+#error "VF_OWN_GRIDS: the channel methods only (the probabilities lie on one grid)"
+#endif
 
 #include "common/lanes.h"
 
@@ -157,13 +162,13 @@ typedef union {
   float4 lane[VF_PACKET];
   float16 row[VF_PACKET / 4];
 } VfLanes4;
-VF_FN void vfp_gradients(const __global float* grads, vint vol, long nvox, vint at, int sy, int sz,
-                         vfloat fx, vfloat fy, vfloat fz, vfloat* gx, vfloat* gy, vfloat* gz,
-                         vfloat* gm, vint vis) {
+VF_FN void vfp_gradients(const __global float* grads, const long* base, vint vol, vint at, vint sy,
+                         vint sz, vfloat fx, vfloat fy, vfloat fz, vfloat* gx, vfloat* gy,
+                         vfloat* gz, vfloat* gm, vint vis) {
   VfLanes4 u;
-  /* lane k reads gradient volume vol.k */
-#define VF_G(k, c)                                                                             \
-  u.lane[k] = vis.c ? vfp_lerp4_rows(grads + vol.c * nvox * 4, at.c, sy, sz, fx.c, fy.c, fz.c) \
+  /* lane k reads gradient volume vol.k, at float offset base[vol.k] of grads */
+#define VF_G(k, c)                                                                            \
+  u.lane[k] = vis.c ? vfp_lerp4_rows(grads + base[vol.c], at.c, sy.c, sz.c, fx.c, fy.c, fz.c) \
                     : (float4)(0.0f)
   VF_G(0, s0);
   VF_G(1, s1);
@@ -308,11 +313,17 @@ VF_FN void vfp_tf_alpha(__constant const RaycastParams* p, const __global float*
 
 /* Per-frame constants of the march. */
 typedef struct {
-  int sy, sz;           /* index steps to the upper y and z corners (x: 1) */
-  float mx, my, mz;     /* the last voxel index per axis */
-  float cx, cy, cz;     /* the last lower-corner index per axis */
-  float inv_ref, b, ib; /* 1 / ref_mm, brick edge and its reciprocal */
-  long nvox;            /* voxels per property volume */
+  int sy, sz;            /* index steps to the upper y and z corners (x: 1) */
+  float mx, my, mz;      /* the last voxel index per axis */
+  float cx, cy, cz;      /* the last lower-corner index per axis */
+  float inv_ref, b, ib;  /* 1 / ref_mm, brick edge and its reciprocal */
+  long nvox;             /* voxels per property volume */
+  long gbase[VF_NPROPS]; /* float offset of each slot's gradient volume */
+#if VF_OWN_GRIDS         /* the same per slot, on its own grid */
+  int osy[VF_NPROPS], osz[VF_NPROPS];
+  float omx[VF_NPROPS], omy[VF_NPROPS], omz[VF_NPROPS];
+  float ocx[VF_NPROPS], ocy[VF_NPROPS], ocz[VF_NPROPS];
+#endif
 } VfConsts;
 /* Where each lane's march stands. */
 typedef struct {
@@ -328,7 +339,31 @@ typedef struct {
 typedef struct {
   vint take, at;
   vfloat ta, tb, tm, fx, fy, fz, v[VF_NPROPS];
+#if VF_OWN_GRIDS /* each slot's corner, weights and whether it lies in its own box */
+  vint oat[VF_NPROPS], oin[VF_NPROPS];
+  vfloat ofx[VF_NPROPS], ofy[VF_NPROPS], ofz[VF_NPROPS];
+#endif
 } VfTaken;
+
+/* The gradient of slot j (per lane) at the segments taken: on one grid at the shared corner,
+   on their own grids at slot j's own corner (0 outside its box). */
+VF_FN void vfp_slot_gradients(const __global float* grads, const VfConsts* c, const VfTaken* t,
+                              vint j, vfloat* gx, vfloat* gy, vfloat* gz, vfloat* gm, vint vis) {
+#if VF_OWN_GRIDS
+  vint at = t->oat[0], sy = c->osy[0], sz = c->osz[0], in = t->oin[0];
+  vfloat fx = t->ofx[0], fy = t->ofy[0], fz = t->ofz[0];
+  for (int k = 1; k < VF_NPROPS; ++k) {
+    const vint on = j == k;
+    at = select(at, t->oat[k], on), in = select(in, t->oin[k], on);
+    sy = select(sy, (vint)c->osy[k], on), sz = select(sz, (vint)c->osz[k], on);
+    fx = select(fx, t->ofx[k], on), fy = select(fy, t->ofy[k], on), fz = select(fz, t->ofz[k], on);
+  }
+  vfp_gradients(grads, c->gbase, j, at, sy, sz, fx, fy, fz, gx, gy, gz, gm, vis & in);
+#else
+  vfp_gradients(grads, c->gbase, j, t->at, (vint)c->sy, (vint)c->sz, t->fx, t->fy, t->fz, gx, gy,
+                gz, gm, vis);
+#endif
+}
 
 /* One step of every live lane (vf_march_step up to the sample): a lane entering an empty
    brick jumps to the first segment past it and takes nothing; the others take segment i,
@@ -379,6 +414,49 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
   t.fy = py - vf_cvt_f(y0);
   t.fz = pz - vf_cvt_f(z0);
   t.at = x0 + y0 * c->sy + z0 * c->sz;
+#if VF_OWN_GRIDS
+  /* vf_own_value of each slot: its own position, box test, corner and weights;
+     own_dims[k][3]: 0 test the box, 1 the whole reference box lies in this one's, 2 the slot
+     lies on the reference grid itself (the shared corner above serves it) */
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    if (p->own_dims[k][3] == 2) {
+      t.oin[k] = (vint)-1;
+      t.oat[k] = t.at, t.ofx[k] = t.fx, t.ofy[k] = t.fy, t.ofz[k] = t.fz;
+    } else {
+      __constant const float* m = p->own_r2o[k];
+      const vfloat qx = m[0] * x + m[1] * y + m[2] * z + m[3];
+      const vfloat qy = m[4] * x + m[5] * y + m[6] * z + m[7];
+      const vfloat qz = m[8] * x + m[9] * y + m[10] * z + m[11];
+      t.oin[k] = p->own_dims[k][3]
+                     ? (vint)-1
+                     : (qx >= -0.5f) & (qx <= c->omx[k] + 0.5f) & (qy >= -0.5f) &
+                           (qy <= c->omy[k] + 0.5f) & (qz >= -0.5f) & (qz <= c->omz[k] + 0.5f);
+      const vfloat px = vfp_min(vfp_max(qx, (vfloat)0.0f), (vfloat)c->omx[k]),
+                   py = vfp_min(vfp_max(qy, (vfloat)0.0f), (vfloat)c->omy[k]),
+                   pz = vfp_min(vfp_max(qz, (vfloat)0.0f), (vfloat)c->omz[k]);
+      const vint x0 = vf_cvt_i(vfp_min(px, (vfloat)c->ocx[k])),
+                 y0 = vf_cvt_i(vfp_min(py, (vfloat)c->ocy[k])),
+                 z0 = vf_cvt_i(vfp_min(pz, (vfloat)c->ocz[k]));
+      t.ofx[k] = px - vf_cvt_f(x0);
+      t.ofy[k] = py - vf_cvt_f(y0);
+      t.ofz[k] = pz - vf_cvt_f(z0);
+      t.oat[k] = x0 + y0 * c->osy[k] + z0 * c->osz[k];
+    }
+    const __global float* vol = props + p->own_at[k];
+    const int sy = c->osy[k], sz = c->osz[k];
+    vfloat v000, v100, v010, v110, v001, v101, v011, v111;
+    vfp_gather2(vol, t.oat[k], &v000, &v100);
+    vfp_gather2(vol, t.oat[k] + sy, &v010, &v110);
+    vfp_gather2(vol, t.oat[k] + sz, &v001, &v101);
+    vfp_gather2(vol, t.oat[k] + sz + sy, &v011, &v111);
+    const vfloat fx = t.ofx[k], fy = t.ofy[k], fz = t.ofz[k];
+    const vfloat c00 = v000 + fx * (v100 - v000), c10 = v010 + fx * (v110 - v010);
+    const vfloat c01 = v001 + fx * (v101 - v001), c11 = v011 + fx * (v111 - v011);
+    const vfloat c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+    t.v[k] = p->own_dims[k][3] ? c0 + fz * (c1 - c0)
+                               : select((vfloat)0.0f, c0 + fz * (c1 - c0), t.oin[k]);
+  }
+#else
   /* vf_lerp of each slot's property volume */
   for (int k = 0; k < VF_NPROPS; ++k) {
     const __global float* vol = props + p->active[k] * c->nvox;
@@ -392,6 +470,7 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
     const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
     t.v[k] = c0 + t.fz * (c1 - c0);
   }
+#endif
 #if VF_FUSION == VF_FUSION_CLASS
   /* a ray's first sample has no predecessor: f'(k) = 0 */
   const vint first = t.take & ~st->started;
@@ -423,6 +502,18 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   c.inv_ref = 1.0f / p->ref_mm;
   c.b = (float)p->brick, c.ib = 1.0f / c.b;
   c.nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+  for (int k = 0; k < VF_NPROPS; ++k) {
+#if VF_OWN_GRIDS
+    __constant const int* n = p->own_dims[k];
+    c.gbase[k] = (long)p->own_gat[k] * 4;
+    c.osy[k] = n[0], c.osz[k] = n[0] * n[1];
+    c.omx[k] = (float)(n[0] - 1), c.omy[k] = (float)(n[1] - 1), c.omz[k] = (float)(n[2] - 1);
+    c.ocx[k] = vf_max(c.omx[k] - 1.0f, 0.0f), c.ocy[k] = vf_max(c.omy[k] - 1.0f, 0.0f);
+    c.ocz[k] = vf_max(c.omz[k] - 1.0f, 0.0f);
+#else
+    c.gbase[k] = k * c.nvox * 4;
+#endif
+  }
   VfMarchState st;
   st.i = first;
   st.last = last;
@@ -472,8 +563,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       vfloat gx, gy, gz, gm;
 #if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
-      vfp_gradients(grads, (vint)0, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy,
-                    &gz, &gm, cur.take);
+      vfp_slot_gradients(grads, &c, &cur, (vint)0, &gx, &gy, &gz, &gm, cur.take);
       const float span = p->gmax - p->gmin;
       a = span > 0.0f ? a * vfp_clamp01((gm - p->gmin) / span) : (vfloat)0.0f;
 #endif
@@ -539,8 +629,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #if VF_MATERIALS
         const vint j = 0; /* the density's one gradient volume */
 #endif
-        vfp_gradients(grads, j, c.nvox, cur.at, c.sy, c.sz, cur.fx, cur.fy, cur.fz, &gx, &gy, &gz,
-                      &gm, vis);
+        vfp_slot_gradients(grads, &c, &cur, j, &gx, &gy, &gz, &gm, vis);
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */

@@ -21,16 +21,15 @@ __kernel void raycast_norm(__global const float* props, __constant RaycastParams
 }
 
 /* (gx, gy, gz, |G|) in world units by method p->grad_method (VF_GRAD_*) at every voxel of
-   volume `channel` of vols, into float4 volume `channel` of grad; one work item per voxel. */
-__kernel void raycast_sobel(__global const float* vols, int channel, __constant RaycastParams* p,
-                            __global float4* grad) {
+   the scalar volume at float offset `from` of vols, on the grid of p->dims and p->g2w, into
+   the float4 volume at offset `to` of grad; one work item per voxel. */
+__kernel void raycast_sobel(__global const float* vols, long from, __constant RaycastParams* p,
+                            __global float4* grad, long to) {
   const int x = get_global_id(0), y = get_global_id(1), z = get_global_id(2);
   if (x >= p->dims[0] || y >= p->dims[1] || z >= p->dims[2]) return;
-  const long nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
   float g[4];
-  vf_gradient_at(p, vols + channel * nvox, p->grad_method, x, y, z, g);
-  grad[channel * nvox + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] =
-      (float4)(g[0], g[1], g[2], g[3]);
+  vf_gradient_at(p, vols + from, p->grad_method, x, y, z, g);
+  grad[to + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] = (float4)(g[0], g[1], g[2], g[3]);
 }
 
 /* dst = src with NaN (the non-finite input voxels) as 0: the probability volumes of the

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <sstream>
 
 #include "cli_test_util.hpp"
 #include "grid_test_util.hpp"
@@ -19,9 +20,11 @@
 #include "voxfuse/io.hpp"
 
 using namespace voxfuse;
+using voxfuse::test::centred;
 using voxfuse::test::error_of;
 using voxfuse::test::grid_of;
 using voxfuse::test::ramp;
+using voxfuse::test::sample;
 
 namespace {
 
@@ -150,41 +153,6 @@ TEST(GridsData, DicomSeriesOfOneExamJoinAnotherExamRefused) {
 }
 
 namespace {
-
-// Two channels of an analytic head-like object in world space (mm): a ball of radius 19 with
-// a core of radius 11 and a small offset ball, edges smoothed over a few mm (partial volume).
-std::array<float, 2> object(const std::array<double, 3>& w) {
-  auto inside = [](double r, double radius) { return 1 / (1 + std::exp((r - radius) / 1.0)); };
-  const double r = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-  const double rs = std::sqrt((w[0] - 9) * (w[0] - 9) + (w[1] + 4) * (w[1] + 4) + w[2] * w[2]);
-  const double core = inside(r, 11), spot = inside(rs, 5) * (1 - core), rest = 1 - core - spot;
-  return {float(100 * rest + 220 * core + 340 * spot), float(300 * rest + 120 * core + 210 * spot)};
-}
-
-// A grid of `dims` voxels of `mm` centred on the world origin, turned by deg about z then x.
-Grid centred(std::array<int64_t, 3> dims, std::array<double, 3> mm, double deg) {
-  Grid g;
-  g.dims = dims;
-  g.spacing = mm;
-  const double a = deg * M_PI / 180, c = std::cos(a), s = std::sin(a);
-  const Affine rz = {c, -s, 0, 0, s, c, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  const Affine rx = {1, 0, 0, 0, 0, c, -s, 0, 0, s, c, 0, 0, 0, 0, 1};
-  Affine scale = affine_from_spacing(mm);
-  for (int i = 0; i < 3; ++i) scale[i * 4 + 3] = -mm[i] * double(dims[i] - 1) / 2;
-  g.affine = affine_multiply(rx, affine_multiply(rz, scale));
-  return g;
-}
-
-Volume sample(const Grid& g, int channel, const std::string& name) {
-  std::vector<float> v(size_t(g.voxels()));
-  for (int64_t z = 0; z < g.dims[2]; ++z)
-    for (int64_t y = 0; y < g.dims[1]; ++y)
-      for (int64_t x = 0; x < g.dims[0]; ++x)
-        v[size_t(g.index(x, y, z))] = object(g.world(double(x), double(y), double(z)))[channel];
-  Volume vol = Volume::from_float(g, v);
-  vol.source = name;
-  return vol;
-}
 
 Volume ball_mask(const Grid& g, double radius) {
   std::vector<float> v(size_t(g.voxels()));
@@ -328,6 +296,50 @@ TEST(GridsCli, TransformAndGridOptionsRefuseBadValues) {
   }
 }
 
+// `voxfuse surfaces` of probabilities on their own grids in one world frame: each material's
+// mesh is extracted on its own grid in world millimetres (no resampling), so both balls
+// come out whole, of the volume the analytic balls have; the scaled frame (no world) refuses
+// them in one line.
+TEST(GridsCli, SurfacesOfProbabilitiesOnTheirOwnGrids) {
+  const std::string dir = test::scratch_dir();
+  std::filesystem::create_directories(dir + "/probs");
+  auto ball = [](const Grid& g, std::array<double, 3> c, double r) {
+    std::vector<float> v(size_t(g.voxels()));
+    for (int64_t z = 0; z < g.dims[2]; ++z)
+      for (int64_t y = 0; y < g.dims[1]; ++y)
+        for (int64_t x = 0; x < g.dims[0]; ++x) {
+          const auto w = g.world(double(x), double(y), double(z));
+          const double d = std::sqrt((w[0] - c[0]) * (w[0] - c[0]) + (w[1] - c[1]) * (w[1] - c[1]) +
+                                     (w[2] - c[2]) * (w[2] - c[2]));
+          v[size_t(g.index(x, y, z))] = float(std::clamp(r - d + 0.5, 0.0, 1.0));
+        }
+    return Volume::from_float(g, v);
+  };
+  write_nifti(dir + "/probs/prob_1.nii.gz",
+              ball(centred({40, 40, 40}, {1, 1, 1}, 0), {-6, 0, 0}, 8));
+  write_nifti(dir + "/probs/prob_2.nii.gz",
+              ball(centred({36, 36, 30}, {1.2, 1.1, 1.3}, 25), {7, 2, 1}, 7));
+  const Outcome r = run_cli(dir, "-q surfaces " + dir + "/probs -o " + dir + "/meshes");
+  ASSERT_EQ(r.status, 0) << r.err;
+  // The report's rows: material, vertices, triangles, area, volume mL, closed.
+  for (const auto& [name, radius] : {std::pair<std::string, double>{"1", 8}, {"2", 7}}) {
+    const size_t at = r.out.find("\n  " + name + " ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    std::istringstream row(r.out.substr(at + 1));
+    std::string material, closed;
+    double vertices, triangles, area, ml;
+    row >> material >> vertices >> triangles >> area >> ml >> closed;
+    const double truth = 4.0 / 3.0 * M_PI * radius * radius * radius / 1000;
+    EXPECT_NEAR(ml, truth, 0.05 * truth) << r.out;
+    EXPECT_EQ(closed, "yes") << r.out;
+  }
+  const Outcome scaled =
+      run_cli(dir, "-q surfaces " + dir + "/probs --frame scaled -o " + dir + "/scaled");
+  EXPECT_NE(scaled.status, 0);
+  EXPECT_NE(scaled.err.find("the scaled frame needs one grid"), std::string::npos) << scaled.err;
+  EXPECT_EQ(std::count(scaled.err.begin(), scaled.err.end(), '\n'), 1) << scaled.err;
+}
+
 // `voxfuse info` on volumes of other grids: whether they form a study on their own grids
 // (one world frame, overlapping boxes), and why not.
 TEST(GridsCli, InfoSaysWhetherOwnGridsFormAStudy) {
@@ -387,29 +399,46 @@ Grid write_render_fixtures(const std::string& dir) {
 
 }  // namespace
 
-// `voxfuse render` of channels on their own grids in one world frame: resampled onto the
-// reference grid, the picture is the one of the same channels sampled on one grid (within
-// the resampling's blur); another frame is one line of refusal and no image.
-TEST(GridsCli, RenderResamplesOwnGridsOntoTheReferenceGrid) {
+// `voxfuse render` of channels on their own grids in one world frame: each sampled on its own
+// grid by the ray caster (or, with --interpolation sinc, resampled onto the reference grid),
+// the picture is the one of the same channels sampled on one grid (within the two grids'
+// interpolation); another frame is one line of refusal and no image.
+TEST(GridsCli, RenderSamplesOwnGridsOnTheReferenceGrid) {
   const std::string dir = test::scratch_dir();
   write_render_fixtures(dir);
-  const std::string view = " --size 96 96 --mode MF-OPP --fit grid --grid a";
+  // Ramps over the core and the spot (the default's median-to-99th-percentile ramp of
+  // channel b is a step at the shell's flat 300, which rounding anywhere flips).
+  std::ofstream(dir + "/a.json") << R"({"points": [[150, 0, 0, 0, 0], [220, 1, 0.5, 0.2, 0.4],
+                                      [340, 1, 1, 0.8, 0.9]]})";
+  std::ofstream(dir + "/b.json") << R"({"points": [[120, 0.2, 0.4, 1, 0.6], [210, 0.3, 1, 0.5, 0.3],
+                                      [290, 0, 0, 0, 0]]})";
+  const std::string view = " --size 96 96 --mode MF-OPP --fit grid --grid a --tf " + dir +
+                           "/a.json --tf " + dir + "/b.json";
   const Outcome one = run_cli(
       dir, "-q render " + dir + "/a.nii " + dir + "/b_same.nii" + view + " -o " + dir + "/one.png");
   ASSERT_EQ(one.status, 0) << one.err;
-  const Outcome own = run_cli(
-      dir, "render " + dir + "/a.nii " + dir + "/b_own.nii" + view + " -o " + dir + "/own.png");
-  ASSERT_EQ(own.status, 0) << own.err;
-  EXPECT_NE(own.err.find("resampled onto a 40x40x40 reference grid"), std::string::npos) << own.err;
-  const Image a = read_image(dir + "/one.png"), b = read_image(dir + "/own.png");
-  ASSERT_EQ(a.rgba.size(), b.rgba.size());
-  double diff = 0, lit = 0;
-  for (size_t i = 0; i < a.rgba.size(); ++i) {
-    diff += std::fabs(a.rgba[i] - b.rgba[i]);
-    lit += a.rgba[i];
-  }
+  const Image a = read_image(dir + "/one.png");
+  double lit = 0;
+  for (float v : a.rgba) lit += v;
   EXPECT_GT(lit / a.rgba.size(), 0.02) << "a blank picture";
-  EXPECT_LT(diff / a.rgba.size(), 2.0 / 255) << "mean difference from the one-grid picture";
+  for (const std::string interpolation : {"trilinear", "sinc"}) {
+    SCOPED_TRACE(interpolation);
+    const std::string png = dir + "/own_" + interpolation + ".png";
+    const Outcome own = run_cli(dir, "render " + dir + "/a.nii " + dir + "/b_own.nii" + view +
+                                         " --interpolation " + interpolation + " -o " + png);
+    ASSERT_EQ(own.status, 0) << own.err;
+    const std::string said = interpolation == "sinc"
+                                 ? "resampled onto a 40x40x40 reference grid"
+                                 : "each channel sampled on its own grid, rays on a 40x40x40";
+    EXPECT_NE(own.err.find(said), std::string::npos) << own.err;
+    const Image b = read_image(png);
+    ASSERT_EQ(a.rgba.size(), b.rgba.size());
+    double diff = 0;
+    for (size_t i = 0; i < a.rgba.size(); ++i) diff += std::fabs(a.rgba[i] - b.rgba[i]);
+    std::printf("%s: mean difference from the one-grid picture %.2f/255\n", interpolation.c_str(),
+                diff / a.rgba.size() * 255);
+    EXPECT_LT(diff / a.rgba.size(), 2.0 / 255) << "mean difference from the one-grid picture";
+  }
   const Outcome other = run_cli(dir, "-q render " + dir + "/a.nii " + dir + "/b_mni.nii" + view +
                                          " -o " + dir + "/other.png");
   EXPECT_NE(other.status, 0);
@@ -484,8 +513,11 @@ TEST(GridsData, SagittalT1AndObliqueFieldMapLineUpInOneFrame) {
   ASSERT_GT(count(b), 3000) << "the field map shows up";
   EXPECT_GT(count(a), count(b)) << "the field map's slab is part of the head";
   // Measured: 1 pixel (the pixel is about 1.6 mm) aligned, 5 pixels shifted.
-  EXPECT_LE(median_edge_offset(a, b, t1.width, t1.height), 1.5);
-  EXPECT_GE(median_edge_offset(a, c, t1.width, t1.height), 3.0);
+  const double aligned = median_edge_offset(a, b, t1.width, t1.height),
+               shifted = median_edge_offset(a, c, t1.width, t1.height);
+  std::printf("median edge offset: %.1f px aligned, %.1f px shifted 10 mm\n", aligned, shifted);
+  EXPECT_LE(aligned, 1.5);
+  EXPECT_GE(shifted, 3.0);
 }
 
 // A scene's cluster takes objects on their own grids as `voxfuse render` does: resampled onto

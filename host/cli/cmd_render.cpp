@@ -362,42 +362,59 @@ void run(const RenderOptions& o, const Globals& g) {
   }
   st.surfaces = pick_surfaces(names, known, o.surfaces, st);
   files.insert(files.end(), probs.begin(), probs.end());
-  // Volumes on other grids in one world frame (as classify takes them) are resampled onto
-  // one reference grid: the ray caster samples one grid.
+  // Volumes on other grids in one world frame (as classify takes them): channels are sampled
+  // by the ray caster on their own grids, rays marching the reference grid; probabilities, and
+  // every volume under --interpolation sinc, are resampled onto that grid first.
   GridOptions grids;
   grids.same_frame = o.same_frame;
   for (const std::string& t : o.transforms) grids.transforms.push_back(parse_volume_transform(t));
   Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
-  if (on_own_grids(study) || !o.grid.empty()) {
-    const Interpolation method = parse_interpolation(o.interpolation);
-    study = resample_study(*device, study, reference_grid(study, o.grid), method);
+  const Interpolation method = parse_interpolation(o.interpolation);
+  const bool own = on_own_grids(study);
+  const bool per_volume = own && !materials && method == Interpolation::Trilinear;
+  Grid reference = study.grid;
+  if (own || !o.grid.empty()) reference = reference_grid(study, o.grid);
+  if (!per_volume && (own || !o.grid.empty())) {
+    study = resample_study(*device, study, reference, method);
     if (!g.quiet)
       std::fprintf(stderr, "voxfuse render: resampled onto a %lldx%lldx%lld reference grid\n",
                    (long long)study.grid.dims[0], (long long)study.grid.dims[1],
                    (long long)study.grid.dims[2]);
+  } else if (per_volume && !g.quiet) {
+    std::fprintf(stderr,
+                 "voxfuse render: each channel sampled on its own grid, rays on a "
+                 "%lldx%lldx%lld reference grid\n",
+                 (long long)reference.dims[0], (long long)reference.dims[1],
+                 (long long)reference.dims[2]);
   }
   const size_t first = materials ? o.channels.size() : 0;
   const size_t count = materials ? probs.size() : o.channels.size();
-  const std::vector<float> planar = planar_floats(study.channels, first, count);
+  std::unique_ptr<VolumeRenderer> renderer;
   if (materials) {
+    const std::vector<float> planar = planar_floats(study.channels, first, count);
     grade_opacities_by_depth(study.grid, planar.data(), int(count), graded, &mats);
     st.materials = mats;
+    renderer = std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count));
   } else {
     if (!o.tf_files.empty() && o.tf_files.size() != count)
       throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +
                   std::to_string(count) + " channels");
     for (size_t k = 0; k < count; ++k)
-      st.tfs.push_back(o.tf_files.empty() ? default_transfer_function(study.channels[k], int(k))
-                                          : read_transfer_function(o.tf_files[k]));
+      st.tfs.push_back(o.tf_files.empty()
+                           ? default_transfer_function(study.channels[k], int(k), &reference)
+                           : read_transfer_function(o.tf_files[k]));
     st.study_tf = st.tfs[0];
   }
   progress.step("rendering on " + device->info().name);
-  VolumeRenderer renderer(device, study.grid, planar, int(count));
+  if (!materials)
+    renderer = std::make_unique<VolumeRenderer>(
+        device, per_volume ? reference : study.grid,
+        std::vector<Volume>(study.channels.begin(), study.channels.begin() + count));
   const std::string out = o.turntable > 0 && !o.out_given ? std::string("turntable") : o.out;
   emit(
       [&](const SceneRenderOptions& ro, RenderStats& stats) {
-        Image img = renderer.render(frame_settings(st, ro));
-        stats = renderer.last_stats();
+        Image img = renderer->render(frame_settings(st, ro));
+        stats = renderer->last_stats();
         return img;
       },
       o, out, fusion_name(st.fusion));
@@ -453,10 +470,12 @@ void add_render(CLI::App& app, Globals& g) {
       ->check(in(limits::kZoom))
       ->capture_default_str();
   cmd->add_option("--grid", o->grid,
-                  "Channels (and probabilities) on their own grids in one world frame are "
-                  "resampled onto this reference grid: a volume (file, name or 1-based number), "
-                  "finest, or mm=X; default: the finest one");
-  add_interpolation_option(cmd, o->interpolation);
+                  "Channels on their own grids in one world frame are sampled there, rays "
+                  "marching this reference grid (probabilities are resampled onto it): a volume "
+                  "(file, name or 1-based number), finest, or mm=X; default: the finest one");
+  add_interpolation_option(cmd, o->interpolation,
+                           "trilinear: channels on their own grids sampled there by the ray "
+                           "caster; sinc (Lanczos-3): resampled onto the reference grid first");
   add_transform_option(cmd, o->transforms);
   add_same_frame_flag(cmd, o->same_frame);
   cmd->add_option("--fit", o->fit,

@@ -1,5 +1,6 @@
 // `voxfuse surfaces DIR`: marching cubes of every material's probability volume in DIR
-// (prob_<k>.nii.gz from the classification, else the phantom's fraction_<tissue>.nii.gz),
+// (prob_<k>.nii.gz from the classification, else the phantom's fraction_<tissue>.nii.gz;
+// on one grid, or each on its own grid in one world frame),
 // written as binary PLY per material (the default), and on request (--formats) one OBJ + MTL
 // and one glTF binary holding them all.
 #include <algorithm>
@@ -12,6 +13,7 @@
 #include "cli/option_checks.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/mesh.hpp"
 #include "voxfuse/phantom.hpp"
@@ -115,8 +117,15 @@ void add_surfaces(CLI::App& app, Globals& g) {
     for (const auto& f : found) {
       progress.step("extracting " + f.name);
       Volume v = read_volume(f.path);
-      // Every material on one grid: the meshes must overlay each other and the volumes.
-      if (first) check_aligned(*first, v, 1e-3);
+      // The meshes must overlay each other and the volumes: on one grid, or on their own
+      // grids in one world frame, each extracted on its own grid in world millimetres (the
+      // scaled frame has no world: it needs one grid).
+      if (first && !(grid_difference(first->grid, v.grid) <= 1e-3)) {
+        if (o->frame == "scaled")
+          throw Error(f.path + ": on another grid than " + first->source +
+                      ": the scaled frame needs one grid (--frame world)");
+        check_same_world(*first, "", v, "", false);
+      }
       Grid grid = v.grid;
       if (o->frame == "scaled") grid.affine = affine_from_spacing(grid.spacing);
       meshes.push_back(mc.extract(grid, v.to_float(), options));

@@ -8,11 +8,12 @@
 
 namespace voxfuse::cli {
 
-/// --interpolation: how other grids are resampled onto the reference grid.
-inline void add_interpolation_option(CLI::App* cmd, std::string& interpolation) {
-  cmd->add_option("--interpolation", interpolation,
-                  "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)")
-      ->capture_default_str();
+/// --interpolation: how other grids are resampled onto the reference grid (`help` says what
+/// the command does with it).
+inline void add_interpolation_option(
+    CLI::App* cmd, std::string& interpolation,
+    const char* help = "Resampling onto the reference grid: trilinear or sinc (Lanczos-3)") {
+  cmd->add_option("--interpolation", interpolation, help)->capture_default_str();
 }
 
 /// --transform VOLUME=FILE (repeatable): a registration tool's affine composed into a volume's

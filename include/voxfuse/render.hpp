@@ -220,6 +220,14 @@ class VolumeRenderer {
  public:
   VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid, const std::vector<float>& planar,
                  int properties);
+  /// Channels on their own grids in one world frame, uploaded as they are (no resampling):
+  /// rays march the reference grid (its box clips them, its bricks skip empty space) and each
+  /// sample reads every channel trilinearly in its own voxels through its own
+  /// world-to-voxel transform, 0 outside its voxel box; gradients are computed on each
+  /// channel's own grid. The nine fusion methods only (probabilities lie on one grid).
+  /// Volumes on the reference grid itself (within 1e-3 mm) render as the planar form does.
+  VolumeRenderer(std::shared_ptr<Device> device, const Grid& reference,
+                 const std::vector<Volume>& volumes);
   ~VolumeRenderer();
   Image render(const RenderSettings& settings);
   const RenderStats& last_stats() const { return stats_; }
@@ -227,6 +235,8 @@ class VolumeRenderer {
   /// settings, or none when no brick is occupied (it then frames the grid).
   std::optional<std::array<double, 4>> occupied_sphere(const RenderSettings& settings) const;
   const Grid& grid() const;
+  /// True when the channels lie on their own grids (the second constructor, grids differing).
+  bool own_grids() const;
 
  private:
   struct Impl;
@@ -241,6 +251,10 @@ void drop_transparent(std::vector<std::string>& volumes, std::vector<Material>& 
 
 /// The scalar C++ reference of raycast_render (same shared per-sample functions).
 Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
+                       const RenderSettings& settings, RenderStats* stats = nullptr);
+/// The same for channels on their own grids, rays on the reference grid (as the second
+/// VolumeRenderer constructor).
+Image render_reference(const Grid& reference, const std::vector<Volume>& volumes,
                        const RenderSettings& settings, RenderStats* stats = nullptr);
 
 }  // namespace voxfuse

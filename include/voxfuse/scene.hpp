@@ -128,8 +128,9 @@ Material default_material(const std::string& tissue, int k);
 void grade_opacities_by_depth(const Grid& g, const float* planar, int count,
                               const std::vector<bool>& graded, std::vector<Material>* mats);
 /// A default channel TF: transparent below the median non-zero value, rising to opacity
-/// 0.2 at the 99th percentile, in hue k.
-TransferFunction default_transfer_function(const Volume& v, int k);
+/// 0.2 at the 99th percentile, in hue k. With `within`, over the voxels of v inside that
+/// grid's voxel box (a channel on its own grid: those the rays on `within` can reach).
+TransferFunction default_transfer_function(const Volume& v, int k, const Grid* within = nullptr);
 
 /// The camera of frame `frame` of an `frames`-frame turntable: the azimuth advanced by
 /// 360 * frame / frames degrees (look-at cameras: the eye turned about the target around +z).
@@ -145,6 +146,8 @@ Image composite_by_depth(const std::vector<const Image*>& layers,
 /// grid: on one grid as they are; on their own grids in one world frame (the objects'
 /// transforms composed in first), resampled on the device onto the cluster's reference grid
 /// (`grids.reference`; default the finest volume), or onto `onto` when given. Throws Error.
+/// (The scene renderer itself samples channels on their own grids without resampling; the
+/// viewer's slices and material clusters take this study.)
 Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
                     const Grid* onto = nullptr);
 

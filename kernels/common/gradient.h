@@ -98,9 +98,19 @@ VF_FN void vf_gradient_at(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
 /* --- On the fly --- */
 /* The differentiated field at voxel position pos: slot k's property (VF_GFIELD_CHANNELS),
    the density, or the norm (interpolated from the corners' norms, as the precomputed norm
-   volume is). */
+   volume is). On their own grids the channels are sampled there, and the norm is that of
+   those samples (the material modes' density lies on one grid). */
 VF_FN float vf_field_at(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props, long nvox,
                         VfVec3 pos, vf_int field, vf_int k) {
+  if (VF_OWN(p)) { /* channels on their own grids: the field's own samples at pos */
+    if (field == VF_GFIELD_CHANNELS) return vf_own_value(p, props, k, pos);
+    float s = 0.0f;
+    for (vf_int j = 0; j < p->props; ++j) {
+      const float v = vf_own_value(p, props, j, pos);
+      s += v * v;
+    }
+    return vf_sqrt(s);
+  }
   const VfLerp l = vf_lerp_at(p, pos);
   if (field == VF_GFIELD_CHANNELS) return vf_lerp(props + p->active[k] * nvox, l, 1, 0);
   if (field == VF_GFIELD_DENSITY) {

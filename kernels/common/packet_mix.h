@@ -98,8 +98,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #if VF_PGF /* every channel's gradient, its magnitude deciding */
   vfloat gxs[VF_NPROPS], gys[VF_NPROPS], gzs[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k)
-    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &gxs[k],
-                  &gys[k], &gzs[k], &x[k], need);
+    vfp_slot_gradients(grads, c, t, (vint)k, &gxs[k], &gys[k], &gzs[k], &x[k], need);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_MPP
   vfp_weights(p, x, w);
@@ -157,8 +156,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &mr, &mg, &mb);
 #if VF_SHADING == VF_SHADE_PHONG && VF_FUSION != VF_FUSION_MF_MPP /* SF, CF: shade each */
     vfloat gx, gy, gz, gm;
-    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &gx, &gy, &gz,
-                  &gm, vis);
+    vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);
     vfp_lit(p, q, x[k], gx, gy, gz, &mr, &mg, &mb);
 #endif
 #if VF_FUSION == VF_FUSION_CF_MPP /* premultiplied */
@@ -187,8 +185,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #else
     if (!vfp_any(vis & (w[k] != 0.0f))) continue;
     vfloat kx, ky, kz, km;
-    vfp_gradients(grads, (vint)k, c->nvox, t->at, c->sy, c->sz, t->fx, t->fy, t->fz, &kx, &ky, &kz,
-                  &km, vis);
+    vfp_slot_gradients(grads, c, t, (vint)k, &kx, &ky, &kz, &km, vis);
 #endif
     gx += kx * w[k];
     gy += ky * w[k];

@@ -88,7 +88,32 @@ typedef struct {
   /* Surface coefficients per slot: ka, kd, ks, shininess (the cluster's ka.. when the
      settings give none); read only by variants with -D VF_SURFACES=1. */
   float surface[VF_RC_MAX_PROPS][4];
+  /* Volumes on their own grids (kernels: -D VF_OWN_GRIDS=1; the reference: own_grids = 1).
+     The ray marches the reference grid above (dims, w2v, g2w, bricks); slot k's property
+     volume lies on its own grid of own_dims[k] voxels at float offset own_at[k] of the
+     property buffer, its gradient volume at float4 offset own_gat[k] of the gradient buffer
+     (world units, computed on that grid), and a sample at reference voxel position pos reads
+     both trilinearly at own_r2o[k] pos (reference voxel -> own voxel, 3x4), 0 outside the
+     own voxel box (as resampling writes there). own_dims[k][3]: 0, test the box; 1, the whole
+     reference box lies inside slot k's (no test); 2, slot k lies on the reference grid
+     itself (the reference's corners serve it). */
+  vf_int own_grids, own_pad[3];
+  vf_int own_dims[VF_RC_MAX_PROPS][4];
+  vf_int own_at[VF_RC_MAX_PROPS];
+  vf_int own_gat[VF_RC_MAX_PROPS];
+  float own_r2o[VF_RC_MAX_PROPS][12];
 } RaycastParams;
+
+/* Whether slots read their own grids: a build option in the kernels, a field in the
+   reference. */
+#ifdef __OPENCL_VERSION__
+#ifndef VF_OWN_GRIDS
+#define VF_OWN_GRIDS 0
+#endif
+#define VF_OWN(p) VF_OWN_GRIDS
+#else
+#define VF_OWN(p) ((p)->own_grids)
+#endif
 
 /* --- 3-vectors and colours usable from both compilers --- */
 typedef struct {
@@ -170,9 +195,8 @@ typedef struct {
 #endif
 } VfLerp;
 
-VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
-  const float mx = (float)(p->dims[0] - 1), my = (float)(p->dims[1] - 1),
-              mz = (float)(p->dims[2] - 1);
+VF_FN VfLerp vf_lerp_dims(VF_CONSTANT const vf_int* dims, VfVec3 pos) {
+  const float mx = (float)(dims[0] - 1), my = (float)(dims[1] - 1), mz = (float)(dims[2] - 1);
   const float x = vf_min(vf_max(pos.x, 0.0f), mx), y = vf_min(vf_max(pos.y, 0.0f), my),
               z = vf_min(vf_max(pos.z, 0.0f), mz);
   /* x, y, z >= 0 here, so truncation is their floor. */
@@ -180,11 +204,11 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
   const vf_int y0 = (vf_int)vf_min(y, vf_max(my - 1.0f, 0.0f));
   const vf_int z0 = (vf_int)vf_min(z, vf_max(mz - 1.0f, 0.0f));
   VfLerp l;
-  const long sy = (long)p->dims[0], sz = (long)p->dims[0] * (long)p->dims[1];
+  const long sy = (long)dims[0], sz = (long)dims[0] * (long)dims[1];
   l.i000 = x0 + y0 * sy + z0 * sz;
-  l.dx = p->dims[0] > 1 ? 1 : 0; /* a one-voxel axis has no upper neighbour */
-  l.dy = p->dims[1] > 1 ? sy : 0;
-  l.dz = p->dims[2] > 1 ? sz : 0;
+  l.dx = dims[0] > 1 ? 1 : 0; /* a one-voxel axis has no upper neighbour */
+  l.dy = dims[1] > 1 ? sy : 0;
+  l.dz = dims[2] > 1 ? sz : 0;
   l.fx = x - (float)x0;
   l.fy = y - (float)y0;
   l.fz = z - (float)z0;
@@ -192,6 +216,20 @@ VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
   l.at = (float4)(x + 0.5f, y + 0.5f, z + 0.5f, 0.0f);
 #endif
   return l;
+}
+VF_FN VfLerp vf_lerp_at(VF_CONSTANT const RaycastParams* p, VfVec3 pos) {
+  return vf_lerp_dims(p->dims, pos);
+}
+
+/* Slot k on its own grid at reference voxel position pos: the corners and weights there, and
+   whether pos lies in the own voxel box (within half a voxel of the outer centres). */
+VF_FN VfLerp vf_own_lerp_at(VF_CONSTANT const RaycastParams* p, vf_int k, VfVec3 pos,
+                            vf_int* inside) {
+  const VfVec3 q = vf_xform(p->own_r2o[k], pos, 1.0f);
+  VF_CONSTANT const vf_int* n = p->own_dims[k];
+  *inside = q.x >= -0.5f && q.x <= (float)n[0] - 0.5f && q.y >= -0.5f &&
+            q.y <= (float)n[1] - 0.5f && q.z >= -0.5f && q.z <= (float)n[2] - 0.5f;
+  return vf_lerp_dims(n, q);
 }
 
 /* Component c of a volume with `stride` floats per voxel (1: scalar, 4: float4 gradients). */
@@ -229,6 +267,10 @@ typedef struct {
   VfVec3 vpos;                 /* voxel position (gradients on the fly) */
   VfVec3 wpos;                 /* world position, mm (point lights) */
   float depth;                 /* mm along the view direction (depth cueing, attenuation) */
+  /* own grids: each slot's corners at vpos and whether vpos lies in its box, from
+     vf_gather_props for the gradients of the same sample */
+  VfLerp own_l[VF_RC_MAX_PROPS];
+  vf_int own_in[VF_RC_MAX_PROPS];
 } VfSample;
 
 /* Whether one of the n sampled channel values is NaN: its trilinear cell touches a voxel
@@ -240,24 +282,52 @@ VF_FN vf_int vf_sample_void(const VfSample* s, vf_int n) {
   return any;
 }
 
-/* Samples n property slots (planar volumes of nvox voxels) at l. */
+/* Slot k's property on its own grid at reference voxel position pos (0 outside it). */
+VF_FN float vf_own_value(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props, vf_int k,
+                         VfVec3 pos) {
+  vf_int inside;
+  const VfLerp l = vf_own_lerp_at(p, k, pos, &inside);
+  return inside ? vf_lerp(props + p->own_at[k], l, 1, 0) : 0.0f;
+}
+
+/* Samples n property slots (planar volumes of nvox voxels) at l; on their own grids, each at
+   the sample's voxel position s->vpos. */
 VF_FN void vf_gather_props(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,
                            VfLerp l, long nvox, vf_int n, VfSample* s) {
+  if (VF_OWN(p)) {
+    for (vf_int k = 0; k < n; ++k) {
+      if (p->own_dims[k][3] == 2) /* on the reference grid itself: l */
+        s->own_l[k] = l, s->own_in[k] = 1;
+      else
+        s->own_l[k] = vf_own_lerp_at(p, k, s->vpos, &s->own_in[k]);
+      s->v[k] = s->own_in[k] ? vf_lerp(props + p->own_at[k], s->own_l[k], 1, 0) : 0.0f;
+    }
+    return;
+  }
   for (vf_int k = 0; k < n; ++k) s->v[k] = vf_lerp(props + p->active[k] * nvox, l, 1, 0);
 }
-/* Samples ngrad float4 gradient volumes (gx, gy, gz, |G|) at l. */
-VF_FN void vf_gather_grads(const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int ngrad,
-                           VfSample* s) {
-  for (vf_int k = 0; k < ngrad; ++k) {
-    const VF_GLOBAL float* g = grads + k * nvox * 4;
+/* One float4 gradient volume (gx, gy, gz, |G|) at l into slot k of s. */
+VF_FN void vf_gather_grad(const VF_GLOBAL float* g, VfLerp l, vf_int k, VfSample* s) {
 #ifdef __OPENCL_VERSION__
-    const float4 v = vf_lerp4((const __global float4*)g, l);
-    s->g[k] = vf_vec3(v.x, v.y, v.z);
-    s->gmag[k] = v.w;
+  const float4 v = vf_lerp4((const __global float4*)g, l);
+  s->g[k] = vf_vec3(v.x, v.y, v.z);
+  s->gmag[k] = v.w;
 #else
-    s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
-    s->gmag[k] = vf_lerp(g, l, 4, 3);
+  s->g[k] = vf_vec3(vf_lerp(g, l, 4, 0), vf_lerp(g, l, 4, 1), vf_lerp(g, l, 4, 2));
+  s->gmag[k] = vf_lerp(g, l, 4, 3);
 #endif
+}
+/* Samples ngrad gradient volumes at l; on their own grids, each at the corners
+   vf_gather_props found for this sample (0 outside). */
+VF_FN void vf_gather_grads(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* grads,
+                           VfLerp l, long nvox, vf_int ngrad, VfSample* s) {
+  for (vf_int k = 0; k < ngrad; ++k) {
+    if (VF_OWN(p)) {
+      vf_gather_grad(grads + (long)p->own_gat[k] * 4, s->own_l[k], k, s);
+      if (!s->own_in[k]) s->g[k] = vf_vec3(0.0f, 0.0f, 0.0f), s->gmag[k] = 0.0f;
+    } else {
+      vf_gather_grad(grads + k * nvox * 4, l, k, s);
+    }
   }
 }
 /* Both: the second paper's f_prop and f_grad at one sample. */
@@ -265,7 +335,7 @@ VF_FN void vf_gather(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* 
                      const VF_GLOBAL float* grads, VfLerp l, long nvox, vf_int n, vf_int ngrad,
                      VfSample* s) {
   vf_gather_props(p, props, l, nvox, n, s);
-  vf_gather_grads(grads, l, nvox, ngrad, s);
+  vf_gather_grads(p, grads, l, nvox, ngrad, s);
 }
 
 #if defined(__OPENCL_VERSION__) && VF_IMAGES
@@ -318,7 +388,7 @@ VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS
 /* From here on the kernel's calls read the images; the buffer arguments stay in the calls
    (unused), so raycast.cl's pipeline is the same text in both variants. */
 #define vf_gather_props(p, props, l, nvox, n, s) vf_img_gather_props(l, n, s VF_IMG_ARGS)
-#define vf_gather_grads(grads, l, nvox, ngrad, s) vf_img_gather_grads(l, ngrad, s VF_IMG_ARGS)
+#define vf_gather_grads(p, grads, l, nvox, ngrad, s) vf_img_gather_grads(l, ngrad, s VF_IMG_ARGS)
 #else
 #define VF_IMG_PARAMS
 #define VF_IMG_ARGS

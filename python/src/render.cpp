@@ -6,6 +6,7 @@
 #include "bindings.hpp"
 #include "core/limits.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
@@ -186,19 +187,18 @@ std::shared_ptr<PyRenderer> make_renderer(const std::vector<std::shared_ptr<PyVo
   Released(r->device).run([&](const Tick&) {
     std::vector<Volume> vols;
     for (const auto& v : volumes) vols.push_back(std::move(v->volume));
-    const Study study = make_study(std::move(vols), names);
+    // Channels may lie on their own grids in one world frame (as `voxfuse render` takes them):
+    // sampled there, rays on the reference grid (the finest). Probabilities share one grid.
+    const Study study = probabilities
+                            ? make_study(std::move(vols), names)
+                            : make_study_on_grids(std::move(vols), names, std::nullopt, {});
     if (study.channel_count() > 8)
       throw Error("render: " + std::to_string(study.channel_count()) +
                   " volumes (at most 8 are rendered together)");
-    std::vector<float> planar;
-    for (size_t k = 0; k < study.channel_count(); ++k) {
-      const auto f = study.channels[k].to_float();
-      planar.insert(planar.end(), f.begin(), f.end());
-      if (!probabilities)
-        r->default_tfs.push_back(default_transfer_function(study.channels[k], int(k)));
-    }
-    r->renderer = std::make_unique<VolumeRenderer>(r->device->device, study.grid, planar,
-                                                   int(study.channel_count()));
+    const Grid reference = on_own_grids(study) ? reference_grid(study, "") : study.grid;
+    for (size_t k = 0; k < study.channel_count() && !probabilities; ++k)
+      r->default_tfs.push_back(default_transfer_function(study.channels[k], int(k), &reference));
+    r->renderer = std::make_unique<VolumeRenderer>(r->device->device, reference, study.channels);
   });
   return r;
 }

@@ -89,3 +89,23 @@ def test_render_errors(phantom, scratch):
         f.write('{"clusters": [{"fusion": {"method": "PFX"}}]}')
     with pytest.raises(voxfuse.Error, match="bad.json"):
         voxfuse.Scene.from_file(bad)
+
+
+def test_channels_on_their_own_grids_equal_the_command(cli, phantom, scratch):
+    # The second channel's header turned by 10 degrees about z (a new grid in the same world
+    # frame): both the module and the command sample it on its own grid.
+    files = phantom_channels(phantom)
+    turn = os.path.join(scratch, "turn.txt")
+    c, s = np.cos(np.radians(10)), np.sin(np.radians(10))
+    with open(turn, "w") as f:
+        f.write(f"{c} {-s} 0 0\n{s} {c} 0 0\n0 0 1 0\n0 0 0 1\n")
+    turned = os.path.join(scratch, "turned.nii.gz")
+    status, _, err = cli("convert", files[1], "-o", turned, "--transform", turn)
+    assert status == 0, err
+    args = [files[0], turned, "--size", 64, 48, "--azimuth", 60, "--mode", "MF-OPP"]
+    want = cli_png(cli, os.path.join(scratch, "cli.png"), *args)
+    r = voxfuse.render(channels=[files[0], turned], size=(64, 48), azimuth=60, mode="MF-OPP")
+    np.testing.assert_array_equal(r.to_uint8(), want)
+    assert r.rgba[..., 3].max() > 0
+    same = voxfuse.render(channels=files[:2], size=(64, 48), azimuth=60, mode="MF-OPP")
+    assert not np.array_equal(same.to_uint8(), want)

@@ -39,6 +39,13 @@ struct VolumeRenderer::Impl {
   bool prop_images_zero = false;  // prop_images hold props_zero
   cl::Image3D dummy;
   int formats_ok = -1;  // CL_R and CL_RGBA float 3D images supported (-1: not asked yet)
+  // Channels on their own grids: their layout in props (grid is the reference grid).
+  bool own = false;
+  render_detail::OwnGrids og;
+
+  // Checks memory for `values` (and their gradients), uploads them with non-finite values
+  // as NaN; the brick ranges are the caller's.
+  std::vector<float> upload(const std::vector<float>& values);
 
   // The property volumes a mode reads: props, or for the material modes props_zero.
   const cl::Buffer& values(bool materials);
@@ -49,6 +56,27 @@ struct VolumeRenderer::Impl {
   // Creates (or reuses) the images of the property and gradient volumes.
   void prepare_images(const Setup& s, bool materials);
 };
+
+std::vector<float> VolumeRenderer::Impl::upload(const std::vector<float>& planar) {
+  // The volumes plus the largest gradient set (4 floats per voxel and volume), checked
+  // against the host (a copy with non-finite values as NaN) and the device before the first
+  // allocation.
+  require_memory("render", uint64_t(planar.size()) * 4, uint64_t(planar.size()) * 20 + nvox * 4,
+                 device.get());
+  device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
+                                    {"render gradient volumes", uint64_t(planar.size()) * 16}});
+  // Non-finite voxels (NaN, +-inf) are empty space: uploaded as NaN, which the kernels test
+  // (vf_sample_void; gradients reading one are 0), so no sample, gradient or pixel is NaN.
+  std::vector<float> nan = render_detail::device_values(planar, false);
+  const std::vector<float>& values = nan.empty() ? planar : nan;
+  non_finite = std::count_if(nan.begin(), nan.end(), [](float v) { return std::isnan(v); });
+  if (non_finite > 0)
+    warn("render: " + std::to_string(non_finite) +
+         " voxel values are NaN or inf: they are empty space");
+  props = device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
+                         "render property volumes", const_cast<float*>(values.data()));
+  return nan;
+}
 
 VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
                                const std::vector<float>& planar, int properties)
@@ -61,24 +89,44 @@ VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& grid,
   if (properties < 1 || planar.size() != m.nvox * properties)
     throw Error("render: " + std::to_string(planar.size()) + " values for " +
                 std::to_string(properties) + " volumes of " + std::to_string(m.nvox) + " voxels");
-  // The volumes plus the largest gradient set (4 floats per voxel and volume), checked
-  // against the host (a copy with non-finite values as NaN) and the device before the first
-  // allocation.
-  require_memory("render", uint64_t(planar.size()) * 4, uint64_t(planar.size()) * 20 + m.nvox * 4,
-                 m.device.get());
-  m.device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
-                                      {"render gradient volumes", uint64_t(planar.size()) * 16}});
-  // Non-finite voxels (NaN, +-inf) are empty space: uploaded as NaN, which the kernels test
-  // (vf_sample_void; gradients reading one are 0), so no sample, gradient or pixel is NaN.
-  const std::vector<float> nan = render_detail::device_values(planar, false);
-  const std::vector<float>& values = nan.empty() ? planar : nan;
-  m.non_finite = std::count_if(nan.begin(), nan.end(), [](float v) { return std::isnan(v); });
-  if (m.non_finite > 0)
-    warn("render: " + std::to_string(m.non_finite) +
-         " voxel values are NaN or inf: they are empty space");
-  m.props = m.device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, values.size() * 4,
-                             "render property volumes", const_cast<float*>(values.data()));
-  m.ranges = render_detail::brick_ranges(grid, values.data(), properties, render_detail::kBrick);
+  const std::vector<float> nan = m.upload(planar);
+  m.ranges = render_detail::brick_ranges(grid, (nan.empty() ? planar : nan).data(), properties,
+                                         render_detail::kBrick);
+}
+
+VolumeRenderer::VolumeRenderer(std::shared_ptr<Device> device, const Grid& reference,
+                               const std::vector<Volume>& volumes)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  if (volumes.empty()) throw Error("render: no volumes");
+  m.device = std::move(device);
+  m.grid = reference;
+  m.properties = int(volumes.size());
+  m.nvox = static_cast<size_t>(reference.voxels());
+  std::vector<Grid> grids;
+  for (const Volume& v : volumes) {
+    grids.push_back(v.grid);
+    m.own = m.own || !(grid_difference(reference, v.grid) <= 1e-3);
+  }
+  std::vector<float> planar;
+  for (const Volume& v : volumes) {
+    const std::vector<float> f = v.to_float();
+    planar.insert(planar.end(), f.begin(), f.end());
+  }
+  if (!m.own) {
+    const std::vector<float> nan = m.upload(planar);
+    m.ranges = render_detail::brick_ranges(reference, (nan.empty() ? planar : nan).data(),
+                                           m.properties, render_detail::kBrick);
+    return;
+  }
+  m.og = render_detail::own_grids(reference, grids);
+  const std::vector<float> nan = m.upload(planar);
+  m.ranges = render_detail::own_brick_ranges(reference, m.og, (nan.empty() ? planar : nan).data(),
+                                             render_detail::kBrick);
+}
+
+bool VolumeRenderer::own_grids() const {
+  return impl_->own;
 }
 
 const cl::Buffer& VolumeRenderer::Impl::values(bool materials) {
@@ -101,6 +149,11 @@ VolumeRenderer::~VolumeRenderer() = default;
 
 bool VolumeRenderer::Impl::use_images(const Setup& s, Sampling mode) {
   if (mode == Sampling::Buffers) return false;
+  if (own) {
+    if (mode == Sampling::Images)
+      throw Error("render: sampling images: volumes on their own grids sample buffers");
+    return false;
+  }
   const DeviceInfo& d = device->info();
   if (mode == Sampling::Auto && d.type != "gpu" && d.type != "accelerator") return false;
   std::string why;
@@ -173,6 +226,31 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s, const cl::Buffer& props) 
   if (s.grads == 0) return;
   // On the fly, no volume is read; only Eq. 9's |G| range still comes from the volume.
   if (s.otf && !(s.density && s.params.fusion == VF_FUSION_GRADIENT)) return;
+  if (own) {  // each channel's gradient on its own grid, at its own offset
+    const std::string key = "own method " + std::to_string(s.params.grad_method);
+    if (key == grad_key) return;
+    grads = device->buffer(CL_MEM_READ_WRITE, size_t(og.values) * 16, "render gradient volumes");
+    cl_guard("precomputing gradients (kernels/raycast_prep.cl)", [&] {
+      cl::Kernel sobel = device->kernel("raycast_prep.cl", "raycast_sobel");
+      for (int k = 0; k < s.grads; ++k) {
+        const RaycastParams own_params = render_detail::own_volume_params(s.params, og, k);
+        cl::Buffer params =
+            device->buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, sizeof own_params,
+                           "render parameters", const_cast<RaycastParams*>(&own_params));
+        const Grid& g = og.grids[k];
+        sobel.setArg(0, props);
+        sobel.setArg(1, cl_long(og.at[k]));
+        sobel.setArg(2, params);
+        sobel.setArg(3, grads);
+        sobel.setArg(4, cl_long(og.at[k]));
+        device->launch(sobel, cl::NDRange(g.dims[0], g.dims[1], g.dims[2]), cl::NullRange,
+                       "kernel raycast_sobel");
+      }
+      device->queue().finish();
+    });
+    grad_key = key;
+    return;
+  }
   // Density gradients depend on the visible materials' opacities; channel gradients on
   // nothing; both on the method and the field (per component or of the norm).
   const int field = s.params.grad_field;
@@ -200,17 +278,19 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s, const cl::Buffer& props) 
         dk.setArg(2, d);
         device->launch(dk, cl::NDRange(nvox), cl::NullRange, "kernel raycast_density");
         sobel.setArg(0, d);
-        sobel.setArg(1, 0);
+        sobel.setArg(1, cl_long(0));
         sobel.setArg(2, params);
         sobel.setArg(3, grads);
+        sobel.setArg(4, cl_long(0));
         device->launch(sobel, all, cl::NullRange, "kernel raycast_sobel");
       } else {
         // One Sobel pass per channel, each into its own float4 volume of grads.
         for (int k = 0; k < s.grads; ++k) {
           sobel.setArg(0, props);
-          sobel.setArg(1, k);
+          sobel.setArg(1, cl_long(k * nvox));
           sobel.setArg(2, params);
           sobel.setArg(3, grads);
+          sobel.setArg(4, cl_long(k * nvox));
           device->launch(sobel, all, cl::NullRange, "kernel raycast_sobel");
         }
       }
@@ -261,6 +341,7 @@ const Grid& VolumeRenderer::grid() const {
 Image VolumeRenderer::render(const RenderSettings& settings) {
   Impl& m = *impl_;
   Setup s = render_detail::make_setup(m.grid, m.properties, settings);
+  if (m.own) render_detail::set_own_grids(m.og, s);
   const bool materials = is_material_mode(settings.fusion);
   const cl::Buffer& props = m.values(materials);
   m.prepare_gradients(s, props);
@@ -286,7 +367,8 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
   const int packet =
-      render_detail::packet_rays(s, settings, m.device->info(), images, m.nvox, m.non_finite > 0);
+      render_detail::packet_rays(s, settings, m.device->info(), images,
+                                 m.own ? size_t(m.og.values) : m.nvox, m.non_finite > 0);
   cl::Kernel k = packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
                                            render_detail::packet_options(s, packet))
                         : render_detail::raycast_kernel(*m.device, s);

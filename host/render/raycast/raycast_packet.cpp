@@ -37,8 +37,12 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                    (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS);
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
-  const bool fits = (((table || mix) && !nan_channels) || materials) && !images && !s.otf &&
-                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1 &&
+  bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
+  for (int k = 0; p.own_grids && k < s.slots; ++k)
+    for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
+  const bool fits = (((table || mix) && !nan_channels) || materials) && own_axes && !images &&
+                    !s.otf && nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 &&
+                    p.dims[2] > 1 &&
                     (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
                     !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
   if (!fits || st.packet == 0) return 0;
@@ -59,6 +63,7 @@ std::string packet_options(const Setup& s, int packet) {
                                              : f;
   o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots) +
        " -D VF_DECISION=" + std::to_string(s.params.decision);
+  if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";
   return o;
 }
 

@@ -115,57 +115,35 @@ VfRgba sample_rgba(const RaycastParams* p, const float* tf, const VfSample* s, i
   throw Error("render: fusion id " + std::to_string(p->fusion) + " has no per-sample pipeline");
 }
 
-}  // namespace
+// The expression of a render for this thread while it is in scope (the hooks read it).
+struct ExprScope {
+  const DecisionExpr* saved = t_expr;
+  explicit ExprScope(const DecisionExpr* e) { t_expr = e; }
+  ~ExprScope() { t_expr = saved; }
+};
 
-Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
-                       const RenderSettings& settings, RenderStats* stats) {
-  const size_t nvox = static_cast<size_t>(grid.voxels());
-  if (properties < 1 || planar.size() != nvox * properties)
-    throw Error("render: " + std::to_string(planar.size()) + " values for " +
-                std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
-  render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
-  // Non-finite voxels as the device holds them: NaN in channels, 0 in probability volumes.
-  const std::vector<float> uploaded =
-      render_detail::device_values(planar, is_material_mode(settings.fusion));
-  const std::vector<float>& values = uploaded.empty() ? planar : uploaded;
+// The device's camera fit under CameraFit::Occupied (its brick occupancy from ranges); the
+// reference itself reads every sample, so the brick size is left as it was.
+void fit_as_device(const Grid& grid, const RenderSettings& settings,
+                   const render_detail::BrickRanges& ranges, render_detail::Setup& su) {
+  const int brick = su.params.brick;
+  const std::vector<uint8_t> occ = render_detail::occupancy(ranges, su);
+  render_detail::fit_occupied(grid, settings, ranges, occ, su);
+  su.params.brick = brick;
+}
+
+// The march of every pixel's ray over values (nvox voxels a volume on one grid; own grids:
+// the layout in su's own_* fields) and the gradient volumes grads.
+Image march(render_detail::Setup& su, const std::vector<float>& values, size_t nvox,
+            const std::vector<float>& grads, RenderStats* stats) {
   RaycastParams& p = su.params;
-  if (settings.camera.fit == CameraFit::Occupied) {  // the device's fit (its brick occupancy)
-    const auto ranges =
-        render_detail::brick_ranges(grid, values.data(), properties, render_detail::kBrick);
-    const int brick = p.brick;
-    const std::vector<uint8_t> occ = render_detail::occupancy(ranges, su);
-    render_detail::fit_occupied(grid, settings, ranges, occ, su);
-    p.brick = brick;
-  }
-  struct ExprScope {  // the hooks read the expression through t_expr for this call
-    const DecisionExpr* saved = t_expr;
-    explicit ExprScope(const DecisionExpr* e) { t_expr = e; }
-    ~ExprScope() { t_expr = saved; }
-  } scope(su.expr);
-  // Gradient volumes by the method: of the density (material modes), of the channels' norm,
-  // or of each channel. On the fly they serve only Eq. 9's |G| range.
-  std::vector<float> grads;
-  const int method = p.grad_method;
-  if (su.grads && su.density) {
-    grads = render_detail::gradient_reference(p, render_detail::density_reference(p, values).data(),
-                                              method);
-    render_detail::set_gradient_range(p, grads);
-  } else if (su.grads && p.grad_field == VF_GFIELD_NORM) {
-    grads = render_detail::gradient_reference(p, render_detail::norm_reference(p, values).data(),
-                                              method);
-  } else if (su.grads) {
-    for (int k = 0; k < su.grads; ++k) {
-      const auto g = render_detail::gradient_reference(p, values.data() + k * nvox, method);
-      grads.insert(grads.end(), g.begin(), g.end());
-    }
-  }
+  const int n = su.slots;
   Image img;
   img.width = p.width;
   img.height = p.height;
   img.rgba.resize(size_t(p.width) * p.height * 4);
   img.depth.resize(size_t(p.width) * p.height);
   long long total = 0;
-  const int n = su.slots;
   for (int py = 0; py < p.height; ++py)
     for (int px = 0; px < p.width; ++px) {
       VfVec3 o, d;
@@ -211,7 +189,7 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
           if (p.grad_otf)
             vf_otf_grads(&p, values.data(), long(nvox), p.grad_method, p.grad_field, su.grads, &s);
           else
-            vf_gather_grads(grads.data(), l, long(nvox), su.grads, &s);
+            vf_gather_grads(&p, grads.data(), l, long(nvox), su.grads, &s);
           if (su.grads && p.grad_field == VF_GFIELD_NORM) vf_spread_grads(&s, n);
           if (i == 0)
             for (int k = 0; k < n; ++k) s.prev[k] = s.v[k];
@@ -237,6 +215,83 @@ Image render_reference(const Grid& grid, const std::vector<float>& planar, int p
     }
   if (stats) stats->samples = total;
   return img;
+}
+
+}  // namespace
+
+Image render_reference(const Grid& grid, const std::vector<float>& planar, int properties,
+                       const RenderSettings& settings, RenderStats* stats) {
+  const size_t nvox = static_cast<size_t>(grid.voxels());
+  if (properties < 1 || planar.size() != nvox * properties)
+    throw Error("render: " + std::to_string(planar.size()) + " values for " +
+                std::to_string(properties) + " volumes of " + std::to_string(nvox) + " voxels");
+  render_detail::Setup su = render_detail::make_setup(grid, properties, settings);
+  // Non-finite voxels as the device holds them: NaN in channels, 0 in probability volumes.
+  const std::vector<float> uploaded =
+      render_detail::device_values(planar, is_material_mode(settings.fusion));
+  const std::vector<float>& values = uploaded.empty() ? planar : uploaded;
+  RaycastParams& p = su.params;
+  if (settings.camera.fit == CameraFit::Occupied)
+    fit_as_device(
+        grid, settings,
+        render_detail::brick_ranges(grid, values.data(), properties, render_detail::kBrick), su);
+  ExprScope scope(su.expr);
+  // Gradient volumes by the method: of the density (material modes), of the channels' norm,
+  // or of each channel. On the fly they serve only Eq. 9's |G| range.
+  std::vector<float> grads;
+  const int method = p.grad_method;
+  if (su.grads && su.density) {
+    grads = render_detail::gradient_reference(p, render_detail::density_reference(p, values).data(),
+                                              method);
+    render_detail::set_gradient_range(p, grads);
+  } else if (su.grads && p.grad_field == VF_GFIELD_NORM) {
+    grads = render_detail::gradient_reference(p, render_detail::norm_reference(p, values).data(),
+                                              method);
+  } else if (su.grads) {
+    for (int k = 0; k < su.grads; ++k) {
+      const auto g = render_detail::gradient_reference(p, values.data() + k * nvox, method);
+      grads.insert(grads.end(), g.begin(), g.end());
+    }
+  }
+  return march(su, values, nvox, grads, stats);
+}
+
+Image render_reference(const Grid& reference, const std::vector<Volume>& volumes,
+                       const RenderSettings& settings, RenderStats* stats) {
+  if (volumes.empty()) throw Error("render: no volumes");
+  std::vector<Grid> grids;
+  std::vector<float> planar;
+  bool own = false;
+  for (const Volume& v : volumes) {
+    grids.push_back(v.grid);
+    own = own || !(grid_difference(reference, v.grid) <= 1e-3);
+    const std::vector<float> f = v.to_float();
+    planar.insert(planar.end(), f.begin(), f.end());
+  }
+  const int n = int(volumes.size());
+  if (!own) return render_reference(reference, planar, n, settings, stats);
+  const render_detail::OwnGrids og = render_detail::own_grids(reference, grids);
+  render_detail::Setup su = render_detail::make_setup(reference, n, settings);
+  render_detail::set_own_grids(og, su);
+  const std::vector<float> uploaded = render_detail::device_values(planar, false);
+  const std::vector<float>& values = uploaded.empty() ? planar : uploaded;
+  RaycastParams& p = su.params;
+  if (settings.camera.fit == CameraFit::Occupied)
+    fit_as_device(
+        reference, settings,
+        render_detail::own_brick_ranges(reference, og, values.data(), render_detail::kBrick), su);
+  ExprScope scope(su.expr);
+  // Each channel's gradient on its own grid, at its own offset (as the device's).
+  std::vector<float> grads;
+  if (su.grads && !p.grad_otf) {
+    grads.resize(size_t(og.values) * 4);
+    for (int k = 0; k < su.grads; ++k) {
+      const RaycastParams q = render_detail::own_volume_params(p, og, k);
+      const auto g = render_detail::gradient_reference(q, values.data() + og.at[k], p.grad_method);
+      std::copy(g.begin(), g.end(), grads.begin() + og.at[k] * 4);
+    }
+  }
+  return march(su, values, size_t(reference.voxels()), grads, stats);
 }
 
 }  // namespace voxfuse

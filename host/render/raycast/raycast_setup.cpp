@@ -15,7 +15,7 @@
 
 namespace voxfuse::render_detail {
 
-static_assert(sizeof(RaycastParams) == 3024, "RaycastParams must match the OpenCL layout");
+static_assert(sizeof(RaycastParams) == 3024 + 592, "RaycastParams must match the OpenCL layout");
 
 namespace {
 
@@ -543,6 +543,10 @@ void fit_occupied(const Grid& grid, const RenderSettings& st, const BrickRanges&
                   const std::vector<uint8_t>& occ, Setup& s) {
   if (st.camera.fit != CameraFit::Occupied) return;
   if (const auto f = occupied_sphere(grid, ranges, occ, s.params)) set_camera(st, *f, s.params);
+}
+
+void grid_transforms(const Grid& grid, RaycastParams& p) {
+  set_transforms(grid, p);
 }
 
 Setup make_setup(const Grid& grid, int properties, const RenderSettings& st) {

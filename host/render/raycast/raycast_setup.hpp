@@ -101,6 +101,37 @@ std::vector<float> packet_table(const Setup& s);
 /// NaN in channels (a sample touching one is empty space, vf_sample_void) and 0 in
 /// probability volumes (no material). Empty when every value is finite.
 std::vector<float> device_values(const std::vector<float>& planar, bool materials);
+/// The world-to-voxel and gradient transforms of p (w2v, g2w) for grid; throws Error for a
+/// singular affine.
+void grid_transforms(const Grid& grid, RaycastParams& p);
+
+/// Property volumes on their own grids (host/render/raycast/own_grids.cpp): each volume's
+/// grid, its float offset in the concatenated values (and its gradient volume's float4
+/// offset, the same), and the map from reference voxels to its own voxels.
+struct OwnGrids {
+  std::vector<Grid> grids;
+  std::vector<int64_t> at;
+  std::vector<std::array<double, 12>> r2o;
+  std::vector<bool> covers;        ///< the whole reference box lies inside the volume's box
+  std::vector<bool> on_reference;  ///< the volume lies on the reference grid (within 1e-3 mm)
+  int64_t values = 0;              ///< all volumes' voxels
+};
+/// The volumes' layout against the reference grid; throws Error when they hold 2^31 values
+/// or more (the kernels' offsets are 32-bit) or an affine is singular.
+OwnGrids own_grids(const Grid& reference, const std::vector<Grid>& grids);
+/// Fills the slots' own_* fields from their volumes (active), sets own_grids and the
+/// -D VF_OWN_GRIDS=1 option; the norm's gradient is then taken on the fly (its volume would
+/// need every channel on one grid). Throws Error for the material modes and the iso mode,
+/// whose probabilities lie on one grid.
+void set_own_grids(const OwnGrids& own, Setup& s);
+/// The parameters of volume k's own grid (dims, w2v, g2w), for its gradients.
+RaycastParams own_volume_params(const RaycastParams& p, const OwnGrids& own, int k);
+/// Per-brick value ranges on the reference grid's bricks, from each volume's own bricks
+/// under the reference bricks' footprints (a footprint that leaves the volume's box adds
+/// the 0 read there).
+BrickRanges own_brick_ranges(const Grid& reference, const OwnGrids& own, const float* values,
+                             int brick);
+
 /// Sets gmin / gmax from the |G| components of a float4 gradient volume.
 void set_gradient_range(RaycastParams& p, const std::vector<float>& grad4);
 

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "voxfuse/material.hpp"
+#include "voxfuse/resample.hpp"
 #include "voxfuse/scene.hpp"
 
 namespace voxfuse {
@@ -84,8 +85,22 @@ void grade_opacities_by_depth(const Grid& g, const float* planar, int count,
     (*mats)[mean[r].second].opacity = float(0.02 * std::pow(15.0, double(r) / n));
 }
 
-TransferFunction default_transfer_function(const Volume& v, int k) {
+TransferFunction default_transfer_function(const Volume& v, int k, const Grid* within) {
   std::vector<float> f = v.to_float();
+  if (within && !(grid_difference(*within, v.grid) <= 1e-3)) {
+    // The voxels outside within's box are left out (as 0, dropped below).
+    const auto m = reference_to_source(v.grid, *within);  // v's voxels -> within's voxels
+    for (int64_t z = 0; z < v.grid.dims[2]; ++z)
+      for (int64_t y = 0; y < v.grid.dims[1]; ++y)
+        for (int64_t x = 0; x < v.grid.dims[0]; ++x) {
+          bool inside = true;
+          for (int a = 0; a < 3 && inside; ++a) {
+            const double q = m[4 * a] * x + m[4 * a + 1] * y + m[4 * a + 2] * z + m[4 * a + 3];
+            inside = q >= -0.5 && q <= within->dims[a] - 0.5;
+          }
+          if (!inside) f[size_t(v.grid.index(x, y, z))] = 0.0f;
+        }
+  }
   // Zeros (background) and non-finite voxels (NaN breaks the sort's ordering) are left out.
   f.erase(
       std::remove_if(f.begin(), f.end(), [](float x) { return x == 0.0f || !std::isfinite(x); }),

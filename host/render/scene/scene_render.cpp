@@ -74,9 +74,8 @@ Image composite_by_depth(const std::vector<const Image*>& layers, const std::arr
   return out;
 }
 
-// As `voxfuse render` does with channel files.
-Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
-                    const Grid* onto) {
+// The cluster's volumes on their own grids, the objects' transforms composed in.
+Study cluster_volumes(const SceneCluster& c, const std::vector<std::string>& files) {
   GridOptions grids;
   grids.same_frame = c.same_frame;
   for (size_t i = 0; i < files.size(); ++i)  // an object's transform, where it is among files
@@ -86,7 +85,13 @@ Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std
             VolumeTransform{std::to_string(i + 1), o.transform, o.transform_reference});
         break;
       }
-  Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
+  return load_study_on_grids(files, "", StudyOptions{}, grids);
+}
+
+// As `voxfuse render` does with channel files.
+Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
+                    const Grid* onto) {
+  Study study = cluster_volumes(c, files);
   if (onto || on_own_grids(study) || !c.grid.empty())
     study = resample_study(device, study, onto ? *onto : reference_grid(study, c.grid),
                            parse_interpolation(c.interpolation));
@@ -190,22 +195,35 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
   for (const SceneCluster& c : scene.clusters) {
     std::vector<Material> mats;
     const std::vector<std::string> files = cluster_files(c, &mats);
+    // Channels on their own grids are sampled there by the ray caster (trilinear), rays on
+    // the cluster's reference grid; probabilities, and sinc interpolation, are resampled.
     Study study;
+    Grid reference;
+    bool per_volume = false;
     try {
-      study = cluster_study(*device, c, files);
+      study = cluster_volumes(c, files);
+      per_volume = !is_material_mode(c.fusion) && on_own_grids(study) &&
+                   parse_interpolation(c.interpolation) == Interpolation::Trilinear;
+      if (per_volume)
+        reference = reference_grid(study, c.grid);
+      else if (on_own_grids(study) || !c.grid.empty())
+        study = resample_study(*device, study, reference_grid(study, c.grid),
+                               parse_interpolation(c.interpolation));
     } catch (const Error& e) {
       throw Error(scene.path + ": " + c.path + ": " + e.what());
     }
-    const std::vector<float> planar = planar_floats(study.channels);
     std::vector<TransferFunction> tfs;
     if (!is_material_mode(c.fusion))
       for (size_t k = 0; k < c.objects.size(); ++k)
-        tfs.push_back(default_transfer_function(study.channels[k], int(k)));
+        tfs.push_back(default_transfer_function(study.channels[k], int(k),
+                                                per_volume ? &reference : nullptr));
     m.base.push_back(cluster_settings(scene, c, tfs));
     m.default_tfs.push_back(std::move(tfs));
     m.uploaded.push_back(volume_key(c));
     m.renderers.push_back(
-        std::make_unique<VolumeRenderer>(device, study.grid, planar, int(files.size())));
+        per_volume ? std::make_unique<VolumeRenderer>(device, reference, study.channels)
+                   : std::make_unique<VolumeRenderer>(
+                         device, study.grid, planar_floats(study.channels), int(files.size())));
   }
 }
 
