@@ -19,7 +19,8 @@
    has ended ride along masked.
      -D VF_PACKET=16|8   rays per work item
      -D VF_SHADING=id    VF_SHADE_EA or VF_SHADE_PHONG
-     -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables;
+     -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables (max,
+                         proportional or fixed decision);
                          VF_FUSION_PF_MPP, _PGF_MPP, _PGF_OPP, _MF_MPP, _SF_MPP or
                          _CF_MPP with -D VF_DECISION=id (max, proportional, fixed): their
                          mixes;
@@ -580,10 +581,17 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       /* vf_tf_lookup of the chosen slot j's table (host/render/raycast/raycast_packet.cpp's planar
          layout, 4 planes a slot): opacity first, colour only when some lane is visible. The
          OPP decision (max; proportional is max for OPP): PF on the values, MF on the
-         materials' opacities; the first slot on a tie, as vf_argmax. */
+         materials' opacities; the first slot on a tie, as vf_argmax; fixed: the slot
+         p->decision_index, whatever the method. */
       vint j = 0, e = 0;
       vfloat f = 0.0f, a = 0.0f;
-#if VF_NPROPS > 1 && VF_FUSION == VF_FUSION_MF_OPP
+#if VF_DECISION == VF_DECISION_FIXED
+      const int jf = p->decision_index;
+      j = (vint)jf;
+      vfloat x = cur.v[0];
+      for (int k = 1; k < VF_NPROPS; ++k) x = k == jf ? cur.v[k] : x;
+      vfp_tf_alpha_at(tf, j, x, (vfloat)p->tf_range[jf][0], (vfloat)p->tf_range[jf][1], &e, &f, &a);
+#elif VF_NPROPS > 1 && VF_FUSION == VF_FUSION_MF_OPP
       for (int k = 0; k < VF_NPROPS; ++k) {
         vint ek;
         vfloat fk, ak;

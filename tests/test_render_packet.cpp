@@ -179,18 +179,20 @@ TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
 }
 
 TEST(RenderPacket, ThreeChannelOppMatchesOneRayKernelAndReference) {
-  // PF-OPP (the largest value's channel) and MF-OPP (the most opaque material's), each
+  // PF-OPP (the largest value's channel, or a fixed one) and MF-OPP (the most opaque
+  // material's, or a fixed one), each
   // channel through its own table and lit by its own gradient; ties go to the first.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (Fusion f : {Fusion::PF_OPP, Fusion::MF_OPP})
-    for (Decision d : {Decision::MaxProperty, Decision::Proportional})
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
       for (bool shade : {true, false})
         for (bool skip : {true, false}) {
           RenderSettings st = small_view(37, 29);
           st.fusion = f;
           st.decision = d;
+          st.fixed_index = 2;
           st.shading = shade;
           st.skip_empty = skip;
           for (int k = 0; k < 3; ++k)  // different ranges and ramps per channel
@@ -209,8 +211,8 @@ TEST(RenderPacket, ThreeChannelOppMatchesOneRayKernelAndReference) {
 
 TEST(RenderPacket, ThreeChannelMppMatchesOneRayKernelAndReference) {
   // The MPP methods (common/packet_mix.h), CF-OPP and P&GF-OPP, under max, proportional and
-  // fixed weights, unlit and lit by each channel's gradient (MF-MPP, PF-MPP and P&GF-MPP:
-  // the mixed one).
+  // fixed weights (the OPP methods: a fixed slot), unlit and lit by each channel's gradient
+  // (MF-MPP, PF-MPP and P&GF-MPP: the mixed one).
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
@@ -218,12 +220,11 @@ TEST(RenderPacket, ThreeChannelMppMatchesOneRayKernelAndReference) {
                    Fusion::CF_OPP, Fusion::PGF_OPP})
     for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
       for (bool shade : {true, false}) {
-        const bool opp = f == Fusion::CF_OPP || f == Fusion::PGF_OPP;
-        if (opp && d == Decision::Fixed) continue;  // an index: one ray
         RenderSettings st = small_view(37, 29);
         st.fusion = f;
         st.decision = d;
         st.weights = {0.5f, 0.2f, 0.3f};
+        st.fixed_index = 1;  // the OPP methods' fixed slot
         st.shading = shade;
         for (int k = 0; k < 3; ++k)
           st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
@@ -330,7 +331,13 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::Fixed;
   s.fixed_index = 1;
-  expect_one_ray(multi, s, "fixed decision");
+  multi.render(s);
+  EXPECT_EQ(multi.last_stats().packet, 16) << "a fixed slot on packets";
+  s.decision = Decision::Ranges;
+  s.ranges =
+      parse_range_table(R"({"ranges": [{"when": {"p1": [0.5, null]}, "select": 2}], "default": 1})",
+                        3, false, decision_inputs(Fusion::PF_OPP), "test");
+  expect_one_ray(multi, s, "a range table");
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
   expect_one_ray(multi, s, "the gradient of the norm");

@@ -1,11 +1,12 @@
 /* The packet kernel's channel methods beyond PF-OPP and MF-OPP (kernels/raycast_packet.cl,
    after its gathers, gradients and Phong): common/fusion_methods.h's rows lane-wise, with the
    cluster's surface coefficients (the packet kernel serves no per-slot surfaces) and the max,
-   proportional or fixed decision (P&GF-OPP: max or proportional):
+   proportional or fixed decision (P&GF-OPP: max, proportional or a fixed slot):
      PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), lit with
                g = sum w g_k; w from the values
      P&GF-MPP  the same with w from the gradient magnitudes |g_k|
-     P&GF-OPP  j = argmax |g_k|: channel j's own table at v_j, lit with g_j
+     P&GF-OPP  j = argmax |g_k| (fixed: the given slot): channel j's own table at v_j, lit
+               with g_j
      MF-MPP    m = sum w m_k, colour and opacity, lit with g = sum w g_k
      SF-MPP    sum w shade(m_k, g_k), colour and opacity mixed separately
      CF-MPP    alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
@@ -30,9 +31,6 @@
 #if VF_DECISION != VF_DECISION_MAX && VF_DECISION != VF_DECISION_PROPORTIONAL && \
     VF_DECISION != VF_DECISION_FIXED
 #error "VF_DECISION: the packet kernel's MPP methods take max, proportional or fixed"
-#endif
-#if VF_FUSION == VF_FUSION_PGF_OPP && VF_DECISION == VF_DECISION_FIXED
-#error "VF_DECISION: the packet kernel's P&GF-OPP takes max or proportional"
 #endif
 
 /* vf_decide_mpp lane-wise (common/lane_ops.h's vfp_onehot, vfp_argmax and vfp_proportional,
@@ -104,14 +102,15 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vfp_weights(p, x, w);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_OPP
-  /* j = argmax |g_k| (the first on a tie; proportional is max for OPP): its material and
-     gradient (lanes outside `need` keep j = 0, transparent) */
+  /* j = argmax |g_k| (the first on a tie; proportional is max for OPP; fixed: the given
+     slot): its material and gradient (lanes outside `need` keep j = 0, transparent) */
   vint j = 0, e = ek[0];
   vfloat best = x[0], f = fk[0];
   *a = ak[0];
   vfloat gx = gxs[0], gy = gys[0], gz = gzs[0];
   for (int k = 1; k < VF_NPROPS; ++k) {
-    const vint on = x[k] > best;
+    const vint on =
+        VF_DECISION == VF_DECISION_FIXED ? (vint)(k == p->decision_index ? -1 : 0) : x[k] > best;
     best = select(best, x[k], on);
     j = select(j, (vint)k, on);
     e = select(e, ek[k], on);

@@ -13,27 +13,29 @@ namespace voxfuse::render_detail {
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox, bool nan_channels) {
   const RaycastParams& p = s.params;
-  // Channels through their tables under the max OPP decision (proportional is max for OPP):
-  // PF-OPP, MF-OPP and CF-OPP, each channel with its own gradient (with one channel, any
-  // gradient); the multiple-property mixes; or a first-paper mode over the visible materials.
+  // Channels through their tables under the max OPP decision (proportional is max for OPP)
+  // or a fixed slot: PF-OPP, MF-OPP and CF-OPP, each channel with its own gradient (with one
+  // channel, any gradient); the multiple-property mixes; or a first-paper mode over the visible
+  // materials.
   const bool opp =
       s.source.empty() && (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
+  const bool fixed = p.decision == VF_DECISION_FIXED;  // OPP: one slot; MPP: fixed weights
   // CF-OPP is MF-OPP with the cluster's surface (shading keeps opacity, so the shaded
   // opacities decide as the materials' do).
   const bool table =
-      opp && ((s.slots == 1 && (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
-                                p.fusion == VF_FUSION_CF_OPP)) ||
-              ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
-                p.fusion == VF_FUSION_CF_OPP) &&
-               (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
+      (opp || fixed) &&
+      ((s.slots == 1 && (p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+                         p.fusion == VF_FUSION_CF_OPP)) ||
+       ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
+         p.fusion == VF_FUSION_CF_OPP) &&
+        (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
   // The MPP methods (common/packet_mix.h) under max, proportional or fixed weights, and
-  // P&GF-OPP under max or proportional, each channel with its own gradient.
+  // P&GF-OPP under max, proportional or a fixed slot, each channel with its own gradient.
   const bool mpp = p.fusion == VF_FUSION_PF_MPP || p.fusion == VF_FUSION_PGF_MPP ||
                    p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP ||
                    p.fusion == VF_FUSION_CF_MPP;
   const bool mix = s.source.empty() &&
-                   ((mpp && (opp || p.decision == VF_DECISION_FIXED)) ||
-                    (p.fusion == VF_FUSION_PGF_OPP && opp)) &&
+                   ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) &&
                    (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS);
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;

@@ -81,13 +81,14 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: channels through their tables under the max (or proportional) OPP
-/// decision — PF-OPP, MF-OPP and CF-OPP (MF-OPP with the cluster's surface) with a gradient
-/// per channel; PF-MPP, MF-MPP, SF-MPP and CF-MPP under the max, proportional or fixed
-/// decision (common/packet_mix.h) — or a first-paper mode (composed, gradient-weighted, class
-/// decision) over the visible materials, emission + absorption or Phong with the cluster's
-/// coefficients and directional lights, precomputed gradients, buffers, every axis longer than one
-/// voxel and 32-bit voxel indices; then RenderSettings::packet decides. Channels holding NaN
-/// (non-finite input voxels) cast one ray per item: the packet kernel has no empty-sample test.
+/// decision or a fixed slot — PF-OPP, MF-OPP and CF-OPP (MF-OPP with the cluster's surface)
+/// with a gradient per channel; P&GF-OPP under the same; PF-MPP, MF-MPP, SF-MPP and CF-MPP under
+/// the max, proportional or fixed decision (common/packet_mix.h) — or a first-paper mode (composed,
+/// gradient-weighted, class decision) over the visible materials, emission + absorption or Phong
+/// with the cluster's coefficients and directional lights, precomputed gradients, buffers, every
+/// axis longer than one voxel and 32-bit voxel indices; then RenderSettings::packet decides.
+/// Channels holding NaN (non-finite input voxels) cast one ray per item: the packet kernel has no
+/// empty-sample test.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox, bool nan_channels = false);
 /// The packet kernel's build options: rays per work item, shading model, pipeline, slot
