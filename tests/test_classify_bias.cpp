@@ -249,6 +249,50 @@ TEST(BiasField, RecoversAKnownField) {
   }
 }
 
+// The field goes on being fitted after its own stage (here with the partial-volume classes):
+// the corrected channels and the reported coefficients are both the final field's, so each
+// corrected voxel is its input times the multiplier the reported coefficients give.
+TEST(BiasField, CorrectedChannelsAreTheReportedFinalField) {
+  const Study st = tissues(2, 4.0, strong);
+  ClassifyOptions o;
+  o.classes = 3;
+  o.bias = BiasMode::On;
+  o.partial_volume = PartialVolumeMode::On;
+  o.corrected_channels = true;
+  const Classification c = classify(*device(), st, o);
+  ASSERT_TRUE(c.bias.kept);
+  ASSERT_EQ(c.corrected.size(), 2u);
+  const em::Data d = em::prepare(st, nullptr);
+  em::BiasField field = em::bias_field(d, o.bias_order, c.bias.channels);
+  ASSERT_EQ(c.bias.coefficients.size(), c.bias.channels.size());
+  for (size_t i = 0; i < c.bias.channels.size(); ++i)
+    for (int t = 0; t < field.params.terms; ++t)
+      field.params.coef[c.bias.channels[i] * VF_BIAS_MAX_TERMS + t] = c.bias.coefficients[i][t];
+  const Grid& g = st.grid;
+  double worst = 0;
+  for (int ch : c.bias.channels) {
+    const std::vector<float> in = st.channels[ch].to_float(), out = c.corrected[ch].to_float();
+    for (int64_t z = 0; z < g.dims[2]; ++z)
+      for (int64_t y = 0; y < g.dims[1]; ++y)
+        for (int64_t x = 0; x < g.dims[0]; ++x) {
+          // In the field's box coordinates, held at its value on the mask's bounding box
+          // outside it, as the outputs are.
+          const int64_t p[3] = {x, y, z};
+          double q[3];
+          for (int a = 0; a < 3; ++a) {
+            const double lo = field.params.origin[a], hi = field.params.inv_half[a] > 0
+                                                               ? lo + 2.0 / field.params.inv_half[a]
+                                                               : lo;
+            q[a] = std::clamp(double(p[a] - d.box_origin[a]), lo, hi);
+          }
+          const int64_t i = g.index(x, y, z);
+          const double want = in[i] * em::bias_multiplier(field, ch, q[0], q[1], q[2]);
+          worst = std::max(worst, std::fabs(out[i] - want) / std::max(1e-6, std::fabs(want)));
+        }
+  }
+  EXPECT_LT(worst, 1e-5) << "corrected channels from another field than the reported one";
+}
+
 // --bias auto keeps a field that pays for its coefficients and drops one that does not.
 TEST(BiasField, AutoKeepsItOnlyWhereItPays) {
   ClassifyOptions o;

@@ -167,15 +167,26 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
   return f;
 }
 
+// The field's coefficients and the range of its multipliers over the mask, per channel.
+void record_bias(const em::BiasField& field, const em::Data& d, Classification::BiasFit* b) {
+  b->coefficients.clear();
+  b->range.clear();
+  for (int c : b->channels) {
+    const float* coef = &field.params.coef[c * VF_BIAS_MAX_TERMS];
+    b->coefficients.emplace_back(coef, coef + field.params.terms);
+    b->range.push_back(em::bias_range(field, d, c));
+  }
+}
+
 // The bias field, fitted from the chosen fit onwards: EM goes on with a field for each
 // channel that can take one. With BiasMode::Auto the field is kept only when it raises the
 // log-likelihood by more than BIC's penalty for its coefficients (its Jacobian adds nothing:
 // see common/em_bias.h); otherwise the channels are restored and EM goes back to the fit
 // without it. *won and *model end as the kept fit.
 // *kept_field takes the field when it is kept, for the stages after it.
-void fit_bias(Device& device, const Study& study, const em::Data& d, const ClassifyOptions& o,
-              Fit* won, em::Model* model, std::unique_ptr<em::DeviceEm>* em_device,
-              Classification* out, std::unique_ptr<em::BiasField>* kept_field) {
+void fit_bias(Device& device, const em::Data& d, const ClassifyOptions& o, Fit* won,
+              em::Model* model, std::unique_ptr<em::DeviceEm>* em_device, Classification* out,
+              std::unique_ptr<em::BiasField>* kept_field) {
   auto& b = out->bias;
   b.channels = em::bias_channels(d);
   if (b.channels.empty()) {
@@ -192,11 +203,7 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   b.penalty = 0.5 * field.params.terms * double(b.shared ? 1 : b.channels.size()) *
               std::log(double(d.voxels));
   b.kept = o.bias == BiasMode::On || b.gain > b.penalty;
-  for (int c : b.channels) {
-    const float* coef = &field.params.coef[c * VF_BIAS_MAX_TERMS];
-    b.coefficients.emplace_back(coef, coef + field.params.terms);
-    b.range.push_back(em::bias_range(field, d, c));
-  }
+  record_bias(field, d, &b);  // a field not kept is reported as it was fitted
   if (!b.kept) {
     std::fill(std::begin(field.params.coef), std::end(field.params.coef), 0.0f);
     (*em_device)->apply_bias(field);
@@ -209,9 +216,17 @@ void fit_bias(Device& device, const Study& study, const em::Data& d, const Class
   won->converged = f.converged;
   for (auto& w : f.warnings) won->warnings.push_back(w);
   if (b.kept) *kept_field = std::make_unique<em::BiasField>(field);
-  if (!b.kept || !o.corrected_channels) return;
-  // The corrected channels on the whole grid, the field held at its value on the mask's
-  // bounding box outside it (the polynomial is not extrapolated).
+}
+
+// The kept field as the later stages (mixels, outliers) left it: its coefficients and ranges
+// in the report and, with ClassifyOptions::corrected_channels, the corrected channels on the
+// whole grid, the field held at its value on the mask's bounding box outside it (the
+// polynomial is not extrapolated).
+void report_final_bias(const Study& study, const em::Data& d, const ClassifyOptions& o,
+                       const em::BiasField& field, Classification* out) {
+  auto& b = out->bias;
+  record_bias(field, d, &b);
+  if (!o.corrected_channels) return;
   const Grid& g = study.grid;
   const double lo[3] = {field.params.origin[0], field.params.origin[1], field.params.origin[2]};
   double hi[3];
@@ -422,8 +437,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   // A kept bias field goes on being fitted in the stages after it (each makes a new device
   // EM, which starts from the uncorrected channels).
   std::unique_ptr<em::BiasField> field;
-  if (o.bias != BiasMode::Off)
-    fit_bias(device, study, d, o, &won, &model, &em_device, &out, &field);
+  if (o.bias != BiasMode::Off) fit_bias(device, d, o, &won, &model, &em_device, &out, &field);
   std::vector<Classification::MixelFit> mixels;
   if (o.partial_volume != PartialVolumeMode::Off && Kt >= 2) {
     // EM goes on from the tissue fit with a mixel class between each pair of neighbouring
@@ -505,6 +519,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     won.converged = f.converged;
     for (auto& w : f.warnings) won.warnings.push_back(w);
   }
+  if (field) report_final_bias(study, d, o, *field, &out);
   out.starts[best].chosen = true;
   out.init_channel = starts[best].channel;
   out.log_likelihood = won.log_likelihood;
