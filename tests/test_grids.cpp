@@ -359,6 +359,9 @@ TEST(GridsCli, InfoSaysWhetherOwnGridsFormAStudy) {
   EXPECT_NE(own.out.find("own grids: yes, 2 volumes in one world frame (scanner)"),
             std::string::npos)
       << own.out;
+  EXPECT_NE(own.out.find("`voxfuse render`, scenes and the viewer sample each on its own grid"),
+            std::string::npos)
+      << own.out;
   const Outcome other = run_cli(dir, "info " + dir + "/a.nii " + dir + "/mni.nii");
   ASSERT_EQ(other.status, 0) << other.err;
   EXPECT_NE(other.out.find("own grids: no: " + dir + "/mni.nii: not in the world frame of " + dir +

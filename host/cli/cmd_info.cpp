@@ -151,8 +151,8 @@ void add_info(CLI::App& app, Globals&) {
         const std::string w = o->same_frame ? "" : world_frame(vols[0], frames[0]);
         std::printf(
             "own grids: yes, %zu volumes in one world frame%s whose boxes overlap: `voxfuse "
-            "classify` and `voxfuse render` take them (resampled onto one reference grid, "
-            "--grid); scenes and the viewer need one grid\n",
+            "classify` takes them (resampled onto one reference grid, --grid); `voxfuse "
+            "render`, scenes and the viewer sample each on its own grid\n",
             vols.size(), w.empty() ? " (--same-frame)" : (" (" + w + ")").c_str());
       } catch (const Error& e2) {
         std::printf("own grids: no: %s\n", e2.what());
