@@ -18,6 +18,7 @@
 #include "voxfuse/errors.hpp"
 #include "voxfuse/grids.hpp"
 #include "voxfuse/io.hpp"
+#include "voxfuse/scene.hpp"
 
 using namespace voxfuse;
 using voxfuse::test::centred;
@@ -577,6 +578,46 @@ TEST(GridsScene, ObjectsOnTheirOwnGridsMeetOnTheReferenceGrid) {
   const Outcome bad = scene("bad", "b_own.nii", R"(, "grids": {"interpolation": "cubic"})");
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.err.find("clusters[0].grids.interpolation"), std::string::npos) << bad.err;
+}
+
+// ray_grid, the one choice of `voxfuse render`, scene clusters and the Python Renderer:
+// channels on their own grids are sampled there (trilinear), rays on the finest grid; as
+// probabilities, under sinc, or for volumes on one grid given a reference grid, they are
+// resampled onto it; volumes on one grid stay as they are.
+TEST(GridsScene, RayGridSamplesOwnGridsAndResamplesTheRest) {
+  auto device = Device::open();
+  const Grid fine = centred({12, 12, 12}, {1, 1, 1}, 0);
+  const Grid coarse = centred({8, 8, 8}, {1.6, 1.6, 1.6}, 20);
+  const auto study = [&](const Grid& b) {
+    return make_study_on_grids({sample(coarse, 0, "a"), sample(b, 1, "b")}, {}, std::nullopt, {});
+  };
+  Study own = study(fine);
+  RayGrid r = ray_grid(*device, own, false, Interpolation::Trilinear, "");
+  EXPECT_TRUE(r.per_volume);
+  EXPECT_FALSE(r.resampled);
+  EXPECT_EQ(r.reference.dims, fine.dims);  // the finest
+  EXPECT_TRUE(on_own_grids(own));          // left as it was
+  for (const auto& [materials, method] :
+       {std::pair{true, Interpolation::Trilinear}, std::pair{false, Interpolation::Sinc}}) {
+    Study s = study(fine);
+    r = ray_grid(*device, s, materials, method, "");
+    EXPECT_FALSE(r.per_volume);
+    EXPECT_TRUE(r.resampled);
+    EXPECT_FALSE(on_own_grids(s));
+    EXPECT_EQ(s.grid.dims, fine.dims);
+  }
+  Study one = study(coarse);
+  r = ray_grid(*device, one, false, Interpolation::Trilinear, "");
+  EXPECT_FALSE(r.per_volume || r.resampled);
+  EXPECT_EQ(r.reference.dims, coarse.dims);
+  r = ray_grid(*device, one, false, Interpolation::Trilinear, "mm=2");
+  EXPECT_TRUE(r.resampled);
+  EXPECT_EQ(one.grid.dims, r.reference.dims);
+  EXPECT_NE(r.reference.dims, coarse.dims);
+  EXPECT_NE(error_of([&] {
+              ray_grid(*device, one, false, Interpolation::Trilinear, "c");
+            }).find("no volume \"c\""),
+            std::string::npos);
 }
 
 // A scene's objects may name DICOM series (PATH#ID) on their own grids, as the commands take

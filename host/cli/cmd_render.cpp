@@ -7,7 +7,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <functional>
 #include <map>
 #include <sstream>
 
@@ -20,7 +19,6 @@
 #include "voxfuse/material.hpp"
 #include "voxfuse/progress.hpp"
 #include "voxfuse/render.hpp"
-#include "voxfuse/resample.hpp"
 #include "voxfuse/scene.hpp"
 #include "voxfuse/study.hpp"
 
@@ -55,9 +53,6 @@ struct RenderOptions {
   std::vector<std::string> channel_only_given;  // channel-mode options the user set
 };
 
-// Renders one frame of the chosen options (turntable position, preview downscale).
-using FrameFn = std::function<Image(const SceneRenderOptions&, RenderStats&)>;
-
 double wall_ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -72,9 +67,15 @@ std::string tagged(const std::string& out, const std::string& tag) {
 }
 
 // One image, a preview plus the full frame, or a turntable of frame_NNN.png in a folder.
-void emit(const FrameFn& frame, const RenderOptions& o, const std::string& out,
+void emit(SceneRenderer& renderer, const RenderOptions& o, const std::string& out,
           const std::string& what) {
   RenderStats st;
+  // One frame of the chosen options (turntable position, preview downscale).
+  const auto frame = [&](const SceneRenderOptions& ro, RenderStats& stats) {
+    Image img = renderer.render(ro);
+    stats = renderer.last_stats();
+    return img;
+  };
   if (o.turntable > 0) {
     fs::create_directories(out);
     double ms = 0;
@@ -137,13 +138,7 @@ void run_scene(const RenderOptions& o, const Globals& g) {
   progress.step("rendering on " + device->info().name);
   const std::string what =
       std::to_string(scene.clusters.size()) + " cluster" + (scene.clusters.size() == 1 ? "" : "s");
-  emit(
-      [&](const SceneRenderOptions& ro, RenderStats& st) {
-        Image img = renderer.render(ro);
-        st = renderer.last_stats();
-        return img;
-      },
-      o, out, what);
+  emit(renderer, o, out, what);
   progress.done();
 }
 
@@ -194,14 +189,12 @@ std::string channel_name(const std::string& path) {
 }
 
 // --surface NAME=ka,kd,ks,shininess gives the volumes named NAME (among `names`) their own
-// surface coefficients; the others keep the cluster's. A NAME that is none of `known` is an
-// error listing them; `names` may be fewer (transparent materials dropped). None given: {}.
+// surface coefficients; the others keep the cluster's. A NAME that is none of `names` is an
+// error listing them. None given: {}.
 std::vector<Surface> pick_surfaces(const std::vector<std::string>& names,
-                                   const std::vector<std::string>& known,
-                                   const std::vector<std::string>& given,
-                                   const RenderSettings& st) {
+                                   const std::vector<std::string>& given, const SceneShading& sh) {
   if (given.empty()) return {};
-  std::vector<Surface> out(names.size(), Surface{st.ka, st.kd, st.ks, st.shininess});
+  std::vector<Surface> out(names.size(), Surface{sh.ka, sh.kd, sh.ks, sh.shininess});
   for (const auto& g : given) {
     Surface k;
     char name[128];
@@ -213,9 +206,9 @@ std::vector<Surface> pick_surfaces(const std::vector<std::string>& names,
     limits::require(what + " kd", k.kd, limits::kCoefficient);
     limits::require(what + " ks", k.ks, limits::kCoefficient);
     limits::require(what + " shininess", k.shininess, limits::kShininess);
-    if (std::find(known.begin(), known.end(), name) == known.end()) {
+    if (std::find(names.begin(), names.end(), name) == names.end()) {
       std::string list;
-      for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
       throw Error("--surface " + std::string(name) + ": no volume of that name (" + list + ")");
     }
     for (size_t i = 0; i < names.size(); ++i)
@@ -227,26 +220,26 @@ std::vector<Surface> pick_surfaces(const std::vector<std::string>& names,
 // --decision: max, proportional, fixed, expr:EXPRESSION or ranges:TABLE, checked against the
 // mode and the n channels before any volume is read. TABLE is inline JSON when it starts (after
 // blanks) with '{' or '[', else a file name, so "./{a}.json" names a file.
-void set_decision(const std::string& spec, RenderSettings& st, int n) {
+void set_decision(const std::string& spec, SceneCluster& c, int n) {
   const auto prefixed = [&](const char* p) { return spec.rfind(p, 0) == 0; };
   if (!prefixed("expr:") && !prefixed("ranges:")) {
-    st.decision = parse_decision(spec);
-    if (st.decision == Decision::Expression || st.decision == Decision::Ranges)
+    c.decision = parse_decision(spec);
+    if (c.decision == Decision::Expression || c.decision == Decision::Ranges)
       throw Error("render: --decision " + spec +
                   " needs its text: expr:EXPRESSION or ranges:TABLE");
     return;
   }
-  const unsigned reads = decision_inputs(st.fusion);
+  const unsigned reads = decision_inputs(c.fusion);
   if (reads == 0)
-    throw Error(std::string("render: mode ") + fusion_name(st.fusion) +
+    throw Error(std::string("render: mode ") + fusion_name(c.fusion) +
                 " takes no decision function");
   if (prefixed("expr:")) {
     try {
-      st.expression = parse_decision_expression(spec.substr(5), n, is_mpp(st.fusion), reads);
+      c.expression = parse_decision_expression(spec.substr(5), n, is_mpp(c.fusion), reads);
     } catch (const DecisionError& e) {
       throw Error("render: --decision expr: " + e.detail());
     }
-    st.decision = Decision::Expression;
+    c.decision = Decision::Expression;
     return;
   }
   std::string text = spec.substr(7), where = "--decision ranges:";
@@ -264,8 +257,124 @@ void set_decision(const std::string& spec, RenderSettings& st, int n) {
     all << in.rdbuf();
     text = all.str();
   }
-  st.ranges = parse_range_table(text, n, is_mpp(st.fusion), reads, "render: " + where);
-  st.decision = Decision::Ranges;
+  c.ranges = parse_range_table(text, n, is_mpp(c.fusion), reads, "render: " + where);
+  c.decision = Decision::Ranges;
+}
+
+// The command line's camera, lights, preferences and shading.
+SceneView view_of(const RenderOptions& o) {
+  SceneView v;
+  v.camera.azimuth_deg = o.azimuth;
+  v.camera.elevation_deg = o.elevation;
+  v.camera.fov_deg = o.fov;
+  v.camera.zoom = o.zoom;
+  v.camera.orthographic = o.ortho;
+  v.camera.fit = o.fit == "grid" ? CameraFit::Grid : CameraFit::Occupied;
+  ScenePreferences& p = v.prefs;
+  p.step_vox = o.step;
+  SceneShading& sh = v.shading;
+  sh.model = parse_shading_model(o.shading);
+  p.gradient = parse_gradient_method(o.gradient);
+  p.gradient_on_the_fly = o.gradient_otf;
+  p.sampling = parse_sampling(o.sampling);
+  p.gradient_of_norm = o.gradient_norm;
+  if (o.no_shading) sh.model = ShadingModel::EmissionAbsorption;  // whatever --shading says
+  sh.phong = sh.model == ShadingModel::Phong || sh.model == ShadingModel::Hybrid;
+  sh.grey_value = o.grey;
+  sh.depth_cue = o.depth_cue;
+  if (!o.attenuation.empty())
+    sh.attenuation = {o.attenuation[0], o.attenuation[1], o.attenuation[2]};
+  if (!o.point_light.empty()) {
+    v.lights[0].point = true;
+    v.lights[0].position = {o.point_light[0], o.point_light[1], o.point_light[2]};
+  }
+  if (o.no_early) p.term_alpha = 2;
+  return v;
+}
+
+// The one-cluster scene of the options, checked before the device opens; its volumes are
+// added once it is open (add_volumes). No path: its errors name no scene.
+Scene scene_of(const RenderOptions& o) {
+  Scene scene;
+  SceneCluster& c = scene.clusters.emplace_back();
+  // Without --mode: the first paper's composed mode over probabilities, else one channel's
+  // (or several channels') PF-OPP, so `voxfuse render t1.nii.gz` renders the volume.
+  c.fusion = parse_fusion(!o.mode.empty() ? o.mode : o.probs.empty() ? "PF-OPP" : "composed");
+  const bool materials = is_material_mode(c.fusion);
+  set_decision(o.decision, c, materials ? 0 : int(o.channels.size()));
+  if (o.gradient_norm && fusion_info(c.fusion).key == VF_FK_GRAD &&
+      (c.decision == Decision::MaxProperty || c.decision == Decision::Proportional))
+    throw Error(std::string("render: --mode ") + fusion_name(c.fusion) + " with --decision " +
+                decision_name(c.decision) +
+                " compares per-channel gradient magnitudes; --gradient-norm gives every "
+                "channel the same one");
+  scene.width = o.size[0];
+  scene.height = o.size[1];
+  c.view = view_of(o);
+  scene.view = c.view;
+  c.iso = o.iso;
+  c.weights = o.weights;
+  c.fixed_index = o.index;
+  if (materials && o.probs.empty())
+    throw Error(std::string("render: mode ") + fusion_name(c.fusion) + " needs --probs DIR");
+  if (!materials && o.channels.empty())
+    throw Error(std::string("render: mode ") + fusion_name(c.fusion) + " needs channel volumes");
+  // Channels and probabilities are read as one study, so they must share one grid or lie in
+  // one world frame (as classify takes them).
+  c.one_study = true;
+  c.grid = o.grid;
+  c.interpolation = o.interpolation;
+  c.same_frame = o.same_frame;
+  return scene;
+}
+
+// The cluster's volumes: the channel files as objects (with --tf's transfer functions and
+// --surface's coefficients in the channel modes), the probabilities of --probs with their
+// materials (and --surface's) in the material modes, and --transform's affines.
+void add_volumes(const RenderOptions& o, SceneCluster& c) {
+  const bool materials = is_material_mode(c.fusion);
+  if (!o.probs.empty()) {
+    c.probabilities = o.probs;
+    c.prob_files = probability_files(o.probs);
+  }
+  std::vector<std::string> names;  // --surface's volume names
+  std::vector<Surface> surfaces;   // the channels' (none: the shading's)
+  if (materials) {
+    for (const auto& f : c.prob_files) names.push_back(tissue_of(f));
+    c.materials =
+        pick_materials(c.prob_files, o.materials, c.fusion == Fusion::Iso, &c.depth_graded);
+    c.surfaces = pick_surfaces(names, o.surfaces, c.view.shading);
+  } else {
+    for (const auto& f : o.channels) names.push_back(channel_name(f));
+    surfaces = pick_surfaces(names, o.surfaces, c.view.shading);
+  }
+  for (const std::string& t : o.transforms) c.transforms.push_back(parse_volume_transform(t));
+  if (!materials && !o.tf_files.empty() && o.tf_files.size() != o.channels.size())
+    throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +
+                std::to_string(o.channels.size()) + " channels");
+  const SceneShading& sh = c.view.shading;
+  for (size_t k = 0; k < o.channels.size(); ++k) {
+    SceneObject ob;
+    ob.name = channel_name(o.channels[k]);
+    ob.file = o.channels[k];
+    if (!materials && !o.tf_files.empty()) ob.tf = read_transfer_function(o.tf_files[k]);
+    ob.surface = surfaces.empty() ? Surface{sh.ka, sh.kd, sh.ks, sh.shininess} : surfaces[k];
+    ob.view = c.view;
+    c.objects.push_back(std::move(ob));
+  }
+}
+
+// How the volumes met the reference grid, on stderr.
+void report_grid(const RayGrid& grid) {
+  const auto& d = grid.reference.dims;
+  if (grid.resampled)
+    std::fprintf(stderr, "voxfuse render: resampled onto a %lldx%lldx%lld reference grid\n",
+                 (long long)d[0], (long long)d[1], (long long)d[2]);
+  else if (grid.per_volume)
+    std::fprintf(stderr,
+                 "voxfuse render: each channel sampled on its own grid, rays on a "
+                 "%lldx%lldx%lld reference grid\n",
+                 (long long)d[0], (long long)d[1], (long long)d[2]);
 }
 
 void run(const RenderOptions& o, const Globals& g) {
@@ -288,136 +397,17 @@ void run(const RenderOptions& o, const Globals& g) {
     throw Error("render: give channel volumes, --probs DIR, or both");
   if (o.size.size() != 2 || o.size[0] < 1 || o.size[1] < 1)
     throw Error("render: --size takes two positive numbers");
-  RenderSettings st;
-  // Without --mode: the first paper's composed mode over probabilities, else one channel's
-  // (or several channels') PF-OPP, so `voxfuse render t1.nii.gz` renders the volume.
-  st.fusion = parse_fusion(!o.mode.empty() ? o.mode : o.probs.empty() ? "PF-OPP" : "composed");
-  set_decision(o.decision, st, is_material_mode(st.fusion) ? 0 : int(o.channels.size()));
-  if (o.gradient_norm && fusion_info(st.fusion).key == VF_FK_GRAD &&
-      (st.decision == Decision::MaxProperty || st.decision == Decision::Proportional))
-    throw Error(std::string("render: --mode ") + fusion_name(st.fusion) + " with --decision " +
-                decision_name(st.decision) +
-                " compares per-channel gradient magnitudes; --gradient-norm gives every "
-                "channel the same one");
-  st.width = o.size[0];
-  st.height = o.size[1];
-  st.camera.azimuth_deg = o.azimuth;
-  st.camera.elevation_deg = o.elevation;
-  st.camera.fov_deg = o.fov;
-  st.camera.zoom = o.zoom;
-  st.camera.orthographic = o.ortho;
-  st.camera.fit = o.fit == "grid" ? CameraFit::Grid : CameraFit::Occupied;
-  st.step_vox = o.step;
-  st.iso = o.iso;
-  st.shading = !o.no_shading;
-  st.model = parse_shading_model(o.shading);
-  st.gradient = parse_gradient_method(o.gradient);
-  st.gradient_on_the_fly = o.gradient_otf;
-  st.sampling = parse_sampling(o.sampling);
-  st.gradient_of_norm = o.gradient_norm;
-  st.grey_value = o.grey;
-  st.depth_cue = o.depth_cue;
-  if (!o.attenuation.empty())
-    st.attenuation = {o.attenuation[0], o.attenuation[1], o.attenuation[2]};
-  if (!o.point_light.empty()) {
-    st.lights[0].point = true;
-    st.lights[0].position = {o.point_light[0], o.point_light[1], o.point_light[2]};
-  }
-  if (o.no_early) st.term_alpha = 2;
-  st.weights = o.weights;
-  st.fixed_index = o.index;
-  const bool materials = is_material_mode(st.fusion);
-  if (materials && o.probs.empty())
-    throw Error(std::string("render: mode ") + fusion_name(st.fusion) + " needs --probs DIR");
-  if (!materials && o.channels.empty())
-    throw Error(std::string("render: mode ") + fusion_name(st.fusion) + " needs channel volumes");
+  Scene scene = scene_of(o);
   Progress progress("render", 3, g.quiet);
   progress.step("opening the OpenCL device");
   auto device = Device::open(g.device);
   progress.step("reading volumes");
-  // Channels and probabilities are read as one study, so they must share one grid.
-  std::vector<std::string> files = o.channels;
-  std::vector<std::string> probs;
-  if (!o.probs.empty()) probs = probability_files(o.probs);
-  std::vector<Material> mats;
-  std::vector<bool> graded;
-  std::vector<std::string> known, names;  // --surface's volume names, all and those rendered
-  if (materials) {
-    for (const auto& f : probs) known.push_back(tissue_of(f));
-    mats = pick_materials(probs, o.materials, st.fusion == Fusion::Iso, &graded);
-    // A transparent material is neither read nor uploaded (the palette's are never
-    // transparent, so `graded` follows the kept ones).
-    std::vector<bool> kept;
-    for (size_t k = 0; k < mats.size(); ++k)
-      if (mats[k].opacity > 0) kept.push_back(graded[k]);
-    drop_transparent(probs, mats);
-    if (kept.size() == mats.size())
-      graded = kept;
-    else
-      graded.assign(mats.size(), false);
-    for (const auto& f : probs) names.push_back(tissue_of(f));
-  } else {
-    for (const auto& f : o.channels) known.push_back(channel_name(f));
-    names = known;
-  }
-  st.surfaces = pick_surfaces(names, known, o.surfaces, st);
-  files.insert(files.end(), probs.begin(), probs.end());
-  // Volumes on other grids in one world frame (as classify takes them): channels are sampled
-  // by the ray caster on their own grids, rays marching the reference grid; probabilities, and
-  // every volume under --interpolation sinc, are resampled onto that grid first.
-  GridOptions grids;
-  grids.same_frame = o.same_frame;
-  for (const std::string& t : o.transforms) grids.transforms.push_back(parse_volume_transform(t));
-  Study study = load_study_on_grids(files, "", StudyOptions{}, grids);
-  const Interpolation method = parse_interpolation(o.interpolation);
-  const bool own = on_own_grids(study);
-  const bool per_volume = own && !materials && method == Interpolation::Trilinear;
-  Grid reference = study.grid;
-  if (own || !o.grid.empty()) reference = reference_grid(study, o.grid);
-  if (!per_volume && (own || !o.grid.empty())) {
-    study = resample_study(*device, study, reference, method);
-    if (!g.quiet)
-      std::fprintf(stderr, "voxfuse render: resampled onto a %lldx%lldx%lld reference grid\n",
-                   (long long)study.grid.dims[0], (long long)study.grid.dims[1],
-                   (long long)study.grid.dims[2]);
-  } else if (per_volume && !g.quiet) {
-    std::fprintf(stderr,
-                 "voxfuse render: each channel sampled on its own grid, rays on a "
-                 "%lldx%lldx%lld reference grid\n",
-                 (long long)reference.dims[0], (long long)reference.dims[1],
-                 (long long)reference.dims[2]);
-  }
-  const size_t first = materials ? o.channels.size() : 0;
-  const size_t count = materials ? probs.size() : o.channels.size();
-  std::unique_ptr<VolumeRenderer> renderer;
-  if (materials) {
-    const std::vector<float> planar = planar_floats(study.channels, first, count);
-    grade_opacities_by_depth(study.grid, planar.data(), int(count), graded, &mats);
-    st.materials = mats;
-    renderer = std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count));
-  } else {
-    if (!o.tf_files.empty() && o.tf_files.size() != count)
-      throw Error("render: " + std::to_string(o.tf_files.size()) + " --tf files for " +
-                  std::to_string(count) + " channels");
-    for (size_t k = 0; k < count; ++k)
-      st.tfs.push_back(o.tf_files.empty()
-                           ? default_transfer_function(study.channels[k], int(k), &reference)
-                           : read_transfer_function(o.tf_files[k]));
-    st.study_tf = st.tfs[0];
-  }
+  add_volumes(o, scene.clusters[0]);
+  SceneRenderer renderer(device, scene);
+  if (!g.quiet) report_grid(renderer.grid(0));
   progress.step("rendering on " + device->info().name);
-  if (!materials)
-    renderer = std::make_unique<VolumeRenderer>(
-        device, per_volume ? reference : study.grid,
-        std::vector<Volume>(study.channels.begin(), study.channels.begin() + count));
   const std::string out = o.turntable > 0 && !o.out_given ? std::string("turntable") : o.out;
-  emit(
-      [&](const SceneRenderOptions& ro, RenderStats& stats) {
-        Image img = renderer->render(frame_settings(st, ro));
-        stats = renderer->last_stats();
-        return img;
-      },
-      o, out, fusion_name(st.fusion));
+  emit(renderer, o, out, fusion_name(scene.clusters[0].fusion));
   progress.done();
 }
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "voxfuse/device.hpp"
+#include "voxfuse/grids.hpp"
 #include "voxfuse/io.hpp"
 #include "voxfuse/render.hpp"
 #include "voxfuse/study.hpp"
@@ -98,10 +99,21 @@ struct SceneCluster {
   /// empty: the finest), with this interpolation; same_frame as --same-frame.
   std::string grid, interpolation = "trilinear";
   bool same_frame = false;
+  /// The objects and the probabilities are read as one study whichever the fusion renders
+  /// (`voxfuse render` given both): they must share one grid or lie in one world frame, and
+  /// the reference grid is chosen among them all, objects first.
+  bool one_study = false;
+  /// Composed, after the objects' own, into the volumes they name among those read together
+  /// (a file, name or 1-based number, as --transform's VOLUME).
+  std::vector<VolumeTransform> transforms;
+  /// One per prob file, or none: the material's opacity comes from how deep its probability
+  /// lies in the study (grade_opacities_by_depth among the marked visible materials).
+  std::vector<bool> depth_graded;
+  float iso = 0.5f;  ///< Fusion::Iso: the surface value of each probability
 };
 
 struct Scene {
-  std::string path;  ///< the file, as named in messages
+  std::string path;  ///< the file, as named in messages; empty: errors name no scene or cluster
   int width = 512, height = 512;
   std::string output;  ///< output.file resolved against the scene's folder; may be empty
   SceneView view;      ///< scene-level camera, lights, preferences, shading
@@ -141,7 +153,21 @@ Camera turntable_camera(const Camera& c, int frame, int frames);
 Image composite_by_depth(const std::vector<const Image*>& layers,
                          const std::array<float, 4>& background);
 
-/// How a scene is rendered this time.
+/// The grid a study's rays march and how its volumes meet it.
+struct RayGrid {
+  Grid reference;           ///< the grid the rays march
+  bool per_volume = false;  ///< the channels are sampled on their own grids (not resampled)
+  bool resampled = false;   ///< the volumes were resampled onto `reference`
+};
+
+/// Decides how a study is ray-cast, as `voxfuse render`, scene clusters and the Python
+/// Renderer do: channels on their own grids in one world frame are sampled there by the ray
+/// caster (trilinear `method`), rays marching the reference grid `spec` names (reference_grid's;
+/// "": the finest); probabilities (`materials`), sinc interpolation, and a reference grid named
+/// for volumes on one grid have `study` resampled onto it on the device first. Throws Error.
+RayGrid ray_grid(Device& device, Study& study, bool materials, Interpolation method,
+                 const std::string& spec);
+
 /// The cluster's volumes `files` (its objects' or probability files) as one study on one
 /// grid: on one grid as they are; on their own grids in one world frame (the objects'
 /// transforms composed in first), resampled on the device onto the cluster's reference grid
@@ -151,6 +177,7 @@ Image composite_by_depth(const std::vector<const Image*>& layers,
 Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
                     const Grid* onto = nullptr);
 
+/// How a scene is rendered this time.
 struct SceneRenderOptions {
   int frame = 0, frames = 1;  ///< turntable position (frames = 1: the scene's cameras)
   int downscale = 1;          ///< preview: size / downscale, step * 2 when > 1
@@ -180,6 +207,8 @@ class SceneRenderer {
   /// occupied_sphere; the clusters that share the whole frame frame the smallest sphere
   /// around theirs, so that they stay aligned).
   std::optional<std::array<double, 4>> occupied_sphere(size_t cluster) const;
+  /// The grid cluster i's rays march and how its volumes met it (ray_grid).
+  const RayGrid& grid(size_t cluster) const;
 
  private:
   struct Impl;

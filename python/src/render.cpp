@@ -189,13 +189,13 @@ std::shared_ptr<PyRenderer> make_renderer(const std::vector<std::shared_ptr<PyVo
     for (const auto& v : volumes) vols.push_back(std::move(v->volume));
     // Channels may lie on their own grids in one world frame (as `voxfuse render` takes them):
     // sampled there, rays on the reference grid (the finest). Probabilities share one grid.
-    const Study study = probabilities
-                            ? make_study(std::move(vols), names)
-                            : make_study_on_grids(std::move(vols), names, std::nullopt, {});
+    Study study = probabilities ? make_study(std::move(vols), names)
+                                : make_study_on_grids(std::move(vols), names, std::nullopt, {});
     if (study.channel_count() > 8)
       throw Error("render: " + std::to_string(study.channel_count()) +
                   " volumes (at most 8 are rendered together)");
-    const Grid reference = on_own_grids(study) ? reference_grid(study, "") : study.grid;
+    const Grid reference =
+        ray_grid(*r->device->device, study, probabilities, Interpolation::Trilinear, "").reference;
     for (size_t k = 0; k < study.channel_count() && !probabilities; ++k)
       r->default_tfs.push_back(default_transfer_function(study.channels[k], int(k), &reference));
     r->renderer = std::make_unique<VolumeRenderer>(r->device->device, reference, study.channels);

@@ -27,6 +27,22 @@ std::vector<Surface> visible_surfaces(const SceneCluster& c) {
   return out.empty() ? c.surfaces : out;
 }
 
+// Which of the materials drop_transparent keeps take their opacity from their depth: those
+// the cluster marks, none when no material is visible (nothing renders then).
+std::vector<bool> visible_grading(const SceneCluster& c) {
+  std::vector<bool> out;
+  for (size_t k = 0; k < c.materials.size(); ++k)
+    if (c.materials[k].opacity > 0) out.push_back(k < c.depth_graded.size() && c.depth_graded[k]);
+  if (out.empty()) out.assign(c.materials.size(), false);
+  return out;
+}
+
+// "scene.json: clusters[0]: " before a cluster's errors; nothing in a scene without a path.
+std::string where(const Scene& scene, const SceneCluster& c) {
+  std::string w = scene.path.empty() ? "" : scene.path + ": ";
+  return c.path.empty() ? w : w + c.path + ": ";
+}
+
 // Whether some material's surface differs from the settings' shading coefficients.
 bool own_surfaces(const RenderSettings& st) {
   return std::any_of(st.surfaces.begin(), st.surfaces.end(), [&](const Surface& k) {
@@ -74,7 +90,8 @@ Image composite_by_depth(const std::vector<const Image*>& layers, const std::arr
   return out;
 }
 
-// The cluster's volumes on their own grids, the objects' transforms composed in.
+// The cluster's volumes on their own grids, the objects' transforms composed in, then the
+// cluster's.
 Study cluster_volumes(const SceneCluster& c, const std::vector<std::string>& files) {
   GridOptions grids;
   grids.same_frame = c.same_frame;
@@ -85,10 +102,24 @@ Study cluster_volumes(const SceneCluster& c, const std::vector<std::string>& fil
             VolumeTransform{std::to_string(i + 1), o.transform, o.transform_reference});
         break;
       }
+  grids.transforms.insert(grids.transforms.end(), c.transforms.begin(), c.transforms.end());
   return load_study_on_grids(files, "", StudyOptions{}, grids);
 }
 
-// As `voxfuse render` does with channel files.
+RayGrid ray_grid(Device& device, Study& study, bool materials, Interpolation method,
+                 const std::string& spec) {
+  RayGrid out;
+  const bool own = on_own_grids(study);
+  out.per_volume = own && !materials && method == Interpolation::Trilinear;
+  out.reference = own || !spec.empty() ? reference_grid(study, spec) : study.grid;
+  if (!out.per_volume && (own || !spec.empty())) {
+    study = resample_study(device, study, out.reference, method);
+    out.resampled = true;
+  }
+  return out;
+}
+
+// Every volume on the reference grid (or `onto`), for the viewer's slices.
 Study cluster_study(Device& device, const SceneCluster& c, const std::vector<std::string>& files,
                     const Grid* onto) {
   Study study = cluster_volumes(c, files);
@@ -104,6 +135,10 @@ struct SceneRenderer::Impl {
   std::vector<RenderSettings> base;   // per cluster, at the cluster's full size
   std::vector<std::string> uploaded;  // per cluster: what its renderer holds (volume_key)
   std::vector<std::vector<TransferFunction>> default_tfs;  // per cluster, per object
+  // Per cluster, its visible materials (material modes) with the opacities graded by depth
+  // where marked.
+  std::vector<std::vector<Material>> graded;
+  std::vector<RayGrid> grids;  // per cluster
 };
 
 namespace {
@@ -121,18 +156,42 @@ std::vector<std::string> cluster_files(const SceneCluster& c, std::vector<Materi
   return files;
 }
 
-std::string volume_key(const SceneCluster& c) {
+// The volumes a cluster reads: those it renders (cluster_files), after the objects' when it
+// reads objects and probabilities as one study (every prob file in the channel modes, the
+// visible ones in the material modes). *first: where the rendered ones start.
+std::vector<std::string> read_files(const SceneCluster& c, size_t* first) {
   std::vector<Material> mats;
+  std::vector<std::string> files = cluster_files(c, &mats);
+  *first = 0;
+  if (!c.one_study) return files;
+  if (!is_material_mode(c.fusion)) {
+    files.insert(files.end(), c.prob_files.begin(), c.prob_files.end());
+    return files;
+  }
+  std::vector<std::string> all;
+  for (const auto& o : c.objects) all.push_back(o.file);
+  *first = all.size();
+  all.insert(all.end(), files.begin(), files.end());
+  return all;
+}
+
+std::string volume_key(const SceneCluster& c) {
+  size_t first = 0;
   std::string key = is_material_mode(c.fusion) ? "materials" : "channels";
-  for (const auto& f : cluster_files(c, &mats)) key += "\n" + f;
-  if (!is_material_mode(c.fusion))
+  for (const auto& f : read_files(c, &first)) key += "\n" + f;
+  key += "\nfrom " + std::to_string(first);
+  if (!is_material_mode(c.fusion) || c.one_study)
     for (const auto& o : c.objects) key += "\n" + o.transform + "," + o.transform_reference;
+  for (const auto& t : c.transforms) key += "\n" + t.volume + "=" + t.file + "," + t.reference;
+  key += "\ngraded ";
+  for (const bool g : visible_grading(c)) key += g ? "1" : "0";
   return key + "\n" + c.grid + "\n" + c.interpolation + (c.same_frame ? "\nsame frame" : "");
 }
 
 // A cluster's render settings at its full size.
 RenderSettings cluster_settings(const Scene& scene, const SceneCluster& c,
-                                const std::vector<TransferFunction>& default_tfs) {
+                                const std::vector<TransferFunction>& default_tfs,
+                                const std::vector<Material>& graded) {
   const bool materials = is_material_mode(c.fusion);
   std::vector<Material> mats;
   cluster_files(c, &mats);
@@ -167,8 +226,12 @@ RenderSettings cluster_settings(const Scene& scene, const SceneCluster& c,
   st.ref_mm = c.view.prefs.ref_mm;
   st.depth_alpha = c.view.prefs.depth_alpha;
   st.background = {0, 0, 0, 0};  // layers are composited over the scene's background
+  st.iso = c.iso;
   if (materials) {
     st.materials = mats;
+    const std::vector<bool> by_depth = visible_grading(c);
+    for (size_t k = 0; k < mats.size(); ++k)
+      if (by_depth[k]) st.materials[k].opacity = graded.at(k).opacity;
     st.surfaces = visible_surfaces(c);
   } else {
     for (const auto& o : c.objects) st.surfaces.push_back(o.surface);
@@ -193,37 +256,39 @@ SceneRenderer::SceneRenderer(std::shared_ptr<Device> device, const Scene& scene)
   Impl& m = *impl_;
   m.scene = scene;
   for (const SceneCluster& c : scene.clusters) {
+    const bool materials = is_material_mode(c.fusion);
     std::vector<Material> mats;
-    const std::vector<std::string> files = cluster_files(c, &mats);
-    // Channels on their own grids are sampled there by the ray caster (trilinear), rays on
-    // the cluster's reference grid; probabilities, and sinc interpolation, are resampled.
+    const size_t count = cluster_files(c, &mats).size();
+    size_t first = 0;
+    const std::vector<std::string> files = read_files(c, &first);
+    // Channels on their own grids are sampled there, the rest resampled (ray_grid).
     Study study;
-    Grid reference;
-    bool per_volume = false;
+    RayGrid grid;
     try {
       study = cluster_volumes(c, files);
-      per_volume = !is_material_mode(c.fusion) && on_own_grids(study) &&
-                   parse_interpolation(c.interpolation) == Interpolation::Trilinear;
-      if (per_volume)
-        reference = reference_grid(study, c.grid);
-      else if (on_own_grids(study) || !c.grid.empty())
-        study = resample_study(*device, study, reference_grid(study, c.grid),
-                               parse_interpolation(c.interpolation));
+      grid = ray_grid(*device, study, materials, parse_interpolation(c.interpolation), c.grid);
     } catch (const Error& e) {
-      throw Error(scene.path + ": " + c.path + ": " + e.what());
+      if (where(scene, c).empty()) throw;
+      throw Error(where(scene, c) + e.what());
     }
     std::vector<TransferFunction> tfs;
-    if (!is_material_mode(c.fusion))
+    if (materials) {
+      const std::vector<float> planar = planar_floats(study.channels, first, count);
+      grade_opacities_by_depth(study.grid, planar.data(), int(count), visible_grading(c), &mats);
+      m.renderers.push_back(
+          std::make_unique<VolumeRenderer>(device, study.grid, planar, int(count)));
+    } else {
       for (size_t k = 0; k < c.objects.size(); ++k)
-        tfs.push_back(default_transfer_function(study.channels[k], int(k),
-                                                per_volume ? &reference : nullptr));
-    m.base.push_back(cluster_settings(scene, c, tfs));
+        tfs.push_back(default_transfer_function(study.channels[k], int(k), &grid.reference));
+      m.renderers.push_back(std::make_unique<VolumeRenderer>(
+          device, grid.per_volume ? grid.reference : study.grid,
+          std::vector<Volume>(study.channels.begin(), study.channels.begin() + count)));
+    }
+    m.base.push_back(cluster_settings(scene, c, tfs, mats));
     m.default_tfs.push_back(std::move(tfs));
+    m.graded.push_back(std::move(mats));
+    m.grids.push_back(grid);
     m.uploaded.push_back(volume_key(c));
-    m.renderers.push_back(
-        per_volume ? std::make_unique<VolumeRenderer>(device, reference, study.channels)
-                   : std::make_unique<VolumeRenderer>(
-                         device, study.grid, planar_floats(study.channels), int(files.size())));
   }
 }
 
@@ -233,12 +298,16 @@ bool SceneRenderer::update(const Scene& scene) {
   for (size_t i = 0; i < scene.clusters.size(); ++i)
     if (volume_key(scene.clusters[i]) != m.uploaded[i]) return false;
   for (size_t i = 0; i < scene.clusters.size(); ++i)
-    m.base[i] = cluster_settings(scene, scene.clusters[i], m.default_tfs[i]);
+    m.base[i] = cluster_settings(scene, scene.clusters[i], m.default_tfs[i], m.graded[i]);
   m.scene = scene;
   return true;
 }
 
 SceneRenderer::~SceneRenderer() = default;
+
+const RayGrid& SceneRenderer::grid(size_t cluster) const {
+  return impl_->grids.at(cluster);
+}
 
 RenderSettings SceneRenderer::settings(size_t i, const SceneRenderOptions& o) const {
   RenderSettings st = frame_settings(impl_->base.at(i), o);
@@ -301,23 +370,31 @@ Image SceneRenderer::render(const SceneRenderOptions& o) {
   stats_ = {};
   std::vector<Image> full;
   std::vector<std::pair<size_t, Image>> inset;
+  const auto& bg = m.scene.view.prefs.background;
+  // A lone cluster filling the frame over a black background is rendered straight onto it:
+  // the picture its layer composites to there, with one rounding fewer.
+  const bool straight = m.scene.clusters.size() == 1 && !m.scene.clusters[0].viewport &&
+                        bg[0] == 0 && bg[1] == 0 && bg[2] == 0;
   try {
     for (size_t i = 0; i < m.scene.clusters.size(); ++i) {
-      Image img = m.renderers[i]->render(settings(i, o));
+      RenderSettings st = settings(i, o);
+      if (straight) st.background = bg;
+      Image img = m.renderers[i]->render(st);
       stats_.ms += m.renderers[i]->last_stats().ms;
       stats_.samples += m.renderers[i]->last_stats().samples;
       stats_.images = stats_.images || m.renderers[i]->last_stats().images;
       stats_.packet = std::max(stats_.packet, m.renderers[i]->last_stats().packet);
+      if (straight) return img;
       if (m.scene.clusters[i].viewport)
         inset.emplace_back(i, std::move(img));
       else
         full.push_back(std::move(img));
     }
   } catch (const Error& e) {
+    if (m.scene.path.empty()) throw;
     throw Error(m.scene.path + ": " + e.what());
   }
   Image out;
-  const auto& bg = m.scene.view.prefs.background;
   if (full.empty()) {
     out.width = std::max(1, m.scene.width / ds);
     out.height = std::max(1, m.scene.height / ds);
