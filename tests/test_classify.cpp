@@ -347,6 +347,36 @@ TEST(Classify, AutoChoosesTheBlobCount) {
 // log-likelihood is chosen (the best-separating channel's within a margin) and reported.
 // Init::Channel takes only the channel whose 1D mixture separates the classes best: here channel 2,
 // as channel 1 is noise without classes.
+// A bias step is Gauss-Newton, not an exact M-step: on a channel of pure noise with a class
+// spread over two blobs, steps lowered the log-likelihood until a class variance overflowed
+// (a non-finite log-likelihood at iteration 18). Such a step is taken back: the fit ends
+// finite and, within EM's tolerance, no less likely than the one without a field.
+TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
+  Study st = blobs(2, 5.0, 8);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(50, 20);
+  std::vector<float> flat(st.grid.voxels());
+  for (float& v : flat) v = float(noise(rng));
+  st.channels[0] = Volume::from_float(st.grid, flat);
+  ClassifyOptions o;
+  o.classes = 3;
+  o.partial_volume = PartialVolumeMode::Off;
+  o.bias = BiasMode::Off;
+  const Classification plain = classify(*device(), st, o);
+  o.bias = BiasMode::On;
+  std::vector<double> ll;
+  o.on_iteration = [&](int, double v) { ll.push_back(v); };
+  const Classification c = classify(*device(), st, o);
+  ASSERT_TRUE(c.bias.kept);
+  ASSERT_FALSE(ll.empty());
+  for (double v : ll) ASSERT_TRUE(std::isfinite(v));
+  EXPECT_GE(c.log_likelihood.back(),
+            plain.log_likelihood.back() - 1e-4 * std::fabs(plain.log_likelihood.back()));
+  std::vector<int64_t> count(4, 0);
+  for (uint8_t l : c.labels.bytes) ++count[l < 4 ? l : 0];
+  for (int k = 1; k <= 3; ++k) EXPECT_GT(count[k], 0) << "class " << k;
+}
+
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   Study st = blobs(2, 5.0, 8);
   std::mt19937_64 rng(3);
@@ -356,7 +386,9 @@ TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   st.channels[0] = Volume::from_float(st.grid, flat);
   ClassifyOptions o;
   o.classes = 3;
-  o.partial_volume = PartialVolumeMode::Off;  // the outputs are then the chosen start's fit
+  // Without mixels and a bias field the outputs are the chosen start's fit.
+  o.partial_volume = PartialVolumeMode::Off;
+  o.bias = BiasMode::Off;
   const Classification c = classify(*device(), st, o);
   ASSERT_EQ(c.starts.size(), 3u);
   EXPECT_EQ(c.starts[0].name, "k-means++");

@@ -218,6 +218,7 @@ TEST(BiasField, RecoversAKnownField) {
   const Study st = tissues(3, 4.0, strong, &truth);
   ClassifyOptions o;
   o.classes = 4;
+  o.bias = BiasMode::Off;
   const Classification plain = classify(*device(), st, o);
   o.bias = BiasMode::On;
   o.corrected_channels = true;

@@ -103,6 +103,12 @@ int mixels_took_over(const em::Model& before, const em::Model& after) {
   return -1;
 }
 
+// The bias step's largest change of the log field over the blocks at first (0.25: a 28 %
+// change of the multiplier), so that an early step on a poor model cannot run away, and how
+// many times a step that lowered the log-likelihood may halve it before the field is held.
+constexpr double kBiasStepReach = 0.25;
+constexpr int kBiasRetreats = 4;
+
 struct Fit {
   em::Model model;
   std::vector<double> log_likelihood;
@@ -116,7 +122,11 @@ struct Fit {
 // the posteriors afterwards (made anew when its class count differs) and *model the model
 // they came from.
 // With a bias field, each M-step is followed by a Gauss-Newton step of the field from the
-// same posteriors, and the channels are corrected before the next E-step.
+// same posteriors, and the channels are corrected before the next E-step. The step is not an
+// exact M-step, so it can lower the log-likelihood (a class spread over two tissues, whose
+// variance the field then inflates without bound): such a step is taken back, the E-step
+// done again with the field before it, and the largest change of the log field allowed to
+// later steps halved; after kBiasRetreats retreats the field is held.
 Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
            double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model,
            em::BiasField* bias = nullptr, int offset = 0) {
@@ -132,8 +142,21 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
   }
   std::vector<int> reseeded;
   bool first = true;
+  double reach = kBiasStepReach;  // the bias step's largest change of u
+  EmBias before_step{};           // the field before the last step
+  bool stepped = false;
   for (int it = 1; it <= o.max_iterations; ++it) {
-    const double ll = (*em_device)->estep(*model, !first);
+    double ll = (*em_device)->estep(*model, !first);
+    // (The field steps only between E-steps that both weigh by the neighbourhood, which the
+    // first of a run does not; a drop within a tenth of the tolerance is rounding.)
+    if (stepped &&
+        !(ll >= f.log_likelihood.back() - 0.1 * tolerance * std::fabs(f.log_likelihood.back()))) {
+      bias->params = before_step;
+      (*em_device)->apply_bias(*bias);
+      ll = (*em_device)->estep(*model, !first);
+      reach *= 0.5;
+    }
+    stepped = false;
     if (!std::isfinite(ll))
       throw Error("classify: the log-likelihood is not finite at iteration " + std::to_string(it));
     f.log_likelihood.push_back(ll);
@@ -151,6 +174,7 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
                                      o.covariance_floor, o.outliers, &reseeded, &f.warnings)
                  : em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
                              &reseeded, &f.warnings);
+    const bool weighted = !first;
     first = false;
     const bool remade = model->K != (*em_device)->classes();
     if (remade) {
@@ -160,7 +184,11 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
       first = true;
     }
     if (bias) {
-      if (!remade) em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n);
+      if (!remade && weighted && reach >= kBiasStepReach / (1 << kBiasRetreats)) {
+        before_step = bias->params;
+        em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n, reach);
+        stepped = true;
+      }
       (*em_device)->apply_bias(*bias);
     }
   }
@@ -178,11 +206,22 @@ void record_bias(const em::BiasField& field, const em::Data& d, Classification::
   }
 }
 
+// The least log-likelihood gain, in nats per masked voxel, for which BiasMode::Auto keeps a
+// field. BIC's penalty (about 1e-4 nats per voxel on a brain) lets a field in for any smooth
+// misfit of the tissue model: on an exam already corrected by N4 (the MS patient) the field
+// gains 0.005-0.011 nats per voxel, moves the multipliers by 3-5 % and costs the lesion class
+// up to 0.02 Dice; SRI24 with or without added bias gains 0.04-0.48 with three channels.
+constexpr double kBiasLeastGain = 0.02;
+// The stage that decides on the field stops at a tolerance this much looser than EM's: a kept
+// field goes on being fitted in the stages after it (mixels, outliers), and the decision
+// does not change (SRI24, every level of bench/devset.py: Dice within 0.004).
+constexpr double kBiasStageLooser = 10;
+
 // The bias field, fitted from the chosen fit onwards: EM goes on with a field for each
 // channel that can take one. With BiasMode::Auto the field is kept only when it raises the
 // log-likelihood by more than BIC's penalty for its coefficients (its Jacobian adds nothing:
-// see common/em_bias.h); otherwise the channels are restored and EM goes back to the fit
-// without it. *won and *model end as the kept fit.
+// see common/em_bias.h) and by kBiasLeastGain per voxel; otherwise the channels are restored
+// and EM goes back to the fit without it. *won and *model end as the kept fit.
 // *kept_field takes the field when it is kept, for the stages after it.
 void fit_bias(Device& device, const em::Data& d, const ClassifyOptions& o, Fit* won,
               em::Model* model, std::unique_ptr<em::DeviceEm>* em_device, Classification* out,
@@ -190,19 +229,23 @@ void fit_bias(Device& device, const em::Data& d, const ClassifyOptions& o, Fit* 
   auto& b = out->bias;
   b.channels = em::bias_channels(d);
   if (b.channels.empty()) {
-    out->warnings.push_back(
-        "bias field: no channel takes one (each has more than 1 % of its masked values below 0)");
+    if (o.bias == BiasMode::On)
+      out->warnings.push_back(
+          "bias field: no channel takes one (each has more than 1 % of its masked values below "
+          "0)");
     return;
   }
   em::BiasField field = em::bias_field(d, o.bias_order, b.channels);
   field.shared = b.shared = o.bias_shared;
   const em::Model before = *model;
-  Fit f = run_em(device, d, before, o, o.tolerance, em_device, model, &field, won->iterations);
+  Fit f = run_em(device, d, before, o, o.tolerance * kBiasStageLooser, em_device, model, &field,
+                 won->iterations);
   b.iterations = f.iterations;
   b.gain = f.log_likelihood.back() - won->log_likelihood.back();
   b.penalty = 0.5 * field.params.terms * double(b.shared ? 1 : b.channels.size()) *
               std::log(double(d.voxels));
-  b.kept = o.bias == BiasMode::On || b.gain > b.penalty;
+  b.least_gain = kBiasLeastGain * double(d.voxels);
+  b.kept = o.bias == BiasMode::On || (b.gain > b.penalty && b.gain >= b.least_gain);
   record_bias(field, d, &b);  // a field not kept is reported as it was fitted
   if (!b.kept) {
     std::fill(std::begin(field.params.coef), std::end(field.params.coef), 0.0f);

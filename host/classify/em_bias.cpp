@@ -130,7 +130,7 @@ BiasField bias_field(const Data& d, int order, const std::vector<int>& channels)
   return f;
 }
 
-double bias_step(BiasField* f, const std::vector<double>& terms, int n) {
+double bias_step(BiasField* f, const std::vector<double>& terms, int n, double reach) {
   const int T = f->params.terms;
   const int64_t B = f->block_count();
   double largest = 0;
@@ -161,15 +161,14 @@ double bias_step(BiasField* f, const std::vector<double>& terms, int n) {
       for (int j = 0; j < i; ++j) A[j * T + i] = A[i * T + j];
     }
     if (!solve_spd(A, &rhs, T)) continue;
-    // The step's largest change of u over the blocks; steps beyond 0.25 (a 28 % change of
-    // the multiplier) are scaled down, so an early step on a poor model cannot run away.
+    // The step's largest change of u over the blocks; steps beyond `reach` are scaled down.
     double most = 0;
     for (int64_t b = 0; b < B; ++b) {
       double du = 0;
       for (int t = 0; t < T; ++t) du += rhs[t] * f->block_phi[b * T + t];
       most = std::max(most, std::fabs(du));
     }
-    const double scale = most > 0.25 ? 0.25 / most : 1.0;
+    const double scale = most > reach ? reach / most : 1.0;
     for (int e : f->channels) {
       if (!shared && e != c) continue;
       for (int t = 0; t < T; ++t)

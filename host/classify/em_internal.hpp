@@ -183,7 +183,7 @@ BiasField bias_field(const Data& d, int order, const std::vector<int>& channels)
 /// One Gauss-Newton step of the coefficients from em_bias_terms' block sums (blocks x 2n); a
 /// shared field steps once on the channels' sums. Returns the largest change of any
 /// channel's log field at a block.
-double bias_step(BiasField* f, const std::vector<double>& terms, int n);
+double bias_step(BiasField* f, const std::vector<double>& terms, int n, double reach = 0.25);
 /// Class means (K x n) and precisions (K x n x n) as em_bias_terms reads them.
 void bias_class_terms(const Model& m, Covariance cov, std::vector<float>* mean,
                       std::vector<float>* precision);

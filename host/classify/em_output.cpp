@@ -264,6 +264,7 @@ std::string classification_report(const Classification& c) {
                         {"shared", c.bias.shared},
                         {"log_likelihood_gain", c.bias.gain},
                         {"penalty", c.bias.penalty},
+                        {"least_gain", c.bias.least_gain},
                         {"iterations", c.bias.iterations},
                         {"channels", nlohmann::json::array()}};
     for (size_t i = 0; i < c.bias.channels.size(); ++i)

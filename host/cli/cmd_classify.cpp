@@ -47,9 +47,9 @@ void add_classify(CLI::App& app, Globals& g) {
   struct Opts {
     std::vector<std::string> files;
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
-                      weighting = "prior", storage = "f32", means, raw, init = "best", bias = "off",
-                      bias_field = "shared", grid, interpolation = "trilinear", outliers = "auto",
-                      partial_volume = "auto";
+                      weighting = "prior", storage = "f32", means, raw, init = "best",
+                      bias = "auto", bias_field = "shared", grid, interpolation = "trilinear",
+                      outliers = "auto", partial_volume = "auto";
     bool same_frame = false;
     std::vector<std::string> transforms;
     int init_channel = 0, lesion_channel = 0;
@@ -126,7 +126,8 @@ void add_classify(CLI::App& app, Globals& g) {
   cmd->add_option(
          "--bias", p->bias,
          "Bias field inside EM: off, on (a smooth multiplicative field per channel "
-         "of intensities, at most 1 % of them below 0) or auto (fitted, kept when BIC says so)")
+         "of intensities, at most 1 % of them below 0) or auto (fitted, kept when it gains more "
+         "than BIC's penalty and 0.02 nats per voxel)")
       ->capture_default_str();
   cmd->add_option("--bias-field", p->bias_field,
                   "shared (one field for every channel of intensities: the receive coil's, "

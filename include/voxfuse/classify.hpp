@@ -30,9 +30,10 @@ enum class Init { Best, Channel, KMeans };
 const char* init_name(Init i);
 
 /// The bias field inside EM (kernels/common/em_bias.h): On fits a smooth multiplicative field
-/// per channel of intensities (at most 1 % of its masked values below 0); Auto fits it the same way
-/// and keeps it only when it raises the log-likelihood by more than BIC's penalty for its
-/// coefficients.
+/// per channel of intensities (at most 1 % of its masked values below 0); Auto (the default)
+/// fits it the same way and keeps it only when it raises the log-likelihood by more than BIC's
+/// penalty for its coefficients and by at least 0.02 nats per masked voxel (Classification::
+/// BiasFit::least_gain).
 enum class BiasMode { Off, On, Auto };
 const char* bias_name(BiasMode b);
 
@@ -103,7 +104,7 @@ struct ClassifyOptions {
   /// Storage of the probability maps: u8/u16 are quantised on the device so that each voxel's
   /// K values add up to the full scale exactly.
   ProbabilityType storage = ProbabilityType::F32;
-  BiasMode bias = BiasMode::Off;
+  BiasMode bias = BiasMode::Auto;
   int bias_order = 3;  ///< polynomial degree of the log field (1 to 4)
   /// One field for every channel of intensities (the receive coil's sensitivity, which the
   /// sequences of one exam share); false: a field of its own for each channel.
@@ -159,13 +160,14 @@ struct Classification {
   std::vector<StartFit> starts;
   int init_channel = -1;  ///< the chosen start's channel (-1: k-means++ or given means)
   /// The bias field: the channels it was fitted to (0-based), whether it was kept, its
-  /// log-likelihood gain over the fit without it and BIC's penalty, the iterations it took,
+  /// log-likelihood gain over the fit without it, BIC's penalty and the least gain Auto keeps
+  /// a field for (both in nats), the iterations it took,
   /// per fitted channel the coefficients and the multiplier's range over the mask.
   struct BiasFit {
     std::vector<int> channels;
     bool shared = false;  ///< one field for all of them (ClassifyOptions::bias_shared)
     bool kept = false;
-    double gain = 0, penalty = 0;
+    double gain = 0, penalty = 0, least_gain = 0;
     int iterations = 0;
     std::vector<std::vector<double>> coefficients;
     std::vector<std::pair<double, double>> range;

@@ -83,7 +83,7 @@ class Classification:
 def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="prior",
              strength=0.97, connectivity=26, include_self=False, distance_weighted=True,
              max_iterations=100, tolerance=1e-5, seed=1, init="best", init_channel=None,
-             init_subsample=60000, init_restarts=4, init_means=None, bias="off", bias_order=3,
+             init_subsample=60000, init_restarts=4, init_means=None, bias="auto", bias_order=3,
              bias_field="shared", outliers="auto", lesion_channel=None, partial_volume="auto",
              corrected_channels=False, prob_type="f32", auto_range=(2, 8), affine=None,
              spacing=None, nonfinite="error", names=None, device=None, progress=None):
