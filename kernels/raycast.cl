@@ -18,15 +18,6 @@
                         march the reference grid; the nine methods, buffers only)
    VF_FUSION_ISO marches the same samples but composites the materials' iso-surfaces
    (common/iso.h) instead of the volume. */
-#ifndef VF_POINT_LIGHTS
-#define VF_POINT_LIGHTS 0
-#endif
-#ifndef VF_ATTEN
-#define VF_ATTEN 0
-#endif
-#ifndef VF_DEPTH_CUE
-#define VF_DEPTH_CUE 0
-#endif
 #ifndef VF_SURFACES
 #define VF_SURFACES 0
 #endif
@@ -42,10 +33,7 @@
 #ifndef VF_IMAGES
 #define VF_IMAGES 0
 #endif
-/* Lit models read gradients. The sample's world position and depth serve point lights,
-   attenuation and depth cueing; its voxel position gradients on the fly. */
-#define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
-#define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
+/* VF_LIT, VF_NEED_POS: common/raycast_shared.h. */
 #include "common/gradient.h"
 #include "common/iso.h"
 #include "common/occupancy.h"
@@ -83,27 +71,19 @@ VF_FN void vf_decide_mpp(__constant const RaycastParams* p, const VfSample* s, c
 #include "common/fusion.h"
 #include "common/fusion_methods.h"
 
-/* The lit colour of this variant (the default, directional lights without attenuation, is
-   vf_phong itself) with the surface coefficients k. */
-VF_FN VfRgba vf_light(__constant const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
-                      const VfSample* s) {
-#if VF_POINT_LIGHTS || VF_ATTEN
-  return vf_phong_lit(p, m, k, g, s->view, s->wpos, s->depth, VF_POINT_LIGHTS, VF_ATTEN);
-#else
-  return vf_phong(p, m, k, g, s->view);
-#endif
-}
+/* The shading of this variant (common/shading.h's vf_shade_rgba, the packet kernel's code)
+   with the surface coefficients k. */
 VF_FN VfRgba vf_shade(__constant const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g,
                       const VfSample* s) {
-#if VF_SHADING == VF_SHADE_PHONG
-  m = vf_light(p, m, k, g, s);
-#elif VF_SHADING == VF_SHADE_HYBRID
-  if (m.a > 0.0f) m = vf_hybrid(p, m, g, vf_light(p, m, k, g, s));
+#if VF_NEED_POS
+  const VfVec3 wpos = s->wpos;
+  const float depth = s->depth;
+#else
+  const VfVec3 wpos = vf_vec3(0.0f, 0.0f, 0.0f);
+  const float depth = 0.0f;
 #endif
-#if VF_DEPTH_CUE
-  m = vf_depth_cue(p, m, s->depth);
-#endif
-  return m;
+  return vf_shade_rgba(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, m, k, g, s->view,
+                       wpos, depth);
 }
 /* f_grad of this variant: ngrad gradients, interpolated from the precomputed volumes or
    computed on the fly; the norm's one gradient serves every slot. */
@@ -276,11 +256,7 @@ VF_FN int vf_march_step(__constant const RaycastParams* p, __global const float*
   s->dt_vox = (tm - m->prev_t) * r->vox_per_mm;
 #endif
   const VfRgba c = vf_sample_rgba(p, props, grads, tf, l, nvox, s VF_IMG_ARGS);
-#if VF_SHADING == VF_SHADE_EMISSION
-  vf_emit(&m->acc, c, (tb - ta) / p->ref_mm);
-#else
-  vf_composite(&m->acc, c, vf_correct_alpha(c.a, (tb - ta) / p->ref_mm));
-#endif
+  vf_composite_as(VF_SHADING, &m->acc, c, (tb - ta) / p->ref_mm);
   ++m->count;
   if (m->z == HUGE_VALF && m->acc.a >= p->depth_alpha) m->z = tm;
 #if VF_FUSION == VF_FUSION_CLASS

@@ -8,17 +8,17 @@
    surface), the MPP methods PF-MPP, P&GF-MPP, MF-MPP, SF-MPP and CF-MPP under the max,
    proportional or fixed decision and P&GF-OPP under max (common/packet_mix.h): the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
-   first paper's three material modes over the visible materials' probabilities; each unlit
-   or Phong with the cluster's coefficients and directional lights, precomputed gradients,
-   buffers (host/render/raycast/raycast_packet.cpp decides).
+   first paper's three material modes over the visible materials' probabilities; each under
+   every shading model, point lights, attenuation and depth cueing with the cluster's
+   coefficients, precomputed gradients, buffers (host/render/raycast/raycast_packet.cpp).
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
-   identical). Phong is the one-ray kernel's code (common/phong_ops.h); lit images
+   identical). Shading is the one-ray kernel's code (common/phong_ops.h); lit images
    differ by the rounding of the gradient blends, taken in another order. Lanes whose ray
    has ended ride along masked.
      -D VF_PACKET=16|8   rays per work item
-     -D VF_SHADING=id    VF_SHADE_EA or VF_SHADE_PHONG
+     -D VF_SHADING=id    VF_SHADE_*, with -D VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE=0|1
      -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables (max,
                          proportional or fixed decision);
                          VF_FUSION_PF_MPP, _PGF_MPP, _PGF_OPP, _MF_MPP, _SF_MPP or
@@ -123,24 +123,23 @@ VF_FN vfloat vfp_slab_exit(float b, float ib, vfloat pos, vfloat o, vfloat inv) 
   return select((edge - o) * inv, (vfloat)3.0e38f, inv == 0.0f);
 }
 
-/* The rays of one packet: constants per lane. */
-typedef struct {
-  vfloat ox, oy, oz, dx, dy, dz;         /* voxel-space origin and direction */
-  vfloat ix, iy, iz;                     /* 1 / direction, 0 on parallel axes */
-  vfloat t0, t1, dt, inv_dt, vx, vy, vz; /* segments; unit vector toward the viewer (world) */
-  vfloat vox_per_mm;                     /* voxels per mm along the ray */
-  /* Phong's unit half vector between each light and the viewer (0 where they are opposite),
-     constant along a ray with directional lights */
-  vfloat hx[VF_RC_MAX_LIGHTS], hy[VF_RC_MAX_LIGHTS], hz[VF_RC_MAX_LIGHTS];
-} VfPacket;
-
-/* Phong with the cluster's coefficients: vfp_phong_core, the code vf_phong runs. */
+/* The shading functions (vfp_shade_sample, VfpView, VfpPlace): the one-ray kernel's code. */
 /* The lane macros, the code over them, their end: in this order. */
 /* clang-format off */
 #include "common/lane_packet.h"
 #include "common/phong_ops.h"
 #include "common/lane_end.h"
 /* clang-format on */
+
+/* The rays of one packet: constants per lane. */
+typedef struct {
+  vfloat ox, oy, oz, dx, dy, dz;       /* voxel-space origin and direction */
+  vfloat wox, woy, woz, wdx, wdy, wdz; /* world origin and unit direction */
+  vfloat ix, iy, iz;                   /* 1 / direction, 0 on parallel axes */
+  vfloat t0, t1, dt, inv_dt;           /* segments */
+  vfloat vox_per_mm, depth_per_mm;     /* voxels and depth (mm) per mm along the ray */
+  VfpView view; /* toward the viewer, and the directional lights' half vectors */
+} VfPacket;
 
 /* The gradient (gx, gy, gz) of every lane, trilinear from the float4 volume with vf_lerp4's
    blends (y and z first, on both x corners at once): a row's two corners are one 32-byte
@@ -228,6 +227,7 @@ VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket
   const float ortho = (float)p->ortho, persp = 1.0f - ortho;
   const vfloat wox = p->eye[0] + ofx * ortho, woy = p->eye[1] + ofy * ortho,
                woz = p->eye[2] + ofz * ortho;
+  q->wox = wox, q->woy = woy, q->woz = woz;
   vfloat wdx = p->forward[0] + ofx * persp, wdy = p->forward[1] + ofy * persp,
          wdz = p->forward[2] + ofz * persp;
   {
@@ -246,18 +246,10 @@ VF_FN void vfp_setup(__constant const RaycastParams* p, int tx, int ty, VfPacket
     q->dy = m[4] * wdx + m[5] * wdy + m[6] * wdz;
     q->dz = m[8] * wdx + m[9] * wdy + m[10] * wdz;
   }
-  q->vx = -wdx, q->vy = -wdy, q->vz = -wdz;
-  for (int l = 0; l < p->lights; ++l) {
-#pragma OPENCL FP_CONTRACT ON
-    const vfloat hx = p->light_dir[l][0] + q->vx, hy = p->light_dir[l][1] + q->vy,
-                 hz = p->light_dir[l][2] + q->vz;
-    const vfloat hl = native_sqrt(hx * hx + hy * hy + hz * hz);
-    const vint some = hl > 1e-20f;
-    const vfloat inv = 1.0f / hl;
-    q->hx[l] = select((vfloat)0.0f, hx * inv, some);
-    q->hy[l] = select((vfloat)0.0f, hy * inv, some);
-    q->hz[l] = select((vfloat)0.0f, hz * inv, some);
-  }
+  q->wdx = wdx, q->wdy = wdy, q->wdz = wdz;
+  q->depth_per_mm = wdx * p->forward[0] + wdy * p->forward[1] + wdz * p->forward[2]; /* vf_dot */
+  q->view.vx = -wdx, q->view.vy = -wdy, q->view.vz = -wdz;
+  vfp_half_vectors(p, &q->view);
   /* vf_clip_box */
   const float lo[3] = {-0.5f, -0.5f, -0.5f};
   const float hi[3] = {(float)p->dims[0] - 0.5f, (float)p->dims[1] - 0.5f,
@@ -340,7 +332,8 @@ typedef struct {
 typedef struct {
   vint take, at;
   vfloat ta, tb, tm, fx, fy, fz, v[VF_NPROPS];
-#if VF_OWN_GRIDS /* each slot's corner, weights and whether it lies in its own box */
+  VfpPlace place; /* world position and depth (point lights, attenuation, depth cueing) */
+#if VF_OWN_GRIDS  /* each slot's corner, weights and whether it lies in its own box */
   vint oat[VF_NPROPS], oin[VF_NPROPS];
   vfloat ofx[VF_NPROPS], ofy[VF_NPROPS], ofz[VF_NPROPS];
 #endif
@@ -381,6 +374,12 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
     /* vf_add(ov, vf_scale(dv, tm)): a product, then a sum, not fused */
 #pragma OPENCL FP_CONTRACT OFF
     x = q->ox + q->dx * t.tm, y = q->oy + q->dy * t.tm, z = q->oz + q->dz * t.tm;
+#if VF_NEED_POS /* vf_add(o, vf_scale(d, tm)), tm * depth_per_mm */
+    t.place.x = q->wox + q->wdx * t.tm, t.place.y = q->woy + q->wdy * t.tm;
+    t.place.z = q->woz + q->wdz * t.tm, t.place.depth = t.tm * q->depth_per_mm;
+#else
+    t.place.x = t.place.y = t.place.z = t.place.depth = 0.0f;
+#endif
   }
   t.take = st->live;
   if (p->brick > 0) {
@@ -547,7 +546,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         am = select(am, (vfloat)p->material[k][3], up);
       }
       const vfloat a = am * vfp_clamp01(best / p->class_slope);
-      vfloat gx, gy, gz, gm;
+      vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
@@ -561,7 +560,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         a += p->material[k][3] * cur.v[k];
       }
       cr = vfp_clamp01(cr), cg = vfp_clamp01(cg), cb = vfp_clamp01(cb), a = vfp_clamp01(a);
-      vfloat gx, gy, gz, gm;
+      vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
 #if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
       vfp_slot_gradients(grads, &c, &cur, (vint)0, &gx, &gy, &gz, &gm, cur.take);
@@ -629,11 +628,11 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         cg = g0 + f * (g1 - g0);
         cb = b0 + f * (b1 - b0);
 #endif
-#if VF_SHADING == VF_SHADE_PHONG && !VF_CHANNEL_MIX
-#if VF_FUSION != VF_FUSION_GRADIENT /* the gradient-weighted opacity has it already */
+#if VF_SHADES && !VF_CHANNEL_MIX
 #if !VF_MATERIALS
-        vfloat gx, gy, gz, gm;
+        vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
 #endif
+#if VF_LIT && VF_FUSION != VF_FUSION_GRADIENT /* the gradient-weighted opacity has it */
 #if VF_MATERIALS
         const vint j = 0; /* the density's one gradient volume */
 #endif
@@ -641,16 +640,13 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
            world units, as raycast_render's */
-        vfp_phong_core(p, p->ka, p->kd, p->ks, p->shininess, &cr, &cg, &cb, gx, gy, gz, q.vx, q.vy,
-                       q.vz, q.hx, q.hy, q.hz);
+        vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, p->ka, p->kd,
+                         p->ks, p->shininess, a, &cr, &cg, &cb, gx, gy, gz, &q.view, &cur.place);
 #endif
       }
-      /* vf_composite on the lanes that sampled */
-      const vfloat w = select((vfloat)0.0f, (1.0f - aa) * alpha, cur.take);
-      ar += w * cr;
-      ag += w * cg;
-      ab += w * cb;
-      aa += w;
+      /* vf_composite_as on the lanes that sampled */
+      vfp_accumulate(VF_SHADING == VF_SHADE_EMISSION, cur.take, cr, cg, cb, a, alpha,
+                     (cur.tb - cur.ta) * c.inv_ref, &ar, &ag, &ab, &aa);
       n -= cur.take; /* a true lane is -1 */
       z = select(z, cur.tm, cur.take & (z == HUGE_VALF) & (aa >= p->depth_alpha));
       const vint opaque = cur.take & (aa >= p->term_alpha); /* early ray termination */

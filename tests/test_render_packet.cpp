@@ -237,6 +237,96 @@ TEST(RenderPacket, ThreeChannelMppMatchesOneRayKernelAndReference) {
       }
 }
 
+// The shading variants of the packet kernel: the models other than Phong, point lights,
+// attenuation and depth cueing, alone and together (common/phong_ops.h's vf_shade_sample, the
+// one-ray kernel's and the reference's code).
+namespace {
+struct ShadingVariant {
+  const char* name;
+  ShadingModel model;
+  bool shade, point;
+  std::array<float, 3> atten;
+  float cue;
+};
+const ShadingVariant kShadingVariants[] = {
+    {"depth cue", ShadingModel::Phong, true, false, {0, 0, 0}, 0.6f},
+    {"unlit, depth cue", ShadingModel::Phong, false, false, {0, 0, 0}, 0.6f},
+    {"point light", ShadingModel::Phong, true, true, {0, 0, 0}, 0},
+    {"attenuation", ShadingModel::Phong, true, false, {1, 0.01f, 0.0002f}, 0},
+    {"point light, attenuation, depth cue",
+     ShadingModel::Phong,
+     true,
+     true,
+     {0.5f, 0.02f, 0},
+     0.4f},
+    {"emission only", ShadingModel::EmissionOnly, true, false, {0, 0, 0}, 0},
+    {"emission only, depth cue", ShadingModel::EmissionOnly, true, false, {0, 0, 0}, 0.5f},
+    {"hybrid", ShadingModel::Hybrid, true, false, {0, 0, 0}, 0},
+    {"hybrid, point light, depth cue", ShadingModel::Hybrid, true, true, {0, 0, 0}, 0.5f},
+};
+void apply(const ShadingVariant& v, RenderSettings& st) {
+  st.model = v.model;
+  st.shading = v.shade;
+  st.depth_cue = v.cue;
+  if (v.atten[0] > 0) st.attenuation = v.atten;
+  // A point light near the volume (camera frame) beside a directional one.
+  if (v.point) st.lights = {Light{{0, 0, 1}, {0.9f, 0.8f, 0.7f}, true, {4, -3, 12}}, Light{}};
+  st.hybrid_gradient = 0.05f;
+}
+}  // namespace
+
+TEST(RenderPacket, ShadingModelsAndLightsMatchOneRayKernelAndReference) {
+  const test::Blobs sc = test::blob_scene(1, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 1);
+  for (const ShadingVariant& v : kShadingVariants)
+    for (int packet : {16, 8}) {
+      RenderSettings st = one_volume();
+      st.width = 37;
+      st.height = 29;
+      apply(v, st);
+      SCOPED_TRACE(std::string(v.name) + " packet " + std::to_string(packet));
+      expect_packet_matches(r, sc, st, packet);
+    }
+}
+
+TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
+  // The first paper's modes and the channel methods, each shading where its pipeline does:
+  // the table's chosen channel, the mixes (one shade of the mix, or one per channel).
+  const test::Blobs mat = test::blob_scene(4, 7.5), ch = test::blob_scene(3, 7.5);
+  VolumeRenderer rm(Device::open(), mat.grid, mat.planar, 4),
+      rc(Device::open(), ch.grid, ch.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  // The combined variants (each model, each extra), unlit with depth cue among them.
+  for (int i : {1, 4, 6, 8}) {
+    const ShadingVariant& v = kShadingVariants[i];
+    for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
+      RenderSettings st = small_view(37, 29);
+      st.fusion = f;
+      st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
+                      {{0.2f, 1, 0.3f}, 0.0f},
+                      {{1, 0.4f, 1}, 0.8f},
+                      {{1, 1, 1}, 0.3f}};
+      apply(v, st);
+      SCOPED_TRACE(std::string(fusion_name(f)) + " " + v.name);
+      expect_packet_matches(rm, mat, st, 16);
+    }
+    for (Fusion f :
+         {Fusion::PF_OPP, Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_MPP, Fusion::PGF_OPP}) {
+      RenderSettings st = small_view(37, 29);
+      st.fusion = f;
+      st.decision = Decision::Proportional;
+      for (int k = 0; k < 3; ++k)
+        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+      apply(v, st);
+      SCOPED_TRACE(std::string(fusion_name(f)) + " " + v.name);
+      expect_packet_matches(rc, ch, st, 16);
+    }
+  }
+}
+
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
   // With one slot MF-OPP and CF-OPP reduce to PF-OPP, and proportional to max.
   const test::Blobs sc = test::blob_scene(1);
@@ -283,24 +373,30 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
     r.render(s);
     EXPECT_EQ(r.last_stats().packet, 0) << what;
   };
+  // Every shading model and Phong's extras are the packet kernel's too.
+  const auto expect_packets = [&](VolumeRenderer& r, RenderSettings s, const char* what) {
+    s.packet = 16;
+    r.render(s);
+    EXPECT_EQ(r.last_stats().packet, 16) << what;
+  };
   RenderSettings s = one_volume();
   s.lights = {Light{{0, 0, 1}, {1, 1, 1}, true, {0, 0, 10}}};
-  expect_one_ray(one, s, "point light");
+  expect_packets(one, s, "point light");
   s = one_volume();
   s.attenuation = {1, 0.01f, 0};
-  expect_one_ray(one, s, "attenuation");
+  expect_packets(one, s, "attenuation");
   s = one_volume();
   s.depth_cue = 0.5f;
-  expect_one_ray(one, s, "depth cueing");
+  expect_packets(one, s, "depth cueing");
+  s = one_volume();
+  s.model = ShadingModel::EmissionOnly;
+  expect_packets(one, s, "emission only");
+  s = one_volume();
+  s.model = ShadingModel::Hybrid;
+  expect_packets(one, s, "hybrid");
   s = one_volume();
   s.gradient_on_the_fly = true;
   expect_one_ray(one, s, "gradients on the fly");
-  s = one_volume();
-  s.model = ShadingModel::EmissionOnly;
-  expect_one_ray(one, s, "emission only");
-  s = one_volume();
-  s.model = ShadingModel::Hybrid;
-  expect_one_ray(one, s, "hybrid");
   s = one_volume();
   s.fusion = Fusion::Iso;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};

@@ -83,18 +83,12 @@ VF_FN VfRgba vf_iso_shade(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
                           VfIsoLights lights) {
   VfRgba c = vf_rgba(p->material[k][0], p->material[k][1], p->material[k][2], p->material[k][3]);
   const float depth = t * lights.depth_per_mm;
-  if (p->shade > 0.0f) {
-    const VfSurface coef = vf_slot_surface(p, per_slot, k);
-    const VfVec3 g = vf_iso_gradient(p, props, nvox, k, pos);
-    const vf_int point = lights.flags & VF_ISO_POINT, atten = lights.flags & VF_ISO_ATTEN;
-    if (point || atten)
-      c = vf_phong_lit(p, c, coef, g, view, vf_add(lights.o, vf_scale(lights.d, t)), depth, point,
-                       atten);
-    else
-      c = vf_phong(p, c, coef, g, view);
-  }
-  if (lights.flags & VF_ISO_CUE) c = vf_depth_cue(p, c, depth);
-  return c;
+  const vf_int lit = p->shade > 0.0f;
+  const VfSurface coef = vf_slot_surface(p, per_slot && lit, k);
+  const VfVec3 g = lit ? vf_iso_gradient(p, props, nvox, k, pos) : vf_vec3(0.0f, 0.0f, 0.0f);
+  return vf_shade_rgba(p, lit ? VF_SHADE_PHONG : VF_SHADE_EA, lights.flags & VF_ISO_POINT,
+                       lights.flags & VF_ISO_ATTEN, lights.flags & VF_ISO_CUE, c, coef, g, view,
+                       vf_add(lights.o, vf_scale(lights.d, t)), depth);
 }
 
 VF_FN void vf_iso_segment(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL float* props,

@@ -3,6 +3,7 @@
 #undef VF_LF
 #undef VF_LI
 #undef VF_L
+#undef VF_LT
 #undef VF_LSEL
 #undef VF_LNOT
 #undef VF_LANY

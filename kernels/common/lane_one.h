@@ -4,6 +4,7 @@
 #define VF_LF float
 #define VF_LI vf_int
 #define VF_L(name) vf_##name
+#define VF_LT(name) Vf##name
 #define VF_LSEL(a, b, m) ((m) ? (b) : (a))
 #define VF_LNOT(m) (!(m))
 #define VF_LANY(m) (m)

@@ -5,6 +5,7 @@
    Each inclusion sits between lane_one.h or lane_packet.h, which define, and lane_end.h:
      VF_LF, VF_LI        the lane types of floats and of masks / ints
      VF_L(name)          the instance's name of a helper
+     VF_LT(Name)         the instance's name of a type (VfName, VfpName)
      VF_LSEL(a, b, m)    per lane m ? b : a (m a comparison's result)
      VF_LNOT(m)          per lane !m
      VF_LANY(m)          whether some lane of m is set
@@ -65,6 +66,22 @@ VF_FN VF_LF VF_L(correct_alpha)(VF_LF alpha, VF_LF length_ratio) {
   if (!VF_LANY(some)) return (VF_LF)0.0f;
   const VF_LF c = 1.0f - VF_L(fast_exp2)(length_ratio * VF_L(fast_log2)(1.0f - a));
   return VF_LSEL(VF_LSEL(c, (VF_LF)1.0f, a >= 1.0f), (VF_LF)0.0f, VF_LNOT(some));
+}
+
+/* Front-to-back compositing of a sample (r, g, b, a) whose segment has the step-corrected
+   opacity alpha into the premultiplied (ar, ag, ab, aa), on the lanes in `take`:
+   C += (1 - A) alpha c, A += (1 - A) alpha; emission only (`emit`): C += max(a, 0)
+   length_ratio c, absorbing nothing, while A still records coverage (the alpha channel and
+   depth). */
+VF_FN void VF_L(accumulate)(vf_int emit, VF_LI take, VF_LF r, VF_LF g, VF_LF b, VF_LF a,
+                            VF_LF alpha, VF_LF length_ratio, VF_LF* ar, VF_LF* ag, VF_LF* ab,
+                            VF_LF* aa) {
+  const VF_LF w = VF_LSEL((VF_LF)0.0f, (1.0f - *aa) * alpha, take);
+  const VF_LF e = emit ? VF_LSEL((VF_LF)0.0f, VF_L(max)(a, (VF_LF)0.0f) * length_ratio, take) : w;
+  *ar += e * r;
+  *ag += e * g;
+  *ab += e * b;
+  *aa += w;
 }
 
 /* 1 / d, 0 on an axis the ray runs parallel to. */

@@ -4,6 +4,7 @@
 #define VF_LF vfloat
 #define VF_LI vint
 #define VF_L(name) vfp_##name
+#define VF_LT(name) Vfp##name
 #define VF_LSEL(a, b, m) select(a, b, m)
 #define VF_LNOT(m) (~(m))
 #define VF_LANY(m) vfp_any(m)

@@ -1,13 +1,13 @@
 /* The packet kernel's channel methods beyond PF-OPP and MF-OPP (kernels/raycast_packet.cl,
-   after its gathers, gradients and Phong): common/fusion_methods.h's rows lane-wise, with the
+   after its gathers, gradients and shading): common/fusion_methods.h's rows lane-wise, with the
    cluster's surface coefficients (the packet kernel serves no per-slot surfaces) and the max,
    proportional or fixed decision (P&GF-OPP: max, proportional or a fixed slot):
-     PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), lit with
+     PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), shaded with
                g = sum w g_k; w from the values
      P&GF-MPP  the same with w from the gradient magnitudes |g_k|
-     P&GF-OPP  j = argmax |g_k| (fixed: the given slot): channel j's own table at v_j, lit
+     P&GF-OPP  j = argmax |g_k| (fixed: the given slot): channel j's own table at v_j, shaded
                with g_j
-     MF-MPP    m = sum w m_k, colour and opacity, lit with g = sum w g_k
+     MF-MPP    m = sum w m_k, colour and opacity, shaded with g = sum w g_k
      SF-MPP    sum w shade(m_k, g_k), colour and opacity mixed separately
      CF-MPP    alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
    MF, SF and CF weigh the materials' opacities a_k = tf_k(v_k).a (shading keeps opacity, so
@@ -58,18 +58,13 @@ VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, 
   *b = b0 + f * (b1 - b0);
 }
 
-#if VF_SHADING == VF_SHADE_PHONG
-/* Phong of (r, g, b) with the gradient (gx, gy, gz), on the lanes whose opacity a is
-   positive (vf_phong leaves an invisible sample's colour as it is). */
-VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, vfloat a, vfloat gx,
-                   vfloat gy, vfloat gz, vfloat* r, vfloat* g, vfloat* b) {
-  vfloat lr = *r, lg = *g, lb = *b;
-  vfp_phong_core(p, p->ka, p->kd, p->ks, p->shininess, &lr, &lg, &lb, gx, gy, gz, q->vx, q->vy,
-                 q->vz, q->hx, q->hy, q->hz);
-  const vint on = a > 0.0f;
-  *r = select(*r, lr, on);
-  *g = select(*g, lg, on);
-  *b = select(*b, lb, on);
+#if VF_SHADES
+/* vf_shade of (r, g, b) at opacity a with the gradient (gx, gy, gz) and the cluster's
+   coefficients (vfp_shade_sample: lit where a > 0, then depth-cued). */
+VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const VfTaken* t, vfloat a,
+                   vfloat gx, vfloat gy, vfloat gz, vfloat* r, vfloat* g, vfloat* b) {
+  vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, p->ka, p->kd, p->ks,
+                   p->shininess, a, r, g, b, gx, gy, gz, &q->view, &t->place);
 }
 #endif
 
@@ -121,8 +116,8 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   const vint vis = t->take & (*a > 0.0f);
   if (!vfp_any(vis)) return;
   vfp_tf_colour(tf, e + j * (4 * VF_TF_SIZE), f, r, g, b);
-#if VF_SHADING == VF_SHADE_PHONG
-  vfp_lit(p, q, *a, gx, gy, gz, r, g, b);
+#if VF_SHADES
+  vfp_lit(p, q, t, *a, gx, gy, gz, r, g, b);
 #endif
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
 #if VF_FUSION == VF_FUSION_PF_MPP
@@ -153,10 +148,12 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     if (!vfp_any(vis & (w[k] != 0.0f))) continue;
     vfloat mr, mg, mb;
     vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &mr, &mg, &mb);
-#if VF_SHADING == VF_SHADE_PHONG && VF_FUSION != VF_FUSION_MF_MPP /* SF, CF: shade each */
-    vfloat gx, gy, gz, gm;
+#if VF_SHADES && VF_FUSION != VF_FUSION_MF_MPP /* SF, CF: shade each */
+    vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
+#if VF_LIT
     vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);
-    vfp_lit(p, q, x[k], gx, gy, gz, &mr, &mg, &mb);
+#endif
+    vfp_lit(p, q, t, x[k], gx, gy, gz, &mr, &mg, &mb);
 #endif
 #if VF_FUSION == VF_FUSION_CF_MPP /* premultiplied */
     const vfloat wk = w[k] * x[k];
@@ -173,12 +170,11 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   *r *= inv, *g *= inv, *b *= inv;
 #endif
 #endif
-#if VF_SHADING == VF_SHADE_PHONG &&                                    \
-    (VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_PF_MPP || \
-     VF_FUSION == VF_FUSION_PGF_MPP)
-  /* the mix lit with the mixed gradient */
+#if VF_SHADES && (VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_PF_MPP || \
+                  VF_FUSION == VF_FUSION_PGF_MPP)
+  /* the mix shaded with the mixed gradient */
   vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f;
-  for (int k = 0; k < VF_NPROPS; ++k) {
+  for (int k = 0; VF_LIT && k < VF_NPROPS; ++k) {
 #if VF_PGF
     const vfloat kx = gxs[k], ky = gys[k], kz = gzs[k];
 #else
@@ -190,7 +186,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     gy += ky * w[k];
     gz += kz * w[k];
   }
-  vfp_lit(p, q, *a, gx, gy, gz, r, g, b);
+  vfp_lit(p, q, t, *a, gx, gy, gz, r, g, b);
 #endif
 }
 #endif

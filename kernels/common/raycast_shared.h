@@ -22,6 +22,23 @@
 #define VF_SHADE_PHONG 1    /* surface: Phong with the lights */
 #define VF_SHADE_EMISSION 2 /* emission only: additive, nothing absorbed */
 #define VF_SHADE_HYBRID 3   /* surface + volume: Phong where |g| is large, emission inside */
+/* A ray caster's shading options: -D VF_SHADING=id and Phong's extras -D VF_POINT_LIGHTS=0|1,
+   -D VF_ATTEN=0|1, -D VF_DEPTH_CUE=0|1. Lit models read gradients; the sample's world
+   position and depth serve point lights, attenuation and depth cueing. */
+#ifdef VF_SHADING
+#ifndef VF_POINT_LIGHTS
+#define VF_POINT_LIGHTS 0
+#endif
+#ifndef VF_ATTEN
+#define VF_ATTEN 0
+#endif
+#ifndef VF_DEPTH_CUE
+#define VF_DEPTH_CUE 0
+#endif
+#define VF_LIT (VF_SHADING == VF_SHADE_PHONG || VF_SHADING == VF_SHADE_HYBRID)
+#define VF_NEED_POS (VF_POINT_LIGHTS || VF_ATTEN || VF_DEPTH_CUE)
+#define VF_SHADES (VF_LIT || VF_DEPTH_CUE) /* the sample's colour changes */
+#endif
 /* Gradient methods (-D VF_GRAD_METHOD=...) and the fields they differentiate
    (-D VF_GRAD_FIELD=...). */
 #define VF_GRAD_SOBEL 0
@@ -399,11 +416,15 @@ VF_FN void vf_img_gather_grads(VfLerp l, vf_int ngrad, VfSample* s VF_IMG_PARAMS
 
 /* Front to back: C += (1 - A) a C_s, A += (1 - A) a, with C premultiplied. */
 VF_FN void vf_composite(VfRgba* acc, VfRgba s, float alpha) {
-  const float w = (1.0f - acc->a) * alpha;
-  acc->r += w * s.r;
-  acc->g += w * s.g;
-  acc->b += w * s.b;
-  acc->a += w;
+  vf_accumulate(0, 1, s.r, s.g, s.b, s.a, alpha, 0.0f, &acc->r, &acc->g, &acc->b, &acc->a);
+}
+/* The sample s of a segment of length_ratio reference lengths, by shading model `model`
+   (VF_SHADE_EMISSION: additive, vf_accumulate; else front to back with the corrected
+   opacity). */
+VF_FN void vf_composite_as(vf_int model, VfRgba* acc, VfRgba s, float length_ratio) {
+  vf_accumulate(model == VF_SHADE_EMISSION, 1, s.r, s.g, s.b, s.a,
+                vf_correct_alpha(s.a, length_ratio), length_ratio, &acc->r, &acc->g, &acc->b,
+                &acc->a);
 }
 
 /* The ray's premultiplied colour over the background, returned straight (not premultiplied)

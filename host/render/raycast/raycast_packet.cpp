@@ -44,17 +44,14 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
     for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
   const bool fits = (((table || mix) && !nan_channels) || materials) && own_axes && !images &&
                     !s.otf && nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 &&
-                    p.dims[2] > 1 &&
-                    (p.shade_model == VF_SHADE_EA || p.shade_model == VF_SHADE_PHONG) &&
-                    !p.point_lights && !p.attenuate && !p.depth_cueing && !p.surfaces;
+                    p.dims[2] > 1 && !p.surfaces;
   if (!fits || st.packet == 0) return 0;
   if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
   return st.packet == 8 ? 8 : 16;
 }
 
 std::string packet_options(const Setup& s, int packet) {
-  std::string o = "-D VF_PACKET=" + std::to_string(packet) +
-                  " -D VF_SHADING=" + std::to_string(s.params.shade_model);
+  std::string o = "-D VF_PACKET=" + std::to_string(packet) + shading_options(s.params);
   // With one slot the OPP table methods are one pipeline, PF-OPP's; with more, CF-OPP is
   // MF-OPP's (packet_rays).
   const int f = s.params.fusion;

@@ -25,16 +25,9 @@ static void vf_decide_mpp(const RaycastParams* p, const VfSample* s, const float
 // The expression of the render in progress on this thread (the kernel has it compiled in).
 static thread_local const voxfuse::DecisionExpr* t_expr = nullptr;
 
-static VfRgba vf_light(const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g, const VfSample* s) {
-  if (p->point_lights || p->attenuate)
-    return vf_phong_lit(p, m, k, g, s->view, s->wpos, s->depth, p->point_lights, p->attenuate);
-  return vf_phong(p, m, k, g, s->view);
-}
 static VfRgba vf_shade(const RaycastParams* p, VfRgba m, VfSurface k, VfVec3 g, const VfSample* s) {
-  if (p->shade_model == VF_SHADE_PHONG) m = vf_light(p, m, k, g, s);
-  if (p->shade_model == VF_SHADE_HYBRID && m.a > 0) m = vf_hybrid(p, m, g, vf_light(p, m, k, g, s));
-  if (p->depth_cueing) m = vf_depth_cue(p, m, s->depth);
-  return m;
+  return vf_shade_rgba(p, p->shade_model, p->point_lights, p->attenuate, p->depth_cueing, m, k, g,
+                       s->view, s->wpos, s->depth);
 }
 static vf_int vf_decide_opp(const RaycastParams* p, const VfSample* s, const float* x,
                             const float* a, const float* c, vf_int n) {
@@ -197,10 +190,7 @@ Image march(render_detail::Setup& su, const std::vector<float>& values, size_t n
           const bool channels = p.fusion > VF_FUSION_CLASS;
           const VfRgba c = channels && vf_sample_void(&s, n) ? vf_rgba(0, 0, 0, 0)
                                                              : sample_rgba(&p, su.tf.data(), &s, n);
-          if (p.shade_model == VF_SHADE_EMISSION)
-            vf_emit(&acc, c, (tb - ta) / p.ref_mm);
-          else
-            vf_composite(&acc, c, vf_correct_alpha(c.a, (tb - ta) / p.ref_mm));
+          vf_composite_as(p.shade_model, &acc, c, (tb - ta) / p.ref_mm);
           ++total;
           if (z == HUGE_VALF && acc.a >= p.depth_alpha) z = tm;
           if (acc.a >= p.term_alpha) break;  // early ray termination

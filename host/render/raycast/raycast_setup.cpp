@@ -476,11 +476,7 @@ void build_options(Setup& s) {
   s.options = "-D VF_NPROPS=" + std::to_string(s.slots) +
               " -D VF_NGRAD=" + std::to_string(s.grads) +
               " -D VF_FUSION=" + std::to_string(p.fusion) +
-              " -D VF_DECISION=" + std::to_string(p.decision) +
-              " -D VF_SHADING=" + std::to_string(p.shade_model);
-  if (p.point_lights) s.options += " -D VF_POINT_LIGHTS=1";
-  if (p.attenuate) s.options += " -D VF_ATTEN=1";
-  if (p.depth_cueing) s.options += " -D VF_DEPTH_CUE=1";
+              " -D VF_DECISION=" + std::to_string(p.decision) + shading_options(p);
   if (p.surfaces) s.options += " -D VF_SURFACES=1";
   if (s.grads > 0) {
     if (p.grad_method != VF_GRAD_SOBEL)
@@ -494,6 +490,14 @@ void build_options(Setup& s) {
 }
 
 }  // namespace
+
+std::string shading_options(const RaycastParams& p) {
+  std::string o = " -D VF_SHADING=" + std::to_string(p.shade_model);
+  if (p.point_lights) o += " -D VF_POINT_LIGHTS=1";
+  if (p.attenuate) o += " -D VF_ATTEN=1";
+  if (p.depth_cueing) o += " -D VF_DEPTH_CUE=1";
+  return o;
+}
 
 std::array<double, 4> grid_sphere(const Grid& g) {
   const V3 c = g.world((g.dims[0] - 1) / 2.0, (g.dims[1] - 1) / 2.0, (g.dims[2] - 1) / 2.0);

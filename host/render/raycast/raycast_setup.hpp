@@ -84,16 +84,19 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 /// decision or a fixed slot — PF-OPP, MF-OPP and CF-OPP (MF-OPP with the cluster's surface)
 /// with a gradient per channel; P&GF-OPP under the same; PF-MPP, MF-MPP, SF-MPP and CF-MPP under
 /// the max, proportional or fixed decision (common/packet_mix.h) — or a first-paper mode (composed,
-/// gradient-weighted, class decision) over the visible materials, emission + absorption or Phong
-/// with the cluster's coefficients and directional lights, precomputed gradients, buffers, every
+/// gradient-weighted, class decision) over the visible materials, under every shading model
+/// (emission + absorption, Phong, emission only, hybrid; point lights, attenuation and depth
+/// cueing) with the cluster's coefficients, precomputed gradients, buffers, every
 /// axis longer than one voxel and 32-bit voxel indices; then RenderSettings::packet decides.
 /// Channels holding NaN (non-finite input voxels) cast one ray per item: the packet kernel has no
 /// empty-sample test.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox, bool nan_channels = false);
-/// The packet kernel's build options: rays per work item, shading model, pipeline, slot
-/// count and decision.
+/// The packet kernel's build options: rays per work item, shading, pipeline, slot count and
+/// decision.
 std::string packet_options(const Setup& s, int packet);
+/// The shading model's -D options, both kernels': VF_SHADING and Phong's extras that are on.
+std::string shading_options(const RaycastParams& p);
 /// The slots' tables planar, the packet kernel's layout: per slot VF_TF_SIZE reds, then
 /// greens, blues and opacities, so an entry and the next are adjacent per channel; the
 /// study's table (PF-MPP's) follows the last slot.
