@@ -121,15 +121,17 @@ struct Fit {
 // until the relative change of the log-likelihood is below the tolerance. *em_device holds
 // the posteriors afterwards (made anew when its class count differs) and *model the model
 // they came from.
-// With a bias field, each M-step is followed by a Gauss-Newton step of the field from the
-// same posteriors, and the channels are corrected before the next E-step. The step is not an
-// exact M-step, so it can lower the log-likelihood (a class spread over two tissues, whose
-// variance the field then inflates without bound): such a step is taken back, the E-step
-// done again with the field before it, and the largest change of the log field allowed to
-// later steps halved; after kBiasRetreats retreats the field is held.
+// With a bias field, the channels are corrected by it; with step_field too, each M-step is
+// followed by a Gauss-Newton step of the field from the same posteriors, and the channels
+// are corrected again before the next E-step. The step is not an exact M-step, so it can
+// lower the log-likelihood (a class spread over two tissues, whose variance the field then
+// inflates without bound): such a step is taken back, the E-step done again with the field
+// before it, and the largest change of the log field allowed to later steps halved; after
+// kBiasRetreats retreats the field is held. (The field is fitted without mixel classes,
+// whose M-step is not exact either: with them the log-likelihood falls by itself.)
 Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
            double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model,
-           em::BiasField* bias = nullptr, int offset = 0) {
+           em::BiasField* bias = nullptr, int offset = 0, bool step_field = true) {
   Fit f;
   *model = start;
   const int mixes = static_cast<int>(model->mix.size());
@@ -184,7 +186,7 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
       first = true;
     }
     if (bias) {
-      if (!remade && weighted && reach >= kBiasStepReach / (1 << kBiasRetreats)) {
+      if (step_field && !remade && weighted && reach >= kBiasStepReach / (1 << kBiasRetreats)) {
         before_step = bias->params;
         em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n, reach);
         stepped = true;
@@ -212,9 +214,10 @@ void record_bias(const em::BiasField& field, const em::Data& d, Classification::
 // gains 0.005-0.011 nats per voxel, moves the multipliers by 3-5 % and costs the lesion class
 // up to 0.02 Dice; SRI24 with or without added bias gains 0.04-0.48 with three channels.
 constexpr double kBiasLeastGain = 0.02;
-// The stage that decides on the field stops at a tolerance this much looser than EM's: a kept
-// field goes on being fitted in the stages after it (mixels, outliers), and the decision
-// does not change (SRI24, every level of bench/devset.py: Dice within 0.004).
+// The stage that fits the field and decides on it stops at a tolerance this much looser than
+// EM's; the stages after it hold the field. Against fitting it to EM's tolerance and on
+// through the mixel stage, SRI24 three channels move by at most 0.004 at every level of
+// bench/devset.py (T1 alone by up to 0.006 under a bias), and the command takes 0.3 s less.
 constexpr double kBiasStageLooser = 10;
 
 // The bias field, fitted from the chosen fit onwards: EM goes on with a field for each
@@ -261,7 +264,7 @@ void fit_bias(Device& device, const em::Data& d, const ClassifyOptions& o, Fit* 
   if (b.kept) *kept_field = std::make_unique<em::BiasField>(field);
 }
 
-// The kept field as the later stages (mixels, outliers) left it: its coefficients and ranges
+// The kept field: its coefficients and ranges
 // in the report and, with ClassifyOptions::corrected_channels, the corrected channels on the
 // whole grid, the field held at its value on the mask's bounding box outside it (the
 // polynomial is not extrapolated).
@@ -477,8 +480,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model, nullptr, raced);
     won.iterations += raced;
   }
-  // A kept bias field goes on being fitted in the stages after it (each makes a new device
-  // EM, which starts from the uncorrected channels).
+  // A kept bias field corrects the channels of the stages after it (each makes a new device
+  // EM, which starts from the uncorrected channels); they hold it as fitted.
   std::unique_ptr<em::BiasField> field;
   if (o.bias != BiasMode::Off) fit_bias(device, d, o, &won, &model, &em_device, &out, &field);
   std::vector<Classification::MixelFit> mixels;
@@ -504,8 +507,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       em::Model start = em::with_mixes(model, pairs, kMixStart);
       start.mix_noise = noise;
       em::set_mix_terms(&start, o.covariance_floor);
-      Fit f =
-          run_em(device, d, start, o, o.tolerance, &em_device, &model, field.get(), won.iterations);
+      Fit f = run_em(device, d, start, o, o.tolerance, &em_device, &model, field.get(),
+                     won.iterations, false);
       won.iterations += f.iterations;
       won.log_likelihood.insert(won.log_likelihood.end(), f.log_likelihood.begin(),
                                 f.log_likelihood.end());
@@ -522,7 +525,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
             std::to_string(folded_weight(model, taken)) + "): fitted without them");
         for (auto& m : mixels) m.kept = false;
         Fit g = run_em(device, d, tissues, o, o.tolerance, &em_device, &model, field.get(),
-                       won.iterations);
+                       won.iterations, false);
         won.iterations += g.iterations;
         won.log_likelihood.insert(won.log_likelihood.end(), g.log_likelihood.begin(),
                                   g.log_likelihood.end());
@@ -536,7 +539,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     out.outlier.tried = true;
     out.outlier.channel = lesion;
     Fit f = run_em(device, d, em::with_outlier(model, lesion, o.covariance, o.outliers), o,
-                   o.tolerance, &em_device, &model, field.get(), won.iterations);
+                   o.tolerance, &em_device, &model, field.get(), won.iterations, false);
     out.outlier.fraction = model.outlier >= 0 ? model.weight.back() : 0;
     const em::Model tissues = em::pure_classes(model);
     const bool atypical =
