@@ -347,17 +347,23 @@ TEST(Classify, AutoChoosesTheBlobCount) {
 // log-likelihood is chosen (the best-separating channel's within a margin) and reported.
 // Init::Channel takes only the channel whose 1D mixture separates the classes best: here channel 2,
 // as channel 1 is noise without classes.
-// A bias step is Gauss-Newton, not an exact M-step: on a channel of pure noise with a class
-// spread over two blobs, steps lowered the log-likelihood until a class variance overflowed
-// (a non-finite log-likelihood at iteration 18). Such a step is taken back: the fit ends
-// finite and, within EM's tolerance, no less likely than the one without a field.
-TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
+// Two channels: pure noise (50 +- 20), then the blobs.
+Study noise_and_blobs() {
   Study st = blobs(2, 5.0, 8);
   std::mt19937_64 rng(3);
   std::normal_distribution<double> noise(50, 20);
   std::vector<float> flat(st.grid.voxels());
   for (float& v : flat) v = float(noise(rng));
   st.channels[0] = Volume::from_float(st.grid, flat);
+  return st;
+}
+
+// A bias step is Gauss-Newton, not an exact M-step: on a channel of pure noise with a class
+// spread over two blobs, steps lowered the log-likelihood until a class variance overflowed
+// (a non-finite log-likelihood at iteration 18). Such a step is taken back: the fit ends
+// finite and, within EM's tolerance, no less likely than the one without a field.
+TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
+  const Study st = noise_and_blobs();
   ClassifyOptions o;
   o.classes = 3;
   o.partial_volume = PartialVolumeMode::Off;
@@ -378,12 +384,7 @@ TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
 }
 
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
-  Study st = blobs(2, 5.0, 8);
-  std::mt19937_64 rng(3);
-  std::normal_distribution<double> noise(50, 20);
-  std::vector<float> flat(st.grid.voxels());
-  for (float& v : flat) v = float(noise(rng));
-  st.channels[0] = Volume::from_float(st.grid, flat);
+  const Study st = noise_and_blobs();
   ClassifyOptions o;
   o.classes = 3;
   // Without mixels and a bias field the outputs are the chosen start's fit.

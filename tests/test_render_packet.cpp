@@ -31,6 +31,13 @@ RenderSettings one_volume(float scale = 1) {
   return st;
 }
 
+// The phantom blobs' four materials: reds that sum past 1 where the blobs overlap (the clamp
+// of Eq. 7 shows), one transparent.
+std::vector<Material> overlapping_materials() {
+  return {
+      {{1, 0.4f, 0.2f}, 0.5f}, {{0.2f, 1, 0.3f}, 0.0f}, {{1, 0.4f, 1}, 0.8f}, {{1, 1, 1}, 0.3f}};
+}
+
 std::vector<float> scaled(std::vector<float> v, float s) {
   for (float& x : v) x *= s;
   return v;
@@ -124,11 +131,7 @@ TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
         for (bool ortho : {false, true}) {
           RenderSettings st = small_view(37, 29);
           st.fusion = f;
-          // Reds that sum past 1 where the blobs overlap: the clamp of Eq. 7 shows.
-          st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
-                          {{0.2f, 1, 0.3f}, 0.0f},
-                          {{1, 0.4f, 1}, 0.8f},
-                          {{1, 1, 1}, 0.3f}};
+          st.materials = overlapping_materials();
           st.shading = shade;
           st.skip_empty = skip;
           st.camera.orthographic = ortho;
@@ -302,10 +305,7 @@ TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
     for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
       RenderSettings st = small_view(37, 29);
       st.fusion = f;
-      st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
-                      {{0.2f, 1, 0.3f}, 0.0f},
-                      {{1, 0.4f, 1}, 0.8f},
-                      {{1, 1, 1}, 0.3f}};
+      st.materials = overlapping_materials();
       apply(v, st);
       SCOPED_TRACE(std::string(fusion_name(f)) + " " + v.name);
       expect_packet_matches(rm, mat, st, 16);
