@@ -10,7 +10,8 @@
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes over the visible materials' probabilities; each under
    every shading model, point lights, attenuation and depth cueing with the cluster's
-   coefficients, precomputed gradients, buffers (host/render/raycast/raycast_packet.cpp).
+   coefficients (SF-MPP, CF-MPP: per-slot ones too, -D VF_SURFACES=1), precomputed gradients,
+   buffers (host/render/raycast/raycast_packet.cpp).
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are

@@ -327,6 +327,39 @@ TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
   }
 }
 
+TEST(RenderPacket, PerChannelSurfacesOfSfAndCfMppMatch) {
+  // SF-MPP and CF-MPP shade each channel with its own coefficients, the same for every lane:
+  // ka, kd, ks and shininess differ per volume (shininess whole, not 2^k, and not whole), under
+  // max, proportional and fixed weights, Phong with two lights and hybrid with a point light
+  // and depth cueing, 16 and 8 rays per packet.
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  for (Fusion f : {Fusion::SF_MPP, Fusion::CF_MPP})
+    for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
+      for (int v : {0, 8})
+        for (int packet : {16, 8}) {
+          RenderSettings st = small_view(37, 29);
+          st.fusion = f;
+          st.decision = d;
+          st.weights = {0.5f, 0.2f, 0.3f};
+          if (v == 0)
+            st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+          else
+            apply(kShadingVariants[v], st);
+          st.surfaces = {Surface{0.2f, 0.6f, 0.4f, 20}, Surface{0.05f, 0.9f, 0.7f, 13},
+                         Surface{0.3f, 0.5f, 0.9f, 7.5f}};
+          for (int k = 0; k < 3; ++k)
+            st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                               {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                               {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+          SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " " +
+                       (v == 0 ? "two lights" : kShadingVariants[v].name) + " packet " +
+                       std::to_string(packet));
+          expect_packet_matches(r, sc, st, packet);
+        }
+}
+
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
   // With one slot MF-OPP and CF-OPP reduce to PF-OPP, and proportional to max.
   const test::Blobs sc = test::blob_scene(1);
@@ -417,9 +450,19 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
     multi.render(s);
     EXPECT_EQ(multi.last_stats().packet, 16) << fusion_name(f) << " on packets";
   }
-  s.fusion = Fusion::MF_MPP;
+  // Per-slot surfaces: SF-MPP and CF-MPP shade each channel with its own, the others would
+  // need them per lane.
   s.surfaces = {Surface{0.1f, 0.6f, 0.3f, 8}, Surface{}, Surface{}};
-  expect_one_ray(multi, s, "per-slot surfaces");
+  for (Fusion f : {Fusion::SF_MPP, Fusion::CF_MPP}) {
+    s.fusion = f;
+    expect_packets(multi, s, "per-slot surfaces, SF-MPP / CF-MPP");
+  }
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
+                   Fusion::MF_MPP, Fusion::CF_OPP}) {
+    s.fusion = f;
+    expect_one_ray(multi, s, fusion_name(f));
+  }
+  s.fusion = Fusion::MF_MPP;
   s.surfaces.clear();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("a1, a2, a3", 3, true, decision_inputs(Fusion::MF_MPP));

@@ -1,7 +1,8 @@
 /* The packet kernel's channel methods beyond PF-OPP and MF-OPP (kernels/raycast_packet.cl,
    after its gathers, gradients and shading): common/fusion_methods.h's rows lane-wise, with the
-   cluster's surface coefficients (the packet kernel serves no per-slot surfaces) and the max,
-   proportional or fixed decision (P&GF-OPP: max, proportional or a fixed slot):
+   max, proportional or fixed decision (P&GF-OPP: max, proportional or a fixed slot); SF-MPP
+   and CF-MPP shade channel k with slot k's surface coefficients under -D VF_SURFACES=1 (the
+   same for every lane, common/shading.h's vf_slot_surface), the others with the cluster's:
      PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), shaded with
                g = sum w g_k; w from the values
      P&GF-MPP  the same with w from the gradient magnitudes |g_k|
@@ -18,6 +19,12 @@
    are 0). */
 #ifndef VOXFUSE_PACKET_MIX_H
 #define VOXFUSE_PACKET_MIX_H
+
+#include "shading.h"
+
+#ifndef VF_SURFACES
+#define VF_SURFACES 0
+#endif
 
 #define VF_PGF (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_PGF_MPP)
 #define VF_CHANNEL_MIX                                               \
@@ -59,12 +66,13 @@ VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, 
 }
 
 #if VF_SHADES
-/* vf_shade of (r, g, b) at opacity a with the gradient (gx, gy, gz) and the cluster's
-   coefficients (vfp_shade_sample: lit where a > 0, then depth-cued). */
-VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const VfTaken* t, vfloat a,
-                   vfloat gx, vfloat gy, vfloat gz, vfloat* r, vfloat* g, vfloat* b) {
-  vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, p->ka, p->kd, p->ks,
-                   p->shininess, a, r, g, b, gx, gy, gz, &q->view, &t->place);
+/* vf_shade of (r, g, b) at opacity a with the gradient (gx, gy, gz) and the coefficients k,
+   the same for every lane (vfp_shade_sample: lit where a > 0, then depth-cued). */
+VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const VfTaken* t,
+                   VfSurface k, vfloat a, vfloat gx, vfloat gy, vfloat gz, vfloat* r, vfloat* g,
+                   vfloat* b) {
+  vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, k.ka, k.kd, k.ks,
+                   k.shininess, a, r, g, b, gx, gy, gz, &q->view, &t->place);
 }
 #endif
 
@@ -117,7 +125,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   if (!vfp_any(vis)) return;
   vfp_tf_colour(tf, e + j * (4 * VF_TF_SIZE), f, r, g, b);
 #if VF_SHADES
-  vfp_lit(p, q, t, *a, gx, gy, gz, r, g, b);
+  vfp_lit(p, q, t, vf_cluster_surface(p), *a, gx, gy, gz, r, g, b);
 #endif
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
 #if VF_FUSION == VF_FUSION_PF_MPP
@@ -153,7 +161,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #if VF_LIT
     vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);
 #endif
-    vfp_lit(p, q, t, x[k], gx, gy, gz, &mr, &mg, &mb);
+    vfp_lit(p, q, t, vf_slot_surface(p, VF_SURFACES, k), x[k], gx, gy, gz, &mr, &mg, &mb);
 #endif
 #if VF_FUSION == VF_FUSION_CF_MPP /* premultiplied */
     const vfloat wk = w[k] * x[k];
@@ -186,7 +194,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     gy += ky * w[k];
     gz += kz * w[k];
   }
-  vfp_lit(p, q, t, *a, gx, gy, gz, r, g, b);
+  vfp_lit(p, q, t, vf_cluster_surface(p), *a, gx, gy, gz, r, g, b);
 #endif
 }
 #endif
