@@ -489,7 +489,8 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
 __kernel void raycast_packet(__global const float* props, __global const float* grads,
                              __global const float* tf, __global const uchar* occ,
                              __constant RaycastParams* p, __global float4* out,
-                             __global float* depth, __global int* samples) {
+                             __global float* depth, __global int* samples,
+                             __global const float* mags) {
   const int tx = get_global_id(0) * VF_TILE_W, ty = get_global_id(1) * VF_TILE_H;
   VfPacket q;
   vint first, last;
@@ -574,7 +575,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #elif VF_CHANNEL_MIX
       /* the MPP methods (common/packet_mix.h), shading included */
       vfloat cr, cg, cb, a;
-      vfp_mix(p, tf, grads, &c, &q, &cur, &cr, &cg, &cb, &a);
+      vfp_mix(p, tf, grads, mags, &c, &q, &cur, &cr, &cg, &cb, &a);
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       {
 #else

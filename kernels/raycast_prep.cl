@@ -32,6 +32,17 @@ __kernel void raycast_sobel(__global const float* vols, long from, __constant Ra
   grad[to + x + (long)p->dims[0] * (y + (long)p->dims[1] * z)] = (float4)(g[0], g[1], g[2], g[3]);
 }
 
+/* P&GF's decision input: the |G| of the n (2-4) channel gradient volumes of grad, interleaved
+   into the float4 volume mags (0 past n), one work item per voxel. */
+__kernel void raycast_magnitudes(__global const float4* grad, __global float4* mags, int n,
+                                 long nvox) {
+  const long i = get_global_id(0);
+  if (i >= nvox) return;
+  float m[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+  for (int k = 0; k < n; ++k) m[k] = grad[k * nvox + i].w;
+  mags[i] = (float4)(m[0], m[1], m[2], m[3]);
+}
+
 /* dst = src with NaN (the non-finite input voxels) as 0: the probability volumes of the
    material modes, where such a voxel holds no material. One work item per value. */
 __kernel void raycast_nan_to_zero(__global const float* src, __global float* dst, long n) {

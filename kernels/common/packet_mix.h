@@ -13,10 +13,12 @@
      CF-MPP    alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
    MF, SF and CF weigh the materials' opacities a_k = tf_k(v_k).a (shading keeps opacity, so
    CF's shaded opacities are these; CF-OPP is MF-OPP for the same reason and runs the table
-   pipeline). P&GF read every channel's gradient at every sample, as the one-ray kernel does
-   (P&GF-OPP not where every channel is transparent). Each sum runs over the slots in order
-   from 0, as the one-ray kernel's; a slot no visible lane weighs is not fetched (its terms
-   are 0). */
+   pipeline). P&GF read every channel's |g| at every sample (P&GF-OPP not where every
+   channel is transparent): under -D VF_PGF_MAGS=1 from one float4 volume holding all of them
+   (2-4 channels on one grid, the kernel's `mags`), then the gradients only where a visible lane
+   weighs them; otherwise every channel's gradient, as the one-ray kernel does. Each sum runs over
+   the slots in order from 0, as the one-ray kernel's; a slot no visible lane weighs is not fetched
+   (its terms are 0). */
 #ifndef VOXFUSE_PACKET_MIX_H
 #define VOXFUSE_PACKET_MIX_H
 
@@ -24,6 +26,9 @@
 
 #ifndef VF_SURFACES
 #define VF_SURFACES 0
+#endif
+#ifndef VF_PGF_MAGS
+#define VF_PGF_MAGS 0
 #endif
 
 #define VF_PGF (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_PGF_MPP)
@@ -78,8 +83,9 @@ VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const V
 
 /* The sample's straight colour (r, g, b) and opacity a of every lane that takes one. */
 VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
-                   const __global float* grads, const VfConsts* c, const VfPacket* q,
-                   const VfTaken* t, vfloat* r, vfloat* g, vfloat* b, vfloat* a) {
+                   const __global float* grads, const __global float* mags, const VfConsts* c,
+                   const VfPacket* q, const VfTaken* t, vfloat* r, vfloat* g, vfloat* b,
+                   vfloat* a) {
   vfloat w[VF_NPROPS], x[VF_NPROPS];
   *r = 0.0f, *g = 0.0f, *b = 0.0f, *a = 0.0f;
 #if VF_FUSION == VF_FUSION_PGF_OPP
@@ -96,7 +102,18 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #elif VF_PGF
   const vint need = t->take;
 #endif
-#if VF_PGF /* every channel's gradient, its magnitude deciding */
+#if VF_PGF && VF_PGF_MAGS
+  /* every channel's |g| from mags, the float4 volume of them (one read for all; the same
+     values as each gradient's fourth component), the gradients themselves only where a lane
+     is visible and weighs them */
+  {
+    const long at0[1] = {0};
+    vfloat m[4];
+    vfp_gradients(mags, at0, (vint)0, t->at, (vint)c->sy, (vint)c->sz, t->fx, t->fy, t->fz, &m[0],
+                  &m[1], &m[2], &m[3], need);
+    for (int k = 0; k < VF_NPROPS; ++k) x[k] = m[k];
+  }
+#elif VF_PGF /* every channel's gradient, its magnitude deciding */
   vfloat gxs[VF_NPROPS], gys[VF_NPROPS], gzs[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k)
     vfp_slot_gradients(grads, c, t, (vint)k, &gxs[k], &gys[k], &gzs[k], &x[k], need);
@@ -110,7 +127,9 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vint j = 0, e = ek[0];
   vfloat best = x[0], f = fk[0];
   *a = ak[0];
+#if !VF_PGF_MAGS
   vfloat gx = gxs[0], gy = gys[0], gz = gzs[0];
+#endif
   for (int k = 1; k < VF_NPROPS; ++k) {
     const vint on =
         VF_DECISION == VF_DECISION_FIXED ? (vint)(k == p->decision_index ? -1 : 0) : x[k] > best;
@@ -119,12 +138,20 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     e = select(e, ek[k], on);
     f = select(f, fk[k], on);
     *a = select(*a, ak[k], on);
+#if !VF_PGF_MAGS
     gx = select(gx, gxs[k], on), gy = select(gy, gys[k], on), gz = select(gz, gzs[k], on);
+#endif
   }
   const vint vis = t->take & (*a > 0.0f);
   if (!vfp_any(vis)) return;
   vfp_tf_colour(tf, e + j * (4 * VF_TF_SIZE), f, r, g, b);
 #if VF_SHADES
+#if VF_PGF_MAGS
+  vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
+#if VF_LIT
+  vfp_slot_gradients(grads, c, t, j, &gx, &gy, &gz, &gm, vis);
+#endif
+#endif
   vfp_lit(p, q, t, vf_cluster_surface(p), *a, gx, gy, gz, r, g, b);
 #endif
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
@@ -183,12 +210,14 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   /* the mix shaded with the mixed gradient */
   vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f;
   for (int k = 0; VF_LIT && k < VF_NPROPS; ++k) {
-#if VF_PGF
+#if VF_PGF && !VF_PGF_MAGS
     const vfloat kx = gxs[k], ky = gys[k], kz = gzs[k];
 #else
-    if (!vfp_any(vis & (w[k] != 0.0f))) continue;
+    /* only the lanes that weigh slot k read its gradient (the others add 0 either way) */
+    const vint weighs = vis & (w[k] != 0.0f);
+    if (!vfp_any(weighs)) continue;
     vfloat kx, ky, kz, km;
-    vfp_slot_gradients(grads, c, t, (vint)k, &kx, &ky, &kz, &km, vis);
+    vfp_slot_gradients(grads, c, t, (vint)k, &kx, &ky, &kz, &km, weighs);
 #endif
     gx += kx * w[k];
     gy += ky * w[k];

@@ -31,6 +31,9 @@ struct VolumeRenderer::Impl {
   // The gradient volumes of the last configuration, keyed by what they depend on.
   std::string grad_key;
   cl::Buffer grads;
+  // P&GF's decision input: the channels' |G| interleaved (float4), made from grads on first use.
+  std::string mags_key;
+  cl::Buffer mags;
   float gmin = 0, gmax = 0;
   // Sampling::Images: read-only 3D image copies of the property volumes (CL_R) and of the
   // gradient volumes (CL_RGBA, for grads_key), made on first use; dummy fills unused slots.
@@ -63,8 +66,11 @@ std::vector<float> VolumeRenderer::Impl::upload(const std::vector<float>& planar
   // allocation.
   require_memory("render", uint64_t(planar.size()) * 4, uint64_t(planar.size()) * 20 + nvox * 4,
                  device.get());
-  device->require_memory("render", {{"render property volumes", uint64_t(planar.size()) * 4},
-                                    {"render gradient volumes", uint64_t(planar.size()) * 16}});
+  // (P&GF's magnitudes add one more float4 volume to several channels' gradients.)
+  device->require_memory(
+      "render", {{"render property volumes", uint64_t(planar.size()) * 4},
+                 {"render gradient volumes", uint64_t(planar.size()) * 16},
+                 {"render gradient magnitudes", properties >= 2 ? uint64_t(nvox) * 16 : 0}});
   // Non-finite voxels (NaN, +-inf) are empty space: uploaded as NaN, which the kernels test
   // (vf_sample_void; gradients reading one are 0), so no sample, gradient or pixel is NaN.
   std::vector<float> nan = render_detail::device_values(planar, false);
@@ -308,6 +314,23 @@ void VolumeRenderer::Impl::prepare_gradients(Setup& s, const cl::Buffer& props) 
   }
   s.params.gmin = gmin;
   s.params.gmax = gmax;
+  // P&GF decide on every channel's |G|: with 2-4 channels they are also interleaved in one
+  // float4 volume, which the packet kernel reads once for all.
+  const bool pgf = s.params.fusion == VF_FUSION_PGF_OPP || s.params.fusion == VF_FUSION_PGF_MPP;
+  s.mags = pgf && field == VF_GFIELD_CHANNELS && s.grads >= 2 && s.grads <= 4;
+  if (s.mags && mags_key != grad_key) {
+    mags = device->buffer(CL_MEM_READ_WRITE, nvox * 16, "render gradient magnitudes");
+    cl_guard("interleaving gradient magnitudes (kernels/raycast_prep.cl)", [&] {
+      cl::Kernel mk = device->kernel("raycast_prep.cl", "raycast_magnitudes");
+      mk.setArg(0, grads);
+      mk.setArg(1, mags);
+      mk.setArg(2, cl_int(s.grads));
+      mk.setArg(3, cl_long(nvox));
+      device->launch(mk, cl::NDRange(nvox), cl::NullRange, "kernel raycast_magnitudes");
+      device->queue().finish();
+    });
+    mags_key = grad_key;
+  }
 }
 
 namespace render_detail {
@@ -400,6 +423,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
         k.setArg(5, out);
         k.setArg(6, depth);
         k.setArg(7, samples);
+        if (packet) k.setArg(8, s.mags ? m.mags : props);
         if (images) {
           // Slot k reads the image of its property volume; unused slots a 1x1x1 dummy.
           for (int j = 0; j < VF_RC_MAX_PROPS; ++j)

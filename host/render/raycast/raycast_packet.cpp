@@ -69,6 +69,7 @@ std::string packet_options(const Setup& s, int packet) {
        " -D VF_DECISION=" + std::to_string(s.params.decision);
   if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";
   if (s.params.surfaces) o += " -D VF_SURFACES=1";
+  if (s.mags) o += " -D VF_PGF_MAGS=1";
   return o;
 }
 

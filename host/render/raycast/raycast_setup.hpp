@@ -21,6 +21,7 @@ struct Setup {
   int grads = 0;          ///< gradient volumes sampled: 0, 1 (density) or slots (channels)
   bool density = false;   ///< material mode: the gradient is that of D = sum alpha_k p_k
   bool otf = false;       ///< gradients on the fly: no gradient volumes are read
+  bool mags = false;      ///< P&GF: a float4 volume of the channels' |g| follows the gradients
   std::string options;    ///< -D options of this variant
   std::string source;     ///< generated source put before kernels/raycast.cl (expressions)
   const DecisionExpr* expr = nullptr;  ///< Decision::Expression: the settings' tree
