@@ -3,10 +3,12 @@
    units take VF_PACKET rays per instruction. PoCL runs kernels/raycast.cl's one ray per work
    item as scalar code (it cannot vectorise a divergent ray loop across work items); a GPU
    runs that kernel, and so does every pipeline this one does not serve.
-   It serves channels through their 1D transfer functions under the max OPP decision (PF-OPP
-   and MF-OPP with a gradient per channel; CF-OPP, which is MF-OPP with the cluster's
-   surface), the MPP methods PF-MPP, P&GF-MPP, MF-MPP, SF-MPP and CF-MPP under the max,
-   proportional or fixed decision and P&GF-OPP under max (common/packet_mix.h): the
+   It serves channels through their 1D transfer functions under the max OPP decision, a
+   fixed slot or a range table (PF-OPP and MF-OPP with a gradient per channel; CF-OPP, which
+   is MF-OPP with the cluster's surface), the MPP methods PF-MPP, P&GF-MPP, MF-MPP, SF-MPP
+   and CF-MPP under the max, proportional, fixed or range-table decision and P&GF-OPP under
+   max, a fixed slot or a range table (common/packet_mix.h; range rules on colours stay on
+   one ray): the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes over the visible materials' probabilities; each under
    every shading model, point lights, attenuation and depth cueing with the cluster's
@@ -21,10 +23,10 @@
      -D VF_PACKET=16|8   rays per work item
      -D VF_SHADING=id    VF_SHADE_*, with -D VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE=0|1
      -D VF_FUSION=id     VF_FUSION_PF_OPP or VF_FUSION_MF_OPP: the channels' tables (max,
-                         proportional or fixed decision);
+                         proportional, fixed or range-table decision);
                          VF_FUSION_PF_MPP, _PGF_MPP, _PGF_OPP, _MF_MPP, _SF_MPP or
-                         _CF_MPP with -D VF_DECISION=id (max, proportional, fixed): their
-                         mixes;
+                         _CF_MPP with -D VF_DECISION=id (max, proportional, fixed, ranges):
+                         their mixes; a range table with -D VF_RANGE_RULES, VF_RANGE_TERMS;
                          VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or
                          VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
                          gradient
@@ -48,6 +50,9 @@
 #ifndef VF_NPROPS
 #define VF_NPROPS 1
 #endif
+/* An emitted decision expression (prepended by the host) calls these lanes' helpers. */
+#define VF_X(name) vfp_x_##name
+#define VF_XF(x) ((vfloat)(x))
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
 /* The pipelines served (host/render/raycast/raycast_packet.cpp picks them); any other id is an
@@ -59,6 +64,13 @@
                              VF_FUSION == VF_FUSION_CF_MPP || VF_FUSION == VF_FUSION_PGF_OPP ||    \
                              VF_FUSION == VF_FUSION_PGF_MPP)
 #error "VF_FUSION: the packet kernel serves the material modes and the channel methods"
+#endif
+#if defined(VF_DECISION) && (VF_DECISION < VF_DECISION_MAX || VF_DECISION > VF_DECISION_RANGES)
+#error "VF_DECISION: not a decision id (common/raycast_shared.h VF_DECISION_*)"
+#endif
+#if defined(VF_DECISION) && VF_DECISION == VF_DECISION_EXPR && !defined(VF_EXPR_OPP) && \
+    !defined(VF_EXPR_MPP)
+#error "VF_DECISION: an expression decision without its generated VF_EXPR_OPP or VF_EXPR_MPP"
 #endif
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 #if VF_OWN_GRIDS && VF_MATERIALS
@@ -124,11 +136,13 @@ VF_FN vfloat vfp_slab_exit(float b, float ib, vfloat pos, vfloat o, vfloat inv) 
   return select((edge - o) * inv, (vfloat)3.0e38f, inv == 0.0f);
 }
 
-/* The shading functions (vfp_shade_sample, VfpView, VfpPlace): the one-ray kernel's code. */
+/* The shading functions (vfp_shade_sample, VfpView, VfpPlace) and the range table's rule
+   (vfp_range_row): the one-ray kernel's code. */
 /* The lane macros, the code over them, their end: in this order. */
 /* clang-format off */
 #include "common/lane_packet.h"
 #include "common/phong_ops.h"
+#include "common/decision_lanes.h"
 #include "common/lane_end.h"
 /* clang-format on */
 
@@ -304,6 +318,33 @@ VF_FN void vfp_tf_alpha(__constant const RaycastParams* p, const __global float*
                         vfloat x, vint* e, vfloat* f, vfloat* a) {
   vfp_tf_alpha_at(tf, (vint)k, x, (vfloat)p->tf_range[k][0], (vfloat)p->tf_range[k][1], e, f, a);
 }
+
+#if VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_OPP)
+/* An OPP expression's slot per lane (vf_decide_opp's), without contraction into fma as
+   there: P the properties, G the gradient magnitudes, A the opacities (what the method's
+   expression may read; never colours on packets). */
+VF_FN vint vfp_expr_slot(const vfloat* P, const vfloat* G, const vfloat* A) {
+#pragma OPENCL FP_CONTRACT OFF
+  return vfp_x_index(VF_EXPR_OPP(P, G, A, 0), VF_NPROPS);
+}
+#endif
+#if VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP)
+/* An MPP expression's weights per lane (vf_decide_mpp's), x the method's own input. */
+VF_FN void vfp_expr_weights(const vfloat* P, const vfloat* G, const vfloat* A, const vfloat* x,
+                            vfloat* w) {
+#pragma OPENCL FP_CONTRACT OFF
+  VF_EXPR_MPP(P, G, A, 0, w);
+  vfp_x_weights(x, VF_NPROPS, w);
+}
+#endif
+#if VF_DECISION == VF_DECISION_RANGES
+/* An OPP range table's slot per lane: column 0 of its row of range_out. */
+VF_FN vint vfp_range_slot(__constant const RaycastParams* p, vint row) {
+  vint j = (vint)(int)p->range_out[VF_RANGE_RULES][0];
+  for (int r = 0; r < VF_RANGE_RULES; ++r) j = select(j, (vint)(int)p->range_out[r][0], row == r);
+  return j;
+}
+#endif
 
 /* Per-frame constants of the march. */
 typedef struct {
@@ -592,6 +633,22 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       vfloat x = cur.v[0];
       for (int k = 1; k < VF_NPROPS; ++k) x = k == jf ? cur.v[k] : x;
       vfp_tf_alpha_at(tf, j, x, (vfloat)p->tf_range[jf][0], (vfloat)p->tf_range[jf][1], &e, &f, &a);
+#elif VF_DECISION == VF_DECISION_RANGES || VF_DECISION == VF_DECISION_EXPR
+      /* the range table's or the expression's slot; every slot's opacity first (MF's rules
+         may read them) */
+      vint ek[VF_NPROPS];
+      vfloat fk[VF_NPROPS], ak[VF_NPROPS];
+      for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, cur.v[k], &ek[k], &fk[k], &ak[k]);
+#if VF_DECISION == VF_DECISION_RANGES
+      j = vfp_range_slot(p, vfp_range_row(p, cur.v, cur.v, ak, 0, VF_RANGE_RULES, VF_RANGE_TERMS));
+#else
+      j = vfp_expr_slot(cur.v, cur.v, ak);
+#endif
+      e = ek[0], f = fk[0], a = ak[0];
+      for (int k = 1; k < VF_NPROPS; ++k) {
+        const vint on = j == k;
+        e = select(e, ek[k], on), f = select(f, fk[k], on), a = select(a, ak[k], on);
+      }
 #elif VF_NPROPS > 1 && VF_FUSION == VF_FUSION_MF_OPP
       for (int k = 0; k < VF_NPROPS; ++k) {
         vint ek;

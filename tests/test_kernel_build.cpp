@@ -67,8 +67,7 @@ void build_render_programs(Device& d, const Grid& g, int properties, RenderSetti
   for (int packet : {8, 16}) {
     st.packet = packet;
     const int rays = render_detail::packet_rays(s, st, d.info(), false, size_t(g.voxels()));
-    if (rays)
-      d.kernel("raycast_packet.cl", "raycast_packet", render_detail::packet_options(s, rays));
+    if (rays) render_detail::packet_kernel(d, s, rays);
   }
 }
 
@@ -292,11 +291,17 @@ TEST(KernelBuild, UnknownFusionIdIsABuildError) {
   const std::string log =
       build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_ISO));
   EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << log;
-  // An MPP method with a decision the packet kernel does not take (an expression).
+  // An MPP method's expression decision without its generated source, a decision that is
+  // none.
   const std::string expr_log = build_log("raycast_packet.cl", "raycast_packet",
                                          packet + std::to_string(VF_FUSION_MF_MPP) +
                                              " -D VF_DECISION=" + std::to_string(VF_DECISION_EXPR));
-  EXPECT_NE(expr_log.find("the packet kernel's MPP methods take"), std::string::npos) << expr_log;
+  EXPECT_NE(expr_log.find("an expression decision without its generated"), std::string::npos)
+      << expr_log;
+  const std::string none_log =
+      build_log("raycast_packet.cl", "raycast_packet",
+                packet + std::to_string(VF_FUSION_MF_MPP) + " -D VF_DECISION=5");
+  EXPECT_NE(none_log.find("VF_DECISION: not a decision id"), std::string::npos) << none_log;
   // A decision id that is none, or an expression decision without its generated source.
   for (const char* decision : {" -D VF_DECISION=5", " -D VF_DECISION=-1"}) {
     const std::string log = build_log(

@@ -437,7 +437,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s = one_volume();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);
-  expect_one_ray(one, s, "expression");
+  expect_packets(one, s, "expression");
   // Three channels: every method on packets under max / proportional (MPP: fixed weights
   // too), a gradient per channel, the cluster's one surface.
   s = one_volume();
@@ -466,7 +466,10 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.surfaces.clear();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("a1, a2, a3", 3, true, decision_inputs(Fusion::MF_MPP));
-  expect_one_ray(multi, s, "an MPP expression");
+  expect_packets(multi, s, "an MPP expression");
+  s.expression =
+      parse_decision_expression("red1, a2, a3", 3, true, decision_inputs(Fusion::MF_MPP));
+  expect_one_ray(multi, s, "an expression reading a colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::Fixed;
   s.fixed_index = 1;
@@ -476,7 +479,13 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.ranges =
       parse_range_table(R"({"ranges": [{"when": {"p1": [0.5, null]}, "select": 2}], "default": 1})",
                         3, false, decision_inputs(Fusion::PF_OPP), "test");
-  expect_one_ray(multi, s, "a range table");
+  expect_packets(multi, s, "a range table");
+  s.fusion = Fusion::MF_OPP;
+  s.ranges = parse_range_table(
+      R"({"ranges": [{"when": {"red1": [0.5, null]}, "select": 2}], "default": 1})", 3, false,
+      decision_inputs(Fusion::MF_OPP), "test");
+  expect_one_ray(multi, s, "a range table reading a colour");
+  s.fusion = Fusion::PF_OPP;
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
   expect_one_ray(multi, s, "the gradient of the norm");
@@ -484,6 +493,113 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   const Grid flat = test::grid_of({12, 10, 1}, {1, 1, 1});
   VolumeRenderer thin(device, flat, std::vector<float>(flat.voxels(), 0.7f), 1);
   expect_one_ray(thin, one_volume(), "one-voxel axis");
+}
+
+TEST(RenderPacket, RangeTablesOfEveryMethodMatchOneRayKernelAndReference) {
+  // Each method's range table over what its rules may read (properties and labels; P&GF
+  // |g|; MF, SF and CF the materials' opacities), rules that hold in some lanes of a packet
+  // and not in others, the default where none holds; unlit and lit.
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  const struct {
+    Fusion f;
+    const char* table;
+  } cases[] = {
+      {Fusion::PF_OPP,
+       R"({"ranges": [{"when": {"p1": [0.3, null], "p2": [null, 0.6]}, "select": 2},
+                      {"when": {"m3": 1}, "select": 3}], "default": 1})"},
+      {Fusion::PF_MPP,
+       R"({"ranges": [{"when": {"p2": [0.25, 0.8]}, "weights": [1, 2, 0]}],
+           "default": [0, 0, 1]})"},
+      {Fusion::PGF_OPP,
+       R"({"ranges": [{"when": {"g2": [0.02, null]}, "select": 2},
+                      {"when": {"g3": [0.02, null], "p1": [null, 0.5]}, "select": 3}],
+           "default": 1})"},
+      {Fusion::PGF_MPP,
+       R"({"ranges": [{"when": {"g1": [0.03, null]}, "weights": [1, 1, 0]}],
+           "default": [0, 1, 3]})"},
+      {Fusion::MF_OPP,
+       R"({"ranges": [{"when": {"a2": [0.1, 0.5], "m3": [null, 0]}, "select": 2}],
+           "default": 3})"},
+      {Fusion::MF_MPP,
+       R"({"ranges": [{"when": {"a1": [0.2, null]}, "weights": [2, 1, 0]},
+                      {"when": {"m3": 1}, "weights": [0, 1, 1]}], "default": [1, 1, 1]})"},
+      {Fusion::SF_MPP,
+       R"({"ranges": [{"when": {"a3": [0.3, null]}, "weights": [0, 1, 2]}],
+           "default": [1, 0, 0]})"},
+      {Fusion::CF_OPP,
+       R"({"ranges": [{"when": {"a1": [0.25, null]}, "select": 3}], "default": 2})"},
+      {Fusion::CF_MPP,
+       R"({"ranges": [{"when": {"p3": [0.2, 0.7]}, "weights": [1, 0, 1]}],
+           "default": [0, 1, 0]})"},
+  };
+  for (const auto& c : cases)
+    for (bool shade : {false, true}) {
+      RenderSettings st = small_view(37, 29);
+      st.fusion = c.f;
+      st.decision = Decision::Ranges;
+      st.ranges = parse_range_table(c.table, 3, is_mpp(c.f), decision_inputs(c.f), "test");
+      st.shading = shade;
+      for (int k = 0; k < 3; ++k)
+        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+      SCOPED_TRACE(std::string(fusion_name(c.f)) + " ranges, shading " + std::to_string(shade));
+      expect_packet_matches(r, sc, st, 16);
+      // Some lanes take the first rule and some do not: the image is neither that rule's
+      // result everywhere nor the default's (each as a fixed slot or fixed weights).
+      const Image table = r.render(st);
+      for (const RangeRule* rule : {&st.ranges.rules[0], &st.ranges.fallback}) {
+        RenderSettings fixed = st;
+        fixed.decision = Decision::Fixed;
+        fixed.fixed_index = rule->select;
+        fixed.weights = rule->weights;
+        EXPECT_GT(test::max_diff(table, r.render(fixed)), 0.02)
+            << (rule == &st.ranges.fallback ? "the default" : "the first rule") << " everywhere";
+      }
+    }
+}
+
+TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
+  // Each method's expression over what it may read, with arithmetic (the packet kernel
+  // evaluates it without fma contraction, as the one-ray kernel does), logic, labels and
+  // functions, MPP weights that are negative or all 0 somewhere (the max fallback); unlit
+  // and lit.
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  const struct {
+    Fusion f;
+    const char* text;
+  } cases[] = {
+      {Fusion::PF_OPP, "p1 > 0.3 && p2 < 0.6 ? 2 : (m3 == 1 ? 3 : 1)"},
+      {Fusion::PF_MPP, "p1 * 2 + 0.1, abs(p2 - 0.5), clamp(p3, 0.2, 0.6) - 0.3"},
+      {Fusion::PGF_OPP, "g2 > 0.02 ? 2 : (g3 > 0.02 && p1 < 0.5 ? 3 : 1)"},
+      {Fusion::PGF_MPP, "g1, g2 * 0.5, max(g3 - 0.01, 0)"},
+      {Fusion::MF_OPP, "a2 >= 0.1 && a2 <= 0.5 && m3 <= 0 ? 2 : 1 + 2 * (a3 > a1)"},
+      {Fusion::MF_MPP, "a1 > 0.2 ? 2 : 0, a2 - a3, m3 == 1"},
+      {Fusion::SF_MPP, "a1 * a1 - 0.01, min(a2, 0.3), !(a3 > 0.3) || p1 > 0.9"},
+      {Fusion::CF_OPP, "a1 >= 0.25 ? 3 : 1 + a2 * 2.5"},
+      {Fusion::CF_MPP, "p3 >= 0.2 && p3 <= 0.7, 1 - p3 / 0.7, 0"},
+  };
+  for (const auto& c : cases)
+    for (bool shade : {false, true}) {
+      RenderSettings st = small_view(37, 29);
+      st.fusion = c.f;
+      st.decision = Decision::Expression;
+      st.expression = parse_decision_expression(c.text, 3, is_mpp(c.f), decision_inputs(c.f));
+      st.shading = shade;
+      for (int k = 0; k < 3; ++k)
+        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+      SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + ", shading " +
+                   std::to_string(shade));
+      expect_packet_matches(r, sc, st, 16);
+    }
 }
 
 TEST(RenderPacket, Sri24T1MatchesOneRayKernel) {

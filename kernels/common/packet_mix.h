@@ -1,6 +1,7 @@
 /* The packet kernel's channel methods beyond PF-OPP and MF-OPP (kernels/raycast_packet.cl,
    after its gathers, gradients and shading): common/fusion_methods.h's rows lane-wise, with the
-   max, proportional or fixed decision (P&GF-OPP: max, proportional or a fixed slot); SF-MPP
+   max, proportional, fixed or range-table decision (P&GF-OPP: max, proportional, a fixed
+   slot or a range table's); SF-MPP
    and CF-MPP shade channel k with slot k's surface coefficients under -D VF_SURFACES=1 (the
    same for every lane, common/shading.h's vf_slot_surface), the others with the cluster's:
      PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), shaded with
@@ -41,16 +42,35 @@
 #define VF_DECISION VF_DECISION_MAX
 #endif
 #if VF_DECISION != VF_DECISION_MAX && VF_DECISION != VF_DECISION_PROPORTIONAL && \
-    VF_DECISION != VF_DECISION_FIXED
-#error "VF_DECISION: the packet kernel's MPP methods take max, proportional or fixed"
+    VF_DECISION != VF_DECISION_FIXED && VF_DECISION != VF_DECISION_RANGES &&     \
+    VF_DECISION != VF_DECISION_EXPR
+#error "VF_DECISION: the packet kernel's MPP methods take max, proportional, fixed, ranges, expr"
+#endif
+#if VF_DECISION == VF_DECISION_EXPR && VF_FUSION != VF_FUSION_PGF_OPP && !defined(VF_EXPR_MPP)
+#error "VF_DECISION: an MPP method's expression decision without its generated VF_EXPR_MPP"
+#endif
+#if VF_DECISION == VF_DECISION_EXPR && VF_FUSION == VF_FUSION_PGF_OPP && !defined(VF_EXPR_OPP)
+#error "VF_DECISION: an OPP method's expression decision without its generated VF_EXPR_OPP"
 #endif
 
 /* vf_decide_mpp lane-wise (common/lane_ops.h's vfp_onehot, vfp_argmax and vfp_proportional,
    the one-ray kernel's code): one-hot of the argmax (the first on a tie); proportional,
-   x / sum x over positive x (the argmax's one-hot when none is); fixed. */
-VF_FN void vfp_weights(__constant const RaycastParams* p, const vfloat* x, vfloat* w) {
+   x / sum x over positive x (the argmax's one-hot when none is); fixed; an expression's
+   weights or the range table's row of them (over the properties and x: |g| for P&GF, the
+   opacities for MF, SF and CF, which is what their rules may read). */
+VF_FN void vfp_weights(__constant const RaycastParams* p, const VfTaken* t, const vfloat* x,
+                       vfloat* w) {
 #if VF_DECISION == VF_DECISION_FIXED
   for (int k = 0; k < VF_NPROPS; ++k) w[k] = p->weight[k];
+#elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP)
+  vfp_expr_weights(t->v, x, x, x, w);
+#elif VF_DECISION == VF_DECISION_RANGES
+  const vint row = vfp_range_row(p, t->v, x, x, 0, VF_RANGE_RULES, VF_RANGE_TERMS);
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    w[k] = p->range_out[VF_RANGE_RULES][k];
+    for (int r = 0; r < VF_RANGE_RULES; ++r)
+      w[k] = select(w[k], (vfloat)p->range_out[r][k], row == r);
+  }
 #elif VF_DECISION == VF_DECISION_PROPORTIONAL
   vfp_proportional(x, VF_NPROPS, w);
 #else
@@ -119,7 +139,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     vfp_slot_gradients(grads, c, t, (vint)k, &gxs[k], &gys[k], &gzs[k], &x[k], need);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_MPP
-  vfp_weights(p, x, w);
+  vfp_weights(p, t, x, w);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_OPP
   /* j = argmax |g_k| (the first on a tie; proportional is max for OPP; fixed: the given
@@ -130,9 +150,19 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #if !VF_PGF_MAGS
   vfloat gx = gxs[0], gy = gys[0], gz = gzs[0];
 #endif
+#if VF_DECISION == VF_DECISION_RANGES
+  const vint jr =
+      vfp_range_slot(p, vfp_range_row(p, t->v, x, x, 0, VF_RANGE_RULES, VF_RANGE_TERMS));
+#elif VF_DECISION == VF_DECISION_EXPR
+  const vint jr = vfp_expr_slot(t->v, x, x);
+#endif
   for (int k = 1; k < VF_NPROPS; ++k) {
+#if VF_DECISION == VF_DECISION_RANGES || VF_DECISION == VF_DECISION_EXPR
+    const vint on = jr == k;
+#else
     const vint on =
         VF_DECISION == VF_DECISION_FIXED ? (vint)(k == p->decision_index ? -1 : 0) : x[k] > best;
+#endif
     best = select(best, x[k], on);
     j = select(j, (vint)k, on);
     e = select(e, ek[k], on);
@@ -157,7 +187,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
 #if VF_FUSION == VF_FUSION_PF_MPP
   for (int k = 0; k < VF_NPROPS; ++k) x[k] = t->v[k];
-  vfp_weights(p, x, w);
+  vfp_weights(p, t, x, w);
 #endif
   vfloat v = 0.0f;
   for (int k = 0; k < VF_NPROPS; ++k) v += w[k] * t->v[k];
@@ -172,7 +202,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vint e[VF_NPROPS];
   vfloat f[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, t->v[k], &e[k], &f[k], &x[k]);
-  vfp_weights(p, x, w);
+  vfp_weights(p, t, x, w);
   for (int k = 0; k < VF_NPROPS; ++k) *a += w[k] * x[k];
   const vint vis = t->take & (*a > 0.0f);
   if (!vfp_any(vis)) return;

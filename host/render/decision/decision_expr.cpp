@@ -379,7 +379,7 @@ class Parser {
 // --- emission ---
 std::string literal(float v) {
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.9ef", double(v));
+  std::snprintf(buf, sizeof buf, "VF_XF(%.9ef)", double(v));
   return buf;
 }
 
@@ -400,14 +400,14 @@ std::string emit(const DecisionExpr& e, int i) {
       const std::string slot = "[" + std::to_string(n.slot) + "]";
       if (n.kind == VF_IN_P) return "(P)" + slot;
       if (n.kind == VF_IN_G) return "(G)" + slot;
-      if (n.kind == VF_IN_M) return "vf_x_label((P)" + slot + ")";
+      if (n.kind == VF_IN_M) return "VF_X(label)((P)" + slot + ")";
       if (n.kind == VF_IN_A) return "(A)" + slot;
       return "(C)[" + std::to_string(n.slot * 4 + n.kind - VF_IN_RED) + "]";
     }
     case DecisionExpr::Neg:
       return "(-" + A() + ")";
     case DecisionExpr::Not:
-      return call("vf_x_not", 1);
+      return call("VF_X(not)", 1);
     case DecisionExpr::Add:
       return "(" + A() + " + " + B() + ")";
     case DecisionExpr::Sub:
@@ -417,31 +417,31 @@ std::string emit(const DecisionExpr& e, int i) {
     case DecisionExpr::Div:
       return "(" + A() + " / " + B() + ")";
     case DecisionExpr::Lt:
-      return call("vf_x_lt", 2);
+      return call("VF_X(lt)", 2);
     case DecisionExpr::Le:
-      return call("vf_x_le", 2);
+      return call("VF_X(le)", 2);
     case DecisionExpr::Gt:
-      return call("vf_x_gt", 2);
+      return call("VF_X(gt)", 2);
     case DecisionExpr::Ge:
-      return call("vf_x_ge", 2);
+      return call("VF_X(ge)", 2);
     case DecisionExpr::Eq:
-      return call("vf_x_eq", 2);
+      return call("VF_X(eq)", 2);
     case DecisionExpr::Ne:
-      return call("vf_x_ne", 2);
+      return call("VF_X(ne)", 2);
     case DecisionExpr::And:
-      return call("vf_x_and", 2);
+      return call("VF_X(and)", 2);
     case DecisionExpr::Or:
-      return call("vf_x_or", 2);
+      return call("VF_X(or)", 2);
     case DecisionExpr::Cond:
-      return call("vf_x_sel", 3);
+      return call("VF_X(sel)", 3);
     case DecisionExpr::Min:
-      return call("vf_min", 2);
+      return call("VF_X(min)", 2);
     case DecisionExpr::Max:
-      return call("vf_max", 2);
+      return call("VF_X(max)", 2);
     case DecisionExpr::Abs:
-      return call("vf_x_abs", 1);
+      return call("VF_X(abs)", 1);
     case DecisionExpr::Clamp:
-      return call("vf_x_clamp", 3);
+      return call("VF_X(clamp)", 3);
   }
   return "0.0f";
 }

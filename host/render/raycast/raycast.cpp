@@ -392,8 +392,7 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   const int packet =
       render_detail::packet_rays(s, settings, m.device->info(), images,
                                  m.own ? size_t(m.og.values) : m.nvox, m.non_finite > 0);
-  cl::Kernel k = packet ? m.device->kernel("raycast_packet.cl", "raycast_packet",
-                                           render_detail::packet_options(s, packet))
+  cl::Kernel k = packet ? render_detail::packet_kernel(*m.device, s, packet)
                         : render_detail::raycast_kernel(*m.device, s);
   cl_guard(
       packet ? "rendering (kernel raycast_packet)"

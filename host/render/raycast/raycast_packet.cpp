@@ -7,19 +7,27 @@
 #include "render/raycast/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
 #include "voxfuse/errors.hpp"
+#include "voxfuse/program_cache.hpp"
 
 namespace voxfuse::render_detail {
 
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox, bool nan_channels) {
   const RaycastParams& p = s.params;
-  // Channels through their tables under the max OPP decision (proportional is max for OPP)
-  // or a fixed slot: PF-OPP, MF-OPP and CF-OPP, each channel with its own gradient (with one
-  // channel, any gradient); the multiple-property mixes; or a first-paper mode over the visible
-  // materials.
-  const bool opp =
-      s.source.empty() && (p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL);
-  const bool fixed = p.decision == VF_DECISION_FIXED;  // OPP: one slot; MPP: fixed weights
+  // Channels through their tables under the max OPP decision (proportional is max for OPP),
+  // a fixed slot or a user's decision: PF-OPP, MF-OPP and CF-OPP, each channel with its own
+  // gradient (with one channel, any gradient); the multiple-property mixes; or a first-paper
+  // mode over the visible materials.
+  const bool opp = p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL;
+  // A range table or an expression (the host's emitted source before the packet kernel's),
+  // unless it reads a colour (the packets have the materials' opacities, not their colours)
+  // or the study has inactive slots.
+  const bool ranges = p.decision == VF_DECISION_RANGES, expr = p.decision == VF_DECISION_EXPR;
+  const unsigned uses = ranges ? st.ranges.uses : expr ? st.expression.uses : 0;
+  const int inputs = ranges ? st.ranges.inputs : expr ? st.expression.inputs : s.slots;
+  const bool user = (ranges || expr) && !(uses & VF_RD_C) && s.slots == inputs;
+  // OPP: one slot; MPP: fixed weights; or the user's.
+  const bool fixed = p.decision == VF_DECISION_FIXED || user;
   // CF-OPP is MF-OPP with the cluster's surface (shading keeps opacity, so the shaded
   // opacities decide as the materials' do).
   const bool table =
@@ -34,8 +42,7 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   const bool mpp = p.fusion == VF_FUSION_PF_MPP || p.fusion == VF_FUSION_PGF_MPP ||
                    p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP ||
                    p.fusion == VF_FUSION_CF_MPP;
-  const bool mix = s.source.empty() &&
-                   ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) &&
+  const bool mix = ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) &&
                    (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS);
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
@@ -70,7 +77,19 @@ std::string packet_options(const Setup& s, int packet) {
   if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";
   if (s.params.surfaces) o += " -D VF_SURFACES=1";
   if (s.mags) o += " -D VF_PGF_MAGS=1";
+  if (s.params.decision == VF_DECISION_RANGES)
+    o += " -D VF_RANGE_RULES=" + std::to_string(s.params.range_rules) +
+         " -D VF_RANGE_TERMS=" + std::to_string(s.params.range_terms);
   return o;
+}
+
+cl::Kernel packet_kernel(Device& device, const Setup& s, int packet) {
+  const std::string options = packet_options(s, packet);
+  if (s.source.empty()) return device.kernel("raycast_packet.cl", "raycast_packet", options);
+  cl::Program program = device.programs().get_source(
+      "raycast_packet.cl", s.source + kernel_source("raycast_packet.cl"), options);
+  return cl_guard("creating kernel raycast_packet from kernels/raycast_packet.cl",
+                  [&] { return cl::Kernel(program, "raycast_packet"); });
 }
 
 std::vector<float> packet_table(const Setup& s) {

@@ -82,9 +82,10 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: channels through their tables under the max (or proportional) OPP
-/// decision or a fixed slot — PF-OPP, MF-OPP and CF-OPP (MF-OPP with the cluster's surface)
-/// with a gradient per channel; P&GF-OPP under the same; PF-MPP, MF-MPP, SF-MPP and CF-MPP under
-/// the max, proportional or fixed decision (common/packet_mix.h) — or a first-paper mode (composed,
+/// decision, a fixed slot, a range table or an expression — PF-OPP, MF-OPP and CF-OPP (MF-OPP
+/// with the cluster's surface) with a gradient per channel; P&GF-OPP under the same; PF-MPP,
+/// MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's decision
+/// (common/packet_mix.h; a user's decision that reads no colour) — or a first-paper mode (composed,
 /// gradient-weighted, class decision) over the visible materials, under every shading model
 /// (emission + absorption, Phong, emission only, hybrid; point lights, attenuation and depth
 /// cueing) with the cluster's coefficients, precomputed gradients, buffers, every
@@ -96,6 +97,9 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 /// The packet kernel's build options: rays per work item, shading, pipeline, slot count and
 /// decision.
 std::string packet_options(const Setup& s, int packet);
+/// The packet kernel of a setup with `packet` rays per item (a decision expression's source
+/// before kernels/raycast_packet.cl), through the device's program cache.
+cl::Kernel packet_kernel(Device& device, const Setup& s, int packet);
 /// The shading model's -D options, both kernels': VF_SHADING and Phong's extras that are on.
 std::string shading_options(const RaycastParams& p);
 /// The slots' tables planar, the packet kernel's layout: per slot VF_TF_SIZE reds, then
