@@ -31,6 +31,7 @@
                          VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
                          gradient
      -D VF_NPROPS=n      slots sampled
+     -D VF_GRAD_NORM=1   the norm's one gradient for every slot (one grid)
      -D VF_OWN_GRIDS=0|1 the channels on one grid, or each on its own (p->own_*), as
                          raycast_render's */
 #ifndef VF_PACKET
@@ -49,6 +50,9 @@
 #endif
 #ifndef VF_NPROPS
 #define VF_NPROPS 1
+#endif
+#ifndef VF_GRAD_NORM
+#define VF_GRAD_NORM 0
 #endif
 /* An emitted decision expression (prepended by the host) calls these lanes' helpers. */
 #define VF_X(name) vfp_x_##name
@@ -553,6 +557,8 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
     c.omx[k] = (float)(n[0] - 1), c.omy[k] = (float)(n[1] - 1), c.omz[k] = (float)(n[2] - 1);
     c.ocx[k] = vf_max(c.omx[k] - 1.0f, 0.0f), c.ocy[k] = vf_max(c.omy[k] - 1.0f, 0.0f);
     c.ocz[k] = vf_max(c.omz[k] - 1.0f, 0.0f);
+#elif VF_GRAD_NORM /* the norm's one gradient volume serves every slot */
+    c.gbase[k] = 0;
 #else
     c.gbase[k] = k * c.nvox * 4;
 #endif

@@ -488,7 +488,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
-  expect_one_ray(multi, s, "the gradient of the norm");
+  expect_packets(multi, s, "the gradient of the norm");
   // A volume one voxel thick along an axis has no x (or y, z) pair.
   const Grid flat = test::grid_of({12, 10, 1}, {1, 1, 1});
   VolumeRenderer thin(device, flat, std::vector<float>(flat.voxels(), 0.7f), 1);
@@ -600,6 +600,36 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
                    std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
     }
+}
+
+TEST(RenderPacket, TheNormsGradientServesEverySlot) {
+  // One gradient, the norm's, shades every channel method (P&GF under a fixed slot: max
+  // and proportional would compare equal magnitudes).
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
+                   Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
+    RenderSettings st = small_view(37, 29);
+    st.fusion = f;
+    st.gradient_of_norm = true;
+    st.decision = Decision::Proportional;
+    if (f == Fusion::PGF_OPP || f == Fusion::PGF_MPP) {
+      st.decision = Decision::Fixed;
+      st.fixed_index = 2;
+      st.weights = {0.2f, 0.3f, 0.5f};
+    }
+    for (int k = 0; k < 3; ++k)
+      st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                         {0.5f, {0.3f * k, 1.0f - 0.3f * k, 0.5f, 0.2f + 0.2f * k}},
+                         {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+    st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+    SCOPED_TRACE(std::string(fusion_name(f)) + " with the norm's gradient");
+    expect_packet_matches(r, sc, st, 16);
+    // Not the channels' own gradients: the lit image changes.
+    RenderSettings own = st;
+    own.gradient_of_norm = false;
+    EXPECT_GT(test::max_diff(r.render(st), r.render(own)), 0.01);
+  }
 }
 
 TEST(RenderPacket, Sri24T1MatchesOneRayKernel) {

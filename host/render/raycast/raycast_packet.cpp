@@ -28,6 +28,10 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   const bool user = (ranges || expr) && !(uses & VF_RD_C) && s.slots == inputs;
   // OPP: one slot; MPP: fixed weights; or the user's.
   const bool fixed = p.decision == VF_DECISION_FIXED || user;
+  // A gradient per channel, or the norm's one for every slot (on one grid: on their own the
+  // norm's gradient is taken on the fly).
+  const bool per_slot =
+      s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS || p.grad_field == VF_GFIELD_NORM;
   // CF-OPP is MF-OPP with the cluster's surface (shading keeps opacity, so the shaded
   // opacities decide as the materials' do).
   const bool table =
@@ -36,14 +40,14 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                          p.fusion == VF_FUSION_CF_OPP)) ||
        ((p.fusion == VF_FUSION_PF_OPP || p.fusion == VF_FUSION_MF_OPP ||
          p.fusion == VF_FUSION_CF_OPP) &&
-        (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS)));
+        per_slot));
   // The MPP methods (common/packet_mix.h) under max, proportional or fixed weights, and
   // P&GF-OPP under max, proportional or a fixed slot, each channel with its own gradient.
   const bool mpp = p.fusion == VF_FUSION_PF_MPP || p.fusion == VF_FUSION_PGF_MPP ||
                    p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP ||
                    p.fusion == VF_FUSION_CF_MPP;
-  const bool mix = ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) &&
-                   (s.grads == 0 || p.grad_field == VF_GFIELD_CHANNELS);
+  const bool mix =
+      ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) && per_slot;
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
                          p.fusion == VF_FUSION_CLASS;
   bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
@@ -77,6 +81,7 @@ std::string packet_options(const Setup& s, int packet) {
   if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";
   if (s.params.surfaces) o += " -D VF_SURFACES=1";
   if (s.mags) o += " -D VF_PGF_MAGS=1";
+  if (s.grads > 0 && s.params.grad_field == VF_GFIELD_NORM) o += " -D VF_GRAD_NORM=1";
   if (s.params.decision == VF_DECISION_RANGES)
     o += " -D VF_RANGE_RULES=" + std::to_string(s.params.range_rules) +
          " -D VF_RANGE_TERMS=" + std::to_string(s.params.range_terms);
