@@ -185,12 +185,13 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
           static_cast<int>(model->mix.size()), (*em_device)->planes());
       first = true;
     }
-    if (bias) {
-      if (step_field && !remade && weighted && reach >= kBiasStepReach / (1 << kBiasRetreats)) {
-        before_step = bias->params;
-        em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n, reach);
-        stepped = true;
-      }
+    // The channels are corrected again only when the field moved (a held field, as in the
+    // stages after the field's own, leaves them as they are; a remade device shares them).
+    if (bias && step_field && !remade && weighted &&
+        reach >= kBiasStepReach / (1 << kBiasRetreats)) {
+      before_step = bias->params;
+      em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n, reach);
+      stepped = true;
       (*em_device)->apply_bias(*bias);
     }
   }
