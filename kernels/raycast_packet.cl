@@ -4,16 +4,17 @@
    item as scalar code (it cannot vectorise a divergent ray loop across work items); a GPU
    runs that kernel, and so does every pipeline this one does not serve.
    It serves channels through their 1D transfer functions under the max OPP decision, a
-   fixed slot or a range table (PF-OPP and MF-OPP with a gradient per channel; CF-OPP, which
-   is MF-OPP with the cluster's surface), the MPP methods PF-MPP, P&GF-MPP, MF-MPP, SF-MPP
-   and CF-MPP under the max, proportional, fixed or range-table decision and P&GF-OPP under
-   max, a fixed slot or a range table (common/packet_mix.h; range rules on colours stay on
-   one ray): the
+   fixed slot, an expression or a range table (PF-OPP and MF-OPP with a gradient per channel;
+   CF-OPP, which is MF-OPP with the chosen slot's surface), the MPP methods PF-MPP, P&GF-MPP,
+   MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's decision and
+   P&GF-OPP under max, a fixed slot or a user's decision (common/packet_mix.h; expressions
+   and range rules that read colours stay on one ray), the norm's gradient too: the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes over the visible materials' probabilities; each under
    every shading model, point lights, attenuation and depth cueing with the cluster's
-   coefficients (SF-MPP, CF-MPP: per-slot ones too, -D VF_SURFACES=1), precomputed gradients,
-   buffers (host/render/raycast/raycast_packet.cpp).
+   coefficients or, under -D VF_SURFACES=1, the slots' (SF-MPP, CF-MPP: slot k's for channel
+   k; the others per lane: the chosen slot's or material's, or the weights' mix), precomputed
+   gradients, buffers (host/render/raycast/raycast_packet.cpp).
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
@@ -149,6 +150,45 @@ VF_FN vfloat vfp_slab_exit(float b, float ib, vfloat pos, vfloat o, vfloat inv) 
 #include "common/decision_lanes.h"
 #include "common/lane_end.h"
 /* clang-format on */
+
+#include "common/shading.h" /* VfSurface, vf_slot_surface, vf_cluster_surface */
+/* Phong's coefficients per lane (common/shading.h's VfSurface lane-wise). */
+typedef struct {
+  vfloat ka, kd, ks, shininess;
+} VfpSurface;
+/* The same coefficients k in every lane. */
+VF_FN VfpSurface vfp_surface(VfSurface k) {
+  VfpSurface s;
+  s.ka = k.ka, s.kd = k.kd, s.ks = k.ks, s.shininess = k.shininess;
+  return s;
+}
+#ifndef VF_SURFACES
+#define VF_SURFACES 0
+#endif
+/* The chosen slot j's coefficients per lane under -D VF_SURFACES=1 (vf_slot_surface
+   lane-wise), else the cluster's. */
+VF_FN VfpSurface vfp_chosen_surface(__constant const RaycastParams* p, vint j) {
+  VfpSurface s = vfp_surface(vf_slot_surface(p, VF_SURFACES, 0));
+  for (int k = 1; VF_SURFACES && k < VF_NPROPS; ++k) {
+    const vint on = j == k;
+    s.ka = select(s.ka, (vfloat)p->surface[k][0], on);
+    s.kd = select(s.kd, (vfloat)p->surface[k][1], on);
+    s.ks = select(s.ks, (vfloat)p->surface[k][2], on);
+    s.shininess = select(s.shininess, (vfloat)p->surface[k][3], on);
+  }
+  return s;
+}
+/* sum_i w_i k_i per lane under -D VF_SURFACES=1 (vf_mix_surface lane-wise: the same sums in
+   the same order), else the cluster's. */
+VF_FN VfpSurface vfp_mixed_surface(__constant const RaycastParams* p, const vfloat* w) {
+  if (!VF_SURFACES) return vfp_surface(vf_cluster_surface(p));
+  vfloat c[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+  for (int i = 0; i < VF_NPROPS; ++i)
+    for (int e = 0; e < 4; ++e) c[e] += w[i] * p->surface[i][e];
+  VfpSurface s;
+  s.ka = c[0], s.kd = c[1], s.ks = c[2], s.shininess = c[3];
+  return s;
+}
 
 /* The rays of one packet: constants per lane. */
 typedef struct {
@@ -585,10 +625,12 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       vfloat best = (cur.v[0] - st.prev[0]) / dt_vox;
       vfloat cr = p->material[0][0], cg = p->material[0][1], cb = p->material[0][2],
              am = p->material[0][3];
+      vint jc = 0; /* the chosen material (its surface) */
       for (int k = 1; k < VF_NPROPS; ++k) {
         const vfloat d = (cur.v[k] - st.prev[k]) / dt_vox;
         const vint up = d > best;
         best = select(best, d, up);
+        jc = select(jc, (vint)k, up);
         cr = select(cr, (vfloat)p->material[k][0], up);
         cg = select(cg, (vfloat)p->material[k][1], up);
         cb = select(cb, (vfloat)p->material[k][2], up);
@@ -704,9 +746,23 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
         vfp_slot_gradients(grads, &c, &cur, j, &gx, &gy, &gz, &gm, vis);
 #endif
         /* the precomputed gradients (the channel's, or composed: the density's) are in
-           world units, as raycast_render's */
-        vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, p->ka, p->kd,
-                         p->ks, p->shininess, a, &cr, &cg, &cb, gx, gy, gz, &q.view, &cur.place);
+           world units, as raycast_render's; the surface (vf_material_surface's): the chosen
+           slot's, the class decision's material, or composed the materials' mixed by
+           proportional weights of their probabilities */
+#if VF_FUSION == VF_FUSION_CLASS
+        const VfpSurface surf = vfp_chosen_surface(p, jc);
+#elif VF_MATERIALS && VF_SURFACES
+        vfloat wk[VF_NPROPS];
+        vfp_proportional(cur.v, VF_NPROPS, wk);
+        const VfpSurface surf = vfp_mixed_surface(p, wk);
+#elif VF_MATERIALS
+        const VfpSurface surf = vfp_surface(vf_cluster_surface(p));
+#else
+        const VfpSurface surf = vfp_chosen_surface(p, j);
+#endif
+        vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, surf.ka, surf.kd,
+                         surf.ks, surf.shininess, a, &cr, &cg, &cb, gx, gy, gz, &q.view,
+                         &cur.place);
 #endif
       }
       /* vf_composite_as on the lanes that sampled */

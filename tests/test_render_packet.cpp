@@ -140,15 +140,24 @@ TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
                        " skip " + std::to_string(skip) + " ortho " + std::to_string(ortho));
           expect_packet_matches(r, sc, st, 16);
         }
-  // Per-material surfaces are raycast_render's.
-  RenderSettings st = small_view();
-  st.fusion = Fusion::Composed;
-  st.materials = {
-      {{1, 0.4f, 0.2f}, 0.5f}, {{0.2f, 1, 0.3f}, 0.4f}, {{0.3f, 0.4f, 1}, 0.8f}, {{1, 1, 1}, 0.3f}};
-  st.surfaces.assign(4, Surface{0.1f, 0.6f, 0.8f, 30});
-  st.surfaces[2].ks = 0;
-  r.render(st);
-  EXPECT_EQ(r.last_stats().packet, 0) << "per-material surfaces";
+  // Per-material surfaces, per lane: composed and gradient-weighted mix the materials'
+  // coefficients by proportional weights of the probabilities (shininess not whole), the
+  // class decision takes its material's.
+  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
+    RenderSettings st = small_view(37, 29);
+    st.fusion = f;
+    st.materials = {{{1, 0.4f, 0.2f}, 0.5f},
+                    {{0.2f, 1, 0.3f}, 0.4f},
+                    {{0.3f, 0.4f, 1}, 0.8f},
+                    {{1, 1, 1}, 0.3f}};
+    st.surfaces = {Surface{0.1f, 0.6f, 0.8f, 30}, Surface{0.3f, 0.5f, 0.2f, 5},
+                   Surface{0.05f, 0.9f, 0.0f, 12}, Surface{0.2f, 0.7f, 0.6f, 3.5f}};
+    SCOPED_TRACE(std::string(fusion_name(f)) + " per-material surfaces");
+    expect_packet_matches(r, sc, st, 16);
+    RenderSettings one = st;
+    one.surfaces.clear();
+    EXPECT_GT(test::max_diff(r.render(st), r.render(one)), 0.01) << "the surfaces matter";
+  }
 }
 
 TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
@@ -327,18 +336,26 @@ TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
   }
 }
 
-TEST(RenderPacket, PerChannelSurfacesOfSfAndCfMppMatch) {
-  // SF-MPP and CF-MPP shade each channel with its own coefficients, the same for every lane:
-  // ka, kd, ks and shininess differ per volume (shininess whole, not 2^k, and not whole), under
-  // max, proportional and fixed weights, Phong with two lights and hybrid with a point light
-  // and depth cueing, 16 and 8 rays per packet.
+TEST(RenderPacket, PerChannelSurfacesOfEveryMethodMatch) {
+  // Each channel's own coefficients: SF-MPP and CF-MPP shade channel k with slot k's (the same
+  // for every lane), the OPP methods with the chosen slot's and PF-, P&GF- and MF-MPP with
+  // the weights' mix (both per lane): ka, kd, ks and shininess differ per volume (shininess
+  // whole, not 2^k, and not whole, so mixes are not whole either), Phong with two lights
+  // and hybrid with a point light and depth cueing; SF-MPP and CF-MPP under max, proportional
+  // and fixed weights, 16 and 8 rays per packet, the others (per-lane coefficients) under
+  // max (OPP) or proportional weights (MPP: mixed coefficients), 16 rays.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
-  for (Fusion f : {Fusion::SF_MPP, Fusion::CF_MPP})
-    for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
+                   Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
+    const bool own = f == Fusion::SF_MPP || f == Fusion::CF_MPP;  // slot k's, every lane
+    const std::vector<Decision> decisions =
+        own ? std::vector<Decision>{Decision::MaxProperty, Decision::Proportional, Decision::Fixed}
+            : std::vector<Decision>{is_mpp(f) ? Decision::Proportional : Decision::MaxProperty};
+    for (Decision d : decisions)
       for (int v : {0, 8})
-        for (int packet : {16, 8}) {
+        for (int packet : own ? std::vector<int>{16, 8} : std::vector<int>{16}) {
           RenderSettings st = small_view(37, 29);
           st.fusion = f;
           st.decision = d;
@@ -353,11 +370,18 @@ TEST(RenderPacket, PerChannelSurfacesOfSfAndCfMppMatch) {
             st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
                                {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
                                {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+          st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
           SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " " +
                        (v == 0 ? "two lights" : kShadingVariants[v].name) + " packet " +
                        std::to_string(packet));
           expect_packet_matches(r, sc, st, packet);
+          if (packet == 16 && v == 0) {
+            RenderSettings one = st;
+            one.surfaces.clear();
+            EXPECT_GT(test::max_diff(r.render(st), r.render(one)), 0.01) << "the surfaces matter";
+          }
         }
+  }
 }
 
 TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
@@ -450,17 +474,13 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
     multi.render(s);
     EXPECT_EQ(multi.last_stats().packet, 16) << fusion_name(f) << " on packets";
   }
-  // Per-slot surfaces: SF-MPP and CF-MPP shade each channel with its own, the others would
-  // need them per lane.
+  // Per-slot surfaces: SF-MPP and CF-MPP shade each channel with its own, the others take
+  // them per lane.
   s.surfaces = {Surface{0.1f, 0.6f, 0.3f, 8}, Surface{}, Surface{}};
-  for (Fusion f : {Fusion::SF_MPP, Fusion::CF_MPP}) {
-    s.fusion = f;
-    expect_packets(multi, s, "per-slot surfaces, SF-MPP / CF-MPP");
-  }
   for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
-                   Fusion::MF_MPP, Fusion::CF_OPP}) {
+                   Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
     s.fusion = f;
-    expect_one_ray(multi, s, fusion_name(f));
+    expect_packets(multi, s, fusion_name(f));
   }
   s.fusion = Fusion::MF_MPP;
   s.surfaces.clear();

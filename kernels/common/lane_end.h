@@ -11,3 +11,4 @@
 #undef VF_LCVT_I
 #undef VF_LAS_F
 #undef VF_LAS_I
+#undef VF_LFIRST

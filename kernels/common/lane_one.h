@@ -12,3 +12,4 @@
 #define VF_LCVT_I(x) ((vf_int)(x))
 #define VF_LAS_F(x) vf_as_float(x)
 #define VF_LAS_I(x) vf_as_int(x)
+#define VF_LFIRST(x) (x)

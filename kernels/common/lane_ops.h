@@ -10,6 +10,7 @@
      VF_LNOT(m)          per lane !m
      VF_LANY(m)          whether some lane of m is set
      VF_LCVT_F, VF_LCVT_I, VF_LAS_F, VF_LAS_I   conversions and bit casts per lane
+     VF_LFIRST(x)        the first lane's value (a float)
    Both instances run the same operations in the same order, so a packet lane gives the
    one-ray kernel's value bit for bit. No include guard: included once per lane width. */
 

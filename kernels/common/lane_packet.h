@@ -12,3 +12,4 @@
 #define VF_LCVT_I(x) vf_cvt_i(x)
 #define VF_LAS_F(x) vf_as_f(x)
 #define VF_LAS_I(x) vf_as_i(x)
+#define VF_LFIRST(x) ((x).s0)

@@ -3,7 +3,8 @@
    max, proportional, fixed or range-table decision (P&GF-OPP: max, proportional, a fixed
    slot or a range table's); SF-MPP
    and CF-MPP shade channel k with slot k's surface coefficients under -D VF_SURFACES=1 (the
-   same for every lane, common/shading.h's vf_slot_surface), the others with the cluster's:
+   same for every lane, common/shading.h's vf_slot_surface), the others with the chosen
+   slot's or the weights' mix of them, per lane (the cluster's without VF_SURFACES):
      PF-MPP    v = sum w v_k through the study's table (planar slot VF_NPROPS), shaded with
                g = sum w g_k; w from the values
      P&GF-MPP  the same with w from the gradient magnitudes |g_k|
@@ -25,9 +26,6 @@
 
 #include "shading.h"
 
-#ifndef VF_SURFACES
-#define VF_SURFACES 0
-#endif
 #ifndef VF_PGF_MAGS
 #define VF_PGF_MAGS 0
 #endif
@@ -94,7 +92,7 @@ VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, 
 /* vf_shade of (r, g, b) at opacity a with the gradient (gx, gy, gz) and the coefficients k,
    the same for every lane (vfp_shade_sample: lit where a > 0, then depth-cued). */
 VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const VfTaken* t,
-                   VfSurface k, vfloat a, vfloat gx, vfloat gy, vfloat gz, vfloat* r, vfloat* g,
+                   VfpSurface k, vfloat a, vfloat gx, vfloat gy, vfloat gz, vfloat* r, vfloat* g,
                    vfloat* b) {
   vfp_shade_sample(p, VF_SHADING, VF_POINT_LIGHTS, VF_ATTEN, VF_DEPTH_CUE, k.ka, k.kd, k.ks,
                    k.shininess, a, r, g, b, gx, gy, gz, &q->view, &t->place);
@@ -182,7 +180,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vfp_slot_gradients(grads, c, t, j, &gx, &gy, &gz, &gm, vis);
 #endif
 #endif
-  vfp_lit(p, q, t, vf_cluster_surface(p), *a, gx, gy, gz, r, g, b);
+  vfp_lit(p, q, t, vfp_chosen_surface(p, j), *a, gx, gy, gz, r, g, b);
 #endif
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
 #if VF_FUSION == VF_FUSION_PF_MPP
@@ -218,7 +216,8 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #if VF_LIT
     vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);
 #endif
-    vfp_lit(p, q, t, vf_slot_surface(p, VF_SURFACES, k), x[k], gx, gy, gz, &mr, &mg, &mb);
+    vfp_lit(p, q, t, vfp_surface(vf_slot_surface(p, VF_SURFACES, k)), x[k], gx, gy, gz, &mr, &mg,
+            &mb);
 #endif
 #if VF_FUSION == VF_FUSION_CF_MPP /* premultiplied */
     const vfloat wk = w[k] * x[k];
@@ -253,7 +252,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     gy += ky * w[k];
     gz += kz * w[k];
   }
-  vfp_lit(p, q, t, vf_cluster_surface(p), *a, gx, gy, gz, r, g, b);
+  vfp_lit(p, q, t, vfp_mixed_surface(p, w), *a, gx, gy, gz, r, g, b);
 #endif
 }
 #endif

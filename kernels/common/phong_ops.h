@@ -46,17 +46,38 @@ VF_FN void VF_L(half_vectors)(VF_CONSTANT const RaycastParams* p, VF_LT(View) * 
 }
 
 /* x^s for x in [0, 1]: by repeated squaring for a whole s up to 1024 (exact to rounding and
-   ~8 % of a shaded frame cheaper than exp2(s log2 x)), else exp2(s log2 x) for x > 0. */
-VF_FN VF_LF VF_L(pow_shininess)(VF_LF x, float s) {
-  const vf_int e0 = (vf_int)s;
-  if ((float)e0 != s || e0 < 0 || e0 > 1024)
-    return VF_LSEL((VF_LF)0.0f, VF_L(fast_exp2)(s * VF_L(fast_log2)(x)), x > 0.0f);
-  VF_LF base = x, pw = (VF_LF)1.0f;
-  for (vf_int e = e0; e > 0; e >>= 1) {
-    if (e & 1) pw *= base;
-    base *= base;
+   ~8 % of a shaded frame cheaper than exp2(s log2 x)), else exp2(s log2 x) for x > 0. The
+   same s in every lane (one lane, or one surface for the packet) takes one exponent's
+   squarings; per-lane s (a chosen slot's or mixed coefficients) each lane's. */
+VF_FN VF_LF VF_L(pow_shininess)(VF_LF x, VF_LF s) {
+  const float s0 = VF_LFIRST(s);
+  if (!VF_LANY(s != s0)) {
+    const vf_int e0 = (vf_int)s0;
+    if ((float)e0 != s0 || e0 < 0 || e0 > 1024)
+      return VF_LSEL((VF_LF)0.0f, VF_L(fast_exp2)(s * VF_L(fast_log2)(x)), x > 0.0f);
+    VF_LF base = x, pw = (VF_LF)1.0f;
+    for (vf_int e = e0; e > 0; e >>= 1) {
+      if (e & 1) pw *= base;
+      base *= base;
+    }
+    return pw;
   }
-  return pw;
+  const VF_LI e0 = VF_LCVT_I(VF_L(min)(VF_L(max)(s, (VF_LF)0.0f), (VF_LF)2048.0f));
+  const VF_LI whole = (VF_LCVT_F(e0) == s) & (e0 <= 1024);
+  VF_LF out = (VF_LF)0.0f;
+  if (VF_LANY(VF_LNOT(whole)))
+    out = VF_LSEL((VF_LF)0.0f, VF_L(fast_exp2)(s * VF_L(fast_log2)(x)), x > 0.0f);
+  if (VF_LANY(whole)) {
+    VF_LI e = VF_LSEL((VF_LI)0, e0, whole);
+    VF_LF base = x, pw = (VF_LF)1.0f;
+    while (VF_LANY(e > 0)) {
+      pw = VF_LSEL(pw, pw * base, (e & 1) != 0);
+      base *= base;
+      e = e >> 1;
+    }
+    out = VF_LSEL(out, pw, whole);
+  }
+  return out;
 }
 
 /* att(d) = 1 / (a + b d + c d^2), never above 1 / a's floor of 1e-6. */
@@ -64,9 +85,9 @@ VF_FN VF_LF VF_L(attenuation)(VF_CONSTANT const RaycastParams* p, VF_LF d) {
   return 1.0f / VF_L(max)(p->atten[0] + d * (p->atten[1] + d * p->atten[2]), (VF_LF)1e-6f);
 }
 
-/* Phong of the colour (r, g, b) with the coefficients ka, kd, ks, shininess. */
-VF_FN void VF_L(phong_core)(VF_CONSTANT const RaycastParams* p, float ka, float kd, float ks,
-                            float shininess, VF_LF* r, VF_LF* g, VF_LF* b, VF_LF gx, VF_LF gy,
+/* Phong of the colour (r, g, b) with the coefficients ka, kd, ks, shininess (per lane). */
+VF_FN void VF_L(phong_core)(VF_CONSTANT const RaycastParams* p, VF_LF ka, VF_LF kd, VF_LF ks,
+                            VF_LF shininess, VF_LF* r, VF_LF* g, VF_LF* b, VF_LF gx, VF_LF gy,
                             VF_LF gz, const VF_LT(View) * v, const VF_LT(Place) * at, vf_int point,
                             vf_int atten) {
   const VF_LF vx = v->vx, vy = v->vy, vz = v->vz;
@@ -123,8 +144,8 @@ VF_FN void VF_L(depth_cue)(VF_CONSTANT const RaycastParams* p, VF_LF depth, VF_L
    s = clamp(|g| / hybrid_gradient, 0, 1): lit where the gradient is strong, the material's
    own emission in homogeneous interiors; then, with `cue`, depth cueing. */
 VF_FN void VF_L(shade_sample)(VF_CONSTANT const RaycastParams* p, vf_int model, vf_int point,
-                              vf_int atten, vf_int cue, float ka, float kd, float ks,
-                              float shininess, VF_LF a, VF_LF* r, VF_LF* g, VF_LF* b, VF_LF gx,
+                              vf_int atten, vf_int cue, VF_LF ka, VF_LF kd, VF_LF ks,
+                              VF_LF shininess, VF_LF a, VF_LF* r, VF_LF* g, VF_LF* b, VF_LF gx,
                               VF_LF gy, VF_LF gz, const VF_LT(View) * v, const VF_LT(Place) * at) {
   if (model == VF_SHADE_PHONG || model == VF_SHADE_HYBRID) {
     const VF_LI on = a > 0.0f;

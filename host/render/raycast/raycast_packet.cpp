@@ -53,14 +53,9 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
   for (int k = 0; p.own_grids && k < s.slots; ++k)
     for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
-  // Per-slot surfaces: SF-MPP and CF-MPP shade channel k with slot k's coefficients, the same
-  // for every lane; the other pipelines would take per-lane coefficients (a chosen slot's or
-  // a mix), which the packet shading does not take.
-  const bool surfaces =
-      !p.surfaces || (mix && (p.fusion == VF_FUSION_SF_MPP || p.fusion == VF_FUSION_CF_MPP));
   const bool fits = (((table || mix) && !nan_channels) || materials) && own_axes && !images &&
                     !s.otf && nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 &&
-                    p.dims[2] > 1 && surfaces;
+                    p.dims[2] > 1;
   if (!fits || st.packet == 0) return 0;
   if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
   return st.packet == 8 ? 8 : 16;
