@@ -43,6 +43,19 @@ std::vector<float> scaled(std::vector<float> v, float s) {
   return v;
 }
 
+// The three blob channels' view: each channel through its own table (different ranges and
+// ramps), the study's own table for PF-MPP and P&GF-MPP.
+RenderSettings three_channel_view() {
+  RenderSettings st = small_view(37, 29);
+  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
+  for (int k = 0; k < 3; ++k)
+    st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
+                       {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
+                       {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
+  st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
+  return st;
+}
+
 // The packet image, its counts and depth against the one-ray kernel's and the reference's.
 void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSettings st,
                            int packet) {
@@ -196,21 +209,16 @@ TEST(RenderPacket, ThreeChannelOppMatchesOneRayKernelAndReference) {
   // channel through its own table and lit by its own gradient; ties go to the first.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (Fusion f : {Fusion::PF_OPP, Fusion::MF_OPP})
     for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
       for (bool shade : {true, false})
         for (bool skip : {true, false}) {
-          RenderSettings st = small_view(37, 29);
+          RenderSettings st = three_channel_view();
           st.fusion = f;
           st.decision = d;
           st.fixed_index = 2;
           st.shading = shade;
           st.skip_empty = skip;
-          for (int k = 0; k < 3; ++k)  // different ranges and ramps per channel
-            st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                               {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                               {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
           SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " shading " +
                        std::to_string(shade) + " skip " + std::to_string(skip));
           expect_packet_matches(r, sc, st, 16);
@@ -227,22 +235,16 @@ TEST(RenderPacket, ThreeChannelMppMatchesOneRayKernelAndReference) {
   // (MF-MPP, PF-MPP and P&GF-MPP: the mixed one).
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (Fusion f : {Fusion::PF_MPP, Fusion::PGF_MPP, Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_MPP,
                    Fusion::CF_OPP, Fusion::PGF_OPP})
     for (Decision d : {Decision::MaxProperty, Decision::Proportional, Decision::Fixed})
       for (bool shade : {true, false}) {
-        RenderSettings st = small_view(37, 29);
+        RenderSettings st = three_channel_view();
         st.fusion = f;
         st.decision = d;
         st.weights = {0.5f, 0.2f, 0.3f};
         st.fixed_index = 1;  // the OPP methods' fixed slot
         st.shading = shade;
-        for (int k = 0; k < 3; ++k)
-          st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                             {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                             {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-        st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
         SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " shading " +
                      std::to_string(shade));
         expect_packet_matches(r, sc, st, 16);
@@ -307,7 +309,6 @@ TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
   const test::Blobs mat = test::blob_scene(4, 7.5), ch = test::blob_scene(3, 7.5);
   VolumeRenderer rm(Device::open(), mat.grid, mat.planar, 4),
       rc(Device::open(), ch.grid, ch.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   // The combined variants (each model, each extra), unlit with depth cue among them.
   for (int i : {1, 4, 6, 8}) {
     const ShadingVariant& v = kShadingVariants[i];
@@ -321,14 +322,9 @@ TEST(RenderPacket, ShadingModelsAndLightsOfMaterialsAndMethodsMatch) {
     }
     for (Fusion f :
          {Fusion::PF_OPP, Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_MPP, Fusion::PGF_OPP}) {
-      RenderSettings st = small_view(37, 29);
+      RenderSettings st = three_channel_view();
       st.fusion = f;
       st.decision = Decision::Proportional;
-      for (int k = 0; k < 3; ++k)
-        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
       apply(v, st);
       SCOPED_TRACE(std::string(fusion_name(f)) + " " + v.name);
       expect_packet_matches(rc, ch, st, 16);
@@ -346,7 +342,6 @@ TEST(RenderPacket, PerChannelSurfacesOfEveryMethodMatch) {
   // max (OPP) or proportional weights (MPP: mixed coefficients), 16 rays.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
                    Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
     const bool own = f == Fusion::SF_MPP || f == Fusion::CF_MPP;  // slot k's, every lane
@@ -356,7 +351,7 @@ TEST(RenderPacket, PerChannelSurfacesOfEveryMethodMatch) {
     for (Decision d : decisions)
       for (int v : {0, 8})
         for (int packet : own ? std::vector<int>{16, 8} : std::vector<int>{16}) {
-          RenderSettings st = small_view(37, 29);
+          RenderSettings st = three_channel_view();
           st.fusion = f;
           st.decision = d;
           st.weights = {0.5f, 0.2f, 0.3f};
@@ -366,11 +361,6 @@ TEST(RenderPacket, PerChannelSurfacesOfEveryMethodMatch) {
             apply(kShadingVariants[v], st);
           st.surfaces = {Surface{0.2f, 0.6f, 0.4f, 20}, Surface{0.05f, 0.9f, 0.7f, 13},
                          Surface{0.3f, 0.5f, 0.9f, 7.5f}};
-          for (int k = 0; k < 3; ++k)
-            st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                               {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                               {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-          st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
           SCOPED_TRACE(std::string(fusion_name(f)) + " " + decision_name(d) + " " +
                        (v == 0 ? "two lights" : kShadingVariants[v].name) + " packet " +
                        std::to_string(packet));
@@ -521,7 +511,6 @@ TEST(RenderPacket, RangeTablesOfEveryMethodMatchOneRayKernelAndReference) {
   // and not in others, the default where none holds; unlit and lit.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   const struct {
     Fusion f;
     const char* table;
@@ -556,16 +545,11 @@ TEST(RenderPacket, RangeTablesOfEveryMethodMatchOneRayKernelAndReference) {
   };
   for (const auto& c : cases)
     for (bool shade : {false, true}) {
-      RenderSettings st = small_view(37, 29);
+      RenderSettings st = three_channel_view();
       st.fusion = c.f;
       st.decision = Decision::Ranges;
       st.ranges = parse_range_table(c.table, 3, is_mpp(c.f), decision_inputs(c.f), "test");
       st.shading = shade;
-      for (int k = 0; k < 3; ++k)
-        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " ranges, shading " + std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
       // Some lanes take the first rule and some do not: the image is neither that rule's
@@ -589,7 +573,6 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
   // and lit.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
-  const std::array<float, 3> hue[3] = {{1, 0.3f, 0.1f}, {0.2f, 1, 0.3f}, {0.3f, 0.4f, 1}};
   const struct {
     Fusion f;
     const char* text;
@@ -606,16 +589,11 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
   };
   for (const auto& c : cases)
     for (bool shade : {false, true}) {
-      RenderSettings st = small_view(37, 29);
+      RenderSettings st = three_channel_view();
       st.fusion = c.f;
       st.decision = Decision::Expression;
       st.expression = parse_decision_expression(c.text, 3, is_mpp(c.f), decision_inputs(c.f));
       st.shading = shade;
-      for (int k = 0; k < 3; ++k)
-        st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                           {0.5f, {hue[k][0], hue[k][1], hue[k][2], 0.2f + 0.2f * k}},
-                           {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-      st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + ", shading " +
                    std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
@@ -629,7 +607,7 @@ TEST(RenderPacket, TheNormsGradientServesEverySlot) {
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::PGF_MPP, Fusion::MF_OPP,
                    Fusion::MF_MPP, Fusion::SF_MPP, Fusion::CF_OPP, Fusion::CF_MPP}) {
-    RenderSettings st = small_view(37, 29);
+    RenderSettings st = three_channel_view();
     st.fusion = f;
     st.gradient_of_norm = true;
     st.decision = Decision::Proportional;
@@ -638,11 +616,6 @@ TEST(RenderPacket, TheNormsGradientServesEverySlot) {
       st.fixed_index = 2;
       st.weights = {0.2f, 0.3f, 0.5f};
     }
-    for (int k = 0; k < 3; ++k)
-      st.tfs.push_back({{{0.05f + 0.1f * k, {0, 0, 0, 0}},
-                         {0.5f, {0.3f * k, 1.0f - 0.3f * k, 0.5f, 0.2f + 0.2f * k}},
-                         {1.0f - 0.1f * k, {1, 1, 1, 0.8f}}}});
-    st.study_tf = {{{0.1f, {0, 0, 0, 0}}, {0.6f, {0.9f, 0.6f, 0.2f, 0.5f}}}};
     SCOPED_TRACE(std::string(fusion_name(f)) + " with the norm's gradient");
     expect_packet_matches(r, sc, st, 16);
     // Not the channels' own gradients: the lit image changes.
