@@ -33,6 +33,8 @@
                          gradient
      -D VF_NPROPS=n      slots sampled
      -D VF_GRAD_NORM=1   the norm's one gradient for every slot (one grid)
+     -D VF_VOIDS=1       channels holding NaN (non-finite input voxels): a sample touching
+                         one is transparent, as raycast_render's vf_sample_void
      -D VF_OWN_GRIDS=0|1 the channels on one grid, or each on its own (p->own_*), as
                          raycast_render's */
 #ifndef VF_PACKET
@@ -54,6 +56,9 @@
 #endif
 #ifndef VF_GRAD_NORM
 #define VF_GRAD_NORM 0
+#endif
+#ifndef VF_VOIDS
+#define VF_VOIDS 0
 #endif
 /* An emitted decision expression (prepended by the host) calls these lanes' helpers. */
 #define VF_X(name) vfp_x_##name
@@ -765,8 +770,18 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
                          &cur.place);
 #endif
       }
+#if VF_VOIDS && !VF_MATERIALS
+      /* vf_sample_void: a sample touching a non-finite voxel (NaN in props) is transparent */
+      vint hole = 0;
+      for (int k = 0; k < VF_NPROPS; ++k) hole |= isnan(cur.v[k]);
+      cr = select(cr, (vfloat)0.0f, hole), cg = select(cg, (vfloat)0.0f, hole);
+      cb = select(cb, (vfloat)0.0f, hole), a = select(a, (vfloat)0.0f, hole);
+      const vfloat alpha_s = select(alpha, (vfloat)0.0f, hole);
+#else
+      const vfloat alpha_s = alpha;
+#endif
       /* vf_composite_as on the lanes that sampled */
-      vfp_accumulate(VF_SHADING == VF_SHADE_EMISSION, cur.take, cr, cg, cb, a, alpha,
+      vfp_accumulate(VF_SHADING == VF_SHADE_EMISSION, cur.take, cr, cg, cb, a, alpha_s,
                      (cur.tb - cur.ta) * c.inv_ref, &ar, &ag, &ab, &aa);
       n -= cur.take; /* a true lane is -1 */
       z = select(z, cur.tm, cur.take & (z == HUGE_VALF) & (aa >= p->depth_alpha));

@@ -432,9 +432,9 @@ TEST(Render, PgfWithAFixedChoiceAndTheNormRendersAsPf) {
 }
 
 // In the channel modes a non-finite voxel is empty space, whatever its transfer function
-// gives at 0 (here opaque): a sample touching one adds nothing. The device (one ray per item:
-// the packet kernel has no empty-sample test) matches the reference, no pixel is NaN, and a
-// volume of nothing but NaN renders as the background.
+// gives at 0 (here opaque): a sample touching one adds nothing. The device (one ray per item
+// and, on a CPU, ray packets) matches the reference, no pixel is NaN, and a volume of nothing
+// but NaN renders as the background.
 TEST(BadInput, NonFiniteChannelVoxelsAreEmptySpace) {
   test::Blobs sc = test::blob_scene(2);
   test::Blobs zero = sc;
@@ -451,22 +451,37 @@ TEST(BadInput, NonFiniteChannelVoxelsAreEmptySpace) {
   st.study_tf = st.tfs[0];
   auto d = Device::open();
   VolumeRenderer with_nan(d, sc.grid, sc.planar, 2), with_zero(d, zero.grid, zero.planar, 2);
-  for (Fusion f : {Fusion::PF_OPP, Fusion::MF_OPP, Fusion::CF_MPP})
+  const int packet = d->info().type == "cpu" ? 16 : 0;
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::MF_OPP, Fusion::MF_MPP,
+                   Fusion::SF_MPP, Fusion::CF_MPP})
     for (bool shade : {false, true}) {
       st.fusion = f;
       st.shading = shade;
+      st.decision = f == Fusion::PGF_OPP ? Decision::MaxProperty : Decision::Proportional;
       SCOPED_TRACE(std::string(fusion_name(f)) + (shade ? " shaded" : ""));
-      const Image got = with_nan.render(st);
-      EXPECT_EQ(with_nan.last_stats().packet, 0);
-      expect_close(got, render_reference(sc.grid, sc.planar, 2, st));
-      // The slab hides what lies behind it when it holds zeros; when it is NaN it is a gap.
-      EXPECT_LT(centre_alpha(got), centre_alpha(with_zero.render(st)) - 0.01f);
+      const Image want = render_reference(sc.grid, sc.planar, 2, st);
+      for (int rays : {0, packet}) {
+        RenderSettings run = st;
+        run.packet = rays;
+        const Image got = with_nan.render(run);
+        EXPECT_EQ(with_nan.last_stats().packet, rays);
+        for (float v : got.rgba) ASSERT_TRUE(std::isfinite(v)) << rays << " rays per item";
+        expect_close(got, want);
+        // The slab hides what lies behind it when it holds zeros; when it is NaN it is a gap.
+        EXPECT_LT(centre_alpha(got), centre_alpha(with_zero.render(run)) - 0.01f);
+      }
     }
+  st.decision = Decision::MaxProperty;
   std::vector<float> all(sc.planar.size(), NAN);
   st.fusion = Fusion::PF_OPP;
-  const Image none = VolumeRenderer(d, sc.grid, all, 2).render(st);
-  for (float v : none.rgba) ASSERT_EQ(v, 0.0f) << "nothing but the transparent background";
-  EXPECT_EQ(render_reference(sc.grid, all, 2, st).rgba, none.rgba);
+  VolumeRenderer nothing(d, sc.grid, all, 2);
+  for (int rays : {0, packet}) {
+    st.packet = rays;
+    const Image none = nothing.render(st);
+    EXPECT_EQ(nothing.last_stats().packet, rays);
+    for (float v : none.rgba) ASSERT_EQ(v, 0.0f) << "nothing but the transparent background";
+    EXPECT_EQ(render_reference(sc.grid, all, 2, st).rgba, none.rgba);
+  }
 }
 
 namespace {

@@ -389,9 +389,9 @@ Image VolumeRenderer::render(const RenderSettings& settings) {
   if (!settings.skip_empty) s.params.brick = 0;
   // Device::buffer drops the host data of buffers under 16 bytes (it pads them): pad here.
   occ.resize(std::max<size_t>(occ.size(), 16), 0);
-  const int packet =
-      render_detail::packet_rays(s, settings, m.device->info(), images,
-                                 m.own ? size_t(m.og.values) : m.nvox, m.non_finite > 0);
+  s.voids = m.non_finite > 0 && !materials;  // the material modes read them as 0
+  const int packet = render_detail::packet_rays(s, settings, m.device->info(), images,
+                                                m.own ? size_t(m.og.values) : m.nvox);
   cl::Kernel k = packet ? render_detail::packet_kernel(*m.device, s, packet)
                         : render_detail::raycast_kernel(*m.device, s);
   cl_guard(

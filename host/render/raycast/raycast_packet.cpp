@@ -12,7 +12,7 @@
 namespace voxfuse::render_detail {
 
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
-                size_t nvox, bool nan_channels) {
+                size_t nvox) {
   const RaycastParams& p = s.params;
   // Channels through their tables under the max OPP decision (proportional is max for OPP),
   // a fixed slot or a user's decision: PF-OPP, MF-OPP and CF-OPP, each channel with its own
@@ -53,9 +53,8 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
   for (int k = 0; p.own_grids && k < s.slots; ++k)
     for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
-  const bool fits = (((table || mix) && !nan_channels) || materials) && own_axes && !images &&
-                    !s.otf && nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 &&
-                    p.dims[2] > 1;
+  const bool fits = (table || mix || materials) && own_axes && !images && !s.otf &&
+                    nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1;
   if (!fits || st.packet == 0) return 0;
   if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
   return st.packet == 8 ? 8 : 16;
@@ -76,6 +75,7 @@ std::string packet_options(const Setup& s, int packet) {
   if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";
   if (s.params.surfaces) o += " -D VF_SURFACES=1";
   if (s.mags) o += " -D VF_PGF_MAGS=1";
+  if (s.voids) o += " -D VF_VOIDS=1";
   if (s.grads > 0 && s.params.grad_field == VF_GFIELD_NORM) o += " -D VF_GRAD_NORM=1";
   if (s.params.decision == VF_DECISION_RANGES)
     o += " -D VF_RANGE_RULES=" + std::to_string(s.params.range_rules) +

@@ -22,6 +22,7 @@ struct Setup {
   bool density = false;   ///< material mode: the gradient is that of D = sum alpha_k p_k
   bool otf = false;       ///< gradients on the fly: no gradient volumes are read
   bool mags = false;      ///< P&GF: a float4 volume of the channels' |g| follows the gradients
+  bool voids = false;     ///< channels with non-finite voxels (NaN in props: empty samples)
   std::string options;    ///< -D options of this variant
   std::string source;     ///< generated source put before kernels/raycast.cl (expressions)
   const DecisionExpr* expr = nullptr;  ///< Decision::Expression: the settings' tree
@@ -90,10 +91,8 @@ cl::Kernel raycast_kernel(Device& device, const Setup& s);
 /// (emission + absorption, Phong, emission only, hybrid; point lights, attenuation and depth
 /// cueing) with the cluster's coefficients, precomputed gradients, buffers, every
 /// axis longer than one voxel and 32-bit voxel indices; then RenderSettings::packet decides.
-/// Channels holding NaN (non-finite input voxels) cast one ray per item: the packet kernel has no
-/// empty-sample test.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
-                size_t nvox, bool nan_channels = false);
+                size_t nvox);
 /// The packet kernel's build options: rays per work item, shading, pipeline, slot count and
 /// decision.
 std::string packet_options(const Setup& s, int packet);
