@@ -10,7 +10,9 @@
    P&GF-OPP under max, a fixed slot or a user's decision (common/packet_mix.h; expressions
    and range rules that read colours stay on one ray), the norm's gradient too: the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
-   first paper's three material modes over the visible materials' probabilities; each under
+   first paper's three material modes and its iso-surfaces (VF_FUSION_ISO: the packets find
+   the crossings, common/iso.h refines and shades each lane's) over the visible materials'
+   probabilities; each under
    every shading model, point lights, attenuation and depth cueing with the cluster's
    coefficients or, under -D VF_SURFACES=1, the slots' (SF-MPP, CF-MPP: slot k's for channel
    k; the others per lane: the chosen slot's or material's, or the weights' mix), precomputed
@@ -30,7 +32,7 @@
                          their mixes; a range table with -D VF_RANGE_RULES, VF_RANGE_TERMS;
                          VF_FUSION_COMPOSED (Eq. 7), VF_FUSION_GRADIENT (Eqs. 8-9) or
                          VF_FUSION_CLASS (Eq. 6) over the materials, lit by the density's
-                         gradient
+                         gradient; VF_FUSION_ISO their iso-surfaces
      -D VF_NPROPS=n      slots sampled
      -D VF_GRAD_NORM=1   the norm's one gradient for every slot (one grid)
      -D VF_VOIDS=1       channels holding NaN (non-finite input voxels): a sample touching
@@ -72,8 +74,8 @@
                              VF_FUSION == VF_FUSION_MF_OPP || VF_FUSION == VF_FUSION_PF_MPP ||     \
                              VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_SF_MPP ||     \
                              VF_FUSION == VF_FUSION_CF_MPP || VF_FUSION == VF_FUSION_PGF_OPP ||    \
-                             VF_FUSION == VF_FUSION_PGF_MPP)
-#error "VF_FUSION: the packet kernel serves the material modes and the channel methods"
+                             VF_FUSION == VF_FUSION_PGF_MPP || VF_FUSION == VF_FUSION_ISO)
+#error "VF_FUSION: the packet kernel serves the material modes, iso and the channel methods"
 #endif
 #if defined(VF_DECISION) && (VF_DECISION < VF_DECISION_MAX || VF_DECISION > VF_DECISION_RANGES)
 #error "VF_DECISION: not a decision id (common/raycast_shared.h VF_DECISION_*)"
@@ -83,7 +85,8 @@
 #error "VF_DECISION: an expression decision without its generated VF_EXPR_OPP or VF_EXPR_MPP"
 #endif
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
-#if VF_OWN_GRIDS && VF_MATERIALS
+#define VF_ISO (VF_FUSION == VF_FUSION_ISO)
+#if VF_OWN_GRIDS && (VF_MATERIALS || VF_ISO)
 #error "VF_OWN_GRIDS: the channel methods only (the probabilities lie on one grid)"
 #endif
 
@@ -413,8 +416,8 @@ typedef struct {
 typedef struct {
   vint i, last, live; /* next segment, end, the ray goes on */
   vfloat occ_end;     /* where the ray leaves the brick last found occupied */
-#if VF_FUSION == VF_FUSION_CLASS
-  vfloat prev[VF_NPROPS], prev_t; /* the sample before (Eq. 6's dp/dt) and its t */
+#if VF_FUSION == VF_FUSION_CLASS || VF_ISO
+  vfloat prev[VF_NPROPS], prev_t; /* the sample before (Eq. 6's dp/dt, iso's crossings), its t */
   vint started;                   /* a sample before exists */
 #endif
 } VfMarchState;
@@ -448,6 +451,36 @@ VF_FN void vfp_slot_gradients(const __global float* grads, const VfConsts* c, co
   vfp_gradients(grads, c->gbase, j, t->at, (vint)c->sy, (vint)c->sz, t->fx, t->fy, t->fz, gx, gy,
                 gz, gm, vis);
 #endif
+}
+
+/* vf_lerp_at lane-wise on one grid: the clamped position's lower corner `at` and weights. */
+VF_FN void vfp_corner(const VfConsts* c, vfloat x, vfloat y, vfloat z, vint* at, vfloat* fx,
+                      vfloat* fy, vfloat* fz) {
+  const vfloat px = vfp_min(vfp_max(x, (vfloat)0.0f), (vfloat)c->mx),
+               py = vfp_min(vfp_max(y, (vfloat)0.0f), (vfloat)c->my),
+               pz = vfp_min(vfp_max(z, (vfloat)0.0f), (vfloat)c->mz);
+  const vint x0 = vf_cvt_i(vfp_min(px, (vfloat)c->cx)), y0 = vf_cvt_i(vfp_min(py, (vfloat)c->cy)),
+             z0 = vf_cvt_i(vfp_min(pz, (vfloat)c->cz));
+  *fx = px - vf_cvt_f(x0);
+  *fy = py - vf_cvt_f(y0);
+  *fz = pz - vf_cvt_f(z0);
+  *at = x0 + y0 * c->sy + z0 * c->sz;
+}
+/* vf_lerp of each slot's property volume at corner `at`, weights fx, fy, fz, into v. */
+VF_FN void vfp_lerp_slots(__constant const RaycastParams* p, const __global float* props,
+                          const VfConsts* c, vint at, vfloat fx, vfloat fy, vfloat fz, vfloat* v) {
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    const __global float* vol = props + p->active[k] * c->nvox;
+    vfloat v000, v100, v010, v110, v001, v101, v011, v111;
+    vfp_gather2(vol, at, &v000, &v100);
+    vfp_gather2(vol, at + c->sy, &v010, &v110);
+    vfp_gather2(vol, at + c->sz, &v001, &v101);
+    vfp_gather2(vol, at + c->sz + c->sy, &v011, &v111);
+    const vfloat c00 = v000 + fx * (v100 - v000), c10 = v010 + fx * (v110 - v010);
+    const vfloat c01 = v001 + fx * (v101 - v001), c11 = v011 + fx * (v111 - v011);
+    const vfloat c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+    v[k] = c0 + fz * (c1 - c0);
+  }
 }
 
 /* One step of every live lane (vf_march_step up to the sample): a lane entering an empty
@@ -492,19 +525,12 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
       for (int k = 0; k < VF_NPROPS; ++k) st->prev[k] = select(st->prev[k], (vfloat)0.0f, empty);
       st->prev_t = select(st->prev_t, q->t0 + (vf_cvt_f(st->i) - 0.5f) * q->dt, empty);
       st->started |= empty;
+#elif VF_ISO
+      st->started &= ~empty; /* vf_march_iso reads the sample before the next one again */
 #endif
     }
   }
-  /* vf_lerp_at: clamped position, lower corner, weights */
-  const vfloat px = vfp_min(vfp_max(x, (vfloat)0.0f), (vfloat)c->mx),
-               py = vfp_min(vfp_max(y, (vfloat)0.0f), (vfloat)c->my),
-               pz = vfp_min(vfp_max(z, (vfloat)0.0f), (vfloat)c->mz);
-  const vint x0 = vf_cvt_i(vfp_min(px, (vfloat)c->cx)), y0 = vf_cvt_i(vfp_min(py, (vfloat)c->cy)),
-             z0 = vf_cvt_i(vfp_min(pz, (vfloat)c->cz));
-  t.fx = px - vf_cvt_f(x0);
-  t.fy = py - vf_cvt_f(y0);
-  t.fz = pz - vf_cvt_f(z0);
-  t.at = x0 + y0 * c->sy + z0 * c->sz;
+  vfp_corner(c, x, y, z, &t.at, &t.fx, &t.fy, &t.fz);
 #if VF_OWN_GRIDS
   /* vf_own_value of each slot: its own position, box test, corner and weights;
      own_dims[k][3]: 0 test the box, 1 the whole reference box lies in this one's, 2 the slot
@@ -548,18 +574,31 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
                                : select((vfloat)0.0f, c0 + fz * (c1 - c0), t.oin[k]);
   }
 #else
-  /* vf_lerp of each slot's property volume */
-  for (int k = 0; k < VF_NPROPS; ++k) {
-    const __global float* vol = props + p->active[k] * c->nvox;
-    vfloat v000, v100, v010, v110, v001, v101, v011, v111;
-    vfp_gather2(vol, t.at, &v000, &v100);
-    vfp_gather2(vol, t.at + c->sy, &v010, &v110);
-    vfp_gather2(vol, t.at + c->sz, &v001, &v101);
-    vfp_gather2(vol, t.at + c->sz + c->sy, &v011, &v111);
-    const vfloat c00 = v000 + t.fx * (v100 - v000), c10 = v010 + t.fx * (v110 - v010);
-    const vfloat c01 = v001 + t.fx * (v101 - v001), c11 = v011 + t.fx * (v111 - v011);
-    const vfloat c0 = c00 + t.fy * (c10 - c00), c1 = c01 + t.fy * (c11 - c01);
-    t.v[k] = c0 + t.fz * (c1 - c0);
+  vfp_lerp_slots(p, props, c, t.at, t.fx, t.fy, t.fz, t.v);
+#endif
+#if VF_ISO
+  /* vf_march_iso: a ray's first segment is its own predecessor (no crossing); a lane
+     starting elsewhere (its first occupied segment, or past a skip) samples the middle of
+     the segment before */
+  const vint fresh = t.take & ~st->started;
+  if (vfp_any(fresh)) {
+    const vint first = fresh & (st->i == 0), again = fresh & (st->i != 0);
+    for (int k = 0; k < VF_NPROPS; ++k) st->prev[k] = select(st->prev[k], t.v[k], first);
+    st->prev_t = select(st->prev_t, t.tm, first);
+    if (vfp_any(again)) {
+      const vfloat pt = q->t0 + (vf_cvt_f(st->i) - 0.5f) * q->dt;
+      vfloat bx, by, bz, bfx, bfy, bfz, bv[VF_NPROPS];
+      {
+#pragma OPENCL FP_CONTRACT OFF
+        bx = q->ox + q->dx * pt, by = q->oy + q->dy * pt, bz = q->oz + q->dz * pt;
+      }
+      vint bat;
+      vfp_corner(c, bx, by, bz, &bat, &bfx, &bfy, &bfz);
+      vfp_lerp_slots(p, props, c, bat, bfx, bfy, bfz, bv);
+      for (int k = 0; k < VF_NPROPS; ++k) st->prev[k] = select(st->prev[k], bv[k], again);
+      st->prev_t = select(st->prev_t, pt, again);
+    }
+    st->started |= t.take;
   }
 #endif
 #if VF_FUSION == VF_FUSION_CLASS
@@ -575,6 +614,48 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
 }
 
 #include "common/packet_mix.h"
+
+#if VF_ISO
+#include "common/iso.h"
+/* Lane l of v. */
+VF_FN float vfp_lane(vfloat v, int l) {
+  VfLanesF u;
+  u.v = v;
+  return u.s[l];
+}
+/* vf_march_iso's segment for the lanes in `cross` (some slot's p_k crosses p->iso between
+   the sample before and this one): each lane's surfaces refined, shaded and composited into
+   its colour (ar..aa) and depth z by common/iso.h, one lane at a time (crossings are few;
+   the march that finds them runs on the packet). */
+VF_FN void vfp_iso_lanes(__constant const RaycastParams* p, const __global float* props,
+                         const VfConsts* c, const VfPacket* q, const VfMarchState* st,
+                         const VfTaken* t, vint cross, vfloat* ar, vfloat* ag, vfloat* ab,
+                         vfloat* aa, vfloat* z) {
+  VfLanesI X;
+  VfLanesF R, G, B, A, Z;
+  X.v = cross, R.v = *ar, G.v = *ag, B.v = *ab, A.v = *aa, Z.v = *z;
+  for (int l = 0; l < VF_PACKET; ++l) {
+    if (!X.s[l]) continue;
+    float fa[VF_NPROPS], fb[VF_NPROPS];
+    for (int k = 0; k < VF_NPROPS; ++k)
+      fa[k] = vfp_lane(st->prev[k], l), fb[k] = vfp_lane(t->v[k], l);
+    const VfVec3 ov = vf_vec3(vfp_lane(q->ox, l), vfp_lane(q->oy, l), vfp_lane(q->oz, l));
+    const VfVec3 dv = vf_vec3(vfp_lane(q->dx, l), vfp_lane(q->dy, l), vfp_lane(q->dz, l));
+    const VfVec3 d = vf_vec3(vfp_lane(q->wdx, l), vfp_lane(q->wdy, l), vfp_lane(q->wdz, l));
+    const VfIsoLights lights = {
+        vf_vec3(vfp_lane(q->wox, l), vfp_lane(q->woy, l), vfp_lane(q->woz, l)), d,
+        vfp_lane(q->depth_per_mm, l),
+        (VF_POINT_LIGHTS ? VF_ISO_POINT : 0) | (VF_ATTEN ? VF_ISO_ATTEN : 0) |
+            (VF_DEPTH_CUE ? VF_ISO_CUE : 0)};
+    VfRgba acc = vf_rgba(R.s[l], G.s[l], B.s[l], A.s[l]);
+    vf_iso_segment(p, props, c->nvox, VF_NPROPS, ov, dv, vf_scale(d, -1.0f),
+                   vfp_lane(st->prev_t, l), fa, vfp_lane(t->tm, l), fb, VF_SURFACES, lights, &acc,
+                   &Z.s[l]);
+    R.s[l] = acc.r, G.s[l] = acc.g, B.s[l] = acc.b, A.s[l] = acc.a;
+  }
+  *ar = R.v, *ag = G.v, *ab = B.v, *aa = A.v, *z = Z.v;
+}
+#endif
 
 __kernel void raycast_packet(__global const float* props, __global const float* grads,
                              __global const float* tf, __global const uchar* occ,
@@ -613,7 +694,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   st.last = last;
   st.live = st.i < st.last;
   st.occ_end = -HUGE_VALF;
-#if VF_FUSION == VF_FUSION_CLASS
+#if VF_FUSION == VF_FUSION_CLASS || VF_ISO
   for (int k = 0; k < VF_NPROPS; ++k) st.prev[k] = 0.0f;
   st.prev_t = q.t0;
   st.started = 0;
@@ -622,6 +703,17 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   vfloat ar = 0.0f, ag = 0.0f, ab = 0.0f, aa = 0.0f, z = HUGE_VALF;
   while (vfp_any(st.live)) {
     VfTaken cur = vfp_take(p, props, occ, &c, &q, &st);
+#if VF_ISO
+    /* the lanes where some slot crosses p->iso since the sample before */
+    vint cross = 0;
+    for (int k = 0; k < VF_NPROPS; ++k) cross |= (st.prev[k] >= p->iso) ^ (cur.v[k] >= p->iso);
+    cross &= cur.take;
+    if (vfp_any(cross)) vfp_iso_lanes(p, props, &c, &q, &st, &cur, cross, &ar, &ag, &ab, &aa, &z);
+    n -= cur.take;
+    st.live &= ~(cur.take & (aa >= p->term_alpha)); /* early ray termination */
+    for (int k = 0; k < VF_NPROPS; ++k) st.prev[k] = select(st.prev[k], cur.v[k], cur.take);
+    st.prev_t = select(st.prev_t, cur.tm, cur.take);
+#else
     if (vfp_any(cur.take)) {
 #if VF_FUSION == VF_FUSION_CLASS
       /* Eq. 6: j = argmax_k dp_k/dt (the first on a tie, as vf_argmax), C = C_j,
@@ -792,6 +884,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       st.prev_t = select(st.prev_t, cur.tm, cur.take);
 #endif
     }
+#endif
   }
   VfLanesF R, G, B, A, Zd;
   VfLanesI N;

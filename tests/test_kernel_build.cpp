@@ -288,9 +288,12 @@ TEST(KernelBuild, UnknownFusionIdIsABuildError) {
         << fusion << ": " << log;
   }
   const std::string packet = "-D VF_PACKET=16 -D VF_SHADING=0 -D VF_NPROPS=3 -D VF_FUSION=";
-  const std::string log =
-      build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(VF_FUSION_ISO));
-  EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << log;
+  // CF-OPP is MF-OPP's pipeline there (the host builds that one), and ids of no row.
+  for (int id : {int(VF_FUSION_CF_OPP), -1, int(VF_FUSION_COUNT)}) {
+    const std::string log =
+        build_log("raycast_packet.cl", "raycast_packet", packet + std::to_string(id));
+    EXPECT_NE(log.find("the packet kernel serves"), std::string::npos) << id << ": " << log;
+  }
   // An MPP method's expression decision without its generated source, a decision that is
   // none.
   const std::string expr_log = build_log("raycast_packet.cl", "raycast_packet",

@@ -1,6 +1,6 @@
 // Ray packets (kernels/raycast_packet.cl) against the scalar reference and the one-ray kernel
 // (kernels/raycast.cl), and which pipelines they serve: one channel through its table, and
-// the first paper's material modes.
+// the first paper's material modes and iso-surfaces.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -171,6 +171,48 @@ TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
     one.surfaces.clear();
     EXPECT_GT(test::max_diff(r.render(st), r.render(one)), 0.01) << "the surfaces matter";
   }
+}
+
+TEST(RenderPacket, IsoSurfacesMatchOneRayKernelAndReference) {
+  // The iso mode over four materials, one transparent: the packets find the crossings and
+  // common/iso.h refines, shades and composites each lane's; after an empty brick a lane
+  // reads the sample before again, as the one-ray march does. Per-material surfaces with a
+  // shininess not whole, a point light with attenuation, depth cueing; two iso levels.
+  const test::Blobs sc = test::blob_scene(4, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 4);
+  for (float iso : {0.5f, 0.3f})
+    for (bool shade : {true, false})
+      for (bool skip : {true, false})
+        for (bool ortho : {false, true}) {
+          RenderSettings st = small_view(37, 29);
+          st.fusion = Fusion::Iso;
+          st.iso = iso;
+          st.materials = overlapping_materials();
+          st.shading = shade;
+          st.skip_empty = skip;
+          st.camera.orthographic = ortho;
+          if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+          SCOPED_TRACE("iso " + std::to_string(iso) + " shading " + std::to_string(shade) +
+                       " skip " + std::to_string(skip) + " ortho " + std::to_string(ortho));
+          for (int packet : {16, 8}) expect_packet_matches(r, sc, st, packet);
+        }
+  RenderSettings st = small_view(37, 29);
+  st.fusion = Fusion::Iso;
+  st.materials = {
+      {{1, 0.4f, 0.2f}, 0.5f}, {{0.2f, 1, 0.3f}, 0.4f}, {{0.3f, 0.4f, 1}, 0.8f}, {{1, 1, 1}, 0.3f}};
+  const Image plain = r.render(st);
+  st.surfaces = {Surface{0.1f, 0.6f, 0.8f, 30}, Surface{0.3f, 0.5f, 0.2f, 5},
+                 Surface{0.05f, 0.9f, 0.0f, 12}, Surface{0.2f, 0.7f, 0.6f, 3.5f}};
+  Light lamp;
+  lamp.point = true;
+  lamp.position = {40, 30, -20};
+  st.lights = {lamp};
+  st.attenuation = {1, 0.02f, 0.001f};
+  st.depth_cue = 0.6f;
+  st.background = {0.2f, 0.3f, 0.4f, 1};
+  SCOPED_TRACE("per-material surfaces, point light, attenuation, depth cue");
+  expect_packet_matches(r, sc, st, 16);
+  EXPECT_GT(test::max_diff(r.render(st), plain), 0.05) << "the surfaces and lights matter";
 }
 
 TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
@@ -447,7 +489,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s = one_volume();
   s.fusion = Fusion::Iso;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};
-  expect_one_ray(one, s, "iso-surfaces");
+  expect_packets(one, s, "iso-surfaces");
   s = one_volume();
   s.decision = Decision::Expression;
   s.expression = parse_decision_expression("p1 > 0.5 ? 1 : 1", 1, false);

@@ -48,8 +48,9 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
                    p.fusion == VF_FUSION_CF_MPP;
   const bool mix =
       ((mpp && (opp || fixed)) || (p.fusion == VF_FUSION_PGF_OPP && (opp || fixed))) && per_slot;
+  // The first paper's modes over the visible materials: the volume or its iso-surfaces.
   const bool materials = p.fusion == VF_FUSION_COMPOSED || p.fusion == VF_FUSION_GRADIENT ||
-                         p.fusion == VF_FUSION_CLASS;
+                         p.fusion == VF_FUSION_CLASS || p.fusion == VF_FUSION_ISO;
   bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
   for (int k = 0; p.own_grids && k < s.slots; ++k)
     for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
