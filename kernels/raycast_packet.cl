@@ -16,7 +16,8 @@
    every shading model, point lights, attenuation and depth cueing with the cluster's
    coefficients or, under -D VF_SURFACES=1, the slots' (SF-MPP, CF-MPP: slot k's for channel
    k; the others per lane: the chosen slot's or material's, or the weights' mix), precomputed
-   gradients, buffers (host/render/raycast/raycast_packet.cpp).
+   gradients or, under -D VF_GRAD_OTF=1, gradients on the fly (common/gradient.h, each
+   visible lane's in turn), buffers (host/render/raycast/raycast_packet.cpp).
    Per lane it takes raycast_render's segments, brick skips, opacity correction and early
    termination with the same operations, fused where raycast_render's are and not where they
    are not (the tests check equal sample counts and depths; unshaded SRI24 T1 images are
@@ -62,11 +63,26 @@
 #ifndef VF_VOIDS
 #define VF_VOIDS 0
 #endif
+#ifndef VF_GRAD_OTF
+#define VF_GRAD_OTF 0
+#endif
+#ifndef VF_GRAD_METHOD
+#define VF_GRAD_METHOD 0
+#endif
 /* An emitted decision expression (prepended by the host) calls these lanes' helpers. */
 #define VF_X(name) vfp_x_##name
 #define VF_XF(x) ((vfloat)(x))
 #include "common/occupancy.h"
 #include "common/raycast_shared.h"
+#ifndef VF_GRAD_FIELD /* on the fly: the density in the first paper's modes, else per channel */
+#define VF_GRAD_FIELD                                 \
+  (VF_GRAD_NORM                   ? VF_GFIELD_NORM    \
+   : VF_FUSION <= VF_FUSION_CLASS ? VF_GFIELD_DENSITY \
+                                  : VF_GFIELD_CHANNELS)
+#endif
+#if VF_GRAD_OTF
+#include "common/gradient.h"
+#endif
 /* The pipelines served (host/render/raycast/raycast_packet.cpp picks them); any other id is an
    error, not a silent PF-OPP. */
 #if !defined(VF_FUSION) || !(VF_FUSION == VF_FUSION_COMPOSED || VF_FUSION == VF_FUSION_GRADIENT || \
@@ -406,7 +422,11 @@ typedef struct {
   float inv_ref, b, ib;  /* 1 / ref_mm, brick edge and its reciprocal */
   long nvox;             /* voxels per property volume */
   long gbase[VF_NPROPS]; /* float offset of each slot's gradient volume */
-#if VF_OWN_GRIDS         /* the same per slot, on its own grid */
+#if VF_GRAD_OTF          /* what the gradients on the fly read */
+  __constant const RaycastParams* p;
+  const __global float* props;
+#endif
+#if VF_OWN_GRIDS /* the same per slot, on its own grid */
   int osy[VF_NPROPS], osz[VF_NPROPS];
   float omx[VF_NPROPS], omy[VF_NPROPS], omz[VF_NPROPS];
   float ocx[VF_NPROPS], ocy[VF_NPROPS], ocz[VF_NPROPS];
@@ -427,7 +447,10 @@ typedef struct {
   vint take, at;
   vfloat ta, tb, tm, fx, fy, fz, v[VF_NPROPS];
   VfpPlace place; /* world position and depth (point lights, attenuation, depth cueing) */
-#if VF_OWN_GRIDS  /* each slot's corner, weights and whether it lies in its own box */
+#if VF_GRAD_OTF
+  vfloat vx, vy, vz; /* voxel position of the sample (gradients on the fly) */
+#endif
+#if VF_OWN_GRIDS /* each slot's corner, weights and whether it lies in its own box */
   vint oat[VF_NPROPS], oin[VF_NPROPS];
   vfloat ofx[VF_NPROPS], ofy[VF_NPROPS], ofz[VF_NPROPS];
 #endif
@@ -437,7 +460,21 @@ typedef struct {
    on their own grids at slot j's own corner (0 outside its box). */
 VF_FN void vfp_slot_gradients(const __global float* grads, const VfConsts* c, const VfTaken* t,
                               vint j, vfloat* gx, vfloat* gy, vfloat* gz, vfloat* gm, vint vis) {
-#if VF_OWN_GRIDS
+#if VF_GRAD_OTF
+  /* on the fly (vf_gradient_otf, the one-ray kernel's code): each lane in vis in turn, at
+     its sample's voxel position; |g| its length, 0 elsewhere */
+  VfLanesI V, J;
+  VfLanesF X, Y, Z, M, PX, PY, PZ;
+  V.v = vis, J.v = j, PX.v = t->vx, PY.v = t->vy, PZ.v = t->vz;
+  for (int l = 0; l < VF_PACKET; ++l) {
+    VfVec3 g = vf_vec3(0.0f, 0.0f, 0.0f);
+    if (V.s[l])
+      g = vf_gradient_otf(c->p, c->props, c->nvox, vf_vec3(PX.s[l], PY.s[l], PZ.s[l]),
+                          VF_GRAD_METHOD, VF_GRAD_FIELD, J.s[l]);
+    X.s[l] = g.x, Y.s[l] = g.y, Z.s[l] = g.z, M.s[l] = V.s[l] ? vf_length(g) : 0.0f;
+  }
+  *gx = X.v, *gy = Y.v, *gz = Z.v, *gm = M.v;
+#elif VF_OWN_GRIDS
   vint at = t->oat[0], sy = c->osy[0], sz = c->osz[0], in = t->oin[0];
   vfloat fx = t->ofx[0], fy = t->ofy[0], fz = t->ofz[0];
   for (int k = 1; k < VF_NPROPS; ++k) {
@@ -498,6 +535,9 @@ VF_FN VfTaken vfp_take(__constant const RaycastParams* p, const __global float* 
     /* vf_add(ov, vf_scale(dv, tm)): a product, then a sum, not fused */
 #pragma OPENCL FP_CONTRACT OFF
     x = q->ox + q->dx * t.tm, y = q->oy + q->dy * t.tm, z = q->oz + q->dz * t.tm;
+#if VF_GRAD_OTF
+    t.vx = x, t.vy = y, t.vz = z;
+#endif
 #if VF_NEED_POS /* vf_add(o, vf_scale(d, tm)), tm * depth_per_mm */
     t.place.x = q->wox + q->wdx * t.tm, t.place.y = q->woy + q->wdy * t.tm;
     t.place.z = q->woz + q->wdz * t.tm, t.place.depth = t.tm * q->depth_per_mm;
@@ -675,6 +715,9 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
   c.inv_ref = 1.0f / p->ref_mm;
   c.b = (float)p->brick, c.ib = 1.0f / c.b;
   c.nvox = (long)p->dims[0] * p->dims[1] * p->dims[2];
+#if VF_GRAD_OTF
+  c.p = p, c.props = props;
+#endif
   for (int k = 0; k < VF_NPROPS; ++k) {
 #if VF_OWN_GRIDS
     __constant const int* n = p->own_dims[k];

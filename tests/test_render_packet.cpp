@@ -215,6 +215,50 @@ TEST(RenderPacket, IsoSurfacesMatchOneRayKernelAndReference) {
   EXPECT_GT(test::max_diff(r.render(st), plain), 0.05) << "the surfaces and lights matter";
 }
 
+TEST(RenderPacket, GradientsOnTheFlyMatchOneRayKernelAndReference) {
+  // Gradients from the neighbours at each visible sample (common/gradient.h, lane by lane)
+  // instead of the precomputed volumes: every method of the stencil on one channel, the
+  // density of the three material modes, three channels' own gradients in an OPP table, an
+  // MPP mix and P&GF (which reads every channel's |g|), and the norm's one gradient.
+  auto lit = [](RenderSettings st) {
+    st.gradient_on_the_fly = true;
+    st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+    return st;
+  };
+  const test::Blobs one = test::blob_scene(1, 7.5), four = test::blob_scene(4, 7.5),
+                    three = test::blob_scene(3, 7.5);
+  VolumeRenderer r1(Device::open(), one.grid, one.planar, 1);
+  for (GradientMethod m : {GradientMethod::Sobel, GradientMethod::Central, GradientMethod::Forward,
+                           GradientMethod::Backward}) {
+    RenderSettings st = lit(one_volume());
+    st.gradient = m;
+    SCOPED_TRACE(std::string("one channel, ") + gradient_method_name(m));
+    expect_packet_matches(r1, one, st, 16);
+    RenderSettings flat = st;
+    flat.shading = false;
+    EXPECT_GT(test::max_diff(r1.render(st), r1.render(flat)), 0.05) << "the gradients light it";
+  }
+  VolumeRenderer r4(Device::open(), four.grid, four.planar, 4);
+  for (Fusion f : {Fusion::Composed, Fusion::GradientOpacity, Fusion::ClassDecision}) {
+    RenderSettings st = lit(small_view(37, 29));
+    st.fusion = f;
+    st.materials = overlapping_materials();
+    SCOPED_TRACE(std::string(fusion_name(f)) + " on the fly");
+    expect_packet_matches(r4, four, st, 16);
+  }
+  VolumeRenderer r3(Device::open(), three.grid, three.planar, 3);
+  for (Fusion f : {Fusion::PF_OPP, Fusion::PF_MPP, Fusion::PGF_OPP, Fusion::SF_MPP})
+    for (bool norm : {false, true}) {
+      if (norm && f == Fusion::PGF_OPP) continue;  // P&GF compares the channels' own |g|
+      RenderSettings st = lit(three_channel_view());
+      st.fusion = f;
+      st.decision = Decision::Proportional;
+      st.gradient_of_norm = norm;
+      SCOPED_TRACE(std::string(fusion_name(f)) + (norm ? " norm's gradient" : "") + " on the fly");
+      expect_packet_matches(r3, three, st, 16);
+    }
+}
+
 TEST(RenderPacket, ClassDecisionAcrossEmptyBricksAndTies) {
   // Small blobs in a larger grid, so rays skip empty bricks between them (after a skip the
   // sample before counts as p = 0); volumes 0 and 1 equal, so dp/dt ties and the first
@@ -485,7 +529,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   expect_packets(one, s, "hybrid");
   s = one_volume();
   s.gradient_on_the_fly = true;
-  expect_one_ray(one, s, "gradients on the fly");
+  expect_packets(one, s, "gradients on the fly");
   s = one_volume();
   s.fusion = Fusion::Iso;
   s.materials = {{{1, 0.5f, 0.2f}, 0.5f}};

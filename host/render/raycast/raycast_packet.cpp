@@ -54,7 +54,7 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   bool own_axes = true;  // on their own grids, every slot's axes longer than one voxel too
   for (int k = 0; p.own_grids && k < s.slots; ++k)
     for (int a = 0; a < 3; ++a) own_axes = own_axes && p.own_dims[k][a] > 1;
-  const bool fits = (table || mix || materials) && own_axes && !images && !s.otf &&
+  const bool fits = (table || mix || materials) && own_axes && !images &&
                     nvox < (size_t(1) << 31) && p.dims[0] > 1 && p.dims[1] > 1 && p.dims[2] > 1;
   if (!fits || st.packet == 0) return 0;
   if (st.packet < 0) return d.type == "cpu" ? 16 : 0;
@@ -78,6 +78,11 @@ std::string packet_options(const Setup& s, int packet) {
   if (s.mags) o += " -D VF_PGF_MAGS=1";
   if (s.voids) o += " -D VF_VOIDS=1";
   if (s.grads > 0 && s.params.grad_field == VF_GFIELD_NORM) o += " -D VF_GRAD_NORM=1";
+  if (s.otf) {  // the gradients' method on the fly (the field follows from the fusion)
+    o += " -D VF_GRAD_OTF=1";
+    if (s.params.grad_method != VF_GRAD_SOBEL)
+      o += " -D VF_GRAD_METHOD=" + std::to_string(s.params.grad_method);
+  }
   if (s.params.decision == VF_DECISION_RANGES)
     o += " -D VF_RANGE_RULES=" + std::to_string(s.params.range_rules) +
          " -D VF_RANGE_TERMS=" + std::to_string(s.params.range_terms);
