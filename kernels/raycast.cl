@@ -152,8 +152,8 @@ VF_FN VfRgba vf_sample_rgba(__constant const RaycastParams* p, __global const fl
   vf_grads(p, props, grads, l, nvox, 1, s VF_IMG_ARGS);
   VfRgba m = vf_mat_gradient(p, s, VF_NPROPS);
 #elif VF_FUSION == VF_FUSION_CLASS
-  const vf_int j = vf_class_slot(s, VF_NPROPS);
-  VfRgba m = vf_class_decision(p, s, j);
+  vf_int j;
+  VfRgba m = vf_class_decision(p, s, VF_NPROPS, &j);
 #else
 #error "VF_FUSION: a first-paper mode without its pipeline here"
 #endif

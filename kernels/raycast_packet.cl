@@ -172,6 +172,7 @@ VF_FN vfloat vfp_slab_exit(float b, float ib, vfloat pos, vfloat o, vfloat inv) 
 #include "common/lane_packet.h"
 #include "common/phong_ops.h"
 #include "common/decision_lanes.h"
+#include "common/material_ops.h"
 #include "common/lane_end.h"
 /* clang-format on */
 
@@ -759,44 +760,23 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
 #else
     if (vfp_any(cur.take)) {
 #if VF_FUSION == VF_FUSION_CLASS
-      /* Eq. 6: j = argmax_k dp_k/dt (the first on a tie, as vf_argmax), C = C_j,
-         alpha = alpha_j clamp(f'(j) / slope) */
-      const vfloat dt_vox = (cur.tm - st.prev_t) * q.vox_per_mm;
-      vfloat best = (cur.v[0] - st.prev[0]) / dt_vox;
-      vfloat cr = p->material[0][0], cg = p->material[0][1], cb = p->material[0][2],
-             am = p->material[0][3];
-      vint jc = 0; /* the chosen material (its surface) */
-      for (int k = 1; k < VF_NPROPS; ++k) {
-        const vfloat d = (cur.v[k] - st.prev[k]) / dt_vox;
-        const vint up = d > best;
-        best = select(best, d, up);
-        jc = select(jc, (vint)k, up);
-        cr = select(cr, (vfloat)p->material[k][0], up);
-        cg = select(cg, (vfloat)p->material[k][1], up);
-        cb = select(cb, (vfloat)p->material[k][2], up);
-        am = select(am, (vfloat)p->material[k][3], up);
-      }
-      const vfloat a = am * vfp_clamp01(best / p->class_slope);
+      /* Eq. 6 (common/material_ops.h); jc the chosen material (its surface) */
+      vfloat cr, cg, cb, a;
+      const vint jc = vfp_mat_class(p, cur.v, st.prev, (cur.tm - st.prev_t) * q.vox_per_mm,
+                                    VF_NPROPS, &cr, &cg, &cb, &a);
       vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);
       if (vfp_any(vis)) {
 #elif VF_MATERIALS
-      /* vf_composed (Eq. 7): C = sum C_k p_k, alpha = sum alpha_k p_k, clamped */
-      vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f, a = 0.0f;
-      for (int k = 0; k < VF_NPROPS; ++k) {
-        cr += p->material[k][0] * cur.v[k];
-        cg += p->material[k][1] * cur.v[k];
-        cb += p->material[k][2] * cur.v[k];
-        a += p->material[k][3] * cur.v[k];
-      }
-      cr = vfp_clamp01(cr), cg = vfp_clamp01(cg), cb = vfp_clamp01(cb), a = vfp_clamp01(a);
+      /* Eq. 7 (common/material_ops.h) */
+      vfloat cr, cg, cb, a;
+      vfp_mat_composed(p, cur.v, VF_NPROPS, &cr, &cg, &cb, &a);
       vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
 #if VF_FUSION == VF_FUSION_GRADIENT
       /* Eq. 8: alpha times |G| normalised by the density's global range (Eq. 9) */
       vfp_slot_gradients(grads, &c, &cur, (vint)0, &gx, &gy, &gz, &gm, cur.take);
-      const float span = p->gmax - p->gmin;
-      a = span > 0.0f ? a * vfp_clamp01((gm - p->gmin) / span) : (vfloat)0.0f;
+      a *= vfp_mat_gradient_weight(p, gm);
 #endif
       const vfloat alpha = vfp_correct_alpha(a, (cur.tb - cur.ta) * c.inv_ref);
       const vint vis = cur.take & (a > 0.0f);

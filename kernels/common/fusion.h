@@ -36,34 +36,25 @@ VF_FN VfRgba vf_tf_lookup(VF_CONSTANT const RaycastParams* p, const VF_GLOBAL fl
                  e[3] + f * (e[7] - e[3]));
 }
 
-/* --- The first paper's transfer functions over probability slots (section 4.3) --- */
+/* --- The first paper's transfer functions over probability slots (section 4.3): Eqs. 6, 7
+   and 9 lane-generic in material_ops.h, here for one sample --- */
+/* clang-format off */
+#include "lane_one.h"
+#include "material_ops.h"
+#include "lane_end.h"
+/* clang-format on */
 /* Eq. 7: C_s = sum C_k p_k, alpha_s = sum alpha_k p_k. */
 VF_FN VfRgba vf_composed(VF_CONSTANT const RaycastParams* p, const float* prob, vf_int n) {
-  VfRgba c = vf_rgba(0.0f, 0.0f, 0.0f, 0.0f);
-  for (vf_int k = 0; k < n; ++k) {
-    c.r += p->material[k][0] * prob[k];
-    c.g += p->material[k][1] * prob[k];
-    c.b += p->material[k][2] * prob[k];
-    c.a += p->material[k][3] * prob[k];
-  }
-  return vf_rgba(vf_clamp01(c.r), vf_clamp01(c.g), vf_clamp01(c.b), vf_clamp01(c.a));
+  VfRgba c;
+  vf_mat_composed(p, prob, n, &c.r, &c.g, &c.b, &c.a);
+  return c;
 }
-/* Eq. 9: |G_s|' = (|G_s| - |G|min) / (|G|max - |G|min), clamped to [0, 1]. */
-VF_FN float vf_gradient_weight(VF_CONSTANT const RaycastParams* p, float gmag) {
-  const float span = p->gmax - p->gmin;
-  return span > 0.0f ? vf_clamp01((gmag - p->gmin) / span) : 0.0f;
-}
-/* Eq. 6: j = argmax_k dp_k/dt (vf_class_slot); C_s = C_j, alpha_s = alpha_j clamp(f'(j) /
-   slope) (vf_class_decision). */
-VF_FN vf_int vf_class_slot(const VfSample* s, vf_int n) {
-  float d[VF_RC_MAX_PROPS];
-  for (vf_int k = 0; k < n; ++k) d[k] = (s->v[k] - s->prev[k]) / s->dt_vox;
-  return vf_argmax(d, n);
-}
-VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int j) {
-  const float d = (s->v[j] - s->prev[j]) / s->dt_vox;
-  const float a = p->material[j][3] * vf_clamp01(d / p->class_slope);
-  return vf_rgba(p->material[j][0], p->material[j][1], p->material[j][2], a);
+/* Eq. 6: the class decision's material j (the first on a tie) and its colour and opacity. */
+VF_FN VfRgba vf_class_decision(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n,
+                               vf_int* j) {
+  VfRgba c;
+  *j = vf_mat_class(p, s->v, s->prev, s->dt_vox, n, &c.r, &c.g, &c.b, &c.a);
+  return c;
 }
 /* The surface of a first-paper sample: the class decision's material j (`fusion`, a
    build-time constant in the kernel), else (composed, gradient) the materials' coefficients
@@ -80,7 +71,7 @@ VF_FN VfSurface vf_material_surface(VF_CONSTANT const RaycastParams* p, const Vf
    gradient g[0]. The kernel fetches g[0] only for visible samples. */
 VF_FN VfRgba vf_mat_gradient(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
   VfRgba m = vf_composed(p, s->v, n);
-  m.a *= vf_gradient_weight(p, s->gmag[0]); /* Eq. 8 */
+  m.a *= vf_mat_gradient_weight(p, s->gmag[0]); /* Eq. 8 */
   return m;
 }
 VF_FN VfRgba vf_fuse_composed(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
@@ -92,8 +83,9 @@ VF_FN VfRgba vf_fuse_gradient(VF_CONSTANT const RaycastParams* p, const VfSample
   return vf_shade(p, vf_mat_gradient(p, s, n), k, s->g[0], s);
 }
 VF_FN VfRgba vf_fuse_class(VF_CONSTANT const RaycastParams* p, const VfSample* s, vf_int n) {
-  const vf_int j = vf_class_slot(s, n);
-  return vf_shade(p, vf_class_decision(p, s, j), vf_surface_of(p, j), s->g[0], s);
+  vf_int j;
+  const VfRgba m = vf_class_decision(p, s, n, &j);
+  return vf_shade(p, m, vf_surface_of(p, j), s->g[0], s);
 }
 
 #endif
