@@ -14,7 +14,9 @@ Cases (../shared/data, or $VOXFUSE_DATA):
 
 Usage: /usr/bin/python3 bench/devset.py [--voxfuse build/bin/voxfuse] [--work DIR]
            [--only sri24,ms,brats2013,phantom] [--classes K] [--quick] [--record NAME]
-           [-- extra classify args]
+           [--cold] [-- extra classify args]
+Each command runs twice and the second run is timed (--cold: the first, kernel builds
+included).
 --record NAME adds the rows as run NAME to bench/results/devset.json, which
 bench/charts/devset.py draws (docs/charts/devset.png) beside the peers' runs.
 Prints one JSON object (progress on stderr). Degraded volumes are cached under --work.
@@ -39,6 +41,10 @@ def log(*a):
     print(*a, file=sys.stderr, flush=True)
 
 
+# Time warm runs (--cold: each command's first run, kernel builds included).
+WARM = True
+
+
 def classify(voxfuse, inputs, mask, out, classes, extra):
     cmd = [voxfuse, "-q", "classify", *inputs, "-o", out]
     if mask:
@@ -46,6 +52,8 @@ def classify(voxfuse, inputs, mask, out, classes, extra):
     if classes is not None:
         cmd += ["--classes", str(classes)]
     cmd += extra
+    if WARM:  # an untimed run first: the kernel variants it needs are then built and cached
+        subprocess.run(cmd, capture_output=True, text=True)
     t0 = time.time()
     r = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.time() - t0
@@ -201,8 +209,13 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--record", metavar="NAME",
                     help="also add the rows as run NAME to bench/results/devset.json")
+    ap.add_argument("--cold", action="store_true",
+                    help="time each command's first run (by default an untimed run precedes it, "
+                         "so kernel builds are not counted)")
     ap.add_argument("extra", nargs="*", help="extra classify arguments (after --)")
     args = ap.parse_args()
+    global WARM
+    WARM = not args.cold
     os.makedirs(os.path.join(args.work, "out"), exist_ok=True)
     runs = {"sri24": run_sri24, "ms": run_ms, "brats2013": run_brats, "phantom": run_phantom}
     rows = []
