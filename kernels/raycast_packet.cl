@@ -66,6 +66,9 @@
 #ifndef VF_GRAD_OTF
 #define VF_GRAD_OTF 0
 #endif
+#ifndef VF_DECISION_COLOURS /* a range table or expression reads the materials' colours */
+#define VF_DECISION_COLOURS 0
+#endif
 #ifndef VF_GRAD_METHOD
 #define VF_GRAD_METHOD 0
 #endif
@@ -392,17 +395,17 @@ VF_FN void vfp_tf_alpha(__constant const RaycastParams* p, const __global float*
 /* An OPP expression's slot per lane (vf_decide_opp's), without contraction into fma as
    there: P the properties, G the gradient magnitudes, A the opacities (what the method's
    expression may read; never colours on packets). */
-VF_FN vint vfp_expr_slot(const vfloat* P, const vfloat* G, const vfloat* A) {
+VF_FN vint vfp_expr_slot(const vfloat* P, const vfloat* G, const vfloat* A, const vfloat* C) {
 #pragma OPENCL FP_CONTRACT OFF
-  return vfp_x_index(VF_EXPR_OPP(P, G, A, 0), VF_NPROPS);
+  return vfp_x_index(VF_EXPR_OPP(P, G, A, C), VF_NPROPS);
 }
 #endif
 #if VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP)
 /* An MPP expression's weights per lane (vf_decide_mpp's), x the method's own input. */
-VF_FN void vfp_expr_weights(const vfloat* P, const vfloat* G, const vfloat* A, const vfloat* x,
-                            vfloat* w) {
+VF_FN void vfp_expr_weights(const vfloat* P, const vfloat* G, const vfloat* A, const vfloat* C,
+                            const vfloat* x, vfloat* w) {
 #pragma OPENCL FP_CONTRACT OFF
-  VF_EXPR_MPP(P, G, A, 0, w);
+  VF_EXPR_MPP(P, G, A, C, w);
   vfp_x_weights(x, VF_NPROPS, w);
 }
 #endif
@@ -807,10 +810,11 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       vint ek[VF_NPROPS];
       vfloat fk[VF_NPROPS], ak[VF_NPROPS];
       for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, cur.v[k], &ek[k], &fk[k], &ak[k]);
+      VF_DECISION_RGBA(C, ek, fk, ak); /* the materials' colours, if the rules read them */
 #if VF_DECISION == VF_DECISION_RANGES
-      j = vfp_range_slot(p, vfp_range_row(p, cur.v, cur.v, ak, 0, VF_RANGE_RULES, VF_RANGE_TERMS));
+      j = vfp_range_slot(p, vfp_range_row(p, cur.v, cur.v, ak, C, VF_RANGE_RULES, VF_RANGE_TERMS));
 #else
-      j = vfp_expr_slot(cur.v, cur.v, ak);
+      j = vfp_expr_slot(cur.v, cur.v, ak, C);
 #endif
       e = ek[0], f = fk[0], a = ak[0];
       for (int k = 1; k < VF_NPROPS; ++k) {
@@ -847,13 +851,7 @@ __kernel void raycast_packet(__global const float* props, __global const float* 
       const vint vis = cur.take & (a > 0.0f);
       vfloat cr = 0.0f, cg = 0.0f, cb = 0.0f;
       if (vfp_any(vis)) {
-        vfloat r0, r1, g0, g1, b0, b1;
-        vfp_gather2(tf, e, &r0, &r1);
-        vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
-        vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
-        cr = r0 + f * (r1 - r0);
-        cg = g0 + f * (g1 - g0);
-        cb = b0 + f * (b1 - b0);
+        vfp_tf_colour(tf, e, f, &cr, &cg, &cb);
 #endif
 #if VF_SHADES && !VF_CHANNEL_MIX
 #if !VF_MATERIALS

@@ -565,7 +565,11 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   expect_packets(multi, s, "an MPP expression");
   s.expression =
       parse_decision_expression("red1, a2, a3", 3, true, decision_inputs(Fusion::MF_MPP));
-  expect_one_ray(multi, s, "an expression reading a colour");
+  expect_packets(multi, s, "an expression reading a material's colour");
+  s.fusion = Fusion::CF_MPP;
+  s.expression =
+      parse_decision_expression("red1, a2, a3", 3, true, decision_inputs(Fusion::CF_MPP));
+  expect_one_ray(multi, s, "an expression reading a shaded colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::Fixed;
   s.fixed_index = 1;
@@ -580,7 +584,9 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.ranges = parse_range_table(
       R"({"ranges": [{"when": {"red1": [0.5, null]}, "select": 2}], "default": 1})", 3, false,
       decision_inputs(Fusion::MF_OPP), "test");
-  expect_one_ray(multi, s, "a range table reading a colour");
+  expect_packets(multi, s, "a range table reading a material's colour");
+  s.fusion = Fusion::CF_OPP;
+  expect_one_ray(multi, s, "a range table reading a shaded colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
@@ -683,6 +689,54 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + ", shading " +
                    std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
+    }
+}
+
+TEST(RenderPacket, DecisionsReadingMaterialColoursMatchOneRayKernelAndReference) {
+  // Range tables and expressions over the materials' colours (red1, green2, blue3: the
+  // tables' straight colours, gathered per slot for the decision) in MF-OPP, MF-MPP and
+  // SF-MPP; each rule holds in some lanes of a packet and not in others.
+  const test::Blobs sc = test::blob_scene(3, 7.5);
+  VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
+  struct Case {
+    Fusion f;
+    bool expression;
+    const char* text;
+  };
+  const Case cases[] = {
+      {Fusion::MF_OPP, false,
+       R"({"ranges": [{"when": {"red1": [0.45, null]}, "select": 1},
+                      {"when": {"green2": [0.3, 0.9]}, "select": 2}], "default": 3})"},
+      {Fusion::MF_OPP, true, "blue3 > 0.4 ? 3 : (red1 > green2 ? 1 : 2)"},
+      {Fusion::MF_MPP, true, "red1, green2 * a2, blue3"},
+      {Fusion::SF_MPP, false,
+       R"({"ranges": [{"when": {"blue3": [0.35, null]}, "weights": [0, 1, 3]}],
+           "default": [1, 1, 0]})"},
+  };
+  for (const Case& c : cases)
+    for (bool shade : {false, true}) {
+      RenderSettings st = three_channel_view();
+      st.fusion = c.f;
+      if (c.expression) {
+        st.decision = Decision::Expression;
+        st.expression = parse_decision_expression(c.text, 3, is_mpp(c.f), decision_inputs(c.f));
+      } else {
+        st.decision = Decision::Ranges;
+        st.ranges = parse_range_table(c.text, 3, is_mpp(c.f), decision_inputs(c.f), "test");
+      }
+      st.shading = shade;
+      SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + " shading " +
+                   std::to_string(shade));
+      expect_packet_matches(r, sc, st, 16);
+      // Not one slot's (or one weighting's) image everywhere: the colours decide per sample.
+      const Image user = r.render(st);
+      for (int k = 0; k < 3; ++k) {
+        RenderSettings fixed = st;
+        fixed.decision = Decision::Fixed;
+        fixed.fixed_index = k;
+        fixed.weights = {k == 0 ? 1.0f : 0.0f, k == 1 ? 1.0f : 0.0f, k == 2 ? 1.0f : 0.0f};
+        EXPECT_GT(test::max_diff(user, r.render(fixed)), 0.02) << "slot " << k << " everywhere";
+      }
     }
 }
 

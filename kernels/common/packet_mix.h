@@ -35,6 +35,35 @@
   (VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_MF_MPP || \
    VF_FUSION == VF_FUSION_SF_MPP || VF_FUSION == VF_FUSION_CF_MPP || VF_PGF)
 
+/* Colour (r, g, b) of table entry e (lanes' own, within the planar table) at fraction f. */
+VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, vfloat* g,
+                         vfloat* b) {
+  vfloat r0, r1, g0, g1, b0, b1;
+  vfp_gather2(tf, e, &r0, &r1);
+  vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
+  vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
+  *r = r0 + f * (r1 - r0);
+  *g = g0 + f * (g1 - g0);
+  *b = b0 + f * (b1 - b0);
+}
+/* The materials' rgba, 4 a slot (what a user decision's red1, ... read), from each slot's
+   table entry e (within the slot), fraction f and opacity a. */
+VF_FN void vfp_decision_rgba(const __global float* tf, const vint* e, const vfloat* f,
+                             const vfloat* a, vfloat* C) {
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &C[4 * k], &C[4 * k + 1], &C[4 * k + 2]);
+    C[4 * k + 3] = a[k];
+  }
+}
+/* C, the colours a decision reads: under -D VF_DECISION_COLOURS=1 the materials', else none. */
+#if VF_DECISION_COLOURS
+#define VF_DECISION_RGBA(C, e, f, a) \
+  vfloat C[4 * VF_NPROPS];           \
+  vfp_decision_rgba(tf, e, f, a, C)
+#else
+#define VF_DECISION_RGBA(C, e, f, a) const vfloat* C = 0
+#endif
+
 #if VF_CHANNEL_MIX
 #ifndef VF_DECISION
 #define VF_DECISION VF_DECISION_MAX
@@ -57,13 +86,13 @@
    weights or the range table's row of them (over the properties and x: |g| for P&GF, the
    opacities for MF, SF and CF, which is what their rules may read). */
 VF_FN void vfp_weights(__constant const RaycastParams* p, const VfTaken* t, const vfloat* x,
-                       vfloat* w) {
+                       const vfloat* C, vfloat* w) {
 #if VF_DECISION == VF_DECISION_FIXED
   for (int k = 0; k < VF_NPROPS; ++k) w[k] = p->weight[k];
 #elif VF_DECISION == VF_DECISION_EXPR && defined(VF_EXPR_MPP)
-  vfp_expr_weights(t->v, x, x, x, w);
+  vfp_expr_weights(t->v, x, x, C, x, w);
 #elif VF_DECISION == VF_DECISION_RANGES
-  const vint row = vfp_range_row(p, t->v, x, x, 0, VF_RANGE_RULES, VF_RANGE_TERMS);
+  const vint row = vfp_range_row(p, t->v, x, x, C, VF_RANGE_RULES, VF_RANGE_TERMS);
   for (int k = 0; k < VF_NPROPS; ++k) {
     w[k] = p->range_out[VF_RANGE_RULES][k];
     for (int r = 0; r < VF_RANGE_RULES; ++r)
@@ -74,18 +103,6 @@ VF_FN void vfp_weights(__constant const RaycastParams* p, const VfTaken* t, cons
 #else
   vfp_onehot(vfp_argmax(x, VF_NPROPS), VF_NPROPS, w);
 #endif
-}
-
-/* Colour (r, g, b) of table entry e (lanes' own, within the planar table) at fraction f. */
-VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, vfloat* g,
-                         vfloat* b) {
-  vfloat r0, r1, g0, g1, b0, b1;
-  vfp_gather2(tf, e, &r0, &r1);
-  vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
-  vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
-  *r = r0 + f * (r1 - r0);
-  *g = g0 + f * (g1 - g0);
-  *b = b0 + f * (b1 - b0);
 }
 
 #if VF_SHADES
@@ -137,7 +154,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
     vfp_slot_gradients(grads, c, t, (vint)k, &gxs[k], &gys[k], &gzs[k], &x[k], need);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_MPP
-  vfp_weights(p, t, x, w);
+  vfp_weights(p, t, x, 0, w);
 #endif
 #if VF_FUSION == VF_FUSION_PGF_OPP
   /* j = argmax |g_k| (the first on a tie; proportional is max for OPP; fixed: the given
@@ -152,7 +169,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   const vint jr =
       vfp_range_slot(p, vfp_range_row(p, t->v, x, x, 0, VF_RANGE_RULES, VF_RANGE_TERMS));
 #elif VF_DECISION == VF_DECISION_EXPR
-  const vint jr = vfp_expr_slot(t->v, x, x);
+  const vint jr = vfp_expr_slot(t->v, x, x, 0);
 #endif
   for (int k = 1; k < VF_NPROPS; ++k) {
 #if VF_DECISION == VF_DECISION_RANGES || VF_DECISION == VF_DECISION_EXPR
@@ -185,7 +202,7 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #elif VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_PGF_MPP
 #if VF_FUSION == VF_FUSION_PF_MPP
   for (int k = 0; k < VF_NPROPS; ++k) x[k] = t->v[k];
-  vfp_weights(p, t, x, w);
+  vfp_weights(p, t, x, 0, w);
 #endif
   vfloat v = 0.0f;
   for (int k = 0; k < VF_NPROPS; ++k) v += w[k] * t->v[k];
@@ -200,7 +217,8 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vint e[VF_NPROPS];
   vfloat f[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, t->v[k], &e[k], &f[k], &x[k]);
-  vfp_weights(p, t, x, w);
+  VF_DECISION_RGBA(C, e, f, x); /* the materials' colours, if the rules read them */
+  vfp_weights(p, t, x, C, w);
   for (int k = 0; k < VF_NPROPS; ++k) *a += w[k] * x[k];
   const vint vis = t->take & (*a > 0.0f);
   if (!vfp_any(vis)) return;

@@ -20,12 +20,14 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   // mode over the visible materials.
   const bool opp = p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL;
   // A range table or an expression (the host's emitted source before the packet kernel's),
-  // unless it reads a colour (the packets have the materials' opacities, not their colours)
-  // or the study has inactive slots.
+  // unless the study has inactive slots. One that reads colours (red1, ...) reads the
+  // materials' (MF, SF: the tables' colours, which the packets gather for it); CF's are
+  // the shaded ones, which its decision would need before shading: one ray.
   const bool ranges = p.decision == VF_DECISION_RANGES, expr = p.decision == VF_DECISION_EXPR;
-  const unsigned uses = ranges ? st.ranges.uses : expr ? st.expression.uses : 0;
   const int inputs = ranges ? st.ranges.inputs : expr ? st.expression.inputs : s.slots;
-  const bool user = (ranges || expr) && !(uses & VF_RD_C) && s.slots == inputs;
+  const bool material_colours =
+      p.fusion == VF_FUSION_MF_OPP || p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP;
+  const bool user = (ranges || expr) && (!s.colours || material_colours) && s.slots == inputs;
   // OPP: one slot; MPP: fixed weights; or the user's.
   const bool fixed = p.decision == VF_DECISION_FIXED || user;
   // A gradient per channel, or the norm's one for every slot (on one grid: on their own the
@@ -77,6 +79,7 @@ std::string packet_options(const Setup& s, int packet) {
   if (s.params.surfaces) o += " -D VF_SURFACES=1";
   if (s.mags) o += " -D VF_PGF_MAGS=1";
   if (s.voids) o += " -D VF_VOIDS=1";
+  if (s.colours) o += " -D VF_DECISION_COLOURS=1";
   if (s.grads > 0 && s.params.grad_field == VF_GFIELD_NORM) o += " -D VF_GRAD_NORM=1";
   if (s.otf) {  // the gradients' method on the fly (the field follows from the fusion)
     o += " -D VF_GRAD_OTF=1";

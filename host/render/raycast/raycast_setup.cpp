@@ -182,6 +182,7 @@ void set_decision(const RenderSettings& st, int properties, Setup& s) {
     throw Error(std::string("render: the decision ") + what + " reads " +
                 decision_input_names(uses & ~reads) + " but " + method + "'s decision reads " +
                 decision_input_names(reads));
+  s.colours = (uses & VF_RD_C) != 0;
   if (st.decision == Decision::Expression) {
     s.source = emit_decision_opencl(st.expression);
     s.expr = &st.expression;

@@ -23,6 +23,7 @@ struct Setup {
   bool otf = false;       ///< gradients on the fly: no gradient volumes are read
   bool mags = false;      ///< P&GF: a float4 volume of the channels' |g| follows the gradients
   bool voids = false;     ///< channels with non-finite voxels (NaN in props: empty samples)
+  bool colours = false;   ///< a user decision reads the materials' colours (red1, ...)
   std::string options;    ///< -D options of this variant
   std::string source;     ///< generated source put before kernels/raycast.cl (expressions)
   const DecisionExpr* expr = nullptr;  ///< Decision::Expression: the settings' tree
