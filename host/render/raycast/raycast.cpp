@@ -339,13 +339,18 @@ std::string raycast_source(const Setup& s) {
   return s.source + kernel_source("raycast.cl");
 }
 
-cl::Kernel raycast_kernel(Device& device, const Setup& s) {
+cl::Kernel setup_kernel(Device& device, const Setup& s, const char* file, const char* name,
+                        const std::string& options) {
   // Without generated source the kernel comes through the device's usual path; with it the
   // source differs per expression, and so does the program cache's key.
-  if (s.source.empty()) return device.kernel("raycast.cl", "raycast_render", s.options);
-  cl::Program program = device.programs().get_source("raycast.cl", raycast_source(s), s.options);
-  return cl_guard("creating kernel raycast_render from kernels/raycast.cl",
-                  [&] { return cl::Kernel(program, "raycast_render"); });
+  if (s.source.empty()) return device.kernel(file, name, options);
+  cl::Program program = device.programs().get_source(file, s.source + kernel_source(file), options);
+  return cl_guard(std::string("creating kernel ") + name + " from kernels/" + file,
+                  [&] { return cl::Kernel(program, name); });
+}
+
+cl::Kernel raycast_kernel(Device& device, const Setup& s) {
+  return setup_kernel(device, s, "raycast.cl", "raycast_render", s.options);
 }
 
 }  // namespace render_detail

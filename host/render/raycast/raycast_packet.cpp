@@ -1,13 +1,11 @@
 // The packet kernel's side of the device ray caster (kernels/raycast_packet.cl): which frames
 // it serves and its planar copy of the transfer-function table.
 #include <algorithm>
-#include <cmath>
 #include <string>
+#include <vector>
 
 #include "render/raycast/raycast_setup.hpp"
 #include "voxfuse/device.hpp"
-#include "voxfuse/errors.hpp"
-#include "voxfuse/program_cache.hpp"
 
 namespace voxfuse::render_detail {
 
@@ -93,12 +91,7 @@ std::string packet_options(const Setup& s, int packet) {
 }
 
 cl::Kernel packet_kernel(Device& device, const Setup& s, int packet) {
-  const std::string options = packet_options(s, packet);
-  if (s.source.empty()) return device.kernel("raycast_packet.cl", "raycast_packet", options);
-  cl::Program program = device.programs().get_source(
-      "raycast_packet.cl", s.source + kernel_source("raycast_packet.cl"), options);
-  return cl_guard("creating kernel raycast_packet from kernels/raycast_packet.cl",
-                  [&] { return cl::Kernel(program, "raycast_packet"); });
+  return setup_kernel(device, s, "raycast_packet.cl", "raycast_packet", packet_options(s, packet));
 }
 
 std::vector<float> packet_table(const Setup& s) {

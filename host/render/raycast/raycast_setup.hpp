@@ -81,17 +81,22 @@ std::vector<float> sobel_reference(const RaycastParams& p, const float* volume);
 /// and its built kernel raycast_render, through the device's program cache.
 std::string raycast_source(const Setup& s);
 cl::Kernel raycast_kernel(Device& device, const Setup& s);
+/// Kernel `name` of kernels/`file` built with `options`, after the setup's generated source
+/// if it has one (both ray casters' path to the program cache).
+cl::Kernel setup_kernel(Device& device, const Setup& s, const char* file, const char* name,
+                        const std::string& options);
 
 /// Rays per work item of the packet kernel (kernels/raycast_packet.cl) for this frame, 0 for
 /// raycast_render: channels through their tables under the max (or proportional) OPP
 /// decision, a fixed slot, a range table or an expression — PF-OPP, MF-OPP and CF-OPP (MF-OPP
-/// with the cluster's surface) with a gradient per channel; P&GF-OPP under the same; PF-MPP,
-/// MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's decision
-/// (common/packet_mix.h; a user's decision that reads no colour) — or a first-paper mode (composed,
-/// gradient-weighted, class decision) over the visible materials, under every shading model
-/// (emission + absorption, Phong, emission only, hybrid; point lights, attenuation and depth
-/// cueing) with the cluster's coefficients, precomputed gradients, buffers, every
-/// axis longer than one voxel and 32-bit voxel indices; then RenderSettings::packet decides.
+/// with the cluster's surface) with a gradient per channel or the norm's; P&GF-OPP under the
+/// same; PF-MPP, MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's
+/// decision (common/packet_mix.h; CF's colour-reading decisions excepted) — or a first-paper
+/// mode (composed, gradient-weighted, class decision, iso-surfaces) over the visible
+/// materials, under every shading model (emission + absorption, Phong, emission only,
+/// hybrid; point lights, attenuation and depth cueing), per-slot surfaces, gradients
+/// precomputed or on the fly, buffers, on one grid or their own, every axis longer than one
+/// voxel and 32-bit voxel indices; then RenderSettings::packet decides.
 int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, bool images,
                 size_t nvox);
 /// The packet kernel's build options: rays per work item, shading, pipeline, slot count and
