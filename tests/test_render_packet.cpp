@@ -474,9 +474,9 @@ TEST(RenderPacket, OneSlotMethodsAndDecisionsAreTheSame) {
     }
 }
 
-TEST(RenderPacket, HalfGradientsKeepLargeAndSmallValues) {
-  // The packet kernel reads the gradients as halves times a power of two: values of 1e8 (far
-  // past half's 65504) and 1e-7 (below its normal range) shade as the reference does.
+TEST(RenderPacket, LargeAndSmallGradientsShadeAsTheReference) {
+  // Gradients of values scaled by 1e8 and 1e-7 (past half precision's range either way, so a
+  // reduced-precision gradient read would show): the packets shade as the reference does.
   const test::Blobs sc = test::blob_scene(1);
   for (float s : {1e8f, 1e-7f}) {
     test::Blobs big = sc;
