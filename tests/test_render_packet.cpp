@@ -56,6 +56,22 @@ RenderSettings three_channel_view() {
   return st;
 }
 
+// The three-channel view under method f with a user decision: a range table (JSON) or an
+// expression, over what f's decision reads.
+RenderSettings user_decision(Fusion f, bool expression, const char* text, bool shade) {
+  RenderSettings st = three_channel_view();
+  st.fusion = f;
+  if (expression) {
+    st.decision = Decision::Expression;
+    st.expression = parse_decision_expression(text, 3, is_mpp(f), decision_inputs(f));
+  } else {
+    st.decision = Decision::Ranges;
+    st.ranges = parse_range_table(text, 3, is_mpp(f), decision_inputs(f), "test");
+  }
+  st.shading = shade;
+  return st;
+}
+
 // The packet image, its counts and depth against the one-ray kernel's and the reference's.
 void expect_packet_matches(VolumeRenderer& r, const test::Blobs& sc, RenderSettings st,
                            int packet) {
@@ -637,11 +653,7 @@ TEST(RenderPacket, RangeTablesOfEveryMethodMatchOneRayKernelAndReference) {
   };
   for (const auto& c : cases)
     for (bool shade : {false, true}) {
-      RenderSettings st = three_channel_view();
-      st.fusion = c.f;
-      st.decision = Decision::Ranges;
-      st.ranges = parse_range_table(c.table, 3, is_mpp(c.f), decision_inputs(c.f), "test");
-      st.shading = shade;
+      const RenderSettings st = user_decision(c.f, false, c.table, shade);
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " ranges, shading " + std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
       // Some lanes take the first rule and some do not: the image is neither that rule's
@@ -681,11 +693,7 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
   };
   for (const auto& c : cases)
     for (bool shade : {false, true}) {
-      RenderSettings st = three_channel_view();
-      st.fusion = c.f;
-      st.decision = Decision::Expression;
-      st.expression = parse_decision_expression(c.text, 3, is_mpp(c.f), decision_inputs(c.f));
-      st.shading = shade;
+      const RenderSettings st = user_decision(c.f, true, c.text, shade);
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + ", shading " +
                    std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
@@ -715,16 +723,7 @@ TEST(RenderPacket, DecisionsReadingMaterialColoursMatchOneRayKernelAndReference)
   };
   for (const Case& c : cases)
     for (bool shade : {false, true}) {
-      RenderSettings st = three_channel_view();
-      st.fusion = c.f;
-      if (c.expression) {
-        st.decision = Decision::Expression;
-        st.expression = parse_decision_expression(c.text, 3, is_mpp(c.f), decision_inputs(c.f));
-      } else {
-        st.decision = Decision::Ranges;
-        st.ranges = parse_range_table(c.text, 3, is_mpp(c.f), decision_inputs(c.f), "test");
-      }
-      st.shading = shade;
+      const RenderSettings st = user_decision(c.f, c.expression, c.text, shade);
       SCOPED_TRACE(std::string(fusion_name(c.f)) + " " + c.text + " shading " +
                    std::to_string(shade));
       expect_packet_matches(r, sc, st, 16);
