@@ -585,7 +585,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
   s.fusion = Fusion::CF_MPP;
   s.expression =
       parse_decision_expression("red1, a2, a3", 3, true, decision_inputs(Fusion::CF_MPP));
-  expect_one_ray(multi, s, "an expression reading a shaded colour");
+  expect_packets(multi, s, "an MPP expression reading a shaded colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::Fixed;
   s.fixed_index = 1;
@@ -602,7 +602,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
       decision_inputs(Fusion::MF_OPP), "test");
   expect_packets(multi, s, "a range table reading a material's colour");
   s.fusion = Fusion::CF_OPP;
-  expect_one_ray(multi, s, "a range table reading a shaded colour");
+  expect_one_ray(multi, s, "an OPP range table reading a shaded colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
@@ -700,10 +700,11 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
     }
 }
 
-TEST(RenderPacket, DecisionsReadingMaterialColoursMatchOneRayKernelAndReference) {
-  // Range tables and expressions over the materials' colours (red1, green2, blue3: the
-  // tables' straight colours, gathered per slot for the decision) in MF-OPP, MF-MPP and
-  // SF-MPP; each rule holds in some lanes of a packet and not in others.
+TEST(RenderPacket, DecisionsReadingColoursMatchOneRayKernelAndReference) {
+  // Range tables and expressions over the colours (red1, green2, blue3): the materials'
+  // (the tables' straight colours, gathered per slot for the decision) in MF-OPP, MF-MPP and
+  // SF-MPP, the shaded ones of CF-MPP's pipelines; each rule holds in some lanes of a packet
+  // and not in others.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   struct Case {
@@ -717,6 +718,10 @@ TEST(RenderPacket, DecisionsReadingMaterialColoursMatchOneRayKernelAndReference)
                       {"when": {"green2": [0.3, 0.9]}, "select": 2}], "default": 3})"},
       {Fusion::MF_OPP, true, "blue3 > 0.4 ? 3 : (red1 > green2 ? 1 : 2)"},
       {Fusion::MF_MPP, true, "red1, green2 * a2, blue3"},
+      {Fusion::CF_MPP, true, "red1 > 0.4 ? 1 : 0, green2, blue3 * a3"},
+      {Fusion::CF_MPP, false,
+       R"({"ranges": [{"when": {"red1": [0.3, null], "blue3": [null, 0.5]}, "weights": [1, 0, 2]}],
+           "default": [0, 1, 1]})"},
       {Fusion::SF_MPP, false,
        R"({"ranges": [{"when": {"blue3": [0.35, null]}, "weights": [0, 1, 3]}],
            "default": [1, 1, 0]})"},

@@ -116,6 +116,29 @@ VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const V
 }
 #endif
 
+#if VF_FUSION == VF_FUSION_CF_MPP && VF_DECISION_COLOURS
+/* CF's n pipelines before its decision, whose rules read their shaded colours: slot k's
+   material (entry e[k], fraction f[k], opacity a[k]) shaded with its own surface and
+   gradient, into C (rgba, 4 a slot), as vf_cf_mpp shades every m_i first. */
+VF_FN void vfp_cf_colours(__constant const RaycastParams* p, const __global float* tf,
+                          const __global float* grads, const VfConsts* c, const VfPacket* q,
+                          const VfTaken* t, const vint* e, const vfloat* f, const vfloat* a,
+                          vfloat* C) {
+  vfp_decision_rgba(tf, e, f, a, C);
+#if VF_SHADES
+  for (int k = 0; k < VF_NPROPS; ++k) {
+    vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
+#if VF_LIT
+    const vint vis = t->take & (a[k] > 0.0f);
+    if (vfp_any(vis)) vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);
+#endif
+    vfp_lit(p, q, t, vfp_surface(vf_slot_surface(p, VF_SURFACES, k)), a[k], gx, gy, gz, &C[4 * k],
+            &C[4 * k + 1], &C[4 * k + 2]);
+  }
+#endif
+}
+#endif
+
 /* The sample's straight colour (r, g, b) and opacity a of every lane that takes one. */
 VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
                    const __global float* grads, const __global float* mags, const VfConsts* c,
@@ -217,7 +240,12 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   vint e[VF_NPROPS];
   vfloat f[VF_NPROPS];
   for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, t->v[k], &e[k], &f[k], &x[k]);
+#if VF_FUSION == VF_FUSION_CF_MPP && VF_DECISION_COLOURS
+  vfloat C[4 * VF_NPROPS]; /* the shaded colours the rules read, then the mix's */
+  vfp_cf_colours(p, tf, grads, c, q, t, e, f, x, C);
+#else
   VF_DECISION_RGBA(C, e, f, x); /* the materials' colours, if the rules read them */
+#endif
   vfp_weights(p, t, x, C, w);
   for (int k = 0; k < VF_NPROPS; ++k) *a += w[k] * x[k];
   const vint vis = t->take & (*a > 0.0f);
@@ -228,8 +256,13 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
   for (int k = 0; k < VF_NPROPS; ++k) {
     if (!vfp_any(vis & (w[k] != 0.0f))) continue;
     vfloat mr, mg, mb;
+#if VF_FUSION == VF_FUSION_CF_MPP && VF_DECISION_COLOURS /* shaded before the decision */
+    mr = C[4 * k], mg = C[4 * k + 1], mb = C[4 * k + 2];
+#else
     vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &mr, &mg, &mb);
-#if VF_SHADES && VF_FUSION != VF_FUSION_MF_MPP /* SF, CF: shade each */
+#endif
+#if VF_SHADES && VF_FUSION != VF_FUSION_MF_MPP && \
+    !(VF_FUSION == VF_FUSION_CF_MPP && VF_DECISION_COLOURS) /* SF, CF: shade each */
     vfloat gx = 0.0f, gy = 0.0f, gz = 0.0f, gm;
 #if VF_LIT
     vfp_slot_gradients(grads, c, t, (vint)k, &gx, &gy, &gz, &gm, vis);

@@ -19,12 +19,13 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   const bool opp = p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL;
   // A range table or an expression (the host's emitted source before the packet kernel's),
   // unless the study has inactive slots. One that reads colours (red1, ...) reads the
-  // materials' (MF, SF: the tables' colours, which the packets gather for it); CF's are
-  // the shaded ones, which its decision would need before shading: one ray.
+  // materials' (MF, SF: the tables' colours, which the packets gather for it) or CF-MPP's
+  // shaded ones (its pipelines shaded before the decision); CF-OPP's would need every
+  // channel shaded in the table pipeline: one ray.
   const bool ranges = p.decision == VF_DECISION_RANGES, expr = p.decision == VF_DECISION_EXPR;
   const int inputs = ranges ? st.ranges.inputs : expr ? st.expression.inputs : s.slots;
-  const bool material_colours =
-      p.fusion == VF_FUSION_MF_OPP || p.fusion == VF_FUSION_MF_MPP || p.fusion == VF_FUSION_SF_MPP;
+  const bool material_colours = p.fusion == VF_FUSION_MF_OPP || p.fusion == VF_FUSION_MF_MPP ||
+                                p.fusion == VF_FUSION_SF_MPP || p.fusion == VF_FUSION_CF_MPP;
   const bool user = (ranges || expr) && (!s.colours || material_colours) && s.slots == inputs;
   // OPP: one slot; MPP: fixed weights; or the user's.
   const bool fixed = p.decision == VF_DECISION_FIXED || user;
