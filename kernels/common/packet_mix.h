@@ -24,45 +24,7 @@
 #ifndef VOXFUSE_PACKET_MIX_H
 #define VOXFUSE_PACKET_MIX_H
 
-#include "shading.h"
-
-#ifndef VF_PGF_MAGS
-#define VF_PGF_MAGS 0
-#endif
-
-#define VF_PGF (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_PGF_MPP)
-#define VF_CHANNEL_MIX                                               \
-  (VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_MF_MPP || \
-   VF_FUSION == VF_FUSION_SF_MPP || VF_FUSION == VF_FUSION_CF_MPP || VF_PGF)
-
-/* Colour (r, g, b) of table entry e (lanes' own, within the planar table) at fraction f. */
-VF_FN void vfp_tf_colour(const __global float* tf, vint e, vfloat f, vfloat* r, vfloat* g,
-                         vfloat* b) {
-  vfloat r0, r1, g0, g1, b0, b1;
-  vfp_gather2(tf, e, &r0, &r1);
-  vfp_gather2(tf + VF_TF_SIZE, e, &g0, &g1);
-  vfp_gather2(tf + 2 * VF_TF_SIZE, e, &b0, &b1);
-  *r = r0 + f * (r1 - r0);
-  *g = g0 + f * (g1 - g0);
-  *b = b0 + f * (b1 - b0);
-}
-/* The materials' rgba, 4 a slot (what a user decision's red1, ... read), from each slot's
-   table entry e (within the slot), fraction f and opacity a. */
-VF_FN void vfp_decision_rgba(const __global float* tf, const vint* e, const vfloat* f,
-                             const vfloat* a, vfloat* C) {
-  for (int k = 0; k < VF_NPROPS; ++k) {
-    vfp_tf_colour(tf, e[k] + k * (4 * VF_TF_SIZE), f[k], &C[4 * k], &C[4 * k + 1], &C[4 * k + 2]);
-    C[4 * k + 3] = a[k];
-  }
-}
-/* C, the colours a decision reads: under -D VF_DECISION_COLOURS=1 the materials', else none. */
-#if VF_DECISION_COLOURS
-#define VF_DECISION_RGBA(C, e, f, a) \
-  vfloat C[4 * VF_NPROPS];           \
-  vfp_decision_rgba(tf, e, f, a, C)
-#else
-#define VF_DECISION_RGBA(C, e, f, a) const vfloat* C = 0
-#endif
+#include "packet_tables.h" /* vfp_tf_alpha, vfp_tf_colour, VF_DECISION_RGBA, surfaces */
 
 #if VF_CHANNEL_MIX
 #ifndef VF_DECISION
