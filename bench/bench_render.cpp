@@ -7,8 +7,9 @@
 // gradients precomputed against on the fly ("gradients", phantom and SRI24 T1). Each
 // case's ms is the median wall time of a frame (render + read-back), fps = 1000 / median;
 // first_ms the warm-up frame's, which includes any gradient precomputation the case needs.
-// `--only sri24-decision` times the user decisions (expression, range table) against
-// max-property on SRI24's three channels (not part of the default run). `--only sampling`
+// `--only sri24-decision` times the user decisions (expression, range table; CF's rules over
+// shaded colours on one ray and on packets) against max-property on SRI24's three channels
+// (not part of the default run). `--only sampling`
 // times trilinear samples from buffers against 3D images (Sampling::Images) on the phantom
 // (composed, shaded) and SRI24 T1 (PF-OPP, shaded); not part of the default run either.
 // `--only own-grids` times SRI24's three channels on their own grids against one grid, per
@@ -586,6 +587,19 @@ int main(int argc, char** argv) {
       st.decision = Decision::Ranges;
       st.ranges = parse_range_table(c.ranges, 3, is_mpp(c.fusion), reads, "bench");
       run_case(r, st, "sri24-decision-ranges", sri.grid, all, first);
+    }
+    // Rules over CF's shaded colours: one ray per work item, then packets.
+    for (Fusion f : {Fusion::CF_OPP, Fusion::CF_MPP}) {
+      st.fusion = f;
+      st.decision = Decision::Expression;
+      st.expression = parse_decision_expression(
+          f == Fusion::CF_OPP ? "red1 > 0.5 ? 1 : (blue3 > green2 ? 3 : 2)" : "red1, green2, blue3",
+          3, is_mpp(f), decision_inputs(f));
+      for (int packet : {0, -1}) {
+        st.packet = packet;
+        run_case(r, st, "sri24-decision-colours", sri.grid, all, first);
+      }
+      st.packet = -1;
     }
   }
   std::printf("\n  ]\n}\n");

@@ -8,8 +8,8 @@
    CF-OPP, which is MF-OPP with the chosen slot's surface), the MPP methods PF-MPP, P&GF-MPP,
    MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's decision and
    P&GF-OPP under max, a fixed slot or a user's decision (common/packet_mix.h; rules that
-   read colours under -D VF_DECISION_COLOURS=1: the materials', in MF and SF, CF-MPP's
-   shaded ones; CF-OPP's stay on one ray), the norm's gradient too: the
+   read colours under -D VF_DECISION_COLOURS=1: the materials', in MF and SF, CF's shaded
+   ones), the norm's gradient too: the
    single-volume scene of a plain `voxfuse render t1.nii.gz` and of VTK's comparison; and the
    first paper's three material modes and its iso-surfaces (VF_FUSION_ISO: the packets find
    the crossings, common/iso.h refines and shades each lane's) over the visible materials'

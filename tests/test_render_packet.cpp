@@ -602,7 +602,7 @@ TEST(RenderPacket, ServesOnlyItsPipeline) {
       decision_inputs(Fusion::MF_OPP), "test");
   expect_packets(multi, s, "a range table reading a material's colour");
   s.fusion = Fusion::CF_OPP;
-  expect_one_ray(multi, s, "an OPP range table reading a shaded colour");
+  expect_packets(multi, s, "an OPP range table reading a shaded colour");
   s.fusion = Fusion::PF_OPP;
   s.decision = Decision::MaxProperty;
   s.gradient_of_norm = true;
@@ -703,8 +703,8 @@ TEST(RenderPacket, ExpressionsOfEveryMethodMatchOneRayKernelAndReference) {
 TEST(RenderPacket, DecisionsReadingColoursMatchOneRayKernelAndReference) {
   // Range tables and expressions over the colours (red1, green2, blue3): the materials'
   // (the tables' straight colours, gathered per slot for the decision) in MF-OPP, MF-MPP and
-  // SF-MPP, the shaded ones of CF-MPP's pipelines; each rule holds in some lanes of a packet
-  // and not in others.
+  // SF-MPP, the shaded ones of CF-OPP's and CF-MPP's pipelines; each rule holds in some lanes
+  // of a packet and not in others.
   const test::Blobs sc = test::blob_scene(3, 7.5);
   VolumeRenderer r(Device::open(), sc.grid, sc.planar, 3);
   struct Case {
@@ -718,6 +718,10 @@ TEST(RenderPacket, DecisionsReadingColoursMatchOneRayKernelAndReference) {
                       {"when": {"green2": [0.3, 0.9]}, "select": 2}], "default": 3})"},
       {Fusion::MF_OPP, true, "blue3 > 0.4 ? 3 : (red1 > green2 ? 1 : 2)"},
       {Fusion::MF_MPP, true, "red1, green2 * a2, blue3"},
+      {Fusion::CF_OPP, true, "blue3 > 0.4 ? 3 : (red1 > green2 ? 1 : 2)"},
+      {Fusion::CF_OPP, false,
+       R"({"ranges": [{"when": {"red1": [0.4, null]}, "select": 1},
+                      {"when": {"green2": [0.3, 0.9]}, "select": 2}], "default": 3})"},
       {Fusion::CF_MPP, true, "red1 > 0.4 ? 1 : 0, green2, blue3 * a3"},
       {Fusion::CF_MPP, false,
        R"({"ranges": [{"when": {"red1": [0.3, null], "blue3": [null, 0.5]}, "weights": [1, 0, 2]}],

@@ -37,13 +37,15 @@
 #include "gradient.h"
 #endif
 /* The pipelines served (host/render/raycast/raycast_packet.cpp picks them); any other id is an
-   error, not a silent PF-OPP. */
+   error, not a silent PF-OPP. CF-OPP is MF-OPP's pipeline but where its rules read the
+   pipelines' shaded colours (-D VF_DECISION_COLOURS=1). */
 #if !defined(VF_FUSION) || !(VF_FUSION == VF_FUSION_COMPOSED || VF_FUSION == VF_FUSION_GRADIENT || \
                              VF_FUSION == VF_FUSION_CLASS || VF_FUSION == VF_FUSION_PF_OPP ||      \
                              VF_FUSION == VF_FUSION_MF_OPP || VF_FUSION == VF_FUSION_PF_MPP ||     \
                              VF_FUSION == VF_FUSION_MF_MPP || VF_FUSION == VF_FUSION_SF_MPP ||     \
                              VF_FUSION == VF_FUSION_CF_MPP || VF_FUSION == VF_FUSION_PGF_OPP ||    \
-                             VF_FUSION == VF_FUSION_PGF_MPP || VF_FUSION == VF_FUSION_ISO)
+                             VF_FUSION == VF_FUSION_PGF_MPP || VF_FUSION == VF_FUSION_ISO ||       \
+                             (VF_FUSION == VF_FUSION_CF_OPP && VF_DECISION_COLOURS))
 #error "VF_FUSION: the packet kernel serves the material modes, iso and the channel methods"
 #endif
 #if defined(VF_DECISION) && (VF_DECISION < VF_DECISION_MAX || VF_DECISION > VF_DECISION_RANGES)
@@ -56,10 +58,13 @@
 #define VF_MATERIALS (VF_FUSION <= VF_FUSION_CLASS) /* the first paper's modes */
 #define VF_ISO (VF_FUSION == VF_FUSION_ISO)
 #define VF_PGF (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_PGF_MPP)
-/* the MPP methods and P&GF-OPP: common/packet_mix.h's mixes */
-#define VF_CHANNEL_MIX                                               \
-  (VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_MF_MPP || \
-   VF_FUSION == VF_FUSION_SF_MPP || VF_FUSION == VF_FUSION_CF_MPP || VF_PGF)
+/* the MPP methods, P&GF-OPP and CF-OPP under colour rules: common/packet_mix.h's mixes */
+#define VF_CHANNEL_MIX                                                         \
+  (VF_FUSION == VF_FUSION_PF_MPP || VF_FUSION == VF_FUSION_MF_MPP ||           \
+   VF_FUSION == VF_FUSION_SF_MPP || VF_FUSION == VF_FUSION_CF_MPP || VF_PGF || \
+   VF_FUSION == VF_FUSION_CF_OPP)
+/* the OPP methods among them (their expressions are VF_EXPR_OPP) */
+#define VF_MIX_OPP (VF_FUSION == VF_FUSION_PGF_OPP || VF_FUSION == VF_FUSION_CF_OPP)
 /* PF-OPP and MF-OPP (CF-OPP's too): one chosen slot's table (common/packet_tables.h) */
 #define VF_TABLE_PIPELINE (!VF_MATERIALS && !VF_ISO && !VF_CHANNEL_MIX)
 #ifndef VF_PGF_MAGS /* P&GF: every channel's |g| from one float4 volume (common/packet_mix.h) */

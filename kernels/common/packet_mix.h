@@ -13,14 +13,16 @@
      MF-MPP    m = sum w m_k, colour and opacity, shaded with g = sum w g_k
      SF-MPP    sum w shade(m_k, g_k), colour and opacity mixed separately
      CF-MPP    alpha = sum w a_k, C = sum w a_k shade(m_k, g_k) / alpha
+     CF-OPP    under rules reading colours (-D VF_DECISION_COLOURS=1): c_k = shade(m_k, g_k)
+               for every k, j from the rules over them, c_j
    MF, SF and CF weigh the materials' opacities a_k = tf_k(v_k).a (shading keeps opacity, so
    CF's shaded opacities are these; CF-OPP is MF-OPP for the same reason and runs the table
-   pipeline). P&GF read every channel's |g| at every sample (P&GF-OPP not where every
-   channel is transparent): under -D VF_PGF_MAGS=1 from one float4 volume holding all of them
-   (2-4 channels on one grid, the kernel's `mags`), then the gradients only where a visible lane
-   weighs them; otherwise every channel's gradient, as the one-ray kernel does. Each sum runs over
-   the slots in order from 0, as the one-ray kernel's; a slot no visible lane weighs is not fetched
-   (its terms are 0). */
+   pipeline, but where its rules read the shaded colours). P&GF read every channel's |g| at every
+   sample (P&GF-OPP not where every channel is transparent): under -D VF_PGF_MAGS=1 from one float4
+   volume holding all of them (2-4 channels on one grid, the kernel's `mags`), then the gradients
+   only where a visible lane weighs them; otherwise every channel's gradient, as the one-ray kernel
+   does. Each sum runs over the slots in order from 0, as the one-ray kernel's; a slot no visible
+   lane weighs is not fetched (its terms are 0). */
 #ifndef VOXFUSE_PACKET_MIX_H
 #define VOXFUSE_PACKET_MIX_H
 
@@ -35,11 +37,15 @@
     VF_DECISION != VF_DECISION_EXPR
 #error "VF_DECISION: the packet kernel's MPP methods take max, proportional, fixed, ranges, expr"
 #endif
-#if VF_DECISION == VF_DECISION_EXPR && VF_FUSION != VF_FUSION_PGF_OPP && !defined(VF_EXPR_MPP)
+#if VF_DECISION == VF_DECISION_EXPR && !VF_MIX_OPP && !defined(VF_EXPR_MPP)
 #error "VF_DECISION: an MPP method's expression decision without its generated VF_EXPR_MPP"
 #endif
-#if VF_DECISION == VF_DECISION_EXPR && VF_FUSION == VF_FUSION_PGF_OPP && !defined(VF_EXPR_OPP)
+#if VF_DECISION == VF_DECISION_EXPR && VF_MIX_OPP && !defined(VF_EXPR_OPP)
 #error "VF_DECISION: an OPP method's expression decision without its generated VF_EXPR_OPP"
+#endif
+#if VF_FUSION == VF_FUSION_CF_OPP && VF_DECISION != VF_DECISION_RANGES && \
+    VF_DECISION != VF_DECISION_EXPR
+#error "VF_DECISION: CF-OPP takes the packets' mixes only under a user's rules over colours"
 #endif
 
 /* vf_decide_mpp lane-wise (common/lane_ops.h's vfp_onehot, vfp_argmax and vfp_proportional,
@@ -78,7 +84,7 @@ VF_FN void vfp_lit(__constant const RaycastParams* p, const VfPacket* q, const V
 }
 #endif
 
-#if VF_FUSION == VF_FUSION_CF_MPP && VF_DECISION_COLOURS
+#if (VF_FUSION == VF_FUSION_CF_MPP || VF_FUSION == VF_FUSION_CF_OPP) && VF_DECISION_COLOURS
 /* CF's n pipelines before its decision, whose rules read their shaded colours: slot k's
    material (entry e[k], fraction f[k], opacity a[k]) shaded with its own surface and
    gradient, into C (rgba, 4 a slot), as vf_cf_mpp shades every m_i first. */
@@ -141,7 +147,26 @@ VF_FN void vfp_mix(__constant const RaycastParams* p, const __global float* tf,
 #if VF_FUSION == VF_FUSION_PGF_MPP
   vfp_weights(p, t, x, 0, w);
 #endif
-#if VF_FUSION == VF_FUSION_PGF_OPP
+#if VF_FUSION == VF_FUSION_CF_OPP
+  /* vf_cf_opp under rules that read its pipelines' shaded colours: every slot's material
+     shaded first, then the rule's slot j, its shaded colour and opacity */
+  vint e[VF_NPROPS];
+  vfloat f[VF_NPROPS], C[4 * VF_NPROPS];
+  for (int k = 0; k < VF_NPROPS; ++k) vfp_tf_alpha(p, tf, k, t->v[k], &e[k], &f[k], &x[k]);
+  vfp_cf_colours(p, tf, grads, c, q, t, e, f, x, C);
+#if VF_DECISION == VF_DECISION_RANGES
+  const vint j =
+      vfp_range_slot(p, vfp_range_row(p, t->v, t->v, x, C, VF_RANGE_RULES, VF_RANGE_TERMS));
+#else
+  const vint j = vfp_expr_slot(t->v, t->v, x, C);
+#endif
+  *r = C[0], *g = C[1], *b = C[2], *a = x[0];
+  for (int k = 1; k < VF_NPROPS; ++k) {
+    const vint on = j == k;
+    *r = select(*r, C[4 * k], on), *g = select(*g, C[4 * k + 1], on);
+    *b = select(*b, C[4 * k + 2], on), *a = select(*a, x[k], on);
+  }
+#elif VF_FUSION == VF_FUSION_PGF_OPP
   /* j = argmax |g_k| (the first on a tie; proportional is max for OPP; fixed: the given
      slot): its material and gradient (lanes outside `need` keep j = 0, transparent) */
   vint j = 0, e = ek[0];

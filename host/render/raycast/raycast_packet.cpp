@@ -19,14 +19,14 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
   const bool opp = p.decision == VF_DECISION_MAX || p.decision == VF_DECISION_PROPORTIONAL;
   // A range table or an expression (the host's emitted source before the packet kernel's),
   // unless the study has inactive slots. One that reads colours (red1, ...) reads the
-  // materials' (MF, SF: the tables' colours, which the packets gather for it) or CF-MPP's
-  // shaded ones (its pipelines shaded before the decision); CF-OPP's would need every
-  // channel shaded in the table pipeline: one ray.
+  // materials' (MF, SF: the tables' colours, which the packets gather for it) or CF's shaded
+  // ones (its pipelines shaded before the decision).
   const bool ranges = p.decision == VF_DECISION_RANGES, expr = p.decision == VF_DECISION_EXPR;
   const int inputs = ranges ? st.ranges.inputs : expr ? st.expression.inputs : s.slots;
-  const bool material_colours = p.fusion == VF_FUSION_MF_OPP || p.fusion == VF_FUSION_MF_MPP ||
-                                p.fusion == VF_FUSION_SF_MPP || p.fusion == VF_FUSION_CF_MPP;
-  const bool user = (ranges || expr) && (!s.colours || material_colours) && s.slots == inputs;
+  const bool colours_on_packets = p.fusion == VF_FUSION_MF_OPP || p.fusion == VF_FUSION_MF_MPP ||
+                                  p.fusion == VF_FUSION_SF_MPP || p.fusion == VF_FUSION_CF_MPP ||
+                                  p.fusion == VF_FUSION_CF_OPP;
+  const bool user = (ranges || expr) && (!s.colours || colours_on_packets) && s.slots == inputs;
   // OPP: one slot; MPP: fixed weights; or the user's.
   const bool fixed = p.decision == VF_DECISION_FIXED || user;
   // A gradient per channel, or the norm's one for every slot (on one grid: on their own the
@@ -65,13 +65,13 @@ int packet_rays(const Setup& s, const RenderSettings& st, const DeviceInfo& d, b
 std::string packet_options(const Setup& s, int packet) {
   std::string o = "-D VF_PACKET=" + std::to_string(packet) + shading_options(s.params);
   // With one slot the OPP table methods are one pipeline, PF-OPP's; with more, CF-OPP is
-  // MF-OPP's (packet_rays).
+  // MF-OPP's (packet_rays), except under rules that read its shaded colours.
   const int f = s.params.fusion;
   const bool opp_table = f == VF_FUSION_PF_OPP || f == VF_FUSION_MF_OPP || f == VF_FUSION_CF_OPP;
-  const int fusion = !opp_table              ? f
-                     : s.slots == 1          ? VF_FUSION_PF_OPP
-                     : f == VF_FUSION_CF_OPP ? VF_FUSION_MF_OPP
-                                             : f;
+  const int fusion = !opp_table                            ? f
+                     : s.slots == 1                        ? VF_FUSION_PF_OPP
+                     : f == VF_FUSION_CF_OPP && !s.colours ? VF_FUSION_MF_OPP
+                                                           : f;
   o += " -D VF_FUSION=" + std::to_string(fusion) + " -D VF_NPROPS=" + std::to_string(s.slots) +
        " -D VF_DECISION=" + std::to_string(s.params.decision);
   if (s.params.own_grids) o += " -D VF_OWN_GRIDS=1";

@@ -91,7 +91,7 @@ cl::Kernel setup_kernel(Device& device, const Setup& s, const char* file, const 
 /// decision, a fixed slot, a range table or an expression — PF-OPP, MF-OPP and CF-OPP (MF-OPP
 /// with the cluster's surface) with a gradient per channel or the norm's; P&GF-OPP under the
 /// same; PF-MPP, MF-MPP, SF-MPP and CF-MPP under the max, proportional, fixed or a user's
-/// decision (common/packet_mix.h; CF-OPP's colour-reading decisions excepted) — or a first-paper
+/// decision (common/packet_mix.h, CF-OPP's colour-reading decisions too) — or a first-paper
 /// mode (composed, gradient-weighted, class decision, iso-surfaces) over the visible
 /// materials, under every shading model (emission + absorption, Phong, emission only,
 /// hybrid; point lights, attenuation and depth cueing), per-slot surfaces, gradients
