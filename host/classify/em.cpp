@@ -103,10 +103,8 @@ int mixels_took_over(const em::Model& before, const em::Model& after) {
   return -1;
 }
 
-// The bias step's largest change of the log field over the blocks at first (0.25: a 28 %
-// change of the multiplier), so that an early step on a poor model cannot run away, and how
-// many times a step that lowered the log-likelihood may halve it before the field is held.
-constexpr double kBiasStepReach = 0.25;
+// How many times a bias step that lowered the log-likelihood may halve its reach
+// (em::kBiasStepReach at first) before the field is held.
 constexpr int kBiasRetreats = 4;
 
 struct Fit {
@@ -144,8 +142,8 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
   }
   std::vector<int> reseeded;
   bool first = true;
-  double reach = kBiasStepReach;  // the bias step's largest change of u
-  EmBias before_step{};           // the field before the last step
+  double reach = em::kBiasStepReach;  // the bias step's largest change of u
+  EmBias before_step{};               // the field before the last step
   bool stepped = false;
   for (int it = 1; it <= o.max_iterations; ++it) {
     double ll = (*em_device)->estep(*model, !first);
@@ -188,7 +186,7 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
     // The channels are corrected again only when the field moved (a held field, as in the
     // stages after the field's own, leaves them as they are; a remade device shares them).
     if (bias && step_field && !remade && weighted &&
-        reach >= kBiasStepReach / (1 << kBiasRetreats)) {
+        reach >= em::kBiasStepReach / (1 << kBiasRetreats)) {
       before_step = bias->params;
       em::bias_step(bias, (*em_device)->bias_terms(*model, *bias), d.n, reach);
       stepped = true;

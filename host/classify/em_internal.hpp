@@ -180,10 +180,14 @@ struct BiasField {
 std::vector<int> bias_channels(const Data& d);
 /// The basis of a field of the given order (1 to VF_BIAS_MAX_ORDER) on d's box, coefficients 0.
 BiasField bias_field(const Data& d, int order, const std::vector<int>& channels);
+/// The bias step's largest change of the log field over the blocks at first (0.25: a 28 %
+/// change of the multiplier), so that an early step on a poor model cannot run away.
+constexpr double kBiasStepReach = 0.25;
 /// One Gauss-Newton step of the coefficients from em_bias_terms' block sums (blocks x 2n); a
-/// shared field steps once on the channels' sums. Returns the largest change of any
-/// channel's log field at a block.
-double bias_step(BiasField* f, const std::vector<double>& terms, int n, double reach = 0.25);
+/// shared field steps once on the channels' sums, a step beyond `reach` scaled down to it.
+/// Returns the largest change of any channel's log field at a block.
+double bias_step(BiasField* f, const std::vector<double>& terms, int n,
+                 double reach = kBiasStepReach);
 /// Class means (K x n) and precisions (K x n x n) as em_bias_terms reads them.
 void bias_class_terms(const Model& m, Covariance cov, std::vector<float>* mean,
                       std::vector<float>* precision);
