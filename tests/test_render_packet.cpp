@@ -38,6 +38,19 @@ std::vector<Material> overlapping_materials() {
       {{1, 0.4f, 0.2f}, 0.5f}, {{0.2f, 1, 0.3f}, 0.0f}, {{1, 0.4f, 1}, 0.8f}, {{1, 1, 1}, 0.3f}};
 }
 
+// The blobs' materials under `f`, lit or not, with or without empty-space skipping, in
+// perspective or (with a second, coloured light) orthographic.
+RenderSettings material_view(Fusion f, bool shade, bool skip, bool ortho) {
+  RenderSettings st = small_view(37, 29);
+  st.fusion = f;
+  st.materials = overlapping_materials();
+  st.shading = shade;
+  st.skip_empty = skip;
+  st.camera.orthographic = ortho;
+  if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+  return st;
+}
+
 std::vector<float> scaled(std::vector<float> v, float s) {
   for (float& x : v) x *= s;
   return v;
@@ -158,13 +171,7 @@ TEST(RenderPacket, MaterialModesMatchOneRayKernelAndReference) {
     for (bool shade : {true, false})
       for (bool skip : {true, false})
         for (bool ortho : {false, true}) {
-          RenderSettings st = small_view(37, 29);
-          st.fusion = f;
-          st.materials = overlapping_materials();
-          st.shading = shade;
-          st.skip_empty = skip;
-          st.camera.orthographic = ortho;
-          if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
+          const RenderSettings st = material_view(f, shade, skip, ortho);
           SCOPED_TRACE(std::string(fusion_name(f)) + " shading " + std::to_string(shade) +
                        " skip " + std::to_string(skip) + " ortho " + std::to_string(ortho));
           expect_packet_matches(r, sc, st, 16);
@@ -200,14 +207,8 @@ TEST(RenderPacket, IsoSurfacesMatchOneRayKernelAndReference) {
     for (bool shade : {true, false})
       for (bool skip : {true, false})
         for (bool ortho : {false, true}) {
-          RenderSettings st = small_view(37, 29);
-          st.fusion = Fusion::Iso;
+          RenderSettings st = material_view(Fusion::Iso, shade, skip, ortho);
           st.iso = iso;
-          st.materials = overlapping_materials();
-          st.shading = shade;
-          st.skip_empty = skip;
-          st.camera.orthographic = ortho;
-          if (ortho) st.lights = {Light{}, Light{{0.3f, -0.8f, -0.5f}, {0.6f, 0.5f, 0.4f}}};
           SCOPED_TRACE("iso " + std::to_string(iso) + " shading " + std::to_string(shade) +
                        " skip " + std::to_string(skip) + " ortho " + std::to_string(ortho));
           for (int packet : {16, 8}) expect_packet_matches(r, sc, st, packet);
