@@ -383,6 +383,32 @@ TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
   for (int k = 1; k <= 3; ++k) EXPECT_GT(count[k], 0) << "class " << k;
 }
 
+// The best-separating channel's start runs first; a start that comes within reach of its fit
+// stops there (it could only end at the same fit) and is never the one chosen.
+TEST(Classify, AStartThatReachesTheFirstFitStopsThere) {
+  Study st = noise_and_blobs();
+  st.channels.push_back(st.channels[1]);  // its start is the same as the last channel's
+  st.names.push_back("copy");
+  ClassifyOptions o;
+  o.classes = 3;
+  o.partial_volume = PartialVolumeMode::Off;
+  o.bias = BiasMode::Off;
+  const Classification c = classify(*device(), st, o);
+  ASSERT_EQ(c.starts.size(), 4u);
+  const auto& last = c.starts.back();
+  EXPECT_FALSE(last.joined);
+  for (const auto& s : c.starts) EXPECT_FALSE(s.joined && s.chosen) << s.name;
+  // The copy's start and the last channel's are the same model: its EM retraces the last
+  // start's and stops on reaching that fit, before the iteration at which it converged.
+  ASSERT_TRUE(last.channel == 1 || last.channel == 2);
+  const auto& twin = c.starts[2].channel == 3 - last.channel ? c.starts[2] : c.starts[1];
+  ASSERT_EQ(twin.channel, 3 - last.channel);
+  EXPECT_TRUE(twin.joined);
+  EXPECT_LT(twin.iterations, last.iterations);
+  const auto j = nlohmann::json::parse(classification_report(c));
+  EXPECT_FALSE(j["starts"][3]["joined"].get<bool>());
+}
+
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   const Study st = noise_and_blobs();
   ClassifyOptions o;

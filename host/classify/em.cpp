@@ -112,8 +112,46 @@ struct Fit {
   std::vector<double> log_likelihood;
   int iterations = 0;
   bool converged = false, whole = false;
+  bool joined = false;  ///< stopped on reaching another start's fit (run_em's `joins`)
   std::vector<std::string> warnings;
 };
+
+// How close (in the standard deviations of `b`'s classes, and in weight) a fit must come to
+// another start's converged fit for its EM to stop as the same fit: EM from there goes on to
+// b's fixed point, within the race's tolerance of its log-likelihood, far less than the
+// kKeepMargin by which it would have to beat it.
+constexpr double kJoinReach = 0.1;
+
+// Whether the model a has come within kJoinReach of b: class by class (each of a's classes
+// nearest a different class of b), every mean within kJoinReach standard deviations, every
+// variance and weight within a factor exp(2 kJoinReach), and every weight within
+// kJoinReach / 5.
+bool joins_fit(const em::Model& a, const em::Model& b) {
+  if (a.K != b.K || a.n != b.n || a.outlier != b.outlier || a.mix != b.mix) return false;
+  const int n = a.n;
+  std::vector<bool> taken(b.K, false);
+  for (int k = 0; k < a.K; ++k) {
+    int nearest = -1;
+    double reach = std::numeric_limits<double>::infinity();
+    for (int j = 0; j < b.K; ++j) {
+      double r = 0;
+      for (int c = 0; c < n; ++c) {
+        const double vb = b.cov[j][c * n + c], va = a.cov[k][c * n + c];
+        if (!(vb > 0 && va > 0)) return false;
+        r = std::max({r, std::fabs(a.mean[k][c] - b.mean[j][c]) / std::sqrt(vb),
+                      0.5 * std::fabs(std::log(va / vb))});
+      }
+      if (r < reach) reach = r, nearest = j;
+    }
+    if (nearest < 0 || taken[nearest] || reach > kJoinReach) return false;
+    const double wa = a.weight[k], wb = b.weight[nearest];
+    if (!(wa > 0 && wb > 0) || std::fabs(wa - wb) > kJoinReach / 5 ||
+        std::fabs(std::log(wa / wb)) > 2 * kJoinReach)
+      return false;
+    taken[nearest] = true;
+  }
+  return true;
+}
 
 // EM from `start`: E-step (neighbourhood weights from the previous posteriors), then M-step,
 // until the relative change of the log-likelihood is below the tolerance. *em_device holds
@@ -127,9 +165,11 @@ struct Fit {
 // before it, and the largest change of the log field allowed to later steps halved; after
 // kBiasRetreats retreats the field is held. (The field is fitted without mixel classes,
 // whose M-step is not exact either: with them the log-likelihood falls by itself.)
+// With `joins`, EM stops (Fit::joined) once an M-step's model comes within kJoinReach of it.
 Fit run_em(Device& device, const em::Data& d, const em::Model& start, const ClassifyOptions& o,
            double tolerance, std::unique_ptr<em::DeviceEm>* em_device, em::Model* model,
-           em::BiasField* bias = nullptr, int offset = 0, bool step_field = true) {
+           em::BiasField* bias = nullptr, int offset = 0, bool step_field = true,
+           const em::Model* joins = nullptr) {
   Fit f;
   *model = start;
   const int mixes = static_cast<int>(model->mix.size());
@@ -174,6 +214,10 @@ Fit run_em(Device& device, const em::Data& d, const em::Model& start, const Clas
                                      o.covariance_floor, o.outliers, &reseeded, &f.warnings)
                  : em::mstep((*em_device)->statistics(), *model, o.covariance, o.covariance_floor,
                              &reseeded, &f.warnings);
+    if (joins && joins_fit(*model, *joins)) {
+      f.joined = true;
+      break;
+    }
     const bool weighted = !first;
     first = false;
     const bool remade = model->K != (*em_device)->classes();
@@ -443,37 +487,40 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   std::unique_ptr<em::DeviceEm> em_device;
   em::Model model;
   size_t best = 0;
-  Fit won, pref_fit;
   const double race = starts.size() > 1 ? std::max(o.tolerance, kRaceTolerance) : o.tolerance;
+  // The best-separating channel's start (the last one-channel start, pref) runs first; a
+  // later start that reaches its fit stops there, as it could not beat it by kKeepMargin.
+  const size_t pref = starts.size() - 1;
+  const bool joining = starts.size() > 1 && starts[pref].channel >= 0;
+  std::vector<Fit> fits(starts.size());
+  for (size_t r = 0; r < starts.size(); ++r) {
+    const size_t i = joining ? (r == 0 ? pref : r - 1) : r;
+    const em::Model* target = joining && r > 0 && fits[pref].whole ? &fits[pref].model : nullptr;
+    fits[i] =
+        run_em(device, d, starts[i].model, o, race, &em_device, &model, nullptr, 0, true, target);
+    fits[i].whole = model.K == Kt;
+    fits[i].model = model;
+  }
+  out.starts.resize(starts.size());
   for (size_t i = 0; i < starts.size(); ++i) {
-    Fit f = run_em(device, d, starts[i].model, o, race, &em_device, &model);
-    const bool whole = model.K == Kt;
-    Classification::StartFit sf{starts[i].name,          starts[i].channel, starts[i].entropy,
-                                f.log_likelihood.back(), f.iterations,      false};
-    out.starts.push_back(sf);
-    if (i == starts.size() - 1) {
-      pref_fit = f;
-      pref_fit.whole = whole;
-      pref_fit.model = model;
-    }
-    if (i == 0 || (whole && (!won.whole || f.log_likelihood.back() > won.log_likelihood.back()))) {
+    const Fit& f = fits[i];
+    out.starts[i] = {
+        starts[i].name, starts[i].channel, starts[i].entropy, f.log_likelihood.back(), f.iterations,
+        false,          f.joined};
+    if (i == 0 || (f.whole && (!fits[best].whole ||
+                               f.log_likelihood.back() > fits[best].log_likelihood.back())))
       best = i;
-      won = std::move(f);
-      won.whole = whole;
-      won.model = model;
-    }
   }
   // The best-separating channel's start (the last one-channel start) is kept unless another
   // fit is likelier by more than kKeepMargin nats per voxel: at high noise the weighted
   // objective can favour a class spent on partial-volume edge voxels by a little (0.023 on
   // SRI24 at 12 % noise), where a wrong start loses by far more (0.13 under a 40 % bias).
-  const size_t pref = starts.size() - 1;
-  if (starts[pref].channel >= 0 && best != pref && pref_fit.whole &&
+  if (starts[pref].channel >= 0 && best != pref && fits[pref].whole &&
       (out.starts[best].log_likelihood - out.starts[pref].log_likelihood) <=
-          kKeepMargin * double(d.voxels)) {
+          kKeepMargin * double(d.voxels))
     best = pref;
-    won = std::move(pref_fit);
-  }
+  Fit won = std::move(fits[best]);
+  model = won.model;
   if (starts.size() > 1) {
     const int raced = won.iterations;
     won = run_em(device, d, won.model, o, o.tolerance, &em_device, &model, nullptr, raced);

@@ -255,7 +255,8 @@ std::string classification_report(const Classification& c) {
     nlohmann::json e = {{"start", s.name},
                         {"log_likelihood", s.log_likelihood},
                         {"iterations", s.iterations},
-                        {"chosen", s.chosen}};
+                        {"chosen", s.chosen},
+                        {"joined", s.joined}};
     if (s.channel >= 0) e["channel"] = s.channel + 1, e["entropy"] = s.entropy;
     j["starts"].push_back(e);
   }

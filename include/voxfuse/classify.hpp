@@ -156,6 +156,9 @@ struct Classification {
     double log_likelihood = 0;
     int iterations = 0;
     bool chosen = false;
+    /// Stopped on reaching the fit of the best-separating channel's start, which runs first
+    /// (the same fit, which it could not replace).
+    bool joined = false;
   };
   std::vector<StartFit> starts;
   int init_channel = -1;  ///< the chosen start's channel (-1: k-means++ or given means)
