@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -147,11 +148,29 @@ std::string class_name(const std::vector<std::string>& names, int k) {
 }
 
 // Eq. 2 of the first paper on axial, coronal and sagittal mid-slices, with a legend.
+// The planes [first, first + count) along axis a of the K planar maps on grid g, with the
+// grid they fill (only dims and spacing differ from g's use by the slice renderer).
+std::vector<float> slab(const Grid& g, const std::vector<float>& maps, int K, int a, int64_t first,
+                        int64_t count, Grid* sub) {
+  *sub = g;
+  sub->dims[a] = count;
+  const int64_t G = g.voxels(), S = sub->voxels();
+  std::vector<float> out(static_cast<size_t>(S) * K);
+  for (int k = 0; k < K; ++k)
+    for (int64_t z = 0; z < sub->dims[2]; ++z)
+      for (int64_t y = 0; y < sub->dims[1]; ++y) {
+        const int64_t from =
+            g.index(a == 0 ? first : 0, y + (a == 1 ? first : 0), z + (a == 2 ? first : 0));
+        std::copy_n(maps.begin() + k * G + from, sub->dims[0],
+                    out.begin() + k * S + sub->index(0, y, z));
+      }
+  return out;
+}
+
+// The middle slice of each axis, each rendered from a slab of the planes it samples (the
+// slice and the next, whose weight is 0 at a whole index) rather than the whole maps.
 Image classes_picture(Device& device, const Classification& c,
                       const std::vector<std::string>& names) {
-  // The renderer shares the device; the no-op deleter leaves its lifetime to the caller.
-  SliceRenderer r(std::shared_ptr<Device>(&device, [](Device*) {}), c.grid, c.probabilities,
-                  c.classes);
   SliceStyle s;
   std::vector<std::string> labels;
   std::vector<std::array<float, 3>> colours;
@@ -161,9 +180,19 @@ Image classes_picture(Device& device, const Classification& c,
     labels.push_back(class_name(names, k));
     colours.push_back(kPalette[k]);
   }
+  // The renderers share the device; the no-op deleter leaves its lifetime to the caller.
+  const std::shared_ptr<Device> shared(&device, [](Device*) {});
   std::vector<Image> tiles;
-  for (Axis a : {Axis::Axial, Axis::Coronal, Axis::Sagittal})
-    tiles.push_back(r.render(s, mid_slice(c.grid, a)));
+  for (Axis axis : {Axis::Axial, Axis::Coronal, Axis::Sagittal}) {
+    SliceView view = mid_slice(c.grid, axis);
+    const int a = static_cast<int>(axis);
+    const int64_t first = static_cast<int64_t>(view.slice);
+    Grid sub;
+    const std::vector<float> planes = slab(c.grid, c.probabilities, c.classes, a, first,
+                                           std::min<int64_t>(2, c.grid.dims[a] - first), &sub);
+    view.slice -= static_cast<float>(first);
+    tiles.push_back(SliceRenderer(shared, sub, planes, c.classes).render(s, view));
+  }
   return add_legend(tile_images(tiles, 3), labels, colours);
 }
 
@@ -309,17 +338,24 @@ std::vector<std::string> write_classification(Device& device, const Classificati
   std::vector<std::string> files;
   const int64_t G = c.grid.voxels();
   for (int k = 0; k < c.classes; ++k) {
-    std::vector<float> p(c.probabilities.begin() + k * G, c.probabilities.begin() + (k + 1) * G);
-    Volume v = Volume::from_float(c.grid, p);
-    if (type != ProbabilityType::F32) {
-      // Quantised so that every voxel's K values add up to the full scale exactly, stored
-      // with scl_slope = 1 / scale so readers see probabilities in [0, 1].
-      const double scale = type == ProbabilityType::U8 ? 255.0 : 65535.0;
-      std::vector<float> q(G, 0.0f);
-      for (int64_t i = 0; i < G; ++i) q[i] = c.quantised[k * G + i];
-      v = Volume::from_float_as(c.grid, q,
-                                type == ProbabilityType::U8 ? DataType::U8 : DataType::U16);
-      v.scl_slope = 1.0 / scale;
+    // The map's bytes straight from the probabilities (floats, or the quantised integers,
+    // stored with scl_slope = 1 / scale so that readers see probabilities in [0, 1]; each
+    // voxel's K values add up to the full scale exactly).
+    Volume v;
+    v.grid = c.grid;
+    if (type == ProbabilityType::F32) {
+      v.bytes.resize(G * sizeof(float));
+      std::memcpy(v.bytes.data(), c.probabilities.data() + k * G, G * sizeof(float));
+    } else if (type == ProbabilityType::U8) {
+      v.type = DataType::U8;
+      v.scl_slope = 1.0 / 255.0;
+      v.bytes.resize(G);
+      std::copy_n(c.quantised.begin() + k * G, G, v.bytes.begin());
+    } else {
+      v.type = DataType::U16;
+      v.scl_slope = 1.0 / 65535.0;
+      v.bytes.resize(G * sizeof(uint16_t));
+      std::memcpy(v.bytes.data(), c.quantised.data() + k * G, G * sizeof(uint16_t));
     }
     files.push_back(dir + "/prob_" + std::to_string(k + 1) + ".nii.gz");
     write_nifti(files.back(), v);
