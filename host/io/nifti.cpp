@@ -476,10 +476,10 @@ Volume read_nifti(const std::string& path) {
 
   // 6. Scaling: slope 0 or NaN means none; scaled values must stay within float's range.
   const bool scaled = std::isfinite(nim->scl_slope) && nim->scl_slope != 0;
-  const auto r = v.range();  // of the stored values: v has no scaling yet
-  v.scl_slope = scaled ? nim->scl_slope : 1.0;
-  v.scl_inter = scaled && std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
   if (scaled) {
+    const auto r = v.range();  // of the stored values: v has no scaling yet
+    v.scl_slope = nim->scl_slope;
+    v.scl_inter = std::isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
     const double worst = std::max(std::fabs(r[0] * v.scl_slope + v.scl_inter),
                                   std::fabs(r[1] * v.scl_slope + v.scl_inter));
     if (worst > double(std::numeric_limits<float>::max()))
