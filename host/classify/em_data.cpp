@@ -5,6 +5,7 @@
 #include <random>
 
 #include "classify/em_internal.hpp"
+#include "core/parallel.hpp"
 #include "voxfuse/errors.hpp"
 
 namespace voxfuse::em {
@@ -17,7 +18,7 @@ Data prepare(const Study& study, std::vector<std::string>* warnings) {
   const Grid& g = study.grid;
   const int64_t N = g.voxels();
   std::vector<std::vector<float>> ch(n);
-  for (int c = 0; c < n; ++c) ch[c] = study.channels[c].to_float();
+  parallel_for(n, [&](int c) { ch[c] = study.channels[c].to_float(); });
   // Inside: the study's mask, else any channel non-zero (skull-stripped images are 0 outside).
   std::vector<uint8_t> inside(N, 0);
   if (study.mask) {
@@ -68,21 +69,28 @@ Data prepare(const Study& study, std::vector<std::string>* warnings) {
   // Normalise each channel by its in-mask mean and standard deviation (double sums).
   d.centre.assign(n, 0.0);
   d.scale.assign(n, 1.0);
-  for (int c = 0; c < n; ++c) {
+  // (The sums one channel per thread; x in slabs of voxels, each thread its own rows.)
+  std::vector<uint8_t> constant(n, 0);
+  parallel_for(n, [&](int c) {
     double s = 0, s2 = 0;
     for (int64_t v = 0; v < d.voxels; ++v) s += ch[c][d.grid_index[v]];
     const double mean = s / d.voxels;
     for (int64_t v = 0; v < d.voxels; ++v) s2 += std::pow(ch[c][d.grid_index[v]] - mean, 2);
     const double sd = std::sqrt(s2 / d.voxels);
     d.centre[c] = mean;
-    if (sd > 0) {
+    if (sd > 0)
       d.scale[c] = sd;
-    } else if (warnings) {
+    else
+      constant[c] = 1;
+  });
+  parallel_slabs(d.voxels, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v)
+      for (int c = 0; c < n; ++c)
+        d.x[v * n + c] = static_cast<float>((ch[c][d.grid_index[v]] - d.centre[c]) / d.scale[c]);
+  });
+  for (int c = 0; c < n; ++c)
+    if (constant[c] && warnings)
       warnings->push_back("channel " + std::to_string(c + 1) + " is constant inside the mask");
-    }
-    for (int64_t v = 0; v < d.voxels; ++v)
-      d.x[v * n + c] = static_cast<float>((ch[c][d.grid_index[v]] - mean) / d.scale[c]);
-  }
   return d;
 }
 
