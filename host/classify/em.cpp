@@ -660,11 +660,14 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   const int64_t G = study.grid.voxels();
   out.probabilities.assign(static_cast<size_t>(G) * Kf, 0.0f);
   std::vector<uint8_t> labels(G, 0);
-  for (int64_t v = 0; v < d.voxels; ++v) {
-    const int64_t i = d.grid_index[v];
-    for (int k = 0; k < Kf; ++k) out.probabilities[rank[k] * G + i] = post[v * Kf + k];
-    labels[i] = static_cast<uint8_t>(rank[lab[v] - 1] + 1);
-  }
+  // (In slabs of the masked voxels, whose grid indices ascend: each thread its own voxels.)
+  parallel_slabs(d.voxels, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v) {
+      const int64_t i = d.grid_index[v];
+      for (int k = 0; k < Kf; ++k) out.probabilities[rank[k] * G + i] = post[v * Kf + k];
+      labels[i] = static_cast<uint8_t>(rank[lab[v] - 1] + 1);
+    }
+  });
   if (o.storage != ProbabilityType::F32) {
     const float scale = o.storage == ProbabilityType::U8 ? 255.0f : 65535.0f;
     const std::vector<uint16_t> q =

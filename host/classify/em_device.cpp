@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "classify/em_internal.hpp"
+#include "core/parallel.hpp"
 #include "voxfuse/errors.hpp"
 
 namespace voxfuse::em {
@@ -271,9 +272,11 @@ void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {
                                       planes.data());
   });
   post->resize(N * K_);
-  for (size_t v = 0; v < N; ++v)
-    for (int k = 0; k < K_; ++k)
-      (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+  parallel_slabs(static_cast<int64_t>(N), [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v)
+      for (int k = 0; k < K_; ++k)
+        (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+  });
 }
 
 std::vector<uint16_t> DeviceEm::quantised(float scale) {
