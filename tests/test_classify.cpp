@@ -383,17 +383,22 @@ TEST(Classify, BiasStepsThatLowerTheLikelihoodAreTakenBack) {
   for (int k = 1; k <= 3; ++k) EXPECT_GT(count[k], 0) << "class " << k;
 }
 
+// Three classes without mixels and a bias field: the outputs are the chosen start's fit.
+ClassifyOptions starts_only() {
+  ClassifyOptions o;
+  o.classes = 3;
+  o.partial_volume = PartialVolumeMode::Off;
+  o.bias = BiasMode::Off;
+  return o;
+}
+
 // The best-separating channel's start runs first; a start that comes within reach of its fit
 // stops there (it could only end at the same fit) and is never the one chosen.
 TEST(Classify, AStartThatReachesTheFirstFitStopsThere) {
   Study st = noise_and_blobs();
   st.channels.push_back(st.channels[1]);  // its start is the same as the last channel's
   st.names.push_back("copy");
-  ClassifyOptions o;
-  o.classes = 3;
-  o.partial_volume = PartialVolumeMode::Off;
-  o.bias = BiasMode::Off;
-  const Classification c = classify(*device(), st, o);
+  const Classification c = classify(*device(), st, starts_only());
   ASSERT_EQ(c.starts.size(), 4u);
   const auto& last = c.starts.back();
   EXPECT_FALSE(last.joined);
@@ -411,11 +416,7 @@ TEST(Classify, AStartThatReachesTheFirstFitStopsThere) {
 
 TEST(Classify, StartsAreFittedAndTheLikeliestWins) {
   const Study st = noise_and_blobs();
-  ClassifyOptions o;
-  o.classes = 3;
-  // Without mixels and a bias field the outputs are the chosen start's fit.
-  o.partial_volume = PartialVolumeMode::Off;
-  o.bias = BiasMode::Off;
+  ClassifyOptions o = starts_only();
   const Classification c = classify(*device(), st, o);
   ASSERT_EQ(c.starts.size(), 3u);
   EXPECT_EQ(c.starts[0].name, "k-means++");
