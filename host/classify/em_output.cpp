@@ -147,7 +147,6 @@ std::string class_name(const std::vector<std::string>& names, int k) {
   return k < static_cast<int>(names.size()) ? names[k] : "class " + std::to_string(k + 1);
 }
 
-// Eq. 2 of the first paper on axial, coronal and sagittal mid-slices, with a legend.
 // The planes [first, first + count) along axis a of the K planar maps on grid g, with the
 // grid they fill (only dims and spacing differ from g's use by the slice renderer).
 std::vector<float> slab(const Grid& g, const std::vector<float>& maps, int K, int a, int64_t first,
@@ -167,8 +166,9 @@ std::vector<float> slab(const Grid& g, const std::vector<float>& maps, int K, in
   return out;
 }
 
-// The middle slice of each axis, each rendered from a slab of the planes it samples (the
-// slice and the next, whose weight is 0 at a whole index) rather than the whole maps.
+// Eq. 2 of the first paper on axial, coronal and sagittal mid-slices, with a legend: each
+// slice rendered from a slab of the planes it samples (the slice and the next, whose weight
+// is 0 at a whole index) rather than from the whole maps.
 Image classes_picture(Device& device, const Classification& c,
                       const std::vector<std::string>& names) {
   SliceStyle s;
