@@ -4,9 +4,10 @@
 //                            plain, weighted, weighted with the bias field's step and weighted
 //                            with the outlier class on the last channel (the
 //                            model's figures are the E-step's), with achieved GB/s and GFLOP/s from
-//                            a model of the kernels' traffic and arithmetic. In the same run
-//                            (unless
-//                            --no-peers): scikit-learn on the SRI24 voxels.
+//                            a model of the kernels' traffic and arithmetic, and the outlier
+//                            class's cost as the ratio of alternating weighted iterations with
+//                            and without it. In the same run (unless --no-peers):
+//                            scikit-learn on the SRI24 voxels.
 //   bench_classify accuracy  Dice per tissue on SRI24 for T1 alone and T1+PD+T2, plain and
 //                            weighted, under noise 0/5/10% and bias 0/30% (bench/peers/common.py
 //                            formulas).
@@ -91,6 +92,49 @@ void cost_model(int n, int K, Covariance cov, int neighbours, double* bytes, dou
            + K * (1 + 2.0 * n + 2 * second);  // statistics
 }
 
+// One fit's EM on the device, iterated: E-step, statistics, host M-step (with the outlier
+// class's M-step where it has one) and, where channels are biased, the bias field's step.
+struct SpeedRun {
+  SpeedRun(Device& dev, const em::Data& d, const em::Model& m0, const ClassifyOptions& o,
+           Weighting weighting, int outlier, bool bias)
+      : o(o),
+        outlier(outlier),
+        m(outlier >= 0 ? em::with_outlier(m0, outlier, o.covariance, o.outliers) : m0),
+        nb(neighbourhood(weighting)),
+        em_dev(dev, d, m.K, o.covariance, nb, outlier),
+        biased(bias ? em::bias_channels(d) : std::vector<int>{}),
+        n(d.n) {
+    if (!biased.empty()) field = em::bias_field(d, o.bias_order, biased);
+  }
+  static NeighbourhoodOptions neighbourhood(Weighting w) {
+    NeighbourhoodOptions nb;
+    nb.weighting = w;
+    return nb;
+  }
+  // Seconds of iteration `it` (the first one starts from the model, not from posteriors).
+  double iterate(int it) {
+    const double t0 = bench::now_s();
+    em_dev.estep(m, it > 0);
+    m = outlier >= 0
+            ? em::outlier_mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
+                                o.outliers, nullptr, nullptr)
+            : em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor, nullptr, nullptr);
+    if (!biased.empty()) {
+      em::bias_step(&field, em_dev.bias_terms(m, field), n);
+      em_dev.apply_bias(field);
+    }
+    return bench::now_s() - t0;
+  }
+  const ClassifyOptions& o;
+  const int outlier;
+  em::Model m;
+  const NeighbourhoodOptions nb;
+  em::DeviceEm em_dev;
+  const std::vector<int> biased;
+  const int n;
+  em::BiasField field;
+};
+
 void speed_case(Device& dev, const char* name, const Study& st, int K, bool first) {
   ClassifyOptions o;
   o.classes = K;
@@ -105,32 +149,17 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
   // Plain, weighted, weighted with the bias field's step after each M-step (--bias), and
   // weighted with the outlier class on the last channel (--outliers: K tissues + 1).
   const Weighting ws[] = {Weighting::None, Weighting::Prior, Weighting::Prior, Weighting::Prior};
+  constexpr int kIterations = 12, kWarmUp = 2;
   for (int wi = 0; wi < 4; ++wi) {
-    NeighbourhoodOptions nb;
-    nb.weighting = ws[wi];
-    const int outlier = wi == 3 ? d.n - 1 : -1;
-    em::Model m = outlier >= 0 ? em::with_outlier(m0, outlier, o.covariance, o.outliers) : m0;
-    em::DeviceEm em_dev(dev, d, m.K, o.covariance, nb, outlier);
-    const std::vector<int> biased = wi == 2 ? em::bias_channels(d) : std::vector<int>{};
-    em::BiasField field;
-    if (!biased.empty()) field = em::bias_field(d, o.bias_order, biased);
+    SpeedRun run(dev, d, m0, o, ws[wi], wi == 3 ? d.n - 1 : -1, wi == 2);
     std::vector<double> t;
-    for (int it = 0; it < 12; ++it) {
-      const double t0 = bench::now_s();
-      em_dev.estep(m, it > 0);
-      m = outlier >= 0 ? em::outlier_mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
-                                           o.outliers, nullptr, nullptr)
-                       : em::mstep(em_dev.statistics(), m, o.covariance, o.covariance_floor,
-                                   nullptr, nullptr);
-      if (!biased.empty()) {
-        em::bias_step(&field, em_dev.bias_terms(m, field), d.n);
-        em_dev.apply_bias(field);
-      }
-      if (it >= 2) t.push_back(bench::now_s() - t0);  // two warm-up iterations
+    for (int it = 0; it < kIterations; ++it) {
+      const double s = run.iterate(it);
+      if (it >= kWarmUp) t.push_back(s);
     }
     const auto s = bench::stats(t);
     double bytes = 0, flops = 0;
-    cost_model(d.n, m.K, o.covariance, nb.weighting == Weighting::None ? 0 : 26, &bytes, &flops);
+    cost_model(d.n, run.m.K, o.covariance, ws[wi] == Weighting::None ? 0 : 26, &bytes, &flops);
     const double vps = d.voxels / s.median;
     std::printf(
         "      {\"weighting\": \"%s\", \"bias_channels\": %zu, \"outlier_class\": %s, "
@@ -138,11 +167,27 @@ void speed_case(Device& dev, const char* name, const Study& st, int K, bool firs
         "%.2f, \"median\": %.2f, \"n\": %d}, \"Mvoxel_per_s\": %.1f, \"GB_per_s\": %.2f, "
         "\"GFLOP_per_s\": %.2f, \"model_bytes_per_voxel\": %.0f, \"model_flops_per_voxel\": "
         "%.0f}%s\n",
-        weighting_name(nb.weighting), biased.size(), outlier >= 0 ? "true" : "false", s.min * 1e3,
+        weighting_name(ws[wi]), run.biased.size(), run.outlier >= 0 ? "true" : "false", s.min * 1e3,
         s.median * 1e3, s.n, vps * 1e-6, vps * bytes * 1e-9, vps * flops * 1e-9, bytes, flops,
         wi < 3 ? "," : "");
   }
-  std::printf("    ]}");
+  // What the outlier class costs, as the ratio of the weighted iteration with it to the one
+  // without, the two fits alternating iteration by iteration: each pair runs within
+  // milliseconds, so the machine's drift (here as large as the effect) cancels out.
+  SpeedRun with(dev, d, m0, o, Weighting::Prior, d.n - 1, false);
+  SpeedRun without(dev, d, m0, o, Weighting::Prior, -1, false);
+  std::vector<double> ratio;
+  for (int it = 0; it < kIterations; ++it) {
+    const double a = without.iterate(it), b = with.iterate(it);
+    if (it >= kWarmUp) ratio.push_back(b / a);
+  }
+  const auto r = bench::stats(ratio);
+  std::sort(ratio.begin(), ratio.end());
+  std::printf(
+      "    ], \"outlier_class_over_prior\": {\"min\": %.2f, \"median\": %.2f, \"max\": %.2f, "
+      "\"n\": %d, \"how\": \"per alternating pair of weighted iterations, with the outlier "
+      "class over without\"}}",
+      r.min, r.median, ratio.back(), r.n);
 }
 
 double mean3(const double* d) {
