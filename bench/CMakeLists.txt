@@ -35,3 +35,17 @@ if(VOXFUSE_BUILD_TESTS)
     set_tests_properties(bench_cli.${name} PROPERTIES LABELS "cpu" TIMEOUT 120)
   endforeach()
 endif()
+
+# bench/render_vs_vtk.py's command line: --help, and a bad value refused in one line before
+# anything runs.
+if(VOXFUSE_BUILD_TESTS)
+  add_test(NAME bench_cli.render_vs_vtk_help
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/render_vs_vtk.py --help)
+  add_test(NAME bench_cli.render_vs_vtk_bad
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/render_vs_vtk.py --rounds 0)
+  set_tests_properties(
+    bench_cli.render_vs_vtk_bad PROPERTIES PASS_REGULAR_EXPRESSION
+    "^render_vs_vtk.py: error: --rounds 0: at least one round\n$")
+  set_tests_properties(bench_cli.render_vs_vtk_help bench_cli.render_vs_vtk_bad PROPERTIES
+                       LABELS "cpu" TIMEOUT 60)
+endif()
