@@ -162,17 +162,8 @@ VF_FN void vf_fe_row_vertices(const VF_GLOBAL float* vol, const McParams* p, vf_
                               VF_GLOBAL float* positions, VF_GLOBAL float* normals) {
   for (; mask != 0u; mask &= mask - 1u) {
     const vf_int cell[3] = {X0 + vf_ctz(mask), Y, Z};
-    float pos[3], nrm[3];
-#ifdef VF_FE_STUB_VERTEX
-    pos[0] = pos[1] = pos[2] = nrm[0] = nrm[1] = nrm[2] = (float)cell[0];
-#else
-    vf_mc_vertex(vol, p, cell, axis, pos, nrm);
-#endif
     const vf_uint v = 3u * (*next)++;
-    for (vf_int k = 0; k < 3; ++k) {
-      positions[v + k] = pos[k];
-      normals[v + k] = nrm[k];
-    }
+    vf_mc_vertex(vol, p, cell, axis, positions + v, normals + v);
   }
 }
 

@@ -91,41 +91,24 @@ VF_FN void vf_mc_gradient_at(const VF_GLOBAL float* vol, long i, long sy, long s
   g[2] = 0.5f * (vol[i + sz] - vol[i - sz]);
 }
 
-/* Values v[0], v[1] and gradients g0, g1 at the ends a, b = a + unit(axis) of an edge. Where
-   every sample read lies inside the volume (most edges), plain loads at fixed strides. */
-VF_FN void vf_mc_edge_samples(const VF_GLOBAL float* vol, const McParams* p, const vf_int* a,
-                              const vf_int* b, vf_int axis, float* v, float* g0, float* g1) {
-  vf_int in = 1;
-  for (vf_int k = 0; k < 3; ++k) in = in && a[k] >= 1 && b[k] + 1 < p->dims[k];
-  if (in) {
-    const long sy = p->dims[0], sz = sy * p->dims[1];
-    const long i = a[0] + sy * a[1] + sz * a[2], j = i + (axis == 0 ? 1 : axis == 1 ? sy : sz);
-    v[0] = vol[i];
-    v[1] = vol[j];
-    vf_mc_gradient_at(vol, i, sy, sz, g0);
-    vf_mc_gradient_at(vol, j, sy, sz, g1);
-    return;
-  }
-  v[0] = vf_mc_sample(vol, p, a[0], a[1], a[2]);
-  v[1] = vf_mc_sample(vol, p, b[0], b[1], b[2]);
-  vf_mc_gradient(vol, p, a[0], a[1], a[2], g0);
-  vf_mc_gradient(vol, p, b[0], b[1], b[2], g1);
+/* 1 when every sample the edge from volume sample (x, y, z) along axis reads (its two ends
+   and their central differences) lies inside the volume: most edges. */
+VF_FN vf_int vf_mc_edge_inside(const McParams* p, vf_int x, vf_int y, vf_int z, vf_int axis) {
+  return x >= 1 && y >= 1 && z >= 1 && x + (axis == 0 ? 2 : 1) < p->dims[0] &&
+         y + (axis == 1 ? 2 : 1) < p->dims[1] && z + (axis == 2 ? 2 : 1) < p->dims[2];
 }
 
-/* The vertex on the owned edge along axis of cell (X, Y, Z): world position by linear
-   interpolation of the crossing, normal = -gradient (out of the material) in world space. */
-VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_int* cell,
-                        vf_int axis, float* pos, float* nrm) {
-  vf_int a[3] = {cell[0] - 1, cell[1] - 1, cell[2] - 1};
-  vf_int b[3] = {a[0], a[1], a[2]};
-  b[axis] += 1;
-  float v[2], g0[3], g1[3], n[3];
-  vf_mc_edge_samples(vol, p, a, b, axis, v, g0, g1);
-  const float v0 = v[0], v1 = v[1];
+/* The vertex on the edge from volume sample (x, y, z) along axis, from the values v0, v1 and
+   gradients g0, g1 at its ends: world position by linear interpolation of the crossing,
+   normal = -gradient (out of the material) in world space. */
+VF_FN void vf_mc_vertex_of(const McParams* p, vf_int x, vf_int y, vf_int z, vf_int axis, float v0,
+                           float v1, const float* g0, const float* g1, VF_GLOBAL float* pos,
+                           VF_GLOBAL float* nrm) {
+  float n[3], m[3];
   const float t = (p->iso - v0) / (v1 - v0);
-  float q[3] = {(float)a[0], (float)a[1], (float)a[2]};
+  float q[3] = {(float)x, (float)y, (float)z};
   q[axis] += t;
-  for (vf_int i = 0; i < 3; ++i) n[i] = -(g0[i] + t * (g1[i] - g0[i]));
+  VF_UNROLL for (vf_int i = 0; i < 3; ++i) n[i] = -(g0[i] + t * (g1[i] - g0[i]));
   /* A flat gradient (rare: a plateau beside the crossing) falls back to the edge direction,
      from the inside end to the outside end. */
   if (vf_fabs(n[0]) + vf_fabs(n[1]) + vf_fabs(n[2]) < 1e-12f) {
@@ -133,15 +116,48 @@ VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_
     n[axis] = v0 >= p->iso ? 1.0f : -1.0f;
   }
   float len2 = 0.0f;
-  for (vf_int r = 0; r < 3; ++r) {
+  VF_UNROLL for (vf_int r = 0; r < 3; ++r) {
     pos[r] = p->affine[4 * r] * q[0] + p->affine[4 * r + 1] * q[1] + p->affine[4 * r + 2] * q[2] +
              p->affine[4 * r + 3];
-    nrm[r] = p->normal_matrix[4 * r] * n[0] + p->normal_matrix[4 * r + 1] * n[1] +
-             p->normal_matrix[4 * r + 2] * n[2];
-    len2 += nrm[r] * nrm[r];
+    m[r] = p->normal_matrix[4 * r] * n[0] + p->normal_matrix[4 * r + 1] * n[1] +
+           p->normal_matrix[4 * r + 2] * n[2];
+    len2 += m[r] * m[r];
   }
   const float inv = len2 > 0.0f ? 1.0f / vf_sqrt(len2) : 0.0f;
-  for (vf_int r = 0; r < 3; ++r) nrm[r] *= inv;
+  VF_UNROLL for (vf_int r = 0; r < 3; ++r) nrm[r] = m[r] * inv;
+}
+
+/* The same for an edge inside the volume (vf_mc_edge_inside): plain loads at fixed strides. */
+VF_FN void vf_mc_vertex_inside(const VF_GLOBAL float* vol, const McParams* p, vf_int x, vf_int y,
+                               vf_int z, vf_int axis, VF_GLOBAL float* pos, VF_GLOBAL float* nrm) {
+  const long sy = p->dims[0], sz = sy * p->dims[1];
+  const long i = x + sy * y + sz * z, j = i + (axis == 0 ? 1 : axis == 1 ? sy : sz);
+  float g0[3], g1[3];
+  vf_mc_gradient_at(vol, i, sy, sz, g0);
+  vf_mc_gradient_at(vol, j, sy, sz, g1);
+  vf_mc_vertex_of(p, x, y, z, axis, vol[i], vol[j], g0, g1, pos, nrm);
+}
+
+/* The same for any edge, every sample bounds-checked (`outside` beyond the volume). */
+VF_FN_COLD void vf_mc_vertex_bounded(const VF_GLOBAL float* vol, const McParams* p, vf_int x,
+                                     vf_int y, vf_int z, vf_int axis, VF_GLOBAL float* pos,
+                                     VF_GLOBAL float* nrm) {
+  const vf_int bx = x + (axis == 0), by = y + (axis == 1), bz = z + (axis == 2);
+  float g0[3], g1[3];
+  vf_mc_gradient(vol, p, x, y, z, g0);
+  vf_mc_gradient(vol, p, bx, by, bz, g1);
+  vf_mc_vertex_of(p, x, y, z, axis, vf_mc_sample(vol, p, x, y, z), vf_mc_sample(vol, p, bx, by, bz),
+                  g0, g1, pos, nrm);
+}
+
+/* The vertex on the owned edge along axis of cell (X, Y, Z): 3 floats each to pos and nrm. */
+VF_FN void vf_mc_vertex(const VF_GLOBAL float* vol, const McParams* p, const vf_int* cell,
+                        vf_int axis, VF_GLOBAL float* pos, VF_GLOBAL float* nrm) {
+  const vf_int x = cell[0] - 1, y = cell[1] - 1, z = cell[2] - 1;
+  if (vf_mc_edge_inside(p, x, y, z, axis))
+    vf_mc_vertex_inside(vol, p, x, y, z, axis, pos, nrm);
+  else
+    vf_mc_vertex_bounded(vol, p, x, y, z, axis, pos, nrm);
 }
 
 /* Index of the vertex on edge e of a cell: it belongs to the cell at the edge's origin. */

@@ -8,6 +8,9 @@
    2x slower), and loops over channels / classes fully unrolled, so per-voxel terms stay in
    registers. */
 #define VF_FN static inline __attribute__((always_inline))
+/* A rare path kept out of line, so the compiler does not merge it into the common one (it
+   would turn the common path's plain loads into loads of selected addresses). */
+#define VF_FN_COLD static __attribute__((noinline))
 #define VF_UNROLL _Pragma("unroll")
 #define VF_GLOBAL __global
 #define VF_CONSTANT __constant
@@ -27,6 +30,7 @@ typedef uint vf_uint;
 #include <cmath>
 #include <cstdint>
 #define VF_FN inline
+#define VF_FN_COLD inline
 #define VF_UNROLL
 #define VF_GLOBAL
 #define VF_CONSTANT
