@@ -214,6 +214,50 @@ TEST(PartialVolume, DeviceSumsOnlyTheMixelWeight) {
   EXPECT_EQ(again.estep(m, true), ll);
 }
 
+// The mixel stage takes over the posterior sets the pure stage made with room for it: the same
+// buffers, only the added plane cleared, and the same E-steps as on sets of its own (the pure
+// stage's posteriors left in them are never read). A stage with more classes than the room
+// makes sets of its own.
+TEST(PartialVolume, ALaterStageTakesThePosteriorSetsOver) {
+  Volume truth;
+  const Study st = pv_phantom(2.0, &truth);
+  const em::Data d = em::prepare(st, nullptr);
+  em::Model pure;
+  pure.n = d.n;
+  pure.K = 2;
+  pure.mean = {{-0.8, -0.8}, {0.9, 0.9}};
+  pure.cov = {{0.1, 0.0, 0.0, 0.1}, {0.1, 0.0, 0.0, 0.1}};
+  pure.weight = {0.7, 0.3};
+  em::Model m = em::with_mixes(pure, {{{0, 1}}}, 0.1);
+  m.mix_noise = {0.01, 0.01};
+  em::set_mix_terms(&m, 1e-3);
+  NeighbourhoodOptions nb;
+  em::DeviceEm first(*device(), d, 2, Covariance::Diagonal, nb, -1, 0, nullptr, 3);
+  first.estep(pure, false);
+  first.estep(pure, true);
+  const cl_mem sets[2] = {first.planes()->post[0](), first.planes()->post[1]()};
+  EXPECT_EQ(first.planes()->post_capacity, 3);
+  EXPECT_EQ(first.planes()->post_zeroed, 2);
+
+  em::DeviceEm taken(*device(), d, m.K, Covariance::Diagonal, nb, -1, 1, first.planes());
+  EXPECT_EQ(taken.planes()->post[0](), sets[0]);
+  EXPECT_EQ(taken.planes()->post[1](), sets[1]);
+  EXPECT_EQ(taken.planes()->post_zeroed, 3);
+  em::DeviceEm own(*device(), d, m.K, Covariance::Diagonal, nb, -1, 1);
+  EXPECT_EQ(taken.estep(m, false), own.estep(m, false));
+  for (int it = 0; it < 3; ++it) EXPECT_EQ(taken.estep(m, true), own.estep(m, true)) << it;
+  std::vector<float> pt, po;
+  std::vector<uint8_t> lt, lo;
+  taken.results(&pt, &lt);
+  own.results(&po, &lo);
+  EXPECT_EQ(pt, po);
+  EXPECT_EQ(lt, lo);
+
+  em::DeviceEm more(*device(), d, 4, Covariance::Diagonal, nb, -1, 0, taken.planes());
+  EXPECT_NE(more.planes()->post[0](), sets[0]);
+  EXPECT_EQ(more.planes()->post_capacity, 4);
+}
+
 TEST(PartialVolume, AutoLeavesOutAMixelTheNoiseHides) {
   Volume truth;
   // Tissue means 60 apart, noise sd 25: a mixel 30 from each is not 2 sd away.

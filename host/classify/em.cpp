@@ -484,7 +484,15 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   // (penalised) log-likelihood wins, and its model is then refined to the tolerance. The fit
   // of a start that lost a class competes only if every start did.
   t = Clock::now();
-  std::unique_ptr<em::DeviceEm> em_device;
+  // The posterior sets are made once, for the most classes the stages can reach: the tissues,
+  // a mixel class per neighbouring pair (Kt - 1 pairs: a spanning tree) and the outlier
+  // class. Each later stage then only clears the planes it adds (on a CPU device, allocating
+  // and faulting in SRI24's five-class sets took about 0.12 s).
+  const int most =
+      std::min(VF_EM_MAX_CLASSES, Kt + (o.partial_volume != PartialVolumeMode::Off ? Kt - 1 : 0) +
+                                      (lesion >= 0 ? 1 : 0));
+  std::unique_ptr<em::DeviceEm> em_device = std::make_unique<em::DeviceEm>(
+      device, d, Kt, o.covariance, o.neighbourhood, -1, 0, nullptr, most);
   em::Model model;
   size_t best = 0;
   const double race = starts.size() > 1 ? std::max(o.tolerance, kRaceTolerance) : o.tolerance;

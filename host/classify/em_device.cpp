@@ -90,7 +90,7 @@ std::shared_ptr<EmPlanes> make_planes(Device& device, const Data& d, size_t plan
 
 DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
                    const NeighbourhoodOptions& nb, int outlier, int mixes,
-                   std::shared_ptr<EmPlanes> planes)
+                   std::shared_ptr<EmPlanes> planes, int capacity)
     : device_(device), d_(d), K_(K), cov_(cov), nb_(nb), outlier_(outlier), mixes_(mixes) {
   if (K < 1 || K > VF_EM_MAX_CLASSES)
     throw Error("classify: " + std::to_string(K) + " classes asked for (1 to " +
@@ -103,13 +103,17 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   rows_ = static_cast<size_t>(d.box_dims[1] * d.box_dims[2]);
   group_ = 32;
   while (group_ > 1 && group_ * columns * 4 > 32768) group_ /= 2;  // local terms fit in 32 KiB
-  // Every buffer of the stage, checked against the device's limits before the first one.
-  device.require_memory("classify", {{"EM channel planes", uint64_t(plane_) * n * 4},
-                                     {"EM mask plane", uint64_t(plane_) * 4},
-                                     {"EM posterior planes", uint64_t(plane_) * K * 4},
-                                     {"EM posterior planes (second set)", uint64_t(plane_) * K * 4},
-                                     {"EM voxel indices", uint64_t(d.box_index.size()) * 4},
-                                     {"EM row spans", uint64_t(rows_) * sizeof(cl_int2)}});
+  // Every buffer of the stage, checked against the device's limits before the first one
+  // (the posterior sets only where they are made here).
+  const bool take_over = planes && planes->post_capacity >= K;
+  const int sets_of = take_over ? 0 : std::max(K, capacity);
+  device.require_memory("classify",
+                        {{"EM channel planes", uint64_t(plane_) * n * 4},
+                         {"EM mask plane", uint64_t(plane_) * 4},
+                         {"EM posterior planes", uint64_t(plane_) * sets_of * 4},
+                         {"EM posterior planes (second set)", uint64_t(plane_) * sets_of * 4},
+                         {"EM voxel indices", uint64_t(d.box_index.size()) * 4},
+                         {"EM row spans", uint64_t(rows_) * sizeof(cl_int2)}});
 
   if (planes) {
     planes_ = std::move(planes);
@@ -120,7 +124,13 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   } else {
     planes_ = make_planes(device, d, plane_, guard_, rows_);
   }
-  for (auto& p : post_) p = device.buffer(CL_MEM_READ_WRITE, plane_ * K * 4, "EM posterior planes");
+  if (!take_over) {
+    for (auto& p : planes_->post)
+      p = device.buffer(CL_MEM_READ_WRITE, plane_ * sets_of * 4, "EM posterior planes");
+    planes_->post_capacity = sets_of;
+    planes_->post_zeroed = 0;
+  }
+  for (int i = 0; i < 2; ++i) post_[i] = planes_->post[i];
   classes_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmClass) * K, "EM class parameters");
   params_ = device.buffer(CL_MEM_READ_ONLY, sizeof(EmParams), "EM parameters");
 
@@ -174,8 +184,13 @@ DeviceEm::DeviceEm(Device& device, const Data& d, int K, Covariance cov,
   p.neighbours = static_cast<vf_int>(stencil.offset.size());
   cl_guard("initialising EM buffers", [&] {
     auto& q = device.queue();
-    // Posteriors outside the mask stay 0 in both sets: the kernel writes r * mask.
-    for (auto& b : post_) q.enqueueFillBuffer(b, 0.0f, 0, plane_ * K * 4);
+    // Posteriors outside the mask stay 0 in both sets: the kernel writes r * mask. Planes an
+    // earlier stage cleared still are (the first E-step of a stage reads no posteriors).
+    const int zeroed = planes_->post_zeroed;
+    if (zeroed < K)
+      for (auto& b : post_)
+        q.enqueueFillBuffer(b, 0.0f, plane_ * zeroed * 4, plane_ * (K - zeroed) * 4);
+    planes_->post_zeroed = std::max(zeroed, K);
     q.enqueueWriteBuffer(params_, CL_TRUE, 0, sizeof p, &p);
   });
 }

@@ -233,6 +233,11 @@ double reference_outlier_log(const float* x, const Model& m, bool with_beta);
 /// each stage of one fit takes them over from the last (DeviceEm::planes).
 struct EmPlanes {
   cl::Buffer x, mask, span, voxel, raw;
+  /// The two posterior sets, post_capacity planes each, of which the first post_zeroed are
+  /// cleared outside the mask: a later stage with no more classes takes them over, clearing
+  /// only the planes it adds, instead of allocating (and faulting in) sets of its own.
+  cl::Buffer post[2];
+  int post_capacity = 0, post_zeroed = 0;
 };
 
 class DeviceEm {
@@ -241,9 +246,12 @@ class DeviceEm {
   /// mixes: the classes K - mixes - (outlier ? 1 : 0) ... that are mixel classes, whose
   /// statistics are their sum r only (their moments follow the pure classes': mstep).
   /// planes: those of an earlier DeviceEm on the same d (the channels are restored from the
-  /// uncorrected ones until a bias field is applied again), else made from d.
+  /// uncorrected ones until a bias field is applied again), else made from d. capacity: the
+  /// most classes the posterior sets are made for when they are made here (at least K), so
+  /// the later stages of a classification can take them over.
   DeviceEm(Device& device, const Data& d, int K, Covariance cov, const NeighbourhoodOptions& nb,
-           int outlier = -1, int mixes = 0, std::shared_ptr<EmPlanes> planes = nullptr);
+           int outlier = -1, int mixes = 0, std::shared_ptr<EmPlanes> planes = nullptr,
+           int capacity = 0);
   std::shared_ptr<EmPlanes> planes() const { return planes_; }
   /// One E-step with model m (use_neighbours false for the first one) followed by the
   /// reduction of its M-step statistics. Returns the (penalised) log-likelihood.
