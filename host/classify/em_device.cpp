@@ -277,20 +277,25 @@ void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quanti
 void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {
   const size_t N = static_cast<size_t>(d_.voxels);
   labels->resize(N);
-  std::vector<float> planes(plane_ * K_);
+  post->resize(N * K_);
   cl_guard("computing labels (kernel em_labels)", [&] {
+    auto& q = device_.queue();
     cl::Buffer lab = device_.buffer(CL_MEM_WRITE_ONLY, N, "EM labels");
     cl::Buffer unused = device_.buffer(CL_MEM_WRITE_ONLY, 16, "EM quantised (unused)");
     labels_kernel(0.0f, lab, unused);
-    device_.queue().enqueueReadBuffer(lab, CL_FALSE, 0, N, labels->data());
-    device_.queue().enqueueReadBuffer(post_[current_], CL_TRUE, 0, planes.size() * 4,
-                                      planes.data());
-  });
-  post->resize(N * K_);
-  parallel_slabs(static_cast<int64_t>(N), [&](int64_t v0, int64_t v1) {
-    for (int64_t v = v0; v < v1; ++v)
-      for (int k = 0; k < K_; ++k)
-        (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+    q.enqueueReadBuffer(lab, CL_FALSE, 0, N, labels->data());
+    // The posterior planes mapped, not copied: on a CPU device the mapping is the buffer's
+    // own memory, so the gather reads it in place.
+    const size_t bytes = plane_ * K_ * 4;
+    const auto* planes = static_cast<const float*>(
+        q.enqueueMapBuffer(post_[current_], CL_TRUE, CL_MAP_READ, 0, bytes));
+    parallel_slabs(static_cast<int64_t>(N), [&](int64_t v0, int64_t v1) {
+      for (int64_t v = v0; v < v1; ++v)
+        for (int k = 0; k < K_; ++k)
+          (*post)[v * K_ + k] = planes[k * plane_ + guard_ + d_.box_index[v]];
+    });
+    q.enqueueUnmapMemObject(post_[current_], const_cast<float*>(planes));
+    q.finish();
   });
 }
 
