@@ -55,13 +55,31 @@ std::shared_ptr<EmPlanes> make_planes(Device& device, const Data& d, size_t plan
                                       size_t rows) {
   const int n = d.n;
   auto out = std::make_shared<EmPlanes>();
-  // The normalised channels and the mask, scattered into their planes.
-  std::vector<float> planes(plane * (n + 1), 0.0f);
-  for (int64_t v = 0; v < d.voxels; ++v) {
-    const size_t b = guard + static_cast<size_t>(d.box_index[v]);
-    for (int c = 0; c < n; ++c) planes[c * plane + b] = d.x[v * n + c];
-    planes[n * plane + b] = 1.0f;
-  }
+  // The normalised channels and the mask, scattered into their planes where they are mapped
+  // (on a CPU device the buffers' own memory: no staging copy of them on the host).
+  out->x = device.buffer(CL_MEM_READ_WRITE, plane * n * 4, "EM channel planes");
+  out->mask = device.buffer(CL_MEM_READ_ONLY, plane * 4, "EM mask plane");
+  cl_guard("uploading the EM channel and mask planes", [&] {
+    auto& q = device.queue();
+    auto map = [&](cl::Buffer& b, size_t floats) {
+      return static_cast<float*>(
+          q.enqueueMapBuffer(b, CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, floats * 4));
+    };
+    float* x = map(out->x, plane * n);
+    float* mask = map(out->mask, plane);
+    std::fill(x, x + plane * n, 0.0f);
+    std::fill(mask, mask + plane, 0.0f);
+    parallel_slabs(d.voxels, [&](int64_t v0, int64_t v1) {
+      for (int64_t v = v0; v < v1; ++v) {
+        const size_t b = guard + static_cast<size_t>(d.box_index[v]);
+        for (int c = 0; c < n; ++c) x[c * plane + b] = d.x[v * n + c];
+        mask[b] = 1.0f;
+      }
+    });
+    q.enqueueUnmapMemObject(out->x, x);
+    q.enqueueUnmapMemObject(out->mask, mask);
+    q.finish();
+  });
   // Each row's span [first, end) of vectors holding mask voxels, so rows skip their empty
   // ends (most of the box around a brain) without reading the mask there.
   const int W = vector_width(device);
@@ -77,10 +95,6 @@ std::shared_ptr<EmPlanes> make_planes(Device& device, const Data& d, size_t plan
   }
   out->span = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, rows * sizeof(cl_int2),
                             "EM row spans", span.data());
-  out->x = device.buffer(CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, plane * n * 4,
-                         "EM channel planes", planes.data());
-  out->mask = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, plane * 4, "EM mask plane",
-                            planes.data() + n * plane);
   out->voxel = device.buffer(CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, d.box_index.size() * 4,
                              "EM voxel indices", const_cast<int32_t*>(d.box_index.data()));
   return out;
