@@ -173,23 +173,39 @@ TEST(PartialVolume, PhantomWithPartialVolumeIsClassifiedBetter) {
     EXPECT_NEAR(on.probabilities[i] + on.probabilities[G + i], 1.0f, 1e-5f);
 }
 
+// The phantom at noise sd 2, its two classes (pure) and the model with their mixel class (m).
+struct MixelCase {
+  Volume truth;
+  Study st = pv_phantom(2.0, &truth);
+  em::Data d = em::prepare(st, nullptr);
+  em::Model pure = two_classes(d.n);
+  em::Model m = with_mixel(pure);
+
+  static em::Model two_classes(int n) {
+    em::Model pure;
+    pure.n = n;
+    pure.K = 2;
+    pure.mean = {{-0.8, -0.8}, {0.9, 0.9}};
+    pure.cov = {{0.1, 0.0, 0.0, 0.1}, {0.1, 0.0, 0.0, 0.1}};
+    pure.weight = {0.7, 0.3};
+    return pure;
+  }
+  static em::Model with_mixel(const em::Model& pure) {
+    em::Model m = em::with_mixes(pure, {{{0, 1}}}, 0.1);
+    m.mix_noise = {0.01, 0.01};
+    em::set_mix_terms(&m, 1e-3);
+    return m;
+  }
+};
+
 // em_estep with a mixel class sums only its weight (its moments follow the pure classes'):
 // r of every class and the pure classes' moments match the double reference; the mixel's
 // moments come back 0. A second DeviceEm on the first one's planes gives the same fit.
 TEST(PartialVolume, DeviceSumsOnlyTheMixelWeight) {
   constexpr test::Tolerance kStats{1e-2, 2e-5};  // float sums against double, 64000 voxels
-  Volume truth;
-  const Study st = pv_phantom(2.0, &truth);
-  const em::Data d = em::prepare(st, nullptr);
-  em::Model pure;
-  pure.n = d.n;
-  pure.K = 2;
-  pure.mean = {{-0.8, -0.8}, {0.9, 0.9}};
-  pure.cov = {{0.1, 0.0, 0.0, 0.1}, {0.1, 0.0, 0.0, 0.1}};
-  pure.weight = {0.7, 0.3};
-  em::Model m = em::with_mixes(pure, {{{0, 1}}}, 0.1);
-  m.mix_noise = {0.01, 0.01};
-  em::set_mix_terms(&m, 1e-3);
+  const MixelCase c;
+  const em::Data& d = c.d;
+  const em::Model& m = c.m;
   NeighbourhoodOptions nb;
   em::DeviceEm dev(*device(), d, m.K, Covariance::Diagonal, nb, -1, 1);
   std::vector<double> ref1(d.box_voxels() * m.K, 0.0), ref2(ref1);
@@ -219,18 +235,9 @@ TEST(PartialVolume, DeviceSumsOnlyTheMixelWeight) {
 // stage's posteriors left in them are never read). A stage with more classes than the room
 // makes sets of its own.
 TEST(PartialVolume, ALaterStageTakesThePosteriorSetsOver) {
-  Volume truth;
-  const Study st = pv_phantom(2.0, &truth);
-  const em::Data d = em::prepare(st, nullptr);
-  em::Model pure;
-  pure.n = d.n;
-  pure.K = 2;
-  pure.mean = {{-0.8, -0.8}, {0.9, 0.9}};
-  pure.cov = {{0.1, 0.0, 0.0, 0.1}, {0.1, 0.0, 0.0, 0.1}};
-  pure.weight = {0.7, 0.3};
-  em::Model m = em::with_mixes(pure, {{{0, 1}}}, 0.1);
-  m.mix_noise = {0.01, 0.01};
-  em::set_mix_terms(&m, 1e-3);
+  const MixelCase c;
+  const em::Data& d = c.d;
+  const em::Model &pure = c.pure, &m = c.m;
   NeighbourhoodOptions nb;
   em::DeviceEm first(*device(), d, 2, Covariance::Diagonal, nb, -1, 0, nullptr, 3);
   first.estep(pure, false);
