@@ -103,13 +103,31 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/study/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/classify/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/render/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/surfaces/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/host/slices/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
+# OpenImageIO's side (host/io/image_module.hpp): a shared libvoxfuse loads it as the module
+# libvoxfuse_images.so beside it on first use (OpenImageIO's ~260 libraries cost every process
+# about 0.2 s to load), a static one has it linked in.
+set(VOXFUSE_IMAGE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/host/io/oiio/image_oiio.cpp)
+list(REMOVE_ITEM VOXFUSE_LIB_SOURCES ${VOXFUSE_IMAGE_SOURCES})
 if(VOXFUSE_SHARED)
   set(_voxfuse_kind SHARED)
+  add_library(voxfuse_images MODULE ${VOXFUSE_IMAGE_SOURCES})
+  set_target_properties(voxfuse_images PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
+                                                  CXX_VISIBILITY_PRESET hidden)
+  target_include_directories(voxfuse_images PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
+  target_link_libraries(voxfuse_images PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO)
 else()
   set(_voxfuse_kind STATIC)
+  list(APPEND VOXFUSE_LIB_SOURCES ${VOXFUSE_IMAGE_SOURCES})
 endif()
 add_library(voxfuse ${_voxfuse_kind} ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE} ${VOXFUSE_WEB_PAGE})
 add_library(voxfuse::voxfuse ALIAS voxfuse)
+if(VOXFUSE_SHARED)
+  add_dependencies(voxfuse voxfuse_images)  # whatever links libvoxfuse finds the module built
+  target_compile_definitions(voxfuse PRIVATE VOXFUSE_IMAGE_MODULE=1)
+  target_link_libraries(voxfuse PRIVATE ${CMAKE_DL_LIBS})
+else()
+  target_link_libraries(voxfuse PRIVATE OpenImageIO::OpenImageIO)
+endif()
 # Position-independent either way, so that a static libvoxfuse links into a Python module.
 # Inline functions stay hidden in the shared library: its OpenCL C++ calls (built with
 # exceptions) are never replaced by a user's copies built without them.
@@ -130,7 +148,7 @@ target_compile_definitions(voxfuse_cl_exceptions INTERFACE CL_HPP_ENABLE_EXCEPTI
 target_link_libraries(voxfuse
   PUBLIC OpenCL::OpenCL
   PRIVATE $<BUILD_INTERFACE:voxfuse_warnings> $<BUILD_INTERFACE:voxfuse_cl_exceptions>
-          nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO
+          nlohmann_json::nlohmann_json
           ${NIFTI2_LIBRARY} ${ZNZ_LIBRARY} ZLIB::ZLIB Threads::Threads ${LIBDEFLATE_LIBRARY} m
           meshoptimizer::meshoptimizer PkgConfig::HTTPLIB gdcmMSFF)
 

@@ -1,5 +1,6 @@
-# Install rules: the library, its public headers, the CLI, the exported voxfuse::voxfuse
-# target with voxfuseConfig.cmake / voxfuseConfigVersion.cmake, and voxfuse.pc.
+# Install rules: the library (and, shared, its image module), its public headers, the CLI, the
+# exported voxfuse::voxfuse target with voxfuseConfig.cmake / voxfuseConfigVersion.cmake, and
+# voxfuse.pc.
 # Kernels are embedded in the library, so nothing else is needed at run time.
 include(CMakePackageConfigHelpers)
 
@@ -11,6 +12,10 @@ install(TARGETS voxfuse EXPORT voxfuseTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS voxfuse_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# A shared libvoxfuse loads OpenImageIO's side from the module beside it.
+if(VOXFUSE_SHARED)
+  install(TARGETS voxfuse_images LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endif()
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/voxfuse DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
         FILES_MATCHING PATTERN "*.hpp")
 # voxfuse/render.hpp includes "common/fusion_table.h", the kernels' table of fusion methods.

@@ -851,6 +851,36 @@ TEST(Image, PngTiffExrRoundTrip) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 3);
 }
 
+// A shared libvoxfuse loads OpenImageIO (and its ~260 libraries) from its image module only
+// when an image is touched: a command that writes none never maps it.
+bool open_image_io_mapped() {
+  std::ifstream maps("/proc/self/maps");
+  const std::string s((std::istreambuf_iterator<char>(maps)), std::istreambuf_iterator<char>());
+  return s.find("libOpenImageIO") != std::string::npos;
+}
+
+TEST(Image, OpenImageIOLoadsWithTheFirstImageOnly) {
+#if !VOXFUSE_TEST_IMAGE_MODULE
+  GTEST_SKIP() << "a static libvoxfuse has OpenImageIO linked in";
+#endif
+  // The command, through the loader's own account of the files it maps.
+  const std::string dir = scratch_dir();
+  const std::string log = dir + "/loader.txt";
+  ASSERT_EQ(voxfuse::test::run("LD_DEBUG=files '" + std::string(VOXFUSE_CLI) +
+                               "' --version > /dev/null 2> '" + log + "'"),
+            0);
+  std::ifstream in(log);
+  const std::string files((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(files.find("libvoxfuse.so"), std::string::npos) << "LD_DEBUG wrote no file list";
+  EXPECT_EQ(files.find("libOpenImageIO"), std::string::npos);
+  // This process: the first encoded image brings it in (run alone, as CTest runs each test).
+  if (open_image_io_mapped()) GTEST_SKIP() << "an earlier test of this process loaded images";
+  const std::vector<unsigned char> png = encode_png(test_image(false));
+  ASSERT_GE(png.size(), 8u);
+  EXPECT_EQ(std::string(png.begin() + 1, png.begin() + 4), "PNG");
+  EXPECT_TRUE(open_image_io_mapped());
+}
+
 TEST(Image, BadInputsAreErrors) {
   const std::string dir = scratch_dir();
   Image img = test_image(false);

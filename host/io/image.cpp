@@ -1,31 +1,29 @@
-// Image output and input through OpenImageIO: PNG 8-bit RGBA, TIFF 16-bit RGBA, EXR float
-// RGBA plus Z. Values in [0, 1] are quantized as they are (no transfer curve is applied), and
-// colours are straight, not premultiplied by alpha, in memory and in every file: OpenImageIO
-// is told so ("oiio:UnassociatedAlpha") both ways, so it converts nothing.
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
-
+// Image output and input through OpenImageIO (host/io/image_module.hpp): PNG 8-bit RGBA,
+// TIFF 16-bit RGBA, EXR float RGBA plus Z. Values in [0, 1] are quantized as they are (no
+// transfer curve is applied), and colours are straight, not premultiplied by alpha, in memory
+// and in every file. The checks come first, so a bad image never loads OpenImageIO.
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "io/image_module.hpp"
 #include "io_util.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/io.hpp"
 
 namespace voxfuse {
 
+using image_module::Kind;
+using image_module::Pixels;
 using io_detail::ends_with;
 
 namespace {
 
-enum class Format { Png, Tiff, Exr };
-
 // The file type, from the extension (OpenImageIO would guess, but we allow only three).
-Format format_of(const std::string& path) {
-  if (ends_with(path, ".png")) return Format::Png;
-  if (ends_with(path, ".tif") || ends_with(path, ".tiff")) return Format::Tiff;
-  if (ends_with(path, ".exr")) return Format::Exr;
+Kind format_of(const std::string& path) {
+  if (ends_with(path, ".png")) return Kind::Png8;
+  if (ends_with(path, ".tif") || ends_with(path, ".tiff")) return Kind::Tiff16;
+  if (ends_with(path, ".exr")) return Kind::ExrFloat;
   throw Error(path + ": unsupported image type (expected .png, .tif, .tiff or .exr)");
 }
 
@@ -42,22 +40,12 @@ std::vector<T> quantize(const std::vector<float>& v) {
 }
 
 // Writes one image file at tmp (the atomic writer renames it); errors name path.
-void write_oiio(const std::string& path, const std::string& tmp, const Image& image, Format fmt) {
+void write_file(const std::string& path, const std::string& tmp, const Image& image, Kind fmt) {
   // Channels: RGBA always, plus Z for EXR when there is depth (PNG and TIFF drop it).
   const int w = image.width, h = image.height;
-  const bool with_z = fmt == Format::Exr && !image.depth.empty();
-  const int nch = with_z ? 5 : 4;
-  const OIIO::TypeDesc type = fmt == Format::Png    ? OIIO::TypeDesc::UINT8
-                              : fmt == Format::Tiff ? OIIO::TypeDesc::UINT16
-                                                    : OIIO::TypeDesc::FLOAT;
-  OIIO::ImageSpec spec(w, h, nch, type);
-  spec.channelnames = {"R", "G", "B", "A"};
-  spec.alpha_channel = 3;
-  spec.attribute("oiio:UnassociatedAlpha", 1);
-  if (with_z) {
-    spec.channelnames.push_back("Z");
-    spec.z_channel = 4;
-  }
+  const bool with_z = fmt == Kind::ExrFloat && !image.depth.empty();
+  Pixels px;
+  px.width = w, px.height = h, px.channels = with_z ? 5 : 4, px.kind = fmt;
 
   // Pixel buffer in the file's own type, channel-interleaved.
   std::vector<float> pixels;
@@ -72,25 +60,18 @@ void write_oiio(const std::string& path, const std::string& tmp, const Image& im
   }
   std::vector<uint8_t> px8;
   std::vector<uint16_t> px16;
-  const void* data = src->data();
-  if (fmt == Format::Png) data = (px8 = quantize<uint8_t>(*src)).data();
-  if (fmt == Format::Tiff) data = (px16 = quantize<uint16_t>(*src)).data();
-
-  // Open, write, close: each step reports through geterror().
-  auto out = OIIO::ImageOutput::create(tmp);
-  if (!out) throw Error(path + ": OpenImageIO cannot write this type: " + OIIO::geterror());
-  if (!out->open(tmp, spec) || !out->write_image(type, data) || !out->close()) {
-    std::string msg = out->geterror();
-    out->close();
-    throw Error(path + ": image write failed: " + (msg.empty() ? "unknown error" : msg));
-  }
+  px.data = src->data();
+  if (fmt == Kind::Png8) px.data = (px8 = quantize<uint8_t>(*src)).data();
+  if (fmt == Kind::Tiff16) px.data = (px16 = quantize<uint16_t>(*src)).data();
+  const std::string error = image_module::api().write_file(tmp, px);
+  if (!error.empty()) throw Error(path + ": " + error);
 }
 
 }  // namespace
 
 // Checks the buffer sizes against width x height before anything touches the disk.
 void write_image(const std::string& path, const Image& image) {
-  const Format fmt = format_of(path);
+  const Kind fmt = format_of(path);
   const size_t n = size_t(std::max(image.width, 0)) * size_t(std::max(image.height, 0));
   if (image.width <= 0 || image.height <= 0)
     throw Error(path + ": image size " + std::to_string(image.width) + "x" +
@@ -101,7 +82,7 @@ void write_image(const std::string& path, const Image& image) {
   if (!image.depth.empty() && image.depth.size() != n)
     throw Error(path + ": " + std::to_string(image.depth.size()) + " depth values for " +
                 std::to_string(n) + " pixels");
-  write_atomically(path, [&](const std::string& tmp) { write_oiio(path, tmp, image, fmt); });
+  write_atomically(path, [&](const std::string& tmp) { write_file(path, tmp, image, fmt); });
 }
 
 namespace {
@@ -115,16 +96,16 @@ void check_rgba(const char* what, const Image& image) {
                 " RGBA values");
 }
 
-// 8-bit pixels under `spec` encoded into memory by the format `name` ("frame.png") names.
-std::vector<unsigned char> encode_in_memory(const char* what, const char* name,
-                                            const OIIO::ImageSpec& spec,
-                                            const std::vector<uint8_t>& px) {
+// 8-bit pixels of `channels` channels encoded into memory as `kind`.
+std::vector<unsigned char> encode_in_memory(const char* what, const Image& image, int channels,
+                                            Kind kind, int level,
+                                            const std::vector<uint8_t>& bytes8) {
+  Pixels px;
+  px.width = image.width, px.height = image.height, px.channels = channels, px.kind = kind;
+  px.data = bytes8.data(), px.level = level;
   std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput vec(bytes);
-  auto out = OIIO::ImageOutput::create(name, &vec);
-  if (!out || !out->open(name, spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()) ||
-      !out->close())
-    throw Error(std::string(what) + ": " + (out ? out->geterror() : OIIO::geterror()));
+  const std::string error = image_module::api().encode(px, bytes);
+  if (!error.empty()) throw Error(std::string(what) + ": " + error);
   return bytes;
 }
 
@@ -132,13 +113,9 @@ std::vector<unsigned char> encode_in_memory(const char* what, const char* name,
 
 std::vector<unsigned char> encode_png(const Image& image, int compression) {
   check_rgba("encode_png", image);
-  OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
-  spec.channelnames = {"R", "G", "B", "A"};
-  spec.alpha_channel = 3;
-  spec.attribute("oiio:UnassociatedAlpha", 1);
-  spec.attribute("png:compressionLevel", std::clamp(compression, 0, 9));
   // as write_image's PNG
-  return encode_in_memory("encode_png", "frame.png", spec, quantize<uint8_t>(image.rgba));
+  return encode_in_memory("encode_png", image, 4, Kind::Png8, std::clamp(compression, 0, 9),
+                          quantize<uint8_t>(image.rgba));
 }
 
 std::vector<unsigned char> encode_jpeg(const Image& image, int quality) {
@@ -151,28 +128,22 @@ std::vector<unsigned char> encode_jpeg(const Image& image, int quality) {
     const float a = a0 > 0.0f ? std::min(a0, 1.0f) : 0.0f;  // NaN: 0
     for (int c = 0; c < 3; ++c) rgb[3 * i + c] = image.rgba[4 * i + c] * a;
   }
-  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  spec.attribute("Compression", "jpeg:" + std::to_string(std::clamp(quality, 1, 100)));
-  return encode_in_memory("encode_jpeg", "frame.jpg", spec, quantize<uint8_t>(rgb));
+  return encode_in_memory("encode_jpeg", image, 3, Kind::Jpeg8, std::clamp(quality, 1, 100),
+                          quantize<uint8_t>(rgb));
 }
 
 // Reads any file OpenImageIO can open into straight RGBA floats (and depth from a Z channel).
 Image read_image(const std::string& path) {
-  OIIO::ImageSpec config;
-  config.attribute("oiio:UnassociatedAlpha", 1);
-  auto in = OIIO::ImageInput::open(path, &config);
-  if (!in) throw Error(path + ": cannot read image: " + OIIO::geterror());
-  const OIIO::ImageSpec& spec = in->spec();
-  const int w = spec.width, h = spec.height, nch = spec.nchannels;
-  std::vector<float> px(size_t(w) * h * nch);
-  if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, px.data())) {
-    std::string msg = in->geterror();
-    throw Error(path + ": image read failed: " + msg);
-  }
+  std::vector<float> px;
+  std::vector<std::string> names;
+  int w = 0, h = 0;
+  const std::string error = image_module::api().read_file(path, px, w, h, names);
+  if (!error.empty()) throw Error(path + ": " + error);
+  const int nch = int(names.size());
   // Map the channels: by name where named, else gray / gray+alpha / RGB / RGBA by count.
   auto find = [&](const char* name) {
     for (int c = 0; c < nch; ++c)
-      if (spec.channel_name(c) == name) return c;
+      if (names[c] == name) return c;
     return -1;
   };
   int r = find("R"), g = find("G"), b = find("B"), a = find("A"), z = find("Z");
@@ -195,7 +166,6 @@ Image read_image(const std::string& path) {
     img.rgba[4 * p + 3] = a >= 0 ? s[a] : 1.0f;
     if (z >= 0) img.depth[p] = s[z];
   }
-  in->close();
   return img;
 }
 

@@ -1,10 +1,10 @@
-// Montages of slice pictures and a legend row (text through OpenImageIO when a font exists).
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
+// Montages of slice pictures and a legend row (text through OpenImageIO, io/image_module.hpp,
+// when a font exists).
 
 #include <algorithm>
 #include <filesystem>
 
+#include "io/image_module.hpp"
 #include "voxfuse/errors.hpp"
 #include "voxfuse/slices.hpp"
 
@@ -32,7 +32,7 @@ void blit(Image& dst, const Image& src, int x0, int y0) {
     }
 }
 
-// A font for labels: DejaVu Sans from fonts-dejavu-core, else OIIO's own default search.
+// A font for labels: DejaVu Sans from fonts-dejavu-core (none: the legend has no text).
 std::string font_path() {
   const char* candidates[] = {"/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
                               "/usr/share/fonts/TTF/DejaVuSans.ttf"};
@@ -87,13 +87,14 @@ Image add_legend(const Image& image, const std::vector<std::string>& labels,
   }
   const std::string font = font_path();
   if (font.empty()) return out;
-  OIIO::ImageSpec spec(out.width, out.height, 4, OIIO::TypeDesc::FLOAT);
-  OIIO::ImageBuf buf(spec, out.rgba.data());  // wraps out's pixels: text lands in place
+  const image_module::Api& images = image_module::api();
   const float white[4] = {0.95f, 0.95f, 0.95f, 1.0f};
   for (size_t i = 0; i < labels.size(); ++i) {
     const int x0 = 8 + static_cast<int>(i % per_row) * entry_w + swatch + 6;
     const int y0 = image.height + 6 + static_cast<int>(i / per_row) * row + swatch - 2;
-    if (!OIIO::ImageBufAlgo::render_text(buf, x0, y0, labels[i], 15, font, white)) break;
+    if (!images.draw_text(out.rgba.data(), out.width, out.height, x0, y0, labels[i], 15, font,
+                          white))
+      break;
   }
   return out;
 }
