@@ -105,23 +105,32 @@ file(GLOB_RECURSE VOXFUSE_LIB_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/host/slices/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/host/serve/*.cpp)
 # OpenImageIO's side (host/io/image_module.hpp): a shared libvoxfuse loads it as the module
 # libvoxfuse_images.so beside it on first use (OpenImageIO's ~260 libraries cost every process
-# about 0.2 s to load), a static one has it linked in.
+# about 0.2 s to load), a static one has it linked in. So do the sanitizer and fuzzing builds:
+# GCC 12's LeakSanitizer faults in its exit-time scan ("Tracer caught signal 11") now and then
+# once OpenImageIO's libraries came in through dlopen.
 set(VOXFUSE_IMAGE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/host/io/oiio/image_oiio.cpp)
 list(REMOVE_ITEM VOXFUSE_LIB_SOURCES ${VOXFUSE_IMAGE_SOURCES})
+set(VOXFUSE_IMAGE_MODULE OFF)
+if(VOXFUSE_SHARED AND NOT VOXFUSE_SANITIZE AND NOT VOXFUSE_FUZZ)
+  set(VOXFUSE_IMAGE_MODULE ON)
+endif()
 if(VOXFUSE_SHARED)
   set(_voxfuse_kind SHARED)
+else()
+  set(_voxfuse_kind STATIC)
+endif()
+if(VOXFUSE_IMAGE_MODULE)
   add_library(voxfuse_images MODULE ${VOXFUSE_IMAGE_SOURCES})
   set_target_properties(voxfuse_images PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
                                                   CXX_VISIBILITY_PRESET hidden)
   target_include_directories(voxfuse_images PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
   target_link_libraries(voxfuse_images PRIVATE voxfuse_warnings OpenImageIO::OpenImageIO)
 else()
-  set(_voxfuse_kind STATIC)
   list(APPEND VOXFUSE_LIB_SOURCES ${VOXFUSE_IMAGE_SOURCES})
 endif()
 add_library(voxfuse ${_voxfuse_kind} ${VOXFUSE_LIB_SOURCES} ${VOXFUSE_KERNEL_TABLE} ${VOXFUSE_WEB_PAGE})
 add_library(voxfuse::voxfuse ALIAS voxfuse)
-if(VOXFUSE_SHARED)
+if(VOXFUSE_IMAGE_MODULE)
   add_dependencies(voxfuse voxfuse_images)  # whatever links libvoxfuse finds the module built
   target_compile_definitions(voxfuse PRIVATE VOXFUSE_IMAGE_MODULE=1)
   target_link_libraries(voxfuse PRIVATE ${CMAKE_DL_LIBS})

@@ -13,7 +13,7 @@ install(TARGETS voxfuse EXPORT voxfuseTargets
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS voxfuse_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # A shared libvoxfuse loads OpenImageIO's side from the module beside it.
-if(VOXFUSE_SHARED)
+if(VOXFUSE_IMAGE_MODULE)
   install(TARGETS voxfuse_images LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 endif()
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/voxfuse DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}

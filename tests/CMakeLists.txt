@@ -24,7 +24,7 @@ foreach(src IN LISTS VOXFUSE_TESTS)
   endif()
   if(name STREQUAL "test_io")  # writes gzip files of its own through zlib
     target_link_libraries(${name} PRIVATE ZLIB::ZLIB)
-    if(VOXFUSE_SHARED)  # the library loads OpenImageIO from its image module
+    if(VOXFUSE_IMAGE_MODULE)  # the library loads OpenImageIO from its image module
       target_compile_definitions(${name} PRIVATE VOXFUSE_TEST_IMAGE_MODULE=1)
     endif()
   endif()

@@ -861,7 +861,7 @@ bool open_image_io_mapped() {
 
 TEST(Image, OpenImageIOLoadsWithTheFirstImageOnly) {
 #if !VOXFUSE_TEST_IMAGE_MODULE
-  GTEST_SKIP() << "a static libvoxfuse has OpenImageIO linked in";
+  GTEST_SKIP() << "this libvoxfuse has OpenImageIO linked in (static, sanitizer or fuzzing build)";
 #endif
   // The command, through the loader's own account of the files it maps.
   const std::string dir = scratch_dir();

@@ -240,7 +240,8 @@ TEST(Robustness, ARunsOutputsAreExactlyItsOwn) {
   const std::string dir = test::scratch_dir();
   const std::string in = fixture().ph + "/unenhanced.nii.gz " + fixture().ph +
                          "/excretory.nii.gz --mask " + fixture().ph + "/mask.nii.gz";
-  ASSERT_EQ(cli(dir, "-q classify " + in + " --classes 5 -o cl").status, 0);
+  const CliRun first = cli(dir, "-q classify " + in + " --classes 5 -o cl");
+  ASSERT_EQ(first.status, 0) << first.err;
   ASSERT_TRUE(fs::exists(dir + "/cl/prob_5.nii.gz"));
   const CliRun second = cli(dir, "-q classify " + in + " --classes 2 -o cl");
   ASSERT_EQ(second.status, 0) << second.err;
