@@ -1,5 +1,6 @@
-// Finds the table of host/io/image_module.hpp: in a shared libvoxfuse, from the module
-// libvoxfuse_images.so in libvoxfuse's own folder, loaded once, on first use.
+// Finds the table of host/io/image_module.hpp: with VOXFUSE_IMAGE_MODULE (a shared libvoxfuse,
+// neither sanitized nor fuzzing), from the module libvoxfuse_images.so in libvoxfuse's own
+// folder, loaded once, on first use; otherwise the table linked in.
 #include "io/image_module.hpp"
 
 #include "voxfuse/errors.hpp"

@@ -2,8 +2,10 @@
 // OpenImageIO brings about 260 shared libraries, whose loading took 0.22 s of every process
 // on a 2-core AMD EPYC: a shared libvoxfuse therefore loads the table from its own module,
 // libvoxfuse_images.so beside it, the first time an image is written, encoded, read or
-// labelled; a static libvoxfuse has the table linked in. Nothing crosses the table but
-// plain pixels, and every error comes back as its message ("" on success).
+// labelled (VOXFUSE_IMAGE_MODULE). A static libvoxfuse has the table linked in, and so have
+// the sanitizer and fuzzing builds, shared or not: GCC 12's LeakSanitizer faults at exit in
+// some processes that loaded the module. Nothing crosses the table but plain pixels, and
+// every error comes back as its message ("" on success).
 #pragma once
 
 #include <string>
@@ -43,7 +45,7 @@ struct Api {
 };
 inline constexpr int kAbi = 1;
 
-// The table: loaded on first use (a shared libvoxfuse; a one-line voxfuse::Error naming the
+// The table: loaded on first use (VOXFUSE_IMAGE_MODULE; a one-line voxfuse::Error naming the
 // module when it cannot be), or the one linked in.
 const Api& api();
 
