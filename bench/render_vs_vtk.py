@@ -147,6 +147,12 @@ def main():
             f.write(text + "\n")
         os.replace(path + ".tmp", path)
         log("wrote " + path)
+    # VTK's own time and the load per round first: a ratio that rises while VTK's time does
+    # is VTK slowing down (its two threads suffer more from a busy host than PoCL's), not a
+    # gain of ours.
+    for i, rd in enumerate(rounds):
+        log("round %d: VTK %.1f / %.1f ms before / after, load %.2f / %.2f" %
+            ((i + 1,) + tuple(rd["vtk_ms_before_after"]) + tuple(rd["load_average_before_after"])))
     log("%-28s %-8s %9s  %s" % ("case", "kernel", "ms", "VTK / ms (min, median, max)"))
     for s in summary:
         v = s["vtk_over_ms"]
