@@ -1,6 +1,7 @@
-// classify(): the neighbourhood-weighted Gaussian mixture fitted by EM. The top of the
-// algorithm reads like its math: initialise, then repeat { E-step with neighbourhood weights,
-// convergence test, M-step } and order the classes; kernels do the per-voxel work.
+// em::fit(): the neighbourhood-weighted Gaussian mixture fitted by EM (what classify() runs once,
+// or once per channel subset: em_ensemble.cpp). The top of the algorithm reads like its math:
+// initialise, then repeat { E-step with neighbourhood weights, convergence test, M-step } and
+// order the classes; kernels do the per-voxel work.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -378,7 +379,7 @@ bool merge_atypical(em::Model* m, std::vector<float>* post, std::vector<uint8_t>
 
 }  // namespace
 
-Classification classify(Device& device, const Study& study, const ClassifyOptions& options) {
+Classification em::fit(Device& device, const Study& study, const ClassifyOptions& options) {
   using namespace limits;
   ClassifyOptions o = options;  // --covariance auto settles o.covariance below
   if (o.classes != 0) require("classify: classes", o.classes, kClasses);
@@ -602,7 +603,7 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     if (model.outlier < 0 || (out.outlier.fraction < o.outliers.min_fraction && !atypical)) {
       ClassifyOptions plain = options;
       plain.outliers.mode = OutlierMode::Off;
-      Classification c = classify(device, study, plain);
+      Classification c = em::fit(device, study, plain);
       c.options.outliers = options.outliers;
       c.outlier = out.outlier;
       c.warnings.insert(c.warnings.begin(),

@@ -35,6 +35,10 @@ struct Data {
 /// Gathers the in-mask, finite voxels; throws Error when none remain.
 Data prepare(const Study& study, std::vector<std::string>* warnings);
 
+/// One fit of the study (host/classify/em.cpp): classify() without the channel-subset
+/// ensemble, which classify() (em_ensemble.cpp) builds from several of these.
+Classification fit(Device& device, const Study& study, const ClassifyOptions& options);
+
 /// The model in normalised units.
 struct Model {
   int n = 0, K = 0;

@@ -263,7 +263,8 @@ std::string classification_report(const Classification& c) {
                   {"outliers", outlier_name(o.outliers.mode)},
                   {"outlier_tail", o.outliers.tail},
                   {"outlier_margin", o.outliers.margin},
-                  {"partial_volume", partial_volume_name(o.partial_volume)}};
+                  {"partial_volume", partial_volume_name(o.partial_volume)},
+                  {"ensemble", o.ensemble ? "on" : "off"}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   if (!c.class_names.empty()) j["class_names"] = c.class_names;
@@ -279,6 +280,15 @@ std::string classification_report(const Classification& c) {
                                    {"noise_separation", m.separation},
                                    {"kept", m.kept},
                                    {"weight", m.weight}});
+  for (const auto& m : c.ensemble) {
+    nlohmann::json e = {{"channels", nlohmann::json::array()},
+                        {"used", m.used},
+                        {"iterations", m.iterations},
+                        {"seconds", m.seconds}};
+    for (int ch : m.channels) e["channels"].push_back(ch + 1);
+    if (!m.used) e["skipped"] = m.skipped;
+    j["ensemble"].push_back(e);
+  }
   j["init_channel"] = c.init_channel >= 0 ? nlohmann::json(c.init_channel + 1) : nlohmann::json();
   for (const auto& s : c.starts) {
     nlohmann::json e = {{"start", s.name},

@@ -54,6 +54,9 @@ const char* partial_volume_name(PartialVolumeMode m);
 /// two classes' means.
 constexpr double kMixSeparation = 4.0;
 
+/// The most channels ClassifyOptions::ensemble runs on (2^(n-1) - 1 more fits).
+constexpr int kEnsembleMostChannels = 4;
+
 struct OutlierOptions {
   OutlierMode mode = OutlierMode::Auto;
   int channel = -1;  ///< lesion channel (0-based); -1: by the channels' names
@@ -115,6 +118,13 @@ struct ClassifyOptions {
   /// Partial-volume classes (host/classify/em_partial_volume.cpp): one mixel class of equal
   /// parts per pair of neighbouring tissue classes, folded back into them in the outputs.
   PartialVolumeMode partial_volume = PartialVolumeMode::Auto;
+  /// The channel-subset ensemble (host/classify/em_ensemble.cpp): the fit is repeated on every
+  /// proper subset of the channels that holds the best-separating channel (at most
+  /// kEnsembleMostChannels channels in all), each from the whole fit's class means with its own
+  /// field and mixels, and the probabilities of all the fits, classes matched by their labels,
+  /// are averaged. Not with a kept outlier class (the subsets without the lesion channel have
+  /// none).
+  bool ensemble = false;
   /// Progress per iteration (iteration, log-likelihood); may be empty. Each stage after the
   /// first (refinement, bias field, mixel and outlier classes) counts on from the fit it
   /// continues, so the last call carries Classification::iterations.
@@ -199,6 +209,17 @@ struct Classification {
     double weight = 0;
   };
   std::vector<MixelFit> partial_volume;
+  /// The channel-subset ensemble (ClassifyOptions::ensemble): one entry per subset fitted
+  /// besides the whole study, its channels (0-based), whether its probabilities were averaged
+  /// in (else why not: it lost a class, or its fit failed), its iterations and seconds.
+  struct EnsembleMember {
+    std::vector<int> channels;
+    bool used = false;
+    std::string skipped;
+    int iterations = 0;
+    double seconds = 0;
+  };
+  std::vector<EnsembleMember> ensemble;
   /// One name per class when a class has a role ("lesion" for the outlier class); else empty.
   std::vector<std::string> class_names;
   std::map<std::string, double> seconds;  ///< time per stage

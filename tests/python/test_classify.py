@@ -163,6 +163,17 @@ def test_outlier_and_partial_volume_options_equal_cli(cli, phantom, scratch):
     assert "outlier" in c.report
 
 
+def test_ensemble_option_equals_cli(cli, phantom, scratch):
+    files = phantom_channels(phantom)
+    mask = os.path.join(phantom, "mask.nii.gz")
+    labels, probs, report = cli_classify(cli, files, scratch, "--classes", 4, "--mask", mask,
+                                         "--outliers", "off", "--ensemble", "on")
+    c = voxfuse.classify(files, mask=mask, classes=4, outliers="off", ensemble=True)
+    assert_same(c, labels, probs, report)
+    assert c.report["options"]["ensemble"] == "on"
+    assert [m["used"] for m in c.report["ensemble"]] == [True, True, True]
+
+
 def test_threads_share_one_device(phantom):
     files = phantom_channels(phantom)
     alone = voxfuse.classify(files, classes=3, init="kmeans")
