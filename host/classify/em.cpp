@@ -431,11 +431,6 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
   const int K = choose_classes(d, o, &out);
   if (K < 1 || K > VF_EM_MAX_CLASSES)
     throw Error("classify: " + std::to_string(K) + " classes asked for (1 to 16 supported)");
-  if (!o.init_means.empty() && (static_cast<int>(o.init_means.size()) != K ||
-                                std::any_of(o.init_means.begin(), o.init_means.end(),
-                                            [&](auto& m) { return (int)m.size() != d.n; })))
-    throw Error("classify: --init-means needs " + std::to_string(K) + " means of " +
-                std::to_string(d.n) + " values");
   if (o.covariance_auto) {
     // The covariance form with the smallest ICL at this K, on the same subsample fits.
     double best = std::numeric_limits<double>::infinity();
@@ -474,10 +469,16 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
       lesion = -1;
     }
   }
+  // Given means are the tissue classes' (with an outlier class, K - 1 of the K).
   const int Kt = lesion >= 0 && o.classes > 0 ? K - 1 : K;
-  if (!o.init_means.empty() && Kt != K)
-    throw Error("classify: --init-means with the outlier class needs " + std::to_string(Kt) +
-                " tissue means");
+  if (!o.init_means.empty() && (static_cast<int>(o.init_means.size()) != Kt ||
+                                std::any_of(o.init_means.begin(), o.init_means.end(),
+                                            [&](auto& m) { return (int)m.size() != d.n; })))
+    throw Error("classify: --init-means needs " + std::to_string(Kt) + " means of " +
+                std::to_string(d.n) + " values" +
+                (Kt != K ? " (the tissue classes; the outlier class is the last of " +
+                               std::to_string(K) + ")"
+                         : ""));
   const std::vector<em::Start> starts = em::starts(d, Kt, o, &out.warnings);
   out.seconds["initialise"] = since(t);
 

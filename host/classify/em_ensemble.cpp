@@ -3,10 +3,12 @@
 // random ones). Each proper subset of the channels that holds the best-separating channel (the
 // one whose start separates the classes best, so that every subset can tell all K classes
 // apart) is fitted as a study of its own, with its own bias field and mixel classes, from the
-// whole study's class means on its channels; its classes are matched to the whole study's by
-// the overlap of their labels, and the
-// probabilities of all 2^(n-1) fits are averaged. The labels are the averaged maps' argmax.
-// The model, starts and trace in the report stay the whole study's fit.
+// whole study's class means on its channels. With an outlier class the subsets hold its channel
+// as well, and each keeps an outlier class of its own. Each subset's classes are matched to the
+// whole study's by the overlap of their labels (the outlier class to the outlier class), the
+// probabilities of all the fits are averaged, and the labels are the average's argmax. The
+// model, starts and trace in the report stay the whole study's fit.
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <limits>
@@ -32,8 +34,9 @@ int best_channel(const Classification& c) {
   return best;
 }
 
-// The class of `whole` each class of `member` becomes: pairs taken greedily by the most voxels
-// labelled both, each class of either once.
+// The class of `whole` each class of `member` becomes: the outlier class the outlier class
+// (the last of both), the others paired greedily by the most voxels labelled both, each class
+// of either once.
 std::vector<int> match_classes(const Classification& whole, const Classification& member) {
   const int K = whole.classes;
   std::vector<int64_t> both(size_t(K) * K, 0);
@@ -43,7 +46,9 @@ std::vector<int> match_classes(const Classification& whole, const Classification
     if (a[i] != 0 && b[i] != 0) ++both[size_t(a[i] - 1) * K + (b[i] - 1)];
   std::vector<int> to(K, -1);
   std::vector<bool> taken(K, false);
-  for (int step = 0; step < K; ++step) {
+  const bool outlier = whole.outlier.kept;
+  if (outlier) to[K - 1] = K - 1, taken[K - 1] = true;
+  for (int step = outlier ? 1 : 0; step < K; ++step) {
     int64_t most = -1;
     int ka = 0, kb = 0;
     for (int i = 0; i < K; ++i)
@@ -105,11 +110,13 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   if (!options.ensemble || n < 2) return c;
   const auto t0 = Clock::now();
   const int best = best_channel(c);
-  const std::string why = c.outlier.kept ? "not with an outlier class (its subsets have none)"
-                          : n > kEnsembleMostChannels
-                              ? "at most " + std::to_string(kEnsembleMostChannels) + " channels"
-                          : best < 0 ? "no one-channel start names the best-separating channel"
-                                     : "";
+  // With an outlier class every subset holds its channel too, and keeps an outlier class.
+  const int lesion = c.outlier.kept ? c.outlier.channel : -1;
+  const std::string why =
+      c.outlier.merged_class      ? "not with a tissue class joined to the outlier class"
+      : n > kEnsembleMostChannels ? "at most " + std::to_string(kEnsembleMostChannels) + " channels"
+      : best < 0                  ? "no one-channel start names the best-separating channel"
+                                  : "";
   if (!why.empty()) {
     c.warnings.push_back("ensemble: " + why + "; the one fit is kept");
     return c;
@@ -119,25 +126,29 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   sub.classes = c.classes;
   sub.covariance = c.options.covariance;
   sub.covariance_auto = false;
-  sub.outliers.mode = OutlierMode::Off;
+  sub.outliers.mode = lesion >= 0 ? OutlierMode::On : OutlierMode::Off;
   sub.corrected_channels = false;
   sub.init_channel = -1;
   sub.on_iteration = nullptr;
   // Each subset starts from the whole study's classes (their means on its channels): one start
   // instead of a race, 20 % less time on SRI24 for the same maps within 0.0001 Dice.
   sub.init_means.clear();
-  for (const auto& m : c.model) sub.init_means.push_back(m.mean);
+  for (int k = 0; k < (lesion >= 0 ? c.classes - 1 : c.classes); ++k)
+    sub.init_means.push_back(c.model[k].mean);
   const int64_t G = c.grid.voxels();
   const int K = c.classes;
   std::vector<float> sum = c.probabilities;
   int fits = 1;
   // Subsets by bit mask over the channels; each holds `best`, the whole study is not one.
   for (unsigned bits = 0; bits < (1u << n) - 1; ++bits) {
-    if (!(bits & (1u << best))) continue;
+    if (!(bits & (1u << best)) || (lesion >= 0 && !(bits & (1u << lesion)))) continue;
     Classification::EnsembleMember m;
     for (int ch = 0; ch < n; ++ch)
       if (bits & (1u << ch)) m.channels.push_back(ch);
     ClassifyOptions o = sub;
+    if (lesion >= 0)
+      o.outliers.channel =
+          int(std::find(m.channels.begin(), m.channels.end(), lesion) - m.channels.begin());
     for (auto& row : o.init_means) {
       std::vector<double> kept;
       for (int ch : m.channels) kept.push_back(row[ch]);
@@ -149,6 +160,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
       m.seconds = r.seconds.at("total");
       if (r.classes != K) {
         m.skipped = "fitted " + std::to_string(r.classes) + " classes of " + std::to_string(K);
+      } else if (lesion >= 0 && !r.outlier.kept) {
+        m.skipped = "kept no outlier class";
       } else {
         const std::vector<int> to = match_classes(c, r);
         for (int k = 0; k < K; ++k) {
@@ -167,7 +180,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     if (!m.used) {
       std::string names;
       for (int ch : m.channels) names += (names.empty() ? "" : ", ") + std::to_string(ch + 1);
-      c.warnings.push_back("ensemble: channels " + names + " left out: " + m.skipped);
+      c.warnings.push_back("ensemble: the subset of channels {" + names + "} left out: " +
+                           m.skipped);
     }
     c.ensemble.push_back(m);
   }
@@ -177,6 +191,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
   });
   c.probabilities = std::move(sum);
   relabel(&c);
+  if (lesion >= 0)
+    c.outlier.voxels = std::count(c.labels.bytes.begin(), c.labels.bytes.end(), uint8_t(K));
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   c.seconds["ensemble"] = seconds;
   c.seconds["total"] += seconds;

@@ -164,8 +164,8 @@ void add_classify(CLI::App& app, Globals& g) {
       ->capture_default_str();
   cmd->add_option("--ensemble", p->ensemble,
                   "Channel-subset ensemble: on (the fit repeated on every subset of the channels "
-                  "that holds the best-separating one, the probabilities averaged; up to 4 "
-                  "channels, not with an outlier class) or off")
+                  "that holds the best-separating one and the lesion channel of an outlier "
+                  "class, the probabilities averaged; up to 4 channels) or off")
       ->capture_default_str();
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
       ->capture_default_str();

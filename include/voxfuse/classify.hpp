@@ -120,10 +120,9 @@ struct ClassifyOptions {
   PartialVolumeMode partial_volume = PartialVolumeMode::Auto;
   /// The channel-subset ensemble (host/classify/em_ensemble.cpp): the fit is repeated on every
   /// proper subset of the channels that holds the best-separating channel (at most
-  /// kEnsembleMostChannels channels in all), each from the whole fit's class means with its own
-  /// field and mixels, and the probabilities of all the fits, classes matched by their labels,
-  /// are averaged. Not with a kept outlier class (the subsets without the lesion channel have
-  /// none).
+  /// kEnsembleMostChannels channels in all) and, with a kept outlier class, its channel; each
+  /// from the whole fit's class means with its own field, mixels and outlier class; the
+  /// probabilities of all the fits, classes matched by their labels, are averaged.
   bool ensemble = false;
   /// Progress per iteration (iteration, log-likelihood); may be empty. Each stage after the
   /// first (refinement, bias field, mixel and outlier classes) counts on from the fit it
