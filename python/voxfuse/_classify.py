@@ -97,8 +97,9 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
     lesion_channel 0-based, ensemble a bool (`--ensemble on|off`).
     affine / spacing place plain arrays (default: identity, 1 mm). nonfinite: "error" refuses
     NaN / inf voxels, "exclude" leaves them out of the mask (with a warning) as the command
-    does. progress(iteration, log_likelihood) is called after every E-step; an exception it
-    raises stops the fit. Returns a Classification.
+    does. progress(iteration, log_likelihood) is called after every E-step of the fit (with
+    ensemble, of the whole study's fit, not of its subsets'); an exception it raises stops the
+    fit. Returns a Classification.
     """
     if nonfinite not in ("error", "exclude"):
         raise _voxfuse.Error(f"nonfinite: \"{nonfinite}\" (error or exclude)")
