@@ -184,8 +184,7 @@ TEST(Outliers, EnsembleSubsetsHoldTheLesionChannel) {
     EXPECT_TRUE(m.used) << m.skipped;
   }
   EXPECT_GT(dice_of(c.labels, 4, truth), 0.9);
-  EXPECT_EQ(c.outlier.voxels,
-            std::count(c.labels.bytes.begin(), c.labels.bytes.end(), uint8_t(4)));
+  EXPECT_EQ(c.outlier.voxels, std::count(c.labels.bytes.begin(), c.labels.bytes.end(), uint8_t(4)));
 }
 
 // --outliers and --lesion-channel on the command line: the report names the class, bad

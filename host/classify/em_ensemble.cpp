@@ -180,8 +180,8 @@ Classification classify(Device& device, const Study& study, const ClassifyOption
     if (!m.used) {
       std::string names;
       for (int ch : m.channels) names += (names.empty() ? "" : ", ") + std::to_string(ch + 1);
-      c.warnings.push_back("ensemble: the subset of channels {" + names + "} left out: " +
-                           m.skipped);
+      c.warnings.push_back("ensemble: the subset of channels {" + names +
+                           "} left out: " + m.skipped);
     }
     c.ensemble.push_back(m);
   }
