@@ -24,6 +24,10 @@
 //                            and against the kidney phantom's tissue contrast, for the
 //                            product's k-means (em::kmeans_labels), the plain and the weighted
 //                            mixture (--quick: fewer points).
+//   bench_classify ensemble  the channel-subset ensemble (off, marginal, refit) on SRI24
+//                            T1+PD+T2 (Dice per tissue against its labels) and ICBM152 (Dice of
+//                            the argmax against the priors' argmax): the fit's seconds and the
+//                            ensemble stage's, medians of --reps rounds whose modes alternate.
 // Usage: bench_classify [MODE] [--quick] [--reps N] [--no-peers]   (MODE: speed by default)
 // Prints one JSON object. Data: $VOXFUSE_DATA or ../shared/data.
 #include <algorithm>
@@ -319,6 +323,70 @@ void agreement(Device& dev) {
                  load_study({ic + "canonical/avg152T1.nii", ic + "canonical/avg152T2.nii",
                              ic + "canonical/avg152PD.nii"}),
                  ic_f, 1.0, false);
+  std::printf("\n  ]");
+}
+
+// The ensemble modes on one study, rounds alternating between them: Dice per class against
+// `truth` (labels 1..K inside the mask), the median total and ensemble seconds.
+void ensemble_case(Device& dev, const char* name, const Study& st, const Volume& truth, int K,
+                   int reps, bool first) {
+  const EnsembleMode modes[] = {EnsembleMode::Off, EnsembleMode::Marginal, EnsembleMode::Refit};
+  std::vector<double> total[3], stage[3];
+  Classification last[3];
+  for (int r = 0; r < reps + 1; ++r)  // round 0 builds the kernels and is not timed
+    for (int m = 0; m < 3; ++m) {
+      ClassifyOptions o;
+      o.classes = K;
+      o.ensemble = modes[m];
+      last[m] = classify(dev, st, o);
+      if (r == 0) continue;
+      total[m].push_back(last[m].seconds.at("total"));
+      stage[m].push_back(last[m].seconds.count("ensemble") ? last[m].seconds.at("ensemble") : 0);
+    }
+  for (int m = 0; m < 3; ++m) {
+    std::printf("%s    {\"study\": \"%s\", \"ensemble\": \"%s\", \"dice\": [",
+                first && m == 0 ? "" : ",\n", name, ensemble_name(modes[m]));
+    double mean = 0;
+    for (int k = 1; k <= K; ++k) {
+      const double d = dice(last[m].labels, truth, k);
+      mean += d / K;
+      std::printf("%s%.4f", k > 1 ? ", " : "", d);
+    }
+    std::printf(
+        "], \"mean_dice\": %.4f, \"subsets\": %zu, \"seconds_total\": %.3f, "
+        "\"seconds_ensemble\": %.3f, \"rounds\": %d}",
+        mean, last[m].ensemble.size(), bench::stats(total[m]).median, bench::stats(stage[m]).median,
+        reps);
+  }
+}
+
+void ensemble(Device& dev, int reps) {
+  const std::string d = data_dir();
+  std::printf("  \"ensemble\": [\n");
+  const Study sri = sri24({"spgr", "erly", "late"});
+  ensemble_case(dev, "sri24", sri, *sri.mask, 3, reps, true);
+  // ICBM152: the mask where the priors add up to more than 0.5, the truth their argmax.
+  const std::string ic = d + "/icbm152_avg152/";
+  Study st = load_study({ic + "canonical/avg152T1.nii", ic + "canonical/avg152T2.nii",
+                         ic + "canonical/avg152PD.nii"});
+  std::vector<Volume> pri;
+  for (const char* t : {"csf", "grey", "white"})
+    pri.push_back(read_nifti(ic + "toolbox_FieldMap/" + t + ".nii"));
+  const int64_t G = st.grid.voxels();
+  std::vector<float> mask(G), truth(G);
+  for (int64_t i = 0; i < G; ++i) {
+    float sum = 0, best = -1;
+    for (size_t k = 0; k < pri.size(); ++k) {
+      const float f = pri[k].value(i);
+      sum += f;
+      if (f > best) best = f, truth[i] = float(k + 1);
+    }
+    mask[i] = sum > 0.5f;
+    if (!mask[i]) truth[i] = 0;
+  }
+  st.mask = Volume::from_float_as(st.grid, mask, DataType::U8);
+  ensemble_case(dev, "icbm152_avg152", st, Volume::from_float_as(st.grid, truth, DataType::U8), 3,
+                reps, false);
   std::printf("\n  ]");
 }
 
@@ -655,12 +723,13 @@ int main(int argc, char** argv) {
                "bench_classify"};
   app.add_option("mode", mode,
                  "speed (ms per EM iteration, SRI24 and 256^3, with scikit-learn), speed-sri24 "
-                 "(SRI24 only), accuracy, sweep, agreement, storage, front or stability")
+                 "(SRI24 only), accuracy, sweep, agreement, storage, front, stability or "
+                 "ensemble")
       ->check(CLI::IsMember({"speed", "speed-sri24", "accuracy", "sweep", "agreement", "storage",
-                             "front", "stability"}))
+                             "front", "stability", "ensemble"}))
       ->capture_default_str();
   app.add_flag("--quick", quick, "front, stability: fewer cases (front: one fit each)");
-  bench::add_count(app, "--reps", reps, "front: timed fits per case");
+  bench::add_count(app, "--reps", reps, "front: timed fits per case; ensemble: rounds");
   app.add_flag("--no-peers", no_peers, "speed: no scikit-learn run");
   if (auto status = bench::parse_command_line(app, argc, argv)) return *status;
   try {
@@ -686,6 +755,8 @@ int main(int argc, char** argv) {
       storage(*dev);
     } else if (mode == "agreement") {
       agreement(*dev);
+    } else if (mode == "ensemble") {
+      ensemble(*dev, reps);
     } else if (mode == "sweep") {
       sweep(*dev);
     } else if (mode == "front") {

@@ -1,18 +1,25 @@
-// The channel-subset ensemble (host/classify/em_ensemble.cpp): its maps are the average of the
+// The channel-subset ensemble (host/classify/em_ensemble.cpp). Marginal: the E-step of a model's
+// marginal on a subset of the channels, embedded on all of them, equals the double reference on
+// the subset alone (mixel and outlier classes included). Refit: the maps are the average of the
 // single fits on the whole study and on each subset holding the best-separating channel (from
-// the whole fit's class means), its labels their argmax, its quantised maps add up to the full
-// scale; where it does not apply it leaves the one fit as it was.
+// the whole fit's class means). Both: the labels are the average's argmax, the quantised maps
+// add up to the full scale; where the ensemble does not apply it leaves the one fit as it was.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
+#include "classify/em_internal.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
 
 using namespace voxfuse;
 
 namespace {
+
+// Declared tolerances: the float E-step kernel against the double reference (test_classify).
+constexpr test::Tolerance kPosterior{2e-4, 0};
+constexpr test::Tolerance kLogLik{1e-2, 2e-6};
 
 std::shared_ptr<Device> device() {
   static std::shared_ptr<Device> d = Device::open();
@@ -67,13 +74,117 @@ std::vector<float> matched(const Classification& a, const Classification& b) {
   return out;
 }
 
-TEST(Ensemble, AveragesTheSubsetFits) {
-  const Study st = slabs(2, 14.0);
+// d restricted to the channels `keep`.
+em::Data channels_of(const em::Data& d, const std::vector<int>& keep) {
+  em::Data s = d;
+  s.n = int(keep.size());
+  s.x.clear();
+  s.centre.clear();
+  s.scale.clear();
+  for (int64_t v = 0; v < d.voxels; ++v)
+    for (int c : keep) s.x.push_back(d.x[v * d.n + c]);
+  for (int c : keep) s.centre.push_back(d.centre[c]), s.scale.push_back(d.scale[c]);
+  return s;
+}
+
+// The one fit (K = 3) of st and its ensemble in `mode`.
+std::pair<Classification, Classification> one_and_ensemble(const Study& st, EnsembleMode mode) {
   ClassifyOptions o;
   o.classes = 3;
-  const Classification one = classify(*device(), st, o);
-  o.ensemble = true;
-  const Classification ens = classify(*device(), st, o);
+  o.ensemble = EnsembleMode::Off;
+  Classification one = classify(*device(), st, o);
+  o.ensemble = mode;
+  return {std::move(one), classify(*device(), st, o)};
+}
+
+// Every voxel's probabilities of c add up to 1 and its label is their argmax.
+void expect_sums_and_argmax(const Classification& c) {
+  const int64_t G = c.grid.voxels();
+  for (int64_t i = 0; i < G; ++i) {
+    float sum = 0, best = -1;
+    int label = 0;
+    for (int k = 0; k < c.classes; ++k) {
+      const float p = c.probabilities[k * G + i];
+      sum += p;
+      if (p > best) best = p, label = k + 1;
+    }
+    ASSERT_NEAR(sum, 1.0f, 1e-5f) << "voxel " << i;
+    ASSERT_EQ(c.labels.bytes[i], label) << "voxel " << i;
+  }
+}
+
+// The E-step of a marginal embedded on every channel (what the marginal ensemble runs) against
+// the reference E-step of the marginal on the subset's channels alone: plain, then weighted;
+// the model with mixel classes and an outlier class on the last channel, for every
+// covariance form.
+class MarginalEStep : public ::testing::TestWithParam<Covariance> {};
+
+TEST_P(MarginalEStep, EqualsTheSubsetsReference) {
+  const Covariance cov = GetParam();
+  const Study st = slabs(3, 10.0);
+  const em::Data d = em::prepare(st, nullptr);
+  ClassifyOptions o;
+  o.covariance = cov;
+  em::Model m = em::initialise(d, 3, o, nullptr);
+  m = em::with_mixes(m, em::neighbouring_pairs(m, cov), 0.1);
+  m.mix_noise = em::noise_variance(d);
+  em::set_mix_terms(&m, o.covariance_floor);
+  m = em::with_outlier(m, 2, cov, o.outliers);
+  ASSERT_EQ(m.K, 6);
+  NeighbourhoodOptions nb;
+  em::DeviceEm dev(*device(), d, m.K, cov, nb, m.outlier, int(m.mix.size()));
+  for (const std::vector<int>& keep : {std::vector<int>{0, 2}, std::vector<int>{2}}) {
+    const em::Model ms = em::marginal_model(m, keep, cov, o);
+    ASSERT_EQ(ms.outlier, int(keep.size()) - 1);
+    const std::vector<EmClass> cls = em::embed_classes(em::device_classes(ms, cov), keep);
+    const em::Data ds = channels_of(d, keep);
+    const int K = m.K;
+    std::vector<double> ref1(ds.box_voxels() * K, 0.0), ref2(ds.box_voxels() * K, 0.0);
+    const double ll1 = em::reference_estep(ds, ms, cov, nb, false, ref1, &ref1);
+    EXPECT_TRUE(kLogLik.ok(dev.estep(cls, false), ll1)) << keep.size() << " channels";
+    const double ll2 = em::reference_estep(ds, ms, cov, nb, true, ref1, &ref2);
+    EXPECT_TRUE(kLogLik.ok(dev.estep(cls, true), ll2)) << keep.size() << " channels, weighted";
+    std::vector<float> post;
+    std::vector<uint8_t> labels;
+    dev.results(&post, &labels);
+    for (int64_t v = 0; v < d.voxels; ++v)
+      for (int k = 0; k < K; ++k)
+        ASSERT_TRUE(kPosterior.ok(post[v * K + k], ref2[d.box_index[v] * K + k]))
+            << keep.size() << " channels, voxel " << v << " class " << k << ": device "
+            << post[v * K + k] << " reference " << ref2[d.box_index[v] * K + k];
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(AllCovariances, MarginalEStep,
+                         ::testing::Values(Covariance::Full, Covariance::Diagonal,
+                                           Covariance::Tied),
+                         [](const auto& info) { return std::string(covariance_name(info.param)); });
+
+// The marginal ensemble's maps are the one fit's averaged with each subset's: they differ from
+// the one fit's, add up to 1 per voxel, and the labels are their argmax.
+TEST(Ensemble, MarginalAveragesTheSubsets) {
+  const auto [one, ens] = one_and_ensemble(slabs(3, 14.0), EnsembleMode::Marginal);
+  ASSERT_EQ(ens.classes, 3);
+  ASSERT_EQ(ens.ensemble.size(), 3u);
+  for (const auto& m : ens.ensemble) {
+    EXPECT_TRUE(m.used);
+    EXPECT_NE(std::find(m.channels.begin(), m.channels.end(), one.init_channel), m.channels.end());
+    EXPECT_GE(m.iterations, 1);
+    EXPECT_LE(m.iterations, em::kMarginalIterations);
+  }
+  expect_sums_and_argmax(ens);
+  double moved = 0;
+  for (size_t i = 0; i < ens.probabilities.size(); ++i)
+    moved = std::max(moved, double(std::abs(ens.probabilities[i] - one.probabilities[i])));
+  EXPECT_GT(moved, 0.01);
+  // The model and the starts stay the one fit's.
+  EXPECT_EQ(ens.iterations, one.iterations);
+  EXPECT_EQ(ens.model[0].mean, one.model[0].mean);
+}
+
+TEST(Ensemble, AveragesTheSubsetFits) {
+  const Study st = slabs(2, 14.0);
+  const auto [one, ens] = one_and_ensemble(st, EnsembleMode::Refit);
   ASSERT_EQ(ens.classes, 3);
   ASSERT_GE(one.init_channel, 0);
   // Two channels: one subset besides the whole study, the best-separating channel alone.
@@ -88,19 +199,13 @@ TEST(Ensemble, AveragesTheSubsetFits) {
   const std::vector<float> other = matched(one, alone);
   const int64_t G = st.grid.voxels();
   const test::Tolerance kAverage{1e-6, 1e-6};
+  expect_sums_and_argmax(ens);
   int64_t differs = 0;
   for (int64_t i = 0; i < G; ++i) {
-    float sum = 0, best = -1;
-    int label = 0;
-    for (int k = 0; k < 3; ++k) {
-      const float p = ens.probabilities[k * G + i];
-      EXPECT_TRUE(kAverage.ok(p, 0.5 * (one.probabilities[k * G + i] + other[k * G + i])))
+    for (int k = 0; k < 3; ++k)
+      EXPECT_TRUE(kAverage.ok(ens.probabilities[k * G + i],
+                              0.5 * (one.probabilities[k * G + i] + other[k * G + i])))
           << "voxel " << i << " class " << k;
-      sum += p;
-      if (p > best) best = p, label = k + 1;
-    }
-    EXPECT_NEAR(sum, 1.0f, 1e-5f);
-    EXPECT_EQ(ens.labels.bytes[i], label);
     differs += ens.labels.bytes[i] != one.labels.bytes[i];
   }
   // The noise leaves the two fits' labels apart somewhere, so the average is not either one.
@@ -110,18 +215,20 @@ TEST(Ensemble, AveragesTheSubsetFits) {
 
 TEST(Ensemble, QuantisedMapsAddUpToTheFullScale) {
   const Study st = slabs(3, 10.0);
-  ClassifyOptions o;
-  o.classes = 3;
-  o.ensemble = true;
-  o.storage = ProbabilityType::U8;
-  const Classification c = classify(*device(), st, o);
-  // Three channels: the best one with none, either or both of the other two, less the whole.
-  ASSERT_EQ(c.ensemble.size(), 3u);
-  const int64_t G = st.grid.voxels();
-  for (int64_t i = 0; i < G; ++i) {
-    int sum = 0;
-    for (int k = 0; k < 3; ++k) sum += c.quantised[k * G + i];
-    ASSERT_EQ(sum, 255) << "voxel " << i;
+  for (EnsembleMode mode : {EnsembleMode::Marginal, EnsembleMode::Refit}) {
+    ClassifyOptions o;
+    o.classes = 3;
+    o.ensemble = mode;
+    o.storage = ProbabilityType::U8;
+    const Classification c = classify(*device(), st, o);
+    // Three channels: the best one with none, either or both of the other two, less the whole.
+    ASSERT_EQ(c.ensemble.size(), 3u) << ensemble_name(mode);
+    const int64_t G = st.grid.voxels();
+    for (int64_t i = 0; i < G; ++i) {
+      int sum = 0;
+      for (int k = 0; k < 3; ++k) sum += c.quantised[k * G + i];
+      ASSERT_EQ(sum, 255) << ensemble_name(mode) << ", voxel " << i;
+    }
   }
 }
 
@@ -129,13 +236,16 @@ TEST(Ensemble, MoreThanFourChannelsKeepTheOneFit) {
   const Study st = slabs(5, 10.0);
   ClassifyOptions o;
   o.classes = 3;
+  o.ensemble = EnsembleMode::Off;
   const Classification one = classify(*device(), st, o);
-  o.ensemble = true;
-  const Classification c = classify(*device(), st, o);
-  EXPECT_TRUE(c.ensemble.empty());
-  ASSERT_FALSE(c.warnings.empty());
-  EXPECT_NE(c.warnings.back().find("at most 4 channels"), std::string::npos) << c.warnings.back();
-  EXPECT_EQ(c.probabilities, one.probabilities);
+  for (EnsembleMode mode : {EnsembleMode::Marginal, EnsembleMode::Refit}) {
+    o.ensemble = mode;
+    const Classification c = classify(*device(), st, o);
+    EXPECT_TRUE(c.ensemble.empty());
+    ASSERT_FALSE(c.warnings.empty());
+    EXPECT_NE(c.warnings.back().find("at most 4 channels"), std::string::npos) << c.warnings.back();
+    EXPECT_EQ(c.probabilities, one.probabilities);
+  }
 }
 
 }  // namespace

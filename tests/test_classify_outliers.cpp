@@ -166,25 +166,31 @@ TEST(Outliers, BlobIsItsOwnClassAndNoBlobNoClass) {
   EXPECT_TRUE(off.class_names.empty());
 }
 
-// The channel-subset ensemble with an outlier class: every subset holds the lesion channel
-// and keeps a lesion class of its own, and the average keeps the blob as its lesion class.
+// The channel-subset ensemble with an outlier class (both modes): every subset holds the
+// lesion channel (refit: and keeps a lesion class of its own), and the average keeps the blob
+// as its lesion class.
 TEST(Outliers, EnsembleSubsetsHoldTheLesionChannel) {
   std::vector<uint8_t> truth;
-  ClassifyOptions o;
-  o.classes = 4;
-  o.ensemble = true;
-  const Classification c = classify(*device(), patient(true, &truth), o);
-  ASSERT_TRUE(c.outlier.kept);
-  ASSERT_EQ(c.classes, 4);
-  EXPECT_EQ(c.class_names[3], "lesion");
-  // Three channels, the best-separating and the lesion channel in every subset: 1 or 3 more.
-  ASSERT_FALSE(c.ensemble.empty());
-  for (const auto& m : c.ensemble) {
-    EXPECT_NE(std::find(m.channels.begin(), m.channels.end(), 2), m.channels.end());
-    EXPECT_TRUE(m.used) << m.skipped;
+  const Study st = patient(true, &truth);
+  for (EnsembleMode mode : {EnsembleMode::Marginal, EnsembleMode::Refit}) {
+    SCOPED_TRACE(ensemble_name(mode));
+    ClassifyOptions o;
+    o.classes = 4;
+    o.ensemble = mode;
+    const Classification c = classify(*device(), st, o);
+    ASSERT_TRUE(c.outlier.kept);
+    ASSERT_EQ(c.classes, 4);
+    EXPECT_EQ(c.class_names[3], "lesion");
+    // Three channels, the best-separating and the lesion channel in every subset: 1 or 3 more.
+    ASSERT_FALSE(c.ensemble.empty());
+    for (const auto& m : c.ensemble) {
+      EXPECT_NE(std::find(m.channels.begin(), m.channels.end(), 2), m.channels.end());
+      EXPECT_TRUE(m.used) << m.skipped;
+    }
+    EXPECT_GT(dice_of(c.labels, 4, truth), 0.9);
+    EXPECT_EQ(c.outlier.voxels,
+              std::count(c.labels.bytes.begin(), c.labels.bytes.end(), uint8_t(4)));
   }
-  EXPECT_GT(dice_of(c.labels, 4, truth), 0.9);
-  EXPECT_EQ(c.outlier.voxels, std::count(c.labels.bytes.begin(), c.labels.bytes.end(), uint8_t(4)));
 }
 
 // --outliers and --lesion-channel on the command line: the report names the class, bad

@@ -635,6 +635,15 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
   std::vector<float> post;
   std::vector<uint8_t> lab;
   em_device->results(&post, &lab);
+  if (o.ensemble == EnsembleMode::Marginal && d.n >= 2) {
+    // The channel-subset ensemble from this fit's model (em_ensemble.cpp).
+    const int best_channel = em::best_channel(out);
+    const std::string why = em::ensemble_refused(d.n, best_channel);
+    if (why.empty())
+      em::marginal_ensemble(em_device.get(), d, model, o, best_channel, &post, &lab, &out);
+    else
+      out.warnings.push_back("ensemble: " + why + "; the one fit is kept");
+  }
   for (size_t i = 0; i < model.mix.size(); ++i)
     for (auto& m : mixels)
       if (m.classes == model.mix[i]) m.weight = model.weight[model.pure() + i];
@@ -680,8 +689,9 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
   });
   if (o.storage != ProbabilityType::F32) {
     const float scale = o.storage == ProbabilityType::U8 ? 255.0f : 65535.0f;
-    const std::vector<uint16_t> q =
-        merged || folded ? em::quantise(post, Kf, scale) : em_device->quantised(scale);
+    const std::vector<uint16_t> q = merged || folded || !out.ensemble.empty()
+                                        ? em::quantise(post, Kf, scale)
+                                        : em_device->quantised(scale);
     out.quantised.assign(static_cast<size_t>(G) * Kf, 0);
     for (int64_t v = 0; v < d.voxels; ++v)
       for (int k = 0; k < Kf; ++k) out.quantised[rank[k] * G + d.grid_index[v]] = q[v * Kf + k];
@@ -694,7 +704,8 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
   out.labels.grid = study.grid;
   out.labels.type = DataType::U8;
   out.labels.bytes = std::move(labels);
-  out.seconds["results"] = since(t);
+  // (The marginal ensemble has its own entry.)
+  out.seconds["results"] = since(t) - (out.seconds.count("ensemble") ? out.seconds["ensemble"] : 0);
   out.seconds["total"] = since(t0);
   return out;
 }

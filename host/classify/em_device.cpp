@@ -223,7 +223,12 @@ void DeviceEm::set_group(size_t group) {
 double DeviceEm::estep(const Model& m, bool use_neighbours) {
   if (m.K != K_ || m.outlier != outlier_ || static_cast<int>(m.mix.size()) != mixes_)
     throw Error("classify: internal: model has " + std::to_string(m.K) + " classes");
-  const std::vector<EmClass> cls = device_classes(m, cov_);
+  return estep(device_classes(m, cov_), use_neighbours);
+}
+
+double DeviceEm::estep(const std::vector<EmClass>& cls, bool use_neighbours) {
+  if (static_cast<int>(cls.size()) != K_)
+    throw Error("classify: internal: " + std::to_string(cls.size()) + " device classes");
   const bool weighted = use_neighbours && nb_.weighting != Weighting::None;
   const int n = d_.n, S = stats_per_class(n, cov_), columns = K_ * S + 1;
   std::vector<float> part;

@@ -111,6 +111,37 @@ double log_gaussian(const float* x, const std::vector<double>& mean, const Facto
 /// Device layout of a model: mean, packed L^-1, log normalising constant, log beta.
 std::vector<EmClass> device_classes(const Model& m, Covariance cov);
 
+// --- The channel-subset ensemble (em_ensemble.cpp) ---
+
+class DeviceEm;
+
+/// m's marginal on the channels `keep` (ascending): the classes' means and covariances
+/// restricted to them, the mixels' terms taken again from their pure classes', the outlier
+/// class's terms taken again on its channel (which `keep` must hold).
+Model marginal_model(const Model& m, const std::vector<int>& keep, Covariance cov,
+                     const ClassifyOptions& o);
+/// The best-separating channel: the chosen one-channel start's, else the one-channel start
+/// with the least posterior entropy; -1 when no start was a one-channel start.
+int best_channel(const Classification& c);
+/// Why the ensemble is not run on n channels with this best-separating channel ("": it is).
+std::string ensemble_refused(int n, int best);
+/// The E-steps each subset of the marginal ensemble gets at most: one plain, then weighted
+/// ones from its own posteriors. On clean SRI24 three channels 3 give the maps of 10 within
+/// 0.0002 Dice, 2 within 0.001, 1 (no neighbourhood) 0.007 below.
+constexpr int kMarginalIterations = 3;
+/// The device classes of a model on the channels `keep` of a study, laid out for all of them: each
+/// class's L^-1 has zero rows and columns on the channels left out, so the E-step on all n
+/// channels reads the marginal's densities.
+std::vector<EmClass> embed_classes(const std::vector<EmClass>& sub, const std::vector<int>& keep);
+/// The marginal ensemble: each proper subset of d's channels that holds `best` (and the
+/// outlier class's channel, if any) gets the E-step of m's marginal on it, iterated with
+/// neighbourhood weights from its own posteriors, on em_device (whose channels are the fit's,
+/// corrected by its field); *post (voxels x K, the fit's) becomes the average of the fit's
+/// and every subset's posteriors, *labels its argmax. One entry per subset in out->ensemble.
+void marginal_ensemble(DeviceEm* em_device, const Data& d, const Model& m, const ClassifyOptions& o,
+                       int best, std::vector<float>* post, std::vector<uint8_t>* labels,
+                       Classification* out);
+
 /// Offsets (in box indices), steps (dx, dy, dz) and weights of the neighbourhood.
 struct Neighbourhood {
   std::vector<int32_t> offset;
@@ -260,6 +291,9 @@ class DeviceEm {
   /// One E-step with model m (use_neighbours false for the first one) followed by the
   /// reduction of its M-step statistics. Returns the (penalised) log-likelihood.
   double estep(const Model& m, bool use_neighbours);
+  /// The same with the classes in their device layout (a model embedded from fewer
+  /// channels: embed_classes).
+  double estep(const std::vector<EmClass>& classes, bool use_neighbours);
   /// The statistics of the last E-step's posteriors.
   Stats statistics();
   /// Posteriors of the masked voxels (voxels * K) and labels (1 + argmax).

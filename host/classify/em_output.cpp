@@ -51,6 +51,18 @@ const char* partial_volume_name(PartialVolumeMode m) {
   return "off";
 }
 
+const char* ensemble_name(EnsembleMode m) {
+  switch (m) {
+    case EnsembleMode::Marginal:
+      return "marginal";
+    case EnsembleMode::Refit:
+      return "refit";
+    case EnsembleMode::Off:
+      break;
+  }
+  return "off";
+}
+
 const char* outlier_name(OutlierMode m) {
   switch (m) {
     case OutlierMode::On:
@@ -82,6 +94,12 @@ OutlierMode parse_outlier_mode(const std::string& s, const std::string& what) {
 }
 PartialVolumeMode parse_partial_volume_mode(const std::string& s, const std::string& what) {
   return parse_mode<PartialVolumeMode>(s, what);
+}
+EnsembleMode parse_ensemble_mode(const std::string& s, const std::string& what) {
+  if (s == "off") return EnsembleMode::Off;
+  if (s == "marginal") return EnsembleMode::Marginal;
+  if (s == "refit") return EnsembleMode::Refit;
+  throw Error(what + ": \"" + s + "\" (off, marginal or refit)");
 }
 
 const char* covariance_name(Covariance c) {
@@ -264,7 +282,7 @@ std::string classification_report(const Classification& c) {
                   {"outlier_tail", o.outliers.tail},
                   {"outlier_margin", o.outliers.margin},
                   {"partial_volume", partial_volume_name(o.partial_volume)},
-                  {"ensemble", o.ensemble ? "on" : "off"}};
+                  {"ensemble", ensemble_name(o.ensemble)}};
   for (const auto& m : c.model)
     j["model"].push_back({{"weight", m.weight}, {"mean", m.mean}, {"covariance", m.covariance}});
   if (!c.class_names.empty()) j["class_names"] = c.class_names;

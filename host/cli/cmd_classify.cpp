@@ -49,7 +49,7 @@ void add_classify(CLI::App& app, Globals& g) {
     std::string mask, out = "voxfuse-classes", classes = "3", covariance = "diag",
                       weighting = "prior", storage = "f32", means, raw, init = "best",
                       bias = "auto", bias_field = "shared", grid, interpolation = "trilinear",
-                      outliers = "auto", partial_volume = "auto", ensemble = "off";
+                      outliers = "auto", partial_volume = "auto", ensemble = "marginal";
     bool same_frame = false;
     std::vector<std::string> transforms;
     int init_channel = 0, lesion_channel = 0;
@@ -163,9 +163,11 @@ void add_classify(CLI::App& app, Globals& g) {
                   "(only between classes 4 noise sd apart, and not with an outlier class)")
       ->capture_default_str();
   cmd->add_option("--ensemble", p->ensemble,
-                  "Channel-subset ensemble: on (the fit repeated on every subset of the channels "
-                  "that holds the best-separating one and the lesion channel of an outlier "
-                  "class, the probabilities averaged; up to 4 channels) or off")
+                  "Channel-subset ensemble: the probabilities averaged over the study and every "
+                  "subset of its channels that holds the best-separating one (and the lesion "
+                  "channel of an outlier class), up to 4 channels: marginal (each subset's "
+                  "posteriors from the fitted model's marginal on its channels), refit (each "
+                  "subset fitted anew, about 3x the time) or off")
       ->capture_default_str();
   cmd->add_option("--prob-type", p->storage, "Probability maps as f32, u16 or u8")
       ->capture_default_str();
@@ -205,9 +207,7 @@ void add_classify(CLI::App& app, Globals& g) {
     o.outliers.mode = parse_outlier_mode(p->outliers, "--outliers");
     o.outliers.channel = p->lesion_channel - 1;
     o.partial_volume = parse_partial_volume_mode(p->partial_volume, "--partial-volume");
-    if (p->ensemble != "on" && p->ensemble != "off")
-      throw Error("--ensemble: \"" + p->ensemble + "\" (on or off)");
-    o.ensemble = p->ensemble == "on";
+    o.ensemble = parse_ensemble_mode(p->ensemble, "--ensemble");
     o.neighbourhood.weighting = parse_weighting(p->weighting);
     o.storage = parse_probability_type(p->storage);
     if (!p->means.empty()) o.init_means = parse_means(p->means);

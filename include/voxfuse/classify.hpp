@@ -54,7 +54,15 @@ const char* partial_volume_name(PartialVolumeMode m);
 /// two classes' means.
 constexpr double kMixSeparation = 4.0;
 
-/// The most channels ClassifyOptions::ensemble runs on (2^(n-1) - 1 more fits).
+/// The channel-subset ensemble (host/classify/em_ensemble.cpp): the probabilities averaged
+/// over the whole study and every proper subset of its channels that holds the
+/// best-separating channel (and, with a kept outlier class, its channel). Marginal: each
+/// subset's posteriors from the fitted model's marginal on its channels (the E-step with
+/// neighbourhood weights, iterated, on the same corrected channels); Refit: each subset
+/// fitted as a study of its own (its own field, mixels and outlier class), about 3x the time.
+enum class EnsembleMode { Off, Marginal, Refit };
+const char* ensemble_name(EnsembleMode m);
+/// The most channels the ensemble runs on (2^(n-1) - 1 subsets).
 constexpr int kEnsembleMostChannels = 4;
 
 struct OutlierOptions {
@@ -75,6 +83,7 @@ Weighting parse_weighting(const std::string& s);
 BiasMode parse_bias_mode(const std::string& s, const std::string& what);
 OutlierMode parse_outlier_mode(const std::string& s, const std::string& what);
 PartialVolumeMode parse_partial_volume_mode(const std::string& s, const std::string& what);
+EnsembleMode parse_ensemble_mode(const std::string& s, const std::string& what);
 ProbabilityType parse_probability_type(const std::string& s);
 
 struct NeighbourhoodOptions {
@@ -118,12 +127,8 @@ struct ClassifyOptions {
   /// Partial-volume classes (host/classify/em_partial_volume.cpp): one mixel class of equal
   /// parts per pair of neighbouring tissue classes, folded back into them in the outputs.
   PartialVolumeMode partial_volume = PartialVolumeMode::Auto;
-  /// The channel-subset ensemble (host/classify/em_ensemble.cpp): the fit is repeated on every
-  /// proper subset of the channels that holds the best-separating channel (at most
-  /// kEnsembleMostChannels channels in all) and, with a kept outlier class, its channel; each
-  /// from the whole fit's class means with its own field, mixels and outlier class; the
-  /// probabilities of all the fits, classes matched by their labels, are averaged.
-  bool ensemble = false;
+  /// The channel-subset ensemble (EnsembleMode; at most kEnsembleMostChannels channels).
+  EnsembleMode ensemble = EnsembleMode::Marginal;
   /// Progress per iteration (iteration, log-likelihood); may be empty. Each stage after the
   /// first (refinement, bias field, mixel and outlier classes) counts on from the fit it
   /// continues, so the last call carries Classification::iterations.

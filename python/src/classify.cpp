@@ -93,7 +93,7 @@ ClassifyOptions options_of(const py::dict& d, int channels) {
     o.outliers.channel = c;
   }
   o.partial_volume = parse_partial_volume_mode(text(d, "partial_volume"), "partial_volume");
-  o.ensemble = d["ensemble"].cast<bool>();
+  o.ensemble = parse_ensemble_mode(text(d, "ensemble"), "ensemble");
   o.corrected_channels = d["corrected_channels"].cast<bool>();
   o.storage = parse_probability_type(text(d, "prob_type"));
   return o;

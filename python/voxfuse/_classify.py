@@ -85,8 +85,9 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
              max_iterations=100, tolerance=1e-5, seed=1, init="best", init_channel=None,
              init_subsample=60000, init_restarts=4, init_means=None, bias="auto", bias_order=3,
              bias_field="shared", outliers="auto", lesion_channel=None, partial_volume="auto",
-             ensemble=False, corrected_channels=False, prob_type="f32", auto_range=(2, 8), affine=None,
-             spacing=None, nonfinite="error", names=None, device=None, progress=None):
+             ensemble="marginal", corrected_channels=False, prob_type="f32", auto_range=(2, 8),
+             affine=None, spacing=None, nonfinite="error", names=None, device=None,
+             progress=None):
     """Classifies aligned channels into `classes` tissue probabilities (neighbourhood-weighted
     Gaussian mixture fitted by EM), as `voxfuse classify` does.
 
@@ -94,12 +95,12 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
     array with channels on its last axis. mask: a volume (non-zero inside); None: voxels
     where any channel is non-zero. classes: 1..16 or "auto" (smallest ICL over auto_range).
     The other options are the command's (`voxfuse classify --help`), init_channel and
-    lesion_channel 0-based, ensemble a bool (`--ensemble on|off`).
+    lesion_channel 0-based.
     affine / spacing place plain arrays (default: identity, 1 mm). nonfinite: "error" refuses
     NaN / inf voxels, "exclude" leaves them out of the mask (with a warning) as the command
     does. progress(iteration, log_likelihood) is called after every E-step of the fit (with
-    ensemble, of the whole study's fit, not of its subsets'); an exception it raises stops the
-    fit. Returns a Classification.
+    ensemble="refit", of the whole study's fit, not of its subsets'); an exception it raises
+    stops the fit. Returns a Classification.
     """
     if nonfinite not in ("error", "exclude"):
         raise _voxfuse.Error(f"nonfinite: \"{nonfinite}\" (error or exclude)")
@@ -128,7 +129,7 @@ def classify(channels, mask=None, classes=3, *, covariance="diag", weighting="pr
                    bias=bias, bias_order=bias_order, bias_field=bias_field,
                    corrected_channels=corrected_channels, outliers=outliers,
                    lesion_channel=lesion_channel, partial_volume=partial_volume,
-                   ensemble=bool(ensemble), prob_type=prob_type)
+                   ensemble=ensemble, prob_type=prob_type)
     core = _voxfuse.classify(vols, list(names), m, options, device, progress)
     for w in core.warnings:
         warnings.warn(w, RuntimeWarning, stacklevel=2)

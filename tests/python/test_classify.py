@@ -167,10 +167,10 @@ def test_ensemble_option_equals_cli(cli, phantom, scratch):
     files = phantom_channels(phantom)
     mask = os.path.join(phantom, "mask.nii.gz")
     labels, probs, report = cli_classify(cli, files, scratch, "--classes", 4, "--mask", mask,
-                                         "--outliers", "off", "--ensemble", "on")
-    c = voxfuse.classify(files, mask=mask, classes=4, outliers="off", ensemble=True)
+                                         "--outliers", "off", "--ensemble", "refit")
+    c = voxfuse.classify(files, mask=mask, classes=4, outliers="off", ensemble="refit")
     assert_same(c, labels, probs, report)
-    assert c.report["options"]["ensemble"] == "on"
+    assert c.report["options"]["ensemble"] == "refit"
     assert [m["used"] for m in c.report["ensemble"]] == [True, True, True]
 
 
