@@ -9,7 +9,7 @@ import common
 results, out = common.args("devset")
 doc = common.load(results, "devset")
 fig, (a, b) = common.plt.subplots(1, 2, figsize=(12, 5.2))
-markers = "osD^vP*Xhp<>"
+markers = "osD^vP*Xhp<>d8"
 levels = {}
 for n, run in enumerate(doc["runs"]):
     mk = markers[n % len(markers)]
