@@ -7,11 +7,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "classify/em_internal.hpp"
+#include "cli_test_util.hpp"
 #include "test_util.hpp"
 #include "voxfuse/classify.hpp"
+#include "voxfuse/io.hpp"
 
 using namespace voxfuse;
 
@@ -246,6 +249,35 @@ TEST(Ensemble, MoreThanFourChannelsKeepTheOneFit) {
     EXPECT_NE(c.warnings.back().find("at most 4 channels"), std::string::npos) << c.warnings.back();
     EXPECT_EQ(c.probabilities, one.probabilities);
   }
+}
+
+// --ensemble on the command line: the default is marginal, each mode is named in the report
+// with its subsets, and an unknown mode is a one-line error that writes nothing.
+TEST(EnsembleCli, ModesReportAndErrors) {
+  const std::string dir = test::scratch_dir();
+  const Study st = slabs(3, 10.0);
+  std::string inputs;
+  for (int c = 0; c < 3; ++c) {
+    const std::string f = dir + "/c" + std::to_string(c) + ".nii.gz";
+    write_nifti(f, st.channels[c]);
+    inputs += " " + f;
+  }
+  for (const std::string mode : {"", "marginal", "refit", "off"}) {
+    const std::string out = dir + "/out_" + (mode.empty() ? "default" : mode);
+    const auto r =
+        test::run_cli(dir, "-q classify" + inputs + " -k 3" +
+                               (mode.empty() ? "" : " --ensemble " + mode) + " -o " + out);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto report = nlohmann::json::parse(test::slurp(out + "/report.json"));
+    EXPECT_EQ(report["options"]["ensemble"], mode.empty() ? "marginal" : mode);
+    EXPECT_EQ(report.contains("ensemble") ? report["ensemble"].size() : 0u, mode == "off" ? 0u : 3u)
+        << mode;
+  }
+  const auto bad = test::run_cli(dir, "classify" + inputs + " --ensemble on -o bad");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("--ensemble: \"on\" (off, marginal or refit)"), std::string::npos)
+      << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad"));
 }
 
 }  // namespace

@@ -408,7 +408,10 @@ Classification em::fit(Device& device, const Study& study, const ClassifyOptions
     const uint64_t M = uint64_t(d.voxels), B = uint64_t(d.box_voxels()),
                    K = uint64_t(2 * (o.classes > 0 ? o.classes : o.auto_max + 1));
     const uint64_t quantised = o.storage == ProbabilityType::F32 ? 0 : 2 * K * N;
-    require_memory("classify", M * (4 * K + 1) + N * (4 * K + 5) + quantised + B * 4 * (n + 1),
+    // The marginal ensemble: the average and one subset's posteriors.
+    const uint64_t ensemble = o.ensemble == EnsembleMode::Marginal && n >= 2 ? 8 * M * K : 0;
+    require_memory("classify",
+                   M * (4 * K + 1) + N * (4 * K + 5) + quantised + ensemble + B * 4 * (n + 1),
                    B * (4 * n + 4 + 8 * K) + M * 4, &device);
   }
   if (o.init_channel >= d.n)
