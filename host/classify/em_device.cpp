@@ -296,13 +296,20 @@ void DeviceEm::labels_kernel(float scale, cl::Buffer& labels, cl::Buffer& quanti
 void DeviceEm::results(std::vector<float>* post, std::vector<uint8_t>* labels) {
   const size_t N = static_cast<size_t>(d_.voxels);
   labels->resize(N);
-  post->resize(N * K_);
   cl_guard("computing labels (kernel em_labels)", [&] {
-    auto& q = device_.queue();
     cl::Buffer lab = device_.buffer(CL_MEM_WRITE_ONLY, N, "EM labels");
     cl::Buffer unused = device_.buffer(CL_MEM_WRITE_ONLY, 16, "EM quantised (unused)");
     labels_kernel(0.0f, lab, unused);
-    q.enqueueReadBuffer(lab, CL_FALSE, 0, N, labels->data());
+    device_.queue().enqueueReadBuffer(lab, CL_TRUE, 0, N, labels->data());
+  });
+  posteriors(post);
+}
+
+void DeviceEm::posteriors(std::vector<float>* post) {
+  const size_t N = static_cast<size_t>(d_.voxels);
+  post->resize(N * K_);
+  cl_guard("reading the posteriors", [&] {
+    auto& q = device_.queue();
     // The posterior planes mapped, not copied: on a CPU device the mapping is the buffer's
     // own memory, so the gather reads it in place.
     const size_t bytes = plane_ * K_ * 4;

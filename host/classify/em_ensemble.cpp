@@ -207,8 +207,7 @@ void marginal_ensemble(DeviceEm* em_device, const Data& d, const Model& m, const
       last = ll;
     }
     std::vector<float> p;
-    std::vector<uint8_t> l;
-    em_device->results(&p, &l);
+    em_device->posteriors(&p);
     add(p);
     ++fits;
     e.used = true;

@@ -298,6 +298,8 @@ class DeviceEm {
   Stats statistics();
   /// Posteriors of the masked voxels (voxels * K) and labels (1 + argmax).
   void results(std::vector<float>* post, std::vector<uint8_t>* labels);
+  /// The posteriors alone (voxels * K), without the labels.
+  void posteriors(std::vector<float>* post);
   /// Largest-remainder quantisation to `scale` (255 or 65535) per voxel, on the device.
   std::vector<uint16_t> quantised(float scale);
   int classes() const { return K_; }
